@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.22)
+project(lumenfarm VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(LUMENFARM_SANITIZE "Build our own code with ASan and UBSan" OFF)
+option(LUMENFARM_WERROR "Treat warnings as errors" OFF)
+option(LUMENFARM_BUILD_TESTS "Build the Catch2 tests" ON)
+option(LUMENFARM_BUILD_BENCH "Build the benchmarks" ON)
+
+# Debian 12's packages, found through their CMake configs (pkg-config where none ships).
+find_package(embree 3 CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)
+find_package(OpenEXR CONFIG REQUIRED)
+find_package(spdlog CONFIG REQUIRED)
+find_package(fmt CONFIG REQUIRED)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+find_package(PNG REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HWLOC REQUIRED IMPORTED_TARGET hwloc)
+find_package(cppzmq CONFIG REQUIRED)
+find_package(Protobuf REQUIRED)
+
+# Warnings and sanitizers are INTERFACE targets linked only into our own code.
+add_library(lumenfarm_warnings INTERFACE)
+target_compile_options(lumenfarm_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+  -Wno-missing-field-initializers $<$<BOOL:${LUMENFARM_WERROR}>:-Werror>)
+add_library(lumenfarm::warnings ALIAS lumenfarm_warnings)
+
+add_library(lumenfarm_sanitizers INTERFACE)
+if(LUMENFARM_SANITIZE)
+  target_compile_options(lumenfarm_sanitizers INTERFACE -fsanitize=address,undefined
+    -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(lumenfarm_sanitizers INTERFACE -fsanitize=address,undefined)
+endif()
+add_library(lumenfarm::sanitizers ALIAS lumenfarm_sanitizers)
+
+add_subdirectory(core)
+add_subdirectory(coordinator)
+
+if(LUMENFARM_BUILD_TESTS)
+  enable_testing()
+  find_package(Catch2 2 CONFIG REQUIRED)
+  include(Catch)
+  add_subdirectory(tests)
+endif()
+if(LUMENFARM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

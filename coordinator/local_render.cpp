@@ -1,0 +1,164 @@
+#include "coordinator/local_render.h"
+
+#include <sched.h>
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "core/image_io.h"
+
+namespace lumenfarm {
+
+std::atomic<bool> g_stop_requested{false};
+
+uint64_t PeakRSSBytes() {
+    rusage ru{};
+    getrusage(RUSAGE_SELF, &ru);
+    return uint64_t(ru.ru_maxrss) * 1024;
+}
+
+int AllowedCPUCount() {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    if (sched_getaffinity(0, sizeof(set), &set) == 0) return std::max(1, CPU_COUNT(&set));
+    return int(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+class Progress {
+public:
+    Progress(bool tty, uint64_t total, double budget)
+        : tty_(tty), total_(total), budget_(budget), start_(Clock::now()), last_(start_) {}
+    void Update(uint64_t done) {
+        const auto now = Clock::now();
+        const double t = std::chrono::duration<double>(now - start_).count();
+        const double since = std::chrono::duration<double>(now - last_).count();
+        double frac = 0;
+        if (total_) frac = double(done) / double(total_);
+        if (budget_ > 0) frac = std::max(frac, std::min(1.0, t / budget_));
+        const double rate = t > 0 ? double(done) / t : 0;
+        if (tty_) {
+            if (since < 0.1 && done != total_) return;
+            const int width = 30, filled = int(frac * width);
+            std::fprintf(stderr, "\r[%s%s] %5.1f%%  %llu it  %.2f it/s ",
+                         std::string(size_t(filled), '#').c_str(),
+                         std::string(size_t(width - filled), ' ').c_str(), 100 * frac,
+                         (unsigned long long)done, rate);
+            std::fflush(stderr);
+        } else {
+            if (since < 5) return;
+            spdlog::info("{} iterations, {:.1f}% , {:.2f} it/s", done, 100 * frac, rate);
+        }
+        last_ = now;
+    }
+    void Finish() {
+        if (tty_) std::fprintf(stderr, "\n");
+    }
+
+private:
+    bool tty_;
+    uint64_t total_;
+    double budget_;
+    Clock::time_point start_, last_;
+};
+
+std::string ReplaceExtension(const std::string& path, const std::string& ext) {
+    return std::filesystem::path(path).replace_extension(ext).string();
+}
+
+}  // namespace
+
+RenderOutcome RunLocalRender(const RenderJob& job) {
+    if (job.iterations == 0 && job.time_budget <= 0)
+        throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
+    ValidateSettings(job.settings);
+    const int threads = job.threads > 0 ? job.threads : AllowedCPUCount();
+
+    const auto t_load = Clock::now();
+    const Scene scene = LoadScene(job.scene_path);
+    const RenderContext ctx(scene, job.settings);
+    auto integrator = MakeIntegrator(ctx);
+    const double load_seconds = std::chrono::duration<double>(Clock::now() - t_load).count();
+    spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s", job.scene_path,
+                 scene.shapes.size(), scene.triangle_count(), load_seconds);
+    spdlog::info("{} {}x{}, {} thread(s), max depth {}, seed {}",
+                 AlgorithmName(ctx.settings.algorithm), ctx.settings.width,
+                 ctx.settings.height, threads, ctx.settings.max_depth, ctx.settings.seed);
+
+    tbb::task_arena arena(threads);
+    Film film(ctx.settings.width, ctx.settings.height);
+    Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations, job.time_budget);
+
+    RenderOutcome out;
+    const auto t0 = Clock::now();
+    for (uint64_t it = 0;; ++it) {
+        if (job.iterations && it >= job.iterations) break;
+        const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (job.time_budget > 0 && elapsed >= job.time_budget) break;
+        if (g_stop_requested.load()) {
+            out.interrupted = true;
+            break;
+        }
+        integrator->RunIteration(it, film, arena);
+        out.iterations = it + 1;
+        progress.Update(out.iterations);
+    }
+    progress.Finish();
+    out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (out.interrupted)
+        spdlog::warn("interrupted: writing the {} finished iteration(s)", out.iterations);
+    if (out.iterations == 0) throw std::runtime_error("no iteration finished: nothing to write");
+
+    // Outputs: linear EXR of the mean, a PNG preview beside it, and the report.
+    const RenderStats& st = integrator->stats();
+    if (st.invalid_samples)
+        spdlog::error("{} non-finite sample(s) were dropped (this is a bug)",
+                      st.invalid_samples.load());
+    ImageRGB image{film.width(), film.height(), film.MeanRGB()};
+    WriteEXR(job.out, image);
+    const std::string png = ReplaceExtension(job.out, ".png");
+    WritePNG(png, image);
+    const std::string report_path =
+        job.report.empty() ? ReplaceExtension(job.out, ".json") : job.report;
+
+    nlohmann::json r;
+    r["scene"] = job.scene_path;
+    r["settings"] = {{"algorithm", AlgorithmName(ctx.settings.algorithm)},
+                     {"width", ctx.settings.width},
+                     {"height", ctx.settings.height},
+                     {"seed", ctx.settings.seed},
+                     {"max_depth", ctx.settings.max_depth},
+                     {"rr_depth", ctx.settings.rr_depth},
+                     {"threads", threads},
+                     {"iterations_requested", job.iterations},
+                     {"time_budget_s", job.time_budget}};
+    r["iterations"] = out.iterations;
+    r["interrupted"] = out.interrupted;
+    r["load_seconds"] = load_seconds;
+    r["wall_seconds"] = out.seconds;
+    r["iterations_per_second"] = double(out.iterations) / out.seconds;
+    r["rays"] = st.rays.load();
+    r["rays_per_second"] = double(st.rays.load()) / out.seconds;
+    r["samples"] = st.samples.load();
+    r["invalid_samples"] = st.invalid_samples.load();
+    r["peak_rss_bytes"] = PeakRSSBytes();
+    r["outputs"] = {{"exr", job.out}, {"png", png}};
+    std::ofstream rf(report_path);
+    if (!rf) throw std::runtime_error(report_path + ": cannot write the report");
+    rf << r.dump(2) << "\n";
+    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s, {:.2f} Mrays/s); wrote {}, {}, {}",
+                 out.iterations, out.seconds, double(out.iterations) / out.seconds,
+                 double(st.rays.load()) / out.seconds * 1e-6, job.out, png, report_path);
+    return out;
+}
+
+}  // namespace lumenfarm

@@ -1,0 +1,42 @@
+// The in-process render loop behind `lumenfarm render`: load the scene, run iterations on one
+// device (a oneTBB arena of T threads) until the stop rule says so, and write the outputs.
+// The farm (coordinator and workers, issue 4) will take its place behind the same options.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "core/integrator.h"
+
+namespace lumenfarm {
+
+struct RenderJob {
+    std::string scene_path;
+    RenderSettings settings;
+    uint64_t iterations = 0;   // stop after this many (0: no count limit)
+    double time_budget = 0;    // stop starting new iterations after this many seconds (0: none)
+    int threads = 0;           // 0: all cores this process may use
+    std::string out = "out.exr";
+    std::string report;        // JSON report path ("" : beside the EXR as .json)
+    bool progress = true;      // a progress bar when stderr is a terminal
+};
+
+struct RenderOutcome {
+    uint64_t iterations = 0;
+    double seconds = 0;
+    bool interrupted = false;
+};
+
+// Set from a signal handler to stop after the current iteration; every finished iteration
+// is kept and written.
+extern std::atomic<bool> g_stop_requested;
+
+RenderOutcome RunLocalRender(const RenderJob& job);
+
+// Peak resident memory of this process in bytes.
+uint64_t PeakRSSBytes();
+// CPUs this process may run on (its affinity mask: respects taskset, cgroups, Slurm).
+int AllowedCPUCount();
+
+}  // namespace lumenfarm

@@ -1,0 +1,65 @@
+// Command-line parsing for `lumenfarm`: strict (an unknown flag or a malformed number is an
+// error naming the flag), no dependency beyond the standard library.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace lumenfarm {
+
+class UsageError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+class ArgList {
+public:
+    ArgList(int argc, char** argv, int first) {
+        for (int i = first; i < argc; ++i) args_.emplace_back(argv[i]);
+    }
+    bool Done() const { return pos_ >= args_.size(); }
+    const std::string& Next() { return args_[pos_++]; }
+    // The value after flag `flag`.
+    std::string Value(const std::string& flag) {
+        if (Done()) throw UsageError(flag + " needs a value");
+        return Next();
+    }
+    int64_t Int(const std::string& flag, int64_t lo, int64_t hi) {
+        const std::string v = Value(flag);
+        size_t used = 0;
+        long long n = 0;
+        try {
+            n = std::stoll(v, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used != v.size() || v.empty())
+            throw UsageError(flag + ": '" + v + "' is not an integer");
+        if (n < lo || n > hi)
+            throw UsageError(flag + ": " + v + " is outside [" + std::to_string(lo) + ", " +
+                             std::to_string(hi) + "]");
+        return n;
+    }
+    double Real(const std::string& flag, double lo, double hi) {
+        const std::string v = Value(flag);
+        size_t used = 0;
+        double d = 0;
+        try {
+            d = std::stod(v, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used != v.size() || v.empty() || !(d >= lo && d <= hi))
+            throw UsageError(flag + ": '" + v + "' is not a number in [" + std::to_string(lo) +
+                             ", " + std::to_string(hi) + "]");
+        return d;
+    }
+
+private:
+    std::vector<std::string> args_;
+    size_t pos_ = 0;
+};
+
+}  // namespace lumenfarm

@@ -1,0 +1,63 @@
+// Pinhole perspective camera.
+//
+// The image plane sits at distance 1 along the view direction; a pixel (px, py) with
+// px in [0, W), py in [0, H) and (0, 0) at the top-left maps to
+//   d = dir + (2 (px / W) - 1) tanX * right + (1 - 2 (py / H)) tanY * up,
+// where tanX, tanY are the half-extents of the image plane. The field of view is given along
+// one axis (x, y, diagonal, smaller, larger) and the other follows from the aspect ratio, as in
+// Mitsuba's perspective sensor. Light tracing (issue 3) needs the inverse map and the sensor's
+// importance, so both are here too.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "core/math.h"
+
+namespace lumenfarm {
+
+enum class FovAxis { kX, kY, kDiagonal, kSmaller, kLarger };
+
+struct CameraDesc {
+    Vec3 eye{0, 0, 0}, target{0, 0, -1}, up{0, 1, 0};
+    float fov_degrees = 45;
+    FovAxis fov_axis = FovAxis::kX;
+    int width = 640, height = 480;
+};
+
+struct Ray {
+    Vec3 o, d;
+    float tmin = 0, tmax = kInfinity;
+};
+
+class Camera {
+public:
+    Camera(const CameraDesc& desc, int width, int height);
+
+    int width() const { return width_; }
+    int height() const { return height_; }
+    const Vec3& position() const { return eye_; }
+    const Vec3& direction() const { return dir_; }
+
+    // The primary ray through raster position (x, y) (continuous, in pixels).
+    Ray GenerateRay(float x, float y) const;
+
+    // Raster position of a world point, if it projects inside the image.
+    std::optional<std::pair<float, float>> WorldToRaster(const Vec3& p) const;
+
+    // Area of the image plane at distance 1, A = 4 tanX tanY. The sensor's importance for a
+    // direction making angle theta with the view axis is W = 1 / (A cos^4 theta) per pixel
+    // normalised by the pixel count (used by light tracing).
+    float image_plane_area() const { return 4 * tan_x_ * tan_y_; }
+    float tan_x() const { return tan_x_; }
+    float tan_y() const { return tan_y_; }
+
+private:
+    Vec3 eye_, dir_, right_, up_;
+    float tan_x_, tan_y_;
+    int width_, height_;
+};
+
+FovAxis ParseFovAxis(const std::string& name);  // throws std::invalid_argument
+
+}  // namespace lumenfarm

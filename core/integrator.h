@@ -1,0 +1,79 @@
+// The renderer boundary (STYLE.md rule 1): an Integrator turns one iteration index into one
+// sample per pixel added to a film. Everything above it (the local loop, a worker, the
+// coordinator) only moves iteration indices and films.
+//
+// An iteration is a pure function of (scene, settings, seed, iteration): its random numbers
+// come from keyed streams (rng.h) and each pixel is written by one tile only, so it gives
+// bit-identical sums with any thread count or order of tiles.
+#pragma once
+
+#include <tbb/task_arena.h>
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "core/accel.h"
+#include "core/camera.h"
+#include "core/film.h"
+#include "core/lights.h"
+#include "core/scene.h"
+
+namespace lumenfarm {
+
+enum class Algorithm { kPT, kBPT, kVCM };
+Algorithm ParseAlgorithm(const std::string& name);  // throws std::invalid_argument
+const char* AlgorithmName(Algorithm a);
+
+struct RenderSettings {
+    Algorithm algorithm = Algorithm::kPT;
+    int width = 0, height = 0;   // 0: the scene camera's resolution
+    uint64_t seed = 0;
+    int max_depth = 64;          // maximum number of path segments (1: emitters seen directly)
+    int rr_depth = 5;            // Russian roulette from this many segments on
+    int tile_size = 16;
+};
+
+// Counters an integrator accumulates over its iterations (thread-safe).
+struct RenderStats {
+    std::atomic<uint64_t> rays{0};             // closest-hit and shadow queries
+    std::atomic<uint64_t> samples{0};          // camera paths
+    std::atomic<uint64_t> invalid_samples{0};  // non-finite estimates dropped (a bug if > 0)
+};
+
+// Everything an integrator reads: built once per scene and job, shared by its threads.
+struct RenderContext {
+    RenderContext(const Scene& s, const RenderSettings& settings);
+    const Scene& scene;
+    RenderSettings settings;
+    Camera camera;
+    Accel accel;
+    LightSet lights;
+};
+
+class Integrator {
+public:
+    virtual ~Integrator() = default;
+    // Renders iteration `iteration` (0-based, global) and adds it to `film`, whose size is the
+    // camera's. Runs its threads in `arena`.
+    virtual void RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) = 0;
+    RenderStats& stats() { return stats_; }
+
+protected:
+    RenderStats stats_;
+};
+
+// Validates settings against the scene (throws std::invalid_argument with a reason).
+void ValidateSettings(const RenderSettings& settings);
+std::unique_ptr<Integrator> MakeIntegrator(const RenderContext& ctx);
+
+// Runs `tile_fn(x0, y0, x1, y1)` over the image's tiles, handed to the arena's threads on
+// demand (one tile per task). How tiles are scheduled stays apart from how one is rendered.
+template <class TileFn>
+void ForEachTile(int width, int height, int tile, tbb::task_arena& arena, TileFn&& tile_fn);
+
+}  // namespace lumenfarm
+
+#include "core/tiles.inl"

@@ -1,0 +1,118 @@
+#include "core/lights.h"
+
+#include <algorithm>
+#include <cassert>
+
+#include "core/bsdf.h"
+
+namespace lumenfarm {
+
+Distribution1D::Distribution1D(const std::vector<double>& weights) {
+    cdf_.resize(weights.size());
+    prob_.resize(weights.size());
+    double sum = 0;
+    for (size_t i = 0; i < weights.size(); ++i) {
+        sum += weights[i];
+        cdf_[i] = sum;
+    }
+    total_ = sum;
+    for (size_t i = 0; i < weights.size(); ++i) {
+        cdf_[i] /= sum;
+        prob_[i] = float(weights[i] / sum);
+    }
+    if (!cdf_.empty()) cdf_.back() = 1.0;
+}
+
+size_t Distribution1D::Sample(float u, float& prob) const {
+    assert(!cdf_.empty());
+    auto it = std::upper_bound(cdf_.begin(), cdf_.end(), double(u));
+    size_t i = std::min(size_t(it - cdf_.begin()), cdf_.size() - 1);
+    // Skip zero-probability entries that an upper_bound can land on only at u == cdf.
+    while (prob_[i] == 0 && i + 1 < prob_.size()) ++i;
+    prob = prob_[i];
+    return i;
+}
+
+LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points)
+    : shapes_(shapes), points_(points) {
+    std::vector<double> weights;
+    first_element_.assign(shapes.size(), 0);
+    for (size_t si = 0; si < shapes.size(); ++si) {
+        const Shape& s = shapes[si];
+        first_element_[si] = elements_.size();
+        if (!s.emissive()) continue;
+        const double lum = std::max(1e-6, double(Luminance(s.radiance)));
+        for (uint32_t p = 0; p < s.primitive_count(); ++p) {
+            const float area = PrimitiveArea(s, p);
+            elements_.push_back({int(si), p, area});
+            weights.push_back(double(area) * kPi * lum);
+        }
+    }
+    for (size_t i = 0; i < points.size(); ++i) {
+        elements_.push_back({-1, uint32_t(i), 0});
+        weights.push_back(4 * kPi * std::max(1e-6, double(Luminance(points[i].intensity))));
+    }
+    if (!weights.empty()) dist_ = Distribution1D(weights);
+}
+
+LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2) const {
+    LightSample ls;
+    if (empty()) return ls;
+    float prob;
+    const Element& e = elements_[dist_.Sample(u_select, prob)];
+    if (e.shape < 0) {
+        const PointLight& pl = points_[e.prim];
+        const Vec3 d = pl.position - ref;
+        const float d2 = LengthSquared(d);
+        if (d2 == 0) return ls;
+        ls.p = pl.position;
+        ls.dist = std::sqrt(d2);
+        ls.wi = d / ls.dist;
+        // The intensity arrives as irradiance I / r^2; folding 1 / r^2 into the pdf keeps the
+        // estimator f Le cos / pdfW the same as for area lights.
+        ls.Le = pl.intensity;
+        ls.pdfW = prob * d2;
+        ls.delta = true;
+        return ls;
+    }
+    const Shape& s = shapes_[size_t(e.shape)];
+    if (s.kind == Shape::Kind::kMesh) {
+        Vec3 p0, p1, p2;
+        TriangleVertices(s, e.prim, p0, p1, p2);
+        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1).
+        const float su = std::sqrt(u1);
+        const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
+        ls.p = p0 * b0 + p1 * b1 + p2 * b2;
+        ls.p_error = (Abs(p0 * b0) + Abs(p1 * b1) + Abs(p2 * b2)) * (8 * 0x1.0p-24f);
+        ls.n = Normalize(Cross(p1 - p0, p2 - p0));
+    } else {
+        const Vec3 n = SampleUniformSphere(u1, u2);
+        ls.p = s.center + n * s.radius;
+        ls.p_error = (Abs(s.center) + Abs(n * s.radius)) * (6 * 0x1.0p-24f);
+        ls.n = s.flip_normals ? -n : n;
+    }
+    const Vec3 d = ls.p - ref;
+    const float d2 = LengthSquared(d);
+    if (d2 == 0) return ls;
+    ls.dist = std::sqrt(d2);
+    ls.wi = d / ls.dist;
+    const float cos_l = -Dot(ls.n, ls.wi);
+    if (cos_l <= 0) return ls;  // the back of an emitter: no light, pdf 0 marks it invalid
+    ls.Le = s.radiance;
+    ls.pdfW = prob / e.area * d2 / cos_l;
+    return ls;
+}
+
+float LightSet::PdfW(int shape, uint32_t prim, const Vec3& ref, const Vec3& p,
+                     const Vec3& n) const {
+    const Shape& s = shapes_[size_t(shape)];
+    if (!s.emissive()) return 0;
+    const size_t idx = first_element_[size_t(shape)] + (s.kind == Shape::Kind::kMesh ? prim : 0);
+    const Vec3 d = p - ref;
+    const float d2 = LengthSquared(d);
+    const float cos_l = std::fabs(Dot(n, d)) / std::sqrt(d2);
+    if (cos_l == 0) return 0;
+    return dist_.Probability(idx) / elements_[idx].area * d2 / cos_l;
+}
+
+}  // namespace lumenfarm

@@ -1,0 +1,79 @@
+// Emitters and their sampling for next-event estimation.
+//
+// Two kinds, exactly those the scenes use: area emission from the front side of a shape
+// (each triangle, or a whole sphere, is one light element) and point lights (deltas, for
+// analytic tests). One discrete distribution over all elements, proportional to emitted power
+// (area x pi x luminance of radiance for area elements, 4 pi x luminance of intensity for
+// points), picks an element; a point on it is then chosen uniformly by area. The pdf of
+// reaching an area element by any other means (BSDF sampling, for MIS) is available per
+// element, so the two strategies can be weighed against each other (Veach, ch. 9).
+#pragma once
+
+#include <vector>
+
+#include "core/accel.h"
+#include "core/shape.h"
+
+namespace lumenfarm {
+
+struct PointLight {
+    Vec3 position;
+    Color intensity;
+};
+
+// A point chosen on a light, seen from a reference point.
+struct LightSample {
+    Vec3 p, p_error, n;   // point on the light, its error bound and unit normal (0 for delta)
+    Color Le;             // radiance (area) or intensity (point) towards the reference point
+    Vec3 wi;              // unit direction from the reference point to p
+    float dist = 0;
+    float pdfW = 0;       // solid-angle pdf at the reference point (incl. element choice)
+    bool delta = false;
+    bool valid() const { return pdfW > 0; }
+};
+
+class Distribution1D {
+public:
+    Distribution1D() = default;
+    explicit Distribution1D(const std::vector<double>& weights);
+    // Index whose CDF interval holds u, and its probability.
+    size_t Sample(float u, float& prob) const;
+    float Probability(size_t i) const { return prob_[i]; }
+    size_t size() const { return prob_.size(); }
+    double total() const { return total_; }
+
+private:
+    std::vector<double> cdf_;
+    std::vector<float> prob_;
+    double total_ = 0;
+};
+
+class LightSet {
+public:
+    LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points);
+
+    bool empty() const { return dist_.size() == 0; }
+    LightSample Sample(const Vec3& ref, float u_select, float u1, float u2) const;
+    // Solid-angle pdf that Sample picks the light point `p` on primitive `prim` of emissive
+    // shape `shape` from `ref` (for MIS of BSDF-sampled hits on emitters).
+    float PdfW(int shape, uint32_t prim, const Vec3& ref, const Vec3& p, const Vec3& n) const;
+
+private:
+    struct Element {
+        int shape = -1;       // -1: point light `prim`
+        uint32_t prim = 0;
+        float area = 0;
+    };
+    const std::vector<Shape>& shapes_;
+    const std::vector<PointLight>& points_;
+    std::vector<Element> elements_;
+    std::vector<size_t> first_element_;  // per shape: index of its first element
+    Distribution1D dist_;
+};
+
+// Radiance leaving an emissive surface at a point with unit normal n towards direction w.
+inline Color EmittedRadiance(const Shape& s, const Vec3& n, const Vec3& w) {
+    return Dot(n, w) > 0 ? s.radiance : Color(0.0f);
+}
+
+}  // namespace lumenfarm

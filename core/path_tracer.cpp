@@ -1,0 +1,119 @@
+#include "core/path_tracer.h"
+
+#include <cassert>
+
+#include "core/bsdf.h"
+#include "core/rng.h"
+
+namespace lumenfarm {
+
+namespace {
+inline float PowerHeuristic(float a, float b) {
+    const float a2 = a * a, b2 = b * b;
+    return a2 + b2 > 0 ? a2 / (a2 + b2) : 0;
+}
+}  // namespace
+
+Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
+    const RenderSettings& st = ctx_.settings;
+    const uint64_t pixel = uint64_t(y) * uint64_t(st.width) + uint64_t(x);
+    Sampler sampler(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
+
+    // Box filter: one uniformly jittered position in the pixel.
+    const float jx = sampler.Get1D(), jy = sampler.Get1D();
+    Ray ray = ctx_.camera.GenerateRay(float(x) + jx, float(y) + jy);
+
+    Color L(0.0f), beta(1.0f);
+    bool specular = true;  // the camera "vertex" counts as delta: no MIS for seen emitters
+    float prev_pdfW = 0;
+    Vec3 prev_p = ray.o;
+
+    for (int depth = 1;; ++depth) {  // depth = segments of the path so far
+        const SurfaceHit hit = ctx_.accel.Intersect(ray);
+        ++rays;
+        if (!hit.valid()) break;
+        const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
+        const Vec3 wo = -ray.d;
+
+        // Emission found by the BSDF direction, weighted against next-event estimation.
+        if (shape.emissive()) {
+            const Color Le = EmittedRadiance(shape, hit.ng, wo);
+            if (!IsBlack(Le)) {
+                float w = 1;
+                if (!specular) {
+                    const float pdf_light =
+                        ctx_.lights.PdfW(hit.shape, hit.prim, prev_p, hit.p, hit.ng);
+                    w = PowerHeuristic(prev_pdfW, pdf_light);
+                }
+                L += beta * Le * w;
+            }
+        }
+        if (depth >= st.max_depth) break;
+
+        const Material& m = ctx_.scene.materials[size_t(shape.material)];
+        const Frame frame(hit.ng);
+        const Vec3 wo_local = frame.ToLocal(wo);
+        // A fixed number of dimensions per vertex keeps streams aligned across paths.
+        const float u_light = sampler.Get1D(), u_l1 = sampler.Get1D(), u_l2 = sampler.Get1D();
+        const float u_lobe = sampler.Get1D(), u_b1 = sampler.Get1D(), u_b2 = sampler.Get1D();
+        const float u_rr = sampler.Get1D();
+
+        // Next-event estimation: one point on one light, a shadow ray to it.
+        if (!m.IsDelta() && !ctx_.lights.empty()) {
+            const LightSample ls = ctx_.lights.Sample(hit.p, u_light, u_l1, u_l2);
+            if (ls.valid()) {
+                const Vec3 wi_local = frame.ToLocal(ls.wi);
+                const Color f = EvalBSDF(m, wo_local, wi_local);
+                if (!IsBlack(f)) {
+                    const Ray shadow =
+                        SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
+                    ++rays;
+                    if (!ctx_.accel.Occluded(shadow)) {
+                        const float w =
+                            ls.delta ? 1 : PowerHeuristic(ls.pdfW, PdfBSDF(m, wo_local, wi_local));
+                        L += beta * f * ls.Le * (std::fabs(wi_local.z) * w / ls.pdfW);
+                    }
+                }
+            }
+        }
+
+        // Continue the path in a BSDF-sampled direction.
+        const BSDFSample bs =
+            SampleBSDF(m, wo_local, u_lobe, u_b1, u_b2, TransportMode::kRadiance);
+        if (!bs.valid() || IsBlack(bs.weight)) break;
+        const Vec3 wi = frame.ToWorld(bs.wi);
+        beta *= bs.weight;
+        specular = bs.delta;
+        prev_pdfW = bs.pdfW;
+        prev_p = hit.p;
+
+        if (depth >= st.rr_depth) {
+            const float q = std::min(MaxComponent(beta), 0.95f);
+            if (u_rr >= q) break;
+            beta /= q;
+        }
+        ray = SpawnRay(hit, wi);
+    }
+    return L;
+}
+
+void PathTracer::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) {
+    const RenderSettings& st = ctx_.settings;
+    assert(film.width() == st.width && film.height() == st.height);
+    ForEachTile(st.width, st.height, st.tile_size, arena, [&](int x0, int y0, int x1, int y1) {
+        uint64_t rays = 0, invalid = 0;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                const Color L = Li(iteration, x, y, rays);
+                // A non-finite estimate is a bug; it must never poison the sum.
+                if (IsFinite(L)) film.Add(x, y, L);
+                else ++invalid;
+            }
+        stats_.rays += rays;
+        stats_.samples += uint64_t(x1 - x0) * uint64_t(y1 - y0);
+        if (invalid) stats_.invalid_samples += invalid;
+    });
+    film.AddIterations(1);
+}
+
+}  // namespace lumenfarm

@@ -1,0 +1,417 @@
+// The scene loader: scenes/FORMAT.md's JSON into a Scene, strictly. Each JSON object is read
+// through a Reader that knows its path ("shapes[2].emitter") and the keys it may hold; every
+// value is checked (type, range, finiteness) where it is read, so a message can always name
+// the file and the field.
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <initializer_list>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "core/scene.h"
+
+namespace lumenfarm {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+class Reader {
+public:
+    Reader(const json& j, std::string origin, std::string where,
+           std::initializer_list<const char*> allowed)
+        : j_(j), origin_(std::move(origin)), where_(std::move(where)) {
+        if (!j_.is_object()) Fail("expected an object");
+        std::set<std::string> ok(allowed.begin(), allowed.end());
+        for (auto it = j_.begin(); it != j_.end(); ++it)
+            if (!ok.count(it.key())) Fail(it.key(), "unknown key");
+    }
+
+    [[noreturn]] void Fail(const std::string& what) const {
+        throw SceneError(origin_ + ": " + (where_.empty() ? "(top level)" : where_) + ": " +
+                         what);
+    }
+    [[noreturn]] void Fail(const std::string& key, const std::string& what) const {
+        throw SceneError(origin_ + ": " + Path(key) + ": " + what);
+    }
+    std::string Path(const std::string& key) const {
+        return where_.empty() ? key : where_ + "." + key;
+    }
+    bool Has(const char* key) const { return j_.contains(key); }
+    const json& Raw(const char* key) const {
+        if (!Has(key)) Fail(key, "missing");
+        return j_.at(key);
+    }
+
+    float Number(const char* key, float lo, float hi) const {
+        const json& v = Raw(key);
+        if (!v.is_number()) Fail(key, "expected a number");
+        const double d = v.get<double>();
+        if (!std::isfinite(d)) Fail(key, "not finite");
+        if (d < lo || d > hi)
+            Fail(key, "value " + Fmt(d) + " outside [" + Fmt(lo) + ", " + Fmt(hi) + "]");
+        return float(d);
+    }
+    float Number(const char* key, float lo, float hi, float dflt) const {
+        return Has(key) ? Number(key, lo, hi) : dflt;
+    }
+    int Integer(const char* key, int lo, int hi) const {
+        const json& v = Raw(key);
+        if (!v.is_number_integer()) Fail(key, "expected an integer");
+        const long long d = v.get<long long>();
+        if (d < lo || d > hi)
+            Fail(key, "value " + std::to_string(d) + " outside [" + std::to_string(lo) + ", " +
+                          std::to_string(hi) + "]");
+        return int(d);
+    }
+    bool Bool(const char* key, bool dflt) const {
+        if (!Has(key)) return dflt;
+        if (!Raw(key).is_boolean()) Fail(key, "expected true or false");
+        return Raw(key).get<bool>();
+    }
+    std::string String(const char* key) const {
+        if (!Raw(key).is_string()) Fail(key, "expected a string");
+        return Raw(key).get<std::string>();
+    }
+    std::vector<double> Array(const char* key, size_t n) const {
+        const json& v = Raw(key);
+        if (!v.is_array() || v.size() != n)
+            Fail(key, "expected an array of " + std::to_string(n) + " numbers");
+        std::vector<double> out;
+        for (size_t i = 0; i < n; ++i) {
+            if (!v[i].is_number()) Fail(key, "element " + std::to_string(i) + " is not a number");
+            const double d = v[i].get<double>();
+            if (!std::isfinite(d)) Fail(key, "element " + std::to_string(i) + " is not finite");
+            out.push_back(d);
+        }
+        return out;
+    }
+    Vec3 Vector(const char* key) const {
+        const auto a = Array(key, 3);
+        return {float(a[0]), float(a[1]), float(a[2])};
+    }
+    Color RGB(const char* key, float lo, float hi) const {
+        const Vec3 c = Vector(key);
+        for (int i = 0; i < 3; ++i)
+            if (c[i] < lo || c[i] > hi)
+                Fail(key, "component " + std::to_string(i) + " = " + Fmt(c[i]) + " outside [" +
+                              Fmt(lo) + ", " + Fmt(hi) + "]");
+        return c;
+    }
+    Transform Matrix(const char* key) const {
+        Transform t;
+        if (!Has(key)) return t;
+        const auto a = Array(key, 16);
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) t.m[r][c] = a[size_t(4 * r + c)];
+        if (t.m[3][0] != 0 || t.m[3][1] != 0 || t.m[3][2] != 0 || t.m[3][3] != 1)
+            Fail(key, "the last row must be 0 0 0 1 (affine transforms only)");
+        if (std::fabs(t.Determinant3()) < 1e-30) Fail(key, "singular (zero volume) transform");
+        return t;
+    }
+    const std::string& origin() const { return origin_; }
+
+private:
+    static std::string Fmt(double d) {
+        std::ostringstream s;
+        s << d;
+        return s.str();
+    }
+    const json& j_;
+    std::string origin_, where_;
+};
+
+constexpr float kBig = 1e30f;
+
+Material ParseMaterial(const json& j, const std::string& origin, const std::string& where) {
+    Material m;
+    const Reader probe(j, origin, where,
+                       {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance",
+                        "int_ior", "ext_ior"});
+    const std::string type = probe.String("type");
+    if (type == "diffuse") {
+        const Reader r(j, origin, where, {"type", "reflectance", "twosided"});
+        m.type = Material::Type::kDiffuse;
+        m.reflectance = r.RGB("reflectance", 0, 1);
+        m.twosided = r.Bool("twosided", false);
+    } else if (type == "conductor") {
+        const Reader r(j, origin, where, {"type", "eta", "k", "specular_reflectance", "twosided"});
+        m.type = Material::Type::kConductor;
+        if (r.Has("eta") != r.Has("k")) r.Fail("conductor needs both eta and k, or neither");
+        if (r.Has("eta")) {
+            m.eta = r.RGB("eta", 1e-4f, 100);
+            m.k = r.RGB("k", 0, 100);
+        }
+        if (r.Has("specular_reflectance"))
+            m.specular_reflectance = r.RGB("specular_reflectance", 0, 1);
+        m.twosided = r.Bool("twosided", false);
+    } else if (type == "dielectric") {
+        const Reader r(j, origin, where, {"type", "int_ior", "ext_ior"});
+        m.type = Material::Type::kDielectric;
+        m.int_ior = r.Number("int_ior", 1e-3f, 100, m.int_ior);
+        m.ext_ior = r.Number("ext_ior", 1e-3f, 100, m.ext_ior);
+        if (m.int_ior == m.ext_ior) r.Fail("int_ior equals ext_ior: the interface is invisible");
+    } else {
+        probe.Fail("type", "unknown material type '" + type +
+                               "' (expected diffuse, conductor or dielectric)");
+    }
+    return m;
+}
+
+// Appends a transformed unit primitive (Mitsuba's rectangle or cube) to a mesh, with winding
+// that makes the face normal equal the transformed local normal.
+void AddQuad(TriangleMesh& mesh, const Transform& t, const Vec3 corners[4]) {
+    const uint32_t base = uint32_t(mesh.positions.size());
+    for (int i = 0; i < 4; ++i) mesh.positions.push_back(t.Point(corners[i]));
+    const bool flip = t.Determinant3() < 0;  // a reflection reverses the winding
+    const uint32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    for (int i = 0; i < 6; i += 3) {
+        mesh.indices.push_back(base + tri[i]);
+        mesh.indices.push_back(base + (flip ? tri[i + 2] : tri[i + 1]));
+        mesh.indices.push_back(base + (flip ? tri[i + 1] : tri[i + 2]));
+    }
+}
+
+TriangleMesh MakeRectangle(const Transform& t) {
+    TriangleMesh mesh;
+    const Vec3 c[4] = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};  // CCW seen from +z
+    AddQuad(mesh, t, c);
+    return mesh;
+}
+
+TriangleMesh MakeCube(const Transform& t) {
+    TriangleMesh mesh;
+    // Each face's corners counter-clockwise seen from outside.
+    const Vec3 faces[6][4] = {
+        {{-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}},      // +z
+        {{-1, -1, -1}, {-1, 1, -1}, {1, 1, -1}, {1, -1, -1}},  // -z
+        {{1, -1, -1}, {1, 1, -1}, {1, 1, 1}, {1, -1, 1}},      // +x
+        {{-1, -1, -1}, {-1, -1, 1}, {-1, 1, 1}, {-1, 1, -1}},  // -x
+        {{-1, 1, -1}, {-1, 1, 1}, {1, 1, 1}, {1, 1, -1}},      // +y
+        {{-1, -1, -1}, {1, -1, -1}, {1, -1, 1}, {-1, -1, 1}},  // -y
+    };
+    for (const auto& f : faces) AddQuad(mesh, t, f);
+    return mesh;
+}
+
+std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
+                         const std::string& assets_path, const Reader& r) {
+    std::vector<fs::path> tried;
+    const fs::path rel(file);
+    if (rel.is_absolute()) {
+        if (fs::exists(rel)) return rel.string();
+        tried.push_back(rel);
+    } else {
+        tried.push_back(scene_dir / rel);
+        std::string roots = assets_path;
+        if (roots.empty())
+            if (const char* env = std::getenv("LUMENFARM_ASSETS")) roots = env;
+        std::stringstream ss(roots);
+        std::string root;
+        while (std::getline(ss, root, ':'))
+            if (!root.empty()) tried.push_back(fs::path(root) / rel);
+        for (const auto& p : tried)
+            if (fs::exists(p)) return p.string();
+    }
+    std::string msg = "file '" + file + "' not found (tried";
+    for (const auto& p : tried) msg += " " + p.string();
+    r.Fail("file", msg + "; set LUMENFARM_ASSETS to the assets root)");
+}
+
+// Drops zero-area triangles (they cannot be hit and have no emission area) and checks that
+// something remains.
+void CleanMesh(TriangleMesh& mesh, const Reader& r) {
+    std::vector<uint32_t> kept;
+    kept.reserve(mesh.indices.size());
+    size_t dropped = 0;
+    for (size_t t = 0; t < mesh.triangle_count(); ++t) {
+        const Vec3& p0 = mesh.positions[mesh.indices[3 * t]];
+        const Vec3& p1 = mesh.positions[mesh.indices[3 * t + 1]];
+        const Vec3& p2 = mesh.positions[mesh.indices[3 * t + 2]];
+        const Vec3 c = Cross(p1 - p0, p2 - p0);
+        if (!IsFinite(p0) || !IsFinite(p1) || !IsFinite(p2))
+            r.Fail("triangle " + std::to_string(t) + " has non-finite vertices");
+        if (!(LengthSquared(c) > 0) || !std::isfinite(LengthSquared(c))) {
+            ++dropped;
+            continue;
+        }
+        kept.insert(kept.end(), &mesh.indices[3 * t], &mesh.indices[3 * t] + 3);
+    }
+    if (kept.empty()) r.Fail("every triangle is degenerate (zero area)");
+    if (dropped)
+        spdlog::warn("{}: dropped {} zero-area triangle(s) of {}", r.origin(), dropped,
+                     mesh.triangle_count());
+    mesh.indices.swap(kept);
+}
+
+}  // namespace
+
+Bounds3 Scene::bounds() const {
+    Bounds3 b;
+    for (const Shape& s : shapes) b.Extend(s.bounds());
+    for (const PointLight& l : point_lights) b.Extend(l.position);
+    return b;
+}
+
+size_t Scene::triangle_count() const {
+    size_t n = 0;
+    for (const Shape& s : shapes) n += s.kind == Shape::Kind::kMesh ? s.mesh.triangle_count() : 0;
+    return n;
+}
+
+Scene ParseScene(const std::string& text, const std::string& origin,
+                 const std::string& assets_path) {
+    json root;
+    try {
+        root = json::parse(text);
+    } catch (const json::parse_error& e) {
+        // Turn the byte offset into a line and column.
+        size_t line = 1, col = 1;
+        for (size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
+            if (text[i] == '\n') { ++line; col = 1; } else { ++col; }
+        }
+        throw SceneError(origin + ":" + std::to_string(line) + ":" + std::to_string(col) +
+                         ": invalid JSON (" + e.what() + ")");
+    }
+    const Reader top(root, origin, "", {"format", "camera", "materials", "shapes", "lights"});
+    if (top.Has("format") && top.String("format") != "lumenfarm-scene-1")
+        top.Fail("format", "unsupported format '" + top.String("format") +
+                               "' (expected lumenfarm-scene-1)");
+    const fs::path scene_dir = fs::path(origin).parent_path();
+    Scene scene;
+    scene.path = origin;
+
+    // Camera.
+    {
+        const Reader c(top.Raw("camera"), origin, "camera",
+                       {"type", "eye", "target", "up", "fov", "fov_axis", "width", "height"});
+        if (c.String("type") != "perspective")
+            c.Fail("type", "unknown camera type '" + c.String("type") + "' (expected perspective)");
+        CameraDesc& cam = scene.camera;
+        cam.eye = c.Vector("eye");
+        cam.target = c.Vector("target");
+        cam.up = c.Vector("up");
+        cam.fov_degrees = c.Number("fov", 1e-3f, 179.999f);
+        if (c.Has("fov_axis")) {
+            try {
+                cam.fov_axis = ParseFovAxis(c.String("fov_axis"));
+            } catch (const std::invalid_argument& e) {
+                c.Fail("fov_axis", e.what());
+            }
+        }
+        cam.width = c.Integer("width", 1, 1 << 15);
+        cam.height = c.Integer("height", 1, 1 << 15);
+        const Vec3 dir = cam.target - cam.eye;
+        if (!(Length(dir) > 0)) c.Fail("target", "equals eye: no view direction");
+        if (!(Length(Cross(dir, cam.up)) > 1e-6f * Length(dir) * Length(cam.up)))
+            c.Fail("up", "is zero or parallel to the view direction");
+    }
+
+    // Materials.
+    std::map<std::string, int> material_index;
+    {
+        const json& mats = top.Raw("materials");
+        if (!mats.is_object()) top.Fail("materials", "expected an object of named materials");
+        for (auto it = mats.begin(); it != mats.end(); ++it) {
+            material_index[it.key()] = int(scene.materials.size());
+            scene.materials.push_back(ParseMaterial(it.value(), origin, "materials." + it.key()));
+            scene.material_names.push_back(it.key());
+        }
+    }
+
+    // Shapes.
+    const json& shapes = top.Raw("shapes");
+    if (!shapes.is_array() || shapes.empty())
+        top.Fail("shapes", "expected a non-empty array of shapes");
+    for (size_t i = 0; i < shapes.size(); ++i) {
+        const std::string where = "shapes[" + std::to_string(i) + "]";
+        const Reader r(shapes[i], origin, where,
+                       {"type", "transform", "material", "emitter", "file", "center", "radius",
+                        "flip_normals"});
+        Shape s;
+        s.name = where;
+        const std::string type = r.String("type");
+        if (type == "rectangle" || type == "cube" || type == "obj") {
+            const Reader k(shapes[i], origin, where,
+                           type == "obj" ? std::initializer_list<const char*>{"type", "transform",
+                                                                              "material",
+                                                                              "emitter", "file"}
+                                         : std::initializer_list<const char*>{
+                                               "type", "transform", "material", "emitter"});
+            const Transform t = k.Matrix("transform");
+            if (type == "rectangle") s.mesh = MakeRectangle(t);
+            else if (type == "cube") s.mesh = MakeCube(t);
+            else {
+                const std::string file = ResolveAsset(k.String("file"), scene_dir, assets_path, k);
+                s.name += " (" + k.String("file") + ")";
+                try {
+                    s.mesh = LoadOBJ(file);
+                } catch (const SceneError& e) {
+                    k.Fail("file", e.what());  // names the scene, the shape and the OBJ line
+                }
+                for (Vec3& p : s.mesh.positions) p = t.Point(p);
+                if (t.Determinant3() < 0)  // keep front faces front under a reflection
+                    for (size_t f = 0; f < s.mesh.indices.size(); f += 3)
+                        std::swap(s.mesh.indices[f + 1], s.mesh.indices[f + 2]);
+            }
+            CleanMesh(s.mesh, Reader(shapes[i], origin, where,
+                                     {"type", "transform", "material", "emitter", "file"}));
+        } else if (type == "sphere") {
+            const Reader k(shapes[i], origin, where,
+                           {"type", "center", "radius", "flip_normals", "material", "emitter"});
+            s.kind = Shape::Kind::kSphere;
+            s.center = k.Vector("center");
+            s.radius = k.Number("radius", 0, kBig);
+            if (!(s.radius > 0)) k.Fail("radius", "must be positive");
+            s.flip_normals = k.Bool("flip_normals", false);
+        } else {
+            r.Fail("type", "unknown shape type '" + type +
+                               "' (expected rectangle, cube, sphere or obj)");
+        }
+        const std::string mat = r.String("material");
+        auto mi = material_index.find(mat);
+        if (mi == material_index.end()) r.Fail("material", "no material named '" + mat + "'");
+        s.material = mi->second;
+        if (r.Has("emitter")) {
+            const Reader e(r.Raw("emitter"), origin, where + ".emitter", {"type", "radiance"});
+            if (e.String("type") != "area")
+                e.Fail("type", "unknown emitter type '" + e.String("type") + "' (expected area)");
+            s.radiance = e.RGB("radiance", 0, kBig);
+        }
+        scene.shapes.push_back(std::move(s));
+    }
+
+    // Lights.
+    if (top.Has("lights")) {
+        const json& lights = top.Raw("lights");
+        if (!lights.is_array()) top.Fail("lights", "expected an array");
+        for (size_t i = 0; i < lights.size(); ++i) {
+            const Reader r(lights[i], origin, "lights[" + std::to_string(i) + "]",
+                           {"type", "position", "intensity"});
+            if (r.String("type") != "point")
+                r.Fail("type", "unknown light type '" + r.String("type") + "' (expected point)");
+            scene.point_lights.push_back({r.Vector("position"), r.RGB("intensity", 0, kBig)});
+        }
+    }
+    bool any_light = !scene.point_lights.empty();
+    for (const Shape& s : scene.shapes) any_light |= s.emissive();
+    if (!any_light) top.Fail("the scene has no emitter (no emissive shape and no light)");
+    return scene;
+}
+
+Scene LoadScene(const std::string& path, const std::string& assets_path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw SceneError(path + ": cannot open scene file");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ParseScene(ss.str(), path, assets_path);
+}
+
+}  // namespace lumenfarm

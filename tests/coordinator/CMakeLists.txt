@@ -1,0 +1,7 @@
+add_executable(test_coordinator main.cpp test_local_render.cpp)
+target_link_libraries(test_coordinator PRIVATE lumenfarm::local Catch2::Catch2
+  lumenfarm::warnings lumenfarm::sanitizers)
+target_compile_definitions(test_coordinator PRIVATE
+  LUMENFARM_TEST_SCENES="${PROJECT_SOURCE_DIR}/tests/scenes"
+  LUMENFARM_BIN="$<TARGET_FILE:lumenfarm>")
+catch_discover_tests(test_coordinator PROPERTIES TIMEOUT 300)
