@@ -12,11 +12,6 @@ namespace lumenfarm {
 
 namespace {
 
-constexpr float kMachineEpsilon = 0x1.0p-24f;
-constexpr float Gamma(int n) { return (n * kMachineEpsilon) / (1 - n * kMachineEpsilon); }
-
-float NextFloatUp(float v) { return std::nextafter(v, kInfinity); }
-float NextFloatDown(float v) { return std::nextafter(v, -kInfinity); }
 
 void ThrowOnEmbreeError(RTCDevice device, const char* what) {
     const RTCError err = rtcGetDeviceError(device);
@@ -107,37 +102,6 @@ struct Accel::Impl {
     RTCScene scene = nullptr;
     std::vector<SphereData> spheres;  // stable storage for user geometry
 };
-
-Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& w) {
-    const float d = Dot(Abs(ng), p_error);
-    Vec3 offset = ng * d;
-    if (Dot(w, ng) < 0) offset = -offset;
-    Vec3 po = p + offset;
-    // Round away from p so that the rounding of the addition cannot undo the offset.
-    for (int i = 0; i < 3; ++i) {
-        if (offset[i] > 0) po[i] = NextFloatUp(po[i]);
-        else if (offset[i] < 0) po[i] = NextFloatDown(po[i]);
-    }
-    return po;
-}
-
-Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
-    Ray r;
-    r.o = OffsetRayOrigin(from.p, from.p_error, from.ng, d);
-    r.d = d;
-    return r;
-}
-
-Ray SpawnRayTo(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& q,
-               const Vec3& q_error, const Vec3& q_ng) {
-    Ray r;
-    r.o = OffsetRayOrigin(p, p_error, ng, q - p);
-    const Vec3 qo = OffsetRayOrigin(q, q_error, q_ng, r.o - q);
-    r.d = qo - r.o;
-    r.tmin = 0;
-    r.tmax = 1 - 1e-4f;  // the segment is [o, qo]; stop short of the far surface
-    return r;
-}
 
 Accel::Accel(const std::vector<Shape>& shapes) : impl_(std::make_unique<Impl>()), shapes_(shapes) {
     impl_->device = rtcNewDevice("verbose=0");

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <vector>
 
@@ -29,15 +30,55 @@ struct SurfaceHit {
     bool valid() const { return shape >= 0; }
 };
 
-// Offset a point off a surface towards the side of direction w (pbrt-v4's OffsetRayOrigin).
-Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& w);
+constexpr float kMachineEpsilon = 0x1.0p-24f;
+// Bound on the relative error of n floating-point operations (pbrt-v4's gamma).
+constexpr float Gamma(int n) { return (n * kMachineEpsilon) / (1 - n * kMachineEpsilon); }
+
+// The neighbouring floats, by integer steps on the bit pattern (finite inputs).
+inline float NextFloatUp(float v) {
+    if (v == 0) v = 0;  // -0 -> +0
+    uint32_t b;
+    std::memcpy(&b, &v, 4);
+    b = v >= 0 ? b + 1 : b - 1;
+    std::memcpy(&v, &b, 4);
+    return v;
+}
+inline float NextFloatDown(float v) { return -NextFloatUp(-v); }
+
+// Offsets a point off a surface towards the side of direction w (pbrt-v4's
+// OffsetRayOrigin): along the normal by the error bound, then rounded away from the surface.
+inline Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& w) {
+    const float d = Dot(Abs(ng), p_error);
+    Vec3 offset = ng * d;
+    if (Dot(w, ng) < 0) offset = -offset;
+    Vec3 po = p + offset;
+    for (int i = 0; i < 3; ++i) {
+        if (offset[i] > 0) po[i] = NextFloatUp(po[i]);
+        else if (offset[i] < 0) po[i] = NextFloatDown(po[i]);
+    }
+    return po;
+}
 
 // A ray leaving surface point `from` in direction d.
-Ray SpawnRay(const SurfaceHit& from, const Vec3& d);
-// A shadow ray between two surface points (or a point light when to.p_error is zero),
-// each end offset off its surface; tmax stops just short of the far end.
-Ray SpawnRayTo(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& q,
-               const Vec3& q_error, const Vec3& q_ng);
+inline Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
+    Ray r;
+    r.o = OffsetRayOrigin(from.p, from.p_error, from.ng, d);
+    r.d = d;
+    return r;
+}
+
+// A shadow ray between two surface points (or a point light, whose error and normal are
+// zero), each end offset off its surface; the segment is [o, o + d] and tmax stops just
+// short of the far end.
+inline Ray SpawnRayTo(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& q,
+                      const Vec3& q_error, const Vec3& q_ng) {
+    Ray r;
+    r.o = OffsetRayOrigin(p, p_error, ng, q - p);
+    const Vec3 qo = OffsetRayOrigin(q, q_error, q_ng, r.o - q);
+    r.d = qo - r.o;
+    r.tmax = 1 - 1e-4f;
+    return r;
+}
 
 class Accel {
 public:

@@ -83,12 +83,12 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
         const float su = std::sqrt(u1);
         const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
         ls.p = p0 * b0 + p1 * b1 + p2 * b2;
-        ls.p_error = (Abs(p0 * b0) + Abs(p1 * b1) + Abs(p2 * b2)) * (8 * 0x1.0p-24f);
+        ls.p_error = (Abs(p0 * b0) + Abs(p1 * b1) + Abs(p2 * b2)) * Gamma(7);
         ls.n = Normalize(Cross(p1 - p0, p2 - p0));
     } else {
         const Vec3 n = SampleUniformSphere(u1, u2);
         ls.p = s.center + n * s.radius;
-        ls.p_error = (Abs(s.center) + Abs(n * s.radius)) * (6 * 0x1.0p-24f);
+        ls.p_error = (Abs(s.center) + Abs(n * s.radius)) * Gamma(5);
         ls.n = s.flip_normals ? -n : n;
     }
     const Vec3 d = ls.p - ref;

@@ -31,6 +31,7 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
     for (int depth = 1;; ++depth) {  // depth = segments of the path so far
         const SurfaceHit hit = ctx_.accel.Intersect(ray);
         ++rays;
+        if (recorder_) recorder_(recorder_user_, ray, false);
         if (!hit.valid()) break;
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
         const Vec3 wo = -ray.d;
@@ -68,6 +69,7 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
                     const Ray shadow =
                         SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
                     ++rays;
+                    if (recorder_) recorder_(recorder_user_, shadow, true);
                     if (!ctx_.accel.Occluded(shadow)) {
                         const float w =
                             ls.delta ? 1 : PowerHeuristic(ls.pdfW, PdfBSDF(m, wo_local, wi_local));

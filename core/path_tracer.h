@@ -27,8 +27,15 @@ public:
     // One camera path's estimate for pixel (x, y) of an iteration; `rays` counts queries.
     Color Li(uint64_t iteration, int x, int y, uint64_t& rays) const;
 
+    // For benchmarks: called with every ray the tracer casts (shadow = an occlusion query).
+    // Not thread-safe; use with one thread. Off (null) by default.
+    using RayRecorder = void (*)(void* user, const Ray& ray, bool shadow);
+    void set_ray_recorder(RayRecorder fn, void* user) { recorder_ = fn; recorder_user_ = user; }
+
 private:
     const RenderContext& ctx_;
+    RayRecorder recorder_ = nullptr;
+    void* recorder_user_ = nullptr;
 };
 
 }  // namespace lumenfarm

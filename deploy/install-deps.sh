@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages lumenfarm builds and tests with (nothing else).
+# Skips apt entirely when everything is already there.
+set -euo pipefail
+PACKAGES=(
+  cmake ninja-build g++ pkg-config git
+  libembree-dev libtbb-dev libopenexr-dev libpng-dev
+  libzmq3-dev cppzmq-dev libprotobuf-dev protobuf-compiler libhwloc-dev
+  libspdlog-dev libfmt-dev nlohmann-json3-dev catch2
+  python3
+)
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+echo "install-deps: installing ${missing[*]}"
+$SUDO apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The whole test suite: install the packages, build with the ci preset (optimised, asserts
+# on, warnings are errors), run every Catch2 test through CTest and the Python tool tests.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash deploy/install-deps.sh
+# Real scenes live outside the repository; tests that need them find them here.
+if [ -z "${LUMENFARM_ASSETS:-}" ] && [ -d ../shared/scenes ]; then
+  export LUMENFARM_ASSETS="$(cd ../shared/scenes && pwd)"
+fi
+cmake --preset ci > /dev/null
+cmake --build --preset ci
+for t in tests/tools/test_*.py; do
+  [ -e "$t" ] || continue
+  echo "== $t"
+  python3 "$t"
+done
+ctest --preset ci -j "$(nproc)"
