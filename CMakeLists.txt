@@ -43,6 +43,8 @@ endif()
 add_library(lumenfarm::sanitizers ALIAS lumenfarm_sanitizers)
 
 add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(worker)
 add_subdirectory(coordinator)
 
 if(LUMENFARM_BUILD_TESTS)

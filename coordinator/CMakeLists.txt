@@ -1,9 +1,16 @@
-# lumenfarm::local — the in-process render loop; the `lumenfarm` command.
+# lumenfarm::local — the in-process render loop.
 add_library(lumenfarm_local local_render.cpp)
 add_library(lumenfarm::local ALIAS lumenfarm_local)
 target_link_libraries(lumenfarm_local
   PUBLIC lumenfarm::core
   PUBLIC nlohmann_json::nlohmann_json
+  PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
+
+# lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
+add_library(lumenfarm_scheduler scheduler.cpp report.cpp)
+add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
+target_link_libraries(lumenfarm_scheduler
+  PUBLIC lumenfarm::proto lumenfarm::local nlohmann_json::nlohmann_json
   PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 add_executable(lumenfarm main.cpp)

@@ -1,0 +1,93 @@
+#include "coordinator/report.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include "coordinator/local_render.h"
+#include "core/image_io.h"
+#include "proto/content_hash.h"
+
+namespace lumenfarm {
+
+nlohmann::json JobReport(const JobOutcome& o) {
+    const RenderSettings& st = o.plan.job.settings;
+    nlohmann::json r;
+    r["scene"] = o.plan.job.scene_path;
+    r["scene_hash"] = HashHex(o.plan.job.scene_hash);
+    uint32_t threads = 0;
+    for (const WorkerStats& w : o.workers) threads += w.device.threads;
+    r["settings"] = {{"algorithm", AlgorithmName(st.algorithm)},
+                     {"width", st.width},
+                     {"height", st.height},
+                     {"seed", st.seed},
+                     {"max_depth", st.max_depth},
+                     {"rr_depth", st.rr_depth},
+                     {"threads", threads},
+                     {"workers", o.workers.size()},
+                     {"iterations_requested", o.plan.iterations},
+                     {"time_budget_s", o.plan.time_budget_s}};
+    const double secs = o.seconds > 0 ? o.seconds : 1e-9;
+    double load = 0;
+    uint64_t rss = PeakRSSBytes();
+    for (const WorkerStats& w : o.workers) {
+        load = std::max(load, w.load_seconds);
+        rss = std::max(rss, w.peak_rss_bytes);
+    }
+    r["mode"] = "farm";
+    r["iterations"] = o.film.iterations();
+    r["interrupted"] = o.interrupted;
+    r["load_seconds"] = load;
+    r["wall_seconds"] = o.seconds;
+    r["iterations_per_second"] = double(o.film.iterations()) / secs;
+    r["rays"] = o.rays;
+    r["rays_per_second"] = double(o.rays) / secs;
+    r["samples"] = o.samples;
+    r["invalid_samples"] = o.invalid_samples;
+    r["peak_rss_bytes"] = rss;
+    r["coordinator_peak_rss_bytes"] = PeakRSSBytes();
+    r["flushes_dropped"] = o.flushes_dropped;
+    r["messages_dropped"] = o.messages_dropped;
+    r["iterations_requeued"] = o.iterations_requeued;
+    nlohmann::json ws = nlohmann::json::array();
+    for (const WorkerStats& w : o.workers) {
+        ws.push_back({{"name", w.name},
+                      {"pid", w.pid},
+                      {"build_version", w.build_version},
+                      {"host", w.device.host},
+                      {"device_cores", w.device.cores},
+                      {"numa_node", w.device.numa_node},
+                      {"threads", w.device.threads},
+                      {"iterations_done", w.iterations_done},
+                      {"iterations_per_second", double(w.iterations_done) / secs},
+                      {"iterations_lost_and_redone", w.iterations_lost},
+                      {"bytes_sent", w.bytes_received},
+                      {"flushes_accepted", w.flushes_accepted},
+                      {"flushes_dropped", w.flushes_dropped},
+                      {"rays", w.rays},
+                      {"render_seconds", w.render_seconds},
+                      {"load_seconds", w.load_seconds},
+                      {"peak_rss_bytes", w.peak_rss_bytes},
+                      {"refusal", w.refusal}});
+    }
+    r["workers"] = ws;
+    return r;
+}
+
+std::string WriteJobOutputs(const FixedFilm& film, nlohmann::json r, const std::string& out,
+                            const std::string& report) {
+    const Film f = film.ToFilm();
+    ImageRGB image{f.width(), f.height(), f.MeanRGB()};
+    WriteEXR(out, image);
+    const std::string png = std::filesystem::path(out).replace_extension(".png").string();
+    WritePNG(png, image);
+    const std::string path =
+        report.empty() ? std::filesystem::path(out).replace_extension(".json").string() : report;
+    r["outputs"] = {{"exr", out}, {"png", png}};
+    std::ofstream rf(path);
+    if (!rf) throw std::runtime_error(path + ": cannot write the report");
+    rf << r.dump(2) << "\n";
+    if (!rf) throw std::runtime_error(path + ": cannot write the report");
+    return path;
+}
+
+}  // namespace lumenfarm

@@ -1,0 +1,554 @@
+#include "coordinator/scheduler.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <nlohmann/json.hpp>
+
+#include "coordinator/report.h"
+#include "proto/codec.h"
+
+namespace lumenfarm {
+
+namespace {
+template <class... Fs>
+struct Overload : Fs... {
+    using Fs::operator()...;
+};
+template <class... Fs>
+Overload(Fs...) -> Overload<Fs...>;
+}  // namespace
+
+// The state of the running job: its queue of iteration indices, its leases and done set,
+// and the exact sum of every accepted flush.
+struct Scheduler::ActiveJob {
+    JobPlan plan;
+    FixedFilm film;
+    std::map<uint64_t, Lease> leases;  // iteration -> who holds it until when
+    std::set<uint64_t> requeued;       // handed out again before fresh ones
+    uint64_t next_fresh = 0, limit = 0;
+    std::vector<uint64_t> done_bits;
+    uint64_t done_count = 0;
+    bool started = false, stopping = false, interrupted = false;
+    double t_start = 0, drain_deadline = 0;
+    uint64_t flushes_dropped = 0, requeued_count = 0;
+    uint64_t rays = 0, samples = 0, invalid_samples = 0;
+    std::vector<WorkerStats> stats;
+    std::unordered_map<std::string, size_t> stats_by_name;
+
+    bool IsDone(uint64_t i) const {
+        return i / 64 < done_bits.size() && (done_bits[i / 64] >> (i % 64)) & 1;
+    }
+    void MarkDone(uint64_t i) {
+        if (i / 64 >= done_bits.size()) done_bits.resize(i / 64 + 1, 0);
+        done_bits[i / 64] |= uint64_t(1) << (i % 64);
+        ++done_count;
+    }
+    std::optional<uint64_t> Next() {
+        if (stopping) return std::nullopt;
+        if (!requeued.empty()) {
+            const uint64_t i = *requeued.begin();
+            requeued.erase(requeued.begin());
+            return i;
+        }
+        if (next_fresh < limit) return next_fresh++;
+        return std::nullopt;
+    }
+};
+
+Scheduler::Scheduler(SchedulerConfig config, Transport& out) : cfg_(config), out_(out) {}
+Scheduler::~Scheduler() = default;
+
+// --- sending ----------------------------------------------------------------------------
+
+void Scheduler::SendTo(const std::string& peer, msg::Body body, double now, std::string frame,
+                       bool has_frame) {
+    Packet p;
+    p.peer = peer;
+    p.header = codec::Encode(msg::Message{0, std::move(body)});
+    p.frame = std::move(frame);
+    p.has_frame = has_frame;
+    out_.Send(std::move(p));
+    if (auto it = peer_session_.find(peer); it != peer_session_.end())
+        sessions_[it->second].last_sent = now;
+    if (auto it = clients_.find(peer); it != clients_.end()) it->second = now;
+}
+
+void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code, const std::string& why,
+                       double now) {
+    SendTo(peer, msg::Refusal{code, why, job_ ? job_->plan.job.job_id : 0}, now);
+}
+
+// --- jobs -------------------------------------------------------------------------------
+
+void Scheduler::Submit(JobPlan plan, double now) {
+    if (plan.iterations > FixedFilm::kMaxIterations)
+        throw std::invalid_argument("more than 2^39 iterations");
+    if (plan.iterations == 0 && plan.time_budget_s <= 0)
+        throw std::invalid_argument("a job needs a stop rule");
+    plan.job.job_id = next_job_++;
+    plan.job.flush_interval_ms = uint32_t(std::max(1.0, cfg_.flush_interval_s * 1000));
+    plan.job.lease_ms = uint32_t(std::max(10.0, cfg_.lease_s * 1000));
+    if (!plan.client.empty()) clients_[plan.client] = now;
+    queue_.push_back(std::move(plan));
+    if (!job_) StartNext(now);
+}
+
+void Scheduler::StartNext(double now) {
+    if (queue_.empty()) return;
+    job_ = std::make_unique<ActiveJob>();
+    job_->plan = std::move(queue_.front());
+    queue_.erase(queue_.begin());
+    const auto& st = job_->plan.job.settings;
+    job_->film = FixedFilm(st.width, st.height);
+    job_->limit = job_->plan.iterations ? job_->plan.iterations : FixedFilm::kMaxIterations;
+    spdlog::info("job {}: {} ({}x{}, {}), {}", job_->plan.job.job_id,
+                 job_->plan.job.scene_path, st.width, st.height, AlgorithmName(st.algorithm),
+                 job_->plan.iterations
+                     ? std::to_string(job_->plan.iterations) + " iterations"
+                     : std::to_string(job_->plan.time_budget_s) + " s");
+    for (auto& [id, s] : sessions_) OfferJob(s, now);
+}
+
+void Scheduler::OfferJob(Session& s, double now) {
+    if (!job_ || job_->stopping || s.state != SessionState::kIdle) return;
+    StatsOf(s);
+    s.state = SessionState::kLoading;
+    SendTo(s.peer, job_->plan.job, now);
+}
+
+Scheduler::Session* Scheduler::SessionOf(const std::string& peer, uint64_t session_id) {
+    const auto it = peer_session_.find(peer);
+    if (it == peer_session_.end() || it->second != session_id) return nullptr;
+    return &sessions_.at(it->second);
+}
+
+WorkerStats& Scheduler::StatsOf(const Session& s) {
+    auto [it, fresh] = job_->stats_by_name.try_emplace(s.hello.worker_name, job_->stats.size());
+    if (fresh) {
+        WorkerStats w;
+        w.name = s.hello.worker_name;
+        job_->stats.push_back(w);
+    }
+    WorkerStats& w = job_->stats[it->second];
+    w.build_version = s.hello.build_version;
+    w.device = s.hello.device;
+    w.pid = s.hello.pid;
+    return w;
+}
+
+// Hands the session iterations until it holds `credits` unrendered ones.
+void Scheduler::Fill(Session& s, double now) {
+    if (!job_ || s.state != SessionState::kReady) return;
+    uint32_t unrendered = 0;
+    for (const uint64_t i : s.leases)
+        if (!job_->leases.at(i).rendered) ++unrendered;
+    msg::Assign a{job_->plan.job.job_id, {}};
+    while (unrendered < s.credits) {
+        const auto i = job_->Next();
+        if (!i) break;
+        job_->leases[*i] = Lease{s.id, now + cfg_.lease_s, false};
+        s.leases.insert(*i);
+        a.iterations.push_back(*i);
+        ++unrendered;
+    }
+    if (!a.iterations.empty()) SendTo(s.peer, std::move(a), now);
+}
+
+void Scheduler::Release(Session& s, uint64_t iteration, bool requeue) {
+    s.leases.erase(iteration);
+    job_->leases.erase(iteration);
+    if (requeue && !job_->IsDone(iteration)) {
+        job_->requeued.insert(iteration);
+        ++job_->requeued_count;
+        ++StatsOf(s).iterations_lost;
+    }
+}
+
+void Scheduler::EndSession(uint64_t id, const std::string& why, bool tell, double now) {
+    auto it = sessions_.find(id);
+    if (it == sessions_.end()) return;
+    Session& s = it->second;
+    spdlog::warn("worker {} (session {}): {}; {} lease(s) handed out again",
+                 s.hello.worker_name, id, why, s.leases.size());
+    if (job_) {
+        const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
+        for (const uint64_t i : held) Release(s, i, true);
+    }
+    if (tell) Refuse(s.peer, msg::RefusalCode::kSessionEnded, why, now);
+    peer_session_.erase(s.peer);
+    sessions_.erase(it);
+    if (job_) {
+        for (auto& [sid, other] : sessions_) Fill(other, now);
+        MaybeFinish(now);
+    }
+}
+
+void Scheduler::BeginStop(double now, bool interrupted) {
+    if (!job_ || job_->stopping) return;
+    job_->stopping = true;
+    job_->interrupted = interrupted;
+    job_->drain_deadline = now + cfg_.drain_timeout_s;
+    spdlog::info("job {}: {}; collecting the final flushes", job_->plan.job.job_id,
+                 interrupted ? "stop requested" : "time budget spent");
+    for (auto& [id, s] : sessions_) {
+        if (s.state == SessionState::kReady) {
+            s.state = SessionState::kDraining;
+            SendTo(s.peer, msg::Drain{job_->plan.job.job_id}, now);
+        } else if (s.state == SessionState::kLoading) {
+            s.state = SessionState::kOut;
+        }
+    }
+    MaybeFinish(now);
+}
+
+void Scheduler::RequestStop(double now) {
+    if (!job_) return;
+    if (job_->stopping) {
+        Finish(now, "");
+        return;
+    }
+    BeginStop(now, true);
+}
+
+void Scheduler::MaybeFinish(double now) {
+    if (!job_) return;
+    if (job_->plan.iterations && job_->done_count == job_->plan.iterations) {
+        Finish(now, "");
+        return;
+    }
+    if (job_->stopping) {
+        bool waiting = false;
+        for (const auto& [id, s] : sessions_)
+            if (s.state == SessionState::kDraining) waiting = true;
+        if (!waiting || now >= job_->drain_deadline) Finish(now, "");
+    }
+}
+
+void Scheduler::Finish(double now, const std::string& error) {
+    JobOutcome o;
+    o.plan = job_->plan;
+    o.film = std::move(job_->film);
+    o.interrupted = job_->interrupted;
+    o.error = error;
+    o.seconds = job_->started ? now - job_->t_start : 0;
+    o.rays = job_->rays;
+    o.samples = job_->samples;
+    o.invalid_samples = job_->invalid_samples;
+    o.flushes_dropped = job_->flushes_dropped;
+    o.messages_dropped = messages_dropped_;
+    o.iterations_requeued = job_->requeued_count;
+    o.workers = job_->stats;
+    const uint64_t job_id = job_->plan.job.job_id;
+    if (error.empty())
+        spdlog::info("job {}: {} iteration(s) summed in {:.2f} s", job_id, o.film.iterations(),
+                     o.seconds);
+    else
+        spdlog::error("job {} failed: {}", job_id, error);
+    for (auto& [id, s] : sessions_) {
+        if (s.state != SessionState::kIdle)
+            SendTo(s.peer, msg::JobEnd{job_id, cfg_.shutdown_workers}, now);
+        s.state = SessionState::kIdle;
+        s.leases.clear();
+    }
+    job_.reset();
+    if (!o.plan.client.empty()) {
+        msg::Result r;
+        r.job_id = job_id;
+        r.iterations = o.film.iterations();
+        r.width = uint32_t(o.plan.job.settings.width);
+        r.height = uint32_t(o.plan.job.settings.height);
+        r.interrupted = o.interrupted;
+        r.error = o.error;
+        if (error.empty()) {
+            r.report_json = JobReport(o).dump();
+            if (r.report_json.size() > codec::kMaxReportBytes) r.report_json = "{}";
+            const std::string_view fr = o.film.frame();
+            SendTo(o.plan.client, std::move(r), now, std::string(fr), true);
+        } else {
+            SendTo(o.plan.client, std::move(r), now);
+        }
+        clients_.erase(o.plan.client);
+    }
+    outcomes_.push_back(std::move(o));
+    StartNext(now);
+}
+
+std::optional<JobOutcome> Scheduler::TakeOutcome() {
+    if (outcomes_.empty()) return std::nullopt;
+    JobOutcome o = std::move(outcomes_.front());
+    outcomes_.erase(outcomes_.begin());
+    return o;
+}
+
+// --- receiving --------------------------------------------------------------------------
+
+void Scheduler::OnPacket(const Packet& p, double now) {
+    msg::Message m;
+    try {
+        m = codec::Decode(p.header);
+    } catch (const ProtocolError& e) {
+        ++messages_dropped_;
+        spdlog::warn("dropped a malformed message ({} bytes) from peer {}: {}", p.header.size(),
+                     p.peer.size(), e.what());
+        return;
+    }
+    const bool frame_expected =
+        std::holds_alternative<msg::Flush>(m.body) &&
+        !std::get<msg::Flush>(m.body).iterations.empty();
+    if (p.has_frame != frame_expected) {
+        ++messages_dropped_;
+        spdlog::warn("dropped a {} with {} pixel frame", msg::BodyName(m.body),
+                     p.has_frame ? "an unexpected" : "no");
+        return;
+    }
+
+    // Messages that need no session.
+    if (const auto* h = std::get_if<msg::Hello>(&m.body)) {
+        if (const auto it = peer_session_.find(p.peer); it != peer_session_.end())
+            EndSession(it->second, "said Hello again", false, now);
+        Session s;
+        s.id = next_session_++;
+        s.peer = p.peer;
+        s.hello = *h;
+        s.credits = std::min(cfg_.credits, h->max_credits);
+        s.last_heard = now;
+        const uint64_t id = s.id;
+        sessions_[id] = std::move(s);
+        peer_session_[p.peer] = id;
+        spdlog::info("worker {} (pid {}, {} thread(s), build {}) joined as session {}",
+                     h->worker_name, h->pid, h->device.threads, h->build_version, id);
+        SendTo(p.peer, msg::Welcome{id, uint32_t(cfg_.heartbeat_s * 1000), cfg_.liveness}, now);
+        OfferJob(sessions_[id], now);
+        return;
+    }
+    if (auto* sub = std::get_if<msg::Submit>(&m.body)) {
+        JobPlan plan{sub->job, sub->iterations, sub->time_budget_s, p.peer};
+        spdlog::info("job submitted by a client: {}", sub->job.scene_path);
+        Submit(std::move(plan), now);
+        return;
+    }
+    if (std::holds_alternative<msg::StatusRequest>(m.body)) {
+        SendTo(p.peer, msg::StatusReply{StatusJson(now)}, now);
+        return;
+    }
+
+    Session* s = SessionOf(p.peer, m.session);
+    if (!s) {
+        ++messages_dropped_;
+        if (std::holds_alternative<msg::Flush>(m.body)) {
+            spdlog::warn("dropped a late flush from an ended session {}", m.session);
+            if (job_) ++job_->flushes_dropped;
+        }
+        if (!std::holds_alternative<msg::Bye>(m.body) &&
+            !std::holds_alternative<msg::Refusal>(m.body))
+            Refuse(p.peer, msg::RefusalCode::kUnknownSession, "unknown session: say Hello",
+                   now);
+        return;
+    }
+    s->last_heard = now;
+    if (job_) StatsOf(*s).bytes_received += p.header.size() + p.frame.size();
+    const uint64_t current_job = job_ ? job_->plan.job.job_id : 0;
+
+    std::visit(
+        Overload{
+            [&](const msg::Heartbeat&) {},
+            [&](const msg::Bye&) { EndSession(s->id, "said Bye", false, now); },
+            [&](const msg::JobReady& r) {
+                if (!job_ || r.job_id != current_job || s->state != SessionState::kLoading)
+                    return;
+                s->state = SessionState::kReady;
+                StatsOf(*s).load_seconds = r.load_seconds;
+                if (!job_->started) {
+                    job_->started = true;
+                    job_->t_start = now;
+                }
+                Fill(*s, now);
+            },
+            [&](const msg::Refusal& r) {
+                if (!job_ || r.job_id != current_job) return;
+                StatsOf(*s).refusal = r.reason;
+                spdlog::warn("worker {} refused job {}: {}", s->hello.worker_name, r.job_id,
+                             r.reason);
+                const std::vector<uint64_t> held(s->leases.begin(), s->leases.end());
+                for (const uint64_t i : held) Release(*s, i, true);
+                s->state = SessionState::kOut;
+                if (r.code == msg::RefusalCode::kBadJob) Finish(now, r.reason);
+                else {
+                    for (auto& [sid, other] : sessions_) Fill(other, now);
+                    MaybeFinish(now);
+                }
+            },
+            [&](const msg::Rendered& r) {
+                if (!job_ || r.job_id != current_job) return;
+                const auto it = job_->leases.find(r.iteration);
+                if (it == job_->leases.end() || it->second.session != s->id) return;
+                it->second.rendered = true;
+                it->second.deadline = now + cfg_.lease_s;
+                Fill(*s, now);
+            },
+            [&](const msg::Flush& f) {
+                if (!job_ || f.job_id != current_job) {
+                    ++messages_dropped_;
+                    spdlog::warn("dropped a flush for job {} (running: {})", f.job_id,
+                                 current_job);
+                    SendTo(p.peer, msg::FlushAck{f.job_id, false}, now);
+                    return;
+                }
+                OnFlush(*s, f, p, now);
+            },
+            [&](const auto& other) {
+                ++messages_dropped_;
+                spdlog::warn("dropped an unexpected {} from worker {}", msg::BodyName(other),
+                             s->hello.worker_name);
+            },
+        },
+        m.body);
+}
+
+void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now) {
+    ActiveJob& j = *job_;
+    WorkerStats& w = StatsOf(s);
+    const auto& st = j.plan.job.settings;
+    if (s.state != SessionState::kReady && s.state != SessionState::kDraining) {
+        ++messages_dropped_;
+        return;
+    }
+    if (int(f.width) != st.width || int(f.height) != st.height) {
+        EndSession(s.id, "sent a flush of the wrong size", true, now);
+        ++j.flushes_dropped;
+        return;
+    }
+    FixedFilm film;
+    if (!f.iterations.empty() &&
+        !FixedFilm::FromFrame(p.frame, st.width, st.height, f.iterations.size(), film)) {
+        ++j.flushes_dropped;
+        EndSession(s.id, "sent a malformed pixel frame", true, now);
+        return;
+    }
+    // Summed only if every iteration is this session's and not done: else dropped whole.
+    bool valid = true;
+    for (const uint64_t i : f.iterations) {
+        const auto it = j.leases.find(i);
+        if (j.IsDone(i) || it == j.leases.end() || it->second.session != s.id) valid = false;
+    }
+    if (!valid) {
+        ++j.flushes_dropped;
+        ++w.flushes_dropped;
+        spdlog::warn("dropped a flush of {} iteration(s) from worker {}: late or duplicate",
+                     f.iterations.size(), s.hello.worker_name);
+        for (const uint64_t i : f.iterations) {
+            const auto it = j.leases.find(i);
+            if (it != j.leases.end() && it->second.session == s.id) Release(s, i, true);
+        }
+        SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
+    } else {
+        if (!f.iterations.empty()) j.film.Merge(film);
+        for (const uint64_t i : f.iterations) {
+            j.MarkDone(i);
+            s.leases.erase(i);
+            j.leases.erase(i);
+        }
+        w.iterations_done += f.iterations.size();
+        ++w.flushes_accepted;
+        w.rays += f.rays;
+        w.samples += f.samples;
+        w.invalid_samples += f.invalid_samples;
+        w.render_seconds += f.render_seconds;
+        w.peak_rss_bytes = std::max(w.peak_rss_bytes, f.peak_rss_bytes);
+        j.rays += f.rays;
+        j.samples += f.samples;
+        j.invalid_samples += f.invalid_samples;
+        SendTo(s.peer, msg::FlushAck{f.job_id, true}, now);
+    }
+    if (f.final) {
+        const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
+        for (const uint64_t i : held) Release(s, i, !j.stopping);
+        s.state = SessionState::kOut;
+    }
+    Fill(s, now);
+    MaybeFinish(now);
+}
+
+void Scheduler::Tick(double now) {
+    const double dead_after = cfg_.heartbeat_s * cfg_.liveness;
+    std::vector<std::pair<uint64_t, std::string>> ending;
+    for (auto& [id, s] : sessions_) {
+        if (now - s.last_heard > dead_after) {
+            ending.emplace_back(id, "missed " + std::to_string(cfg_.liveness) + " heartbeats");
+            continue;
+        }
+        if (job_) {
+            for (const uint64_t i : s.leases) {
+                if (job_->leases.at(i).deadline < now) {
+                    ending.emplace_back(id, "let the lease on iteration " + std::to_string(i) +
+                                                " expire");
+                    break;
+                }
+            }
+        }
+    }
+    for (const auto& [id, why] : ending) EndSession(id, why, true, now);
+    for (auto& [id, s] : sessions_)
+        if (now - s.last_sent >= cfg_.heartbeat_s) SendTo(s.peer, msg::Heartbeat{}, now);
+    for (auto& [peer, last] : clients_)
+        if (now - last >= cfg_.heartbeat_s) {
+            SendTo(peer, msg::Heartbeat{}, now);
+            last = now;
+        }
+    if (!job_) return;
+    if (job_->started && !job_->stopping && job_->plan.time_budget_s > 0 &&
+        now - job_->t_start >= job_->plan.time_budget_s)
+        BeginStop(now, false);
+    for (auto& [id, s] : sessions_) Fill(s, now);
+    MaybeFinish(now);
+}
+
+size_t Scheduler::ready_sessions() const {
+    size_t n = 0;
+    for (const auto& [id, s] : sessions_)
+        if (s.state == SessionState::kReady || s.state == SessionState::kDraining) ++n;
+    return n;
+}
+
+uint64_t Scheduler::done_count() const { return job_ ? job_->done_count : 0; }
+
+std::string Scheduler::StatusJson(double now) const {
+    static const char* const kState[] = {"idle", "loading", "ready", "draining", "out"};
+    nlohmann::json j;
+    j["workers"] = nlohmann::json::array();
+    for (const auto& [id, s] : sessions_) {
+        nlohmann::json w = {{"name", s.hello.worker_name},
+                            {"session", id},
+                            {"state", kState[int(s.state)]},
+                            {"threads", s.hello.device.threads},
+                            {"cores", s.hello.device.cores},
+                            {"leases", s.leases.size()},
+                            {"last_heard_s", now - s.last_heard}};
+        if (job_)
+            if (const auto it = job_->stats_by_name.find(s.hello.worker_name);
+                it != job_->stats_by_name.end())
+                w["iterations_done"] = job_->stats[it->second].iterations_done;
+        j["workers"].push_back(w);
+    }
+    j["queued_jobs"] = queue_.size();
+    j["messages_dropped"] = messages_dropped_;
+    if (job_) {
+        j["job"] = {{"id", job_->plan.job.job_id},
+                    {"scene", job_->plan.job.scene_path},
+                    {"iterations_requested", job_->plan.iterations},
+                    {"time_budget_s", job_->plan.time_budget_s},
+                    {"iterations_done", job_->done_count},
+                    {"leases", job_->leases.size()},
+                    {"requeued", job_->requeued.size()},
+                    {"iterations_requeued", job_->requeued_count},
+                    {"flushes_dropped", job_->flushes_dropped},
+                    {"elapsed_s", job_->started ? now - job_->t_start : 0.0},
+                    {"stopping", job_->stopping}};
+    } else {
+        j["job"] = nullptr;
+    }
+    return j.dump();
+}
+
+}  // namespace lumenfarm

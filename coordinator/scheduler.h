@@ -1,0 +1,146 @@
+// The coordinator's logic: who renders which iteration, and which results count.
+//
+// A job is a set of iteration indices: [0, N) for a count, or an open range cut off by a
+// wall-clock budget or a stop request. The scheduler hands them to worker sessions as
+// leases (an iteration, its session, a deadline), at most `credits` not-yet-rendered
+// leases per session, and sums the films that come back in flushes exactly (FixedFilm).
+//
+// Every iteration is counted exactly once (DESIGN.md invariant 3): a flush is summed only if
+// every iteration in it is leased to the session that sent it and not yet done; otherwise it
+// is dropped whole and its sender's leases in it are handed out again. A session that misses
+// `liveness` heartbeats, lets a lease expire, sends a bad frame, says Bye or says Hello again
+// ends, and its leases go back to the queue (lowest index first). Since an iteration is a
+// pure function of its index, the redone iteration adds the same pixels.
+//
+// No ZeroMQ here: packets come in through OnPacket and go out through a Transport, and time
+// is a number the caller passes, so tests drive it with a fake transport and a fake clock.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "proto/fixed_film.h"
+#include "proto/messages.h"
+#include "proto/transport.h"
+
+namespace lumenfarm {
+
+struct SchedulerConfig {
+    double heartbeat_s = 1.0;
+    uint32_t liveness = 3;          // a worker is dead after this many silent heartbeats
+    double lease_s = 60;            // to render an iteration, then again to flush it
+    uint32_t credits = 2;           // unrendered leases per session (capped by its Hello)
+    double flush_interval_s = 1.0;  // told to workers
+    double drain_timeout_s = 30;    // after a stop, how long to wait for final flushes
+    bool shutdown_workers = false;  // JobEnd tells workers to exit (embedded render)
+};
+
+struct JobPlan {
+    msg::Job job;                // job_id is set by the scheduler
+    uint64_t iterations = 0;     // 0: no count limit
+    double time_budget_s = 0;    // 0: none; counted from the first ready worker
+    std::string client;          // the peer that submitted it ("" : embedded, no answer)
+};
+
+// Per worker (by name, across its sessions).
+struct WorkerStats {
+    std::string name;
+    std::string build_version;
+    msg::Device device;
+    uint32_t pid = 0;
+    uint32_t sessions = 0;
+    uint64_t iterations_done = 0;     // summed into the job
+    uint64_t iterations_lost = 0;     // leased to it, then handed to someone else
+    uint64_t flushes_accepted = 0, flushes_dropped = 0;
+    uint64_t bytes_received = 0;      // what it sent us (headers and frames)
+    uint64_t rays = 0, samples = 0, invalid_samples = 0;
+    double render_seconds = 0, load_seconds = 0;
+    uint64_t peak_rss_bytes = 0;
+    std::string refusal;              // the last reason it refused a job
+};
+
+struct JobOutcome {
+    JobPlan plan;
+    FixedFilm film;
+    bool interrupted = false;
+    std::string error;                // non-empty: the job failed
+    double seconds = 0;               // from the first ready worker to the end
+    uint64_t rays = 0, samples = 0, invalid_samples = 0;
+    uint64_t flushes_dropped = 0, messages_dropped = 0, iterations_requeued = 0;
+    std::vector<WorkerStats> workers;
+};
+
+class Scheduler {
+public:
+    Scheduler(SchedulerConfig config, Transport& out);
+    ~Scheduler();
+
+    // Starts a job now, or queues it behind the running one.
+    void Submit(JobPlan plan, double now);
+    bool HasJob() const { return job_ != nullptr; }
+    void OnPacket(const Packet& packet, double now);
+    void Tick(double now);
+    // A stop request (SIGINT): hand out nothing more, collect the final flushes, finish.
+    // A second request finishes at once with what is summed.
+    void RequestStop(double now);
+    // Finished jobs, in order; the embedded render takes its one outcome from here.
+    std::optional<JobOutcome> TakeOutcome();
+
+    std::string StatusJson(double now) const;
+    size_t ready_sessions() const;
+    size_t sessions() const { return sessions_.size(); }
+    uint64_t done_count() const;
+
+private:
+    struct Lease {
+        uint64_t session;
+        double deadline;
+        bool rendered = false;
+    };
+    enum class SessionState { kIdle, kLoading, kReady, kDraining, kOut };
+    struct Session {
+        uint64_t id = 0;
+        std::string peer;
+        msg::Hello hello;
+        uint32_t credits = 1;
+        double last_heard = 0, last_sent = 0;
+        SessionState state = SessionState::kIdle;
+        std::set<uint64_t> leases;
+    };
+    struct ActiveJob;
+
+    void StartNext(double now);
+    void OfferJob(Session& s, double now);
+    void Fill(Session& s, double now);
+    void OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now);
+    void EndSession(uint64_t id, const std::string& why, bool tell, double now);
+    void Release(Session& s, uint64_t iteration, bool requeue);
+    void BeginStop(double now, bool interrupted);
+    void MaybeFinish(double now);
+    void Finish(double now, const std::string& error);
+    void SendTo(const std::string& peer, msg::Body body, double now, std::string frame = {},
+                bool has_frame = false);
+    void Refuse(const std::string& peer, msg::RefusalCode code, const std::string& why,
+                double now);
+    Session* SessionOf(const std::string& peer, uint64_t session_id);
+    WorkerStats& StatsOf(const Session& s);
+
+    SchedulerConfig cfg_;
+    Transport& out_;
+    uint64_t next_session_ = 1, next_job_ = 1;
+    std::map<uint64_t, Session> sessions_;                  // by session id
+    std::unordered_map<std::string, uint64_t> peer_session_;  // routing id -> session id
+    std::map<std::string, double> clients_;                 // waiting submitters, last sent
+    std::unique_ptr<ActiveJob> job_;
+    std::vector<JobPlan> queue_;
+    std::vector<JobOutcome> outcomes_;
+    uint64_t messages_dropped_ = 0;
+};
+
+}  // namespace lumenfarm

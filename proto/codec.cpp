@@ -1,0 +1,357 @@
+#include "proto/codec.h"
+
+#include <algorithm>
+#include <unordered_set>
+
+#include "proto/fixed_film.h"
+#include "proto/lumenfarm.pb.h"
+
+namespace lumenfarm::codec {
+
+namespace w = lumenfarm::wire;
+
+namespace {
+
+template <class... Fs>
+struct Overload : Fs... {
+    using Fs::operator()...;
+};
+template <class... Fs>
+Overload(Fs...) -> Overload<Fs...>;
+
+[[noreturn]] void Fail(const std::string& why) { throw ProtocolError(why); }
+
+void CheckString(const std::string& s, const char* field, size_t max = kMaxStringBytes) {
+    if (s.size() > max) Fail(std::string(field) + ": longer than " + std::to_string(max));
+}
+
+std::vector<uint64_t> Iterations(const google::protobuf::RepeatedField<uint64_t>& in,
+                                 const char* field, bool allow_empty) {
+    if (in.size() == 0 && !allow_empty) Fail(std::string(field) + ": empty");
+    if (size_t(in.size()) > kMaxIterationsPerMessage)
+        Fail(std::string(field) + ": more than " + std::to_string(kMaxIterationsPerMessage));
+    std::vector<uint64_t> out(in.begin(), in.end());
+    std::unordered_set<uint64_t> seen;
+    for (const uint64_t i : out) {
+        if (i >= FixedFilm::kMaxIterations)
+            Fail(std::string(field) + ": iteration " + std::to_string(i) + " out of range");
+        if (!seen.insert(i).second)
+            Fail(std::string(field) + ": iteration " + std::to_string(i) + " listed twice");
+    }
+    return out;
+}
+
+void CheckSize(uint32_t width, uint32_t height) {
+    if (width < 1 || height < 1 || width > (1u << 15) || height > (1u << 15))
+        Fail("film size " + std::to_string(width) + "x" + std::to_string(height) +
+             " out of range");
+}
+
+// --- domain -> wire ---------------------------------------------------------------------
+
+void ToWire(const RenderSettings& s, w::Settings* o) {
+    o->set_algorithm(AlgorithmName(s.algorithm));
+    o->set_width(uint32_t(s.width));
+    o->set_height(uint32_t(s.height));
+    o->set_seed(s.seed);
+    o->set_max_depth(uint32_t(s.max_depth));
+    o->set_rr_depth(uint32_t(s.rr_depth));
+    o->set_tile_size(uint32_t(s.tile_size));
+}
+
+void ToWire(const msg::Job& j, w::Job* o) {
+    o->set_job_id(j.job_id);
+    o->set_scene_path(j.scene_path);
+    o->set_scene_hash(j.scene_hash);
+    ToWire(j.settings, o->mutable_settings());
+    o->set_flush_interval_ms(j.flush_interval_ms);
+    o->set_lease_ms(j.lease_ms);
+}
+
+// --- wire -> domain ---------------------------------------------------------------------
+
+RenderSettings FromWire(const w::Settings& s) {
+    RenderSettings r;
+    try {
+        r.algorithm = ParseAlgorithm(s.algorithm());
+    } catch (const std::invalid_argument& e) {
+        Fail(e.what());
+    }
+    CheckSize(s.width(), s.height());
+    if (s.max_depth() > 100000 || s.rr_depth() > 100000 || s.tile_size() > 4096)
+        Fail("settings out of range");
+    r.width = int(s.width());
+    r.height = int(s.height());
+    r.seed = s.seed();
+    r.max_depth = int(s.max_depth());
+    r.rr_depth = int(s.rr_depth());
+    r.tile_size = int(s.tile_size());
+    CheckSettings(r);
+    return r;
+}
+
+msg::Job FromWire(const w::Job& j) {
+    msg::Job r;
+    r.job_id = j.job_id();
+    CheckString(j.scene_path(), "job.scene_path");
+    if (j.scene_path().empty()) Fail("job.scene_path: empty");
+    r.scene_path = j.scene_path();
+    r.scene_hash = j.scene_hash();
+    if (!j.has_settings()) Fail("job.settings: missing");
+    r.settings = FromWire(j.settings());
+    if (j.flush_interval_ms() < 1 || j.flush_interval_ms() > 3600 * 1000)
+        Fail("job.flush_interval_ms out of range");
+    if (j.lease_ms() < 10 || j.lease_ms() > 24 * 3600 * 1000) Fail("job.lease_ms out of range");
+    r.flush_interval_ms = j.flush_interval_ms();
+    r.lease_ms = j.lease_ms();
+    return r;
+}
+
+}  // namespace
+
+void CheckSettings(const RenderSettings& s) {
+    try {
+        ValidateSettings(s);
+    } catch (const std::invalid_argument& e) {
+        Fail(e.what());
+    }
+}
+
+std::string Encode(const msg::Message& m) {
+    w::Envelope e;
+    e.set_protocol(msg::kProtocolVersion);
+    e.set_session(m.session);
+    std::visit(
+        Overload{
+            [&](const msg::Hello& h) {
+                auto* o = e.mutable_hello();
+                o->set_worker_name(h.worker_name);
+                o->set_build_version(h.build_version);
+                auto* d = o->mutable_device();
+                d->set_kind(h.device.kind);
+                for (const uint32_t c : h.device.cores) d->add_cores(c);
+                d->set_numa_node(h.device.numa_node);
+                d->set_threads(h.device.threads);
+                d->set_host(h.device.host);
+                o->set_max_credits(h.max_credits);
+                o->set_pid(h.pid);
+            },
+            [&](const msg::Welcome& v) {
+                auto* o = e.mutable_welcome();
+                o->set_session(v.session);
+                o->set_heartbeat_ms(v.heartbeat_ms);
+                o->set_liveness(v.liveness);
+            },
+            [&](const msg::Job& v) { ToWire(v, e.mutable_job()); },
+            [&](const msg::JobReady& v) {
+                e.mutable_job_ready()->set_job_id(v.job_id);
+                e.mutable_job_ready()->set_load_seconds(v.load_seconds);
+            },
+            [&](const msg::Assign& v) {
+                auto* o = e.mutable_assign();
+                o->set_job_id(v.job_id);
+                for (const uint64_t i : v.iterations) o->add_iterations(i);
+            },
+            [&](const msg::Rendered& v) {
+                auto* o = e.mutable_rendered();
+                o->set_job_id(v.job_id);
+                o->set_iteration(v.iteration);
+                o->set_seconds(v.seconds);
+            },
+            [&](const msg::Flush& v) {
+                auto* o = e.mutable_flush();
+                o->set_job_id(v.job_id);
+                for (const uint64_t i : v.iterations) o->add_iterations(i);
+                o->set_width(v.width);
+                o->set_height(v.height);
+                o->set_rays(v.rays);
+                o->set_samples(v.samples);
+                o->set_invalid_samples(v.invalid_samples);
+                o->set_render_seconds(v.render_seconds);
+                o->set_final(v.final);
+                o->set_peak_rss_bytes(v.peak_rss_bytes);
+            },
+            [&](const msg::FlushAck& v) {
+                e.mutable_flush_ack()->set_job_id(v.job_id);
+                e.mutable_flush_ack()->set_accepted(v.accepted);
+            },
+            [&](const msg::Heartbeat&) { e.mutable_heartbeat(); },
+            [&](const msg::Drain& v) { e.mutable_drain()->set_job_id(v.job_id); },
+            [&](const msg::JobEnd& v) {
+                e.mutable_job_end()->set_job_id(v.job_id);
+                e.mutable_job_end()->set_shutdown(v.shutdown);
+            },
+            [&](const msg::Refusal& v) {
+                auto* o = e.mutable_refusal();
+                o->set_code(w::Refusal::Code(int(v.code)));
+                o->set_reason(v.reason.substr(0, kMaxStringBytes));
+                o->set_job_id(v.job_id);
+            },
+            [&](const msg::Bye&) { e.mutable_bye(); },
+            [&](const msg::Submit& v) {
+                auto* o = e.mutable_submit();
+                ToWire(v.job, o->mutable_job());
+                o->set_iterations(v.iterations);
+                o->set_time_budget_s(v.time_budget_s);
+            },
+            [&](const msg::Result& v) {
+                auto* o = e.mutable_result();
+                o->set_job_id(v.job_id);
+                o->set_iterations(v.iterations);
+                o->set_width(v.width);
+                o->set_height(v.height);
+                o->set_report_json(v.report_json);
+                o->set_interrupted(v.interrupted);
+                o->set_error(v.error.substr(0, kMaxStringBytes));
+            },
+            [&](const msg::StatusRequest&) { e.mutable_status_request(); },
+            [&](const msg::StatusReply& v) { e.mutable_status_reply()->set_json(v.json); },
+        },
+        m.body);
+    std::string out;
+    if (!e.SerializeToString(&out)) throw std::logic_error("cannot serialize a message");
+    if (out.size() > kMaxHeaderBytes)
+        throw std::logic_error("message header over " + std::to_string(kMaxHeaderBytes) +
+                               " bytes");
+    return out;
+}
+
+msg::Message Decode(std::string_view bytes) {
+    if (bytes.size() > kMaxHeaderBytes)
+        Fail("header of " + std::to_string(bytes.size()) + " bytes is over the limit");
+    w::Envelope e;
+    if (!e.ParseFromArray(bytes.data(), int(bytes.size()))) Fail("not a protobuf Envelope");
+    if (e.protocol() != msg::kProtocolVersion)
+        Fail("protocol version " + std::to_string(e.protocol()) + ", expected " +
+             std::to_string(msg::kProtocolVersion));
+    msg::Message m;
+    m.session = e.session();
+    switch (e.body_case()) {
+        case w::Envelope::kHello: {
+            const auto& h = e.hello();
+            msg::Hello r;
+            CheckString(h.worker_name(), "hello.worker_name", 256);
+            CheckString(h.build_version(), "hello.build_version", 256);
+            if (h.worker_name().empty()) Fail("hello.worker_name: empty");
+            r.worker_name = h.worker_name();
+            r.build_version = h.build_version();
+            const auto& d = h.device();
+            CheckString(d.kind(), "hello.device.kind", 64);
+            CheckString(d.host(), "hello.device.host", 256);
+            if (size_t(d.cores_size()) > kMaxCores) Fail("hello.device.cores: too many");
+            if (d.threads() < 1 || d.threads() > 4096) Fail("hello.device.threads out of range");
+            r.device.kind = d.kind();
+            r.device.cores.assign(d.cores().begin(), d.cores().end());
+            r.device.numa_node = d.numa_node();
+            r.device.threads = d.threads();
+            r.device.host = d.host();
+            if (h.max_credits() < 1 || h.max_credits() > 64) Fail("hello.max_credits out of range");
+            r.max_credits = h.max_credits();
+            r.pid = h.pid();
+            m.body = r;
+            break;
+        }
+        case w::Envelope::kWelcome: {
+            const auto& v = e.welcome();
+            if (v.heartbeat_ms() < 10 || v.heartbeat_ms() > 600000 || v.liveness() < 1 ||
+                v.liveness() > 100)
+                Fail("welcome: heartbeat out of range");
+            m.body = msg::Welcome{v.session(), v.heartbeat_ms(), v.liveness()};
+            break;
+        }
+        case w::Envelope::kJob: m.body = FromWire(e.job()); break;
+        case w::Envelope::kJobReady:
+            m.body = msg::JobReady{e.job_ready().job_id(), e.job_ready().load_seconds()};
+            break;
+        case w::Envelope::kAssign:
+            m.body = msg::Assign{e.assign().job_id(),
+                                 Iterations(e.assign().iterations(), "assign.iterations", false)};
+            break;
+        case w::Envelope::kRendered:
+            if (e.rendered().iteration() >= FixedFilm::kMaxIterations)
+                Fail("rendered.iteration out of range");
+            m.body = msg::Rendered{e.rendered().job_id(), e.rendered().iteration(),
+                                   e.rendered().seconds()};
+            break;
+        case w::Envelope::kFlush: {
+            const auto& f = e.flush();
+            msg::Flush r;
+            r.job_id = f.job_id();
+            r.iterations = Iterations(f.iterations(), "flush.iterations", true);
+            if (r.iterations.empty() && !f.final()) Fail("flush.iterations: empty");
+            CheckSize(f.width(), f.height());
+            r.width = f.width();
+            r.height = f.height();
+            r.rays = f.rays();
+            r.samples = f.samples();
+            r.invalid_samples = f.invalid_samples();
+            r.render_seconds = f.render_seconds();
+            r.final = f.final();
+            r.peak_rss_bytes = f.peak_rss_bytes();
+            m.body = r;
+            break;
+        }
+        case w::Envelope::kFlushAck:
+            m.body = msg::FlushAck{e.flush_ack().job_id(), e.flush_ack().accepted()};
+            break;
+        case w::Envelope::kHeartbeat: m.body = msg::Heartbeat{}; break;
+        case w::Envelope::kDrain: m.body = msg::Drain{e.drain().job_id()}; break;
+        case w::Envelope::kJobEnd:
+            m.body = msg::JobEnd{e.job_end().job_id(), e.job_end().shutdown()};
+            break;
+        case w::Envelope::kRefusal: {
+            const auto& v = e.refusal();
+            CheckString(v.reason(), "refusal.reason");
+            const int code = int(v.code());
+            if (code < 0 || code > int(msg::RefusalCode::kVersion)) Fail("refusal.code unknown");
+            m.body = msg::Refusal{msg::RefusalCode(code), v.reason(), v.job_id()};
+            break;
+        }
+        case w::Envelope::kBye: m.body = msg::Bye{}; break;
+        case w::Envelope::kSubmit: {
+            const auto& v = e.submit();
+            if (!v.has_job()) Fail("submit.job: missing");
+            msg::Submit r;
+            r.job = FromWire(v.job());
+            r.iterations = v.iterations();
+            r.time_budget_s = v.time_budget_s();
+            if (r.iterations > FixedFilm::kMaxIterations) Fail("submit.iterations out of range");
+            if (!(r.time_budget_s >= 0 && r.time_budget_s <= 1e9))
+                Fail("submit.time_budget_s out of range");
+            if (r.iterations == 0 && r.time_budget_s == 0) Fail("submit: no stop rule");
+            m.body = r;
+            break;
+        }
+        case w::Envelope::kResult: {
+            const auto& v = e.result();
+            CheckString(v.report_json(), "result.report_json", kMaxReportBytes);
+            CheckString(v.error(), "result.error");
+            if (v.error().empty()) CheckSize(v.width(), v.height());
+            m.body = msg::Result{v.job_id(),     v.iterations(),  v.width(), v.height(),
+                                 v.report_json(), v.interrupted(), v.error()};
+            break;
+        }
+        case w::Envelope::kStatusRequest: m.body = msg::StatusRequest{}; break;
+        case w::Envelope::kStatusReply:
+            CheckString(e.status_reply().json(), "status_reply.json", kMaxReportBytes);
+            m.body = msg::StatusReply{e.status_reply().json()};
+            break;
+        case w::Envelope::BODY_NOT_SET: Fail("envelope without a body");
+    }
+    return m;
+}
+
+}  // namespace lumenfarm::codec
+
+namespace lumenfarm::msg {
+
+const char* BodyName(const Body& body) {
+    static const char* const kNames[] = {
+        "Hello",  "Welcome",   "Job",  "JobReady", "Assign",  "Rendered",
+        "Flush",  "FlushAck",  "Heartbeat", "Drain", "JobEnd", "Refusal",
+        "Bye",    "Submit",    "Result", "StatusRequest", "StatusReply"};
+    static_assert(std::size(kNames) == std::variant_size_v<Body>);
+    return kNames[body.index()];
+}
+
+}  // namespace lumenfarm::msg

@@ -1,0 +1,27 @@
+// The transport seen by the logic: whole messages (a header frame and an optional pixel
+// frame) to and from named peers. ZeroMQ lives behind it (coordinator/router_transport,
+// worker/dealer_transport); tests use an in-memory fake. Nothing here includes zmq.hpp.
+#pragma once
+
+#include <optional>
+#include <string>
+
+namespace lumenfarm {
+
+struct Packet {
+    std::string peer;        // the sender or receiver (a ROUTER routing id); "" for a DEALER
+    std::string header;      // an encoded msg::Message
+    std::string frame;       // pixel data (Flush, Result); empty otherwise
+    bool has_frame = false;
+};
+
+class Transport {
+public:
+    virtual ~Transport() = default;
+    // Queues a packet; never blocks for long (a full queue to a dead peer drops it).
+    virtual void Send(Packet packet) = 0;
+    // Waits up to `timeout_s` for one packet.
+    virtual std::optional<Packet> Receive(double timeout_s) = 0;
+};
+
+}  // namespace lumenfarm

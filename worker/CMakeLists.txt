@@ -1,0 +1,1 @@
+# lumenfarm::worker — device binding, iteration loop, transport (issue 4).
