@@ -1,0 +1,1175 @@
+#!/usr/bin/env python3
+"""Convert a Mitsuba scene (XML, versions 3.x/2.x and 0.5/0.6) into lumenfarm scene JSON.
+
+Usage: python3 tools/mitsuba2json.py IN.xml OUT.json [--assets-root DIR] [-D NAME=VALUE ...]
+
+The conversion is exact or it fails: every element, attribute and parameter of the input is
+either translated into the vocabulary of scenes/FORMAT.md with the same meaning it has in
+Mitsuba, or rejected with an error that names the XML element and its line. Render settings
+(integrator max_depth, sampler sample_count) have no place in the scene format; they are
+printed as notes on stderr. See tools/README.md for the rules.
+
+Standard library only.
+"""
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+import xml.parsers.expat
+
+FORMAT_ID = "lumenfarm-scene-1"
+
+# Mitsuba's table of named indices of refraction (include/mitsuba/render/ior.h in Mitsuba 3,
+# the same values in Mitsuba 0.5/0.6). Names are matched case-insensitively, as Mitsuba does.
+# Checked against the mitsuba 3.9.1 PyPI package (scalar_rgb): every entry loads with this value.
+NAMED_IOR = {
+    "vacuum": 1.0,
+    "helium": 1.000036,
+    "hydrogen": 1.000132,
+    "air": 1.000277,
+    "carbon dioxide": 1.00045,
+    "water": 1.3330,
+    "acetone": 1.36,
+    "ethanol": 1.361,
+    "carbon tetrachloride": 1.461,
+    "glycerol": 1.4729,
+    "benzene": 1.501,
+    "silicone oil": 1.52045,
+    "bromine": 1.661,
+    "water ice": 1.31,
+    "fused quartz": 1.458,
+    "pyrex": 1.470,
+    "acrylic glass": 1.49,
+    "polypropylene": 1.49,
+    "bk7": 1.5046,
+    "sodium chloride": 1.544,
+    "amber": 1.55,
+    "pet": 1.5750,
+    "diamond": 2.419,
+}
+
+RIGID_TOL = 1e-5          # camera to_world: orthonormality / det / scale tolerance
+SIMILARITY_TOL = 1e-6     # sphere to_world: relative tolerance for "uniform scale + rotation"
+
+OBJECT_TAGS = {"scene", "bsdf", "shape", "emitter", "sensor", "film", "sampler", "integrator",
+               "rfilter", "texture", "medium", "phase", "volume", "subsurface"}
+PROPERTY_TAGS = {"boolean", "integer", "float", "string", "point", "vector", "rgb", "srgb",
+                 "spectrum", "blackbody", "transform"}
+TRANSFORM_OPS = {"translate", "rotate", "scale", "matrix", "lookat"}
+OTHER_TAGS = {"ref", "default", "include", "alias", "path", "null"}
+
+
+class ConversionError(Exception):
+    pass
+
+
+# --------------------------------------------------------------------------------------------
+# XML tree with line numbers
+
+class Node:
+    __slots__ = ("tag", "attrs", "children", "line", "col", "parent")
+
+    def __init__(self, tag, attrs, line, col, parent):
+        self.tag = tag
+        self.attrs = dict(attrs)
+        self.children = []
+        self.line = line
+        self.col = col
+        self.parent = parent
+
+    def describe(self):
+        shown = []
+        for key in ("type", "name", "id", "value"):
+            if key in self.attrs:
+                val = self.attrs[key]
+                if len(val) > 40:
+                    val = val[:37] + "..."
+                shown.append('%s="%s"' % (key, val))
+        return "<%s%s>" % (self.tag, "".join(" " + s for s in shown))
+
+
+class Converter:
+    def __init__(self, xml_path, out_path, assets_root=None, defines=None, rigid_tol=RIGID_TOL):
+        self.rigid_tol = rigid_tol
+        self.xml_path = xml_path
+        self.out_path = out_path
+        self.assets_root = assets_root
+        self.defines = dict(defines or {})
+        self.notes = []
+        self.version = None
+        self.ids = {}                 # id -> Node
+        self.material_of_node = {}    # id(Node) -> material name
+        self.materials = {}           # name -> material dict (insertion ordered)
+        self.material_nodes = {}      # name -> Node that produced it
+
+    # ---------------------------------------------------------------- errors and notes
+    def error(self, node, msg):
+        if node is None:
+            raise ConversionError("%s: error: %s" % (self.xml_path, msg))
+        raise ConversionError("%s:%d:%d: error: %s: %s"
+                              % (self.xml_path, node.line, node.col + 1, node.describe(), msg))
+
+    def note(self, msg):
+        self.notes.append(msg)
+
+    # ---------------------------------------------------------------- parsing
+    def parse(self, data):
+        parser = xml.parsers.expat.ParserCreate()
+        root_holder = []
+        stack = []
+
+        def start(tag, attrs):
+            parent = stack[-1] if stack else None
+            node = Node(tag, attrs, parser.CurrentLineNumber, parser.CurrentColumnNumber, parent)
+            if parent is None:
+                if root_holder:
+                    raise ConversionError("%s:%d: error: more than one root element"
+                                          % (self.xml_path, parser.CurrentLineNumber))
+                root_holder.append(node)
+            else:
+                parent.children.append(node)
+            stack.append(node)
+
+        def end(tag):
+            stack.pop()
+
+        def chars(text):
+            if text.strip():
+                node = stack[-1] if stack else None
+                if node is None:
+                    raise ConversionError("%s:%d: error: unexpected text %r"
+                                          % (self.xml_path, parser.CurrentLineNumber, text.strip()))
+                raise ConversionError("%s:%d:%d: error: %s: unexpected text content %r"
+                                      % (self.xml_path, parser.CurrentLineNumber,
+                                         parser.CurrentColumnNumber + 1, node.describe(),
+                                         text.strip()[:40]))
+
+        parser.StartElementHandler = start
+        parser.EndElementHandler = end
+        parser.CharacterDataHandler = chars
+        try:
+            parser.Parse(data, True)
+        except xml.parsers.expat.ExpatError as e:
+            raise ConversionError("%s:%d:%d: error: malformed XML: %s"
+                                  % (self.xml_path, e.lineno, e.offset + 1,
+                                     xml.parsers.expat.ErrorString(e.code)))
+        if not root_holder:
+            raise ConversionError("%s: error: no root element" % self.xml_path)
+        return root_holder[0]
+
+    # ---------------------------------------------------------------- version upgrade
+    @staticmethod
+    def parse_version(text):
+        parts = text.strip().split(".")
+        if len(parts) != 3 or not all(p.isdigit() for p in parts):
+            return None
+        return tuple(int(p) for p in parts)
+
+    @staticmethod
+    def camel_to_snake(name):
+        # Mitsuba 3's rule for pre-2.0 scenes: a lower-case letter followed by an upper-case
+        # one gets an underscore in between, and the run of upper-case letters is lowered
+        # ("toWorld" -> "to_world", "intIOR" -> "int_ior").
+        out = list(name)
+        i = 0
+        while i < len(out) - 1:
+            if out[i].islower() and out[i + 1].isupper():
+                out.insert(i + 1, "_")
+                i += 2
+                while i < len(out) and out[i].isupper():
+                    out[i] = out[i].lower()
+                    i += 1
+            else:
+                i += 1
+        return "".join(out)
+
+    def upgrade(self, node):
+        for child in self.walk(node):
+            if child is node:
+                continue
+            if child.tag == "lookAt":
+                child.tag = "lookat"
+            if "name" in child.attrs and child.tag != "default":
+                child.attrs["name"] = self.camel_to_snake(child.attrs["name"])
+        # diffuse's old parameter name
+        for child in self.walk(node):
+            if child.tag == "bsdf" and child.attrs.get("type") == "diffuse":
+                for prop in child.children:
+                    if prop.attrs.get("name") == "diffuse_reflectance":
+                        prop.attrs["name"] = "reflectance"
+
+    @staticmethod
+    def walk(node):
+        stack = [node]
+        while stack:
+            n = stack.pop()
+            yield n
+            stack.extend(reversed(n.children))
+
+    # ---------------------------------------------------------------- $parameters
+    def substitute(self, root):
+        params = list(self.defines.items())
+
+        def visit(node):
+            if params:
+                ordered = sorted(params, key=lambda kv: -len(kv[0]))
+                for key, value in list(node.attrs.items()):
+                    if "$" not in value:
+                        continue
+                    for pname, pval in ordered:
+                        value = value.replace("$" + pname, pval)
+                    if "$" in value:
+                        self.error(node, 'undefined parameter(s) in attribute %s="%s"'
+                                   % (key, value))
+                    node.attrs[key] = value
+            else:
+                for key, value in node.attrs.items():
+                    if "$" in value:
+                        self.error(node, 'undefined parameter(s) in attribute %s="%s"'
+                                   % (key, value))
+            if node.tag == "default":
+                self.check_attrs(node, {"name", "value"}, required={"name", "value"})
+                name = node.attrs["name"]
+                if not name:
+                    self.error(node, "<default> name must be non-empty")
+                if name not in (k for k, _ in params):
+                    params.append((name, node.attrs["value"]))
+                if node.children:
+                    self.error(node.children[0], "<default> cannot have children")
+            for child in node.children:
+                visit(child)
+
+        visit(root)
+
+    # ---------------------------------------------------------------- small parsers
+    def check_attrs(self, node, allowed, required=()):
+        for key in node.attrs:
+            if key not in allowed:
+                self.error(node, 'unexpected attribute "%s"' % key)
+        for key in required:
+            if key not in node.attrs:
+                self.error(node, 'missing attribute "%s"' % key)
+
+    @staticmethod
+    def tokens(text):
+        return [t for t in re.split(r"[\s,]+", text.strip()) if t]
+
+    def parse_float(self, node, text):
+        try:
+            value = float(text.strip())
+        except ValueError:
+            self.error(node, 'could not parse floating point value "%s"' % text)
+        if not math.isfinite(value):
+            self.error(node, 'non-finite value "%s"' % text)
+        return value
+
+    def parse_floats(self, node, text, counts):
+        toks = self.tokens(text)
+        if len(toks) not in counts:
+            self.error(node, "expected %s numbers, got %d"
+                       % (" or ".join(str(c) for c in counts), len(toks)))
+        return [self.parse_float(node, t) for t in toks]
+
+    def parse_xyz(self, node, default):
+        """x/y/z attributes, or value with 1 or 3 numbers (Mitsuba's expand_value_to_xyz)."""
+        if "value" in node.attrs:
+            if any(k in node.attrs for k in ("x", "y", "z")):
+                self.error(node, 'cannot mix "value" and "x"/"y"/"z" attributes')
+            vals = self.parse_floats(node, node.attrs["value"], (1, 3))
+            return vals * 3 if len(vals) == 1 else vals
+        return [self.parse_float(node, node.attrs[k]) if k in node.attrs else default
+                for k in ("x", "y", "z")]
+
+    # ---------------------------------------------------------------- matrices
+    @staticmethod
+    def identity():
+        return [[1.0 if i == j else 0.0 for j in range(4)] for i in range(4)]
+
+    @staticmethod
+    def matmul(a, b):
+        return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+
+    @staticmethod
+    def det3(m):
+        return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+    @staticmethod
+    def normalize(v):
+        n = math.sqrt(sum(c * c for c in v))
+        if n == 0.0 or not math.isfinite(n):
+            return None
+        return [c / n for c in v]
+
+    @staticmethod
+    def cross(a, b):
+        return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+    def parse_vec3_attr(self, node, key):
+        return self.parse_floats(node, node.attrs[key], (3,))
+
+    def coordinate_system(self, n):
+        # Mitsuba's coordinate_system() (Duff et al. 2017); its first vector is used as "up"
+        # by <lookat> when no up is given.
+        sign = math.copysign(1.0, n[2])
+        a = -1.0 / (sign + n[2])
+        b = n[0] * n[1] * a
+        return [1.0 + sign * n[0] * n[0] * a, sign * b, -sign * n[0]]
+
+    def lookat_matrix(self, node):
+        self.check_attrs(node, {"origin", "target", "up"}, required={"origin", "target"})
+        origin = self.parse_vec3_attr(node, "origin")
+        target = self.parse_vec3_attr(node, "target")
+        d = self.normalize([t - o for t, o in zip(target, origin)])
+        if d is None:
+            self.error(node, "origin and target coincide")
+        up = self.parse_vec3_attr(node, "up") if "up" in node.attrs else [0.0, 0.0, 0.0]
+        if all(c == 0.0 for c in up):
+            up = self.coordinate_system(d)
+        left = self.normalize(self.cross(up, d))
+        if left is None:
+            self.error(node, "up is parallel to the viewing direction")
+        new_up = self.cross(d, left)
+        return [[left[0], new_up[0], d[0], origin[0]],
+                [left[1], new_up[1], d[1], origin[1]],
+                [left[2], new_up[2], d[2], origin[2]],
+                [0.0, 0.0, 0.0, 1.0]]
+
+    def rotate_matrix(self, node):
+        self.check_attrs(node, {"x", "y", "z", "value", "angle"}, required={"angle"})
+        axis = self.parse_xyz(node, 0.0)
+        angle = self.parse_float(node, node.attrs["angle"])
+        norm = math.sqrt(sum(c * c for c in axis))
+        if norm == 0.0:
+            self.error(node, "rotation axis is zero")
+        if self.version < (2, 0, 0):
+            # Mitsuba 0.x normalises the axis.
+            x, y, z = (c / norm for c in axis)
+        else:
+            # Mitsuba 3 does not: with a non-unit axis the result is Rodrigues' formula with
+            # the raw axis, i.e. not a rotation (checked against mitsuba 3.9.1).
+            x, y, z = axis
+            if abs(norm - 1.0) > 1e-6:
+                self.note("line %d: rotate axis has length %r; Mitsuba 3 does not normalise it, "
+                          "so this is not a pure rotation (converted as Mitsuba 3 does)"
+                          % (node.line, norm))
+        t = math.radians(angle)
+        s, c = math.sin(t), math.cos(t)
+        cm = 1.0 - c
+        return [[c + x * x * cm, x * y * cm - z * s, x * z * cm + y * s, 0.0],
+                [y * x * cm + z * s, c + y * y * cm, y * z * cm - x * s, 0.0],
+                [z * x * cm - y * s, z * y * cm + x * s, c + z * z * cm, 0.0],
+                [0.0, 0.0, 0.0, 1.0]]
+
+    def parse_transform(self, node):
+        """A <transform>: each operation is applied after the previous ones (M = op * M)."""
+        self.check_attrs(node, {"name"}, required={"name"})
+        m = self.identity()
+        for op in node.children:
+            if op.tag == "translate":
+                self.check_attrs(op, {"x", "y", "z", "value"})
+                v = self.parse_xyz(op, 0.0)
+                t = self.identity()
+                for i in range(3):
+                    t[i][3] = v[i]
+            elif op.tag == "scale":
+                self.check_attrs(op, {"x", "y", "z", "value"})
+                v = self.parse_xyz(op, 1.0)
+                t = self.identity()
+                for i in range(3):
+                    t[i][i] = v[i]
+            elif op.tag == "rotate":
+                t = self.rotate_matrix(op)
+            elif op.tag == "matrix":
+                self.check_attrs(op, {"value"}, required={"value"})
+                vals = self.parse_floats(op, op.attrs["value"], (16, 9))
+                if len(vals) == 16:
+                    t = [vals[4 * i:4 * i + 4] for i in range(4)]
+                else:
+                    t = self.identity()
+                    for i in range(3):
+                        t[i][:3] = vals[3 * i:3 * i + 3]
+            elif op.tag == "lookat":
+                t = self.lookat_matrix(op)
+            else:
+                self.error(op, "not a transform operation (expected translate, rotate, scale, "
+                               "matrix or lookat)")
+            if op.children:
+                self.error(op.children[0], "transform operations cannot have children")
+            m = self.matmul(t, m)
+        return m
+
+    # ---------------------------------------------------------------- object properties
+    def props(self, node):
+        return Props(self, node)
+
+    # ---------------------------------------------------------------- materials
+    def material_for(self, bsdf_node, suggested_name):
+        """Converts a bsdf node (memoised) into a named entry of the materials map."""
+        key = id(bsdf_node)
+        if key in self.material_of_node:
+            return self.material_of_node[key]
+        mat = self.convert_bsdf(bsdf_node)
+        name = bsdf_node.attrs.get("id") or suggested_name
+        if name in self.materials:
+            if "id" in bsdf_node.attrs:
+                self.error(bsdf_node, 'material name "%s" already used' % name)
+            base, k = name, 2
+            while "%s-%d" % (base, k) in self.materials:
+                k += 1
+            name = "%s-%d" % (base, k)
+        self.materials[name] = mat
+        self.material_nodes[name] = bsdf_node
+        self.material_of_node[key] = name
+        return name
+
+    def convert_bsdf(self, node):
+        btype = node.attrs.get("type")
+        p = self.props(node)
+        if btype == "twosided":
+            children = p.objects()
+            if len(children) != 1:
+                self.error(node, "twosided needs exactly one nested bsdf (got %d); a twosided "
+                                 "with different front and back BSDFs cannot be expressed"
+                           % len(children))
+            inner = children[0]
+            if inner.tag != "bsdf":
+                self.error(inner, "twosided expects a nested <bsdf>")
+            itype = inner.attrs.get("type")
+            if itype not in ("diffuse", "conductor"):
+                if itype in ("dielectric", "twosided"):
+                    self.error(inner, "twosided %s cannot be expressed" % itype)
+                self.error(inner, "unsupported bsdf type \"%s\" (supported: diffuse, conductor, "
+                                  "dielectric, twosided(diffuse|conductor))" % itype)
+            p.finish()
+            mat = self.convert_bsdf(inner)
+            mat["twosided"] = True
+            return mat
+        if btype == "diffuse":
+            refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
+            p.finish()
+            return {"type": "diffuse", "reflectance": refl, "twosided": False}
+        if btype == "conductor":
+            old = self.version < (2, 0, 0)
+            material = p.string("material", "Cu" if old else "none")
+            has_eta, has_k = p.has("eta"), p.has("k")
+            eta = p.color("eta", None, lo=0.0)
+            k = p.color("k", None, lo=0.0)
+            spec = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
+            ext_eta = 1.0
+            if old:
+                ext_eta = p.ior("ext_eta", "air")
+            p.finish()
+            if old:
+                # Mitsuba 0.x: eta/k default to the material preset (copper by default) and
+                # both are divided by ext_eta.
+                if material.lower() != "none" and not (has_eta and has_k):
+                    self.error(node, 'conductor preset material "%s" (Mitsuba 0.x default: Cu) '
+                                     "is spectral data and cannot be expressed; give both eta "
+                                     "and k, or material \"none\"" % material)
+                if eta is None:
+                    eta = [0.0, 0.0, 0.0]
+                if k is None:
+                    k = [1.0, 1.0, 1.0]
+                if ext_eta != 1.0:
+                    eta = [c / ext_eta for c in eta]
+                    k = [c / ext_eta for c in k]
+            else:
+                if material != "none":
+                    if has_eta or has_k:
+                        self.error(node, "conductor: give either (eta, k) or material, not both")
+                    self.error(node, 'conductor preset material "%s" cannot be expressed (only '
+                                     'material "none" or explicit eta/k)' % material)
+                if has_eta or has_k:
+                    if eta is None:
+                        eta = [0.0, 0.0, 0.0]   # Mitsuba 3's default
+                    if k is None:
+                        k = [1.0, 1.0, 1.0]     # Mitsuba 3's default
+            mat = {"type": "conductor"}
+            if eta is not None:
+                mat["eta"] = eta
+                mat["k"] = k
+            mat["specular_reflectance"] = spec
+            mat["twosided"] = False
+            return mat
+        if btype == "dielectric":
+            int_ior = p.ior("int_ior", "bk7")
+            ext_ior = p.ior("ext_ior", "air")
+            for name in ("specular_reflectance", "specular_transmittance"):
+                if p.has(name):
+                    val = p.color(name, None)
+                    if val != [1.0, 1.0, 1.0]:
+                        p.error_prop(name, "%s other than 1 cannot be expressed" % name)
+            p.finish()
+            if int_ior < 0 or ext_ior < 0:
+                self.error(node, "negative index of refraction")
+            return {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior}
+        self.error(node, 'unsupported bsdf type "%s" (supported: diffuse, conductor, dielectric, '
+                         "twosided(diffuse|conductor))" % btype)
+
+    # ---------------------------------------------------------------- shapes
+    def convert_shape(self, node, index):
+        stype = node.attrs.get("type")
+        p = self.props(node)
+        shape = {"type": stype}
+        if stype == "rectangle":
+            m = p.transform("to_world")
+            flip = p.boolean("flip_normals", False)
+            d = self.det3(m)
+            if d == 0.0:
+                p.error_prop("to_world", "degenerate (singular) to_world")
+            if m[3] != [0.0, 0.0, 0.0, 1.0]:
+                p.error_prop("to_world", "projective to_world cannot be expressed")
+            # Mitsuba shades and emits with the inverse-transpose +z normal (the shading frame
+            # and sample_position's normal; checked against mitsuba 3.9.1, also for mirrored
+            # matrices, where only its geometric si.n, used for ray offsets, differs), as
+            # FORMAT.md does. flip_normals negates it: M * diag(1, 1, -1) is the same set of
+            # points with the negated inverse-transpose normal.
+            if flip:
+                m = self.matmul(m, [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, -1.0, 0],
+                                    [0, 0, 0, 1.0]])
+            shape["transform"] = [v for row in m for v in row]
+        elif stype == "cube":
+            m = p.transform("to_world")
+            if p.boolean("flip_normals", False):
+                p.error_prop("flip_normals", "flipped cube normals cannot be expressed")
+            if m[3] != [0.0, 0.0, 0.0, 1.0]:
+                p.error_prop("to_world", "projective to_world cannot be expressed")
+            d = self.det3(m)
+            if d <= 0.0:
+                p.error_prop("to_world", "cube to_world with determinant %r <= 0 (mirrored): "
+                                         "its normals' orientation cannot be expressed" % d)
+            shape["transform"] = [v for row in m for v in row]
+        elif stype == "sphere":
+            center = p.point("center", [0.0, 0.0, 0.0])
+            radius = p.float("radius", 1.0)
+            m = p.transform("to_world")
+            flip = p.boolean("flip_normals", False)
+            if radius <= 0.0:
+                p.error_prop("radius", "radius must be > 0")
+            if m != self.identity():
+                if m[3] != [0.0, 0.0, 0.0, 1.0]:
+                    p.error_prop("to_world", "projective to_world cannot be expressed")
+                d = self.det3(m)
+                if d <= 0.0:
+                    p.error_prop("to_world", "sphere to_world must have a positive determinant")
+                s = d ** (1.0 / 3.0)
+                for i in range(3):
+                    for j in range(3):
+                        dot = sum(m[r][i] * m[r][j] for r in range(3)) / (s * s)
+                        if abs(dot - (1.0 if i == j else 0.0)) > SIMILARITY_TOL:
+                            p.error_prop("to_world", "sphere to_world must be a rotation, "
+                                                     "uniform scale and translation")
+                center = [sum(m[i][j] * center[j] for j in range(3)) + m[i][3] for i in range(3)]
+                radius = radius * s
+            shape = {"type": "sphere", "center": center, "radius": radius,
+                     "flip_normals": flip}
+        elif stype == "obj":
+            filename = p.string("filename", None)
+            if filename is None:
+                self.error(node, 'obj shape needs a "filename" string')
+            m = p.transform("to_world")
+            face_normals = p.boolean("face_normals", False)
+            if p.boolean("flip_normals", False):
+                p.error_prop("flip_normals", "flipped obj normals cannot be expressed")
+            p.boolean("flip_tex_coords", True)   # texture coordinates are not used
+            if m[3] != [0.0, 0.0, 0.0, 1.0]:
+                p.error_prop("to_world", "projective to_world cannot be expressed")
+            if self.det3(m) <= 0.0:
+                p.error_prop("to_world", "obj to_world with determinant <= 0 (mirrored): the "
+                                         "orientation of its face normals is ambiguous")
+            if not face_normals:
+                self.error(node, "obj without face_normals=true: Mitsuba shades it with "
+                                 "interpolated vertex normals (from 'vn' or computed), which "
+                                 "lumenfarm meshes do not have")
+            shape["file"] = self.resolve_asset(node, filename)
+            shape["transform"] = [v for row in m for v in row]
+        else:
+            self.error(node, 'unsupported shape type "%s" (supported: rectangle, cube, sphere, '
+                             "obj)" % stype)
+
+        bsdf_nodes = [o for o in p.objects() if o.tag == "bsdf"]
+        emitter_nodes = [o for o in p.objects() if o.tag == "emitter"]
+        for o in p.objects():
+            if o.tag not in ("bsdf", "emitter"):
+                self.error(o, "unsupported <%s> inside a shape" % o.tag)
+        if len(bsdf_nodes) > 1:
+            self.error(bsdf_nodes[1], "a shape can have only one bsdf")
+        if len(emitter_nodes) > 1:
+            self.error(emitter_nodes[1], "a shape can have only one emitter")
+        p.finish()
+
+        if bsdf_nodes:
+            base = node.attrs.get("id", "shape%d" % index) + "-bsdf"
+            shape["material"] = self.material_for(bsdf_nodes[0], base)
+        else:
+            # Mitsuba's default: a one-sided diffuse, reflectance 0.5, or 0 (black) on emitters
+            shape["material"] = self.default_material(bool(emitter_nodes))
+        if emitter_nodes:
+            shape["emitter"] = self.convert_area_emitter(emitter_nodes[0])
+        return shape
+
+    def default_material(self, emitter):
+        name = "default-black-diffuse" if emitter else "default-diffuse"
+        value = 0.0 if emitter else 0.5
+        while name in self.materials and self.material_nodes.get(name) is not None:
+            name += "_"
+        if name not in self.materials:
+            self.materials[name] = {"type": "diffuse", "reflectance": [value, value, value],
+                                    "twosided": False}
+            self.material_nodes[name] = None
+        return name
+
+    def resolve_asset(self, node, filename):
+        xml_dir = os.path.dirname(os.path.abspath(self.xml_path))
+        path = filename if os.path.isabs(filename) else os.path.join(xml_dir, filename)
+        path = os.path.normpath(path)
+        if not os.path.isfile(path):
+            self.error(node, 'file "%s" not found (looked for %s)' % (filename, path))
+        if self.assets_root is not None:
+            root = os.path.abspath(self.assets_root)
+            rel = os.path.relpath(path, root)
+            if rel.startswith(os.pardir + os.sep) or rel == os.pardir or os.path.isabs(rel):
+                self.error(node, 'file "%s" (%s) is not under --assets-root %s'
+                           % (filename, path, root))
+            return rel.replace(os.sep, "/")
+        out_dir = os.path.dirname(os.path.abspath(self.out_path))
+        return os.path.relpath(path, out_dir).replace(os.sep, "/")
+
+    # ---------------------------------------------------------------- emitters
+    def convert_area_emitter(self, node):
+        etype = node.attrs.get("type")
+        if etype != "area":
+            self.error(node, 'unsupported emitter type "%s" on a shape (supported: area)' % etype)
+        p = self.props(node)
+        radiance = p.color("radiance", None, lo=0.0, emitter=True)
+        if radiance is None:
+            self.error(node, 'area emitter needs "radiance"')
+        p.float("sampling_weight", 1.0)   # changes sampling only, not the image
+        if p.objects():
+            self.error(p.objects()[0], "unexpected nested object in an emitter")
+        p.finish()
+        return {"type": "area", "radiance": radiance}
+
+    def convert_top_emitter(self, node):
+        etype = node.attrs.get("type")
+        if etype != "point":
+            if etype == "area":
+                self.error(node, "an area emitter must be nested in a shape")
+            self.error(node, 'unsupported emitter type "%s" (supported: point; area inside a '
+                             "shape)" % etype)
+        p = self.props(node)
+        has_pos, has_tw = p.has("position"), p.has("to_world")
+        if has_pos and has_tw:
+            self.error(node, 'give only one of "position" and "to_world"')
+        if has_tw:
+            m = p.transform("to_world")
+            position = [m[0][3], m[1][3], m[2][3]]
+        else:
+            position = p.point("position", [0.0, 0.0, 0.0])
+        intensity = p.color("intensity", None, lo=0.0, emitter=True)
+        if intensity is None:
+            self.error(node, 'point emitter needs "intensity"')
+        p.float("sampling_weight", 1.0)
+        if p.objects():
+            self.error(p.objects()[0], "unexpected nested object in an emitter")
+        p.finish()
+        return {"type": "point", "position": position, "intensity": intensity}
+
+    # ---------------------------------------------------------------- sensor and settings
+    def convert_sensor(self, node):
+        stype = node.attrs.get("type")
+        if stype != "perspective":
+            self.error(node, 'unsupported sensor type "%s" (supported: perspective)' % stype)
+        p = self.props(node)
+        if not p.has("fov"):
+            self.error(node, 'perspective sensor needs "fov" (focal_length is not supported)')
+        fov = p.float("fov", None)
+        if not (0.0 < fov < 180.0):
+            p.error_prop("fov", "fov must be in (0, 180)")
+        axis = p.string("fov_axis", "x")
+        if axis not in ("x", "y", "diagonal", "smaller", "larger"):
+            p.error_prop("fov_axis", 'unknown fov_axis "%s"' % axis)
+        m = p.transform("to_world")
+        p.float("shutter_open", 0.0)
+        p.float("shutter_close", 0.0)
+        for name in ("principal_point_offset_x", "principal_point_offset_y"):
+            if p.has(name) and p.float(name, 0.0) != 0.0:
+                p.error_prop(name, "a principal point offset cannot be expressed")
+        film = sampler = None
+        for o in p.objects():
+            if o.tag == "film" and film is None:
+                film = o
+            elif o.tag == "sampler" and sampler is None:
+                sampler = o
+            else:
+                self.error(o, "unexpected <%s> in the sensor" % o.tag)
+        p.finish()   # near_clip, far_clip, focal_length, ... are errors here
+
+        camera = {"type": "perspective"}
+        camera.update(self.camera_frame(node, m))
+        camera["fov"] = fov
+        camera["fov_axis"] = axis
+        width, height = self.convert_film(film, node)
+        camera["width"] = width
+        camera["height"] = height
+        if sampler is not None:
+            self.convert_sampler(sampler)
+        else:
+            self.note("no sampler: Mitsuba's default is independent with 4 spp")
+        return camera
+
+    def camera_frame(self, node, m):
+        where = node
+        for prop in node.children:
+            if prop.tag == "transform" and prop.attrs.get("name") == "to_world":
+                where = prop
+        if any(abs(m[3][j] - (1.0 if j == 3 else 0.0)) > 0.0 for j in range(4)):
+            self.error(where, "camera to_world has a projective last row %r" % (m[3],))
+        cols = [[m[i][j] for i in range(3)] for j in range(3)]
+        for i in range(3):
+            for j in range(3):
+                dot = sum(a * b for a, b in zip(cols[i], cols[j]))
+                want = 1.0 if i == j else 0.0
+                if abs(dot - want) > self.rigid_tol:
+                    self.error(where, "camera to_world is not a rigid look-at: dot(column %d, "
+                                      "column %d) = %r, should be %r within %g (scale or shear "
+                                      "cannot be expressed)"
+                               % (i, j, dot, want, self.rigid_tol))
+        d = self.det3(m)
+        if abs(d - 1.0) > self.rigid_tol:
+            self.error(where, "camera to_world determinant is %r, not +1 (mirrored camera)" % d)
+        eye = [m[0][3], m[1][3], m[2][3]]
+        direction, up = cols[2], cols[1]
+        return {"eye": eye, "target": [e + v for e, v in zip(eye, direction)], "up": list(up)}
+
+    def convert_film(self, film, sensor):
+        if film is None:
+            self.note("no film: Mitsuba's default is 768x576")
+            self.error(sensor, "the sensor has no <film>: Mitsuba's default film uses a "
+                               "gaussian reconstruction filter, which cannot be expressed")
+        ftype = film.attrs.get("type")
+        if ftype not in ("hdrfilm", "ldrfilm"):
+            self.error(film, 'unsupported film type "%s" (supported: hdrfilm, ldrfilm)' % ftype)
+        p = self.props(film)
+        width = p.integer("width", 768)
+        height = p.integer("height", 576)
+        if width <= 0 or height <= 0:
+            self.error(film, "film size must be positive")
+        # output encodings only: they do not change the linear image
+        for name in ("file_format", "pixel_format", "component_format", "tonemap_method"):
+            p.string(name, None)
+        for name in ("gamma", "exposure", "key", "burn"):
+            p.float(name, 0.0)
+        p.boolean("banner", False)
+        for name in ("sample_border", "high_quality_edges"):
+            if p.boolean(name, False):
+                p.error_prop(name, "%s cannot be expressed" % name)
+        rfilters = [o for o in p.objects() if o.tag == "rfilter"]
+        for o in p.objects():
+            if o.tag != "rfilter":
+                self.error(o, "unexpected <%s> in the film" % o.tag)
+        p.finish()   # crop_* etc. are errors here
+        if len(rfilters) > 1:
+            self.error(rfilters[1], "more than one rfilter")
+        if not rfilters:
+            self.error(film, "the film has no <rfilter>: Mitsuba's default is gaussian, "
+                             "lumenfarm uses a box filter")
+        rf = rfilters[0]
+        if rf.attrs.get("type") != "box":
+            self.error(rf, 'reconstruction filter "%s" cannot be expressed (lumenfarm uses box)'
+                       % rf.attrs.get("type"))
+        rp = self.props(rf)
+        if rp.has("radius") and rp.float("radius", 0.5) != 0.5:
+            rp.error_prop("radius", "box filter radius other than 0.5 cannot be expressed")
+        rp.finish()
+        return width, height
+
+    def convert_sampler(self, node):
+        stype = node.attrs.get("type")
+        known = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler",
+                 "halton", "hammersley", "sobol")
+        if stype not in known:
+            self.error(node, 'unknown sampler type "%s"' % stype)
+        p = self.props(node)
+        spp = p.integer("sample_count", 4)
+        p.integer("seed", 0)
+        p.boolean("jitter", True)
+        p.integer("scramble", 0)
+        p.integer("dimension", 0)
+        p.float("strength", 0.0)
+        p.finish()
+        self.spp = spp
+        self.note("sampler %s sample_count=%d (not part of the scene file; use the command line)"
+                  % (stype, spp))
+
+    def convert_integrator(self, node):
+        itype = node.attrs.get("type")
+        old = self.version < (2, 0, 0)
+        if itype not in (("path", "volpath", "bdpt") if old else ("path", "volpath")):
+            self.error(node, 'integrator type "%s" cannot be expressed (its image differs from a '
+                             "path tracer's; supported: path, volpath, bdpt)" % itype)
+        p = self.props(node)
+        max_depth = p.integer("max_depth", -1)
+        p.integer("rr_depth", 5)                 # Russian roulette: unbiased
+        if old:
+            p.boolean("strict_normals", False)   # meshes use face normals only: no effect
+        if p.boolean("hide_emitters", False):
+            p.error_prop("hide_emitters", "hide_emitters cannot be expressed")
+        if p.objects():
+            self.error(p.objects()[0], "unexpected nested object in the integrator")
+        p.finish()
+        self.max_depth = max_depth
+        self.note("integrator %s max_depth=%d (path segments; -1 = unlimited). Not part of the "
+                  "scene file: pass it on the command line" % (itype, max_depth))
+
+    # ---------------------------------------------------------------- top level
+    def convert(self):
+        with open(self.xml_path, "rb") as f:
+            data = f.read()
+        root = self.parse(data)
+        if root.tag != "scene":
+            self.error(root, "root element must be <scene>")
+        for key, value in root.attrs.items():
+            if "$" in value:
+                for pname, pval in sorted(self.defines.items(), key=lambda kv: -len(kv[0])):
+                    value = value.replace("$" + pname, pval)
+                root.attrs[key] = value
+        self.check_attrs(root, {"version"}, required={"version"})
+        self.version = self.parse_version(root.attrs["version"])
+        if self.version is None:
+            self.error(root, 'could not parse version "%s"' % root.attrs["version"])
+        if self.version < (2, 0, 0):
+            self.upgrade(root)
+        self.substitute(root)
+
+        # ids (forward references are allowed, as in Mitsuba)
+        for n in self.walk(root):
+            if n is root:
+                continue
+            if n.tag in OBJECT_TAGS and "id" in n.attrs:
+                ident = n.attrs["id"]
+                if ident in self.ids:
+                    self.error(n, 'duplicate id "%s" (previous at line %d)'
+                               % (ident, self.ids[ident].line))
+                if not ident:
+                    self.error(n, "empty id")
+                if ident.startswith("_") and self.version >= (2, 0, 0):
+                    self.error(n, "ids starting with '_' are reserved in Mitsuba")
+                self.ids[ident] = n
+
+        camera = None
+        shapes, lights = [], []
+        self.max_depth = None
+        self.spp = None
+        integrator_seen = False
+        for child in root.children:
+            tag = child.tag
+            if tag == "default":
+                continue
+            if tag == "integrator":
+                if integrator_seen:
+                    self.error(child, "more than one integrator")
+                integrator_seen = True
+                self.convert_integrator(child)
+            elif tag == "sensor":
+                if camera is not None:
+                    self.error(child, "more than one sensor")
+                self.check_object_attrs(child)
+                camera = self.convert_sensor(child)
+            elif tag == "bsdf":
+                self.check_object_attrs(child)
+                suggested = child.attrs.get("id") or "bsdf-line%d" % child.line
+                self.material_for(child, suggested)
+            elif tag == "shape":
+                self.check_object_attrs(child)
+                shapes.append(self.convert_shape(child, len(shapes)))
+            elif tag == "emitter":
+                self.check_object_attrs(child)
+                lights.append(self.convert_top_emitter(child))
+            elif tag in ("texture", "medium", "phase", "volume", "spectrum"):
+                self.error(child, "<%s> is not supported (textures and media cannot be "
+                                  "expressed yet)" % tag)
+            elif tag in ("include", "alias", "path"):
+                self.error(child, "<%s> is not supported" % tag)
+            elif tag in PROPERTY_TAGS or tag == "ref":
+                self.error(child, "unexpected <%s> at the top level of the scene" % tag)
+            else:
+                self.error(child, 'unexpected tag "%s"' % tag)
+        if camera is None:
+            self.error(root, "the scene has no <sensor>: Mitsuba's automatic default camera "
+                             "cannot be expressed")
+        if not integrator_seen:
+            self.note("no integrator: Mitsuba's default is path with max_depth=-1 (unlimited)")
+        return {"format": FORMAT_ID, "camera": camera, "materials": self.materials,
+                "shapes": shapes, "lights": lights}
+
+    def check_object_attrs(self, node):
+        self.check_attrs(node, {"type", "id", "name"}, required={"type"})
+
+
+class Props:
+    """The parameters of one Mitsuba object; every one must be consumed (or it is an error)."""
+
+    def __init__(self, conv, node):
+        self.conv = conv
+        self.node = node
+        self.entries = {}      # name -> property Node
+        self.nested = []       # nested object Nodes (refs resolved), in order
+        self.nested_src = []   # the node that introduced each (the object itself or the <ref>)
+        self.used = set()
+        conv.check_attrs(node, {"type", "id", "name"}, required={"type"})
+        for child in node.children:
+            tag = child.tag
+            if tag in PROPERTY_TAGS:
+                if "type" in child.attrs:
+                    conv.error(child, "<%s type=...> (a texture or spectrum plugin) is not "
+                                      "supported" % tag)
+                name = child.attrs.get("name")
+                if not name:
+                    conv.error(child, 'property without a "name"')
+                if name.startswith("_"):
+                    conv.error(child, "parameter names starting with '_' are reserved")
+                if name in self.entries:
+                    conv.error(child, 'parameter "%s" given twice (first at line %d)'
+                               % (name, self.entries[name].line))
+                if tag != "transform" and child.children:
+                    conv.error(child.children[0], "a <%s> property cannot have children" % tag)
+                self.entries[name] = child
+            elif tag == "ref":
+                conv.check_attrs(child, {"id", "name"}, required={"id"})
+                target = conv.ids.get(child.attrs["id"])
+                if target is None:
+                    conv.error(child, 'reference to unknown id "%s"' % child.attrs["id"])
+                if target.tag in ("texture", "spectrum"):
+                    conv.error(child, "textures are not supported")
+                self.nested.append(target)
+                self.nested_src.append(child)
+            elif tag in OBJECT_TAGS:
+                if tag == "texture":
+                    conv.error(child, "textures are not supported")
+                conv.check_attrs(child, {"type", "id", "name"}, required={"type"})
+                self.nested.append(child)
+                self.nested_src.append(child)
+            elif tag in TRANSFORM_OPS:
+                conv.error(child, "transform operations can only occur in a <transform>")
+            elif tag == "default":
+                conv.error(child, "<default> is only supported at the top level of the scene")
+            else:
+                conv.error(child, 'unexpected tag "%s"' % tag)
+
+    def objects(self):
+        self.used.add("__objects__")
+        return list(self.nested)
+
+    def has(self, name):
+        return name in self.entries
+
+    def error_prop(self, name, msg):
+        self.conv.error(self.entries.get(name, self.node), msg)
+
+    def _take(self, name, tags):
+        node = self.entries.get(name)
+        if node is None:
+            return None
+        self.used.add(name)
+        if node.tag not in tags:
+            self.conv.error(node, 'parameter "%s" must be given as %s'
+                            % (name, " or ".join("<%s>" % t for t in tags)))
+        return node
+
+    def _value(self, node):
+        self.conv.check_attrs(node, {"name", "value"}, required={"name", "value"})
+        return node.attrs["value"]
+
+    def float(self, name, default):
+        node = self._take(name, ("float", "integer"))
+        if node is None:
+            return default
+        return self.conv.parse_float(node, self._value(node))
+
+    def integer(self, name, default):
+        node = self._take(name, ("integer",))
+        if node is None:
+            return default
+        text = self._value(node).strip()
+        if not re.fullmatch(r"[+-]?\d+", text):
+            self.conv.error(node, 'could not parse integer value "%s"' % text)
+        return int(text)
+
+    def boolean(self, name, default):
+        node = self._take(name, ("boolean",))
+        if node is None:
+            return default
+        text = self._value(node).strip().lower()
+        if text not in ("true", "false"):
+            self.conv.error(node, 'boolean must be "true" or "false"')
+        return text == "true"
+
+    def string(self, name, default):
+        node = self._take(name, ("string",))
+        if node is None:
+            return default
+        return self._value(node)
+
+    def point(self, name, default):
+        node = self._take(name, ("point", "vector"))
+        if node is None:
+            return default
+        self.conv.check_attrs(node, {"name", "x", "y", "z", "value"})
+        if "value" not in node.attrs and not all(k in node.attrs for k in "xyz"):
+            self.conv.error(node, "a point needs x, y and z (or value)")
+        return self.conv.parse_xyz(node, 0.0)
+
+    def transform(self, name):
+        node = self._take(name, ("transform",))
+        if node is None:
+            return self.conv.identity()
+        return self.conv.parse_transform(node)
+
+    def color(self, name, default, lo=None, hi=None, emitter=False):
+        node = self._take(name, ("rgb", "float", "integer", "spectrum", "srgb", "blackbody"))
+        if node is None:
+            return default
+        if node.tag in ("srgb", "blackbody"):
+            self.conv.error(node, "<%s> colours are not supported (use <rgb>)" % node.tag)
+        if node.tag == "spectrum" and emitter:
+            # Mitsuba 3 (scalar_rgb) reads a constant <spectrum> inside an emitter as that
+            # value times the D65 illuminant, i.e. not grey (5 -> 6.02, 4.74, 4.54).
+            self.conv.error(node, "a <spectrum> inside an emitter is the value times D65 in "
+                                  "Mitsuba 3, not grey: cannot be expressed exactly; use <rgb>")
+        if node.tag == "spectrum":
+            self.conv.check_attrs(node, {"name", "value", "filename"})
+            if "filename" in node.attrs or "value" not in node.attrs:
+                self.conv.error(node, "spectral data cannot be expressed (only a constant "
+                                      "<spectrum value=\"v\"/>)")
+            toks = self.conv.tokens(node.attrs["value"])
+            if len(toks) != 1 or ":" in toks[0]:
+                self.conv.error(node, "spectral data (wavelength:value pairs) cannot be "
+                                      "expressed; only a constant spectrum")
+            v = self.conv.parse_float(node, toks[0])
+            rgb = [v, v, v]
+        elif node.tag == "rgb":
+            self.conv.check_attrs(node, {"name", "value"}, required={"name", "value"})
+            if node.attrs["value"].strip().startswith("#"):
+                self.conv.error(node, "hexadecimal colours are not supported")
+            vals = self.conv.parse_floats(node, node.attrs["value"], (1, 3))
+            rgb = vals * 3 if len(vals) == 1 else vals
+        else:
+            v = self.conv.parse_float(node, self._value(node))
+            rgb = [v, v, v]
+        for c in rgb:
+            if lo is not None and c < lo:
+                self.conv.error(node, "value %r below %r" % (c, lo))
+            if hi is not None and c > hi:
+                self.conv.error(node, "value %r above %r" % (c, hi))
+        return rgb
+
+    def ior(self, name, default_name):
+        node = self._take(name, ("float", "integer", "string"))
+        if node is None:
+            return NAMED_IOR[default_name]
+        text = self._value(node)
+        if node.tag == "string":
+            key = text.strip().lower()
+            if key not in NAMED_IOR:
+                self.conv.error(node, 'unknown named IOR "%s" (known: %s)'
+                                % (text, ", ".join(sorted(NAMED_IOR))))
+            return NAMED_IOR[key]
+        return self.conv.parse_float(node, text)
+
+    def finish(self):
+        for name, node in self.entries.items():
+            if name not in self.used:
+                self.conv.error(node, 'unknown or unsupported parameter "%s" for %s type "%s"'
+                                % (name, self.node.tag, self.node.attrs.get("type")))
+        if self.nested and "__objects__" not in self.used:
+            self.conv.error(self.nested_src[0], "unexpected nested object in %s type \"%s\""
+                            % (self.node.tag, self.node.attrs.get("type")))
+
+
+# --------------------------------------------------------------------------------------------
+# JSON output (numbers as Python's shortest round-trip repr; integral values without ".0")
+
+def fmt_number(x):
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, int):
+        return str(x)
+    if x == int(x) and abs(x) < 1e15:
+        return str(int(x))
+    return repr(x)
+
+
+def to_json(value, indent=0):
+    pad = "  " * indent
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        items = []
+        for k, v in value.items():
+            items.append("%s  %s: %s" % (pad, json.dumps(k), to_json(v, indent + 1)))
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(value, list):
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return "[" + ", ".join(fmt_number(v) for v in value) + "]"
+        if not value:
+            return "[]"
+        return ("[\n" + ",\n".join(pad + "  " + to_json(v, indent + 1) for v in value)
+                + "\n" + pad + "]")
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (bool, int, float)):
+        return fmt_number(value)
+    raise TypeError(type(value))
+
+
+def convert_file(xml_path, out_path=None, assets_root=None, defines=None, rigid_tol=RIGID_TOL):
+    """Returns (scene dict, notes). Raises ConversionError."""
+    conv = Converter(xml_path, out_path or xml_path, assets_root, defines, rigid_tol)
+    scene = conv.convert()
+    return scene, conv.notes
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Convert a Mitsuba XML scene to lumenfarm JSON.")
+    ap.add_argument("input", help="Mitsuba scene (.xml)")
+    ap.add_argument("output", help="lumenfarm scene (.json) to write")
+    ap.add_argument("--assets-root", metavar="DIR",
+                    help="write mesh paths relative to DIR (to be found through "
+                         "LUMENFARM_ASSETS=DIR) instead of relative to the output file")
+    ap.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
+                    help="set a scene parameter, overriding its <default> (like mitsuba -D)")
+    ap.add_argument("--camera-tol", type=float, default=RIGID_TOL, metavar="EPS",
+                    help="tolerance of the rigid look-at check of the camera to_world "
+                         "(orthonormal columns, determinant +1); default %(default)g")
+    args = ap.parse_args(argv)
+    defines = {}
+    for d in args.defines:
+        if "=" not in d:
+            ap.error("-D expects NAME=VALUE, got %r" % d)
+        k, v = d.split("=", 1)
+        defines[k] = v
+    try:
+        scene, notes = convert_file(args.input, args.output, args.assets_root, defines,
+                                    args.camera_tol)
+    except ConversionError as e:
+        print(str(e), file=sys.stderr)
+        return 1
+    except OSError as e:
+        print("%s: error: %s" % (args.input, e), file=sys.stderr)
+        return 1
+    text = to_json(scene) + "\n"
+    with open(args.output, "w") as f:
+        f.write(text)
+    for n in notes:
+        print("%s: note: %s" % (args.input, n), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
