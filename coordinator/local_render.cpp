@@ -138,6 +138,8 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
                      {"seed", ctx.settings.seed},
                      {"max_depth", ctx.settings.max_depth},
                      {"rr_depth", ctx.settings.rr_depth},
+                     {"radius", ctx.settings.radius},
+                     {"alpha", ctx.settings.alpha},
                      {"threads", threads},
                      {"iterations_requested", job.iterations},
                      {"time_budget_s", job.time_budget}};
@@ -151,6 +153,13 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     r["samples"] = st.samples.load();
     r["invalid_samples"] = st.invalid_samples.load();
     r["peak_rss_bytes"] = PeakRSSBytes();
+    if (ctx.settings.algorithm != Algorithm::kPT) {
+        r["light_vertices"] = st.light_vertices.load();
+        r["merges"] = st.merges.load();
+        r["photon_map_bytes"] = st.photon_map_bytes.load();
+        r["light_pass_seconds"] = double(st.light_pass_ns.load()) * 1e-9;
+        r["grid_build_seconds"] = double(st.grid_build_ns.load()) * 1e-9;
+    }
     r["outputs"] = {{"exr", job.out}, {"png", png}};
     std::ofstream rf(report_path);
     if (!rf) throw std::runtime_error(report_path + ": cannot write the report");

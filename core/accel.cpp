@@ -179,13 +179,13 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
         TriangleVertices(s, hit.prim, p0, p1, p2);
         const float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1 - b1 - b2;
         hit.p = p0 * b0 + p1 * b1 + p2 * b2;
-        hit.p_error = (Abs(p0 * b0) + Abs(p1 * b1) + Abs(p2 * b2)) * Gamma(7);
+        hit.p_error = TriangleError(p0, p1, p2);
         hit.ng = Normalize(Cross(p1 - p0, p2 - p0));
     } else {
         // Reproject onto the sphere; the remaining error is a few ulps of |p|.
         const Vec3 n = Normalize(Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
         hit.p = s.center + n * s.radius;
-        hit.p_error = (Abs(s.center) + Abs(n * s.radius)) * Gamma(5);
+        hit.p_error = SphereError(s.center, s.radius);
         hit.ng = s.flip_normals ? -n : n;
     }
     return hit;

@@ -34,6 +34,19 @@ constexpr float kMachineEpsilon = 0x1.0p-24f;
 // Bound on the relative error of n floating-point operations (pbrt-v4's gamma).
 constexpr float Gamma(int n) { return (n * kMachineEpsilon) / (1 - n * kMachineEpsilon); }
 
+// Error bounds of a point on a triangle or sphere. The bound is isotropic and relative to the
+// largest coordinate of the primitive rather than of the point: the barycentric bound
+// gamma(7) sum |b_i p_i| is exact for our reconstruction, but Embree's own intersection test
+// errs relative to the vertices, and a plane through the origin (all y = 0, say) would get a
+// zero bound along its normal and leave rays starting exactly on it.
+inline Vec3 TriangleError(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+    const float m = MaxComponent(Max(Abs(p0), Max(Abs(p1), Abs(p2))));
+    return Vec3(Gamma(7) * m);
+}
+inline Vec3 SphereError(const Vec3& c, float r) {
+    return Vec3(Gamma(5) * (MaxComponent(Abs(c)) + r));
+}
+
 // The neighbouring floats, by integer steps on the bit pattern (finite inputs).
 inline float NextFloatUp(float v) {
     if (v == 0) v = 0;  // -0 -> +0

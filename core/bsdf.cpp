@@ -70,6 +70,27 @@ Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
     return m.reflectance * kInvPi;
 }
 
+Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& pdf_dir,
+               float& pdf_rev) {
+    pdf_dir = pdf_rev = 0;
+    if (m.type != Material::Type::kDiffuse) return Color(0.0f);
+    Vec3 wo = wo_in, wi = wi_in;
+    if (!Orient(m, wo, wi) || wi.z <= 0 || wo.z <= 0) return Color(0.0f);
+    pdf_dir = wi.z * kInvPi;
+    pdf_rev = wo.z * kInvPi;
+    return m.reflectance * kInvPi;
+}
+
+float ContinuationProbability(const Material& m) {
+    switch (m.type) {
+        case Material::Type::kDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
+        case Material::Type::kConductor:
+            return std::min(1.0f, MaxComponent(m.specular_reflectance));
+        case Material::Type::kDielectric: return 1.0f;
+    }
+    return 1.0f;
+}
+
 float PdfBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
     if (m.type != Material::Type::kDiffuse) return 0;
     Vec3 wo = wo_in, wi = wi_in;

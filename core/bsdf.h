@@ -47,6 +47,14 @@ float FresnelDielectric(float cos_i, float eta, float& cos_t, float& eta_it);
 Color FresnelConductor(float cos_i, const Color& eta, const Color& k);
 
 Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi);
+// EvalBSDF with the pdfs bidirectional MIS needs: `pdf_dir` of sampling wi given wo, and
+// `pdf_rev` of sampling wo given wi (solid angle).
+Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, float& pdf_dir,
+               float& pdf_rev);
+// Russian roulette survival probability of bidirectional paths at a vertex of this material.
+// It depends on the material only, so it is the same in both directions along a path and
+// the MIS pdfs stay exact.
+float ContinuationProbability(const Material& m);
 float PdfBSDF(const Material& m, const Vec3& wo, const Vec3& wi);
 BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode);

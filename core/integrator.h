@@ -23,7 +23,9 @@
 
 namespace lumenfarm {
 
-enum class Algorithm { kPT, kBPT, kVCM };
+// The user-facing algorithms, plus the pure modes of the VCM integrator that exist for testing:
+// light tracing (lt) and bidirectional photon mapping (bpm, merging only).
+enum class Algorithm { kPT, kBPT, kVCM, kLT, kBPM };
 Algorithm ParseAlgorithm(const std::string& name);  // throws std::invalid_argument
 const char* AlgorithmName(Algorithm a);
 
@@ -34,6 +36,11 @@ struct RenderSettings {
     int max_depth = 64;          // maximum number of path segments (1: emitters seen directly)
     int rr_depth = 5;            // Russian roulette from this many segments on
     int tile_size = 16;
+    // Vertex merging (VCM, BPM): the radius of iteration i (1-based) is
+    // r_i = radius * scene_radius * i^((alpha - 1) / 2), scene_radius being half the
+    // diagonal of the scene's bounds.
+    float radius = 0.003f;
+    float alpha = 0.75f;
 };
 
 // Counters an integrator accumulates over its iterations (thread-safe).
@@ -41,6 +48,12 @@ struct RenderStats {
     std::atomic<uint64_t> rays{0};             // closest-hit and shadow queries
     std::atomic<uint64_t> samples{0};          // camera paths
     std::atomic<uint64_t> invalid_samples{0};  // non-finite estimates dropped (a bug if > 0)
+    // Bidirectional methods.
+    std::atomic<uint64_t> light_vertices{0};     // stored light vertices, summed over iterations
+    std::atomic<uint64_t> merges{0};             // light vertices found within the radius
+    std::atomic<uint64_t> photon_map_bytes{0};   // light vertices + grid, largest iteration
+    std::atomic<uint64_t> grid_build_ns{0};      // hash grid build time, summed
+    std::atomic<uint64_t> light_pass_ns{0};      // light path tracing time, summed
 };
 
 // Everything an integrator reads: built once per scene and job, shared by its threads.

@@ -72,6 +72,7 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
         // estimator f Le cos / pdfW the same as for area lights.
         ls.Le = pl.intensity;
         ls.pdfW = prob * d2;
+        ls.emission_pdfW = prob * (0.25f * kInvPi);
         ls.delta = true;
         return ls;
     }
@@ -83,12 +84,12 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
         const float su = std::sqrt(u1);
         const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
         ls.p = p0 * b0 + p1 * b1 + p2 * b2;
-        ls.p_error = (Abs(p0 * b0) + Abs(p1 * b1) + Abs(p2 * b2)) * Gamma(7);
+        ls.p_error = TriangleError(p0, p1, p2);
         ls.n = Normalize(Cross(p1 - p0, p2 - p0));
     } else {
         const Vec3 n = SampleUniformSphere(u1, u2);
         ls.p = s.center + n * s.radius;
-        ls.p_error = (Abs(s.center) + Abs(n * s.radius)) * Gamma(5);
+        ls.p_error = SphereError(s.center, s.radius);
         ls.n = s.flip_normals ? -n : n;
     }
     const Vec3 d = ls.p - ref;
@@ -100,7 +101,59 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
     if (cos_l <= 0) return ls;  // the back of an emitter: no light, pdf 0 marks it invalid
     ls.Le = s.radiance;
     ls.pdfW = prob / e.area * d2 / cos_l;
+    ls.emission_pdfW = prob / e.area * cos_l * kInvPi;
+    ls.cos_light = cos_l;
     return ls;
+}
+
+EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, float u4) const {
+    EmissionSample es;
+    if (empty()) return es;
+    float prob;
+    const Element& e = elements_[dist_.Sample(u_select, prob)];
+    if (e.shape < 0) {
+        const PointLight& pl = points_[e.prim];
+        es.p = pl.position;
+        es.w = SampleUniformSphere(u3, u4);
+        es.Le_cos = pl.intensity;
+        es.emission_pdfW = prob * (0.25f * kInvPi);
+        es.direct_pdfA = prob;  // a delta in position: only its discrete choice remains
+        es.delta = true;
+        return es;
+    }
+    const Shape& s = shapes_[size_t(e.shape)];
+    if (s.kind == Shape::Kind::kMesh) {
+        Vec3 p0, p1, p2;
+        TriangleVertices(s, e.prim, p0, p1, p2);
+        const float su = std::sqrt(u1);
+        const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
+        es.p = p0 * b0 + p1 * b1 + p2 * b2;
+        es.p_error = TriangleError(p0, p1, p2);
+        es.n = Normalize(Cross(p1 - p0, p2 - p0));
+    } else {
+        const Vec3 n = SampleUniformSphere(u1, u2);
+        es.p = s.center + n * s.radius;
+        es.p_error = SphereError(s.center, s.radius);
+        es.n = s.flip_normals ? -n : n;
+    }
+    const Vec3 local = SampleCosineHemisphere(u3, u4);
+    if (local.z <= 0) return es;
+    es.w = Frame(es.n).ToWorld(local);
+    es.cos_light = local.z;
+    es.Le_cos = s.radiance * local.z;
+    es.direct_pdfA = prob / e.area;
+    es.emission_pdfW = es.direct_pdfA * local.z * kInvPi;
+    return es;
+}
+
+EmitterPdfs LightSet::Pdfs(int shape, uint32_t prim, const Vec3& n, const Vec3& w) const {
+    EmitterPdfs out;
+    const Shape& s = shapes_[size_t(shape)];
+    if (!s.emissive()) return out;
+    const size_t idx = first_element_[size_t(shape)] + (s.kind == Shape::Kind::kMesh ? prim : 0);
+    out.direct_pdfA = dist_.Probability(idx) / elements_[idx].area;
+    out.emission_pdfW = out.direct_pdfA * std::max(0.0f, Dot(n, w)) * kInvPi;
+    return out;
 }
 
 float LightSet::PdfW(int shape, uint32_t prim, const Vec3& ref, const Vec3& p,

@@ -28,8 +28,29 @@ struct LightSample {
     Vec3 wi;              // unit direction from the reference point to p
     float dist = 0;
     float pdfW = 0;       // solid-angle pdf at the reference point (incl. element choice)
+    float emission_pdfW = 0;  // pdf that emission sampling makes this point and direction
+                              // (area measure for the point, solid angle for the direction)
+    float cos_light = 1;  // cosine at the light (1 for a point light)
     bool delta = false;
     bool valid() const { return pdfW > 0; }
+};
+
+// A light path's first vertex, from emission sampling (used by light tracing, BPT, VCM).
+struct EmissionSample {
+    Vec3 p, p_error, n;   // n = 0 for a point light
+    Vec3 w;               // emitted direction
+    Color Le_cos;         // Le cos(theta) for area lights, intensity for point lights
+    float emission_pdfW = 0;  // pdfA(point) x pdfW(direction), incl. element choice
+    float direct_pdfA = 0;    // pdf of the point under Sample (area measure; 1 for deltas)
+    float cos_light = 1;
+    bool delta = false;
+    bool valid() const { return emission_pdfW > 0; }
+};
+
+// The pdfs of an emitter point found by a camera path, for MIS.
+struct EmitterPdfs {
+    float direct_pdfA = 0;    // pdf of choosing this point by LightSet::Sample (area)
+    float emission_pdfW = 0;  // pdf of emitting from it towards the path (area x solid angle)
 };
 
 class Distribution1D {
@@ -54,6 +75,13 @@ public:
 
     bool empty() const { return dist_.size() == 0; }
     LightSample Sample(const Vec3& ref, float u_select, float u1, float u2) const;
+    // Emission: an element, a point on it uniformly by area, and a cosine-weighted direction
+    // about its normal (uniform sphere for point lights).
+    EmissionSample Emit(float u_select, float u1, float u2, float u3, float u4) const;
+    // Pdfs of reaching point p (normal n) of primitive `prim` of emissive shape `shape`,
+    // leaving it in direction w (towards the previous path vertex).
+    EmitterPdfs Pdfs(int shape, uint32_t prim, const Vec3& n, const Vec3& w) const;
+
     // Solid-angle pdf that Sample picks the light point `p` on primitive `prim` of emissive
     // shape `shape` from `ref` (for MIS of BSDF-sampled hits on emitters).
     float PdfW(int shape, uint32_t prim, const Vec3& ref, const Vec3& p, const Vec3& n) const;

@@ -80,9 +80,12 @@ TEST_CASE("bad command lines and scenes fail with a one-line reason", "[cli]") {
     r = Run("render " + kMixed + " --bogus");
     CHECK(r.code == 2);
     CHECK(r.output.find("--bogus") != std::string::npos);
-    r = Run("render " + kMixed + " --algo vcm --iterations 1 --out " + Tmp("lf_x.exr"));
-    CHECK(r.code != 0);
-    CHECK(r.output.find("not implemented") != std::string::npos);
+    r = Run("render " + kMixed + " --algo mlt --iterations 1 --out " + Tmp("lf_x.exr"));
+    CHECK(r.code == 2);
+    CHECK(r.output.find("mlt") != std::string::npos);
+    r = Run("render " + kMixed + " --algo vcm --radius 1000 --iterations 1");
+    CHECK(r.code == 2);
+    CHECK(r.output.find("--radius") != std::string::npos);
     r = Run("render /nonexistent/scene.json --iterations 1");
     CHECK(r.code == 1);
     CHECK(r.output.find("/nonexistent/scene.json") != std::string::npos);

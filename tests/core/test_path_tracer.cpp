@@ -156,10 +156,12 @@ TEST_CASE("an iteration is bit-identical with 1 and 2 threads and in any pixel o
 TEST_CASE("settings that make no sense are refused", "[pt]") {
     RenderSettings s;
     s.max_depth = 0;
+    CHECK_THROWS_WITH(ValidateSettings(s), Catch::Contains("--max-depth"));
+    s.max_depth = 70000;
     CHECK_THROWS_AS(ValidateSettings(s), std::invalid_argument);
     s.max_depth = 5;
-    s.algorithm = Algorithm::kVCM;
-    const Scene scene = ParseScene(FurnacePoint(1), "f.json");
-    RenderContext ctx(scene, s);
-    CHECK_THROWS_WITH(MakeIntegrator(ctx), Catch::Contains("not implemented"));
+    s.alpha = 0;
+    CHECK_THROWS_WITH(ValidateSettings(s), Catch::Contains("--alpha"));
+    CHECK_THROWS_WITH(ParseAlgorithm("mlt"), Catch::Contains("mlt"));
+    CHECK(ParseAlgorithm("vcm") == Algorithm::kVCM);
 }

@@ -1,0 +1,555 @@
+#include "core/vcm.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <new>
+#include <stdexcept>
+#include <string>
+
+#include "core/bsdf.h"
+#include "core/rng.h"
+
+namespace lumenfarm {
+
+// ---------------------------------------------------------------------------------------
+// Compact directions
+// ---------------------------------------------------------------------------------------
+
+namespace {
+inline float SignNotZero(float v) { return v >= 0 ? 1.0f : -1.0f; }
+inline uint32_t QuantiseSnorm16(float v) {
+    const float c = std::clamp(v, -1.0f, 1.0f);
+    return uint32_t(uint16_t(int16_t(std::lround(c * 32767.0f))));
+}
+inline float DequantiseSnorm16(uint32_t q) { return float(int16_t(uint16_t(q))) / 32767.0f; }
+}  // namespace
+
+uint32_t EncodeOct(const Vec3& n) {
+    const float l1 = std::fabs(n.x) + std::fabs(n.y) + std::fabs(n.z);
+    float x = n.x / l1, y = n.y / l1;
+    if (n.z < 0) {
+        const float ox = x;
+        x = (1 - std::fabs(y)) * SignNotZero(ox);
+        y = (1 - std::fabs(ox)) * SignNotZero(y);
+    }
+    return QuantiseSnorm16(x) | (QuantiseSnorm16(y) << 16);
+}
+
+Vec3 DecodeOct(uint32_t code) {
+    float x = DequantiseSnorm16(code & 0xffffu), y = DequantiseSnorm16(code >> 16);
+    const float z = 1 - std::fabs(x) - std::fabs(y);
+    if (z < 0) {
+        const float ox = x;
+        x = (1 - std::fabs(y)) * SignNotZero(ox);
+        y = (1 - std::fabs(ox)) * SignNotZero(y);
+    }
+    return Normalize(Vec3(x, y, z));
+}
+
+// ---------------------------------------------------------------------------------------
+// Per-vertex state
+// ---------------------------------------------------------------------------------------
+
+// The BSDF at a path vertex, in the frame of the geometric normal, with its fixed direction
+// (towards the previous vertex) and its Russian roulette survival probability.
+struct VertexBSDF {
+    const Material* m = nullptr;
+    Frame frame;
+    Vec3 wo_local;
+    float cont = 1;
+    bool valid = false;
+
+    VertexBSDF(const Material& mat, const Vec3& ng, const Vec3& wo_world)
+        : m(&mat), frame(ng), wo_local(frame.ToLocal(wo_world)), cont(ContinuationProbability(mat)) {
+        // A grazing or back-facing fixed direction on a one-sided surface scatters nothing.
+        valid = std::fabs(wo_local.z) > 1e-7f &&
+                !(mat.type != Material::Type::kDielectric && !mat.twosided && wo_local.z < 0);
+    }
+    bool delta() const { return m->IsDelta(); }
+    // f(wo, w) without the cosine; cos_gen = |cos w|; the pdfs of generating w from wo and
+    // wo from w, both times the survival probability.
+    Color Evaluate(const Vec3& w, float& cos_gen, float& pdf_dir, float& pdf_rev) const {
+        const Vec3 wl = frame.ToLocal(w);
+        cos_gen = std::fabs(wl.z);
+        const Color f = EvalBSDF(*m, wo_local, wl, pdf_dir, pdf_rev);
+        pdf_dir *= cont;
+        pdf_rev *= cont;
+        return f;
+    }
+};
+
+struct VertexCM::PathState {
+    SurfaceHit at;           // the vertex the next ray leaves from (invalid: a light/camera)
+    Ray ray;
+    Color beta{1.0f};
+    int length = 1;          // segments, including the one being traced
+    bool specular_path = true;
+    double dVCM = 0, dVC = 0, dVM = 0;
+};
+
+struct VertexCM::Constants {
+    uint64_t iteration;
+    double light_paths;       // n_VM: light sub-paths per iteration (one per pixel)
+    float radius, radius2;
+    double vm_weight;         // eta_VCM = pi r^2 n_VM [VCM (20)] when merging, else 0
+    double vc_weight;         // 1 / eta_VCM when connecting, else 0
+    double vm_normalization;  // 1 / (pi r^2 n_VM)
+    int bands;
+};
+
+namespace {
+
+// MIS quantities are stored as floats: clamp them so that an extreme setting saturates
+// instead of overflowing to infinity (whose product with a zero pdf would be NaN).
+inline float StoreMis(double v) { return float(std::min(v, 1e30)); }
+
+uint64_t AvailableMemoryBytes() {
+    std::ifstream in("/proc/meminfo");
+    std::string key;
+    uint64_t kb = 0;
+    std::string unit;
+    while (in >> key >> kb >> unit)
+        if (key == "MemAvailable:") return kb * 1024;
+    return std::numeric_limits<uint64_t>::max();
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+
+VertexCM::VertexCM(const RenderContext& ctx, Mode mode) : ctx_(ctx), mode_(mode) {
+    use_vc_ = mode == Mode::kBPT || mode == Mode::kVCM;
+    use_vm_ = mode == Mode::kBPM || mode == Mode::kVCM;
+    const Bounds3 b = ctx.accel.bounds();
+    scene_radius_ = 0.5f * Length(b.Diagonal());
+    // Pixels have area one on the plane at distance W / (2 tan_x) (square pixels).
+    image_plane_dist_ = float(ctx.camera.width()) / (2 * ctx.camera.tan_x());
+}
+
+float VertexCM::RadiusOf(uint64_t iteration) const {
+    const RenderSettings& st = ctx_.settings;
+    const double r1 = double(st.radius) * scene_radius_;
+    return float(r1 * std::pow(double(iteration + 1), 0.5 * (double(st.alpha) - 1)));
+}
+
+bool VertexCM::SampleScattering(const VertexBSDF& bsdf, float u_lobe, float u1, float u2,
+                                float u_rr, TransportMode mode, const Constants& k,
+                                PathState& st) const {
+    const BSDFSample bs = SampleBSDF(*bsdf.m, bsdf.wo_local, u_lobe, u1, u2, mode);
+    if (!bs.valid() || IsBlack(bs.weight)) return false;
+    const float cos_out = std::fabs(bs.wi.z);
+    double pdf_dir = bs.pdfW;
+    // For a delta lobe the reverse pdf equals the forward one; otherwise evaluate it.
+    double pdf_rev = bs.delta ? pdf_dir : PdfBSDF(*bsdf.m, bs.wi, bsdf.wo_local);
+    // Russian roulette with the material's survival probability.
+    if (u_rr >= bsdf.cont) return false;
+    pdf_dir *= bsdf.cont;
+    pdf_rev *= bsdf.cont;
+
+    if (bs.delta) {
+        // Specular scattering [VCM (53)-(55)], completed after the next hit.
+        st.dVCM = 0;
+        st.dVC *= cos_out;  // cos / pdf_dir * pdf_rev with pdf_rev == pdf_dir
+        st.dVM *= cos_out;
+    } else {
+        // [VCM (34)-(36)], completed after the next hit.
+        const double g = cos_out / pdf_dir;
+        st.dVC = g * (st.dVC * pdf_rev + st.dVCM + k.vm_weight);
+        st.dVM = g * (st.dVM * pdf_rev + st.dVCM * k.vc_weight + 1);
+        st.dVCM = 1 / pdf_dir;
+        st.specular_path = false;
+    }
+    st.beta *= bs.weight / bsdf.cont;
+    st.ray = SpawnRay(st.at, bsdf.frame.ToWorld(bs.wi));
+    return true;
+}
+
+void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
+                              Chunk& chunk) const {
+    const RenderSettings& st = ctx_.settings;
+    Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kLightPath, index));
+    const float u_sel = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D(), u3 = s.Get1D(),
+                u4 = s.Get1D();
+    const EmissionSample es = ctx_.lights.Emit(u_sel, u1, u2, u3, u4);
+    if (!es.valid()) return;
+
+    PathState ps;
+    ps.beta = es.Le_cos / es.emission_pdfW;
+    // Light sub-path quantities [VCM (31)-(33)], and for delta lights [VCM (48)-(50)].
+    ps.dVCM = double(es.direct_pdfA) / es.emission_pdfW;
+    ps.dVC = es.delta ? 0.0 : double(es.cos_light) / es.emission_pdfW;
+    ps.dVM = ps.dVC * k.vc_weight;
+    ps.ray.o = es.delta ? es.p : OffsetRayOrigin(es.p, es.p_error, es.n, es.w);
+    ps.ray.d = es.w;
+
+    const Camera& cam = ctx_.camera;
+    const double n_light = k.light_paths;
+    for (;; ++ps.length) {
+        const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
+        ++chunk.rays;
+        if (!hit.valid()) break;
+        const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
+        const Material& mat = ctx_.scene.materials[size_t(shape.material)];
+        const VertexBSDF bsdf(mat, hit.ng, -ps.ray.d);
+        if (!bsdf.valid) break;
+
+        // Complete the quantities with the segment just traced [VCM (31)-(36)]; all our
+        // lights are finite, so the distance always enters.
+        const double dist = double(hit.t) * Length(ps.ray.d);
+        const double cos_fix = std::fabs(bsdf.wo_local.z);
+        ps.dVCM *= dist * dist;
+        ps.dVCM /= cos_fix;
+        ps.dVC /= cos_fix;
+        ps.dVM /= cos_fix;
+
+        if (!bsdf.delta()) {
+            if (use_vc_ || use_vm_) {
+                LightVertex v;
+                v.p = hit.p;
+                v.p_error = MaxComponent(hit.p_error);
+                v.beta = ps.beta;
+                v.n_oct = EncodeOct(hit.ng);
+                v.wo_oct = EncodeOct(-ps.ray.d / float(Length(ps.ray.d)));
+                v.material = uint16_t(shape.material);
+                v.length = uint16_t(ps.length);
+                v.dVCM = StoreMis(ps.dVCM);
+                v.dVC = StoreMis(ps.dVC);
+                v.dVM = StoreMis(ps.dVM);
+                chunk.vertices.push_back(v);
+            }
+            // Light tracing: connect to the camera (t = 1) and splat.
+            if ((use_vc_ || mode_ == Mode::kLightTrace) && ps.length + 1 <= st.max_depth) {
+                const auto raster = cam.WorldToRaster(hit.p);
+                if (raster) {
+                    Vec3 to_cam = cam.position() - hit.p;
+                    const float dist2 = LengthSquared(to_cam);
+                    const float d = std::sqrt(dist2);
+                    to_cam /= d;
+                    float cos_to_cam, pdf_dir, pdf_rev;
+                    const Color f = bsdf.Evaluate(to_cam, cos_to_cam, pdf_dir, pdf_rev);
+                    if (!IsBlack(f)) {
+                        // Image plane area (pixel area 1) to surface area at the vertex.
+                        const double cos_at_cam = Dot(cam.direction(), -to_cam);
+                        const double img_dist = image_plane_dist_ / cos_at_cam;
+                        const double img_to_solid = img_dist * img_dist / cos_at_cam;
+                        const double img_to_surface = img_to_solid * cos_to_cam / dist2;
+                        const double camera_pdfA = img_to_surface;
+                        // [VCM (46)]; the camera side's partial weight is 0 [VCM (47)].
+                        const double w_light = camera_pdfA / n_light *
+                                               (k.vm_weight + ps.dVCM + ps.dVC * pdf_rev);
+                        const double mis =
+                            mode_ == Mode::kLightTrace ? 1.0 : 1.0 / (w_light + 1.0);
+                        const Color c = ps.beta * f * float(mis * img_to_surface / n_light);
+                        if (!IsBlack(c)) {
+                            ++chunk.rays;
+                            const Ray shadow = SpawnRayTo(hit.p, hit.p_error, hit.ng,
+                                                          cam.position(), Vec3(0.0f),
+                                                          Vec3(0.0f));
+                            if (!ctx_.accel.Occluded(shadow)) {
+                                const int px = std::min(int(raster->first), cam.width() - 1);
+                                const int py = std::min(int(raster->second), cam.height() - 1);
+                                chunk.bands[size_t(py / band_rows_)].push_back(
+                                    {uint32_t(py * cam.width() + px), c.x, c.y, c.z});
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Stop if one more segment would make the path longer than allowed.
+        if (ps.length + 2 > st.max_depth) break;
+        ps.at = hit;
+        const float ul = s.Get1D(), ub1 = s.Get1D(), ub2 = s.Get1D(), urr = s.Get1D();
+        if (!SampleScattering(bsdf, ul, ub1, ub2, urr, TransportMode::kImportance, k, ps)) break;
+    }
+}
+
+Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
+                                uint64_t& rays, uint64_t& merges) const {
+    const RenderSettings& st = ctx_.settings;
+    const Camera& cam = ctx_.camera;
+    const uint64_t pixel = uint64_t(y) * uint64_t(cam.width()) + uint64_t(x);
+    Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
+    const float jx = s.Get1D(), jy = s.Get1D();
+
+    PathState ps;
+    ps.ray = cam.GenerateRay(float(x) + jx, float(y) + jy);
+    {
+        // Solid-angle pdf of the primary ray with the pixel's area normalised to one.
+        const double cos_at_cam = Dot(cam.direction(), ps.ray.d);
+        const double img_dist = image_plane_dist_ / cos_at_cam;
+        const double camera_pdfW = img_dist * img_dist / cos_at_cam;
+        ps.dVCM = k.light_paths / camera_pdfW;  // [VCM (31)-(33)]
+    }
+    const bool vm_only = use_vm_ && !use_vc_;
+    Color L(0.0f);
+    for (;; ++ps.length) {
+        const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
+        ++rays;
+        if (!hit.valid()) break;
+        const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
+        const Material& mat = ctx_.scene.materials[size_t(shape.material)];
+        const Vec3 wo = -ps.ray.d;
+        const VertexBSDF bsdf(mat, hit.ng, wo);
+
+        const double dist = hit.t;
+        const double cos_fix = std::max(1e-12, double(std::fabs(Dot(hit.ng, wo))));
+        ps.dVCM *= dist * dist;
+        ps.dVCM /= cos_fix;
+        ps.dVC /= cos_fix;
+        ps.dVM /= cos_fix;
+
+        // Emission found by the camera path (s = 0) [VCM (42)-(43)].
+        if (shape.emissive()) {
+            const Color Le = EmittedRadiance(shape, hit.ng, wo);
+            if (!IsBlack(Le)) {
+                if (ps.length == 1) {
+                    L += ps.beta * Le;  // seen directly: no other strategy makes it
+                } else if (vm_only) {
+                    if (ps.specular_path) L += ps.beta * Le;  // merging cannot make these
+                } else if (use_vc_) {
+                    const EmitterPdfs pdfs = ctx_.lights.Pdfs(hit.shape, hit.prim, hit.ng, wo);
+                    const double w_camera =
+                        pdfs.direct_pdfA * ps.dVCM + pdfs.emission_pdfW * ps.dVC;
+                    L += ps.beta * Le * float(1.0 / (1.0 + w_camera));
+                }
+            }
+        }
+        if (mode_ == Mode::kLightTrace) break;  // light tracing adds only t = 1 paths here
+        if (ps.length >= st.max_depth || !bsdf.valid) break;
+
+        const float u_sel = s.Get1D(), ul1 = s.Get1D(), ul2 = s.Get1D();
+        if (!bsdf.delta()) {
+            if (use_vc_) {
+                // Next-event estimation (s = 1) [VCM (44)-(45)].
+                const LightSample ls = ctx_.lights.Sample(hit.p, u_sel, ul1, ul2);
+                if (ls.valid()) {
+                    float cos_to_light, pdf_dir, pdf_rev;
+                    const Color f = bsdf.Evaluate(ls.wi, cos_to_light, pdf_dir, pdf_rev);
+                    if (!IsBlack(f)) {
+                        if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
+                        const double w_light = pdf_dir / double(ls.pdfW);
+                        const double w_camera =
+                            double(ls.emission_pdfW) * cos_to_light /
+                            (double(ls.pdfW) * ls.cos_light) *
+                            (k.vm_weight + ps.dVCM + ps.dVC * pdf_rev);
+                        const double mis = 1.0 / (w_light + 1.0 + w_camera);
+                        const Color c = ls.Le * f * float(mis * cos_to_light / ls.pdfW);
+                        if (!IsBlack(c)) {
+                            ++rays;
+                            if (!ctx_.accel.Occluded(SpawnRayTo(hit.p, hit.p_error, hit.ng,
+                                                                ls.p, ls.p_error, ls.n)))
+                                L += ps.beta * c;
+                        }
+                    }
+                }
+                // Connections to the vertices of this pixel's light path [VCM (40)-(41)].
+                const uint32_t begin = pixel == 0 ? 0 : path_ends_[pixel - 1];
+                const uint32_t end = path_ends_[pixel];
+                for (uint32_t i = begin; i < end; ++i) {
+                    const LightVertex& v = vertices_[i];
+                    if (v.length + 1 + ps.length > st.max_depth) break;  // stored by length
+                    Vec3 dir = v.p - hit.p;
+                    const float dist2 = LengthSquared(dir);
+                    if (!(dist2 > 0)) continue;
+                    const float d = std::sqrt(dist2);
+                    dir /= d;
+                    float cos_cam, cam_dir, cam_rev;
+                    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cam_dir, cam_rev);
+                    if (IsBlack(f_cam)) continue;
+                    const Material& lm = ctx_.scene.materials[v.material];
+                    const Vec3 ln = DecodeOct(v.n_oct);
+                    const VertexBSDF lbsdf(lm, ln, DecodeOct(v.wo_oct));
+                    float cos_light, l_dir, l_rev;
+                    const Color f_light = lbsdf.Evaluate(-dir, cos_light, l_dir, l_rev);
+                    if (IsBlack(f_light)) continue;
+                    const double G = double(cos_light) * cos_cam / dist2;
+                    const double cam_dirA = double(cam_dir) * cos_light / dist2;
+                    const double l_dirA = double(l_dir) * cos_cam / dist2;
+                    const double w_light =
+                        cam_dirA * (k.vm_weight + v.dVCM + double(v.dVC) * l_rev);
+                    const double w_camera =
+                        l_dirA * (k.vm_weight + ps.dVCM + ps.dVC * cam_rev);
+                    const double mis = 1.0 / (w_light + 1.0 + w_camera);
+                    const Color c = f_cam * f_light * v.beta * float(mis * G);
+                    if (IsBlack(c)) continue;
+                    ++rays;
+                    if (!ctx_.accel.Occluded(SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p,
+                                                        Vec3(v.p_error), ln)))
+                        L += ps.beta * c;
+                }
+            }
+            if (use_vm_) {
+                // Merging with the light vertices within r [VCM (37)-(39)].
+                Color sum(0.0f);
+                uint64_t found = 0;
+                grid_.Query(
+                    hit.p, [&](uint32_t i) -> const Vec3& { return vertices_[i].p; },
+                    [&](uint32_t i) {
+                        const LightVertex& v = vertices_[i];
+                        if (v.length + ps.length > st.max_depth) return;
+                        ++found;
+                        float cos_cam, cam_dir, cam_rev;
+                        const Color f = bsdf.Evaluate(DecodeOct(v.wo_oct), cos_cam, cam_dir,
+                                                      cam_rev);
+                        if (IsBlack(f)) return;
+                        // The reverse pdf belongs to the light vertex's survival
+                        // probability: it would govern the light path's continuation.
+                        cam_rev = cam_rev / bsdf.cont *
+                                  ContinuationProbability(ctx_.scene.materials[v.material]);
+                        const double w_light = v.dVCM * k.vc_weight + double(v.dVM) * cam_dir;
+                        const double w_camera = ps.dVCM * k.vc_weight + ps.dVM * cam_rev;
+                        const double mis = 1.0 / (w_light + 1.0 + w_camera);
+                        sum += f * v.beta * float(mis);
+                    });
+                merges += found;
+                L += ps.beta * sum * float(k.vm_normalization);
+            }
+        }
+        ps.at = hit;
+        const float ulb = s.Get1D(), ub1 = s.Get1D(), ub2 = s.Get1D(), urr = s.Get1D();
+        if (!SampleScattering(bsdf, ulb, ub1, ub2, urr, TransportMode::kRadiance, k, ps)) break;
+    }
+    return L;
+}
+
+void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) {
+    using Clock = std::chrono::steady_clock;
+    const RenderSettings& st = ctx_.settings;
+    const int W = ctx_.camera.width(), H = ctx_.camera.height();
+    Constants k;
+    k.iteration = iteration;
+    k.light_paths = double(W) * H;
+    k.radius = RadiusOf(iteration);
+    k.radius2 = k.radius * k.radius;
+    const double eta_vcm = 3.14159265358979323846 * double(k.radius2) * k.light_paths;
+    k.vm_weight = use_vm_ ? eta_vcm : 0.0;
+    k.vc_weight = use_vc_ ? 1.0 / eta_vcm : 0.0;
+    k.vm_normalization = 1.0 / eta_vcm;
+    k.bands = (H + band_rows_ - 1) / band_rows_;
+
+    // Refuse an iteration that would not fit, judged by the last one's size.
+    const uint64_t expected = uint64_t(vertices_.size()) * sizeof(LightVertex) * 2;
+    const uint64_t available = AvailableMemoryBytes();
+    if (expected > available)
+        throw std::runtime_error("the light vertices of one iteration need about " +
+                                 std::to_string(expected >> 20) + " MiB but only " +
+                                 std::to_string(available >> 20) +
+                                 " MiB are available: lower the resolution or --max-depth");
+
+    // Light sub-paths, in fixed chunks of path indices.
+    const auto t_light = Clock::now();
+    const uint64_t n_paths = uint64_t(W) * uint64_t(H);
+    const size_t n_chunks = size_t((n_paths + kChunkPaths - 1) / kChunkPaths);
+    chunks_.resize(n_chunks);
+    try {
+        arena.execute([&] {
+            tbb::parallel_for(
+                tbb::blocked_range<size_t>(0, n_chunks, 1),
+                [&](const tbb::blocked_range<size_t>& r) {
+                    for (size_t c = r.begin(); c != r.end(); ++c) {
+                        Chunk& ch = chunks_[c];
+                        ch.vertices.clear();
+                        ch.path_ends.clear();
+                        ch.bands.resize(size_t(k.bands));
+                        for (auto& b : ch.bands) b.clear();
+                        ch.rays = 0;
+                        const uint64_t first = uint64_t(c) * kChunkPaths;
+                        const uint64_t last = std::min(n_paths, first + kChunkPaths);
+                        for (uint64_t p = first; p < last; ++p) {
+                            TraceLightPath(iteration, p, k, ch);
+                            ch.path_ends.push_back(uint32_t(ch.vertices.size()));
+                        }
+                    }
+                },
+                tbb::simple_partitioner());
+        });
+
+        // One array of all light vertices in path order, and each path's end.
+        std::vector<size_t> offset(n_chunks + 1, 0);
+        for (size_t c = 0; c < n_chunks; ++c)
+            offset[c + 1] = offset[c] + chunks_[c].vertices.size();
+        const size_t total = offset[n_chunks];
+        if (total >= std::numeric_limits<uint32_t>::max())
+            throw std::runtime_error("more than 2^32 light vertices in one iteration");
+        if (total * sizeof(LightVertex) > AvailableMemoryBytes())
+            throw std::runtime_error("the light vertices of one iteration need " +
+                                     std::to_string((total * sizeof(LightVertex)) >> 20) +
+                                     " MiB, more than is available");
+        vertices_.resize(total);
+        path_ends_.resize(n_paths);
+        uint64_t rays = 0;
+        for (const Chunk& ch : chunks_) rays += ch.rays;
+        arena.execute([&] {
+            tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
+                const Chunk& ch = chunks_[c];
+                std::copy(ch.vertices.begin(), ch.vertices.end(), vertices_.begin() + offset[c]);
+                const uint64_t first = uint64_t(c) * kChunkPaths;
+                for (size_t i = 0; i < ch.path_ends.size(); ++i)
+                    path_ends_[first + i] = uint32_t(offset[c] + ch.path_ends[i]);
+            });
+        });
+        stats_.rays += rays;
+        stats_.light_vertices += total;
+        stats_.light_pass_ns += uint64_t(
+            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t_light).count());
+
+        // One photon map for the device.
+        if (use_vm_) {
+            const auto t_grid = Clock::now();
+            grid_.Build(total, [&](size_t i) -> const Vec3& { return vertices_[i].p; },
+                        k.radius, arena);
+            stats_.grid_build_ns += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                 Clock::now() - t_grid)
+                                                 .count());
+        }
+        const uint64_t bytes = total * sizeof(LightVertex) + (use_vm_ ? grid_.bytes() : 0);
+        uint64_t prev = stats_.photon_map_bytes.load();
+        while (bytes > prev && !stats_.photon_map_bytes.compare_exchange_weak(prev, bytes)) {
+        }
+    } catch (const std::bad_alloc&) {
+        throw std::runtime_error("out of memory storing the light vertices of iteration " +
+                                 std::to_string(iteration) +
+                                 ": lower the resolution or --max-depth");
+    }
+
+    // Splats, band by band (in parallel), each band in chunk order (deterministic).
+    std::atomic<uint64_t> invalid{0};
+    arena.execute([&] {
+        tbb::parallel_for(0, k.bands, [&](int b) {
+            uint64_t bad = 0;
+            for (const Chunk& ch : chunks_)
+                for (const Splat& sp : ch.bands[size_t(b)]) {
+                    const Color c(sp.r, sp.g, sp.b);
+                    if (!IsFinite(c)) {
+                        ++bad;
+                        continue;
+                    }
+                    film.Add(int(sp.pixel % uint32_t(W)), int(sp.pixel / uint32_t(W)), c);
+                }
+            if (bad) invalid += bad;
+        });
+    });
+
+    // Camera sub-paths, by tiles.
+    ForEachTile(W, H, st.tile_size, arena, [&](int x0, int y0, int x1, int y1) {
+        uint64_t rays = 0, merges = 0, bad = 0;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                const Color L = TraceCameraPath(iteration, x, y, k, rays, merges);
+                if (IsFinite(L)) film.Add(x, y, L);
+                else ++bad;
+            }
+        stats_.rays += rays;
+        stats_.merges += merges;
+        stats_.samples += uint64_t(x1 - x0) * uint64_t(y1 - y0);
+        if (bad) invalid += bad;
+    });
+    if (invalid) stats_.invalid_samples += invalid.load();
+    film.AddIterations(1);
+}
+
+}  // namespace lumenfarm
