@@ -6,8 +6,8 @@
 // an exclusive prefix sum into offsets, a parallel scatter, and finally a sort of each
 // bucket's indices, so the layout (and the order merges are summed in) does not depend on
 // how threads interleaved: the grid is the same for any thread count (DESIGN.md invariant 2).
-// One grid per device and iteration: memory is 4 bytes per point plus 4 per bucket, whatever
-// the number of cores.
+// One grid per device and iteration: memory is 16 bytes per point (index and a copy of the
+// position in bucket order) plus 4 per bucket, whatever the number of cores.
 #pragma once
 
 #include <tbb/task_arena.h>
@@ -27,11 +27,12 @@ public:
     void Build(size_t count, PositionFn&& position, float radius, tbb::task_arena& arena);
 
     // Calls visit(i) for every point i within `radius` of x.
-    template <class PositionFn, class Visit>
-    void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
+    template <class Visit>
+    void Query(const Vec3& x, Visit&& visit) const;
 
     size_t bytes() const {
-        return indices_.capacity() * sizeof(uint32_t) + starts_.capacity() * sizeof(uint32_t);
+        return indices_.capacity() * sizeof(uint32_t) + starts_.capacity() * sizeof(uint32_t) +
+               positions_.capacity() * sizeof(Vec3);
     }
     float radius() const { return radius_; }
 
@@ -51,6 +52,8 @@ private:
     float radius_ = 0, radius2_ = 0, inv_cell_ = 0;
     std::vector<uint32_t> starts_;   // bucket b holds indices_[starts_[b], starts_[b+1])
     std::vector<uint32_t> indices_;  // point indices, sorted within each bucket
+    std::vector<Vec3> positions_;    // their positions in the same order: a query's distance
+                                     // tests read contiguous memory, one range per bucket
 };
 
 }  // namespace lumenfarm

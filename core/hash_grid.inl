@@ -18,6 +18,7 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
     inv_cell_ = 1.0f / (2 * radius);
     bounds_ = Bounds3();
     indices_.clear();
+    positions_.clear();
     starts_.assign(std::max<size_t>(count, 1) + 1, 0);
     if (count == 0) return;
     arena.execute([&] {
@@ -72,11 +73,17 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
                                   std::sort(indices_.begin() + starts_[b],
                                             indices_.begin() + starts_[b + 1]);
                           });
+        positions_.resize(count);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              for (size_t k = r.begin(); k != r.end(); ++k)
+                                  positions_[k] = position(indices_[k]);
+                          });
     });
 }
 
-template <class PositionFn, class Visit>
-void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
+template <class Visit>
+void HashGrid::Query(const Vec3& x, Visit&& visit) const {
     if (indices_.empty()) return;
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
@@ -101,10 +108,8 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
                 for (int k = 0; k < nseen; ++k) dup |= seen[k] == b;
                 if (dup) continue;
                 seen[nseen++] = b;
-                for (uint32_t k = starts_[b]; k < starts_[b + 1]; ++k) {
-                    const uint32_t i = indices_[k];
-                    if (LengthSquared(position(i) - x) <= radius2_) visit(i);
-                }
+                for (uint32_t k = starts_[b]; k < starts_[b + 1]; ++k)
+                    if (LengthSquared(positions_[k] - x) <= radius2_) visit(indices_[k]);
             }
 }
 

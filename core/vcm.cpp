@@ -87,15 +87,14 @@ struct VertexCM::PathState {
     Color beta{1.0f};
     int length = 1;          // segments, including the one being traced
     bool specular_path = true;
-    double dVCM = 0, dVC = 0, dVM = 0;
+    mis::State mis;
 };
 
 struct VertexCM::Constants {
     uint64_t iteration;
     double light_paths;       // n_VM: light sub-paths per iteration (one per pixel)
     float radius, radius2;
-    double vm_weight;         // eta_VCM = pi r^2 n_VM [VCM (20)] when merging, else 0
-    double vc_weight;         // 1 / eta_VCM when connecting, else 0
+    mis::Factors mis;         // eta_VCM = pi r^2 n_VM [VCM (20)] and its inverse, as enabled
     double vm_normalization;  // 1 / (pi r^2 n_VM)
     int bands;
 };
@@ -105,6 +104,7 @@ namespace {
 // MIS quantities are stored as floats: clamp them so that an extreme setting saturates
 // instead of overflowing to infinity (whose product with a zero pdf would be NaN).
 inline float StoreMis(double v) { return float(std::min(v, 1e30)); }
+inline mis::State LightState(const LightVertex& v) { return {v.dVCM, v.dVC, v.dVM}; }
 
 uint64_t AvailableMemoryBytes() {
     std::ifstream in("/proc/meminfo");
@@ -149,22 +149,33 @@ bool VertexCM::SampleScattering(const VertexBSDF& bsdf, float u_lobe, float u1, 
     pdf_dir *= bsdf.cont;
     pdf_rev *= bsdf.cont;
 
-    if (bs.delta) {
-        // Specular scattering [VCM (53)-(55)], completed after the next hit.
-        st.dVCM = 0;
-        st.dVC *= cos_out;  // cos / pdf_dir * pdf_rev with pdf_rev == pdf_dir
-        st.dVM *= cos_out;
-    } else {
-        // [VCM (34)-(36)], completed after the next hit.
-        const double g = cos_out / pdf_dir;
-        st.dVC = g * (st.dVC * pdf_rev + st.dVCM + k.vm_weight);
-        st.dVM = g * (st.dVM * pdf_rev + st.dVCM * k.vc_weight + 1);
-        st.dVCM = 1 / pdf_dir;
-        st.specular_path = false;
-    }
+    mis::AfterScatter(st.mis, cos_out, pdf_dir, pdf_rev, bs.delta, k.mis);
+    if (!bs.delta) st.specular_path = false;
     st.beta *= bs.weight / bsdf.cont;
     st.ray = SpawnRay(st.at, bsdf.frame.ToWorld(bs.wi));
     return true;
+}
+
+void VertexCM::Splat(Chunk& chunk, int px, int py, const Color& c) const {
+    switch (splat_mode_) {
+        case SplatMode::kOrdered:
+            chunk.bands[size_t(py / band_rows_)].push_back(
+                {uint32_t(py * ctx_.camera.width() + px), c.x, c.y, c.z});
+            return;
+        case SplatMode::kAtomic: {
+            if (!IsFinite(c)) return;
+            double* p = &film_->sums()[3 * (size_t(py) * size_t(film_->width()) + size_t(px))];
+            for (int i = 0; i < 3; ++i) std::atomic_ref<double>(p[i]).fetch_add(c[i]);
+            return;
+        }
+        case SplatMode::kSpinLock:
+            if (!IsFinite(c)) return;
+            while (film_lock_.test_and_set(std::memory_order_acquire)) {
+            }
+            film_->Add(px, py, c);
+            film_lock_.clear(std::memory_order_release);
+            return;
+    }
 }
 
 void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
@@ -178,10 +189,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
 
     PathState ps;
     ps.beta = es.Le_cos / es.emission_pdfW;
-    // Light sub-path quantities [VCM (31)-(33)], and for delta lights [VCM (48)-(50)].
-    ps.dVCM = double(es.direct_pdfA) / es.emission_pdfW;
-    ps.dVC = es.delta ? 0.0 : double(es.cos_light) / es.emission_pdfW;
-    ps.dVM = ps.dVC * k.vc_weight;
+    ps.mis = mis::LightStart(es.direct_pdfA, es.emission_pdfW, es.cos_light, es.delta, k.mis);
     ps.ray.o = es.delta ? es.p : OffsetRayOrigin(es.p, es.p_error, es.n, es.w);
     ps.ray.d = es.w;
 
@@ -199,11 +207,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         // Complete the quantities with the segment just traced [VCM (31)-(36)]; all our
         // lights are finite, so the distance always enters.
         const double dist = double(hit.t) * Length(ps.ray.d);
-        const double cos_fix = std::fabs(bsdf.wo_local.z);
-        ps.dVCM *= dist * dist;
-        ps.dVCM /= cos_fix;
-        ps.dVC /= cos_fix;
-        ps.dVM /= cos_fix;
+        mis::AfterSegment(ps.mis, dist * dist, std::fabs(bsdf.wo_local.z));
 
         if (!bsdf.delta()) {
             if (use_vc_ || use_vm_) {
@@ -215,9 +219,9 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
                 v.wo_oct = EncodeOct(-ps.ray.d / float(Length(ps.ray.d)));
                 v.material = uint16_t(shape.material);
                 v.length = uint16_t(ps.length);
-                v.dVCM = StoreMis(ps.dVCM);
-                v.dVC = StoreMis(ps.dVC);
-                v.dVM = StoreMis(ps.dVM);
+                v.dVCM = StoreMis(ps.mis.dVCM);
+                v.dVC = StoreMis(ps.mis.dVC);
+                v.dVM = StoreMis(ps.mis.dVM);
                 chunk.vertices.push_back(v);
             }
             // Light tracing: connect to the camera (t = 1) and splat.
@@ -236,12 +240,10 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
                         const double img_dist = image_plane_dist_ / cos_at_cam;
                         const double img_to_solid = img_dist * img_dist / cos_at_cam;
                         const double img_to_surface = img_to_solid * cos_to_cam / dist2;
-                        const double camera_pdfA = img_to_surface;
-                        // [VCM (46)]; the camera side's partial weight is 0 [VCM (47)].
-                        const double w_light = camera_pdfA / n_light *
-                                               (k.vm_weight + ps.dVCM + ps.dVC * pdf_rev);
                         const double mis =
-                            mode_ == Mode::kLightTrace ? 1.0 : 1.0 / (w_light + 1.0);
+                            mode_ == Mode::kLightTrace
+                                ? 1.0
+                                : mis::WeightToCamera(ps.mis, img_to_surface, pdf_rev, k.mis);
                         const Color c = ps.beta * f * float(mis * img_to_surface / n_light);
                         if (!IsBlack(c)) {
                             ++chunk.rays;
@@ -249,10 +251,8 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
                                                           cam.position(), Vec3(0.0f),
                                                           Vec3(0.0f));
                             if (!ctx_.accel.Occluded(shadow)) {
-                                const int px = std::min(int(raster->first), cam.width() - 1);
-                                const int py = std::min(int(raster->second), cam.height() - 1);
-                                chunk.bands[size_t(py / band_rows_)].push_back(
-                                    {uint32_t(py * cam.width() + px), c.x, c.y, c.z});
+                                Splat(chunk, std::min(int(raster->first), cam.width() - 1),
+                                      std::min(int(raster->second), cam.height() - 1), c);
                             }
                         }
                     }
@@ -282,7 +282,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         const double cos_at_cam = Dot(cam.direction(), ps.ray.d);
         const double img_dist = image_plane_dist_ / cos_at_cam;
         const double camera_pdfW = img_dist * img_dist / cos_at_cam;
-        ps.dVCM = k.light_paths / camera_pdfW;  // [VCM (31)-(33)]
+        ps.mis = mis::CameraStart(camera_pdfW, k.mis);
     }
     const bool vm_only = use_vm_ && !use_vc_;
     Color L(0.0f);
@@ -296,11 +296,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         const VertexBSDF bsdf(mat, hit.ng, wo);
 
         const double dist = hit.t;
-        const double cos_fix = std::max(1e-12, double(std::fabs(Dot(hit.ng, wo))));
-        ps.dVCM *= dist * dist;
-        ps.dVCM /= cos_fix;
-        ps.dVC /= cos_fix;
-        ps.dVM /= cos_fix;
+        mis::AfterSegment(ps.mis, dist * dist,
+                          std::max(1e-12, double(std::fabs(Dot(hit.ng, wo)))));
 
         // Emission found by the camera path (s = 0) [VCM (42)-(43)].
         if (shape.emissive()) {
@@ -312,9 +309,9 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                     if (ps.specular_path) L += ps.beta * Le;  // merging cannot make these
                 } else if (use_vc_) {
                     const EmitterPdfs pdfs = ctx_.lights.Pdfs(hit.shape, hit.prim, hit.ng, wo);
-                    const double w_camera =
-                        pdfs.direct_pdfA * ps.dVCM + pdfs.emission_pdfW * ps.dVC;
-                    L += ps.beta * Le * float(1.0 / (1.0 + w_camera));
+                    L += ps.beta * Le *
+                         float(mis::WeightEmitterHit(ps.mis, pdfs.direct_pdfA,
+                                                     pdfs.emission_pdfW));
                 }
             }
         }
@@ -331,12 +328,9 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                     const Color f = bsdf.Evaluate(ls.wi, cos_to_light, pdf_dir, pdf_rev);
                     if (!IsBlack(f)) {
                         if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
-                        const double w_light = pdf_dir / double(ls.pdfW);
-                        const double w_camera =
-                            double(ls.emission_pdfW) * cos_to_light /
-                            (double(ls.pdfW) * ls.cos_light) *
-                            (k.vm_weight + ps.dVCM + ps.dVC * pdf_rev);
-                        const double mis = 1.0 / (w_light + 1.0 + w_camera);
+                        const double mis = mis::WeightLightSample(
+                            ps.mis, pdf_dir, pdf_rev, ls.pdfW, ls.emission_pdfW, cos_to_light,
+                            ls.cos_light, k.mis);
                         const Color c = ls.Le * f * float(mis * cos_to_light / ls.pdfW);
                         if (!IsBlack(c)) {
                             ++rays;
@@ -369,11 +363,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                     const double G = double(cos_light) * cos_cam / dist2;
                     const double cam_dirA = double(cam_dir) * cos_light / dist2;
                     const double l_dirA = double(l_dir) * cos_cam / dist2;
-                    const double w_light =
-                        cam_dirA * (k.vm_weight + v.dVCM + double(v.dVC) * l_rev);
-                    const double w_camera =
-                        l_dirA * (k.vm_weight + ps.dVCM + ps.dVC * cam_rev);
-                    const double mis = 1.0 / (w_light + 1.0 + w_camera);
+                    const double mis = mis::WeightConnect(LightState(v), ps.mis, cam_dirA,
+                                                          cam_rev, l_dirA, l_rev, k.mis);
                     const Color c = f_cam * f_light * v.beta * float(mis * G);
                     if (IsBlack(c)) continue;
                     ++rays;
@@ -386,9 +377,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                 // Merging with the light vertices within r [VCM (37)-(39)].
                 Color sum(0.0f);
                 uint64_t found = 0;
-                grid_.Query(
-                    hit.p, [&](uint32_t i) -> const Vec3& { return vertices_[i].p; },
-                    [&](uint32_t i) {
+                grid_.Query(hit.p, [&](uint32_t i) {
                         const LightVertex& v = vertices_[i];
                         if (v.length + ps.length > st.max_depth) return;
                         ++found;
@@ -400,9 +389,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                         // probability: it would govern the light path's continuation.
                         cam_rev = cam_rev / bsdf.cont *
                                   ContinuationProbability(ctx_.scene.materials[v.material]);
-                        const double w_light = v.dVCM * k.vc_weight + double(v.dVM) * cam_dir;
-                        const double w_camera = ps.dVCM * k.vc_weight + ps.dVM * cam_rev;
-                        const double mis = 1.0 / (w_light + 1.0 + w_camera);
+                        const double mis =
+                            mis::WeightMerge(LightState(v), ps.mis, cam_dir, cam_rev, k.mis);
                         sum += f * v.beta * float(mis);
                     });
                 merges += found;
@@ -426,8 +414,9 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
     k.radius = RadiusOf(iteration);
     k.radius2 = k.radius * k.radius;
     const double eta_vcm = 3.14159265358979323846 * double(k.radius2) * k.light_paths;
-    k.vm_weight = use_vm_ ? eta_vcm : 0.0;
-    k.vc_weight = use_vc_ ? 1.0 / eta_vcm : 0.0;
+    k.mis.light_paths = k.light_paths;
+    k.mis.vm_weight = use_vm_ ? eta_vcm : 0.0;
+    k.mis.vc_weight = use_vc_ ? 1.0 / eta_vcm : 0.0;
     k.vm_normalization = 1.0 / eta_vcm;
     k.bands = (H + band_rows_ - 1) / band_rows_;
 
@@ -442,6 +431,7 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
 
     // Light sub-paths, in fixed chunks of path indices.
     const auto t_light = Clock::now();
+    film_ = &film;
     const uint64_t n_paths = uint64_t(W) * uint64_t(H);
     const size_t n_chunks = size_t((n_paths + kChunkPaths - 1) / kChunkPaths);
     chunks_.resize(n_chunks);
@@ -522,7 +512,7 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
         tbb::parallel_for(0, k.bands, [&](int b) {
             uint64_t bad = 0;
             for (const Chunk& ch : chunks_)
-                for (const Splat& sp : ch.bands[size_t(b)]) {
+                for (const SplatRecord& sp : ch.bands[size_t(b)]) {
                     const Color c(sp.r, sp.g, sp.b);
                     if (!IsFinite(c)) {
                         ++bad;

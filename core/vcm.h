@@ -26,6 +26,7 @@
 // radius, default 0.003), alpha (default 0.75), tile_size.
 #pragma once
 
+#include <atomic>
 #include <vector>
 
 #include "core/hash_grid.h"
@@ -50,6 +51,100 @@ static_assert(sizeof(LightVertex) == 52, "keep light vertices compact");
 uint32_t EncodeOct(const Vec3& unit);
 Vec3 DecodeOct(uint32_t code);
 
+// The MIS bookkeeping of VCM, one function per step of a sub-path and one per strategy, with
+// the balance heuristic. Each returns or updates the quantities of Georgiev's report; the
+// integrator and the MIS test (which replays fixed paths against a brute-force evaluation of
+// every strategy's pdf) both call these, so the weights are tested as they are used.
+// Pdfs are solid angle (W) or area (A) as named; every BSDF pdf includes the vertex's
+// survival probability.
+namespace mis {
+
+struct State {
+    double dVCM = 0, dVC = 0, dVM = 0;
+};
+
+struct Factors {
+    double light_paths = 1;  // n_VM = light sub-paths per iteration
+    double vm_weight = 0;    // eta_VCM = pi r^2 n_VM when merging is on, else 0
+    double vc_weight = 0;    // 1 / eta_VCM when connecting is on, else 0
+};
+
+// Light sub-path start [VCM (31)-(33)], delta lights [VCM (48)-(50)].
+inline State LightStart(double direct_pdfA, double emission_pdfW, double cos_light, bool delta,
+                        const Factors& k) {
+    State s;
+    s.dVCM = direct_pdfA / emission_pdfW;
+    s.dVC = delta ? 0.0 : cos_light / emission_pdfW;
+    s.dVM = s.dVC * k.vc_weight;
+    return s;
+}
+// Camera sub-path start: camera_pdfW is the primary ray's pdf with pixel area one.
+inline State CameraStart(double camera_pdfW, const Factors& k) {
+    State s;
+    s.dVCM = k.light_paths / camera_pdfW;
+    return s;
+}
+// After tracing a segment of length sqrt(dist2) that arrives with cosine cos_fix.
+inline void AfterSegment(State& s, double dist2, double cos_fix) {
+    s.dVCM *= dist2;
+    s.dVCM /= cos_fix;
+    s.dVC /= cos_fix;
+    s.dVM /= cos_fix;
+}
+// After sampling the next direction [VCM (34)-(36)]; delta lobes [VCM (53)-(55)].
+inline void AfterScatter(State& s, double cos_out, double pdf_dir, double pdf_rev, bool delta,
+                         const Factors& k) {
+    if (delta) {
+        s.dVCM = 0;
+        s.dVC *= cos_out / pdf_dir * pdf_rev;
+        s.dVM *= cos_out / pdf_dir * pdf_rev;
+        return;
+    }
+    const double g = cos_out / pdf_dir;
+    s.dVC = g * (s.dVC * pdf_rev + s.dVCM + k.vm_weight);
+    s.dVM = g * (s.dVM * pdf_rev + s.dVCM * k.vc_weight + 1);
+    s.dVCM = 1 / pdf_dir;
+}
+// A camera path hits an emitter (s = 0) [VCM (42)-(43)].
+inline double WeightEmitterHit(const State& cam, double direct_pdfA, double emission_pdfW) {
+    return 1.0 / (1.0 + direct_pdfA * cam.dVCM + emission_pdfW * cam.dVC);
+}
+// Next-event estimation (s = 1) [VCM (44)-(45)]. bsdf_dir_pdfW is 0 for a delta light.
+inline double WeightLightSample(const State& cam, double bsdf_dir_pdfW, double bsdf_rev_pdfW,
+                                double light_pdfW, double emission_pdfW, double cos_to_light,
+                                double cos_light, const Factors& k) {
+    const double w_light = bsdf_dir_pdfW / light_pdfW;
+    const double w_camera = emission_pdfW * cos_to_light / (light_pdfW * cos_light) *
+                            (k.vm_weight + cam.dVCM + cam.dVC * bsdf_rev_pdfW);
+    return 1.0 / (w_light + 1.0 + w_camera);
+}
+// Connection of a light vertex and a camera vertex (s, t >= 2) [VCM (40)-(41)].
+inline double WeightConnect(const State& light, const State& cam, double cam_dir_pdfA,
+                            double cam_rev_pdfW, double light_dir_pdfA, double light_rev_pdfW,
+                            const Factors& k) {
+    const double w_light = cam_dir_pdfA * (k.vm_weight + light.dVCM + light.dVC * light_rev_pdfW);
+    const double w_camera = light_dir_pdfA * (k.vm_weight + cam.dVCM + cam.dVC * cam_rev_pdfW);
+    return 1.0 / (w_light + 1.0 + w_camera);
+}
+// Connection of a light vertex to the camera (t = 1) [VCM (46)-(47)].
+inline double WeightToCamera(const State& light, double camera_pdfA, double light_rev_pdfW,
+                             const Factors& k) {
+    const double w_light =
+        camera_pdfA / k.light_paths * (k.vm_weight + light.dVCM + light.dVC * light_rev_pdfW);
+    return 1.0 / (w_light + 1.0);
+}
+// Merging a light vertex at a camera vertex [VCM (37)-(39)]: cam_dir_pdfW generates the
+// light's incoming direction at the camera vertex; cam_rev_pdfW the camera's incoming
+// direction, with the light vertex's survival probability.
+inline double WeightMerge(const State& light, const State& cam, double cam_dir_pdfW,
+                          double cam_rev_pdfW, const Factors& k) {
+    const double w_light = light.dVCM * k.vc_weight + light.dVM * cam_dir_pdfW;
+    const double w_camera = cam.dVCM * k.vc_weight + cam.dVM * cam_rev_pdfW;
+    return 1.0 / (w_light + 1.0 + w_camera);
+}
+
+}  // namespace mis
+
 class VertexCM final : public Integrator {
 public:
     enum class Mode { kLightTrace, kBPT, kBPM, kVCM };
@@ -59,17 +154,25 @@ public:
     // The merge radius of a (0-based) iteration, in scene units.
     float RadiusOf(uint64_t iteration) const;
 
+    // How light tracing's splats reach the film. kOrdered (the default) records them per
+    // chunk of light paths and band of image rows and adds them band by band in chunk order:
+    // deterministic. kAtomic (compare-and-swap adds of doubles) and kSpinLock (one lock for
+    // the film, as the paper did) add at once, in whatever order threads get there: the sums
+    // then vary in their last bits from run to run. The latter two exist for bench/ only.
+    enum class SplatMode { kOrdered, kAtomic, kSpinLock };
+    void set_splat_mode(SplatMode m) { splat_mode_ = m; }
+
 private:
     struct PathState;
     struct Constants;
-    struct Splat {
+    struct SplatRecord {
         uint32_t pixel;
         float r, g, b;
     };
     struct Chunk {
         std::vector<LightVertex> vertices;
         std::vector<uint32_t> path_ends;       // local end offset of each path of the chunk
-        std::vector<std::vector<Splat>> bands;  // splats by image band
+        std::vector<std::vector<SplatRecord>> bands;  // splats by image band
         uint64_t rays = 0;
     };
 
@@ -80,13 +183,20 @@ private:
                           float u_rr, TransportMode mode, const Constants& k,
                           PathState& state) const;
 
+    void Splat(Chunk& chunk, int px, int py, const Color& c) const;
+
     const RenderContext& ctx_;
     Mode mode_;
+    SplatMode splat_mode_ = SplatMode::kOrdered;
+    Film* film_ = nullptr;  // the film of the running iteration (for the immediate modes)
+    mutable std::atomic_flag film_lock_ = ATOMIC_FLAG_INIT;
     bool use_vc_, use_vm_;
     float scene_radius_;
     float image_plane_dist_;  // distance of the image plane on which a pixel has area 1
     int band_rows_ = 32;
-    static constexpr int kChunkPaths = 2048;
+    // Light paths per chunk. Chunks are consecutive and applied in order, so the size changes
+    // only the load balance, never the sums.
+    static constexpr int kChunkPaths = 512;
     std::vector<Chunk> chunks_;
     std::vector<LightVertex> vertices_;  // all light vertices of the iteration, path order
     std::vector<uint32_t> path_ends_;    // global end offset per light path
