@@ -6,10 +6,12 @@
 #include <cstring>
 #include <iostream>
 
+#include "coordinator/farm.h"
 #include "coordinator/local_render.h"
 #include "coordinator/options.h"
-#include "core/image_io.h"
-#include "core/scene.h"
+#include "coordinator/router_transport.h"
+#include "worker/device.h"
+#include "worker/worker.h"
 
 namespace {
 
@@ -18,76 +20,197 @@ using namespace lumenfarm;
 constexpr const char* kUsage = R"(usage:
   lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
-                   [--workers N] [--threads T] [--out IMAGE.exr] [--report REPORT.json]
-                   [--no-progress]
+                   [--radius R] [--alpha A]
+                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr]
+                   [--report REPORT.json] [--no-progress] [farm flags]
+  lumenfarm coordinator [--bind ADDR] [--public] [farm flags]
+  lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
+                   [--name NAME] [--credits C]
+  lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
+  lumenfarm status --coordinator ADDR
   lumenfarm --version
 
-Renders SCENE.json in this process and writes IMAGE.exr (linear RGB, mean radiance), a
-tone-mapped PNG beside it and a JSON report. Without a stop rule it renders 64 iterations.
-SIGINT/SIGTERM stop after the current iteration and write what is finished.
+render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
+PNG beside it and a JSON report. Without a stop rule it renders 64 iterations. By default it
+starts a local coordinator and one worker process per NUMA node; --workers N splits the
+allowed cores into N devices (--threads T threads each); --workers 0 or --in-process renders
+in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
+--algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
+--radius is the VCM merge radius of the first iteration as a fraction of the scene's
+bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
+
+coordinator: binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs
+--public) and renders the jobs that `submit` sends with the workers that connect.
+worker: binds to one device (default: the first NUMA node's allowed cores) and serves the
+coordinator at ADDR, reconnecting with back-off.
+farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
+            --credits C (2) --drain-s S (30)
 )";
 
-void OnSignal(int) { g_stop_requested.store(true); }
+void OnSignal(int) {
+    g_stop_requested.store(true);
+    g_worker_stop.store(true);
+}
 
-int Render(ArgList& args) {
-    RenderJob job;
-    bool have_scene = false, have_iterations = false;
-    int workers = 1;
-    while (!args.Done()) {
-        const std::string a = args.Next();
-        if (a == "--algo") {
-            try {
-                job.settings.algorithm = ParseAlgorithm(args.Value(a));
-            } catch (const std::invalid_argument& e) {
-                throw UsageError(std::string("--algo: ") + e.what());
-            }
-        } else if (a == "--iterations") {
-            job.iterations = uint64_t(args.Int(a, 1, int64_t(1) << 40));
-            have_iterations = true;
-        } else if (a == "--time") {
-            job.time_budget = args.Real(a, 1e-3, 1e9);
-        } else if (a == "--width") {
-            job.settings.width = int(args.Int(a, 1, 1 << 15));
-        } else if (a == "--height") {
-            job.settings.height = int(args.Int(a, 1, 1 << 15));
-        } else if (a == "--seed") {
-            job.settings.seed = uint64_t(args.Int(a, 0, INT64_MAX));
-        } else if (a == "--max-depth") {
-            job.settings.max_depth = int(args.Int(a, 1, 100000));
-        } else if (a == "--rr-depth") {
-            job.settings.rr_depth = int(args.Int(a, 1, 100000));
-        } else if (a == "--workers") {
-            workers = int(args.Int(a, 1, 1024));
-        } else if (a == "--threads") {
-            job.threads = int(args.Int(a, 1, 4096));
-        } else if (a == "--out") {
-            job.out = args.Value(a);
-        } else if (a == "--report") {
-            job.report = args.Value(a);
-        } else if (a == "--no-progress") {
-            job.progress = false;
-        } else if (!a.empty() && a[0] == '-') {
-            throw UsageError("unknown option '" + a + "'");
-        } else if (!have_scene) {
-            job.scene_path = a;
-            have_scene = true;
-        } else {
-            throw UsageError("more than one scene given ('" + a + "')");
+// Flags of the farm's scheduler; true if `a` was one.
+bool FarmFlag(ArgList& args, const std::string& a, SchedulerConfig& cfg) {
+    if (a == "--heartbeat-ms") cfg.heartbeat_s = double(args.Int(a, 10, 600000)) / 1000;
+    else if (a == "--lease-ms") cfg.lease_s = double(args.Int(a, 10, 86400000)) / 1000;
+    else if (a == "--flush-ms") cfg.flush_interval_s = double(args.Int(a, 1, 3600000)) / 1000;
+    else if (a == "--credits") cfg.credits = uint32_t(args.Int(a, 1, 64));
+    else if (a == "--drain-s") cfg.drain_timeout_s = args.Real(a, 0, 86400);
+    else return false;
+    return true;
+}
+
+// The flags `render` and `submit` share; true if `a` was one.
+bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job, bool& have_iterations) {
+    if (a == "--algo") {
+        try {
+            job.settings.algorithm = ParseAlgorithm(args.Value(a));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--algo: ") + e.what());
         }
+    } else if (a == "--iterations") {
+        job.iterations = uint64_t(args.Int(a, 1, int64_t(1) << 39));
+        have_iterations = true;
+    } else if (a == "--time") {
+        job.time_budget = args.Real(a, 1e-3, 1e9);
+    } else if (a == "--width") {
+        job.settings.width = int(args.Int(a, 1, 1 << 15));
+    } else if (a == "--height") {
+        job.settings.height = int(args.Int(a, 1, 1 << 15));
+    } else if (a == "--seed") {
+        job.settings.seed = uint64_t(args.Int(a, 0, INT64_MAX));
+    } else if (a == "--max-depth") {
+        job.settings.max_depth = int(args.Int(a, 1, 65535));
+    } else if (a == "--rr-depth") {
+        job.settings.rr_depth = int(args.Int(a, 1, 65535));
+    } else if (a == "--radius") {
+        job.settings.radius = float(args.Real(a, 1e-7, 1.0));
+    } else if (a == "--alpha") {
+        job.settings.alpha = float(args.Real(a, 1e-6, 1.0));
+    } else if (a == "--threads") {
+        job.threads = int(args.Int(a, 1, 4096));
+    } else if (a == "--out") {
+        job.out = args.Value(a);
+    } else if (a == "--report") {
+        job.report = args.Value(a);
+    } else if (a == "--no-progress") {
+        job.progress = false;
+    } else {
+        return false;
     }
-    if (!have_scene) throw UsageError("render needs a SCENE.json");
+    return true;
+}
+
+void FinishRenderFlags(RenderJob& job, bool have_scene, bool have_iterations) {
+    if (!have_scene) throw UsageError("give a SCENE.json");
     if ((job.settings.width > 0) != (job.settings.height > 0))
         throw UsageError("give both --width and --height, or neither");
     if (have_iterations && job.time_budget > 0)
         throw UsageError("give --iterations or --time, not both");
     if (!have_iterations && job.time_budget <= 0) job.iterations = 64;
-    if (workers != 1)
-        throw UsageError("--workers " + std::to_string(workers) +
-                         ": several workers need the farm, which is not implemented yet");
+}
+
+void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {
+    if (!a.empty() && a[0] == '-') throw UsageError("unknown option '" + a + "'");
+    if (have_scene) throw UsageError("more than one scene given ('" + a + "')");
+    job.scene_path = a;
+    have_scene = true;
+}
+
+int Render(ArgList& args) {
+    RenderJob job;
+    SchedulerConfig cfg;
+    bool have_scene = false, have_iterations = false, in_process = false;
+    int workers = -1;  // one per NUMA node
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (RenderFlag(args, a, job, have_iterations) || FarmFlag(args, a, cfg)) continue;
+        if (a == "--workers") workers = int(args.Int(a, 0, 1024));
+        else if (a == "--in-process") in_process = true;
+        else TakeScene(a, job, have_scene);
+    }
+    FinishRenderFlags(job, have_scene, have_iterations);
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const RenderOutcome out = RunLocalRender(job);
+    const RenderOutcome out = (in_process || workers == 0) ? RunLocalRender(job)
+                                                           : RunFarmRender(job, workers, cfg);
     return out.interrupted ? 130 : 0;
+}
+
+int Coordinator(ArgList& args) {
+    SchedulerConfig cfg;
+    std::string bind = "tcp://127.0.0.1:5555";
+    bool allow_public = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (FarmFlag(args, a, cfg)) continue;
+        if (a == "--bind") bind = args.Value(a);
+        else if (a == "--public") allow_public = true;
+        else throw UsageError("unknown option '" + a + "'");
+    }
+    if (!allow_public && !IsLocalEndpoint(bind))
+        throw UsageError("--bind " + bind + " is not a loopback address; add --public to "
+                         "serve the network");
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunCoordinator(bind, cfg);
+}
+
+int Worker(ArgList& args) {
+    WorkerOptions opt;
+    std::vector<int> cores;
+    int numa_node = -1;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--connect") opt.connect = args.Value(a);
+        else if (a == "--cores") {
+            try {
+                cores = ParseCoreList(args.Value(a));
+            } catch (const std::invalid_argument& e) {
+                throw UsageError(std::string("--cores: ") + e.what());
+            }
+        } else if (a == "--numa-node") numa_node = int(args.Int(a, 0, 4095));
+        else if (a == "--threads") opt.threads = int(args.Int(a, 1, 4096));
+        else if (a == "--name") opt.name = args.Value(a);
+        else if (a == "--credits") opt.credits = uint32_t(args.Int(a, 1, 64));
+        else if (a == "--assets") opt.assets = args.Value(a);
+        else throw UsageError("unknown option '" + a + "'");
+    }
+    if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");
+    if (!cores.empty() && numa_node >= 0) throw UsageError("give --cores or --numa-node");
+    opt.device = ResolveDevice(cores, numa_node);
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunWorker(opt);
+}
+
+int Submit(ArgList& args) {
+    RenderJob job;
+    std::string coordinator;
+    bool have_scene = false, have_iterations = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (RenderFlag(args, a, job, have_iterations)) continue;
+        if (a == "--coordinator") coordinator = args.Value(a);
+        else TakeScene(a, job, have_scene);
+    }
+    if (coordinator.empty()) throw UsageError("submit needs --coordinator ADDR");
+    FinishRenderFlags(job, have_scene, have_iterations);
+    return RunSubmit(coordinator, job);
+}
+
+int Status(ArgList& args) {
+    std::string coordinator;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--coordinator") coordinator = args.Value(a);
+        else throw UsageError("unknown option '" + a + "'");
+    }
+    if (coordinator.empty()) throw UsageError("status needs --coordinator ADDR");
+    return RunStatus(coordinator);
 }
 
 }  // namespace
@@ -106,8 +229,10 @@ int main(int argc, char** argv) {
             return 0;
         }
         if (cmd == "render") return Render(args);
-        if (cmd == "coordinator" || cmd == "worker" || cmd == "submit" || cmd == "status")
-            throw UsageError(cmd + ": the farm is not implemented yet");
+        if (cmd == "coordinator") return Coordinator(args);
+        if (cmd == "worker") return Worker(args);
+        if (cmd == "submit") return Submit(args);
+        if (cmd == "status") return Status(args);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n", e.what());

@@ -75,8 +75,14 @@ void Scheduler::SendTo(const std::string& peer, msg::Body body, double now, std:
 }
 
 void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code, const std::string& why,
-                       double now) {
-    SendTo(peer, msg::Refusal{code, why, job_ ? job_->plan.job.job_id : 0}, now);
+                       double now, uint64_t session) {
+    Packet p;
+    p.peer = peer;
+    p.header = codec::Encode(
+        msg::Message{session, msg::Refusal{code, why, job_ ? job_->plan.job.job_id : 0}});
+    out_.Send(std::move(p));
+    if (auto it = peer_session_.find(peer); it != peer_session_.end())
+        sessions_[it->second].last_sent = now;
 }
 
 // --- jobs -------------------------------------------------------------------------------
@@ -175,7 +181,7 @@ void Scheduler::EndSession(uint64_t id, const std::string& why, bool tell, doubl
         const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
         for (const uint64_t i : held) Release(s, i, true);
     }
-    if (tell) Refuse(s.peer, msg::RefusalCode::kSessionEnded, why, now);
+    if (tell) Refuse(s.peer, msg::RefusalCode::kSessionEnded, why, now, id);
     peer_session_.erase(s.peer);
     sessions_.erase(it);
     if (job_) {
@@ -343,7 +349,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         if (!std::holds_alternative<msg::Bye>(m.body) &&
             !std::holds_alternative<msg::Refusal>(m.body))
             Refuse(p.peer, msg::RefusalCode::kUnknownSession, "unknown session: say Hello",
-                   now);
+                   now, m.session);
         return;
     }
     s->last_heard = now;

@@ -126,8 +126,10 @@ private:
     void Finish(double now, const std::string& error);
     void SendTo(const std::string& peer, msg::Body body, double now, std::string frame = {},
                 bool has_frame = false);
+    // A refusal names the session it refuses (0: none), so a worker can tell a refusal of its
+    // current session from a late one about its previous session.
     void Refuse(const std::string& peer, msg::RefusalCode code, const std::string& why,
-                double now);
+                double now, uint64_t session);
     Session* SessionOf(const std::string& peer, uint64_t session_id);
     WorkerStats& StatsOf(const Session& s);
 

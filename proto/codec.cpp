@@ -47,6 +47,26 @@ void CheckSize(uint32_t width, uint32_t height) {
              " out of range");
 }
 
+// The merge radius settings exist once the VCM integrator does; both builds speak the same
+// wire format (has_merging says whether they were sent).
+template <class S>
+void MergingToWire(const S& s, w::Settings* o) {
+    if constexpr (requires { s.radius; s.alpha; }) {
+        o->set_radius(s.radius);
+        o->set_alpha(s.alpha);
+        o->set_has_merging(true);
+    }
+}
+template <class S>
+void MergingFromWire(const w::Settings& in, S& s) {
+    if constexpr (requires { s.radius; s.alpha; }) {
+        if (in.has_merging()) {
+            s.radius = in.radius();
+            s.alpha = in.alpha();
+        }
+    }
+}
+
 // --- domain -> wire ---------------------------------------------------------------------
 
 void ToWire(const RenderSettings& s, w::Settings* o) {
@@ -57,6 +77,7 @@ void ToWire(const RenderSettings& s, w::Settings* o) {
     o->set_max_depth(uint32_t(s.max_depth));
     o->set_rr_depth(uint32_t(s.rr_depth));
     o->set_tile_size(uint32_t(s.tile_size));
+    MergingToWire(s, o);
 }
 
 void ToWire(const msg::Job& j, w::Job* o) {
@@ -86,6 +107,7 @@ RenderSettings FromWire(const w::Settings& s) {
     r.max_depth = int(s.max_depth());
     r.rr_depth = int(s.rr_depth());
     r.tile_size = int(s.tile_size());
+    MergingFromWire(s, r);
     CheckSettings(r);
     return r;
 }

@@ -22,6 +22,8 @@ public:
     virtual void Send(Packet packet) = 0;
     // Waits up to `timeout_s` for one packet.
     virtual std::optional<Packet> Receive(double timeout_s) = 0;
+    // Makes a Receive that waits (now or next) return early. Safe from any thread.
+    virtual void Wake() {}
 };
 
 }  // namespace lumenfarm

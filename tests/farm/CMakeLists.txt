@@ -1,7 +1,9 @@
-add_executable(test_farm main.cpp test_codec.cpp test_scheduler.cpp)
-target_link_libraries(test_farm PRIVATE lumenfarm::scheduler lumenfarm::proto lumenfarm_proto_gen
+add_executable(test_farm main.cpp test_codec.cpp test_scheduler.cpp test_e2e.cpp)
+target_link_libraries(test_farm PRIVATE lumenfarm::scheduler lumenfarm::worker lumenfarm::proto
+  lumenfarm_proto_gen
   Catch2::Catch2 lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_farm PRIVATE
   LUMENFARM_TEST_SCENES="${PROJECT_SOURCE_DIR}/tests/scenes"
   LUMENFARM_BIN="$<TARGET_FILE:lumenfarm>")
+add_dependencies(test_farm lumenfarm)
 catch_discover_tests(test_farm PROPERTIES TIMEOUT 120)

@@ -1,0 +1,283 @@
+#include "coordinator/farm.h"
+
+#include <signal.h>
+#include <spdlog/spdlog.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "coordinator/report.h"
+#include "coordinator/router_transport.h"
+#include "core/scene.h"
+#include "proto/codec.h"
+#include "proto/content_hash.h"
+#include "worker/dealer_transport.h"
+#include "worker/device.h"
+
+namespace lumenfarm {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
+
+// Resolution from the scene file's camera, without building anything; the strict loader
+// reports a malformed scene properly.
+void SceneResolution(const std::string& path, int& width, int& height) {
+    try {
+        std::ifstream in(path);
+        const nlohmann::json j = nlohmann::json::parse(in);
+        width = j.at("camera").at("width").get<int>();
+        height = j.at("camera").at("height").get<int>();
+        if (width >= 1 && height >= 1) return;
+    } catch (const std::exception&) {
+    }
+    const Scene scene = LoadScene(path);
+    width = scene.camera.width;
+    height = scene.camera.height;
+}
+
+// One child process running `lumenfarm worker`.
+pid_t SpawnWorker(const std::string& self, const std::vector<std::string>& args) {
+    std::vector<char*> argv;
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    const pid_t parent = getpid();
+    const pid_t pid = fork();
+    if (pid < 0) throw std::runtime_error("cannot start a worker process");
+    if (pid == 0) {
+        // The worker dies with us, and leaves SIGINT to us: we drain it over the wire.
+        prctl(PR_SET_PDEATHSIG, SIGKILL);
+        if (getppid() != parent) _exit(1);
+        signal(SIGINT, SIG_IGN);
+        execv(self.c_str(), argv.data());
+        _exit(127);
+    }
+    return pid;
+}
+
+void Pump(Transport& net, Scheduler& sched, double seconds) {
+    const double until = Now() + seconds;
+    do {
+        if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
+        sched.Tick(Now());
+    } while (Now() < until);
+}
+
+}  // namespace
+
+JobPlan MakeJobPlan(const RenderJob& job) {
+    if (job.iterations == 0 && job.time_budget <= 0)
+        throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
+    ValidateSettings(job.settings);
+    JobPlan plan;
+    plan.job.scene_path = std::filesystem::absolute(job.scene_path).lexically_normal().string();
+    plan.job.scene_hash = HashFile(job.scene_path);
+    plan.job.settings = job.settings;
+    if (job.settings.width <= 0)
+        SceneResolution(plan.job.scene_path, plan.job.settings.width, plan.job.settings.height);
+    ValidateSettings(plan.job.settings);
+    plan.iterations = job.iterations;
+    plan.time_budget_s = job.time_budget;
+    return plan;
+}
+
+RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerConfig& config,
+                            const std::string& self) {
+    JobPlan plan = MakeJobPlan(job);
+    SchedulerConfig cfg = config;
+    cfg.shutdown_workers = true;
+    RouterTransport net("tcp://127.0.0.1:*");
+    const std::string endpoint = net.endpoint();
+
+    // Devices: one per NUMA node by default, else the allowed cores split N ways.
+    std::vector<DeviceBinding> devices;
+    if (workers <= 0) {
+        devices = NumaDevices();
+    } else {
+        for (auto& cores : SplitCores(AllowedCores(), workers))
+            devices.push_back(DeviceBinding{cores, -1});
+    }
+    std::vector<pid_t> pids;
+    for (size_t k = 0; k < devices.size(); ++k) {
+        std::vector<std::string> args = {"lumenfarm", "worker", "--connect", endpoint,
+                                         "--name", "local-" + std::to_string(k), "--cores",
+                                         FormatCoreList(devices[k].cores)};
+        if (job.threads > 0) {
+            args.push_back("--threads");
+            args.push_back(std::to_string(job.threads));
+        }
+        pids.push_back(SpawnWorker(self, args));
+    }
+    spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
+
+    Scheduler sched(cfg, net);
+    sched.Submit(plan, Now());
+    const double t_start = Now();
+    double last_progress = Now();
+    int stops_seen = 0;
+    std::optional<JobOutcome> outcome;
+    size_t alive = pids.size();
+    while (!(outcome = sched.TakeOutcome())) {
+        if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
+        const double now = Now();
+        sched.Tick(now);
+        if (g_stop_requested.load()) {
+            g_stop_requested.store(false);
+            ++stops_seen;
+            sched.RequestStop(now);
+        }
+        for (pid_t& pid : pids) {
+            int status = 0;
+            if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
+                spdlog::warn("worker process {} exited ({})", pid,
+                             WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
+                                                 : "code " + std::to_string(WEXITSTATUS(status)));
+                pid = -1;
+                --alive;
+            }
+        }
+        if (alive == 0 && sched.HasJob()) {
+            Pump(net, sched, 0.1);
+            if ((outcome = sched.TakeOutcome())) break;
+            throw std::runtime_error("every worker process exited before the job finished");
+        }
+        if (sched.ready_sessions() == 0 && sched.done_count() == 0 && now - t_start > 120)
+            throw std::runtime_error("no worker became ready within 120 s");
+        if (job.progress && now - last_progress >= 5) {
+            spdlog::info("{} iteration(s) summed", sched.done_count());
+            last_progress = now;
+        }
+    }
+    // The workers got JobEnd with shutdown; give them a moment, then make sure.
+    Pump(net, sched, 0.05);
+    for (const pid_t pid : pids) {
+        if (pid <= 0) continue;
+        int status = 0;
+        bool gone = false;
+        for (int i = 0; i < 100 && !gone; ++i) {
+            if (waitpid(pid, &status, WNOHANG) == pid) gone = true;
+            else std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        if (!gone) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &status, 0);
+        }
+    }
+    if (!outcome->error.empty()) throw std::runtime_error(outcome->error);
+    if (outcome->film.iterations() == 0)
+        throw std::runtime_error("no iteration finished: nothing to write");
+    if (outcome->interrupted)
+        spdlog::warn("interrupted: writing the {} finished iteration(s)",
+                     outcome->film.iterations());
+    nlohmann::json report = JobReport(*outcome);
+    const std::string report_path = WriteJobOutputs(outcome->film, report, job.out, job.report);
+    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}, {}",
+                 outcome->film.iterations(), outcome->seconds,
+                 double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
+                 outcome->workers.size(), job.out, report_path);
+    (void)stops_seen;
+    return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
+}
+
+int RunCoordinator(const std::string& bind, const SchedulerConfig& config) {
+    RouterTransport net(bind);
+    spdlog::info("coordinator listening on {}", net.endpoint());
+    Scheduler sched(config, net);
+    bool stopping = false;
+    while (true) {
+        if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
+        const double now = Now();
+        sched.Tick(now);
+        while (sched.TakeOutcome()) {
+        }
+        if (g_stop_requested.load()) {
+            g_stop_requested.store(false);
+            if (stopping || !sched.HasJob()) {
+                sched.RequestStop(now);
+                break;
+            }
+            stopping = true;
+            sched.RequestStop(now);
+        }
+        if (stopping && !sched.HasJob()) break;
+    }
+    Pump(net, sched, 0.2);  // let the last Result and JobEnds leave
+    spdlog::info("coordinator stopped");
+    return 0;
+}
+
+int RunSubmit(const std::string& coordinator, const RenderJob& job) {
+    JobPlan plan = MakeJobPlan(job);
+    std::random_device rd;
+    const std::string identity = "client-" + std::to_string(getpid()) + "-" +
+                                 std::to_string(rd());
+    DealerTransport net(coordinator, identity);
+    msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
+    net.Send(Packet{"", codec::Encode(msg::Message{0, sub}), "", false});
+    double last_heard = Now();
+    const double silence = 30;
+    while (true) {
+        if (g_stop_requested.load()) throw std::runtime_error("interrupted while waiting");
+        auto p = net.Receive(0.1);
+        if (!p) {
+            if (Now() - last_heard > silence)
+                throw std::runtime_error("no word from the coordinator at " + coordinator +
+                                         " for " + std::to_string(int(silence)) + " s");
+            continue;
+        }
+        last_heard = Now();
+        msg::Message m;
+        try {
+            m = codec::Decode(p->header);
+        } catch (const ProtocolError& e) {
+            spdlog::warn("dropped a malformed message: {}", e.what());
+            continue;
+        }
+        if (const auto* r = std::get_if<msg::Refusal>(&m.body))
+            throw std::runtime_error("the coordinator refused the job: " + r->reason);
+        const auto* r = std::get_if<msg::Result>(&m.body);
+        if (!r) continue;
+        if (!r->error.empty()) throw std::runtime_error(r->error);
+        FixedFilm film;
+        if (!p->has_frame ||
+            !FixedFilm::FromFrame(p->frame, int(r->width), int(r->height), r->iterations, film))
+            throw std::runtime_error("the coordinator's result has a malformed pixel frame");
+        nlohmann::json report = nlohmann::json::parse(r->report_json, nullptr, false);
+        if (report.is_discarded()) report = nlohmann::json::object();
+        report["scene"] = job.scene_path;
+        const std::string path = WriteJobOutputs(film, report, job.out, job.report);
+        spdlog::info("job {}: {} iterations; wrote {}, {}", r->job_id, r->iterations, job.out,
+                     path);
+        return r->interrupted ? 130 : 0;
+    }
+}
+
+int RunStatus(const std::string& coordinator, double timeout_s) {
+    DealerTransport net(coordinator, "status-" + std::to_string(getpid()));
+    net.Send(Packet{"", codec::Encode(msg::Message{0, msg::StatusRequest{}}), "", false});
+    const double until = Now() + timeout_s;
+    while (Now() < until) {
+        auto p = net.Receive(0.1);
+        if (!p) continue;
+        try {
+            const msg::Message m = codec::Decode(p->header);
+            if (const auto* s = std::get_if<msg::StatusReply>(&m.body)) {
+                std::printf("%s\n", nlohmann::json::parse(s->json).dump(2).c_str());
+                return 0;
+            }
+        } catch (const std::exception& e) {
+            spdlog::warn("dropped a malformed message: {}", e.what());
+        }
+    }
+    throw std::runtime_error("no answer from the coordinator at " + coordinator);
+}
+
+}  // namespace lumenfarm

@@ -1,0 +1,303 @@
+// The farm end to end with real processes on loopback: layouts give the same image, a worker
+// killed or stopped mid-job changes neither the count nor the image, and a rogue client
+// sending garbage changes nothing. Every wait is bounded.
+#include <catch2/catch.hpp>
+
+#include <fcntl.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "core/image_io.h"
+#include "proto/codec.h"
+#include "proto/fixed_film.h"
+#include "worker/dealer_transport.h"
+
+using namespace lumenfarm;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
+const std::string kSize = " --width 64 --height 48 --seed 5 --no-progress ";
+
+std::string Tmp(const std::string& name) {
+    const fs::path dir = fs::temp_directory_path() / ("lf_farm_" + std::to_string(getpid()));
+    fs::create_directories(dir);
+    return (dir / name).string();
+}
+
+int Run(const std::string& args, const std::string& log) {
+    const std::string cmd = std::string(LUMENFARM_BIN) + " " + args + " > " + log + " 2>&1";
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string Slurp(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+// A child process of the lumenfarm binary, killed if still running at the end.
+class Proc {
+public:
+    Proc(std::vector<std::string> args, const std::string& log) {
+        args.insert(args.begin(), LUMENFARM_BIN);
+        pid_ = fork();
+        REQUIRE(pid_ >= 0);
+        if (pid_ == 0) {
+            const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+            dup2(fd, 1);
+            dup2(fd, 2);
+            std::vector<char*> argv;
+            for (auto& a : args) argv.push_back(a.data());
+            argv.push_back(nullptr);
+            execv(LUMENFARM_BIN, argv.data());
+            _exit(127);
+        }
+    }
+    ~Proc() {
+        if (pid_ > 0 && !exited_) {
+            kill(pid_, SIGCONT);
+            kill(pid_, SIGKILL);
+            waitpid(pid_, nullptr, 0);
+        }
+    }
+    pid_t pid() const { return pid_; }
+    void Signal(int sig) { kill(pid_, sig); }
+    // Waits up to `seconds`; the exit code, or -1 on timeout or a signal.
+    int Wait(double seconds) {
+        int status = 0;
+        for (double t = 0; t < seconds; t += 0.02) {
+            if (waitpid(pid_, &status, WNOHANG) == pid_) {
+                exited_ = true;
+                return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        return -1;
+    }
+
+private:
+    pid_t pid_ = -1;
+    bool exited_ = false;
+};
+
+double MaxRelDiff(const ImageRGB& a, const ImageRGB& b) {
+    REQUIRE(a.rgb.size() == b.rgb.size());
+    double worst = 0;
+    for (size_t i = 0; i < a.rgb.size(); ++i) {
+        const double x = a.rgb[i], y = b.rgb[i];
+        const double scale = std::max({std::fabs(x), std::fabs(y), 1e-30});
+        worst = std::max(worst, std::fabs(x - y) / scale);
+    }
+    return worst;
+}
+
+std::vector<int> Cores() {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    sched_getaffinity(0, sizeof(set), &set);
+    std::vector<int> out;
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+        if (CPU_ISSET(c, &set)) out.push_back(c);
+    return out;
+}
+
+constexpr int kFarmIterations = 1500;
+
+// The clean image of the standalone-farm tests, rendered once.
+const ImageRGB& Reference() {
+    static const ImageRGB ref = [] {
+        const std::string out = Tmp("ref.exr");
+        const int code = Run("render " + kMixed + kSize + "--iterations " +
+                                 std::to_string(kFarmIterations) +
+                                 " --workers 1 --out " + out,
+                             Tmp("ref.log"));
+        REQUIRE(code == 0);
+        return ReadEXR(out);
+    }();
+    return ref;
+}
+
+// A standalone farm on an ipc socket: a coordinator with fast heartbeats and two workers.
+struct StandaloneFarm {
+    std::string addr = "ipc://" + Tmp("coord.sock");
+    std::unique_ptr<Proc> coordinator;
+    std::vector<std::unique_ptr<Proc>> workers;
+
+    explicit StandaloneFarm(int n_workers) {
+        coordinator = std::make_unique<Proc>(
+            std::vector<std::string>{"coordinator", "--bind", addr, "--heartbeat-ms", "200",
+                                     "--lease-ms", "3000", "--flush-ms", "200"},
+            Tmp("coord.log"));
+        const std::vector<int> cores = Cores();
+        for (int k = 0; k < n_workers; ++k) {
+            const std::string id = std::to_string(k);
+            std::string name = "w", log = "worker";
+            name.append(id);
+            log.append(id).append(".log");
+            workers.push_back(std::make_unique<Proc>(
+                std::vector<std::string>{"worker", "--connect", addr, "--name", name,
+                                         "--threads", "1", "--cores",
+                                         std::to_string(cores[size_t(k) % cores.size()])},
+                Tmp(log)));
+        }
+    }
+    ~StandaloneFarm() {
+        coordinator->Signal(SIGINT);
+        coordinator->Wait(5);
+        for (auto& w : workers) {
+            w->Signal(SIGCONT);
+            w->Signal(SIGTERM);
+        }
+        for (auto& w : workers) w->Wait(5);
+    }
+    std::unique_ptr<Proc> Submit(const std::string& out) {
+        return std::make_unique<Proc>(
+            std::vector<std::string>{"submit", "--coordinator", addr, kMixed, "--width", "64",
+                                     "--height", "48", "--seed", "5", "--iterations",
+                                     std::to_string(kFarmIterations), "--out", out},
+            Tmp("submit.log"));
+    }
+};
+
+}  // namespace
+
+TEST_CASE("farm layouts give one image, equal to the in-process one", "[e2e]") {
+    const std::string common = "render " + kMixed + kSize + "--iterations 40 ";
+    REQUIRE(Run(common + "--in-process --threads 2 --out " + Tmp("ip.exr"), Tmp("ip.log")) == 0);
+    REQUIRE(Run(common + "--workers 1 --threads 2 --out " + Tmp("w1.exr"), Tmp("w1.log")) == 0);
+    INFO(Slurp(Tmp("w2.log")));
+    REQUIRE(Run(common + "--workers 2 --threads 1 --out " + Tmp("w2.exr"), Tmp("w2.log")) == 0);
+    const ImageRGB ip = ReadEXR(Tmp("ip.exr")), w1 = ReadEXR(Tmp("w1.exr")),
+                   w2 = ReadEXR(Tmp("w2.exr"));
+    CHECK(w1.rgb == w2.rgb);  // bit-identical: exact fixed-point sums
+    CHECK(MaxRelDiff(ip, w1) <= 1e-6);
+    CHECK(fs::exists(Tmp("w2.png")));
+
+    const json rep = json::parse(std::ifstream(Tmp("w2.json")));
+    CHECK(rep["iterations"] == 40);
+    CHECK(rep["interrupted"] == false);
+    REQUIRE(rep["workers"].size() == 2);
+    uint64_t done = 0;
+    for (const auto& w : rep["workers"]) {
+        done += w["iterations_done"].get<uint64_t>();
+        CHECK(w["device_cores"].size() == 1);
+        CHECK(w["threads"] == 1);
+        CHECK(w["bytes_sent"].get<uint64_t>() > 0);
+        CHECK(w["iterations_lost_and_redone"] == 0);
+    }
+    CHECK(done == 40);
+    CHECK(rep["rays"].get<uint64_t>() >= 40u * 64 * 48);
+}
+
+TEST_CASE("SIGKILL of one of two workers: exact count, same image", "[e2e][signal]") {
+    const ImageRGB& ref = Reference();
+    StandaloneFarm farm(2);
+    const std::string out = Tmp("kill.exr");
+    auto submit = farm.Submit(out);
+    std::this_thread::sleep_for(std::chrono::milliseconds(900));
+    farm.workers[0]->Signal(SIGKILL);
+    const int code = submit->Wait(60);
+    INFO(Slurp(Tmp("coord.log")));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("kill.json")));
+    CHECK(rep["iterations"] == kFarmIterations);
+    CHECK(ReadEXR(out).rgb == ref.rgb);
+    uint64_t done = 0;
+    for (const auto& w : rep["workers"]) done += w["iterations_done"].get<uint64_t>();
+    CHECK(done == kFarmIterations);
+    CHECK(rep["iterations_requeued"].get<uint64_t>() >= 1);
+}
+
+TEST_CASE("SIGSTOP past the lease, then SIGCONT: late work dropped, count exact",
+          "[e2e][signal]") {
+    const ImageRGB& ref = Reference();
+    StandaloneFarm farm(2);
+    const std::string out = Tmp("stop.exr");
+    auto submit = farm.Submit(out);
+    std::this_thread::sleep_for(std::chrono::milliseconds(700));
+    farm.workers[0]->Signal(SIGSTOP);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // > 3 heartbeats of 200 ms
+    farm.workers[0]->Signal(SIGCONT);
+    const int code = submit->Wait(60);
+    INFO(Slurp(Tmp("coord.log")));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("stop.json")));
+    CHECK(rep["iterations"] == kFarmIterations);
+    CHECK(ReadEXR(out).rgb == ref.rgb);
+    uint64_t done = 0;
+    for (const auto& w : rep["workers"]) done += w["iterations_done"].get<uint64_t>();
+    CHECK(done == kFarmIterations);
+    uint64_t lost = 0;
+    for (const auto& w : rep["workers"])
+        if (w["name"] == "w0") lost = w["iterations_lost_and_redone"].get<uint64_t>();
+    CHECK(lost >= 1);
+}
+
+TEST_CASE("a rogue client's garbage and wrong-size films change nothing", "[e2e][security]") {
+    const ImageRGB& ref = Reference();
+    StandaloneFarm farm(1);
+    const std::string out = Tmp("rogue.exr");
+    auto submit = farm.Submit(out);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    {
+        DealerTransport rogue(farm.addr, "rogue");
+        auto send = [&](std::string header, std::string frame, bool has_frame) {
+            rogue.Send(Packet{"", std::move(header), std::move(frame), has_frame});
+        };
+        send("\x08\x01 not protobuf at all", "", false);
+        send(std::string(200000, 'x'), "", false);  // oversized header
+        msg::Hello h;
+        h.worker_name = "rogue";
+        h.device.threads = 1;
+        send(codec::Encode({0, h}), "", false);
+        uint64_t session = 0, job = 0;
+        for (int i = 0; i < 50 && (!session || !job); ++i) {
+            if (auto p = rogue.Receive(0.05)) {
+                const msg::Message m = codec::Decode(p->header);
+                if (auto* w = std::get_if<msg::Welcome>(&m.body)) session = w->session;
+                if (auto* j = std::get_if<msg::Job>(&m.body)) job = j->job_id;
+            }
+        }
+        REQUIRE(session);
+        REQUIRE(job);
+        msg::Flush f;
+        f.job_id = job;
+        f.iterations = {0, 1};
+        f.width = 64;
+        f.height = 48;
+        // A frame of the wrong size, one full of out-of-range values, and a forged job id.
+        send(codec::Encode({session, f}), std::string(100, '\0'), true);
+        send(codec::Encode({0, h}), "", false);
+        send(codec::Encode({session, f}),
+             std::string(FixedFilm::FrameBytes(64, 48), '\x7f'), true);
+        f.job_id = job + 100;
+        send(codec::Encode({session, f}), std::string(FixedFilm::FrameBytes(64, 48), '\0'),
+             true);
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    const int code = submit->Wait(60);
+    INFO(Slurp(Tmp("coord.log")));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("rogue.json")));
+    CHECK(rep["iterations"] == kFarmIterations);
+    CHECK(ReadEXR(out).rgb == ref.rgb);
+    CHECK(rep["messages_dropped"].get<uint64_t>() >= 2);
+    // The coordinator still answers.
+    CHECK(Run("status --coordinator " + farm.addr, Tmp("status.log")) == 0);
+    CHECK(Slurp(Tmp("status.log")).find("\"workers\"") != std::string::npos);
+}
