@@ -22,7 +22,8 @@ namespace {
 inline float SignNotZero(float v) { return v >= 0 ? 1.0f : -1.0f; }
 inline uint32_t QuantiseSnorm16(float v) {
     const float c = std::clamp(v, -1.0f, 1.0f);
-    return uint32_t(uint16_t(int16_t(std::lround(c * 32767.0f))));
+    // Round half away from zero without a libm call.
+    return uint32_t(uint16_t(int16_t(int(c * 32767.0f + (c >= 0 ? 0.5f : -0.5f)))));
 }
 inline float DequantiseSnorm16(uint32_t q) { return float(int16_t(uint16_t(q))) / 32767.0f; }
 }  // namespace
