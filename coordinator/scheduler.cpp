@@ -17,6 +17,20 @@ struct Overload : Fs... {
 };
 template <class... Fs>
 Overload(Fs...) -> Overload<Fs...>;
+
+// A routing id for logs: printable as is, else in hex (ZeroMQ's generated ids are binary).
+std::string PeerName(const std::string& peer) {
+    bool printable = !peer.empty() && peer.size() <= 64;
+    for (const char c : peer) printable = printable && c >= 0x20 && c < 0x7f;
+    if (printable) return peer;
+    std::string hex = "0x";
+    for (const char c : peer.substr(0, 32)) {
+        static const char* const kDigits = "0123456789abcdef";
+        hex.push_back(kDigits[(static_cast<unsigned char>(c) >> 4) & 15]);
+        hex.push_back(kDigits[static_cast<unsigned char>(c) & 15]);
+    }
+    return hex;
+}
 }  // namespace
 
 // The state of the running job: its queue of iteration indices, its leases and done set,
@@ -175,8 +189,11 @@ void Scheduler::EndSession(uint64_t id, const std::string& why, bool tell, doubl
     auto it = sessions_.find(id);
     if (it == sessions_.end()) return;
     Session& s = it->second;
-    spdlog::warn("worker {} (session {}): {}; {} lease(s) handed out again",
-                 s.hello.worker_name, id, why, s.leases.size());
+    if (s.leases.empty() && !tell)
+        spdlog::info("worker {} (session {}): {}", s.hello.worker_name, id, why);
+    else
+        spdlog::warn("worker {} (session {}): {}; {} lease(s) handed out again",
+                     s.hello.worker_name, id, why, s.leases.size());
     if (job_) {
         const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
         for (const uint64_t i : held) Release(s, i, true);
@@ -296,7 +313,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
     } catch (const ProtocolError& e) {
         ++messages_dropped_;
         spdlog::warn("dropped a malformed message ({} bytes) from peer {}: {}", p.header.size(),
-                     p.peer.size(), e.what());
+                     PeerName(p.peer), e.what());
         return;
     }
     const bool frame_expected =

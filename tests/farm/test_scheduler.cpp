@@ -352,3 +352,24 @@ TEST_CASE("the time budget stops the job and a bad job fails it", "[scheduler]")
     REQUIRE(o);
     CHECK(o->error.find("not implemented") != std::string::npos);
 }
+
+TEST_CASE("a worker with a different scene file sits the job out", "[scheduler]") {
+    Farm f;
+    f.SubmitCount(4);
+    Farm::Worker a{std::string("A")};
+    msg::Hello h;
+    h.worker_name = a.peer;
+    h.device.threads = 1;
+    f.sched.OnPacket(MakePacket(a.peer, 0, h), f.now);
+    f.Pump(a);
+    f.Send(a, msg::Refusal{msg::RefusalCode::kHashMismatch, "hash differs", f.job_id});
+    CHECK(f.sched.HasJob());  // not a failure of the job
+    auto b = f.Join("B");
+    for (int round = 0; round < 20 && f.sched.HasJob(); ++round) f.RenderAndFlush(b, 2);
+    f.Pump(a);
+    CHECK(a.assigned.empty());
+    const auto o = f.sched.TakeOutcome();
+    REQUIRE(o);
+    CheckExact(*o, 4);
+    CHECK(o->workers[0].refusal == "hash differs");
+}
