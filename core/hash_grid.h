@@ -1,13 +1,17 @@
 // A hash grid over points for fixed-radius queries (photon lookups in vertex merging).
 //
 // Cells are cubes of side 2r; a query at x visits the 2x2x2 cells nearest to it, which hold
-// every point within r. Cell coordinates hash into a table of as many buckets as points.
+// every point within r. Cell coordinates hash into a table of buckets, the power of two at or
+// above the number of points.
 // The build is a counting sort done in parallel: per-bucket counters with atomic increments,
-// an exclusive prefix sum into offsets, a parallel scatter, and finally a sort of each
-// bucket's indices, so the layout (and the order merges are summed in) does not depend on
-// how threads interleaved: the grid is the same for any thread count (DESIGN.md invariant 2).
-// One grid per device and iteration: memory is 16 bytes per point (index and a copy of the
-// position in bucket order) plus 4 per bucket, whatever the number of cores.
+// an exclusive prefix sum into offsets, a parallel scatter, and a sort of each bucket by point
+// index, so the layout (and the order merges are summed in) does not depend on how threads
+// interleaved: the grid is the same for any thread count (DESIGN.md invariant 2).
+//
+// The grid does not keep the points: Build returns each point's *slot*, and the caller stores
+// its points in slot order, so that a bucket's points are contiguous in memory and a query
+// costs two cache misses per bucket (its offset, its points). It holds 4 bytes per bucket.
+// One grid per device and iteration, whatever the number of cores.
 #pragma once
 
 #include <tbb/task_arena.h>
@@ -22,26 +26,27 @@ namespace lumenfarm {
 
 class HashGrid {
 public:
-    // Builds over `count` points given by `position(i)` with query radius `radius`.
+    // Builds over `count` points given by `position(i)` with query radius `radius`, and sets
+    // slot_of[i] to the slot where point i must be stored.
     template <class PositionFn>
-    void Build(size_t count, PositionFn&& position, float radius, tbb::task_arena& arena);
+    void Build(size_t count, PositionFn&& position, float radius, tbb::task_arena& arena,
+               std::vector<uint32_t>& slot_of);
 
-    // Calls visit(i) for every point i within `radius` of x.
-    template <class Visit>
-    void Query(const Vec3& x, Visit&& visit) const;
+    // Calls visit(slot) for every stored point within `radius` of x, `position(slot)` being
+    // the position of the point in that slot.
+    template <class PositionFn, class Visit>
+    void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
 
-    size_t bytes() const {
-        return indices_.capacity() * sizeof(uint32_t) + starts_.capacity() * sizeof(uint32_t) +
-               positions_.capacity() * sizeof(Vec3);
-    }
+    size_t bytes() const { return starts_.capacity() * sizeof(uint32_t); }
     float radius() const { return radius_; }
 
 private:
     uint32_t Bucket(int x, int y, int z) const {
-        // Large primes (Teschner et al. 2003) spread neighbouring cells over the table.
+        // Large primes (Teschner et al. 2003) spread neighbouring cells; a multiplicative
+        // (Fibonacci) step maps the hash onto the power-of-two table without a division.
         const uint32_t h = uint32_t(x) * 73856093u ^ uint32_t(y) * 19349663u ^
                            uint32_t(z) * 83492791u;
-        return h % uint32_t(starts_.size() - 1);
+        return uint32_t((uint64_t(h) * 0x9e3779b97f4a7c15ULL) >> shift_);
     }
     void CellOf(const Vec3& p, int c[3]) const {
         for (int a = 0; a < 3; ++a) c[a] = int(std::floor((p[a] - lo_[a]) * inv_cell_));
@@ -50,10 +55,8 @@ private:
     Bounds3 bounds_;
     Vec3 lo_;
     float radius_ = 0, radius2_ = 0, inv_cell_ = 0;
-    std::vector<uint32_t> starts_;   // bucket b holds indices_[starts_[b], starts_[b+1])
-    std::vector<uint32_t> indices_;  // point indices, sorted within each bucket
-    std::vector<Vec3> positions_;    // their positions in the same order: a query's distance
-                                     // tests read contiguous memory, one range per bucket
+    int shift_ = 63;  // 64 - log2(bucket count)
+    std::vector<uint32_t> starts_;  // bucket b holds slots [starts_[b], starts_[b+1])
 };
 
 }  // namespace lumenfarm

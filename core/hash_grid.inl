@@ -11,15 +11,17 @@
 namespace lumenfarm {
 
 template <class PositionFn>
-void HashGrid::Build(size_t count, PositionFn&& position, float radius,
-                     tbb::task_arena& arena) {
+void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::task_arena& arena,
+                     std::vector<uint32_t>& slot_of) {
     radius_ = radius;
     radius2_ = radius * radius;
     inv_cell_ = 1.0f / (2 * radius);
     bounds_ = Bounds3();
-    indices_.clear();
-    positions_.clear();
-    starts_.assign(std::max<size_t>(count, 1) + 1, 0);
+    int log2_buckets = 0;
+    while ((size_t(1) << log2_buckets) < count) ++log2_buckets;
+    shift_ = 64 - std::max(1, log2_buckets);
+    starts_.assign((size_t(1) << (64 - shift_)) + 1, 0);
+    slot_of.resize(count);
     if (count == 0) return;
     arena.execute([&] {
         bounds_ = tbb::parallel_reduce(
@@ -35,10 +37,10 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
     });
     lo_ = bounds_.lo;
 
-    // Count per bucket, then offsets. The bucket of each point is kept for the scatter.
+    // Count per bucket (the bucket of each point is kept for the scatter), then offsets.
     const size_t buckets = starts_.size() - 1;
     std::unique_ptr<std::atomic<uint32_t>[]> fill(new std::atomic<uint32_t>[buckets]);
-    std::vector<uint32_t> bucket_of(count);
+    std::vector<uint32_t> bucket_of(count), order(count);
     arena.execute([&] {
         tbb::parallel_for(size_t(0), buckets, [&](size_t b) { fill[b].store(0); });
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
@@ -58,33 +60,30 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
         fill[b].store(starts_[b], std::memory_order_relaxed);
     }
     starts_[buckets] = sum;
-    indices_.resize(count);
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
                           [&](const tbb::blocked_range<size_t>& r) {
                               for (size_t i = r.begin(); i != r.end(); ++i)
-                                  indices_[fill[bucket_of[i]].fetch_add(
+                                  order[fill[bucket_of[i]].fetch_add(
                                       1, std::memory_order_relaxed)] = uint32_t(i);
                           });
-        // Sorting each bucket removes the trace of the scatter's interleaving.
+        // Sorting each bucket by point index removes the trace of the scatter's
+        // interleaving; then invert the permutation.
         tbb::parallel_for(tbb::blocked_range<size_t>(0, buckets, 1024),
                           [&](const tbb::blocked_range<size_t>& r) {
-                              for (size_t b = r.begin(); b != r.end(); ++b)
-                                  std::sort(indices_.begin() + starts_[b],
-                                            indices_.begin() + starts_[b + 1]);
-                          });
-        positions_.resize(count);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
-                          [&](const tbb::blocked_range<size_t>& r) {
-                              for (size_t k = r.begin(); k != r.end(); ++k)
-                                  positions_[k] = position(indices_[k]);
+                              for (size_t b = r.begin(); b != r.end(); ++b) {
+                                  std::sort(order.begin() + starts_[b],
+                                            order.begin() + starts_[b + 1]);
+                                  for (uint32_t k = starts_[b]; k < starts_[b + 1]; ++k)
+                                      slot_of[order[k]] = k;
+                              }
                           });
     });
 }
 
-template <class Visit>
-void HashGrid::Query(const Vec3& x, Visit&& visit) const {
-    if (indices_.empty()) return;
+template <class PositionFn, class Visit>
+void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
+    if (starts_.size() < 2 || starts_.back() == 0) return;
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
         if (x[a] < bounds_.lo[a] - radius_ || x[a] > bounds_.hi[a] + radius_) return;
@@ -96,21 +95,30 @@ void HashGrid::Query(const Vec3& x, Visit&& visit) const {
         c[a] = int(std::floor(f));
         step[a] = (f - float(c[a])) < 0.5f ? -1 : 1;
     }
-    uint32_t seen[8];
-    int nseen = 0;
+    // Resolve the (distinct) buckets first and prefetch their offsets and their first points,
+    // so that the cache misses of the eight lookups overlap instead of queueing.
+    uint32_t bucket[8];
+    int n = 0;
     for (int dz = 0; dz < 2; ++dz)
         for (int dy = 0; dy < 2; ++dy)
             for (int dx = 0; dx < 2; ++dx) {
                 const uint32_t b = Bucket(c[0] + dx * step[0], c[1] + dy * step[1],
                                           c[2] + dz * step[2]);
-                // Two cells may hash to one bucket: visit each bucket once.
-                bool dup = false;
-                for (int k = 0; k < nseen; ++k) dup |= seen[k] == b;
+                bool dup = false;  // two cells may hash to one bucket: visit it once
+                for (int k = 0; k < n; ++k) dup |= bucket[k] == b;
                 if (dup) continue;
-                seen[nseen++] = b;
-                for (uint32_t k = starts_[b]; k < starts_[b + 1]; ++k)
-                    if (LengthSquared(positions_[k] - x) <= radius2_) visit(indices_[k]);
+                bucket[n++] = b;
+                __builtin_prefetch(&starts_[b]);
             }
+    uint32_t begin[8], end[8];
+    for (int i = 0; i < n; ++i) {
+        begin[i] = starts_[bucket[i]];
+        end[i] = starts_[bucket[i] + 1];
+        if (begin[i] < end[i]) __builtin_prefetch(&position(begin[i]));
+    }
+    for (int i = 0; i < n; ++i)
+        for (uint32_t k = begin[i]; k < end[i]; ++k)
+            if (LengthSquared(position(k) - x) <= radius2_) visit(k);
 }
 
 }  // namespace lumenfarm

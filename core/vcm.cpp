@@ -345,7 +345,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                 const uint32_t begin = pixel == 0 ? 0 : path_ends_[pixel - 1];
                 const uint32_t end = path_ends_[pixel];
                 for (uint32_t i = begin; i < end; ++i) {
-                    const LightVertex& v = vertices_[i];
+                    const LightVertex& v = vertices_[use_vm_ ? slot_of_[i] : i];
                     if (v.length + 1 + ps.length > st.max_depth) break;  // stored by length
                     Vec3 dir = v.p - hit.p;
                     const float dist2 = LengthSquared(dir);
@@ -378,8 +378,10 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                 // Merging with the light vertices within r [VCM (37)-(39)].
                 Color sum(0.0f);
                 uint64_t found = 0;
-                grid_.Query(hit.p, [&](uint32_t i) {
-                        const LightVertex& v = vertices_[i];
+                grid_.Query(
+                    hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
+                    [&](uint32_t slot) {
+                        const LightVertex& v = vertices_[slot];
                         if (v.length + ps.length > st.max_depth) return;
                         ++found;
                         float cos_cam, cam_dir, cam_rev;
@@ -470,14 +472,12 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
             throw std::runtime_error("the light vertices of one iteration need " +
                                      std::to_string((total * sizeof(LightVertex)) >> 20) +
                                      " MiB, more than is available");
-        vertices_.resize(total);
         path_ends_.resize(n_paths);
         uint64_t rays = 0;
         for (const Chunk& ch : chunks_) rays += ch.rays;
         arena.execute([&] {
             tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
                 const Chunk& ch = chunks_[c];
-                std::copy(ch.vertices.begin(), ch.vertices.end(), vertices_.begin() + offset[c]);
                 const uint64_t first = uint64_t(c) * kChunkPaths;
                 for (size_t i = 0; i < ch.path_ends.size(); ++i)
                     path_ends_[first + i] = uint32_t(offset[c] + ch.path_ends[i]);
@@ -488,16 +488,38 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
         stats_.light_pass_ns += uint64_t(
             std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t_light).count());
 
-        // One photon map for the device.
+        // One photon map for the device: with merging, the vertices are stored in the grid's
+        // slot order (a bucket's vertices contiguous) and paths find theirs through slot_of_;
+        // without it, in path order.
+        const auto t_grid = Clock::now();
         if (use_vm_) {
-            const auto t_grid = Clock::now();
-            grid_.Build(total, [&](size_t i) -> const Vec3& { return vertices_[i].p; },
-                        k.radius, arena);
+            // The grid reads positions many times: gather them once, contiguously.
+            std::vector<Vec3> positions(total);
+            arena.execute([&] {
+                tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
+                    const Chunk& ch = chunks_[c];
+                    for (size_t j = 0; j < ch.vertices.size(); ++j)
+                        positions[offset[c] + j] = ch.vertices[j].p;
+                });
+            });
+            grid_.Build(total, [&](size_t i) -> const Vec3& { return positions[i]; }, k.radius,
+                        arena, slot_of_);
+        }
+        vertices_.resize(total);
+        arena.execute([&] {
+            tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
+                const Chunk& ch = chunks_[c];
+                for (size_t j = 0; j < ch.vertices.size(); ++j)
+                    vertices_[use_vm_ ? slot_of_[offset[c] + j] : offset[c] + j] = ch.vertices[j];
+            });
+        });
+        if (use_vm_)
             stats_.grid_build_ns += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                                  Clock::now() - t_grid)
                                                  .count());
-        }
-        const uint64_t bytes = total * sizeof(LightVertex) + (use_vm_ ? grid_.bytes() : 0);
+        const uint64_t bytes =
+            total * sizeof(LightVertex) +
+            (use_vm_ ? grid_.bytes() + slot_of_.capacity() * sizeof(uint32_t) : 0);
         uint64_t prev = stats_.photon_map_bytes.load();
         while (bytes > prev && !stats_.photon_map_bytes.compare_exchange_weak(prev, bytes)) {
         }

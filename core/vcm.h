@@ -198,8 +198,10 @@ private:
     // only the load balance, never the sums.
     static constexpr int kChunkPaths = 512;
     std::vector<Chunk> chunks_;
-    std::vector<LightVertex> vertices_;  // all light vertices of the iteration, path order
-    std::vector<uint32_t> path_ends_;    // global end offset per light path
+    // All light vertices of the iteration: in grid slot order when merging, else path order.
+    std::vector<LightVertex> vertices_;
+    std::vector<uint32_t> path_ends_;  // end of each light path's vertices, in path order
+    std::vector<uint32_t> slot_of_;    // merging: path-order vertex index -> slot
     HashGrid grid_;
 };
 
