@@ -114,7 +114,14 @@ int main(int argc, char** argv) {
         }
 
     const double n_paths = double(width) * height;
-    const double per_vertex = sizeof(LightVertex) + 16.0;  // vertex + grid index and position
+    // A stored vertex plus its slot index; the grid adds 4 bytes per bucket (a power of two
+    // at or above the vertex count).
+    const double per_vertex = sizeof(LightVertex) + 4.0;
+    auto pow2_at_least = [](double n) {
+        double p = 1;
+        while (p < n) p *= 2;
+        return p;
+    };
     std::printf("\nsummary:\n");
     for (int ai = 0; ai < 3; ++ai)
         std::printf("  %-4s %d vs 1 thread: %.2fx (%.3g -> %.3g it/s)\n", AlgorithmName(algos[ai]),
@@ -125,11 +132,12 @@ int main(int argc, char** argv) {
         std::printf("  splats %-8s light pass %.3f s (1 thread), %.3f s (%d threads)%s\n",
                     splat_names[si], splat[si][0], splat[si][1], threads,
                     si == 0 ? "  [deterministic, kept]" : "  [order-dependent sums]");
-    std::printf("  light vertex: %zu bytes stored + 16 in the grid = %.0f bytes\n",
+    std::printf("  light vertex: %zu bytes stored + 4 (slot index) = %.0f bytes, plus 4 per grid bucket\n",
                 sizeof(LightVertex), per_vertex);
     std::printf("  measured: %.2f stored vertices per light path, photon map %.1f MiB/iteration\n",
                 vcm_mem.vertices_per_path, vcm_mem.photon_bytes / (1 << 20));
     std::printf("  projected at 10 vertices per path: %.0f MiB (+ %.1f MiB of grid buckets)\n",
-                n_paths * 10 * per_vertex / (1 << 20), n_paths * 10 * 4.0 / (1 << 20));
+                n_paths * 10 * per_vertex / (1 << 20),
+                pow2_at_least(n_paths * 10) * 4.0 / (1 << 20));
     return 0;
 }
