@@ -1,34 +1,92 @@
-// The scattering models the scenes use, as one closed set (STYLE.md rule 3): diffuse, smooth
-// conductor and smooth dielectric. Directions are in the local frame of the geometric normal
-// (front side = +z); `wo` points away from the surface towards where the path came from,
-// `wi` towards where it goes next.
+// The scattering models the scenes use, as one closed set (STYLE.md rule 3), each with
+// Mitsuba's definition and parameter names:
+//   diffuse, conductor, dielectric          smooth models of the foundation
+//   roughconductor, roughdielectric         microfacet models (core/microfacet.h), Mitsuba 3
+//   thindielectric                          both interfaces of a thin slab, Mitsuba 3
+//   plastic, roughplastic                   a diffuse base under a dielectric coat, Mitsuba 3
+//   roughdiffuse                            Oren-Nayar, Mitsuba 0.6 (useFastApprox = false)
+// Directions are in the local frame of the geometric normal (front side = +z); `wo` points
+// away from the surface towards where the path came from (the fixed direction), `wi`
+// towards where it goes next (the generated one).
 //
 // Conventions (Veach's thesis, ch. 5): Eval returns the BSDF value f(wo, wi) without the
-// cosine; Sample returns weight = f |cos wi| / pdfW, so the path throughput update is
-// beta *= weight. Smooth lobes are deltas: Eval and Pdf return 0 for them and Sample marks
-// them `delta`, with pdfW standing for the discrete probability of the chosen lobe.
-// TransportMode matters only for refraction, where radiance is scaled by (eta_i / eta_t)^2
-// and importance is not (Veach section 5.2).
+// cosine; Sample returns weight = f |cos wi| / pdf, so the path throughput update is
+// beta *= weight.
+//
+// Delta lobes. conductor, dielectric and thindielectric are delta materials (IsDelta()):
+// Eval and Pdf return 0 and every Sample is marked `delta`, with pdfW standing for the
+// discrete probability of the chosen lobe. plastic mixes a delta coat reflection with a
+// diffuse lobe: it is NOT a delta material. Its Sample may return a delta sample
+// (delta = true, pdfW = the probability of choosing the coat, weight = F R_s / pdfW), and
+// its Eval/Pdf describe only the non-delta (diffuse) part, with pdfs that include the
+// probability of choosing that lobe. So next-event estimation and connections at such a
+// vertex see only the diffuse part, and a delta sample must be treated as specular
+// (no MIS against next-event estimation). For every delta sample the reverse lobe
+// probability equals pdfW (mirror and straight-through directions keep |cos|).
+//
+// TransportMode matters only for refraction (dielectric, roughdielectric), where radiance
+// is scaled by (eta_i / eta_t)^2 and importance is not (Veach section 5.2): EvalBSDF of a
+// light-path (importance) vertex must pass kImportance. Then f_importance(wo, wi) =
+// f_radiance(wi, wo) (the adjoint, Veach eq. 5.21), and the radiance BSDF obeys the
+// generalised reciprocity f(wo, wi) / eta_wo^2 = f(wi, wo) / eta_wi^2 (Veach eq. 5.14).
+//
+// Sidedness: `twosided` (Mitsuba's twosided adapter) applies to the reflection-only models;
+// a one-sided surface is black seen from the back. The transmissive models (dielectric,
+// roughdielectric, thindielectric) always respond on both sides; PrepareMaterial sets
+// `twosided` for the new ones so that "front-only" is exactly !twosided && !transmissive.
 #pragma once
 
+#include <array>
 #include <cmath>
 
 #include "core/math.h"
+#include "core/microfacet.h"
 
 namespace lumenfarm {
 
 enum class TransportMode { kRadiance, kImportance };
 
+// Rough plastic's tabulated coat transmittance, as Mitsuba 3 (MTS_ROUGH_TRANSMITTANCE_RES).
+constexpr int kRoughTransmittanceRes = 64;
+
 struct Material {
-    enum class Type { kDiffuse, kConductor, kDielectric };
+    enum class Type {
+        kDiffuse, kConductor, kDielectric,
+        kRoughConductor, kRoughDielectric, kThinDielectric,
+        kPlastic, kRoughPlastic, kRoughDiffuse
+    };
     Type type = Type::kDiffuse;
     bool twosided = false;
-    Color reflectance{0.5f};            // diffuse albedo
+    Color reflectance{0.5f};            // diffuse and roughdiffuse albedo
     Color eta{0.0f}, k{0.0f};           // conductor complex IOR (both zero: ideal mirror)
-    Color specular_reflectance{1.0f};   // conductor scale
-    float int_ior = 1.5046f, ext_ior = 1.000277f;  // dielectric
-    bool IsDelta() const { return type != Type::kDiffuse; }
+    Color specular_reflectance{1.0f};   // scale of every specular/glossy reflection lobe
+    Color specular_transmittance{1.0f}; // roughdielectric, thindielectric transmission scale
+    Color diffuse_reflectance{0.5f};    // plastic, roughplastic base
+    float int_ior = 1.5046f, ext_ior = 1.000277f;  // dielectric interfaces (eta = int / ext)
+    MicrofacetDistribution distribution;           // rough models: type and alpha
+    float alpha = 0.2f;                 // roughdiffuse (Mitsuba 0.6 default 0.2)
+    bool nonlinear = false;             // plastic, roughplastic (Mitsuba's `nonlinear`)
+
+    // Derived by PrepareMaterial (plastic, roughplastic).
+    float specular_sampling_weight = 0.5f;  // s_mean / (d_mean + s_mean), Mitsuba 3
+    float internal_reflectance = 0;         // plastic: Fdr(1 / eta); roughplastic: tabulated
+    std::array<float, kRoughTransmittanceRes> external_transmittance{};  // roughplastic
+    bool prepared = false;
+
+    bool IsDelta() const {
+        return type == Type::kConductor || type == Type::kDielectric ||
+               type == Type::kThinDielectric;
+    }
+    // Transmits, and so responds on both sides whatever `twosided` says.
+    bool IsTransmissive() const {
+        return type == Type::kDielectric || type == Type::kRoughDielectric ||
+               type == Type::kThinDielectric;
+    }
 };
+
+// Computes a material's derived quantities (call once after setting its parameters; the
+// scene loader does). Required for plastic and roughplastic; harmless for the others.
+void PrepareMaterial(Material& m);
 
 struct BSDFSample {
     Vec3 wi;
@@ -45,12 +103,16 @@ struct BSDFSample {
 float FresnelDielectric(float cos_i, float eta, float& cos_t, float& eta_it);
 // Fresnel reflectance of a conductor with complex IOR eta + i k, per channel.
 Color FresnelConductor(float cos_i, const Color& eta, const Color& k);
+// Mitsuba's fit of the hemispherical-average Fresnel reflectance Fdr(eta) of a dielectric
+// interface with relative IOR eta (fresnel_diffuse_reflectance; d'Eon & Irving 2011).
+float FresnelDiffuseReflectance(float eta);
 
-Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi);
+Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi,
+               TransportMode mode = TransportMode::kRadiance);
 // EvalBSDF with the pdfs bidirectional MIS needs: `pdf_dir` of sampling wi given wo, and
-// `pdf_rev` of sampling wo given wi (solid angle).
+// `pdf_rev` of sampling wo given wi (solid angle): PdfBSDF(wo, wi) and PdfBSDF(wi, wo).
 Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, float& pdf_dir,
-               float& pdf_rev);
+               float& pdf_rev, TransportMode mode = TransportMode::kRadiance);
 // Russian roulette survival probability of bidirectional paths at a vertex of this material.
 // It depends on the material only, so it is the same in both directions along a path and
 // the MIS pdfs stay exact.

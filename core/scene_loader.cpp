@@ -134,8 +134,34 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     Material m;
     const Reader probe(j, origin, where,
                        {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance",
-                        "int_ior", "ext_ior"});
+                        "int_ior", "ext_ior", "distribution", "alpha",
+                        "specular_transmittance", "diffuse_reflectance", "nonlinear"});
     const std::string type = probe.String("type");
+    // The keys shared by several models, each with Mitsuba's name, default and range.
+    auto complex_ior = [&](const Reader& r) {
+        if (r.Has("eta") != r.Has("k")) r.Fail("conductor needs both eta and k, or neither");
+        if (r.Has("eta")) {
+            // Fresnel depends on eta^2 only; fitted RGB data may carry a slightly negative eta.
+            m.eta = r.RGB("eta", -100, 100);
+            m.k = r.RGB("k", 0, 100);
+        }
+    };
+    auto interface_ior = [&](const Reader& r, float int_default) {
+        m.int_ior = r.Number("int_ior", 1e-3f, 100, int_default);
+        m.ext_ior = r.Number("ext_ior", 1e-3f, 100, 1.000277f);
+        if (m.int_ior == m.ext_ior) r.Fail("int_ior equals ext_ior: the interface is invisible");
+    };
+    auto microfacet = [&](const Reader& r) {
+        const std::string d = r.Has("distribution") ? r.String("distribution") : "beckmann";
+        if (d == "beckmann") m.distribution.type = MicrofacetType::kBeckmann;
+        else if (d == "ggx") m.distribution.type = MicrofacetType::kGGX;
+        else r.Fail("distribution", "expected beckmann or ggx, got '" + d + "'");
+        m.distribution.alpha = r.Number("alpha", 1e-4f, 1, 0.1f);
+    };
+    auto rgb = [&](const Reader& r, const char* key, Color& out) {
+        if (r.Has(key)) out = r.RGB(key, 0, 1);
+    };
+    constexpr float kPolypropylene = 1.49f;
     if (type == "diffuse") {
         const Reader r(j, origin, where, {"type", "reflectance", "twosided"});
         m.type = Material::Type::kDiffuse;
@@ -144,24 +170,68 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     } else if (type == "conductor") {
         const Reader r(j, origin, where, {"type", "eta", "k", "specular_reflectance", "twosided"});
         m.type = Material::Type::kConductor;
-        if (r.Has("eta") != r.Has("k")) r.Fail("conductor needs both eta and k, or neither");
-        if (r.Has("eta")) {
-            m.eta = r.RGB("eta", 1e-4f, 100);
-            m.k = r.RGB("k", 0, 100);
-        }
-        if (r.Has("specular_reflectance"))
-            m.specular_reflectance = r.RGB("specular_reflectance", 0, 1);
+        complex_ior(r);
+        rgb(r, "specular_reflectance", m.specular_reflectance);
         m.twosided = r.Bool("twosided", false);
     } else if (type == "dielectric") {
         const Reader r(j, origin, where, {"type", "int_ior", "ext_ior"});
         m.type = Material::Type::kDielectric;
-        m.int_ior = r.Number("int_ior", 1e-3f, 100, m.int_ior);
-        m.ext_ior = r.Number("ext_ior", 1e-3f, 100, m.ext_ior);
-        if (m.int_ior == m.ext_ior) r.Fail("int_ior equals ext_ior: the interface is invisible");
+        interface_ior(r, m.int_ior);
+    } else if (type == "roughconductor") {
+        const Reader r(j, origin, where, {"type", "distribution", "alpha", "eta", "k",
+                                          "specular_reflectance", "twosided"});
+        m.type = Material::Type::kRoughConductor;
+        microfacet(r);
+        complex_ior(r);
+        rgb(r, "specular_reflectance", m.specular_reflectance);
+        m.twosided = r.Bool("twosided", false);
+    } else if (type == "roughdielectric" || type == "thindielectric") {
+        const bool rough = type == "roughdielectric";
+        const Reader r(j, origin, where,
+                       rough ? std::initializer_list<const char*>{"type", "distribution", "alpha",
+                                                                  "int_ior", "ext_ior",
+                                                                  "specular_reflectance",
+                                                                  "specular_transmittance"}
+                             : std::initializer_list<const char*>{"type", "int_ior", "ext_ior",
+                                                                  "specular_reflectance",
+                                                                  "specular_transmittance"});
+        m.type = rough ? Material::Type::kRoughDielectric : Material::Type::kThinDielectric;
+        if (rough) microfacet(r);
+        interface_ior(r, m.int_ior);
+        rgb(r, "specular_reflectance", m.specular_reflectance);
+        rgb(r, "specular_transmittance", m.specular_transmittance);
+    } else if (type == "plastic" || type == "roughplastic") {
+        const bool rough = type == "roughplastic";
+        const Reader r(j, origin, where,
+                       rough ? std::initializer_list<const char*>{"type", "distribution", "alpha",
+                                                                  "int_ior", "ext_ior",
+                                                                  "diffuse_reflectance",
+                                                                  "specular_reflectance",
+                                                                  "nonlinear", "twosided"}
+                             : std::initializer_list<const char*>{"type", "int_ior", "ext_ior",
+                                                                  "diffuse_reflectance",
+                                                                  "specular_reflectance",
+                                                                  "nonlinear", "twosided"});
+        m.type = rough ? Material::Type::kRoughPlastic : Material::Type::kPlastic;
+        if (rough) microfacet(r);
+        interface_ior(r, kPolypropylene);
+        rgb(r, "diffuse_reflectance", m.diffuse_reflectance);
+        rgb(r, "specular_reflectance", m.specular_reflectance);
+        m.nonlinear = r.Bool("nonlinear", false);
+        m.twosided = r.Bool("twosided", false);
+    } else if (type == "roughdiffuse") {
+        const Reader r(j, origin, where, {"type", "reflectance", "alpha", "twosided"});
+        m.type = Material::Type::kRoughDiffuse;
+        rgb(r, "reflectance", m.reflectance);
+        m.alpha = r.Number("alpha", 0, 1, 0.2f);
+        m.twosided = r.Bool("twosided", false);
     } else {
         probe.Fail("type", "unknown material type '" + type +
-                               "' (expected diffuse, conductor or dielectric)");
+                               "' (expected diffuse, conductor, dielectric, roughconductor, "
+                               "roughdielectric, thindielectric, plastic, roughplastic or "
+                               "roughdiffuse)");
     }
+    PrepareMaterial(m);
     return m;
 }
 

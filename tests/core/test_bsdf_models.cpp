@@ -1,0 +1,471 @@
+// Every scattering model of core/bsdf.h against the properties the integrators rely on,
+// one parameterised set of tests over all materials (the foundation's diffuse, conductor
+// and dielectric included):
+//  (a) chi-square goodness of fit of SampleBSDF's non-delta directions against PdfBSDF, on
+//      (cos theta, phi) cells whose expected counts are the pdf integrated numerically
+//      (pbrt-v3's and Mitsuba's BSDF tests), with one extra cell for the mass the pdf does
+//      not describe (delta samples, failed samples): so the pdf's total mass is tested too;
+//  (b) reciprocity, f(wo, wi) = f(wi, wo) for reflection and f(wo, wi) / eta_wo^2 =
+//      f(wi, wo) / eta_wi^2 for refraction (Veach eq. 5.14), the adjoint f_importance(wo,
+//      wi) = f_radiance(wi, wo), and pdf_dir / pdf_rev equal to PdfBSDF in both orders;
+//  (c) white furnace: with white parameters no model reflects more than it receives, and the
+//      lossless ones (smooth and thin dielectric, mirror, white diffuse) return exactly one;
+//  (d) each non-delta sample's weight is f |cos| / pdf and its pdfW is PdfBSDF.
+// Significance: each chi-square test rejects at 1e-3 divided by the number of tests.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "core/bsdf.h"
+#include "core/rng.h"
+#include "core/scene.h"
+
+using namespace lumenfarm;
+
+namespace {
+
+struct Model {
+    std::string name;
+    Material m;
+};
+
+Material Make(Material::Type type) {
+    Material m;
+    m.type = type;
+    return m;
+}
+
+Material Rough(Material::Type type, MicrofacetType d, float alpha) {
+    Material m = Make(type);
+    m.distribution.type = d;
+    m.distribution.alpha = alpha;
+    m.int_ior = 1.5f;
+    m.ext_ior = 1.0f;
+    return m;
+}
+
+// Every model with representative (coloured, not white) parameters.
+std::vector<Model> AllModels() {
+    using T = Material::Type;
+    using D = MicrofacetType;
+    std::vector<Model> out;
+    auto add = [&](std::string name, Material m) {
+        PrepareMaterial(m);
+        out.push_back({std::move(name), m});
+    };
+    Material diffuse = Make(T::kDiffuse);
+    diffuse.reflectance = {0.2f, 0.5f, 0.8f};
+    add("diffuse", diffuse);
+    Material conductor = Make(T::kConductor);
+    conductor.eta = {0.2f, 0.9f, 1.1f};
+    conductor.k = {3.9f, 2.4f, 2.2f};
+    add("conductor", conductor);
+    Material glass = Make(T::kDielectric);
+    glass.int_ior = 1.5f;
+    glass.ext_ior = 1.0f;
+    add("dielectric", glass);
+    for (D d : {D::kBeckmann, D::kGGX})
+        for (float a : {0.15f, 0.5f}) {
+            const std::string tag = std::string(d == D::kGGX ? "ggx" : "beckmann") + " a=" +
+                                    std::to_string(a).substr(0, 4);
+            Material rc = Rough(T::kRoughConductor, d, a);
+            rc.eta = {0.2f, 0.9f, 1.1f};
+            rc.k = {3.9f, 2.4f, 2.2f};
+            rc.specular_reflectance = {0.9f, 0.8f, 0.7f};
+            add("roughconductor " + tag, rc);
+            add("roughdielectric " + tag, Rough(T::kRoughDielectric, d, a));
+            Material rp = Rough(T::kRoughPlastic, d, a);
+            rp.diffuse_reflectance = {0.3f, 0.6f, 0.1f};
+            add("roughplastic " + tag, rp);
+        }
+    Material opaque = Rough(T::kRoughDielectric, D::kGGX, 0.3f);
+    opaque.specular_transmittance = Color(0.0f);  // the scenes' "zero-transmittance" glass
+    add("roughdielectric no transmission", opaque);
+    Material thin = Make(T::kThinDielectric);
+    thin.int_ior = 1.5f;
+    thin.ext_ior = 1.0f;
+    add("thindielectric", thin);
+    Material plastic = Make(T::kPlastic);
+    plastic.diffuse_reflectance = {0.3f, 0.6f, 0.1f};
+    plastic.int_ior = 1.49f;
+    add("plastic", plastic);
+    plastic.nonlinear = true;
+    add("plastic nonlinear", plastic);
+    for (float a : {0.2f, 0.8f}) {
+        Material on = Make(T::kRoughDiffuse);
+        on.reflectance = {0.2f, 0.5f, 0.8f};
+        on.alpha = a;
+        add("roughdiffuse a=" + std::to_string(a).substr(0, 3), on);
+    }
+    return out;
+}
+
+// The same models with white parameters (all reflectances and transmittances one, ideal
+// mirror Fresnel for the conductors).
+std::vector<Model> WhiteModels() {
+    std::vector<Model> out = AllModels();
+    for (Model& md : out) {
+        Material& m = md.m;
+        m.reflectance = m.diffuse_reflectance = Color(1.0f);
+        m.specular_reflectance = Color(1.0f);
+        if (m.type != Material::Type::kRoughDielectric || !IsBlack(m.specular_transmittance))
+            m.specular_transmittance = Color(1.0f);
+        m.eta = m.k = Color(0.0f);
+        PrepareMaterial(m);
+    }
+    return out;
+}
+
+Vec3 Dir(float cos_theta, float phi) {
+    const float s = std::sqrt(std::max(0.0f, 1 - cos_theta * cos_theta));
+    return {s * std::cos(phi), s * std::sin(phi), cos_theta};
+}
+
+// The incident directions tested: front side, and the back side for transmissive models.
+std::vector<Vec3> IncidentDirections(const Material& m) {
+    std::vector<Vec3> out;
+    for (float c : {0.95f, 0.6f, 0.2f}) out.push_back(Dir(c, 0.3f));
+    if (m.IsTransmissive())
+        for (float c : {-0.9f, -0.5f}) out.push_back(Dir(c, 1.1f));
+    return out;
+}
+
+// Regularised upper incomplete gamma Q(a, x): series for x < a + 1, else Lentz's continued
+// fraction (Numerical Recipes, section 6.2).
+double GammaQ(double a, double x) {
+    if (x <= 0) return 1;
+    const double lg = std::lgamma(a);
+    if (x < a + 1) {
+        double sum = 1 / a, term = sum;
+        for (int n = 1; n < 1000; ++n) {
+            term *= x / (a + n);
+            sum += term;
+            if (std::fabs(term) < std::fabs(sum) * 1e-15) break;
+        }
+        return 1 - sum * std::exp(-x + a * std::log(x) - lg);
+    }
+    double b = x + 1 - a, c = 1e300, d = 1 / b, h = d;
+    for (int i = 1; i < 1000; ++i) {
+        const double an = -i * (i - a);
+        b += 2;
+        d = an * d + b;
+        if (std::fabs(d) < 1e-300) d = 1e-300;
+        c = b + an / c;
+        if (std::fabs(c) < 1e-300) c = 1e-300;
+        d = 1 / d;
+        const double del = d * c;
+        h *= del;
+        if (std::fabs(del - 1) < 1e-15) break;
+    }
+    return std::exp(-x + a * std::log(x) - lg) * h;
+}
+
+constexpr int kCosBins = 24, kPhiBins = 48, kSub = 12;
+
+// Expected non-delta sample fractions per (cos theta, phi) cell: the pdf integrated by a
+// kSub x kSub midpoint rule (d omega = d cos d phi).
+std::vector<double> IntegratePdf(const Material& m, const Vec3& wo) {
+    std::vector<double> cells(kCosBins * kPhiBins, 0.0);
+    const double dc = 2.0 / kCosBins, dp = 2 * M_PI / kPhiBins;
+    for (int i = 0; i < kCosBins; ++i)
+        for (int j = 0; j < kPhiBins; ++j) {
+            double sum = 0;
+            for (int a = 0; a < kSub; ++a)
+                for (int b = 0; b < kSub; ++b) {
+                    const double c = -1 + dc * (i + (a + 0.5) / kSub);
+                    const double p = dp * (j + (b + 0.5) / kSub);
+                    sum += PdfBSDF(m, wo, Dir(float(c), float(p)));
+                }
+            cells[size_t(i * kPhiBins + j)] = sum * dc * dp / (kSub * kSub);
+        }
+    return cells;
+}
+
+int CellOf(const Vec3& w) {
+    const float z = std::clamp(w.z, -1.0f, 1.0f);
+    int i = std::min(kCosBins - 1, int((z + 1) / 2 * kCosBins));
+    float phi = std::atan2(w.y, w.x);
+    if (phi < 0) phi += 2 * kPi;
+    const int j = std::min(kPhiBins - 1, int(phi / (2 * kPi) * kPhiBins));
+    return std::max(0, i) * kPhiBins + j;
+}
+
+// The p-value of the chi-square statistic of observed against expected counts, pooling
+// cells expected to hold fewer than 5 samples into one (pbrt-v3's chi2test).
+double ChiSquarePValue(const std::vector<double>& observed, const std::vector<double>& expected) {
+    std::vector<size_t> order(expected.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return expected[a] < expected[b]; });
+    double pooled_obs = 0, pooled_exp = 0, chi2 = 0;
+    int dof = 0;
+    for (size_t idx : order) {
+        if (expected[idx] < 5) {
+            pooled_obs += observed[idx];
+            pooled_exp += expected[idx];
+            continue;
+        }
+        const double d = observed[idx] - expected[idx];
+        chi2 += d * d / expected[idx];
+        ++dof;
+    }
+    if (pooled_exp > 0 || pooled_obs > 0) {
+        // A pooled cell that the pdf says is (nearly) empty but samples land in is a failure.
+        const double e = std::max(pooled_exp, 1e-3);
+        chi2 += (pooled_obs - e) * (pooled_obs - e) / e;
+        ++dof;
+    }
+    dof -= 1;
+    if (dof < 1) return 1;
+    return GammaQ(0.5 * dof, 0.5 * chi2);
+}
+
+int CountChiSquareTests(const std::vector<Model>& models) {
+    int n = 0;
+    for (const Model& md : models)
+        if (!md.m.IsDelta()) n += int(IncidentDirections(md.m).size());
+    return n;
+}
+
+}  // namespace
+
+TEST_CASE("chi-square: sampled directions follow PdfBSDF for every model", "[bsdf][models]") {
+    const std::vector<Model> models = AllModels();
+    const double alpha = 1e-3 / CountChiSquareTests(models);
+    const int n = 40000;
+    uint64_t config = 0;
+    for (const Model& md : models) {
+        if (md.m.IsDelta()) continue;  // nothing for the pdf to describe
+        for (const Vec3& wo : IncidentDirections(md.m)) {
+            ++config;
+            const std::vector<double> pdf_cells = IntegratePdf(md.m, wo);
+            std::vector<double> observed(pdf_cells.size() + 1, 0.0);
+            std::vector<double> expected(pdf_cells.size() + 1, 0.0);
+            double pdf_mass = 0;
+            for (size_t c = 0; c < pdf_cells.size(); ++c) {
+                expected[c] = pdf_cells[c] * n;
+                pdf_mass += pdf_cells[c];
+            }
+            // The last cell: samples the pdf does not describe (delta lobes, failures).
+            expected.back() = std::max(0.0, 1 - pdf_mass) * n;
+            Sampler s(StreamKey(7, config, StreamPurpose::kTest, 0));
+            for (int k = 0; k < n; ++k) {
+                const float ul = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D();
+                const BSDFSample bs = SampleBSDF(md.m, wo, ul, u1, u2, TransportMode::kRadiance);
+                if (!bs.valid() || bs.delta) observed.back() += 1;
+                else observed[size_t(CellOf(bs.wi))] += 1;
+            }
+            const double p = ChiSquarePValue(observed, expected);
+            INFO(md.name << " wo.z = " << wo.z << " pdf mass " << pdf_mass << " p = " << p);
+            CHECK(p > alpha);
+        }
+    }
+}
+
+TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[bsdf][models]") {
+    Sampler s(StreamKey(11, 0, StreamPurpose::kTest, 0));
+    for (const Model& md : AllModels()) {
+        const Material& m = md.m;
+        if (m.IsDelta()) continue;
+        int nonzero = 0;
+        for (int k = 0; k < 2000; ++k) {
+            const Vec3 wo = SampleUniformSphere(s.Get1D(), s.Get1D());
+            const Vec3 wi = SampleUniformSphere(s.Get1D(), s.Get1D());
+            float pd, pr, pd2, pr2;
+            const Color f = EvalBSDF(m, wo, wi, pd, pr, TransportMode::kRadiance);
+            const Color b = EvalBSDF(m, wi, wo, pd2, pr2, TransportMode::kRadiance);
+            const Color f_imp = EvalBSDF(m, wo, wi, TransportMode::kImportance);
+            INFO(md.name << " wo " << wo.x << " " << wo.y << " " << wo.z << " wi " << wi.x << " "
+                         << wi.y << " " << wi.z);
+            CHECK(pd == PdfBSDF(m, wo, wi));
+            CHECK(pr == PdfBSDF(m, wi, wo));
+            CHECK(pd2 == pr);
+            CHECK(pr2 == pd);
+            if (MaxComponent(f) < 1e-6f && MaxComponent(b) < 1e-6f) continue;
+            ++nonzero;
+            // Generalised reciprocity: f(wo, wi) / eta_wo^2 = f(wi, wo) / eta_wi^2.
+            const auto eta_of = [&](const Vec3& w) {
+                return m.IsTransmissive() && w.z < 0 ? m.int_ior / m.ext_ior : 1.0f;
+            };
+            const float e_o = eta_of(wo), e_i = eta_of(wi);
+            for (int c = 0; c < 3; ++c) {
+                CHECK(f[c] / (e_o * e_o) == Approx(b[c] / (e_i * e_i)).epsilon(2e-3).margin(1e-4));
+                CHECK(f_imp[c] == Approx(b[c]).epsilon(2e-3).margin(1e-4));
+            }
+        }
+        INFO(md.name);
+        CHECK(nonzero > 100);
+    }
+}
+
+TEST_CASE("white furnace: no model creates energy and the lossless ones conserve it",
+          "[bsdf][models]") {
+    using T = Material::Type;
+    const int n = 20000;
+    uint64_t config = 0;
+    for (const Model& md : WhiteModels()) {
+        const Material& m = md.m;
+        // Mitsuba's plastics use fitted (plastic) or tabulated (roughplastic) internal
+        // reflectances; their albedo is one only up to that approximation. The complete
+        // Oren-Nayar model (Mitsuba 0.6) is not energy conserving: for white rho its
+        // interreflection term C4 lifts the albedo to 1.021 at cos theta = 0.05 for
+        // alpha = 0.2 (an independent quadrature gives the same), so it gets that margin.
+        double model_tolerance = 0;
+        if (m.type == T::kPlastic || m.type == T::kRoughPlastic) model_tolerance = 3e-3;
+        if (m.type == T::kRoughDiffuse) model_tolerance = 0.025;
+        const bool lossless = m.type == T::kDielectric || m.type == T::kThinDielectric ||
+                              m.type == T::kConductor || m.type == T::kDiffuse;
+        std::vector<Vec3> dirs;
+        for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f}) dirs.push_back(Dir(c, 0.7f));
+        if (m.IsTransmissive())
+            for (float c : {-0.95f, -0.8f, -0.6f, -0.3f}) dirs.push_back(Dir(c, 2.0f));
+        for (const Vec3& wo : dirs) {
+            Sampler s(StreamKey(13, ++config, StreamPurpose::kTest, 0));
+            double sum = 0, sum2 = 0;
+            for (int k = 0; k < n; ++k) {
+                const float ul = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D();
+                // Importance transport: a refraction neither gains nor loses (Veach 5.2).
+                const BSDFSample bs =
+                    SampleBSDF(m, wo, ul, u1, u2, TransportMode::kImportance);
+                const double w = bs.valid() ? double(bs.weight.y) : 0.0;
+                sum += w;
+                sum2 += w * w;
+            }
+            const double mean = sum / n;
+            const double se = std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n);
+            INFO(md.name << " wo.z = " << wo.z << " albedo " << mean << " +- " << se);
+            CHECK(mean <= 1 + 3 * se + model_tolerance + 1e-6);
+            if (lossless) CHECK(mean == Approx(1).margin(1e-5));
+        }
+    }
+}
+
+TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF", "[bsdf][models]") {
+    uint64_t config = 0;
+    for (const Model& md : AllModels()) {
+        const Material& m = md.m;
+        for (const TransportMode mode : {TransportMode::kRadiance, TransportMode::kImportance})
+            for (const Vec3& wo : IncidentDirections(m)) {
+                Sampler s(StreamKey(17, ++config, StreamPurpose::kTest, 0));
+                int checked = 0;
+                for (int k = 0; k < 2000; ++k) {
+                    const float ul = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D();
+                    const BSDFSample bs = SampleBSDF(m, wo, ul, u1, u2, mode);
+                    if (!bs.valid()) continue;
+                    INFO(md.name << " wo.z = " << wo.z << " wi.z = " << bs.wi.z);
+                    CHECK(Length(bs.wi) == Approx(1).epsilon(1e-5));
+                    if (bs.delta) {
+                        // Delta samples: weight and lobe probability only.
+                        CHECK(bs.pdfW <= 1);
+                        continue;
+                    }
+                    REQUIRE(!m.IsDelta());
+                    const float pdf = PdfBSDF(m, wo, bs.wi);
+                    CHECK(bs.pdfW == Approx(pdf).epsilon(2e-3));
+                    const Color expect = EvalBSDF(m, wo, bs.wi, mode) * (std::fabs(bs.wi.z) / pdf);
+                    for (int c = 0; c < 3; ++c)
+                        CHECK(bs.weight[c] == Approx(expect[c]).epsilon(2e-3).margin(1e-6));
+                    ++checked;
+                }
+                if (!m.IsDelta()) CHECK(checked > 500);
+            }
+    }
+}
+
+TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][models]") {
+    for (const Model& md : AllModels()) {
+        const Material& m = md.m;
+        INFO(md.name);
+        const Vec3 wo = Dir(0.7f, 0.4f);
+        const Vec3 mirror(-wo.x, -wo.y, wo.z);
+        if (m.IsDelta()) {
+            // Eval and Pdf are zero everywhere, even in the mirror direction.
+            CHECK(IsBlack(EvalBSDF(m, wo, mirror)));
+            CHECK(PdfBSDF(m, wo, mirror) == 0);
+        }
+        if (m.type == Material::Type::kPlastic) {
+            // Coat sample: delta, pdfW the lobe probability, reverse probability the same.
+            const BSDFSample c = SampleBSDF(m, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
+            REQUIRE(c.delta);
+            CHECK(c.wi.z == Approx(wo.z));
+            const BSDFSample back =
+                SampleBSDF(m, c.wi, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
+            CHECK(back.pdfW == Approx(c.pdfW));
+            // The diffuse pdf includes the probability of choosing it.
+            CHECK(PdfBSDF(m, wo, wo) == Approx((1 - c.pdfW) * wo.z * kInvPi));
+        }
+    }
+    // The zero-transmittance glass never transmits.
+    Material opaque = Rough(Material::Type::kRoughDielectric, MicrofacetType::kGGX, 0.3f);
+    opaque.specular_transmittance = Color(0.0f);
+    PrepareMaterial(opaque);
+    Sampler s(StreamKey(19, 0, StreamPurpose::kTest, 0));
+    for (int k = 0; k < 1000; ++k) {
+        const BSDFSample bs = SampleBSDF(opaque, Dir(0.6f, 0), s.Get1D(), s.Get1D(), s.Get1D(),
+                                         TransportMode::kRadiance);
+        if (bs.valid()) CHECK(bs.wi.z > 0);
+    }
+    // Thin dielectric: R' = 2R / (1 + R) at normal incidence, R = 0.04.
+    Material thin = Make(Material::Type::kThinDielectric);
+    thin.int_ior = 1.5f;
+    thin.ext_ior = 1.0f;
+    const BSDFSample t = SampleBSDF(thin, Vec3(0, 0, 1), 0.0f, 0, 0, TransportMode::kRadiance);
+    CHECK(t.pdfW == Approx(2 * 0.04 / 1.04).epsilon(1e-4));
+    const BSDFSample through = SampleBSDF(thin, Vec3(0, 0.6f, 0.8f), 0.999f, 0, 0,
+                                          TransportMode::kRadiance);
+    CHECK(through.wi.z == Approx(-0.8f));
+    CHECK(through.wi.y == Approx(-0.6f));
+}
+
+TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are errors",
+          "[bsdf][models][scene]") {
+    const auto scene = [](const std::string& material) {
+        return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
+            "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 4, "height": 4},
+            "materials": {"M": )") + material +
+               R"(}, "shapes": [{"type": "rectangle", "material": "M", "emitter":
+               {"type": "area", "radiance": [1,1,1]}}]})";
+    };
+    const std::string origin = "/tmp/lf_test/scene.json";
+    const Scene s = ParseScene(scene(R"({"type": "roughplastic", "distribution": "ggx",
+        "alpha": 0.25, "int_ior": 1.5, "ext_ior": 1, "diffuse_reflectance": [0.5, 0.4, 0.3],
+        "specular_reflectance": [1, 1, 1], "nonlinear": true, "twosided": true})"), origin);
+    const Material& m = s.materials[0];
+    CHECK(m.type == Material::Type::kRoughPlastic);
+    CHECK(m.distribution.type == MicrofacetType::kGGX);
+    CHECK(m.distribution.alpha == Approx(0.25f));
+    CHECK(m.nonlinear);
+    CHECK(m.prepared);
+    CHECK(m.internal_reflectance > 0.4f);  // a rough coat traps light inside
+    for (const char* text :
+         {R"({"type": "roughconductor", "distribution": "beckmann", "alpha": 0.1,
+              "eta": [-0.05, 4.1, 4.7], "k": [0.03, 0.09, 1.3], "specular_reflectance": [1,1,1]})",
+          R"({"type": "roughdielectric", "alpha": 0.2, "int_ior": 1.5,
+              "specular_transmittance": [0, 0, 0]})",
+          R"({"type": "thindielectric", "int_ior": 1.5, "ext_ior": 1})",
+          R"({"type": "plastic", "diffuse_reflectance": [1, 1, 1], "nonlinear": true})",
+          R"({"type": "roughdiffuse", "reflectance": [0.5, 0.5, 0.5], "alpha": 0.6})"})
+        CHECK_NOTHROW(ParseScene(scene(text), origin));
+    const auto expect_error = [&](const std::string& text, const std::string& fragment) {
+        try {
+            ParseScene(scene(text), origin);
+            FAIL("no error for " << text);
+        } catch (const SceneError& e) {
+            INFO(e.what());
+            CHECK(std::string(e.what()).find(fragment) != std::string::npos);
+        }
+    };
+    expect_error(R"({"type": "roughconductor", "roughness": 0.1})", "materials.M.roughness");
+    expect_error(R"({"type": "roughconductor", "alpha": 3})", "materials.M.alpha");
+    expect_error(R"({"type": "roughdielectric", "distribution": "phong"})",
+                 "materials.M.distribution");
+    expect_error(R"({"type": "thindielectric", "alpha": 0.1})", "materials.M.alpha");
+    expect_error(R"({"type": "plastic", "diffuse_reflectance": [2, 0, 0]})",
+                 "materials.M.diffuse_reflectance");
+    expect_error(R"({"type": "plastic", "int_ior": 1, "ext_ior": 1})", "invisible");
+    expect_error(R"({"type": "roughdiffuse", "alpha": -1})", "materials.M.alpha");
+    expect_error(R"({"type": "velvet"})", "materials.M.type");
+}
