@@ -7,7 +7,7 @@ target_link_libraries(lumenfarm_local
   PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 # lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
-add_library(lumenfarm_scheduler scheduler.cpp report.cpp)
+add_library(lumenfarm_scheduler scheduler.cpp report.cpp checkpoint.cpp)
 add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
 target_link_libraries(lumenfarm_scheduler
   PUBLIC lumenfarm::proto lumenfarm::local nlohmann_json::nlohmann_json

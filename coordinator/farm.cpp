@@ -13,6 +13,7 @@
 #include <random>
 #include <thread>
 
+#include "coordinator/checkpoint.h"
 #include "coordinator/report.h"
 #include "coordinator/router_transport.h"
 #include "core/scene.h"
@@ -187,16 +188,53 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
     return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
 }
 
-int RunCoordinator(const std::string& bind, const SchedulerConfig& config) {
-    RouterTransport net(bind);
+std::atomic<bool> g_suspend_requested{false};
+
+int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config) {
+    RouterTransport net(opt.bind, opt.curve_keys);
     spdlog::info("coordinator listening on {}", net.endpoint());
-    Scheduler sched(config, net);
+    SchedulerConfig cfg = config;
+    // Session ids from the clock: a restarted coordinator never reuses one of its
+    // predecessor's, so a late message of an old session cannot pass as a new one's.
+    cfg.first_session_id =
+        uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(
+                     std::chrono::system_clock::now().time_since_epoch())
+                     .count());
+    Scheduler sched(cfg, net);
+    std::unique_ptr<CheckpointStore> store;
+    if (!opt.checkpoint_dir.empty()) {
+        store = std::make_unique<CheckpointStore>(opt.checkpoint_dir);
+        sched.SetArchive(store.get());
+        for (JobState& s : store->LoadJobs()) sched.Resume(std::move(s), Now());
+    }
+    uint64_t saved_version = sched.version();
+    double last_save = Now();
+    const auto save = [&](double now) {
+        if (!store) return;
+        try {
+            const auto t0 = Clock::now();
+            const uint64_t bytes = store->Save(sched, now);
+            spdlog::debug("checkpoint: {} film byte(s) in {:.3f} s", bytes,
+                          std::chrono::duration<double>(Clock::now() - t0).count());
+        } catch (const CheckpointError& e) {
+            spdlog::error("checkpoint failed: {}", e.what());
+        }
+        saved_version = sched.version();
+        last_save = now;
+    };
     bool stopping = false;
     while (true) {
         if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
         const double now = Now();
         sched.Tick(now);
-        while (sched.TakeOutcome()) {
+        while (auto o = sched.TakeOutcome())
+            if (store) store->Forget(o->plan.job.job_id);
+        if (store && sched.version() != saved_version && now - last_save >= opt.checkpoint_s)
+            save(now);
+        if (store && g_suspend_requested.load()) {
+            save(now);
+            spdlog::info("coordinator suspended: unfinished jobs are in {}", store->dir());
+            return 0;
         }
         if (g_stop_requested.load()) {
             g_stop_requested.store(false);
@@ -210,27 +248,40 @@ int RunCoordinator(const std::string& bind, const SchedulerConfig& config) {
         if (stopping && !sched.HasJob()) break;
     }
     Pump(net, sched, 0.2);  // let the last Result and JobEnds leave
+    while (auto o = sched.TakeOutcome())
+        if (store) store->Forget(o->plan.job.job_id);
+    if (store) save(Now());  // queued jobs not yet started stay for the next start
     spdlog::info("coordinator stopped");
     return 0;
 }
 
-int RunSubmit(const std::string& coordinator, const RenderJob& job) {
+int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s,
+              const std::string& curve_keys) {
     JobPlan plan = MakeJobPlan(job);
     std::random_device rd;
     const std::string identity = "client-" + std::to_string(getpid()) + "-" +
                                  std::to_string(rd());
-    DealerTransport net(coordinator, identity);
+    DealerTransport net(coordinator, identity, curve_keys);
     msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
-    net.Send(Packet{"", codec::Encode(msg::Message{0, sub}), "", false});
-    double last_heard = Now();
-    const double silence = 30;
+    const std::string submit = codec::Encode(msg::Message{0, sub});
+    net.Send(Packet{"", submit, "", false});
+    double last_heard = Now(), last_sent = Now();
+    constexpr double kResendS = 2;
+    uint64_t job_id = 0;
     while (true) {
         if (g_stop_requested.load()) throw std::runtime_error("interrupted while waiting");
         auto p = net.Receive(0.1);
         if (!p) {
-            if (Now() - last_heard > silence)
+            const double now = Now();
+            if (now - last_heard > wait_s)
                 throw std::runtime_error("no word from the coordinator at " + coordinator +
-                                         " for " + std::to_string(int(silence)) + " s");
+                                         " for " + std::to_string(int(wait_s)) + " s");
+            // Silence: the coordinator may have restarted. The same Submit from the same
+            // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is safe.
+            if (now - last_heard > kResendS && now - last_sent > kResendS) {
+                net.Send(Packet{"", submit, "", false});
+                last_sent = now;
+            }
             continue;
         }
         last_heard = Now();
@@ -243,6 +294,13 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job) {
         }
         if (const auto* r = std::get_if<msg::Refusal>(&m.body))
             throw std::runtime_error("the coordinator refused the job: " + r->reason);
+        if (const auto* a = std::get_if<msg::Accepted>(&m.body)) {
+            if (a->job_id != job_id)
+                spdlog::info("job {}{}", a->job_id,
+                             a->resumed ? ": resumed from a checkpoint" : " accepted");
+            job_id = a->job_id;
+            continue;
+        }
         const auto* r = std::get_if<msg::Result>(&m.body);
         if (!r) continue;
         if (!r->error.empty()) throw std::runtime_error(r->error);
@@ -260,8 +318,9 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job) {
     }
 }
 
-int RunStatus(const std::string& coordinator, double timeout_s) {
-    DealerTransport net(coordinator, "status-" + std::to_string(getpid()));
+int RunStatus(const std::string& coordinator, double timeout_s,
+              const std::string& curve_keys) {
+    DealerTransport net(coordinator, "status-" + std::to_string(getpid()), curve_keys);
     net.Send(Packet{"", codec::Encode(msg::Message{0, msg::StatusRequest{}}), "", false});
     const double until = Now() + timeout_s;
     while (Now() < until) {

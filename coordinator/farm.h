@@ -3,6 +3,7 @@
 // DealerTransport) and runs its loop; the logic lives in scheduler.cpp.
 #pragma once
 
+#include <atomic>
 #include <string>
 
 #include "coordinator/local_render.h"
@@ -20,14 +21,30 @@ JobPlan MakeJobPlan(const RenderJob& job);
 RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerConfig& config,
                             const std::string& self = "/proc/self/exe");
 
-// `lumenfarm coordinator`: serves jobs from `submit` clients until SIGINT/SIGTERM.
-int RunCoordinator(const std::string& bind, const SchedulerConfig& config);
+struct CoordinatorOptions {
+    std::string bind = "tcp://127.0.0.1:5555";
+    std::string checkpoint_dir;     // "" : no checkpoints
+    double checkpoint_s = 5;        // how often a changed job is written
+    std::string curve_keys;         // "" : no CURVE (see router_transport.h)
+};
+
+// Set from a signal handler (SIGTERM with --checkpoint): write the checkpoints and exit
+// without finishing the jobs; a coordinator started later with the same folder resumes them.
+extern std::atomic<bool> g_suspend_requested;
+
+// `lumenfarm coordinator`: serves jobs from `submit` clients until SIGINT/SIGTERM. With a
+// checkpoint folder it first resumes the unfinished jobs found there, writes the running and
+// queued jobs every `checkpoint_s` (when they changed) and keeps finished results.
+int RunCoordinator(const CoordinatorOptions& options, const SchedulerConfig& config);
 
 // `lumenfarm submit`: sends the job, waits for its result and writes the outputs. Returns the
-// exit code (130 if the job was interrupted).
-int RunSubmit(const std::string& coordinator, const RenderJob& job);
+// exit code (130 if the job was interrupted). While the coordinator is silent (restarting) it
+// sends the same Submit again every 2 s; it gives up after `wait_s` of silence.
+int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s = 60,
+              const std::string& curve_keys = "");
 
 // `lumenfarm status`: prints the coordinator's status JSON.
-int RunStatus(const std::string& coordinator, double timeout_s = 5);
+int RunStatus(const std::string& coordinator, double timeout_s = 5,
+              const std::string& curve_keys = "");
 
 }  // namespace lumenfarm

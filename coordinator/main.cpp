@@ -23,10 +23,12 @@ constexpr const char* kUsage = R"(usage:
                    [--radius R] [--alpha A]
                    [--workers N | --in-process] [--threads T] [--out IMAGE.exr]
                    [--report REPORT.json] [--no-progress] [farm flags]
-  lumenfarm coordinator [--bind ADDR] [--public] [farm flags]
+  lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
+                   [farm flags]
   lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
                    [--name NAME] [--credits C]
   lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
+                   [--wait-s S]
   lumenfarm status --coordinator ADDR
   lumenfarm --version
 
@@ -41,6 +43,11 @@ bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
 
 coordinator: binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs
 --public) and renders the jobs that `submit` sends with the workers that connect.
+--checkpoint DIR: write each unfinished job (its exact sums and done set) to DIR every
+--checkpoint-s S (5) and resume the jobs found there on start; SIGTERM then writes them and
+exits without finishing (SIGINT still finishes the job with what is summed).
+submit: waits for the result; while the coordinator is silent it sends the job again every
+2 s (a restarted coordinator recognises it) and gives up after --wait-s S (60) of silence.
 worker: binds to one device (default: the first NUMA node's allowed cores) and serves the
 coordinator at ADDR, reconnecting with back-off.
 farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
@@ -51,6 +58,8 @@ void OnSignal(int) {
     g_stop_requested.store(true);
     g_worker_stop.store(true);
 }
+
+void OnSuspendSignal(int) { g_suspend_requested.store(true); }
 
 // Flags of the farm's scheduler; true if `a` was one.
 bool FarmFlag(ArgList& args, const std::string& a, SchedulerConfig& cfg) {
@@ -142,21 +151,23 @@ int Render(ArgList& args) {
 
 int Coordinator(ArgList& args) {
     SchedulerConfig cfg;
-    std::string bind = "tcp://127.0.0.1:5555";
+    CoordinatorOptions opt;
     bool allow_public = false;
     while (!args.Done()) {
         const std::string a = args.Next();
         if (FarmFlag(args, a, cfg)) continue;
-        if (a == "--bind") bind = args.Value(a);
+        if (a == "--bind") opt.bind = args.Value(a);
         else if (a == "--public") allow_public = true;
+        else if (a == "--checkpoint") opt.checkpoint_dir = args.Value(a);
+        else if (a == "--checkpoint-s") opt.checkpoint_s = args.Real(a, 0, 86400);
         else throw UsageError("unknown option '" + a + "'");
     }
-    if (!allow_public && !IsLocalEndpoint(bind))
-        throw UsageError("--bind " + bind + " is not a loopback address; add --public to "
+    if (!allow_public && !IsLocalEndpoint(opt.bind))
+        throw UsageError("--bind " + opt.bind + " is not a loopback address; add --public to "
                          "serve the network");
     std::signal(SIGINT, OnSignal);
-    std::signal(SIGTERM, OnSignal);
-    return RunCoordinator(bind, cfg);
+    std::signal(SIGTERM, opt.checkpoint_dir.empty() ? OnSignal : OnSuspendSignal);
+    return RunCoordinator(opt, cfg);
 }
 
 int Worker(ArgList& args) {
@@ -190,16 +201,18 @@ int Worker(ArgList& args) {
 int Submit(ArgList& args) {
     RenderJob job;
     std::string coordinator;
+    double wait_s = 60;
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
         if (RenderFlag(args, a, job, have_iterations)) continue;
         if (a == "--coordinator") coordinator = args.Value(a);
+        else if (a == "--wait-s") wait_s = args.Real(a, 1, 86400);
         else TakeScene(a, job, have_scene);
     }
     if (coordinator.empty()) throw UsageError("submit needs --coordinator ADDR");
     FinishRenderFlags(job, have_scene, have_iterations);
-    return RunSubmit(coordinator, job);
+    return RunSubmit(coordinator, job, wait_s);
 }
 
 int Status(ArgList& args) {

@@ -48,6 +48,12 @@ nlohmann::json JobReport(const JobOutcome& o) {
     r["flushes_dropped"] = o.flushes_dropped;
     r["messages_dropped"] = o.messages_dropped;
     r["iterations_requeued"] = o.iterations_requeued;
+    r["iterations_from_checkpoint"] = o.iterations_from_checkpoint;
+    // The coordinator's cost per accepted flush: validating the frame and summing it.
+    r["coordinator_frames_summed"] = o.frames_summed;
+    r["coordinator_receive_seconds"] = o.receive_seconds;
+    r["coordinator_receive_ms_per_flush"] =
+        o.frames_summed ? 1000 * o.receive_seconds / double(o.frames_summed) : 0.0;
     nlohmann::json ws = nlohmann::json::array();
     for (const WorkerStats& w : o.workers) {
         ws.push_back({{"name", w.name},
@@ -61,6 +67,7 @@ nlohmann::json JobReport(const JobOutcome& o) {
                       {"iterations_per_second", double(w.iterations_done) / secs},
                       {"iterations_lost_and_redone", w.iterations_lost},
                       {"bytes_sent", w.bytes_received},
+                      {"bytes_per_second", double(w.bytes_received) / secs},
                       {"flushes_accepted", w.flushes_accepted},
                       {"flushes_dropped", w.flushes_dropped},
                       {"rays", w.rays},

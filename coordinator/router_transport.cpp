@@ -12,7 +12,9 @@ struct RouterTransport::Impl {
     zmq::socket_t sock{ctx, zmq::socket_type::router};
 };
 
-RouterTransport::RouterTransport(const std::string& endpoint) : impl_(std::make_unique<Impl>()) {
+RouterTransport::RouterTransport(const std::string& endpoint, const std::string& curve_keys)
+    : impl_(std::make_unique<Impl>()) {
+    if (!curve_keys.empty()) throw std::runtime_error("CURVE is not built yet");
     impl_->sock.set(zmq::sockopt::linger, 0);
     impl_->sock.set(zmq::sockopt::router_handover, 1);
     impl_->sock.set(zmq::sockopt::sndhwm, 64);   // per peer; beyond it sends are dropped

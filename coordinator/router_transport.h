@@ -13,7 +13,8 @@ class RouterTransport final : public Transport {
 public:
     // Binds `endpoint` (e.g. tcp://127.0.0.1:5555, tcp://127.0.0.1:* for any free port,
     // ipc:///tmp/lf.sock). A new connection with a known identity takes over the old one.
-    explicit RouterTransport(const std::string& endpoint);
+    // `curve_keys`: a CURVE key folder (see below); "" for none.
+    explicit RouterTransport(const std::string& endpoint, const std::string& curve_keys = "");
     ~RouterTransport() override;
     void Send(Packet packet) override;
     std::optional<Packet> Receive(double timeout_s) override;

@@ -3,6 +3,8 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <bit>
+#include <chrono>
 #include <nlohmann/json.hpp>
 
 #include "coordinator/report.h"
@@ -45,6 +47,10 @@ struct Scheduler::ActiveJob {
     uint64_t done_count = 0;
     bool started = false, stopping = false, interrupted = false;
     double t_start = 0, drain_deadline = 0;
+    double elapsed_before = 0;          // of the time budget, before a restart
+    uint64_t from_checkpoint = 0;       // iterations summed before a restart
+    double receive_seconds = 0;
+    uint64_t frames_summed = 0;
     uint64_t flushes_dropped = 0, requeued_count = 0;
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
     std::vector<WorkerStats> stats;
@@ -70,7 +76,8 @@ struct Scheduler::ActiveJob {
     }
 };
 
-Scheduler::Scheduler(SchedulerConfig config, Transport& out) : cfg_(config), out_(out) {}
+Scheduler::Scheduler(SchedulerConfig config, Transport& out)
+    : cfg_(config), out_(out), next_session_(std::max<uint64_t>(1, config.first_session_id)) {}
 Scheduler::~Scheduler() = default;
 
 // --- sending ----------------------------------------------------------------------------
@@ -101,7 +108,7 @@ void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code, const std
 
 // --- jobs -------------------------------------------------------------------------------
 
-void Scheduler::Submit(JobPlan plan, double now) {
+uint64_t Scheduler::Submit(JobPlan plan, double now) {
     if (plan.iterations > FixedFilm::kMaxIterations)
         throw std::invalid_argument("more than 2^39 iterations");
     if (plan.iterations == 0 && plan.time_budget_s <= 0)
@@ -110,24 +117,77 @@ void Scheduler::Submit(JobPlan plan, double now) {
     plan.job.flush_interval_ms = uint32_t(std::max(1.0, cfg_.flush_interval_s * 1000));
     plan.job.lease_ms = uint32_t(std::max(10.0, cfg_.lease_s * 1000));
     if (!plan.client.empty()) clients_[plan.client] = now;
-    queue_.push_back(std::move(plan));
+    const uint64_t id = plan.job.job_id;
+    JobState state;
+    state.plan = std::move(plan);
+    queue_.push_back(std::move(state));
+    ++version_;
     if (!job_) StartNext(now);
+    return id;
+}
+
+void Scheduler::Resume(JobState state, double now) {
+    JobPlan& plan = state.plan;
+    if (plan.iterations > FixedFilm::kMaxIterations || plan.job.job_id == 0)
+        throw std::invalid_argument("a resumed job needs an id and at most 2^39 iterations");
+    if (state.film.values() && state.film.iterations() != state.done_count)
+        throw std::invalid_argument("a resumed job's film disagrees with its done set");
+    next_job_ = std::max(next_job_, plan.job.job_id + 1);
+    plan.job.flush_interval_ms = uint32_t(std::max(1.0, cfg_.flush_interval_s * 1000));
+    plan.job.lease_ms = uint32_t(std::max(10.0, cfg_.lease_s * 1000));
+    if (!plan.client.empty()) clients_[plan.client] = now;
+    spdlog::info("job {}: resumed from a checkpoint with {} iteration(s) done",
+                 plan.job.job_id, state.done_count);
+    const auto pos = std::find_if(queue_.begin(), queue_.end(), [&](const JobState& q) {
+        return q.plan.job.job_id > plan.job.job_id;
+    });
+    queue_.insert(pos, std::move(state));
+    ++version_;
+    if (!job_) StartNext(now);
+}
+
+void Scheduler::ForEachJob(double now, const std::function<void(const JobView&)>& f) const {
+    if (job_) {
+        const double elapsed =
+            job_->started ? now - job_->t_start : job_->elapsed_before;
+        f(JobView{job_->plan, &job_->film, &job_->done_bits, job_->done_count,
+                  job_->next_fresh, elapsed});
+    }
+    for (const JobState& q : queue_)
+        f(JobView{q.plan, q.film.values() ? &q.film : nullptr,
+                  q.done_bits.empty() ? nullptr : &q.done_bits, q.done_count, q.next_fresh,
+                  q.elapsed_s});
 }
 
 void Scheduler::StartNext(double now) {
     if (queue_.empty()) return;
     job_ = std::make_unique<ActiveJob>();
-    job_->plan = std::move(queue_.front());
+    JobState state = std::move(queue_.front());
     queue_.erase(queue_.begin());
+    job_->plan = std::move(state.plan);
     const auto& st = job_->plan.job.settings;
-    job_->film = FixedFilm(st.width, st.height);
     job_->limit = job_->plan.iterations ? job_->plan.iterations : FixedFilm::kMaxIterations;
+    if (state.film.values()) {
+        // Resumed: every iteration below next_fresh that is not done is handed out again.
+        job_->film = std::move(state.film);
+        job_->done_bits = std::move(state.done_bits);
+        job_->done_count = state.done_count;
+        job_->from_checkpoint = state.done_count;
+        job_->next_fresh = std::min(state.next_fresh, job_->limit);
+        for (uint64_t i = 0; i < job_->next_fresh; ++i)
+            if (!job_->IsDone(i)) job_->requeued.insert(i);
+    } else {
+        job_->film = FixedFilm(st.width, st.height);
+        job_->next_fresh = 0;
+    }
+    job_->elapsed_before = state.elapsed_s;
     spdlog::info("job {}: {} ({}x{}, {}), {}", job_->plan.job.job_id,
                  job_->plan.job.scene_path, st.width, st.height, AlgorithmName(st.algorithm),
                  job_->plan.iterations
                      ? std::to_string(job_->plan.iterations) + " iterations"
                      : std::to_string(job_->plan.time_budget_s) + " s");
     for (auto& [id, s] : sessions_) OfferJob(s, now);
+    MaybeFinish(now);  // a resumed job may have nothing left to do
 }
 
 void Scheduler::OfferJob(Session& s, double now) {
@@ -261,6 +321,9 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.flushes_dropped = job_->flushes_dropped;
     o.messages_dropped = messages_dropped_;
     o.iterations_requeued = job_->requeued_count;
+    o.iterations_from_checkpoint = job_->from_checkpoint;
+    o.receive_seconds = job_->receive_seconds;
+    o.frames_summed = job_->frames_summed;
     o.workers = job_->stats;
     const uint64_t job_id = job_->plan.job.job_id;
     if (error.empty())
@@ -275,6 +338,7 @@ void Scheduler::Finish(double now, const std::string& error) {
         s.leases.clear();
     }
     job_.reset();
+    ++version_;
     if (!o.plan.client.empty()) {
         msg::Result r;
         r.job_id = job_id;
@@ -287,8 +351,10 @@ void Scheduler::Finish(double now, const std::string& error) {
             r.report_json = JobReport(o).dump();
             if (r.report_json.size() > codec::kMaxReportBytes) r.report_json = "{}";
             const std::string_view fr = o.film.frame();
+            if (archive_) archive_->Keep(o.plan.client, r, fr);
             SendTo(o.plan.client, std::move(r), now, std::string(fr), true);
         } else {
+            if (archive_) archive_->Keep(o.plan.client, r, {});
             SendTo(o.plan.client, std::move(r), now);
         }
         clients_.erase(o.plan.client);
@@ -346,9 +412,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         return;
     }
     if (auto* sub = std::get_if<msg::Submit>(&m.body)) {
-        JobPlan plan{sub->job, sub->iterations, sub->time_budget_s, p.peer};
-        spdlog::info("job submitted by a client: {}", sub->job.scene_path);
-        Submit(std::move(plan), now);
+        OnSubmit(p.peer, *sub, now);
         return;
     }
     if (std::holds_alternative<msg::StatusRequest>(m.body)) {
@@ -384,7 +448,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                 StatsOf(*s).load_seconds = r.load_seconds;
                 if (!job_->started) {
                     job_->started = true;
-                    job_->t_start = now;
+                    job_->t_start = now - job_->elapsed_before;
                 }
                 Fill(*s, now);
             },
@@ -429,6 +493,37 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         m.body);
 }
 
+// A client's Submit. The same client (routing id) sending it again, as `submit` does when
+// the coordinator has been silent (it may have restarted), is told the job it already has,
+// or sent that job's kept Result; it never starts a second job.
+void Scheduler::OnSubmit(const std::string& peer, const msg::Submit& sub, double now) {
+    const auto answer = [&](const JobPlan& plan, uint64_t done_before) {
+        clients_[peer] = now;
+        SendTo(peer, msg::Accepted{plan.job.job_id, done_before > 0}, now);
+    };
+    if (job_ && job_->plan.client == peer) return answer(job_->plan, job_->from_checkpoint);
+    for (const JobState& q : queue_)
+        if (q.plan.client == peer) return answer(q.plan, q.done_count);
+    msg::Result r;
+    std::string frame;
+    if (archive_ && archive_->Find(peer, r, frame)) {
+        spdlog::info("job {}: sending its kept result again", r.job_id);
+        const bool has_frame = r.error.empty();
+        SendTo(peer, std::move(r), now, std::move(frame), has_frame);
+        return;
+    }
+    spdlog::info("job submitted by a client: {}", sub.job.scene_path);
+    JobPlan plan{sub.job, sub.iterations, sub.time_budget_s, peer};
+    uint64_t id = 0;
+    try {
+        id = Submit(std::move(plan), now);
+    } catch (const std::invalid_argument& e) {
+        Refuse(peer, msg::RefusalCode::kBadJob, e.what(), now, 0);
+        return;
+    }
+    SendTo(peer, msg::Accepted{id, false}, now);
+}
+
 void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now) {
     ActiveJob& j = *job_;
     WorkerStats& w = StatsOf(s);
@@ -442,6 +537,7 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         ++j.flushes_dropped;
         return;
     }
+    const auto t_receive = std::chrono::steady_clock::now();
     FixedFilm film;
     if (!f.iterations.empty() &&
         !FixedFilm::FromFrame(p.frame, st.width, st.height, f.iterations.size(), film)) {
@@ -466,7 +562,14 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         }
         SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
     } else {
-        if (!f.iterations.empty()) j.film.Merge(film);
+        if (!f.iterations.empty()) {
+            j.film.Merge(film);
+            j.receive_seconds += std::chrono::duration<double>(
+                                     std::chrono::steady_clock::now() - t_receive)
+                                     .count();
+            ++j.frames_summed;
+            ++version_;
+        }
         for (const uint64_t i : f.iterations) {
             j.MarkDone(i);
             s.leases.erase(i);

@@ -17,11 +17,13 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <vector>
 
@@ -39,6 +41,9 @@ struct SchedulerConfig {
     double flush_interval_s = 1.0;  // told to workers
     double drain_timeout_s = 30;    // after a stop, how long to wait for final flushes
     bool shutdown_workers = false;  // JobEnd tells workers to exit (embedded render)
+    // Session ids start here. A restarted coordinator starts them from the clock, so a late
+    // message of a session of the previous process never matches a new session.
+    uint64_t first_session_id = 1;
 };
 
 struct JobPlan {
@@ -46,6 +51,36 @@ struct JobPlan {
     uint64_t iterations = 0;     // 0: no count limit
     double time_budget_s = 0;    // 0: none; counted from the first ready worker
     std::string client;          // the peer that submitted it ("" : embedded, no answer)
+};
+
+// A job as a checkpoint holds it (coordinator/checkpoint.h): enough to go on exactly.
+struct JobState {
+    JobPlan plan;                     // job_id set
+    FixedFilm film;                   // the sum of exactly the done iterations (or empty)
+    std::vector<uint64_t> done_bits;  // bit i of word i/64: iteration i is in the film
+    uint64_t done_count = 0;
+    uint64_t next_fresh = 0;          // no iteration at or above it was ever handed out
+    double elapsed_s = 0;             // of the time budget, spent before
+};
+
+// A read-only view of a running or queued job, for writing its checkpoint without a copy.
+struct JobView {
+    const JobPlan& plan;
+    const FixedFilm* film;                   // null: nothing summed yet
+    const std::vector<uint64_t>* done_bits;  // null: nothing done
+    uint64_t done_count;
+    uint64_t next_fresh;
+    double elapsed_s;
+};
+
+// Where finished jobs' answers are kept for a client that asks again (after a restart of the
+// coordinator its Result may have been lost). CheckpointStore keeps them on disk.
+class ResultArchive {
+public:
+    virtual ~ResultArchive() = default;
+    virtual void Keep(const std::string& client, const msg::Result& result,
+                      std::string_view frame) = 0;
+    virtual bool Find(const std::string& client, msg::Result& result, std::string& frame) = 0;
 };
 
 // Per worker (by name, across its sessions).
@@ -73,6 +108,9 @@ struct JobOutcome {
     double seconds = 0;               // from the first ready worker to the end
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
     uint64_t flushes_dropped = 0, messages_dropped = 0, iterations_requeued = 0;
+    uint64_t iterations_from_checkpoint = 0;  // summed before a restart of the coordinator
+    double receive_seconds = 0;               // decoding and summing accepted flush frames
+    uint64_t frames_summed = 0;
     std::vector<WorkerStats> workers;
 };
 
@@ -81,8 +119,16 @@ public:
     Scheduler(SchedulerConfig config, Transport& out);
     ~Scheduler();
 
-    // Starts a job now, or queues it behind the running one.
-    void Submit(JobPlan plan, double now);
+    // Starts a job now, or queues it behind the running one. Returns its job id.
+    uint64_t Submit(JobPlan plan, double now);
+    // Takes back a job from a checkpoint (its id, done set and film), queued in id order.
+    void Resume(JobState state, double now);
+    // Calls `f` for the running job and each queued one.
+    void ForEachJob(double now, const std::function<void(const JobView&)>& f) const;
+    // Changes whenever a checkpoint would: a job submitted, a flush summed, a job finished.
+    uint64_t version() const { return version_; }
+    // Finished results go here too, and a client's repeated Submit is answered from it.
+    void SetArchive(ResultArchive* archive) { archive_ = archive; }
     bool HasJob() const { return job_ != nullptr; }
     void OnPacket(const Packet& packet, double now);
     void Tick(double now);
@@ -118,6 +164,7 @@ private:
     void StartNext(double now);
     void OfferJob(Session& s, double now);
     void Fill(Session& s, double now);
+    void OnSubmit(const std::string& peer, const msg::Submit& sub, double now);
     void OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now);
     void EndSession(uint64_t id, const std::string& why, bool tell, double now);
     void Release(Session& s, uint64_t iteration, bool requeue);
@@ -135,14 +182,16 @@ private:
 
     SchedulerConfig cfg_;
     Transport& out_;
-    uint64_t next_session_ = 1, next_job_ = 1;
+    uint64_t next_session_, next_job_ = 1;
     std::map<uint64_t, Session> sessions_;                  // by session id
     std::unordered_map<std::string, uint64_t> peer_session_;  // routing id -> session id
     std::map<std::string, double> clients_;                 // waiting submitters, last sent
     std::unique_ptr<ActiveJob> job_;
-    std::vector<JobPlan> queue_;
+    std::vector<JobState> queue_;
     std::vector<JobOutcome> outcomes_;
     uint64_t messages_dropped_ = 0;
+    uint64_t version_ = 0;
+    ResultArchive* archive_ = nullptr;
 };
 
 }  // namespace lumenfarm

@@ -228,6 +228,10 @@ std::string Encode(const msg::Message& m) {
             },
             [&](const msg::StatusRequest&) { e.mutable_status_request(); },
             [&](const msg::StatusReply& v) { e.mutable_status_reply()->set_json(v.json); },
+            [&](const msg::Accepted& v) {
+                e.mutable_accepted()->set_job_id(v.job_id);
+                e.mutable_accepted()->set_resumed(v.resumed);
+            },
         },
         m.body);
     std::string out;
@@ -358,6 +362,9 @@ msg::Message Decode(std::string_view bytes) {
             CheckString(e.status_reply().json(), "status_reply.json", kMaxReportBytes);
             m.body = msg::StatusReply{e.status_reply().json()};
             break;
+        case w::Envelope::kAccepted:
+            m.body = msg::Accepted{e.accepted().job_id(), e.accepted().resumed()};
+            break;
         case w::Envelope::BODY_NOT_SET: Fail("envelope without a body");
     }
     return m;
@@ -371,7 +378,7 @@ const char* BodyName(const Body& body) {
     static const char* const kNames[] = {
         "Hello",  "Welcome",   "Job",  "JobReady", "Assign",  "Rendered",
         "Flush",  "FlushAck",  "Heartbeat", "Drain", "JobEnd", "Refusal",
-        "Bye",    "Submit",    "Result", "StatusRequest", "StatusReply"};
+        "Bye",    "Submit",    "Result", "StatusRequest", "StatusReply", "Accepted"};
     static_assert(std::size(kNames) == std::variant_size_v<Body>);
     return kNames[body.index()];
 }

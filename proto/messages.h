@@ -112,10 +112,15 @@ struct StatusRequest {};
 struct StatusReply {
     std::string json;
 };
+// The answer to a Submit, and to the same client's Submit sent again (PROTOCOL.md, restart).
+struct Accepted {
+    uint64_t job_id = 0;
+    bool resumed = false;
+};
 
 using Body = std::variant<Hello, Welcome, Job, JobReady, Assign, Rendered, Flush, FlushAck,
                           Heartbeat, Drain, JobEnd, Refusal, Bye, Submit, Result,
-                          StatusRequest, StatusReply>;
+                          StatusRequest, StatusReply, Accepted>;
 
 struct Message {
     uint64_t session = 0;  // set by a worker on every message after Welcome

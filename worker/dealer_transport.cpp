@@ -18,8 +18,10 @@ struct DealerTransport::Impl {
     }
 };
 
-DealerTransport::DealerTransport(const std::string& endpoint, const std::string& identity)
+DealerTransport::DealerTransport(const std::string& endpoint, const std::string& identity,
+                                 const std::string& curve_keys)
     : impl_(std::make_unique<Impl>()) {
+    if (!curve_keys.empty()) throw std::runtime_error("CURVE is not built yet");
     impl_->sock.set(zmq::sockopt::linger, 0);
     impl_->sock.set(zmq::sockopt::routing_id, identity);
     impl_->sock.set(zmq::sockopt::sndhwm, 16);

@@ -12,7 +12,9 @@ namespace lumenfarm {
 
 class DealerTransport final : public Transport {
 public:
-    DealerTransport(const std::string& endpoint, const std::string& identity);
+    // `curve_keys`: a CURVE key folder (router_transport.h); "" for none.
+    DealerTransport(const std::string& endpoint, const std::string& identity,
+                    const std::string& curve_keys = "");
     ~DealerTransport() override;
     void Send(Packet packet) override;  // packet.peer is ignored
     std::optional<Packet> Receive(double timeout_s) override;

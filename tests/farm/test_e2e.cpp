@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "coordinator/checkpoint.h"
 #include "core/image_io.h"
 #include "proto/codec.h"
 #include "proto/fixed_film.h"
@@ -300,4 +301,80 @@ TEST_CASE("a rogue client's garbage and wrong-size films change nothing", "[e2e]
     // The coordinator still answers.
     CHECK(Run("status --coordinator " + farm.addr, Tmp("status.log")) == 0);
     CHECK(Slurp(Tmp("status.log")).find("\"workers\"") != std::string::npos);
+}
+
+TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finishes it exactly",
+          "[e2e][signal][checkpoint]") {
+    const ImageRGB& ref = Reference();
+    const std::string dir = Tmp("ckpt");
+    fs::remove_all(dir);
+    const std::string ckpt = dir + "/job-1.lfck";
+    const std::vector<std::string> flags = {"--checkpoint", dir, "--checkpoint-s", "0.2",
+                                            "--heartbeat-ms", "200", "--lease-ms", "3000",
+                                            "--flush-ms", "200"};
+    const auto start_coordinator = [&](const std::string& bind, const std::string& log) {
+        std::vector<std::string> args = {"coordinator", "--bind", bind};
+        args.insert(args.end(), flags.begin(), flags.end());
+        return std::make_unique<Proc>(args, Tmp(log));
+    };
+    // A loopback TCP port chosen by the first coordinator, bound again by the second.
+    auto coordinator = start_coordinator("tcp://127.0.0.1:*", "ckpt_coord1.log");
+    std::string addr;
+    for (int i = 0; i < 250 && addr.empty(); ++i) {
+        const std::string log = Slurp(Tmp("ckpt_coord1.log"));
+        const size_t at = log.find("listening on ");
+        if (at != std::string::npos && log.find('\n', at) != std::string::npos)
+            addr = log.substr(at + 13, log.find('\n', at) - at - 13);
+        else std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    REQUIRE(addr.rfind("tcp://127.0.0.1:", 0) == 0);
+    const std::vector<int> cores = Cores();
+    std::vector<std::unique_ptr<Proc>> workers;
+    for (int k = 0; k < 2; ++k)
+        workers.push_back(std::make_unique<Proc>(
+            std::vector<std::string>{"worker", "--connect", addr, "--name",
+                                     "cw" + std::to_string(k), "--threads", "1", "--cores",
+                                     std::to_string(cores[size_t(k) % cores.size()])},
+            Tmp("ckpt_worker" + std::to_string(k) + ".log")));
+    const std::string out = Tmp("ckpt.exr");
+    Proc submit({"submit", "--coordinator", addr, kMixed, "--width", "64", "--height", "48",
+                 "--seed", "5", "--iterations", std::to_string(kFarmIterations), "--out", out},
+                Tmp("ckpt_submit.log"));
+    // Kill it once a checkpoint holds some, but not all, of the iterations.
+    uint64_t saved = 0;
+    for (int i = 0; i < 1000 && saved == 0; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        if (!fs::exists(ckpt)) continue;
+        try {
+            saved = ReadJobCheckpoint(ckpt).done_count;
+        } catch (const CheckpointError&) {
+        }
+    }
+    coordinator->Signal(SIGKILL);
+    coordinator->Wait(5);
+    INFO(Slurp(Tmp("ckpt_coord1.log")));
+    REQUIRE(saved > 0);
+    const uint64_t at_kill = ReadJobCheckpoint(ckpt).done_count;
+    CHECK(at_kill < uint64_t(kFarmIterations));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+
+    auto restarted = start_coordinator(addr, "ckpt_coord2.log");
+    const int code = submit.Wait(60);
+    INFO(Slurp(Tmp("ckpt_coord2.log")));
+    INFO(Slurp(Tmp("ckpt_submit.log")));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("ckpt.json")));
+    CHECK(rep["iterations"] == kFarmIterations);
+    CHECK(ReadEXR(out).rgb == ref.rgb);  // bit-identical to the clean run
+    const uint64_t resumed = rep["iterations_from_checkpoint"].get<uint64_t>();
+    CHECK(resumed >= at_kill);
+    uint64_t done = 0;
+    for (const auto& w : rep["workers"]) done += w["iterations_done"].get<uint64_t>();
+    CHECK(done + resumed == uint64_t(kFarmIterations));
+    CHECK_FALSE(fs::exists(ckpt));              // the finished job's checkpoint is gone
+    CHECK(fs::exists(dir + "/result-1.lfck"));  // its result is kept
+    restarted->Signal(SIGINT);
+    CHECK(restarted->Wait(10) == 0);
+    for (auto& w : workers) w->Signal(SIGTERM);
+    for (auto& w : workers) w->Wait(5);
 }
