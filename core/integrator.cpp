@@ -34,7 +34,7 @@ RenderContext::RenderContext(const Scene& s, const RenderSettings& st)
       camera(s.camera, st.width > 0 ? st.width : s.camera.width,
              st.height > 0 ? st.height : s.camera.height),
       accel(s.shapes),
-      lights(s.shapes, s.point_lights) {
+      lights(s.shapes, s.point_lights, s.envmap.get(), accel.bounds()) {
     settings.width = camera.width();
     settings.height = camera.height();
 }

@@ -33,8 +33,14 @@ size_t Distribution1D::Sample(float u, float& prob) const {
     return i;
 }
 
-LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points)
-    : shapes_(shapes), points_(points) {
+LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points,
+                   const EnvMap* env, const Bounds3& scene_bounds)
+    : shapes_(shapes), points_(points), env_(env) {
+    if (!scene_bounds.Empty()) {
+        scene_center_ = (scene_bounds.lo + scene_bounds.hi) * 0.5f;
+        scene_radius_ = std::max(1e-6f, 0.5f * Length(scene_bounds.Diagonal()) * 1.001f);
+    }
+    inv_disk_area_ = 1 / (kPi * scene_radius_ * scene_radius_);
     std::vector<double> weights;
     first_element_.assign(shapes.size(), 0);
     for (size_t si = 0; si < shapes.size(); ++si) {
@@ -52,7 +58,19 @@ LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLigh
         elements_.push_back({-1, uint32_t(i), 0});
         weights.push_back(4 * kPi * std::max(1e-6, double(Luminance(points[i].intensity))));
     }
+    if (env_) {
+        // Power through the scene's bounding disk: pi R^2 times the mean radiance times pi.
+        env_element_ = elements_.size();
+        elements_.push_back({-2, 0, 0});
+        weights.push_back(std::max(1e-6, double(env_->Power()) / 4 * double(kPi) *
+                                             double(scene_radius_) * scene_radius_));
+    }
     if (!weights.empty()) dist_ = Distribution1D(weights);
+}
+
+float LightSet::EnvPdfW(const Vec3& w) const {
+    if (!env_) return 0;
+    return dist_.Probability(env_element_) * env_->PdfW(w);
 }
 
 LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2) const {
@@ -60,6 +78,20 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
     if (empty()) return ls;
     float prob;
     const Element& e = elements_[dist_.Sample(u_select, prob)];
+    if (e.shape == -2) {
+        float pdf;
+        ls.wi = env_->Sample(u1, u2, pdf);
+        if (!(pdf > 0)) return ls;
+        ls.Le = env_->Eval(ls.wi);
+        ls.dist = 2 * (scene_radius_ + Length(ref - scene_center_));
+        ls.p = ref + ls.wi * ls.dist;
+        ls.n = -ls.wi;
+        ls.pdfW = prob * pdf;
+        ls.emission_pdfW = ls.pdfW * inv_disk_area_;
+        ls.cos_light = 1;
+        ls.infinite = true;
+        return ls;
+    }
     if (e.shape < 0) {
         const PointLight& pl = points_[e.prim];
         const Vec3 d = pl.position - ref;
@@ -111,6 +143,24 @@ EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, floa
     if (empty()) return es;
     float prob;
     const Element& e = elements_[dist_.Sample(u_select, prob)];
+    if (e.shape == -2) {
+        // A direction w towards the environment; the ray arrives along -w through a point
+        // chosen uniformly on the scene's bounding disk facing w.
+        float pdf;
+        const Vec3 w = env_->Sample(u3, u4, pdf);
+        if (!(pdf > 0)) return es;
+        const float r = std::sqrt(u1), phi = 2 * kPi * u2;
+        const Frame f(w);
+        es.p = scene_center_ + (w + f.s * (r * std::cos(phi)) + f.t * (r * std::sin(phi))) *
+                                   scene_radius_;
+        es.w = -w;
+        es.Le_cos = env_->Eval(w);
+        es.direct_pdfA = prob * pdf;  // solid angle: the first segment has no distance
+        es.emission_pdfW = es.direct_pdfA * inv_disk_area_;
+        es.cos_light = 1;
+        es.infinite = true;
+        return es;
+    }
     if (e.shape < 0) {
         const PointLight& pl = points_[e.prim];
         es.p = pl.position;

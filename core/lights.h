@@ -1,8 +1,8 @@
 // Emitters and their sampling for next-event estimation.
 //
-// Two kinds, exactly those the scenes use: area emission from the front side of a shape
-// (each triangle, or a whole sphere, is one light element) and point lights (deltas, for
-// analytic tests). One discrete distribution over all elements, proportional to emitted power
+// Three kinds, exactly those the scenes use: area emission from the front side of a shape
+// (each triangle, or a whole sphere, is one light element), point lights (deltas, for
+// analytic tests) and an environment map (envmap.h; one element, at infinity). One discrete distribution over all elements, proportional to emitted power
 // (area x pi x luminance of radiance for area elements, 4 pi x luminance of intensity for
 // points), picks an element; a point on it is then chosen uniformly by area. The pdf of
 // reaching an area element by any other means (BSDF sampling, for MIS) is available per
@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/accel.h"
+#include "core/envmap.h"
 #include "core/shape.h"
 
 namespace lumenfarm {
@@ -32,6 +33,7 @@ struct LightSample {
                               // (area measure for the point, solid angle for the direction)
     float cos_light = 1;  // cosine at the light (1 for a point light)
     bool delta = false;
+    bool infinite = false;  // the environment: wi is all there is (p, dist are nominal)
     bool valid() const { return pdfW > 0; }
 };
 
@@ -44,6 +46,7 @@ struct EmissionSample {
     float direct_pdfA = 0;    // pdf of the point under Sample (area measure; 1 for deltas)
     float cos_light = 1;
     bool delta = false;
+    bool infinite = false;  // from the environment: no distance on the first segment
     bool valid() const { return emission_pdfW > 0; }
 };
 
@@ -71,7 +74,9 @@ private:
 
 class LightSet {
 public:
-    LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points);
+    // `env` may be null; `scene_bounds` places the environment's emission disk.
+    LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points,
+             const EnvMap* env = nullptr, const Bounds3& scene_bounds = Bounds3());
 
     bool empty() const { return dist_.size() == 0; }
     LightSample Sample(const Vec3& ref, float u_select, float u1, float u2) const;
@@ -86,9 +91,17 @@ public:
     // shape `shape` from `ref` (for MIS of BSDF-sampled hits on emitters).
     float PdfW(int shape, uint32_t prim, const Vec3& ref, const Vec3& p, const Vec3& n) const;
 
+    // The environment, if any: its radiance towards -w (seen looking along w), and the pdfs
+    // of Sample choosing direction w (solid angle, incl. element choice) and of Emit making
+    // a ray that arrives along -w (that times the emission disk's 1 / (pi R^2)).
+    const EnvMap* env() const { return env_; }
+    Color EnvRadiance(const Vec3& w) const { return env_ ? env_->Eval(w) : Color(0.0f); }
+    float EnvPdfW(const Vec3& w) const;
+    float EnvEmissionPdfW(const Vec3& w) const { return EnvPdfW(w) * inv_disk_area_; }
+
 private:
     struct Element {
-        int shape = -1;       // -1: point light `prim`
+        int shape = -1;       // -1: point light `prim`; -2: the environment
         uint32_t prim = 0;
         float area = 0;
     };
@@ -97,6 +110,10 @@ private:
     std::vector<Element> elements_;
     std::vector<size_t> first_element_;  // per shape: index of its first element
     Distribution1D dist_;
+    const EnvMap* env_ = nullptr;
+    size_t env_element_ = 0;
+    Vec3 scene_center_;
+    float scene_radius_ = 1, inv_disk_area_ = 1;
 };
 
 // Radiance leaving an emissive surface at a point with unit normal n towards direction w.

@@ -32,7 +32,17 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         const SurfaceHit hit = ctx_.accel.Intersect(ray);
         ++rays;
         if (recorder_) recorder_(recorder_user_, ray, false);
-        if (!hit.valid()) break;
+        if (!hit.valid()) {
+            // Escaped: the environment's radiance, weighted against next-event estimation.
+            if (ctx_.lights.env()) {
+                const Vec3 d = Normalize(ray.d);
+                const Color Le = ctx_.lights.EnvRadiance(d);
+                const float w =
+                    specular ? 1.0f : PowerHeuristic(prev_pdfW, ctx_.lights.EnvPdfW(d));
+                L += beta * Le * w;
+            }
+            break;
+        }
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
         const Vec3 wo = -ray.d;
 
@@ -67,7 +77,8 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
                 const Color f = EvalBSDF(m, wo_local, wi_local);
                 if (!IsBlack(f)) {
                     const Ray shadow =
-                        SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
+                        ls.infinite ? SpawnRay(hit, ls.wi)
+                                    : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
                     ++rays;
                     if (recorder_) recorder_(recorder_user_, shadow, true);
                     if (!ctx_.accel.Occluded(shadow)) {

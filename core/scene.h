@@ -4,12 +4,14 @@
 // JSON path (or OBJ line) at fault.
 #pragma once
 
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "core/bsdf.h"
 #include "core/camera.h"
+#include "core/envmap.h"
 #include "core/lights.h"
 #include "core/shape.h"
 
@@ -27,6 +29,7 @@ struct Scene {
     std::vector<std::string> material_names;
     std::vector<Shape> shapes;
     std::vector<PointLight> point_lights;
+    std::shared_ptr<const EnvMap> envmap;  // at most one; null if none
 
     Bounds3 bounds() const;
     size_t triangle_count() const;

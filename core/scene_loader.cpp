@@ -14,6 +14,7 @@
 #include <set>
 #include <sstream>
 
+#include "core/image_io.h"
 #include "core/scene.h"
 
 namespace lumenfarm {
@@ -463,14 +464,47 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         const json& lights = top.Raw("lights");
         if (!lights.is_array()) top.Fail("lights", "expected an array");
         for (size_t i = 0; i < lights.size(); ++i) {
-            const Reader r(lights[i], origin, "lights[" + std::to_string(i) + "]",
-                           {"type", "position", "intensity"});
-            if (r.String("type") != "point")
-                r.Fail("type", "unknown light type '" + r.String("type") + "' (expected point)");
-            scene.point_lights.push_back({r.Vector("position"), r.RGB("intensity", 0, kBig)});
+            const std::string where = "lights[" + std::to_string(i) + "]";
+            const Reader probe(lights[i], origin, where,
+                               {"type", "position", "intensity", "file", "transform", "scale"});
+            const std::string type = probe.String("type");
+            if (type == "point") {
+                const Reader r(lights[i], origin, where, {"type", "position", "intensity"});
+                scene.point_lights.push_back({r.Vector("position"), r.RGB("intensity", 0, kBig)});
+            } else if (type == "envmap") {
+                const Reader r(lights[i], origin, where, {"type", "file", "transform", "scale"});
+                if (scene.envmap) r.Fail("type", "only one envmap per scene");
+                const Transform t = r.Matrix("transform");
+                // A rotation: orthonormal with determinant +1 and no translation that matters.
+                for (int a = 0; a < 3; ++a)
+                    for (int b = 0; b < 3; ++b) {
+                        double dot = 0;
+                        for (int k = 0; k < 3; ++k) dot += t.m[k][a] * t.m[k][b];
+                        if (std::fabs(dot - (a == b ? 1.0 : 0.0)) > 1e-4)
+                            r.Fail("transform", "an envmap's transform must be a rotation");
+                    }
+                if (t.Determinant3() < 0)
+                    r.Fail("transform", "an envmap's transform must be a rotation (det < 0)");
+                const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r);
+                ImageRGB img;
+                try {
+                    img = ReadEXR(file);
+                } catch (const ImageError& e) {
+                    r.Fail("file", e.what());
+                }
+                if (img.width < 2 || img.height < 3)
+                    r.Fail("file", "the environment map must be at least 2x3 pixels");
+                for (float v : img.rgb)
+                    if (!std::isfinite(v) || v < 0)
+                        r.Fail("file", "the environment map has a negative or non-finite texel");
+                scene.envmap = std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb),
+                                                        t, r.Number("scale", 0, kBig, 1.0f));
+            } else {
+                probe.Fail("type", "unknown light type '" + type + "' (expected point or envmap)");
+            }
         }
     }
-    bool any_light = !scene.point_lights.empty();
+    bool any_light = !scene.point_lights.empty() || scene.envmap;
     for (const Shape& s : scene.shapes) any_light |= s.emissive();
     if (!any_light) top.Fail("the scene has no emitter (no emissive shape and no light)");
     return scene;

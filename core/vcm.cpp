@@ -63,11 +63,14 @@ struct VertexBSDF {
     float cont = 1;
     bool valid = false;
 
-    VertexBSDF(const Material& mat, const Vec3& ng, const Vec3& wo_world)
-        : m(&mat), frame(ng), wo_local(frame.ToLocal(wo_world)), cont(ContinuationProbability(mat)) {
+    TransportMode mode;  // importance on light sub-paths, radiance on camera sub-paths
+
+    VertexBSDF(const Material& mat, const Vec3& ng, const Vec3& wo_world, TransportMode tm)
+        : m(&mat), frame(ng), wo_local(frame.ToLocal(wo_world)),
+          cont(ContinuationProbability(mat)), mode(tm) {
         // A grazing or back-facing fixed direction on a one-sided surface scatters nothing.
         valid = std::fabs(wo_local.z) > 1e-7f &&
-                !(mat.type != Material::Type::kDielectric && !mat.twosided && wo_local.z < 0);
+                !(!mat.IsTransmissive() && !mat.twosided && wo_local.z < 0);
     }
     bool delta() const { return m->IsDelta(); }
     // f(wo, w) without the cosine; cos_gen = |cos w|; the pdfs of generating w from wo and
@@ -75,7 +78,7 @@ struct VertexBSDF {
     Color Evaluate(const Vec3& w, float& cos_gen, float& pdf_dir, float& pdf_rev) const {
         const Vec3 wl = frame.ToLocal(w);
         cos_gen = std::fabs(wl.z);
-        const Color f = EvalBSDF(*m, wo_local, wl, pdf_dir, pdf_rev);
+        const Color f = EvalBSDF(*m, wo_local, wl, pdf_dir, pdf_rev, mode);
         pdf_dir *= cont;
         pdf_rev *= cont;
         return f;
@@ -191,7 +194,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
     PathState ps;
     ps.beta = es.Le_cos / es.emission_pdfW;
     ps.mis = mis::LightStart(es.direct_pdfA, es.emission_pdfW, es.cos_light, es.delta, k.mis);
-    ps.ray.o = es.delta ? es.p : OffsetRayOrigin(es.p, es.p_error, es.n, es.w);
+    ps.ray.o = es.delta || es.infinite ? es.p : OffsetRayOrigin(es.p, es.p_error, es.n, es.w);
     ps.ray.d = es.w;
 
     const Camera& cam = ctx_.camera;
@@ -202,13 +205,15 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         if (!hit.valid()) break;
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
         const Material& mat = ctx_.scene.materials[size_t(shape.material)];
-        const VertexBSDF bsdf(mat, hit.ng, -ps.ray.d);
+        const VertexBSDF bsdf(mat, hit.ng, -ps.ray.d, TransportMode::kImportance);
         if (!bsdf.valid) break;
 
-        // Complete the quantities with the segment just traced [VCM (31)-(36)]; all our
-        // lights are finite, so the distance always enters.
+        // Complete the quantities with the segment just traced [VCM (31)-(36)]. A path from
+        // the environment starts with a solid-angle pdf: no distance on its first segment
+        // [VCM section 5.1].
         const double dist = double(hit.t) * Length(ps.ray.d);
-        mis::AfterSegment(ps.mis, dist * dist, std::fabs(bsdf.wo_local.z));
+        const bool from_infinity = es.infinite && ps.length == 1;
+        mis::AfterSegment(ps.mis, from_infinity ? 1.0 : dist * dist, std::fabs(bsdf.wo_local.z));
 
         if (!bsdf.delta()) {
             if (use_vc_ || use_vm_) {
@@ -290,11 +295,27 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
     for (;; ++ps.length) {
         const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
         ++rays;
-        if (!hit.valid()) break;
+        if (!hit.valid()) {
+            // Escaped to the environment (s = 0), weighed with the quantities as they were
+            // before this segment, which has no end point [VCM section 5.1].
+            if (ctx_.lights.env()) {
+                const Vec3 d = Normalize(ps.ray.d);
+                const Color Le = ctx_.lights.EnvRadiance(d);
+                if (ps.length == 1) L += ps.beta * Le;
+                else if (vm_only) {
+                    if (ps.specular_path) L += ps.beta * Le;
+                } else if (use_vc_) {
+                    L += ps.beta * Le *
+                         float(mis::WeightEmitterHit(ps.mis, ctx_.lights.EnvPdfW(d),
+                                                     ctx_.lights.EnvEmissionPdfW(d)));
+                }
+            }
+            break;
+        }
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
         const Material& mat = ctx_.scene.materials[size_t(shape.material)];
         const Vec3 wo = -ps.ray.d;
-        const VertexBSDF bsdf(mat, hit.ng, wo);
+        const VertexBSDF bsdf(mat, hit.ng, wo, TransportMode::kRadiance);
 
         const double dist = hit.t;
         mis::AfterSegment(ps.mis, dist * dist,
@@ -335,8 +356,11 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                         const Color c = ls.Le * f * float(mis * cos_to_light / ls.pdfW);
                         if (!IsBlack(c)) {
                             ++rays;
-                            if (!ctx_.accel.Occluded(SpawnRayTo(hit.p, hit.p_error, hit.ng,
-                                                                ls.p, ls.p_error, ls.n)))
+                            const Ray shadow =
+                                ls.infinite ? SpawnRay(hit, ls.wi)
+                                            : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p,
+                                                         ls.p_error, ls.n);
+                            if (!ctx_.accel.Occluded(shadow))
                                 L += ps.beta * c;
                         }
                     }
@@ -357,7 +381,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                     if (IsBlack(f_cam)) continue;
                     const Material& lm = ctx_.scene.materials[v.material];
                     const Vec3 ln = DecodeOct(v.n_oct);
-                    const VertexBSDF lbsdf(lm, ln, DecodeOct(v.wo_oct));
+                    const VertexBSDF lbsdf(lm, ln, DecodeOct(v.wo_oct),
+                                           TransportMode::kImportance);
                     float cos_light, l_dir, l_rev;
                     const Color f_light = lbsdf.Evaluate(-dir, cos_light, l_dir, l_rev);
                     if (IsBlack(f_light)) continue;
