@@ -6,3 +6,17 @@ target_compile_definitions(bench_pt PRIVATE LUMENFARM_SCENES="${PROJECT_SOURCE_D
 add_executable(bench_vcm bench_vcm.cpp)
 target_link_libraries(bench_vcm PRIVATE lumenfarm::core lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(bench_vcm PRIVATE LUMENFARM_SCENES="${PROJECT_SOURCE_DIR}/scenes")
+
+# The coordinator's peak RSS with N fake workers flushing full frames (PROTOCOL.md, Memory).
+add_executable(bench_farm_memory farm_memory.cpp)
+target_link_libraries(bench_farm_memory PRIVATE lumenfarm::worker lumenfarm::proto
+  lumenfarm::warnings lumenfarm::sanitizers)
+target_compile_definitions(bench_farm_memory PRIVATE
+  LUMENFARM_SCENES="${PROJECT_SOURCE_DIR}/scenes" LUMENFARM_BIN="$<TARGET_FILE:lumenfarm>")
+add_dependencies(bench_farm_memory lumenfarm)
+if(LUMENFARM_BUILD_TESTS)
+  # Fails if the coordinator's peak RSS passes its bound (16 workers, 1024x768 frames).
+  add_test(NAME farm_coordinator_memory_16_workers_1024x768
+           COMMAND bench_farm_memory --workers 16 --flushes 48)
+  set_tests_properties(farm_coordinator_memory_16_workers_1024x768 PROPERTIES TIMEOUT 120)
+endif()

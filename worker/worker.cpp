@@ -76,13 +76,15 @@ public:
                 continue;
             }
             if (loaded_ && !drained_) {
+                // A due flush goes first: with credits >= 2 the next assignment is always
+                // waiting, and flushing only when idle would hold the whole job's work.
+                if (MaybeFlush(lock)) continue;
                 if (!sh_.assigned.empty() && !sh_.drain) {
                     const uint64_t i = sh_.assigned.front();
                     sh_.assigned.pop_front();
                     Render(lock, i);
                     continue;
                 }
-                if (MaybeFlush(lock)) continue;
             }
             sh_.cv.wait_for(lock, std::chrono::milliseconds(10));
         }
