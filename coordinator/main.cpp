@@ -24,12 +24,13 @@ constexpr const char* kUsage = R"(usage:
                    [--workers N | --in-process] [--threads T] [--out IMAGE.exr]
                    [--report REPORT.json] [--no-progress] [farm flags]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
-                   [farm flags]
+                   [--curve-keys DIR] [farm flags]
   lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
-                   [--name NAME] [--credits C]
+                   [--name NAME] [--credits C] [--curve-keys DIR]
   lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
-                   [--wait-s S]
-  lumenfarm status --coordinator ADDR
+                   [--wait-s S] [--curve-keys DIR]
+  lumenfarm status --coordinator ADDR [--curve-keys DIR]
+  lumenfarm keygen DIR [--name coordinator|client]
   lumenfarm --version
 
 render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
@@ -50,6 +51,10 @@ submit: waits for the result; while the coordinator is silent it sends the job a
 2 s (a restarted coordinator recognises it) and gives up after --wait-s S (60) of silence.
 worker: binds to one device (default: the first NUMA node's allowed cores) and serves the
 coordinator at ADDR, reconnecting with back-off.
+--curve-keys DIR: ZeroMQ CURVE. The coordinator uses DIR/coordinator.key and admits only the
+public keys in DIR/authorized/*.pub; workers and clients use DIR/coordinator.pub and their
+DIR/client.key, DIR/client.pub. keygen writes a pair DIR/NAME.key, DIR/NAME.pub (default
+NAME: client); authorise a client by copying its client.pub into authorized/ as NAME.pub.
 farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
             --credits C (2) --drain-s S (30)
 )";
@@ -160,8 +165,11 @@ int Coordinator(ArgList& args) {
         else if (a == "--public") allow_public = true;
         else if (a == "--checkpoint") opt.checkpoint_dir = args.Value(a);
         else if (a == "--checkpoint-s") opt.checkpoint_s = args.Real(a, 0, 86400);
+        else if (a == "--curve-keys") opt.curve_keys = args.Value(a);
         else throw UsageError("unknown option '" + a + "'");
     }
+    if (!opt.curve_keys.empty() && !CurveAvailable())
+        throw UsageError("--curve-keys: this libzmq has no CURVE support");
     if (!allow_public && !IsLocalEndpoint(opt.bind))
         throw UsageError("--bind " + opt.bind + " is not a loopback address; add --public to "
                          "serve the network");
@@ -188,6 +196,7 @@ int Worker(ArgList& args) {
         else if (a == "--name") opt.name = args.Value(a);
         else if (a == "--credits") opt.credits = uint32_t(args.Int(a, 1, 64));
         else if (a == "--assets") opt.assets = args.Value(a);
+        else if (a == "--curve-keys") opt.curve_keys = args.Value(a);
         else throw UsageError("unknown option '" + a + "'");
     }
     if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");
@@ -202,28 +211,48 @@ int Submit(ArgList& args) {
     RenderJob job;
     std::string coordinator;
     double wait_s = 60;
+    std::string curve_keys;
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
         if (RenderFlag(args, a, job, have_iterations)) continue;
         if (a == "--coordinator") coordinator = args.Value(a);
         else if (a == "--wait-s") wait_s = args.Real(a, 1, 86400);
+        else if (a == "--curve-keys") curve_keys = args.Value(a);
         else TakeScene(a, job, have_scene);
     }
     if (coordinator.empty()) throw UsageError("submit needs --coordinator ADDR");
     FinishRenderFlags(job, have_scene, have_iterations);
-    return RunSubmit(coordinator, job, wait_s);
+    return RunSubmit(coordinator, job, wait_s, curve_keys);
 }
 
 int Status(ArgList& args) {
-    std::string coordinator;
+    std::string coordinator, curve_keys;
     while (!args.Done()) {
         const std::string a = args.Next();
         if (a == "--coordinator") coordinator = args.Value(a);
+        else if (a == "--curve-keys") curve_keys = args.Value(a);
         else throw UsageError("unknown option '" + a + "'");
     }
     if (coordinator.empty()) throw UsageError("status needs --coordinator ADDR");
-    return RunStatus(coordinator);
+    return RunStatus(coordinator, 5, curve_keys);
+}
+
+int Keygen(ArgList& args) {
+    std::string dir, name = "client";
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--name") name = args.Value(a);
+        else if (!a.empty() && a[0] != '-' && dir.empty()) dir = a;
+        else throw UsageError("unknown option '" + a + "'");
+    }
+    if (dir.empty()) throw UsageError("keygen needs a folder");
+    if (name.empty() || name.find('/') != std::string::npos)
+        throw UsageError("--name: a plain file name");
+    GenerateCurveKeys(dir, name);
+    std::printf("wrote %s/%s.key and %s/%s.pub\n", dir.c_str(), name.c_str(), dir.c_str(),
+                name.c_str());
+    return 0;
 }
 
 }  // namespace
@@ -246,6 +275,7 @@ int main(int argc, char** argv) {
         if (cmd == "worker") return Worker(args);
         if (cmd == "submit") return Submit(args);
         if (cmd == "status") return Status(args);
+        if (cmd == "keygen") return Keygen(args);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n", e.what());

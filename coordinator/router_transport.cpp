@@ -2,19 +2,114 @@
 
 #include <spdlog/spdlog.h>
 
+#include <sys/stat.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <thread>
 #include <vector>
 #include <zmq.hpp>
 
 namespace lumenfarm {
 
+namespace {
+
+namespace fs = std::filesystem;
+
+// A Z85 key file: 40 characters, whitespace around them ignored.
+std::string ReadKey(const fs::path& path) {
+    std::ifstream in(path);
+    std::string key;
+    if (!(in >> key) || key.size() != 40)
+        throw std::runtime_error(path.string() + ": not a CURVE key (40 Z85 characters)");
+    return key;
+}
+
+// The allowed client public keys, as 32 raw bytes each.
+std::set<std::string> AuthorizedKeys(const fs::path& dir) {
+    std::set<std::string> keys;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir / "authorized", ec)) {
+        if (e.path().extension() != ".pub") continue;
+        try {
+            const std::string z85 = ReadKey(e.path());
+            std::string raw(32, '\0');
+            if (zmq_z85_decode(reinterpret_cast<uint8_t*>(raw.data()), z85.c_str()))
+                keys.insert(raw);
+        } catch (const std::exception& err) {
+            spdlog::warn("{}", err.what());
+        }
+    }
+    return keys;
+}
+
+}  // namespace
+
 struct RouterTransport::Impl {
     zmq::context_t ctx{1};
-    zmq::socket_t sock{ctx, zmq::socket_type::router};
+    zmq::socket_t sock;
+    std::thread zap;
+    std::atomic<bool> stop{false};
+
+    Impl() : sock(ctx, zmq::socket_type::router) {}
+    ~Impl() {
+        stop.store(true);
+        if (zap.joinable()) zap.join();
+    }
+
+    // The ZAP handler (RFC 27): admits a CURVE client if its key is authorised.
+    void StartZap(const fs::path& dir) {
+        auto rep = std::make_shared<zmq::socket_t>(ctx, zmq::socket_type::rep);
+        rep->set(zmq::sockopt::linger, 0);
+        rep->bind("inproc://zeromq.zap.01");
+        zap = std::thread([this, rep, dir] {
+            while (!stop.load()) {
+                zmq::pollitem_t item{rep->handle(), 0, ZMQ_POLLIN, 0};
+                try {
+                    zmq::poll(&item, 1, std::chrono::milliseconds(50));
+                    if (!(item.revents & ZMQ_POLLIN)) continue;
+                    std::vector<zmq::message_t> req;
+                    do {
+                        zmq::message_t m;
+                        if (!rep->recv(m, zmq::recv_flags::none)) break;
+                        req.push_back(std::move(m));
+                    } while (req.back().more());
+                    const std::string request_id = req.size() > 1 ? req[1].to_string() : "";
+                    bool ok = req.size() >= 7 && req[0].to_string() == "1.0" &&
+                              req[5].to_string() == "CURVE" && req[6].size() == 32 &&
+                              AuthorizedKeys(dir).count(req[6].to_string()) == 1;
+                    if (!ok)
+                        spdlog::warn("refused a connection from {}: CURVE key not authorised",
+                                     req.size() > 3 ? req[3].to_string() : "?");
+                    const std::string reply[] = {"1.0", request_id, ok ? "200" : "400",
+                                                 ok ? "OK" : "not authorised", "", ""};
+                    for (size_t i = 0; i < 6; ++i)
+                        rep->send(zmq::buffer(reply[i]),
+                                  i < 5 ? zmq::send_flags::sndmore : zmq::send_flags::none);
+                } catch (const zmq::error_t& e) {
+                    if (e.num() == ETERM) break;
+                    if (e.num() != EINTR) spdlog::warn("ZAP handler: {}", e.what());
+                }
+            }
+            rep->close();
+        });
+    }
 };
 
 RouterTransport::RouterTransport(const std::string& endpoint, const std::string& curve_keys)
     : impl_(std::make_unique<Impl>()) {
-    if (!curve_keys.empty()) throw std::runtime_error("CURVE is not built yet");
+    if (!curve_keys.empty()) {
+        if (!CurveAvailable()) throw std::runtime_error("this libzmq has no CURVE support");
+        const fs::path dir(curve_keys);
+        impl_->StartZap(dir);
+        impl_->sock.set(zmq::sockopt::curve_server, 1);
+        impl_->sock.set(zmq::sockopt::curve_secretkey, ReadKey(dir / "coordinator.key"));
+        impl_->sock.set(zmq::sockopt::zap_domain, "lumenfarm");
+        spdlog::info("CURVE on: {} authorised key(s) in {}", AuthorizedKeys(dir).size(),
+                     (dir / "authorized").string());
+    }
     impl_->sock.set(zmq::sockopt::linger, 0);
     impl_->sock.set(zmq::sockopt::router_handover, 1);
     impl_->sock.set(zmq::sockopt::sndhwm, 64);   // per peer; beyond it sends are dropped
@@ -77,6 +172,31 @@ std::optional<Packet> RouterTransport::Receive(double timeout_s) {
         p.has_frame = true;
     }
     return p;
+}
+
+bool CurveAvailable() { return zmq_has("curve") == 1; }
+
+void GenerateCurveKeys(const std::string& dir, const std::string& name) {
+    if (!CurveAvailable()) throw std::runtime_error("this libzmq has no CURVE support");
+    const fs::path d(dir);
+    fs::create_directories(d);
+    if (name == "coordinator") fs::create_directories(d / "authorized");
+    const fs::path pub = d / (name + ".pub"), key = d / (name + ".key");
+    if (fs::exists(pub) || fs::exists(key))
+        throw std::runtime_error(key.string() + " exists; not overwriting a key");
+    char public_z85[41] = {}, secret_z85[41] = {};
+    if (zmq_curve_keypair(public_z85, secret_z85) != 0)
+        throw std::runtime_error("cannot generate a CURVE key pair");
+    {
+        const mode_t old = umask(077);
+        std::ofstream k(key);
+        k << secret_z85 << "\n";
+        umask(old);
+        if (!k) throw std::runtime_error(key.string() + ": cannot write");
+    }
+    std::ofstream p(pub);
+    p << public_z85 << "\n";
+    if (!p) throw std::runtime_error(pub.string() + ": cannot write");
 }
 
 bool IsLocalEndpoint(const std::string& e) {

@@ -1,5 +1,13 @@
 // The coordinator's end of the wire: one ZeroMQ ROUTER socket, bound. With dealer_transport
 // the only code that includes zmq.hpp (STYLE.md rule 7).
+//
+// CURVE (`--curve-keys DIR`): the ROUTER is a CURVE server with the secret key in
+// DIR/coordinator.key, and a ZAP handler (a thread on inproc://zeromq.zap.01 in the
+// transport's context) admits only clients whose public key is one of DIR/authorized/*.pub,
+// re-read at every handshake, so a key is added or revoked without a restart. A client that
+// is not admitted never completes the handshake: nothing it sends reaches the scheduler and
+// nothing is sent to it. Workers and clients use DIR/coordinator.pub, DIR/client.key and
+// DIR/client.pub (DealerTransport). Keys are Z85 text, made by `lumenfarm keygen`.
 #pragma once
 
 #include <memory>
@@ -25,6 +33,12 @@ private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };
+
+// True if this libzmq can do CURVE (zmq_has("curve")).
+bool CurveAvailable();
+// `lumenfarm keygen`: writes a CURVE key pair to DIR/NAME.key (secret, mode 0600) and
+// DIR/NAME.pub; with NAME "coordinator" also creates DIR/authorized/. Refuses to overwrite.
+void GenerateCurveKeys(const std::string& dir, const std::string& name);
 
 // True if `endpoint` is a loopback, ipc or inproc address (the default farm stays on the
 // machine; anything else must be asked for with --public).

@@ -4,6 +4,7 @@
 #include <sys/eventfd.h>
 #include <unistd.h>
 
+#include <fstream>
 #include <vector>
 #include <zmq.hpp>
 
@@ -21,7 +22,21 @@ struct DealerTransport::Impl {
 DealerTransport::DealerTransport(const std::string& endpoint, const std::string& identity,
                                  const std::string& curve_keys)
     : impl_(std::make_unique<Impl>()) {
-    if (!curve_keys.empty()) throw std::runtime_error("CURVE is not built yet");
+    if (!curve_keys.empty()) {
+        // A CURVE client: the coordinator's public key and our own pair (router_transport.h).
+        const auto key = [&](const char* file) {
+            const std::string path = curve_keys + "/" + file;
+            std::ifstream in(path);
+            std::string k;
+            if (!(in >> k) || k.size() != 40)
+                throw std::runtime_error(path + ": not a CURVE key (40 Z85 characters)");
+            return k;
+        };
+        if (zmq_has("curve") != 1) throw std::runtime_error("this libzmq has no CURVE support");
+        impl_->sock.set(zmq::sockopt::curve_serverkey, key("coordinator.pub"));
+        impl_->sock.set(zmq::sockopt::curve_publickey, key("client.pub"));
+        impl_->sock.set(zmq::sockopt::curve_secretkey, key("client.key"));
+    }
     impl_->sock.set(zmq::sockopt::linger, 0);
     impl_->sock.set(zmq::sockopt::routing_id, identity);
     impl_->sock.set(zmq::sockopt::sndhwm, 16);

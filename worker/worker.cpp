@@ -264,7 +264,7 @@ int RunWorker(const WorkerOptions& opt) {
     uint32_t liveness = 3;
     bool stopping = false;
     double stop_deadline = 0;
-    auto transport = std::make_unique<DealerTransport>(opt.connect, name);
+    auto transport = std::make_unique<DealerTransport>(opt.connect, name, opt.curve_keys);
     auto attach = [&](Transport* t) {
         std::lock_guard lock(sh.m);
         sh.transport = t;
@@ -412,7 +412,7 @@ int RunWorker(const WorkerOptions& opt) {
             backoff = std::min(backoff * 2, opt.backoff_max_s);
             heartbeat_s = 1.0;
             liveness = 3;
-            transport = std::make_unique<DealerTransport>(opt.connect, name);
+            transport = std::make_unique<DealerTransport>(opt.connect, name, opt.curve_keys);
             attach(transport.get());
             last_heard = Now();
             send(hello);

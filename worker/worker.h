@@ -28,6 +28,7 @@ struct WorkerOptions {
     uint32_t credits = 2;             // assignments it is willing to hold
     double backoff_initial_s = 1, backoff_max_s = 32;
     std::string assets;               // LUMENFARM_ASSETS-style mesh search path
+    std::string curve_keys;           // CURVE key folder (dealer_transport.h); "" : none
 };
 
 // Set from a signal handler: finish the iteration in hand, flush, say Bye, return.

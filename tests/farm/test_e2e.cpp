@@ -378,3 +378,63 @@ TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finis
     for (auto& w : workers) w->Signal(SIGTERM);
     for (auto& w : workers) w->Wait(5);
 }
+
+TEST_CASE("CURVE keys: authorised workers and clients are served, others are not",
+          "[e2e][security][curve]") {
+    const std::string server = Tmp("curve_server"), ok = Tmp("curve_ok"), bad = Tmp("curve_bad");
+    for (const auto& d : {server, ok, bad}) fs::remove_all(d);
+    REQUIRE(Run("keygen " + server + " --name coordinator", Tmp("keygen1.log")) == 0);
+    REQUIRE(Run("keygen " + ok, Tmp("keygen2.log")) == 0);
+    REQUIRE(Run("keygen " + bad, Tmp("keygen3.log")) == 0);
+    CHECK(Run("keygen " + ok, Tmp("keygen4.log")) != 0);  // never overwrites a key
+    CHECK((fs::status(ok + "/client.key").permissions() & fs::perms::others_read) ==
+          fs::perms::none);
+    fs::copy_file(server + "/coordinator.pub", ok + "/coordinator.pub");
+    fs::copy_file(server + "/coordinator.pub", bad + "/coordinator.pub");
+    fs::copy_file(ok + "/client.pub", server + "/authorized/ok.pub");
+
+    const std::string addr = "ipc://" + Tmp("curve.sock");
+    Proc coordinator({"coordinator", "--bind", addr, "--curve-keys", server, "--heartbeat-ms",
+                      "200", "--flush-ms", "200"},
+                     Tmp("curve_coord.log"));
+    Proc worker({"worker", "--connect", addr, "--name", "cw", "--threads", "1", "--curve-keys",
+                 ok},
+                Tmp("curve_worker.log"));
+    // Does a StatusRequest over this transport get an answer within `seconds`?
+    const auto answered = [&](DealerTransport& t, double seconds) {
+        t.Send(Packet{"", codec::Encode({0, msg::StatusRequest{}}), "", false});
+        for (double waited = 0; waited < seconds; waited += 0.05)
+            if (auto p = t.Receive(0.05))
+                if (std::holds_alternative<msg::StatusReply>(codec::Decode(p->header).body))
+                    return true;
+        return false;
+    };
+    {
+        DealerTransport authorised(addr, "status-ok", ok);
+        CHECK(answered(authorised, 5));
+        DealerTransport intruder(addr, "intruder", bad);
+        msg::Hello h;
+        h.worker_name = "intruder";
+        h.device.threads = 1;
+        intruder.Send(Packet{"", codec::Encode({0, h}), "", false});
+        CHECK_FALSE(answered(intruder, 1.0));
+        DealerTransport plain(addr, "plain");
+        CHECK_FALSE(answered(plain, 0.5));
+    }
+    const std::string out = Tmp("curve.exr");
+    CHECK(Run("submit --coordinator " + addr + " " + kMixed + kSize +
+                  "--iterations 40 --curve-keys " + ok + " --out " + out,
+              Tmp("curve_submit.log")) == 0);
+    const std::string log = Slurp(Tmp("curve_coord.log"));
+    INFO(log);
+    CHECK(log.find("not authorised") != std::string::npos);
+    CHECK(log.find("intruder") == std::string::npos);  // its Hello never reached the scheduler
+    const json rep = json::parse(std::ifstream(Tmp("curve.json")));
+    CHECK(rep["iterations"] == 40);
+    REQUIRE(rep["workers"].size() == 1);
+    CHECK(rep["workers"][0]["name"] == "cw");
+    coordinator.Signal(SIGINT);
+    CHECK(coordinator.Wait(10) == 0);
+    worker.Signal(SIGTERM);
+    worker.Wait(5);
+}
