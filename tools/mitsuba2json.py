@@ -51,6 +51,79 @@ NAMED_IOR = {
     "diamond": 2.419,
 }
 
+# Mitsuba 3's named conductors (conductor / roughconductor `material`) as the RGB eta and k that
+# the rgb variants use: Mitsuba converts each spectral table (data/ior/*.spd) to linear sRGB when
+# the plugin loads, clamping out-of-gamut components to 0. Generated from the mitsuba 3.9.1 PyPI
+# package (scalar_rgb): mi.traverse(mi.load_dict({"type": "conductor", "material": NAME})),
+# eta.value and k.value, written as the shortest decimals of those float32 values. Names are
+# case-sensitive (they are file names). Mitsuba 0.x's RGB conversion differs, so 0.x presets
+# remain errors.
+CONDUCTOR_RGB = {
+    "a-C": ((2.9440458, 2.2271364, 1.9681617), (0.8874649, 0.7992985, 0.81529)),
+    "Ag": ((0.1552762, 0.116727956, 0.13838764), (4.8283544, 3.1222224, 2.1469011)),
+    "Al": ((1.6575009, 0.8804047, 0.52124447), (9.223811, 6.269502, 4.837004)),
+    "AlAs": ((3.605296, 3.2329378, 2.2163186), (0.0006794373, 0.0, 0.007512709)),
+    "AlAs_palik": ((3.605296, 3.2329378, 2.2163186), (0.0006794373, 0.0, 0.007512709)),
+    "AlSb": ((0.0, 4.1393747, 4.6692543), (0.0, 0.09400908, 1.30057)),
+    "AlSb_palik": ((0.0, 4.1393747, 4.6692543), (0.0, 0.09400908, 1.30057)),
+    "Au": ((0.14303598, 0.37530708, 1.4420453), (3.982997, 2.3855565, 1.6033592)),
+    "Be": ((4.1850123, 3.1850293, 2.7840612), (3.835466, 3.0101223, 2.868994)),
+    "Cr": ((4.3696675, 2.9165053, 1.6549046), (5.206547, 4.231306, 3.7546988)),
+    "CsI": ((2.1448996, 1.7023189, 1.6624272), (0.0, 0.0, 0.0)),
+    "Cu": ((0.20100547, 0.9237495, 1.1022154), (3.9132621, 2.4530451, 2.1420898)),
+    "Cu_palik": ((0.21322851, 0.9197154, 1.1024108), (3.9218733, 2.4573317, 2.136584)),
+    "Cu2O": ((3.5517726, 2.9498696, 2.7518754), (0.11420702, 0.19389686, 0.6061339)),
+    "Cu2O_palik": ((3.5517726, 2.9498696, 2.7518754), (0.11420702, 0.19389686, 0.6061339)),
+    "CuO": ((3.247541, 2.4478052, 2.2102196), (0.52108955, 0.57003075, 0.72217894)),
+    "CuO_palik": ((3.247541, 2.4478052, 2.2102196), (0.52108955, 0.57003075, 0.72217894)),
+    "d-C": ((2.7087197, 2.3188257, 2.2288976), (0.0, 0.0, 0.0)),
+    "d-C_palik": ((2.7087197, 2.3188257, 2.2288976), (0.0, 0.0, 0.0)),
+    "Hg": ((2.3989387, 1.440028, 0.9095704), (6.327587, 4.371925, 3.4217637)),
+    "Hg_palik": ((2.3989387, 1.440028, 0.9095704), (6.327587, 4.371925, 3.4217637)),
+    "HgTe": ((4.77904, 3.2311962, 2.6599011), (1.6316127, 1.5808104, 1.7292874)),
+    "HgTe_palik": ((4.77904, 3.2311962, 2.6599011), (1.6316127, 1.5808104, 1.7292874)),
+    "Ir": ((3.0863, 2.0821905, 1.6179146), (5.592153, 4.067088, 3.267312)),
+    "Ir_palik": ((3.0863, 2.0821905, 1.6179146), (5.592153, 4.067088, 3.267312)),
+    "K": ((0.06404319, 0.046409767, 0.038184915), (2.1041996, 1.34894, 0.9131259)),
+    "K_palik": ((0.06404319, 0.046409767, 0.038184915), (2.1041996, 1.34894, 0.9131259)),
+    "Li": ((0.26579094, 0.19561832, 0.22094862), (3.540155, 2.3111234, 1.6686072)),
+    "Li_palik": ((0.26579094, 0.19561832, 0.22094862), (3.540155, 2.3111234, 1.6686072)),
+    "MgO": ((2.0895839, 1.6507235, 1.594879), (4.3326952e-12, 0.0, 2.4986457e-11)),
+    "MgO_palik": ((2.0895839, 1.6507235, 1.594879), (4.3326952e-12, 0.0, 2.4986457e-11)),
+    "Mo": ((4.483974, 3.5251307, 2.7763104), (4.1114373, 3.420827, 3.1506073)),
+    "Mo_palik": ((4.483974, 3.5251307, 2.7763104), (4.1114373, 3.420827, 3.1506073)),
+    "Na_palik": ((0.060269356, 0.056140948, 0.061988432), (3.1792734, 2.1124904, 1.5790411)),
+    "Nb": ((3.420074, 2.7900932, 2.3956294), (3.4413946, 2.7376661, 2.5797458)),
+    "Nb_palik": ((3.420074, 2.7900932, 2.3956294), (3.4413946, 2.7376661, 2.5797458)),
+    "Ni_palik": ((2.3673046, 1.6633731, 1.4670781), (4.4988117, 3.050153, 2.3454392)),
+    "Rh": ((2.5857935, 1.8602164, 1.5542634), (6.7822604, 4.702987, 3.976073)),
+    "Rh_palik": ((2.5857935, 1.8602164, 1.5542634), (6.7822604, 4.702987, 3.976073)),
+    "Se": ((4.0583115, 2.842935, 2.8208535), (0.75404954, 0.6384435, 0.52180755)),
+    "Se_palik": ((4.0583115, 2.842935, 2.8208535), (0.75404954, 0.6384435, 0.52180755)),
+    "SiC": ((3.1723416, 2.5259717, 2.4793706), (0.00000075376636, 0.0, 0.000010192531)),
+    "SiC_palik": ((3.1723416, 2.5259717, 2.4793706), (0.00000075376636, 0.0, 0.000010192531)),
+    "SnTe": ((4.5242496, 1.981645, 1.2815913), (0.0, 0.0, 0.0)),
+    "SnTe_palik": ((4.5242496, 1.981645, 1.2815913), (0.0, 0.0, 0.0)),
+    "Ta": ((2.062721, 2.3929389, 2.6279287), (2.4083598, 1.7414864, 1.9470278)),
+    "Ta_palik": ((2.062721, 2.3929389, 2.6279287), (2.4083598, 1.7414864, 1.9470278)),
+    "Te": ((7.3902335, 4.482105, 2.637106), (3.2560222, 3.5270588, 3.2920542)),
+    "Te_palik": ((7.3902335, 4.482105, 2.637106), (3.2560222, 3.5270588, 3.2920542)),
+    "ThF4": ((1.8307136, 1.4422286, 1.3876476), (0.0, 0.0, 0.0)),
+    "ThF4_palik": ((1.8307136, 1.4422286, 1.3876476), (0.0, 0.0, 0.0)),
+    "TiC": ((3.7005284, 2.8374221, 2.582287), (3.265635, 2.3515892, 2.1727905)),
+    "TiC_palik": ((3.7005284, 2.8374221, 2.582287), (3.265635, 2.3515892, 2.1727905)),
+    "TiN": ((1.6484497, 1.150516, 1.3798234), (3.368328, 1.9434981, 1.1020677)),
+    "TiN_palik": ((1.6484497, 1.150516, 1.3798234), (3.368328, 1.9434981, 1.1020677)),
+    "TiO2": ((3.45661, 2.8017359, 2.905175), (0.00010526484, 0.0, 0.0006528865)),
+    "TiO2_palik": ((3.45661, 2.8017359, 2.905175), (0.00010526484, 0.0, 0.0006528865)),
+    "VC": ((3.657566, 2.752736, 2.532672), (3.0683007, 2.1986873, 1.9631927)),
+    "VC_palik": ((3.657566, 2.752736, 2.532672), (3.0683007, 2.1986873, 1.9631927)),
+    "V_palik": ((4.277582, 3.5129488, 2.7610714), (3.4913008, 2.8894548, 3.111522)),
+    "VN": ((2.8656023, 2.119189, 1.9400911), (3.0322425, 2.0561156, 1.6163063)),
+    "VN_palik": ((2.8656023, 2.119189, 1.9400911), (3.0322425, 2.0561156, 1.6163063)),
+    "W": ((4.3708167, 3.3002465, 2.9984074), (3.5006406, 2.604874, 2.2732332)),
+}
+
 RIGID_TOL = 1e-5          # camera to_world: orthonormality / det / scale tolerance
 SIMILARITY_TOL = 1e-6     # sphere to_world: relative tolerance for "uniform scale + rotation"
 
@@ -92,7 +165,8 @@ class Node:
 
 
 class Converter:
-    def __init__(self, xml_path, out_path, assets_root=None, defines=None, rigid_tol=RIGID_TOL):
+    def __init__(self, xml_path, out_path, assets_root=None, defines=None, rigid_tol=RIGID_TOL,
+                 allow_box_filter=False, all_errors=False):
         self.rigid_tol = rigid_tol
         self.xml_path = xml_path
         self.out_path = out_path
@@ -104,6 +178,10 @@ class Converter:
         self.material_of_node = {}    # id(Node) -> material name
         self.materials = {}           # name -> material dict (insertion ordered)
         self.material_nodes = {}      # name -> Node that produced it
+        self.envmap_seen = None       # the envmap emitter Node, once converted
+        self.allow_box_filter = allow_box_filter
+        self.all_errors = all_errors
+        self.errors = []              # collected ConversionErrors (all_errors mode)
 
     # ---------------------------------------------------------------- errors and notes
     def error(self, node, msg):
@@ -114,6 +192,10 @@ class Converter:
 
     def note(self, msg):
         self.notes.append(msg)
+
+    def warn(self, msg):
+        # an approximation the user asked for; printed as "warning:" on stderr
+        self.notes.append("warning: " + msg)
 
     # ---------------------------------------------------------------- parsing
     def parse(self, data):
@@ -196,7 +278,7 @@ class Converter:
                 child.attrs["name"] = self.camel_to_snake(child.attrs["name"])
         # diffuse's old parameter name
         for child in self.walk(node):
-            if child.tag == "bsdf" and child.attrs.get("type") == "diffuse":
+            if child.tag == "bsdf" and child.attrs.get("type") in ("diffuse", "roughdiffuse"):
                 for prop in child.children:
                     if prop.attrs.get("name") == "diffuse_reflectance":
                         prop.attrs["name"] = "reflectance"
@@ -427,8 +509,25 @@ class Converter:
         self.material_of_node[key] = name
         return name
 
+    # The reflection-only types, which take "twosided" (FORMAT.md).
+    TWOSIDED_OK = ("diffuse", "roughdiffuse", "conductor", "roughconductor", "plastic",
+                   "roughplastic")
+    SUPPORTED_BSDFS = ("diffuse, roughdiffuse (0.x), conductor, roughconductor, dielectric, "
+                       "roughdielectric, thindielectric, plastic, roughplastic, "
+                       "twosided(one reflection-only bsdf)")
+
     def convert_bsdf(self, node):
         btype = node.attrs.get("type")
+        old = self.version < (2, 0, 0)
+        if btype == "mask":
+            self.error(node, "alpha masks (mask bsdf, opacity) cannot be expressed: lumenfarm "
+                             "has no cut-out / opacity support")
+        if btype in ("blendbsdf", "bumpmap", "normalmap", "hair", "principled",
+                     "principledthin", "polarizer", "retarder", "circular", "measured",
+                     "pplastic", "null", "phong", "ward", "coating", "roughcoating",
+                     "difftrans", "irawan", "hk", "dipole", "mixturebsdf"):
+            self.error(node, 'unsupported bsdf type "%s" (supported: %s)'
+                       % (btype, self.SUPPORTED_BSDFS))
         p = self.props(node)
         if btype == "twosided":
             children = p.objects()
@@ -440,11 +539,13 @@ class Converter:
             if inner.tag != "bsdf":
                 self.error(inner, "twosided expects a nested <bsdf>")
             itype = inner.attrs.get("type")
-            if itype not in ("diffuse", "conductor"):
-                if itype in ("dielectric", "twosided"):
+            if itype not in self.TWOSIDED_OK:
+                if itype in ("dielectric", "roughdielectric", "thindielectric", "twosided"):
                     self.error(inner, "twosided %s cannot be expressed" % itype)
-                self.error(inner, "unsupported bsdf type \"%s\" (supported: diffuse, conductor, "
-                                  "dielectric, twosided(diffuse|conductor))" % itype)
+                if itype == "mask":
+                    self.convert_bsdf(inner)    # the mask's own error
+                self.error(inner, 'unsupported bsdf type "%s" (supported: %s)'
+                           % (itype, self.SUPPORTED_BSDFS))
             p.finish()
             mat = self.convert_bsdf(inner)
             mat["twosided"] = True
@@ -453,43 +554,33 @@ class Converter:
             refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
             p.finish()
             return {"type": "diffuse", "reflectance": refl, "twosided": False}
-        if btype == "conductor":
-            old = self.version < (2, 0, 0)
-            material = p.string("material", "Cu" if old else "none")
-            has_eta, has_k = p.has("eta"), p.has("k")
-            eta = p.color("eta", None, lo=0.0)
-            k = p.color("k", None, lo=0.0)
-            spec = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
-            ext_eta = 1.0
-            if old:
-                ext_eta = p.ior("ext_eta", "air")
+        if btype == "roughdiffuse":
+            if not old:
+                self.error(node, "roughdiffuse is a Mitsuba 0.x plugin; Mitsuba 3 has none (the "
+                                 "scene does not load there), so its meaning in a version %s "
+                                 "scene is undefined" % ".".join(map(str, self.version)))
+            refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
+            alpha = p.float("alpha", 0.2)
+            if not (0.0 <= alpha <= 1.0):
+                p.error_prop("alpha", "roughdiffuse alpha %r outside [0, 1] cannot be expressed"
+                             % alpha)
+            if p.boolean("use_fast_approx", False):
+                p.error_prop("use_fast_approx", "the fast Oren-Nayar approximation cannot be "
+                                                "expressed (lumenfarm has the complete model)")
             p.finish()
-            if old:
-                # Mitsuba 0.x: eta/k default to the material preset (copper by default) and
-                # both are divided by ext_eta.
-                if material.lower() != "none" and not (has_eta and has_k):
-                    self.error(node, 'conductor preset material "%s" (Mitsuba 0.x default: Cu) '
-                                     "is spectral data and cannot be expressed; give both eta "
-                                     "and k, or material \"none\"" % material)
-                if eta is None:
-                    eta = [0.0, 0.0, 0.0]
-                if k is None:
-                    k = [1.0, 1.0, 1.0]
-                if ext_eta != 1.0:
-                    eta = [c / ext_eta for c in eta]
-                    k = [c / ext_eta for c in k]
-            else:
-                if material != "none":
-                    if has_eta or has_k:
-                        self.error(node, "conductor: give either (eta, k) or material, not both")
-                    self.error(node, 'conductor preset material "%s" cannot be expressed (only '
-                                     'material "none" or explicit eta/k)' % material)
-                if has_eta or has_k:
-                    if eta is None:
-                        eta = [0.0, 0.0, 0.0]   # Mitsuba 3's default
-                    if k is None:
-                        k = [1.0, 1.0, 1.0]     # Mitsuba 3's default
-            mat = {"type": "conductor"}
+            return {"type": "roughdiffuse", "reflectance": refl, "alpha": alpha,
+                    "twosided": False}
+        if btype in ("conductor", "roughconductor"):
+            rough = btype == "roughconductor"
+            if rough:
+                dist, alpha = self.microfacet(p, node)
+            eta, k = self.conductor_ior(p, node)
+            spec = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
+            p.finish()
+            mat = {"type": btype}
+            if rough:
+                mat["distribution"] = dist
+                mat["alpha"] = alpha
             if eta is not None:
                 mat["eta"] = eta
                 mat["k"] = k
@@ -497,19 +588,144 @@ class Converter:
             mat["twosided"] = False
             return mat
         if btype == "dielectric":
-            int_ior = p.ior("int_ior", "bk7")
-            ext_ior = p.ior("ext_ior", "air")
+            int_ior, ext_ior = self.interface_ior(p, node, "bk7")
             for name in ("specular_reflectance", "specular_transmittance"):
                 if p.has(name):
                     val = p.color(name, None)
                     if val != [1.0, 1.0, 1.0]:
-                        p.error_prop(name, "%s other than 1 cannot be expressed" % name)
+                        p.error_prop(name, "%s other than 1 on a smooth dielectric cannot be "
+                                           "expressed (lumenfarm's dielectric has no %s key)"
+                                     % (name, name))
             p.finish()
-            if int_ior < 0 or ext_ior < 0:
-                self.error(node, "negative index of refraction")
             return {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior}
-        self.error(node, 'unsupported bsdf type "%s" (supported: diffuse, conductor, dielectric, '
-                         "twosided(diffuse|conductor))" % btype)
+        if btype in ("roughdielectric", "thindielectric"):
+            rough = btype == "roughdielectric"
+            if rough:
+                dist, alpha = self.microfacet(p, node)
+            int_ior, ext_ior = self.interface_ior(p, node, "bk7")
+            spec_r = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
+            spec_t = p.color("specular_transmittance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
+            p.finish()
+            mat = {"type": btype}
+            if rough:
+                mat["distribution"] = dist
+                mat["alpha"] = alpha
+            mat.update({"int_ior": int_ior, "ext_ior": ext_ior, "specular_reflectance": spec_r,
+                        "specular_transmittance": spec_t})
+            return mat
+        if btype in ("plastic", "roughplastic"):
+            rough = btype == "roughplastic"
+            if rough:
+                dist, alpha = self.microfacet(p, node)
+            int_ior, ext_ior = self.interface_ior(p, node, "polypropylene")
+            diff = p.color("diffuse_reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
+            spec = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
+            nonlinear = p.boolean("nonlinear", False)
+            p.finish()
+            mat = {"type": btype}
+            if rough:
+                mat["distribution"] = dist
+                mat["alpha"] = alpha
+            mat.update({"int_ior": int_ior, "ext_ior": ext_ior, "diffuse_reflectance": diff,
+                        "specular_reflectance": spec, "nonlinear": nonlinear,
+                        "twosided": False})
+            return mat
+        self.error(node, 'unsupported bsdf type "%s" (supported: %s)'
+                   % (btype, self.SUPPORTED_BSDFS))
+
+    def interface_ior(self, p, node, int_default):
+        """int_ior / ext_ior as numbers (named IORs resolved), with Mitsuba's and the loader's
+        constraints: both positive (FORMAT.md: in [1e-3, 100]) and different."""
+        int_ior = p.ior("int_ior", int_default)
+        ext_ior = p.ior("ext_ior", "air")
+        for name, v in (("int_ior", int_ior), ("ext_ior", ext_ior)):
+            if v < 0:
+                p.error_prop(name, "negative index of refraction")
+            if not (1e-3 <= v <= 100.0):
+                p.error_prop(name, "index of refraction %r outside [0.001, 100] cannot be "
+                                   "expressed" % v)
+        if int_ior == ext_ior:
+            self.error(node, "int_ior equals ext_ior (%r): an invisible interface cannot be "
+                             "expressed (lumenfarm refuses it; Mitsuba 3 too, for dielectrics)"
+                       % int_ior)
+        return int_ior, ext_ior
+
+    def microfacet(self, p, node):
+        """distribution and isotropic alpha of Mitsuba's microfacet models (default beckmann,
+        0.1). alpha_u = alpha_v is isotropic; anything anisotropic is an error."""
+        dist = p.string("distribution", "beckmann")
+        if dist not in ("beckmann", "ggx"):
+            p.error_prop("distribution", 'microfacet distribution "%s" cannot be expressed '
+                                         "(supported: beckmann, ggx)" % dist)
+        has_a, has_u, has_v = p.has("alpha"), p.has("alpha_u"), p.has("alpha_v")
+        if has_a and (has_u or has_v):
+            self.error(node, 'give either "alpha" or "alpha_u"/"alpha_v", not both')
+        if has_u != has_v:
+            self.error(node, 'give both "alpha_u" and "alpha_v"')
+        if has_u:
+            au, av = p.float("alpha_u", None), p.float("alpha_v", None)
+            if au != av:
+                p.error_prop("alpha_v", "anisotropic roughness (alpha_u %r != alpha_v %r) "
+                                        "cannot be expressed" % (au, av))
+            alpha, name = au, "alpha_u"
+        else:
+            alpha, name = p.float("alpha", 0.1), "alpha"
+        if not (1e-4 <= alpha <= 1.0):
+            p.error_prop(name, "roughness %r outside [1e-4, 1] cannot be expressed" % alpha)
+        # Visible-normal sampling changes how directions are sampled, not the image.
+        p.boolean("sample_visible", True)
+        return dist, alpha
+
+    def conductor_ior(self, p, node):
+        """(eta, k) of a conductor or roughconductor, or (None, None) for material "none"."""
+        old = self.version < (2, 0, 0)
+        material = p.string("material", "Cu" if old else "none")
+        has_eta, has_k = p.has("eta"), p.has("k")
+        # Mitsuba's conductor Fresnel term (fresnel_conductor in Mitsuba 3,
+        # fresnelConductorExact in 0.x) depends on eta^2, k^2 and (eta k)^2 only, so the signs
+        # of fitted RGB data do not matter: eta is kept (FORMAT.md allows [-100, 100]) and a
+        # negative k is written as |k|, the same reflectance.
+        eta = p.color("eta", None, lo=-100.0, hi=100.0)
+        k = p.color("k", None, lo=-100.0, hi=100.0)
+        if k is not None and any(c < 0 for c in k):
+            self.note("line %d: conductor k %r has a negative component; written as |k| (the "
+                      "Fresnel term depends on k^2 only)" % (self.prop_node(node, "k").line, k))
+            k = [abs(c) for c in k]
+        if old:
+            ext_eta = p.ior("ext_eta", "air")
+            # Mitsuba 0.x: eta/k default to the material preset (copper by default) and
+            # both are divided by ext_eta.
+            if material.lower() != "none" and not (has_eta and has_k):
+                self.error(node, 'conductor preset material "%s" (Mitsuba 0.x default: Cu) '
+                                 "is spectral data whose 0.x RGB conversion is not known "
+                                 "here; give both eta and k, or material \"none\"" % material)
+            if material.lower() == "none" and not (has_eta or has_k):
+                return None, None
+            if eta is None:
+                eta = [0.0, 0.0, 0.0]
+            if k is None:
+                k = [1.0, 1.0, 1.0]
+            if ext_eta <= 0:
+                p.error_prop("ext_eta", "ext_eta must be positive")
+            if ext_eta != 1.0:
+                eta = [c / ext_eta for c in eta]
+                k = [c / ext_eta for c in k]
+            return eta, k
+        if material != "none":
+            if has_eta or has_k:
+                self.error(node, "conductor: give either (eta, k) or material, not both")
+            if material not in CONDUCTOR_RGB:
+                p.error_prop("material", 'unknown conductor material "%s" (known: none, %s)'
+                             % (material, ", ".join(sorted(CONDUCTOR_RGB))))
+            eta, k = CONDUCTOR_RGB[material]
+            return list(eta), list(k)
+        if has_eta or has_k:
+            if eta is None:
+                eta = [0.0, 0.0, 0.0]   # Mitsuba 3's default
+            if k is None:
+                k = [1.0, 1.0, 1.0]     # Mitsuba 3's default
+            return eta, k
+        return None, None
 
     # ---------------------------------------------------------------- shapes
     def convert_shape(self, node, index):
@@ -657,11 +873,13 @@ class Converter:
 
     def convert_top_emitter(self, node):
         etype = node.attrs.get("type")
+        if etype == "envmap":
+            return self.convert_envmap(node)
         if etype != "point":
             if etype == "area":
                 self.error(node, "an area emitter must be nested in a shape")
-            self.error(node, 'unsupported emitter type "%s" (supported: point; area inside a '
-                             "shape)" % etype)
+            self.error(node, 'unsupported emitter type "%s" (supported: point, envmap; area '
+                             "inside a shape)" % etype)
         p = self.props(node)
         has_pos, has_tw = p.has("position"), p.has("to_world")
         if has_pos and has_tw:
@@ -679,6 +897,72 @@ class Converter:
             self.error(p.objects()[0], "unexpected nested object in an emitter")
         p.finish()
         return {"type": "point", "position": position, "intensity": intensity}
+
+    def convert_envmap(self, node):
+        """Mitsuba 3's envmap: filename (a linear OpenEXR), scale, to_world (a rotation)."""
+        if self.version < (2, 0, 0):
+            # Mitsuba 0.x's envmap is not Mitsuba 3's: rays with differentials (camera rays)
+            # get a filtered MIP-map lookup (filterType, EWA by default), and sampleDirect()
+            # interpolates with texel centres at integer positions while eval() uses
+            # uv * size - 0.5. Neither can be expressed.
+            self.error(node, "a Mitsuba 0.x envmap cannot be expressed: 0.x filters the lookups "
+                             "of camera rays through its MIP map (filterType, EWA by default) "
+                             "and its direct sampling interpolates texels differently from its "
+                             "evaluation; lumenfarm's envmap is Mitsuba 3's (bilinear)")
+        if self.envmap_seen is not None:
+            self.error(node, "more than one envmap (previous at line %d): Mitsuba 3 allows one "
+                             "environment emitter" % self.envmap_seen.line)
+        self.envmap_seen = node
+        p = self.props(node)
+        filename = p.string("filename", None)
+        if filename is None:
+            if p.objects():
+                self.error(p.objects()[0], "an envmap from a nested bitmap cannot be expressed "
+                                           "(give a filename)")
+            self.error(node, 'envmap needs a "filename" string')
+        if not filename.lower().endswith(".exr"):
+            p.error_prop("filename", "envmap file \"%s\" is not an OpenEXR (.exr) file: Mitsuba "
+                                     "would convert an 8-bit/sRGB image, lumenfarm reads linear "
+                                     "OpenEXR only" % filename)
+        scale = p.float("scale", 1.0)
+        if scale < 0.0:
+            p.error_prop("scale", "negative scale")
+        m = p.transform("to_world")
+        filt = p.string("filter_type", "bilinear")
+        if filt != "bilinear":
+            p.error_prop("filter_type", 'envmap filter_type "%s" cannot be expressed (lumenfarm '
+                                        "interpolates bilinearly, Mitsuba 3's default)" % filt)
+        p.boolean("mis_compensation", False)   # changes the sampling density only
+        p.float("sampling_weight", 1.0)
+        if p.objects():
+            self.error(p.objects()[0], "unexpected nested object in an envmap")
+        p.finish()
+        where = self.prop_node(node, "to_world") or node
+        if m[3] != [0.0, 0.0, 0.0, 1.0]:
+            self.error(where, "projective envmap to_world cannot be expressed")
+        for i in range(3):
+            for j in range(3):
+                dot = sum(m[r][i] * m[r][j] for r in range(3))
+                if abs(dot - (1.0 if i == j else 0.0)) > self.rigid_tol:
+                    self.error(where, "envmap to_world must be a rotation (Mitsuba 3 does not "
+                                      "normalise the looked-up direction, so a scale or shear "
+                                      "is not expressible): dot(column %d, column %d) = %r"
+                               % (i, j, dot))
+        if self.det3(m) <= 0.0:
+            self.error(where, "envmap to_world must be a rotation (determinant %r, mirrored)"
+                       % self.det3(m))
+        light = {"type": "envmap", "file": self.resolve_asset(node, filename)}
+        # Directions ignore the translation column; it is copied as given.
+        light["transform"] = [v for row in m for v in row]
+        light["scale"] = scale
+        return light
+
+    @staticmethod
+    def prop_node(node, name):
+        for prop in node.children:
+            if prop.attrs.get("name") == name:
+                return prop
+        return None
 
     # ---------------------------------------------------------------- sensor and settings
     def convert_sensor(self, node):
@@ -776,13 +1060,27 @@ class Converter:
         p.finish()   # crop_* etc. are errors here
         if len(rfilters) > 1:
             self.error(rfilters[1], "more than one rfilter")
+        hint = " (--allow-box-filter substitutes lumenfarm's box filter, an approximation)"
         if not rfilters:
+            if self.allow_box_filter:
+                self.warn("line %d: the film has no <rfilter> (Mitsuba's default is gaussian): "
+                          "APPROXIMATED by lumenfarm's box filter (--allow-box-filter); the "
+                          "image is not Mitsuba's" % film.line)
+                return width, height
             self.error(film, "the film has no <rfilter>: Mitsuba's default is gaussian, "
-                             "lumenfarm uses a box filter")
+                             "lumenfarm uses a box filter" + hint)
         rf = rfilters[0]
         if rf.attrs.get("type") != "box":
+            if self.allow_box_filter:
+                rp = self.props(rf)
+                rp.used.update(rp.entries)      # the whole filter is replaced
+                rp.finish()
+                self.warn('line %d: reconstruction filter "%s" APPROXIMATED by lumenfarm\'s box '
+                          "filter (--allow-box-filter); the image is not Mitsuba's"
+                          % (rf.line, rf.attrs.get("type")))
+                return width, height
             self.error(rf, 'reconstruction filter "%s" cannot be expressed (lumenfarm uses box)'
-                       % rf.attrs.get("type"))
+                       % rf.attrs.get("type") + hint)
         rp = self.props(rf)
         if rp.has("radius") and rp.float("radius", 0.5) != 0.5:
             rp.error_prop("radius", "box filter radius other than 0.5 cannot be expressed")
@@ -862,32 +1160,45 @@ class Converter:
                     self.error(n, "ids starting with '_' are reserved in Mitsuba")
                 self.ids[ident] = n
 
-        camera = None
+        state = {"camera": None, "integrator": False, "sensor_failed": False}
         shapes, lights = [], []
         self.max_depth = None
         self.spp = None
-        integrator_seen = False
-        for child in root.children:
+
+        def top(child):
             tag = child.tag
             if tag == "default":
-                continue
+                return
             if tag == "integrator":
-                if integrator_seen:
+                if state["integrator"]:
                     self.error(child, "more than one integrator")
-                integrator_seen = True
+                state["integrator"] = True
                 self.convert_integrator(child)
             elif tag == "sensor":
-                if camera is not None:
+                if state["camera"] is not None or state["sensor_failed"]:
                     self.error(child, "more than one sensor")
                 self.check_object_attrs(child)
-                camera = self.convert_sensor(child)
+                try:
+                    state["camera"] = self.convert_sensor(child)
+                except ConversionError:
+                    state["sensor_failed"] = True
+                    raise
             elif tag == "bsdf":
                 self.check_object_attrs(child)
                 suggested = child.attrs.get("id") or "bsdf-line%d" % child.line
                 self.material_for(child, suggested)
             elif tag == "shape":
                 self.check_object_attrs(child)
-                shapes.append(self.convert_shape(child, len(shapes)))
+                try:
+                    shapes.append(self.convert_shape(child, len(shapes)))
+                except ConversionError:
+                    if self.all_errors:
+                        # also report the shape's inline bsdfs, which it did not reach
+                        for o in child.children:
+                            if o.tag == "bsdf":
+                                self.collect(lambda: self.material_for(
+                                    o, child.attrs.get("id", "shape") + "-bsdf"))
+                    raise
             elif tag == "emitter":
                 self.check_object_attrs(child)
                 lights.append(self.convert_top_emitter(child))
@@ -900,13 +1211,32 @@ class Converter:
                 self.error(child, "unexpected <%s> at the top level of the scene" % tag)
             else:
                 self.error(child, 'unexpected tag "%s"' % tag)
-        if camera is None:
-            self.error(root, "the scene has no <sensor>: Mitsuba's automatic default camera "
-                             "cannot be expressed")
+
+        for child in root.children:
+            self.collect(lambda: top(child))
+        camera = state["camera"]
+        if camera is None and not state["sensor_failed"]:
+            self.collect(lambda: self.error(root, "the scene has no <sensor>: Mitsuba's automatic "
+                                                  "default camera cannot be expressed"))
+        if self.errors:
+            raise ConversionError("\n".join(self.errors) +
+                                  "\n%s: %d error(s)" % (self.xml_path, len(self.errors)))
+        integrator_seen = state["integrator"]
         if not integrator_seen:
             self.note("no integrator: Mitsuba's default is path with max_depth=-1 (unlimited)")
         return {"format": FORMAT_ID, "camera": camera, "materials": self.materials,
                 "shapes": shapes, "lights": lights}
+
+    def collect(self, fn):
+        """Runs fn; in --all-errors mode a ConversionError is recorded (once) and conversion
+        goes on with the next element, otherwise it propagates."""
+        try:
+            fn()
+        except ConversionError as e:
+            if not self.all_errors:
+                raise
+            if str(e) not in self.errors:
+                self.errors.append(str(e))
 
     def check_object_attrs(self, node):
         self.check_attrs(node, {"type", "id", "name"}, required={"type"})
@@ -1128,9 +1458,13 @@ def to_json(value, indent=0):
     raise TypeError(type(value))
 
 
-def convert_file(xml_path, out_path=None, assets_root=None, defines=None, rigid_tol=RIGID_TOL):
-    """Returns (scene dict, notes). Raises ConversionError."""
-    conv = Converter(xml_path, out_path or xml_path, assets_root, defines, rigid_tol)
+def convert_file(xml_path, out_path=None, assets_root=None, defines=None, rigid_tol=RIGID_TOL,
+                 allow_box_filter=False, all_errors=False):
+    """Returns (scene dict, notes); a note starting with "warning: " is an approximation that
+    was asked for (allow_box_filter). Raises ConversionError (in all_errors mode its message
+    lists every element's first error, one per line)."""
+    conv = Converter(xml_path, out_path or xml_path, assets_root, defines, rigid_tol,
+                     allow_box_filter, all_errors)
     scene = conv.convert()
     return scene, conv.notes
 
@@ -1147,6 +1481,13 @@ def main(argv=None):
     ap.add_argument("--camera-tol", type=float, default=RIGID_TOL, metavar="EPS",
                     help="tolerance of the rigid look-at check of the camera to_world "
                          "(orthonormal columns, determinant +1); default %(default)g")
+    ap.add_argument("--allow-box-filter", action="store_true",
+                    help="APPROXIMATION: replace the film's reconstruction filter (tent, "
+                         "gaussian, ...) by lumenfarm's box filter, with a warning on stderr; "
+                         "the only approximation the converter makes, and only when asked")
+    ap.add_argument("--all-errors", action="store_true",
+                    help="diagnostics: do not stop at the first error; report the first error "
+                         "of every top-level element (and of a failing shape's inline bsdfs)")
     args = ap.parse_args(argv)
     defines = {}
     for d in args.defines:
@@ -1156,7 +1497,7 @@ def main(argv=None):
         defines[k] = v
     try:
         scene, notes = convert_file(args.input, args.output, args.assets_root, defines,
-                                    args.camera_tol)
+                                    args.camera_tol, args.allow_box_filter, args.all_errors)
     except ConversionError as e:
         print(str(e), file=sys.stderr)
         return 1
@@ -1167,7 +1508,10 @@ def main(argv=None):
     with open(args.output, "w") as f:
         f.write(text)
     for n in notes:
-        print("%s: note: %s" % (args.input, n), file=sys.stderr)
+        if n.startswith("warning: "):
+            print("%s: %s" % (args.input, n), file=sys.stderr)
+        else:
+            print("%s: note: %s" % (args.input, n), file=sys.stderr)
     return 0
 
 

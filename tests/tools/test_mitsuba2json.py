@@ -196,8 +196,8 @@ def camera_refusals():
 
 @test
 def unknown_bsdf_type_names_element_and_line():
-    body = """  <bsdf type="roughplastic" id="Plastic">
-    <float name="alpha" value="0.1"/>
+    body = """  <bsdf type="blendbsdf" id="Blend">
+    <float name="weight" value="0.1"/>
   </bsdf>
 """
     text = scene_xml(body)
@@ -205,9 +205,9 @@ def unknown_bsdf_type_names_element_and_line():
     r = subprocess.run([sys.executable, TOOL, path, path + ".json"], capture_output=True,
                        text=True)
     assert r.returncode != 0
-    line = line_of(text, "roughplastic")
+    line = line_of(text, "blendbsdf")
     assert ":%d:" % line in r.stderr, r.stderr
-    assert '<bsdf type="roughplastic" id="Plastic">' in r.stderr, r.stderr
+    assert '<bsdf type="blendbsdf" id="Blend">' in r.stderr, r.stderr
     assert "unsupported bsdf type" in r.stderr, r.stderr
     assert not os.path.exists(path + ".json")
 
@@ -234,10 +234,10 @@ def unsupported_things_are_errors():
     expect_error(scene_xml('<shape type="ply"/>'), "unsupported shape type")
     expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
                            'name="radiance" value="5"/></emitter></shape>'), "D65")
-    expect_error(scene_xml('<emitter type="envmap"/>'), "envmap")
+    expect_error(scene_xml('<emitter type="envmap"/>'), "envmap", "filename")
     expect_error(scene_xml('<shape type="rectangle"><ref id="nope"/></shape>'), "unknown id")
     expect_error(scene_xml('<bsdf type="conductor" id="C"><string name="material" '
-                           'value="Au"/></bsdf>'), "preset")
+                           'value="Unobtainium"/></bsdf>'), "unknown conductor material")
     expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="dielectric"/></bsdf>'),
                  "twosided dielectric")
     expect_error(scene_xml('<bsdf type="dielectric" id="G"><string name="int_ior" '
@@ -414,6 +414,261 @@ def obj_shapes():
     assert scene["shapes"][0]["file"] == "meshes/tri.obj", scene["shapes"][0]
     expect_error(scene_xml(body.replace("true", "false")), "face_normals")
     expect_error(scene_xml(body.replace("tri.obj", "missing.obj")), "not found")
+
+
+# ------------------------------------------------------------------------------ new materials
+
+def one_material(bsdf, version="3.0.0", name="m.xml"):
+    mats = convert(scene_xml(bsdf, version=version), name=name)["materials"]
+    assert len(mats) == 1, mats
+    return next(iter(mats.values()))
+
+
+@test
+def roughconductor_mapping():
+    m = one_material('<bsdf type="roughconductor" id="R"><float name="alpha" value="0.25"/>'
+                     '<string name="distribution" value="ggx"/>'
+                     '<rgb name="eta" value="2.8656, 2.11918, 1.94008"/>'
+                     '<rgb name="k" value="3.03233, 2.05611, 1.61629"/>'
+                     '<rgb name="specular_reflectance" value="0.5"/>'
+                     '<boolean name="sample_visible" value="false"/></bsdf>')
+    assert m == {"type": "roughconductor", "distribution": "ggx", "alpha": 0.25,
+                 "eta": [2.8656, 2.11918, 1.94008], "k": [3.03233, 2.05611, 1.61629],
+                 "specular_reflectance": [0.5] * 3, "twosided": False}, m
+    # Mitsuba 3 defaults: beckmann, alpha 0.1, material none (no eta/k: a perfect reflector)
+    m = one_material('<bsdf type="roughconductor" id="R"/>')
+    assert m == {"type": "roughconductor", "distribution": "beckmann", "alpha": 0.1,
+                 "specular_reflectance": [1, 1, 1], "twosided": False}, m
+    # alpha_u = alpha_v is isotropic; anisotropy, other distributions, texture alpha: errors
+    m = one_material('<bsdf type="roughconductor" id="R"><float name="alpha_u" value="0.3"/>'
+                     '<float name="alpha_v" value="0.3"/></bsdf>')
+    assert m["alpha"] == 0.3
+    expect_error(scene_xml('<bsdf type="roughconductor" id="R"><float name="alpha_u" value="0.3"/>'
+                           '<float name="alpha_v" value="0.2"/></bsdf>'), "anisotropic",
+                 '<float name="alpha_v"')
+    expect_error(scene_xml('<bsdf type="roughconductor" id="R"><string name="distribution" '
+                           'value="phong"/></bsdf>'), "phong", "beckmann, ggx")
+    expect_error(scene_xml('<bsdf type="roughconductor" id="R"><float name="alpha" '
+                           'value="0"/></bsdf>'), "outside [1e-4, 1]")
+    expect_error(scene_xml('<bsdf type="roughconductor" id="R"><texture type="bitmap" '
+                           'name="alpha"/></bsdf>'), "texture")
+    # twosided roughconductor
+    m = one_material('<bsdf type="twosided" id="T"><bsdf type="roughconductor">'
+                     '<float name="alpha" value="0.4"/></bsdf></bsdf>')
+    assert m["type"] == "roughconductor" and m["twosided"] is True, m
+
+
+@test
+def conductor_named_materials():
+    # Mitsuba 3's rgb variants: the spectral tables converted to RGB (mitsuba 3.9.1)
+    m = one_material('<bsdf type="conductor" id="C"><string name="material" value="Au"/></bsdf>')
+    assert m["eta"] == [0.14303598, 0.37530708, 1.4420453], m
+    assert m["k"] == [3.982997, 2.3855565, 1.6033592], m
+    m = one_material('<bsdf type="roughconductor" id="C"><string name="material" value="Cu"/>'
+                     '<float name="alpha" value="0.2"/></bsdf>')
+    assert m["eta"] == [0.20100547, 0.9237495, 1.1022154] and m["alpha"] == 0.2, m
+    expect_error(scene_xml('<bsdf type="conductor" id="C"><string name="material" value="Au"/>'
+                           '<rgb name="eta" value="1"/></bsdf>'), "not both")
+    # 0.x presets stay errors (0.x converts spectra differently; Cu is its default)
+    expect_error(scene_xml('<bsdf type="roughconductor" id="C"><float name="alpha" '
+                           'value="0.2"/></bsdf>', version="0.5.0"), "Cu")
+    # signs of fitted eta/k do not change the Fresnel term: eta kept, k written as |k|
+    m = one_material('<bsdf type="conductor" id="C"><rgb name="eta" value="-0.05, 4.1, 4.7"/>'
+                     '<rgb name="k" value="-0.036, 0.094, 1.3"/></bsdf>')
+    assert m["eta"] == [-0.05, 4.1, 4.7] and m["k"] == [0.036, 0.094, 1.3], m
+
+
+@test
+def roughdielectric_and_thindielectric_mapping():
+    m = one_material('<bsdf type="roughdielectric" id="G"><string name="distribution" '
+                     'value="ggx"/><float name="alpha" value="0.05"/><float name="int_ior" '
+                     'value="1.5"/><float name="ext_ior" value="1"/><rgb name="specular_'
+                     'transmittance" value="0"/></bsdf>')
+    assert m == {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.05,
+                 "int_ior": 1.5, "ext_ior": 1, "specular_reflectance": [1, 1, 1],
+                 "specular_transmittance": [0, 0, 0]}, m
+    m = one_material('<bsdf type="roughdielectric" id="G"/>')
+    assert m["int_ior"] == 1.5046 and m["ext_ior"] == 1.000277 and m["alpha"] == 0.1
+    assert m["distribution"] == "beckmann"
+    m = one_material('<bsdf type="thindielectric" id="W"><string name="int_ior" value="water"/>'
+                     '<rgb name="specular_reflectance" value="0.5, 0.6, 0.7"/></bsdf>')
+    assert m == {"type": "thindielectric", "int_ior": 1.333, "ext_ior": 1.000277,
+                 "specular_reflectance": [0.5, 0.6, 0.7],
+                 "specular_transmittance": [1, 1, 1]}, m
+    expect_error(scene_xml('<bsdf type="thindielectric" id="W"><float name="int_ior" '
+                           'value="1"/><float name="ext_ior" value="1"/></bsdf>'),
+                 "int_ior equals ext_ior")
+    expect_error(scene_xml('<bsdf type="thindielectric" id="W"><float name="alpha" '
+                           'value="0.1"/></bsdf>'), 'unsupported parameter "alpha"')
+    expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="thindielectric"/></bsdf>'),
+                 "twosided thindielectric")
+    # the smooth dielectric still has no transmittance/reflectance keys
+    expect_error(scene_xml('<bsdf type="dielectric" id="G"><rgb name="specular_transmittance" '
+                           'value="0"/></bsdf>'), "specular_transmittance other than 1")
+
+
+@test
+def plastic_and_roughplastic_mapping():
+    m = one_material('<bsdf type="plastic" id="P"/>')
+    assert m == {"type": "plastic", "int_ior": 1.49, "ext_ior": 1.000277,
+                 "diffuse_reflectance": [0.5] * 3, "specular_reflectance": [1, 1, 1],
+                 "nonlinear": False, "twosided": False}, m
+    m = one_material('<bsdf type="twosided" id="P"><bsdf type="roughplastic">'
+                     '<string name="distribution" value="ggx"/><float name="alpha" value="0.15"/>'
+                     '<float name="int_ior" value="1.5"/><float name="ext_ior" value="1"/>'
+                     '<rgb name="diffuse_reflectance" value="0.8, 0.7, 0.6"/>'
+                     '<boolean name="nonlinear" value="true"/></bsdf></bsdf>')
+    assert m == {"type": "roughplastic", "distribution": "ggx", "alpha": 0.15, "int_ior": 1.5,
+                 "ext_ior": 1, "diffuse_reflectance": [0.8, 0.7, 0.6],
+                 "specular_reflectance": [1, 1, 1], "nonlinear": True, "twosided": True}, m
+    m = one_material('<bsdf type="roughplastic" id="P"/>')
+    assert m["distribution"] == "beckmann" and m["alpha"] == 0.1 and m["int_ior"] == 1.49
+    expect_error(scene_xml('<bsdf type="plastic" id="P"><rgb name="diffuse_reflectance" '
+                           'value="1.5"/></bsdf>'), "above 1")
+    expect_error(scene_xml('<bsdf type="roughplastic" id="P"><texture type="bitmap" '
+                           'name="diffuse_reflectance"/></bsdf>'), "texture")
+
+
+@test
+def mitsuba05_material_names():
+    text = """<scene version="0.5.0">
+  <sensor type="perspective"><float name="fov" value="35"/>
+    <transform name="toWorld"><lookAt origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <film type="hdrfilm"><rfilter type="box"/></film></sensor>
+  <bsdf type="roughplastic" id="RP"><string name="distribution" value="ggx"/>
+    <float name="alpha" value="0.15"/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/>
+    <rgb name="diffuseReflectance" value="0.8"/><boolean name="nonlinear" value="true"/></bsdf>
+  <bsdf type="plastic" id="P"><rgb name="specularReflectance" value="0.9"/></bsdf>
+  <bsdf type="roughdielectric" id="RD"><float name="alphaU" value="0.05"/><float name="alphaV" value="0.05"/>
+    <rgb name="specularTransmittance" value="0"/><boolean name="sampleVisible" value="true"/></bsdf>
+  <bsdf type="thindielectric" id="TD"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>
+  <bsdf type="roughconductor" id="RC"><float name="alpha" value="0.02"/><string name="distribution" value="ggx"/>
+    <rgb name="eta" value="2, 2, 2"/><rgb name="k" value="4, 4, 4"/><float name="extEta" value="2"/></bsdf>
+  <bsdf type="roughdiffuse" id="RDF"><rgb name="diffuseReflectance" value="0.1"/><float name="alpha" value="1"/></bsdf>
+  <bsdf type="twosided" id="TRDF"><bsdf type="roughdiffuse"/></bsdf>
+</scene>
+"""
+    mats = convert(text, name="v05m.xml")["materials"]
+    assert mats["RP"] == {"type": "roughplastic", "distribution": "ggx", "alpha": 0.15,
+                          "int_ior": 1.5, "ext_ior": 1, "diffuse_reflectance": [0.8] * 3,
+                          "specular_reflectance": [1, 1, 1], "nonlinear": True,
+                          "twosided": False}, mats["RP"]
+    assert mats["P"]["specular_reflectance"] == [0.9] * 3 and mats["P"]["int_ior"] == 1.49
+    assert mats["RD"]["alpha"] == 0.05 and mats["RD"]["specular_transmittance"] == [0, 0, 0]
+    assert mats["TD"] == {"type": "thindielectric", "int_ior": 1.5, "ext_ior": 1,
+                          "specular_reflectance": [1, 1, 1],
+                          "specular_transmittance": [1, 1, 1]}
+    assert mats["RC"]["eta"] == [1, 1, 1] and mats["RC"]["k"] == [2, 2, 2]   # / extEta
+    assert mats["RC"]["alpha"] == 0.02 and mats["RC"]["distribution"] == "ggx"
+    assert mats["RDF"] == {"type": "roughdiffuse", "reflectance": [0.1] * 3, "alpha": 1,
+                           "twosided": False}, mats["RDF"]
+    assert mats["TRDF"] == {"type": "roughdiffuse", "reflectance": [0.5] * 3, "alpha": 0.2,
+                            "twosided": True}, mats["TRDF"]   # 0.6 defaults
+    expect_error(text.replace('<float name="alpha" value="1"/>',
+                              '<boolean name="useFastApprox" value="true"/>'),
+                 "fast Oren-Nayar", name="v05m.xml")
+    # roughdiffuse is not a Mitsuba 3 plugin
+    expect_error(scene_xml('<bsdf type="roughdiffuse" id="R"/>'), "Mitsuba 3 has none")
+
+
+@test
+def masks_are_errors():
+    text = scene_xml('<bsdf type="mask" id="Leaves"><float name="opacity" value="0.5"/>'
+                     '<bsdf type="diffuse"/></bsdf>')
+    expect_error(text, '<bsdf type="mask" id="Leaves">', ":%d:" % line_of(text, "mask"),
+                 "alpha masks")
+    expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="mask"><bsdf '
+                           'type="diffuse"/></bsdf></bsdf>'), "alpha masks")
+
+
+# ------------------------------------------------------------------------------ envmap
+
+def make_exr_placeholder(name):
+    # the converter checks that the file exists; the renderer reads it
+    path = os.path.join(TMP, name)
+    with open(path, "wb") as f:
+        f.write(b"v/1\x01")
+    return path
+
+
+@test
+def envmap_mapping():
+    make_exr_placeholder("sky.exr")
+    body = ('<emitter type="envmap"><string name="filename" value="sky.exr"/>'
+            '<float name="scale" value="2.5"/><transform name="to_world">'
+            '<rotate y="1" angle="90"/></transform></emitter>')
+    scene = convert(scene_xml(body))
+    (light,) = scene["lights"]
+    assert light["type"] == "envmap" and light["file"] == "sky.exr" and light["scale"] == 2.5
+    assert close(light["transform"], [0, 0, 1, 0, 0, 1, 0, 0, -1, 0, 0, 0, 0, 0, 0, 1], 1e-15), light
+    assert list(light) == ["type", "file", "transform", "scale"]
+    # defaults; sampling-only parameters accepted
+    scene = convert(scene_xml('<emitter type="envmap"><string name="filename" value="sky.exr"/>'
+                              '<boolean name="mis_compensation" value="true"/>'
+                              '<string name="filter_type" value="bilinear"/></emitter>'))
+    assert scene["lights"][0]["scale"] == 1
+    assert scene["lights"][0]["transform"] == [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
+    # refusals
+    expect_error(scene_xml(body.replace("sky.exr", "nope.exr")), "not found")
+    expect_error(scene_xml(body.replace('<rotate y="1" angle="90"/>', '<scale value="2"/>')),
+                 "rotation")
+    expect_error(scene_xml(body.replace('<rotate y="1" angle="90"/>', '<scale x="-1"/>')),
+                 "mirrored")
+    expect_error(scene_xml(body.replace("</emitter>", '<string name="filter_type" '
+                                        'value="nearest"/></emitter>')), "nearest")
+    write("sky.png", "x")
+    expect_error(scene_xml(body.replace("sky.exr", "sky.png")), "OpenEXR")
+    expect_error(scene_xml(body + body), "more than one envmap")
+    # Mitsuba 0.x's envmap is a different lookup
+    text = scene_xml(body.replace("to_world", "toWorld"), version="0.5.0",
+                     sensor=SENSOR.replace("to_world", "toWorld"))
+    expect_error(text, "0.x envmap", ":%d:" % line_of(text, "envmap"))
+
+
+# ------------------------------------------------------------------------------ options
+
+@test
+def allow_box_filter_option():
+    text = scene_xml("", sensor=SENSOR.replace('<rfilter type="box"/>',
+                                               '<rfilter type="tent"><float name="radius" '
+                                               'value="1"/></rfilter>'))
+    path = write("tent.xml", text)
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json"], capture_output=True,
+                       text=True)
+    assert r.returncode == 1 and "--allow-box-filter" in r.stderr, r.stderr
+    assert not os.path.exists(path + ".json")
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json", "--allow-box-filter"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "warning:" in r.stderr and 'filter "tent" APPROXIMATED' in r.stderr, r.stderr
+    with open(path + ".json") as f:
+        assert json.load(f)["camera"]["width"] == 160
+    # without a box filter in the file nothing is said
+    ok = write("box.xml", scene_xml(""))
+    r = subprocess.run([sys.executable, TOOL, ok, ok + ".json", "--allow-box-filter"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    # a missing rfilter (Mitsuba's default gaussian) too
+    scene, notes = m2j.convert_file(write("nofilter.xml", scene_xml("", sensor=SENSOR.replace(
+        '<rfilter type="box"/>', ""))), allow_box_filter=True)
+    assert any(n.startswith("warning: ") and "gaussian" in n for n in notes), notes
+
+
+@test
+def all_errors_option():
+    body = ('<bsdf type="mask" id="M"><bsdf type="diffuse"/></bsdf>\n'
+            '<shape type="ply"/>\n'
+            '<shape type="obj"><string name="filename" value="x.obj"/>'
+            '<bsdf type="roughplastic"><texture type="bitmap" name="diffuse_reflectance"/>'
+            '</bsdf></shape>\n')
+    text = scene_xml(body, sensor=SENSOR.replace('"box"', '"tent"'))
+    msg = expect_error(text, all_errors=True)
+    lines = msg.splitlines()
+    assert len(lines) == 6 and lines[-1].endswith("5 error(s)"), msg
+    for needle in ("tent", "alpha masks", "unsupported shape type", "face_normals", "texture"):
+        assert needle in msg, (needle, msg)
+    # without it only the first
+    assert "\n" not in expect_error(text)
 
 
 def main():
