@@ -43,6 +43,13 @@ nlohmann::json JobReport(const JobOutcome& o) {
     r["rays_per_second"] = double(o.rays) / secs;
     r["samples"] = o.samples;
     r["invalid_samples"] = o.invalid_samples;
+    if (st.algorithm != Algorithm::kPT) {
+        r["light_vertices"] = o.bidir.light_vertices;
+        r["merges"] = o.bidir.merges;
+        r["photon_map_bytes"] = o.bidir.photon_map_bytes;
+        r["light_pass_seconds"] = double(o.bidir.light_pass_ns) * 1e-9;
+        r["grid_build_seconds"] = double(o.bidir.grid_build_ns) * 1e-9;
+    }
     r["peak_rss_bytes"] = rss;
     r["coordinator_peak_rss_bytes"] = PeakRSSBytes();
     r["flushes_dropped"] = o.flushes_dropped;

@@ -53,6 +53,7 @@ struct Scheduler::ActiveJob {
     uint64_t frames_summed = 0;
     uint64_t flushes_dropped = 0, requeued_count = 0;
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
+    BidirStats bidir;
     std::vector<WorkerStats> stats;
     std::unordered_map<std::string, size_t> stats_by_name;
 
@@ -318,6 +319,7 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.rays = job_->rays;
     o.samples = job_->samples;
     o.invalid_samples = job_->invalid_samples;
+    o.bidir = job_->bidir;
     o.flushes_dropped = job_->flushes_dropped;
     o.messages_dropped = messages_dropped_;
     o.iterations_requeued = job_->requeued_count;
@@ -585,6 +587,11 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         j.rays += f.rays;
         j.samples += f.samples;
         j.invalid_samples += f.invalid_samples;
+        j.bidir.light_vertices += f.light_vertices;
+        j.bidir.merges += f.merges;
+        j.bidir.light_pass_ns += f.light_pass_ns;
+        j.bidir.grid_build_ns += f.grid_build_ns;
+        j.bidir.photon_map_bytes = std::max(j.bidir.photon_map_bytes, f.photon_map_bytes);
         SendTo(s.peer, msg::FlushAck{f.job_id, true}, now);
     }
     if (f.final) {

@@ -100,6 +100,13 @@ struct WorkerStats {
     std::string refusal;              // the last reason it refused a job
 };
 
+// What the bidirectional integrators count, summed over flushes (photon-map bytes: the
+// largest of one iteration on any worker).
+struct BidirStats {
+    uint64_t light_vertices = 0, merges = 0, photon_map_bytes = 0;
+    uint64_t light_pass_ns = 0, grid_build_ns = 0;
+};
+
 struct JobOutcome {
     JobPlan plan;
     FixedFilm film;
@@ -107,6 +114,7 @@ struct JobOutcome {
     std::string error;                // non-empty: the job failed
     double seconds = 0;               // from the first ready worker to the end
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
+    BidirStats bidir;
     uint64_t flushes_dropped = 0, messages_dropped = 0, iterations_requeued = 0;
     uint64_t iterations_from_checkpoint = 0;  // summed before a restart of the coordinator
     double receive_seconds = 0;               // decoding and summing accepted flush frames

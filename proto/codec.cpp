@@ -192,6 +192,11 @@ std::string Encode(const msg::Message& m) {
                 o->set_render_seconds(v.render_seconds);
                 o->set_final(v.final);
                 o->set_peak_rss_bytes(v.peak_rss_bytes);
+                o->set_light_vertices(v.light_vertices);
+                o->set_merges(v.merges);
+                o->set_photon_map_bytes(v.photon_map_bytes);
+                o->set_light_pass_ns(v.light_pass_ns);
+                o->set_grid_build_ns(v.grid_build_ns);
             },
             [&](const msg::FlushAck& v) {
                 e.mutable_flush_ack()->set_job_id(v.job_id);
@@ -314,6 +319,11 @@ msg::Message Decode(std::string_view bytes) {
             r.render_seconds = f.render_seconds();
             r.final = f.final();
             r.peak_rss_bytes = f.peak_rss_bytes();
+            r.light_vertices = f.light_vertices();
+            r.merges = f.merges();
+            r.photon_map_bytes = f.photon_map_bytes();
+            r.light_pass_ns = f.light_pass_ns();
+            r.grid_build_ns = f.grid_build_ns();
             m.body = r;
             break;
         }

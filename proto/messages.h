@@ -64,6 +64,8 @@ struct Flush {
     double render_seconds = 0;
     bool final = false;
     uint64_t peak_rss_bytes = 0;
+    uint64_t light_vertices = 0, merges = 0, photon_map_bytes = 0;
+    uint64_t light_pass_ns = 0, grid_build_ns = 0;
 };
 struct FlushAck {
     uint64_t job_id = 0;

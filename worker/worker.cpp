@@ -148,6 +148,7 @@ private:
         last_flush_ = Clock::now();
         loaded_ = true;
         sent_rays_ = sent_samples_ = sent_invalid_ = 0;
+        sent_light_vertices_ = sent_merges_ = sent_light_pass_ns_ = sent_grid_build_ns_ = 0;
         render_seconds_ = 0;
         spdlog::info("job {}: loaded {} in {:.2f} s", job.job_id, job.scene_path, secs);
         Post(lock, msg::JobReady{job.job_id, secs});
@@ -204,6 +205,15 @@ private:
         sent_rays_ += f.rays;
         sent_samples_ += f.samples;
         sent_invalid_ += f.invalid_samples;
+        f.light_vertices = st.light_vertices.load() - sent_light_vertices_;
+        f.merges = st.merges.load() - sent_merges_;
+        f.light_pass_ns = st.light_pass_ns.load() - sent_light_pass_ns_;
+        f.grid_build_ns = st.grid_build_ns.load() - sent_grid_build_ns_;
+        f.photon_map_bytes = st.photon_map_bytes.load();
+        sent_light_vertices_ += f.light_vertices;
+        sent_merges_ += f.merges;
+        sent_light_pass_ns_ += f.light_pass_ns;
+        sent_grid_build_ns_ += f.grid_build_ns;
         f.render_seconds = render_seconds_;
         render_seconds_ = 0;
         f.final = sh_.drain;
@@ -234,6 +244,8 @@ private:
     Clock::time_point last_flush_, last_render_;
     static constexpr double kIdleFlushS = 0.05;
     uint64_t sent_rays_ = 0, sent_samples_ = 0, sent_invalid_ = 0;
+    uint64_t sent_light_vertices_ = 0, sent_merges_ = 0, sent_light_pass_ns_ = 0,
+             sent_grid_build_ns_ = 0;
     double render_seconds_ = 0;
 };
 

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "core/image_io.h"
@@ -34,6 +35,13 @@ Result Run(const std::string& args) {
     ss << in.rdbuf();
     fs::remove(log);
     return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
+}
+
+std::string ReadText(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
 }
 
 std::string Tmp(const std::string& name) { return (fs::temp_directory_path() / name).string(); }
@@ -91,6 +99,13 @@ TEST_CASE("bad command lines and scenes fail with a one-line reason", "[cli]") {
     CHECK(r.output.find("/nonexistent/scene.json") != std::string::npos);
     r = Run("render " + kMixed + " --width 10");
     CHECK(r.code == 2);
+    // --out beside the scene with its name would write the report over the scene file.
+    const std::string scene_exr = kMixed.substr(0, kMixed.size() - 5) + ".exr";
+    const std::string before = ReadText(kMixed);
+    r = Run("render " + kMixed + " --iterations 1 --in-process --out " + scene_exr);
+    CHECK(r.code == 2);
+    CHECK(r.output.find("overwrite") != std::string::npos);
+    CHECK(ReadText(kMixed) == before);
 }
 
 TEST_CASE("SIGINT stops the render and keeps every finished iteration", "[cli][signal]") {
@@ -123,4 +138,22 @@ TEST_CASE("SIGINT stops the render and keeps every finished iteration", "[cli][s
     CHECK(rep["interrupted"] == true);
     CHECK(rep["iterations"].get<int>() >= 1);
     CHECK(ReadEXR(out).width == 64);
+}
+
+TEST_CASE("the report of a VCM render counts light vertices and merges in both modes",
+          "[cli][vcm]") {
+    for (const char* mode : {"--in-process", "--workers 1"}) {
+        INFO(mode);
+        const std::string out = Tmp("lf_cli_vcm.exr");
+        const Result r = Run("render " + kMixed + " --algo vcm --iterations 3 --radius 0.05 " +
+                             "--no-progress " + mode + " --out " + out);
+        INFO(r.output);
+        REQUIRE(r.code == 0);
+        const auto rep = nlohmann::json::parse(std::ifstream(Tmp("lf_cli_vcm.json")));
+        CHECK(rep["settings"]["algorithm"] == "vcm");
+        CHECK(rep["light_vertices"].get<uint64_t>() > 0);
+        CHECK(rep["merges"].get<uint64_t>() > 0);
+        CHECK(rep["photon_map_bytes"].get<uint64_t>() > 0);
+        CHECK(rep["grid_build_seconds"].get<double>() > 0);
+    }
 }
