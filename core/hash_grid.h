@@ -16,7 +16,9 @@
 
 #include <tbb/task_arena.h>
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "core/math.h"
@@ -38,6 +40,10 @@ public:
     void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
 
     size_t bytes() const { return starts_.capacity() * sizeof(uint32_t); }
+    // The build's scratch memory (8 bytes per point and 4 per bucket).
+    size_t scratch_bytes() const {
+        return (bucket_of_.capacity() + order_.capacity() + fill_size_) * sizeof(uint32_t);
+    }
     float radius() const { return radius_; }
 
 private:
@@ -57,6 +63,11 @@ private:
     float radius_ = 0, radius2_ = 0, inv_cell_ = 0;
     int shift_ = 63;  // 64 - log2(bucket count)
     std::vector<uint32_t> starts_;  // bucket b holds slots [starts_[b], starts_[b+1])
+    // Build scratch, kept between iterations: fresh allocations each time would page-fault
+    // tens of megabytes per iteration under the kernel's mm lock, which serialises threads.
+    std::vector<uint32_t> bucket_of_, order_;
+    std::unique_ptr<std::atomic<uint32_t>[]> fill_;
+    size_t fill_size_ = 0;
 };
 
 }  // namespace lumenfarm

@@ -39,8 +39,15 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
 
     // Count per bucket (the bucket of each point is kept for the scatter), then offsets.
     const size_t buckets = starts_.size() - 1;
-    std::unique_ptr<std::atomic<uint32_t>[]> fill(new std::atomic<uint32_t>[buckets]);
-    std::vector<uint32_t> bucket_of(count), order(count);
+    if (fill_size_ < buckets) {
+        fill_.reset(new std::atomic<uint32_t>[buckets]);
+        fill_size_ = buckets;
+    }
+    std::atomic<uint32_t>* fill = fill_.get();
+    bucket_of_.resize(count);
+    order_.resize(count);
+    uint32_t* bucket_of = bucket_of_.data();
+    uint32_t* order = order_.data();
     arena.execute([&] {
         tbb::parallel_for(size_t(0), buckets, [&](size_t b) { fill[b].store(0); });
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
@@ -72,8 +79,7 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
         tbb::parallel_for(tbb::blocked_range<size_t>(0, buckets, 1024),
                           [&](const tbb::blocked_range<size_t>& r) {
                               for (size_t b = r.begin(); b != r.end(); ++b) {
-                                  std::sort(order.begin() + starts_[b],
-                                            order.begin() + starts_[b + 1]);
+                                  std::sort(order + starts_[b], order + starts_[b + 1]);
                                   for (uint32_t k = starts_[b]; k < starts_[b + 1]; ++k)
                                       slot_of[order[k]] = k;
                               }

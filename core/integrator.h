@@ -52,6 +52,7 @@ struct RenderStats {
     std::atomic<uint64_t> light_vertices{0};     // stored light vertices, summed over iterations
     std::atomic<uint64_t> merges{0};             // light vertices found within the radius
     std::atomic<uint64_t> photon_map_bytes{0};   // light vertices + grid, largest iteration
+    std::atomic<uint64_t> photon_map_scratch_bytes{0};  // grid build scratch (kept)
     std::atomic<uint64_t> grid_build_ns{0};      // hash grid build time, summed
     std::atomic<uint64_t> light_pass_ns{0};      // light path tracing time, summed
 };

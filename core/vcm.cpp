@@ -519,7 +519,8 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
         const auto t_grid = Clock::now();
         if (use_vm_) {
             // The grid reads positions many times: gather them once, contiguously.
-            std::vector<Vec3> positions(total);
+            std::vector<Vec3>& positions = positions_;
+            positions.resize(total);
             arena.execute([&] {
                 tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
                     const Chunk& ch = chunks_[c];
@@ -542,9 +543,13 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
             stats_.grid_build_ns += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                                  Clock::now() - t_grid)
                                                  .count());
+        // The photon map: the vertices, their slots and the grid (its build scratch, 20 more
+        // bytes per vertex kept for speed, is reported apart).
         const uint64_t bytes =
             total * sizeof(LightVertex) +
             (use_vm_ ? grid_.bytes() + slot_of_.capacity() * sizeof(uint32_t) : 0);
+        stats_.photon_map_scratch_bytes =
+            use_vm_ ? grid_.scratch_bytes() + positions_.capacity() * sizeof(Vec3) : 0;
         uint64_t prev = stats_.photon_map_bytes.load();
         while (bytes > prev && !stats_.photon_map_bytes.compare_exchange_weak(prev, bytes)) {
         }

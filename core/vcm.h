@@ -202,6 +202,7 @@ private:
     std::vector<LightVertex> vertices_;
     std::vector<uint32_t> path_ends_;  // end of each light path's vertices, in path order
     std::vector<uint32_t> slot_of_;    // merging: path-order vertex index -> slot
+    std::vector<Vec3> positions_;      // merging: build scratch, path order
     HashGrid grid_;
 };
 
