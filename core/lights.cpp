@@ -33,6 +33,28 @@ size_t Distribution1D::Sample(float u, float& prob) const {
     return i;
 }
 
+namespace {
+// A point uniformly by area on primitive `prim` of a shape, its error bound and normal.
+void SamplePointOn(const Shape& s, uint32_t prim, float u1, float u2, Vec3& p, Vec3& p_error,
+                   Vec3& n) {
+    if (s.kind == Shape::Kind::kMesh) {
+        Vec3 p0, p1, p2;
+        TriangleVertices(s, prim, p0, p1, p2);
+        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1).
+        const float su = std::sqrt(u1);
+        const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
+        p = p0 * b0 + p1 * b1 + p2 * b2;
+        p_error = TriangleError(p0, p1, p2);
+        n = Normalize(Cross(p1 - p0, p2 - p0));
+    } else {
+        const Vec3 d = SampleUniformSphere(u1, u2);
+        p = s.center + d * s.radius;
+        p_error = SphereError(s.center, s.radius);
+        n = s.flip_normals ? -d : d;
+    }
+}
+}  // namespace
+
 LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points,
                    const EnvMap* env, const Bounds3& scene_bounds)
     : shapes_(shapes), points_(points), env_(env) {
@@ -109,21 +131,7 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
         return ls;
     }
     const Shape& s = shapes_[size_t(e.shape)];
-    if (s.kind == Shape::Kind::kMesh) {
-        Vec3 p0, p1, p2;
-        TriangleVertices(s, e.prim, p0, p1, p2);
-        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1).
-        const float su = std::sqrt(u1);
-        const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
-        ls.p = p0 * b0 + p1 * b1 + p2 * b2;
-        ls.p_error = TriangleError(p0, p1, p2);
-        ls.n = Normalize(Cross(p1 - p0, p2 - p0));
-    } else {
-        const Vec3 n = SampleUniformSphere(u1, u2);
-        ls.p = s.center + n * s.radius;
-        ls.p_error = SphereError(s.center, s.radius);
-        ls.n = s.flip_normals ? -n : n;
-    }
+    SamplePointOn(s, e.prim, u1, u2, ls.p, ls.p_error, ls.n);
     const Vec3 d = ls.p - ref;
     const float d2 = LengthSquared(d);
     if (d2 == 0) return ls;
@@ -172,20 +180,7 @@ EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, floa
         return es;
     }
     const Shape& s = shapes_[size_t(e.shape)];
-    if (s.kind == Shape::Kind::kMesh) {
-        Vec3 p0, p1, p2;
-        TriangleVertices(s, e.prim, p0, p1, p2);
-        const float su = std::sqrt(u1);
-        const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
-        es.p = p0 * b0 + p1 * b1 + p2 * b2;
-        es.p_error = TriangleError(p0, p1, p2);
-        es.n = Normalize(Cross(p1 - p0, p2 - p0));
-    } else {
-        const Vec3 n = SampleUniformSphere(u1, u2);
-        es.p = s.center + n * s.radius;
-        es.p_error = SphereError(s.center, s.radius);
-        es.n = s.flip_normals ? -n : n;
-    }
+    SamplePointOn(s, e.prim, u1, u2, es.p, es.p_error, es.n);
     const Vec3 local = SampleCosineHemisphere(u3, u4);
     if (local.z <= 0) return es;
     es.w = Frame(es.n).ToWorld(local);

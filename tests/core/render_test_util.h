@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -17,6 +18,13 @@ struct Estimate {
     double stderr_ = 0; // standard error of that mean
     int n = 0;
 };
+
+// A number as JSON text, exactly (17 significant digits).
+inline std::string Num(double v) {
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.17g", v);
+    return buf;
+}
 
 inline std::string ReadFile(const std::string& path) {
     std::ifstream in(path);

@@ -14,12 +14,6 @@ using namespace lumenfarm::test;
 
 namespace {
 
-std::string Num(double v) {
-    char buf[64];
-    std::snprintf(buf, sizeof(buf), "%.17g", v);
-    return buf;
-}
-
 // A diffuse sphere of albedo 1/2 seen from inside, lit by a point light of intensity
 // pi r^2 at its centre: the direct irradiance is pi everywhere, so one bounce leaves radiance
 // a E / pi = 1/2, and the interreflections sum the series 1/2 + 1/4 + ... = a / (1 - a) = 1.

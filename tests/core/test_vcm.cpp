@@ -12,12 +12,6 @@ using namespace lumenfarm::test;
 
 namespace {
 
-std::string Num(double v) {
-    char buf[64];
-    std::snprintf(buf, sizeof(buf), "%.17g", v);
-    return buf;
-}
-
 const Algorithm kBidirectional[] = {Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM,
                                     Algorithm::kVCM};
 
