@@ -60,13 +60,31 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
                               }
                           });
     });
-    uint32_t sum = 0;
-    for (size_t b = 0; b < buckets; ++b) {
-        starts_[b] = sum;
-        sum += fill[b].load(std::memory_order_relaxed);
-        fill[b].store(starts_[b], std::memory_order_relaxed);
-    }
-    starts_[buckets] = sum;
+    // Exclusive prefix sum of the counts in two parallel passes over blocks of buckets (block
+    // totals, then offsets), with a short serial scan of the block totals between them.
+    constexpr size_t kBlock = 1 << 14;
+    const size_t blocks = (buckets + kBlock - 1) / kBlock;
+    std::vector<uint32_t> block_sum(blocks + 1, 0);
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), blocks, [&](size_t k) {
+            uint32_t t = 0;
+            for (size_t b = k * kBlock; b < std::min(buckets, (k + 1) * kBlock); ++b)
+                t += fill[b].load(std::memory_order_relaxed);
+            block_sum[k + 1] = t;
+        });
+    });
+    for (size_t k = 0; k < blocks; ++k) block_sum[k + 1] += block_sum[k];
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), blocks, [&](size_t k) {
+            uint32_t sum = block_sum[k];
+            for (size_t b = k * kBlock; b < std::min(buckets, (k + 1) * kBlock); ++b) {
+                starts_[b] = sum;
+                sum += fill[b].load(std::memory_order_relaxed);
+                fill[b].store(starts_[b], std::memory_order_relaxed);
+            }
+        });
+    });
+    starts_[buckets] = block_sum[blocks];
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
                           [&](const tbb::blocked_range<size_t>& r) {
