@@ -540,9 +540,7 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         return;
     }
     const auto t_receive = std::chrono::steady_clock::now();
-    FixedFilm film;
-    if (!f.iterations.empty() &&
-        !FixedFilm::FromFrame(p.frame, st.width, st.height, f.iterations.size(), film)) {
+    if (!f.iterations.empty() && !j.film.ValidFrame(p.frame, f.iterations.size())) {
         ++j.flushes_dropped;
         EndSession(s.id, "sent a malformed pixel frame", true, now);
         return;
@@ -565,7 +563,7 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
     } else {
         if (!f.iterations.empty()) {
-            j.film.Merge(film);
+            j.film.AddFrame(p.frame, f.iterations.size());
             j.receive_seconds += std::chrono::duration<double>(
                                      std::chrono::steady_clock::now() - t_receive)
                                      .count();

@@ -1,5 +1,10 @@
 #include "proto/fixed_film.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+
 #include <bit>
 #include <cassert>
 #include <cmath>
@@ -20,6 +25,34 @@ constexpr Int128 kMaxPerIteration = Int128(1) << 88;
 FixedFilm::FixedFilm(int width, int height)
     : width_(width), height_(height), sum_(3 * size_t(width) * size_t(height), Int128(0)) {}
 
+namespace {
+
+constexpr double kScale = 72057594037927936.0;  // 2^56 = 2^kFractionBits
+
+// Rounds y to the nearest integer (ties to even) and converts it exactly, without the libm
+// and libgcc calls (nearbyint, __fixdfti) that dominated a worker's per-iteration cost: for
+// |y| < 2^51 adding and subtracting 1.5 * 2^52 rounds in the FPU's default mode; from 2^52
+// on every double is an integer already; a double of 2^63 and more splits into two exact
+// 64-bit halves (it has at most 53 significant bits).
+inline Int128 RoundToInt128(double y) {
+    const double a = std::fabs(y);
+    double r;
+    if (a < 0x1p51) {
+        volatile double t = y + 0x1.8p52;  // volatile: keep the rounding step as written
+        r = t - 0x1.8p52;
+    } else if (a < 0x1p52) {
+        r = std::nearbyint(y);
+    } else {
+        r = y;
+    }
+    if (std::fabs(r) < 0x1p63) return Int128(int64_t(r));
+    const double hi = std::floor(r * 0x1p-64);
+    const double lo = r - hi * 0x1p64;  // exact, in [0, 2^64)
+    return Int128(int64_t(hi)) * (Int128(1) << 64) + Int128(uint64_t(lo));
+}
+
+}  // namespace
+
 uint64_t FixedFilm::AddIteration(const Film& one) {
     assert(one.width() == width_ && one.height() == height_);
     const std::vector<double>& v = one.sums();
@@ -31,11 +64,68 @@ uint64_t FixedFilm::AddIteration(const Film& one) {
             x = std::copysign(kMaxValue, x);
             ++clamped;
         }
-        // Scaling by a power of two is exact; nearbyint rounds once, to nearest even.
-        sum_[i] += Int128(std::nearbyint(std::ldexp(x, kFractionBits)));
+        // Scaling by a power of two is exact; the value is rounded once, to nearest even.
+        sum_[i] += RoundToInt128(x * kScale);
     }
     ++iterations_;
     return clamped;
+}
+
+uint64_t FixedFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
+    assert(one.width() == width_ && one.height() == height_);
+    std::vector<double>& v = one.sums();
+    std::atomic<uint64_t> clamped{0}, bad{0};
+    // Each value is independent, so the blocks may run on any thread in any order. Zeros
+    // (background, unlit pixels) add nothing and are already clear: skipping them halves the
+    // memory traffic of a typical frame.
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, v.size(), 1 << 14),
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              uint64_t c = 0, b = 0;
+                              for (size_t i = r.begin(); i != r.end(); ++i) {
+                                  double x = v[i];
+                                  if (x == 0) continue;
+                                  v[i] = 0;
+                                  if (!std::isfinite(x)) {
+                                      ++b;
+                                      continue;
+                                  }
+                                  if (std::fabs(x) > kMaxValue) {
+                                      x = std::copysign(kMaxValue, x);
+                                      ++c;
+                                  }
+                                  sum_[i] += RoundToInt128(x * kScale);
+                              }
+                              if (c) clamped += c;
+                              if (b) bad += b;
+                          });
+    });
+    one.set_iterations(0);
+    if (bad) throw std::invalid_argument("film value is NaN or infinite");
+    ++iterations_;
+    return clamped;
+}
+
+bool FixedFilm::ValidFrame(std::string_view frame, uint64_t iterations) const {
+    if (iterations == 0 || iterations > kMaxIterations) return false;
+    if (frame.size() != frame_bytes()) return false;
+    const Int128 bound = kMaxPerIteration * Int128(iterations);
+    for (size_t i = 0; i < sum_.size(); ++i) {
+        Int128 x;
+        std::memcpy(&x, frame.data() + i * sizeof(Int128), sizeof(Int128));
+        if (x > bound || x < -bound) return false;
+    }
+    return true;
+}
+
+void FixedFilm::AddFrame(std::string_view frame, uint64_t iterations) {
+    assert(frame.size() == frame_bytes());
+    for (size_t i = 0; i < sum_.size(); ++i) {
+        Int128 x;
+        std::memcpy(&x, frame.data() + i * sizeof(Int128), sizeof(Int128));
+        sum_[i] += x;
+    }
+    iterations_ += iterations;
 }
 
 void FixedFilm::Merge(const FixedFilm& other) {

@@ -15,6 +15,8 @@
 // A 1024x768 film is 37.7 MB; workers flush about once a second.
 #pragma once
 
+#include <tbb/task_arena.h>
+
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -48,6 +50,10 @@ public:
     // Adds one iteration rendered into `one` (a film holding that iteration only). Returns
     // the number of values clamped; throws std::invalid_argument on NaN or infinity.
     uint64_t AddIteration(const Film& one);
+    // AddIteration, and leaves `one` cleared for the next iteration (one pass, not two),
+    // run in parallel in `arena`. Throws like AddIteration, with `one` cleared and this film
+    // then unusable (its job fails).
+    uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena);
     // Adds another fixed film of the same size (its iteration count too).
     void Merge(const FixedFilm& other);
     void Clear();
@@ -61,6 +67,11 @@ public:
     // iterations can reach.
     static bool FromFrame(std::string_view frame, int width, int height, uint64_t iterations,
                           FixedFilm& out);
+    // The same checks without building a film: the frame is well formed for this film's size
+    // and `iterations` iterations.
+    bool ValidFrame(std::string_view frame, uint64_t iterations) const;
+    // Adds a frame that ValidFrame accepted, in place (no temporary film of its size).
+    void AddFrame(std::string_view frame, uint64_t iterations);
 
     // The sums as a double film (one rounding per value) with the iteration count.
     Film ToFilm() const;

@@ -158,14 +158,15 @@ private:
         const uint64_t gen = gen_;
         lock.unlock();
         const auto t0 = Clock::now();
-        scratch_.Clear();
+        // scratch_ is clear here: a new job's film starts so, and every iteration leaves it so.
         integrator_->RunIteration(i, scratch_, arena_);
         uint64_t clamped = 0;
         bool finite = true;
         try {
-            clamped = sum_.AddIteration(scratch_);
+            clamped = sum_.AddIterationAndClear(scratch_, arena_);
         } catch (const std::invalid_argument&) {
             finite = false;
+            scratch_.Clear();
         }
         const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
         lock.lock();

@@ -1,5 +1,6 @@
 // The protocol layer: every message survives a round trip, bad bytes are refused with a
 // reason, the pixel frame sums exactly in any grouping, and the content hash is FNV-1a 64.
+#include <random>
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -146,4 +147,29 @@ TEST_CASE("the content hash is FNV-1a 64 of the file's bytes", "[codec]") {
     CHECK(Fnv1a64("foobar") == 0x85944171f73967e8ull);
     CHECK(HashHex(0xaf63dc4c8601ec8cull) == "af63dc4c8601ec8c");
     CHECK_THROWS_WITH(HashFile("/nonexistent/x.json"), Catch::Contains("/nonexistent/x.json"));
+}
+
+TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magnitude",
+          "[codec]") {
+    // The fast conversion must equal the plain libm one: nearbyint(ldexp(x, 56)) as Int128.
+    std::mt19937_64 rng(56);
+    std::uniform_real_distribution<double> mant(-1, 1);
+    std::uniform_int_distribution<int> expo(-70, 31);
+    lumenfarm::Film one(64, 64);
+    std::vector<double> values;
+    for (size_t i = 0; i < one.sums().size(); ++i) {
+        double x = std::ldexp(mant(rng), expo(rng));
+        if (i % 97 == 0) x = std::ldexp(double(int64_t(rng() % 1000)) + 0.5, -56);  // exact ties
+        if (i % 101 == 0) x = std::ldexp(1.0, 31) * (i % 2 ? -1 : 1);              // huge
+        one.sums()[i] = x;
+        values.push_back(x);
+    }
+    lumenfarm::FixedFilm sum(64, 64);
+    sum.AddIteration(one);
+    for (size_t i = 0; i < values.size(); ++i) {
+        const lumenfarm::Int128 want =
+            lumenfarm::Int128(std::nearbyint(std::ldexp(values[i], lumenfarm::FixedFilm::kFractionBits)));
+        INFO("value " << values[i]);
+        CHECK((sum.sums()[i] == want));
+    }
 }
