@@ -101,6 +101,13 @@ struct Accel::Impl {
     RTCDevice device = nullptr;
     RTCScene scene = nullptr;
     std::vector<SphereData> spheres;  // stable storage for user geometry
+    // Per triangle of each mesh: its unit normal and its error bound (16 bytes), computed
+    // once rather than at every hit.
+    struct TriangleInfo {
+        Vec3 n;
+        float error;
+    };
+    std::vector<std::vector<TriangleInfo>> triangles;
 };
 
 Accel::Accel(const std::vector<Shape>& shapes) : impl_(std::make_unique<Impl>()), shapes_(shapes) {
@@ -110,12 +117,21 @@ Accel::Accel(const std::vector<Shape>& shapes) : impl_(std::make_unique<Impl>())
     rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
     rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
     impl_->spheres.reserve(shapes.size());
+    impl_->triangles.resize(shapes.size());
 
     for (size_t i = 0; i < shapes.size(); ++i) {
         const Shape& s = shapes[i];
         bounds_.Extend(s.bounds());
         RTCGeometry g;
         if (s.kind == Shape::Kind::kMesh) {
+            auto& info = impl_->triangles[i];
+            info.resize(s.mesh.triangle_count());
+            for (uint32_t t = 0; t < info.size(); ++t) {
+                Vec3 p0, p1, p2;
+                TriangleVertices(s, t, p0, p1, p2);
+                info[t].n = Normalize(Cross(p1 - p0, p2 - p0));
+                info[t].error = TriangleError(p0, p1, p2).x;
+            }
             g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
             // Shared buffers: Embree reads our arrays in place (it needs 16 bytes of slack
             // after the last vertex for SSE loads, which Vec3's vector padding cannot promise,
@@ -179,8 +195,9 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
         TriangleVertices(s, hit.prim, p0, p1, p2);
         const float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1 - b1 - b2;
         hit.p = p0 * b0 + p1 * b1 + p2 * b2;
-        hit.p_error = TriangleError(p0, p1, p2);
-        hit.ng = Normalize(Cross(p1 - p0, p2 - p0));
+        const Impl::TriangleInfo& info = impl_->triangles[size_t(hit.shape)][hit.prim];
+        hit.p_error = Vec3(info.error);
+        hit.ng = info.n;
     } else {
         // Reproject onto the sphere; the remaining error is a few ulps of |p|.
         const Vec3 n = Normalize(Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));

@@ -32,11 +32,13 @@ Camera::Camera(const CameraDesc& desc, int width, int height)
     }
     tan_x_ = float(tx);
     tan_y_ = float(ty);
+    raster_to_x_ = float(2 * tx / width);
+    raster_to_y_ = float(2 * ty / height);
 }
 
 Ray Camera::GenerateRay(float x, float y) const {
-    const float sx = (2 * x / float(width_) - 1) * tan_x_;
-    const float sy = (1 - 2 * y / float(height_)) * tan_y_;
+    const float sx = x * raster_to_x_ - tan_x_;
+    const float sy = tan_y_ - y * raster_to_y_;
     Ray ray;
     ray.o = eye_;
     ray.d = Normalize(dir_ + right_ * sx + up_ * sy);

@@ -55,6 +55,7 @@ public:
 private:
     Vec3 eye_, dir_, right_, up_;
     float tan_x_, tan_y_;
+    float raster_to_x_, raster_to_y_;  // image-plane units per pixel
     int width_, height_;
 };
 

@@ -33,27 +33,6 @@ size_t Distribution1D::Sample(float u, float& prob) const {
     return i;
 }
 
-namespace {
-// A point uniformly by area on primitive `prim` of a shape, its error bound and normal.
-void SamplePointOn(const Shape& s, uint32_t prim, float u1, float u2, Vec3& p, Vec3& p_error,
-                   Vec3& n) {
-    if (s.kind == Shape::Kind::kMesh) {
-        Vec3 p0, p1, p2;
-        TriangleVertices(s, prim, p0, p1, p2);
-        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1).
-        const float su = std::sqrt(u1);
-        const float b0 = 1 - su, b1 = u2 * su, b2 = 1 - b0 - b1;
-        p = p0 * b0 + p1 * b1 + p2 * b2;
-        p_error = TriangleError(p0, p1, p2);
-        n = Normalize(Cross(p1 - p0, p2 - p0));
-    } else {
-        const Vec3 d = SampleUniformSphere(u1, u2);
-        p = s.center + d * s.radius;
-        p_error = SphereError(s.center, s.radius);
-        n = s.flip_normals ? -d : d;
-    }
-}
-}  // namespace
 
 LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points,
                    const EnvMap* env, const Bounds3& scene_bounds)
@@ -72,18 +51,28 @@ LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLigh
         const double lum = std::max(1e-6, double(Luminance(s.radiance)));
         for (uint32_t p = 0; p < s.primitive_count(); ++p) {
             const float area = PrimitiveArea(s, p);
-            elements_.push_back({int(si), p, area});
+            Element el{int(si), p, area, {}, {}, {}, {}, {}};
+            if (s.kind == Shape::Kind::kMesh) {
+                Vec3 p0, p1, p2;
+                TriangleVertices(s, p, p0, p1, p2);
+                el.p0 = p0;
+                el.e1 = p1 - p0;
+                el.e2 = p2 - p0;
+                el.n = Normalize(Cross(el.e1, el.e2));
+                el.error = TriangleError(p0, p1, p2);
+            }
+            elements_.push_back(el);
             weights.push_back(double(area) * kPi * lum);
         }
     }
     for (size_t i = 0; i < points.size(); ++i) {
-        elements_.push_back({-1, uint32_t(i), 0});
+        elements_.push_back({-1, uint32_t(i), 0, {}, {}, {}, {}, {}});
         weights.push_back(4 * kPi * std::max(1e-6, double(Luminance(points[i].intensity))));
     }
     if (env_) {
         // Power through the scene's bounding disk: pi R^2 times the mean radiance times pi.
         env_element_ = elements_.size();
-        elements_.push_back({-2, 0, 0});
+        elements_.push_back({-2, 0, 0, {}, {}, {}, {}, {}});
         weights.push_back(std::max(1e-6, double(env_->Power()) / 4 * double(kPi) *
                                              double(scene_radius_) * scene_radius_));
     }
@@ -131,7 +120,7 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
         return ls;
     }
     const Shape& s = shapes_[size_t(e.shape)];
-    SamplePointOn(s, e.prim, u1, u2, ls.p, ls.p_error, ls.n);
+    SamplePoint(e, u1, u2, ls.p, ls.p_error, ls.n);
     const Vec3 d = ls.p - ref;
     const float d2 = LengthSquared(d);
     if (d2 == 0) return ls;
@@ -144,6 +133,25 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
     ls.emission_pdfW = prob / e.area * cos_l * kInvPi;
     ls.cos_light = cos_l;
     return ls;
+}
+
+// A point uniformly by area on a light element, its error bound and normal.
+void LightSet::SamplePoint(const Element& e, float u1, float u2, Vec3& p, Vec3& p_error,
+                           Vec3& n) const {
+    const Shape& s = shapes_[size_t(e.shape)];
+    if (s.kind == Shape::Kind::kMesh) {
+        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1), b2 = 1 - b0 - b1.
+        const float su = std::sqrt(u1);
+        const float b1 = u2 * su, b2 = su - b1;
+        p = e.p0 + e.e1 * b1 + e.e2 * b2;
+        p_error = e.error;
+        n = e.n;
+    } else {
+        const Vec3 d = SampleUniformSphere(u1, u2);
+        p = s.center + d * s.radius;
+        p_error = SphereError(s.center, s.radius);
+        n = s.flip_normals ? -d : d;
+    }
 }
 
 EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, float u4) const {
@@ -180,7 +188,7 @@ EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, floa
         return es;
     }
     const Shape& s = shapes_[size_t(e.shape)];
-    SamplePointOn(s, e.prim, u1, u2, es.p, es.p_error, es.n);
+    SamplePoint(e, u1, u2, es.p, es.p_error, es.n);
     const Vec3 local = SampleCosineHemisphere(u3, u4);
     if (local.z <= 0) return es;
     es.w = Frame(es.n).ToWorld(local);

@@ -104,10 +104,15 @@ private:
         int shape = -1;       // -1: point light `prim`; -2: the environment
         uint32_t prim = 0;
         float area = 0;
+        // Triangles: p0 and the edges to p1, p2, the unit normal and the error bound, kept
+        // so that sampling a point is a few multiply-adds.
+        Vec3 p0, e1, e2, n, error;
     };
     const std::vector<Shape>& shapes_;
     const std::vector<PointLight>& points_;
     std::vector<Element> elements_;
+    void SamplePoint(const Element& e, float u1, float u2, Vec3& p, Vec3& p_error,
+                     Vec3& n) const;
     std::vector<size_t> first_element_;  // per shape: index of its first element
     Distribution1D dist_;
     const EnvMap* env_ = nullptr;
