@@ -68,6 +68,7 @@ struct VertexBSDF {
     VertexBSDF(const Material& mat, const Vec3& ng, const Vec3& wo_world, TransportMode tm)
         : m(&mat), frame(ng), wo_local(frame.ToLocal(wo_world)),
           cont(ContinuationProbability(mat)), mode(tm) {
+        // (A black material, cont = 0, scatters nothing: every strategy at it is zero.)
         // A grazing or back-facing fixed direction on a one-sided surface scatters nothing.
         valid = std::fabs(wo_local.z) > 1e-7f &&
                 !(!mat.IsTransmissive() && !mat.twosided && wo_local.z < 0);
@@ -127,6 +128,8 @@ uint64_t AvailableMemoryBytes() {
 VertexCM::VertexCM(const RenderContext& ctx, Mode mode) : ctx_(ctx), mode_(mode) {
     use_vc_ = mode == Mode::kBPT || mode == Mode::kVCM;
     use_vm_ = mode == Mode::kBPM || mode == Mode::kVCM;
+    for (const Material& m : ctx.scene.materials)
+        cont_of_material_.push_back(ContinuationProbability(m));
     const Bounds3 b = ctx.accel.bounds();
     scene_radius_ = 0.5f * Length(b.Diagonal());
     // Pixels have area one on the plane at distance W / (2 tan_x) (square pixels).
@@ -399,10 +402,11 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                         L += ps.beta * c;
                 }
             }
-            if (use_vm_) {
+            if (use_vm_ && bsdf.cont > 0) {
                 // Merging with the light vertices within r [VCM (37)-(39)].
                 Color sum(0.0f);
                 uint64_t found = 0;
+                const float inv_cont = 1 / bsdf.cont;
                 grid_.Query(
                     hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
                     [&](uint32_t slot) {
@@ -415,8 +419,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                         if (IsBlack(f)) return;
                         // The reverse pdf belongs to the light vertex's survival
                         // probability: it would govern the light path's continuation.
-                        cam_rev = cam_rev / bsdf.cont *
-                                  ContinuationProbability(ctx_.scene.materials[v.material]);
+                        cam_rev = cam_rev * inv_cont * cont_of_material_[v.material];
                         const double mis =
                             mis::WeightMerge(LightState(v), ps.mis, cam_dir, cam_rev, k.mis);
                         sum += f * v.beta * float(mis);

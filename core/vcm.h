@@ -203,6 +203,7 @@ private:
     std::vector<uint32_t> path_ends_;  // end of each light path's vertices, in path order
     std::vector<uint32_t> slot_of_;    // merging: path-order vertex index -> slot
     std::vector<Vec3> positions_;      // merging: build scratch, path order
+    std::vector<float> cont_of_material_;  // survival probability per material
     HashGrid grid_;
 };
 
