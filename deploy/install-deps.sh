@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages lumenfarm builds and tests with (nothing else).
-# Skips apt entirely when everything is already there.
+# Skips apt entirely when everything is already there. With --missing it only prints the
+# packages that are not installed.
 set -euo pipefail
 PACKAGES=(
   cmake ninja-build g++ pkg-config git
@@ -13,6 +14,10 @@ missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+if [ "${1:-}" = "--missing" ]; then  # print what is missing, install nothing
+  echo "${missing[*]}"
+  exit 0
+fi
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
   exit 0
