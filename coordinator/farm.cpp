@@ -180,10 +180,11 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
                      outcome->film.iterations());
     nlohmann::json report = JobReport(*outcome);
     const std::string report_path = WriteJobOutputs(outcome->film, report, job.out, job.report);
-    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}, {}",
+    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}, {}, {}",
                  outcome->film.iterations(), outcome->seconds,
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
-                 outcome->workers.size(), job.out, report_path);
+                 outcome->workers.size(), job.out,
+                 std::filesystem::path(job.out).replace_extension(".png").string(), report_path);
     (void)stops_seen;
     return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
 }
@@ -312,7 +313,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         if (report.is_discarded()) report = nlohmann::json::object();
         report["scene"] = job.scene_path;
         const std::string path = WriteJobOutputs(film, report, job.out, job.report);
-        spdlog::info("job {}: {} iterations; wrote {}, {}", r->job_id, r->iterations, job.out,
+        spdlog::info("job {}: {} iterations; wrote {}, {}, {}", r->job_id, r->iterations,
+                     job.out, std::filesystem::path(job.out).replace_extension(".png").string(),
                      path);
         return r->interrupted ? 130 : 0;
     }
