@@ -12,6 +12,8 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "proto/zmq_parts.h"
+
 namespace lumenfarm {
 
 namespace {
@@ -148,19 +150,7 @@ std::optional<Packet> RouterTransport::Receive(double timeout_s) {
         throw;
     }
     if (!(item.revents & ZMQ_POLLIN)) return std::nullopt;
-    std::vector<zmq::message_t> parts;
-    while (true) {
-        zmq::message_t m;
-        try {
-            if (!impl_->sock.recv(m, zmq::recv_flags::dontwait)) break;
-        } catch (const zmq::error_t& e) {
-            if (e.num() != EINTR) throw;
-            continue;
-        }
-        const bool more = m.more();
-        if (parts.size() < 4) parts.push_back(std::move(m));
-        if (!more) break;
-    }
+    std::vector<zmq::message_t> parts = RecvParts(impl_->sock, 4);
     Packet p;
     if (parts.empty()) return std::nullopt;
     p.peer = parts[0].to_string();

@@ -13,13 +13,6 @@
 namespace lumenfarm {
 
 namespace {
-template <class... Fs>
-struct Overload : Fs... {
-    using Fs::operator()...;
-};
-template <class... Fs>
-Overload(Fs...) -> Overload<Fs...>;
-
 // A routing id for logs: printable as is, else in hex (ZeroMQ's generated ids are binary).
 std::string PeerName(const std::string& peer) {
     bool printable = !peer.empty() && peer.size() <= 64;
@@ -440,7 +433,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
     const uint64_t current_job = job_ ? job_->plan.job.job_id : 0;
 
     std::visit(
-        Overload{
+        msg::Overload{
             [&](const msg::Heartbeat&) {},
             [&](const msg::Bye&) { EndSession(s->id, "said Bye", false, now); },
             [&](const msg::JobReady& r) {

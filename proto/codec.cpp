@@ -12,13 +12,6 @@ namespace w = lumenfarm::wire;
 
 namespace {
 
-template <class... Fs>
-struct Overload : Fs... {
-    using Fs::operator()...;
-};
-template <class... Fs>
-Overload(Fs...) -> Overload<Fs...>;
-
 [[noreturn]] void Fail(const std::string& why) { throw ProtocolError(why); }
 
 void CheckString(const std::string& s, const char* field, size_t max = kMaxStringBytes) {
@@ -144,7 +137,7 @@ std::string Encode(const msg::Message& m) {
     e.set_protocol(msg::kProtocolVersion);
     e.set_session(m.session);
     std::visit(
-        Overload{
+        msg::Overload{
             [&](const msg::Hello& h) {
                 auto* o = e.mutable_hello();
                 o->set_worker_name(h.worker_name);

@@ -12,6 +12,14 @@
 
 namespace lumenfarm::msg {
 
+// Visits a message variant with one lambda per type: std::visit(Overload{...}, body).
+template <class... Fs>
+struct Overload : Fs... {
+    using Fs::operator()...;
+};
+template <class... Fs>
+Overload(Fs...) -> Overload<Fs...>;
+
 inline constexpr uint32_t kProtocolVersion = 1;
 
 struct Device {

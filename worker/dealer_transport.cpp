@@ -8,6 +8,8 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "proto/zmq_parts.h"
+
 namespace lumenfarm {
 
 struct DealerTransport::Impl {
@@ -83,19 +85,7 @@ std::optional<Packet> DealerTransport::Receive(double timeout_s) {
         if (read(impl_->wake_fd, &n, sizeof(n)) < 0) n = 0;
     }
     if (!(items[0].revents & ZMQ_POLLIN)) return std::nullopt;
-    std::vector<zmq::message_t> parts;
-    while (true) {
-        zmq::message_t m;
-        try {
-            if (!impl_->sock.recv(m, zmq::recv_flags::dontwait)) break;
-        } catch (const zmq::error_t& e) {
-            if (e.num() != EINTR) throw;
-            continue;
-        }
-        const bool more = m.more();
-        if (parts.size() < 3) parts.push_back(std::move(m));
-        if (!more) break;
-    }
+    std::vector<zmq::message_t> parts = RecvParts(impl_->sock, 3);
     if (parts.empty()) return std::nullopt;
     Packet p;
     if (parts.size() <= 2) p.header = parts[0].to_string();
