@@ -198,12 +198,25 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
         const Impl::TriangleInfo& info = impl_->triangles[size_t(hit.shape)][hit.prim];
         hit.p_error = Vec3(info.error);
         hit.ng = info.n;
+        const uint32_t* idx = &s.mesh.indices[3 * size_t(hit.prim)];
+        if (s.mesh.has_normals()) {
+            // Mitsuba 3 interpolates the vertex normals and normalises the result.
+            const Vec3 n = s.mesh.normals[idx[0]] * b0 + s.mesh.normals[idx[1]] * b1 +
+                           s.mesh.normals[idx[2]] * b2;
+            const float len = Length(n);
+            hit.ns = len > 0 ? n / len : info.n;
+        } else {
+            hit.ns = info.n;
+        }
+        if (s.mesh.has_uvs())
+            hit.uv = s.mesh.uvs[idx[0]] * b0 + s.mesh.uvs[idx[1]] * b1 + s.mesh.uvs[idx[2]] * b2;
     } else {
         // Reproject onto the sphere; the remaining error is a few ulps of |p|.
         const Vec3 n = Normalize(Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
         hit.p = s.center + n * s.radius;
         hit.p_error = SphereError(s.center, s.radius);
         hit.ng = s.flip_normals ? -n : n;
+        hit.ns = hit.ng;
     }
     return hit;
 }

@@ -27,6 +27,8 @@ struct SurfaceHit {
     Vec3 p;        // hit point
     Vec3 p_error;  // conservative bound on |p - exact| per axis
     Vec3 ng;       // unit geometric normal, pointing to the shape's front side
+    Vec3 ns;       // unit shading normal: interpolated vertex normals, else ng
+    Vec2 uv;       // texture coordinates (zero where the mesh has none)
     bool valid() const { return shape >= 0; }
 };
 

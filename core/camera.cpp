@@ -1,12 +1,14 @@
 #include "core/camera.h"
 
+#include <algorithm>
 #include <cassert>
+#include <cmath>
 #include <stdexcept>
 
 namespace lumenfarm {
 
 Camera::Camera(const CameraDesc& desc, int width, int height)
-    : eye_(desc.eye), width_(width), height_(height) {
+    : filter_(desc.filter), eye_(desc.eye), width_(width), height_(height) {
     assert(width > 0 && height > 0);
     dir_ = Normalize(desc.target - desc.eye);
     right_ = Normalize(Cross(dir_, desc.up));
@@ -55,6 +57,37 @@ std::optional<std::pair<float, float>> Camera::WorldToRaster(const Vec3& p) cons
     const float y = (1 - sy) * 0.5f * float(height_);
     if (!(x >= 0 && x < float(width_) && y >= 0 && y < float(height_))) return std::nullopt;
     return std::make_pair(x, y);
+}
+
+namespace {
+// The unit tent's distribution function over offsets d in [-1, 1], and its inverse.
+inline float TentCdf(float d) { return d <= 0 ? 0.5f * (1 + d) * (1 + d) : 1 - 0.5f * (1 - d) * (1 - d); }
+inline float TentInverseCdf(float u) {
+    return u < 0.5f ? std::sqrt(2 * u) - 1 : 1 - std::sqrt(2 * (1 - u));
+}
+}  // namespace
+
+float SampleFilter(PixelFilter f, int i, int n, float u, float& pdf) {
+    const float c = float(i) + 0.5f;
+    if (f == PixelFilter::kBox) {
+        pdf = 1;
+        return float(i) + u;
+    }
+    // The tent restricted to [0, n]: invert its CDF over the allowed offsets only.
+    const float lo = std::max(-1.0f, -c), hi = std::min(1.0f, float(n) - c);
+    const float f_lo = TentCdf(lo), f_hi = TentCdf(hi);
+    const float d = std::clamp(TentInverseCdf(f_lo + u * (f_hi - f_lo)), lo, hi);
+    pdf = (1 - std::fabs(d)) / (f_hi - f_lo);
+    return std::clamp(c + d, 0.0f, float(n));
+}
+
+float FilterPdf(PixelFilter f, int i, int n, float x) {
+    const float c = float(i) + 0.5f;
+    const float d = x - c;
+    if (f == PixelFilter::kBox) return d >= -0.5f && d < 0.5f ? 1.0f : 0.0f;
+    if (!(std::fabs(d) < 1) || x < 0 || x > float(n)) return 0;
+    const float lo = std::max(-1.0f, -c), hi = std::min(1.0f, float(n) - c);
+    return (1 - std::fabs(d)) / (TentCdf(hi) - TentCdf(lo));
 }
 
 FovAxis ParseFovAxis(const std::string& name) {

@@ -18,11 +18,26 @@ namespace lumenfarm {
 
 enum class FovAxis { kX, kY, kDiagonal, kSmaller, kLarger };
 
+// The pixel reconstruction filter, applied by filter importance sampling: a pixel's camera
+// ray goes through a raster position drawn from the filter centred on the pixel, separably in
+// x and y, so the pixel's estimate is the filter-weighted mean of the image. Box: radius 1/2
+// (the pixel itself). Tent: radius 1, Mitsuba's default `tent`. At the image's edge the
+// filter is restricted to the image and renormalised, which is what Mitsuba's weighted
+// splatting converges to there (it has no samples outside the image). Light tracing splats a
+// point at raster x into every pixel i with FilterPdf(i, x) > 0, weighted by it.
+enum class PixelFilter { kBox, kTent };
+inline float FilterRadius(PixelFilter f) { return f == PixelFilter::kBox ? 0.5f : 1.0f; }
+// One axis: pixel i of n. Returns the raster coordinate (in [0, n]) and sets its density.
+float SampleFilter(PixelFilter f, int i, int n, float u, float& pdf);
+// The density of raster coordinate x in pixel i's restricted, normalised filter.
+float FilterPdf(PixelFilter f, int i, int n, float x);
+
 struct CameraDesc {
     Vec3 eye{0, 0, 0}, target{0, 0, -1}, up{0, 1, 0};
     float fov_degrees = 45;
     FovAxis fov_axis = FovAxis::kX;
     int width = 640, height = 480;
+    PixelFilter filter = PixelFilter::kBox;
 };
 
 struct Ray {
@@ -51,8 +66,10 @@ public:
     float image_plane_area() const { return 4 * tan_x_ * tan_y_; }
     float tan_x() const { return tan_x_; }
     float tan_y() const { return tan_y_; }
+    PixelFilter filter() const { return filter_; }
 
 private:
+    PixelFilter filter_;
     Vec3 eye_, dir_, right_, up_;
     float tan_x_, tan_y_;
     float raster_to_x_, raster_to_y_;  // image-plane units per pixel

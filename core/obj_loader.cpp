@@ -1,13 +1,28 @@
-// Wavefront OBJ reader: the subset the scenes use. Vertices `v`, faces `f` (any of the v,
-// v/vt, v//vn, v/vt/vn forms; negative indices count from the end; polygons are
-// fan-triangulated), with `vt`, `vn`, `o`, `g`, `s`, `mtllib` and `usemtl` accepted and not
-// used (flat shading; the scene file assigns the material). Anything else is an error naming
-// the line.
+// Wavefront OBJ reader: the subset the scenes use, read as Mitsuba 3's OBJ loader reads it.
+//   v x y z            positions
+//   vt u v [w]         texture coordinates; stored as (u, 1 - v), Mitsuba's convention (its
+//                      bitmap lookup puts v = 0 on the image's top row)
+//   vn x y z           normals, normalised at load
+//   f a b c ...        faces in any of the v, v/vt, v//vn, v/vt/vn forms; negative indices
+//                      count from the end; polygons are fan-triangulated
+//   usemtl name        starts a material group (the scene file maps groups to materials)
+//   o, g, s, mtllib    accepted and not used
+// Anything else is an error naming the line. Each distinct (v, vt, vn) triple becomes one
+// vertex, as in Mitsuba. Shading normals: the file's `vn` when every face gives them (unless
+// the scene asks for face normals); when none does, angle-weighted vertex normals
+// (Thürmer and Wüthrich 1998) computed over those vertices, which is what Mitsuba 3 does
+// (checked against mitsuba 3.9.1's vertex_normals_buffer() to 6e-8). Texture coordinates
+// likewise need every face or none.
+//
+// The file is read whole and parsed with std::from_chars: the 415k-triangle living room
+// loads in well under a second.
+#include <charconv>
 #include <cmath>
-#include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <unordered_map>
 
 #include "core/scene.h"
 
@@ -19,66 +34,234 @@ namespace {
     throw SceneError(path + ":" + std::to_string(line) + ": " + what);
 }
 
-float ParseFloat(const std::string& tok, const std::string& path, size_t line) {
-    char* end = nullptr;
-    const float v = std::strtof(tok.c_str(), &end);
-    if (end == tok.c_str() || *end != '\0') Fail(path, line, "not a number: '" + tok + "'");
-    if (!std::isfinite(v)) Fail(path, line, "non-finite coordinate: '" + tok + "'");
+struct LineCursor {
+    const char* p;
+    const char* end;
+    void SkipSpace() {
+        while (p < end && (*p == ' ' || *p == '\t')) ++p;
+    }
+    bool AtEnd() {
+        SkipSpace();
+        return p >= end;
+    }
+    std::string_view Token() {
+        SkipSpace();
+        const char* b = p;
+        while (p < end && *p != ' ' && *p != '\t') ++p;
+        return {b, size_t(p - b)};
+    }
+};
+
+float ParseFloat(std::string_view tok, const std::string& path, size_t line) {
+    float v = 0;
+    const char* b = tok.data();
+    if (!tok.empty() && *b == '+') ++b;  // from_chars does not take a leading '+'
+    const auto [ptr, ec] = std::from_chars(b, tok.data() + tok.size(), v);
+    if (ec != std::errc() || ptr != tok.data() + tok.size())
+        Fail(path, line, "not a number: '" + std::string(tok) + "'");
+    if (!std::isfinite(v)) Fail(path, line, "non-finite coordinate: '" + std::string(tok) + "'");
     return v;
 }
 
+// One index of a face corner ("" means absent); resolves negative indices against n.
+long ResolveIndex(std::string_view s, long n, const char* what, std::string_view corner,
+                  const std::string& path, size_t line) {
+    long idx = 0;
+    const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), idx);
+    if (ec != std::errc() || ptr != s.data() + s.size() || idx == 0)
+        Fail(path, line, "bad face index '" + std::string(corner) + "'");
+    const long resolved = idx > 0 ? idx - 1 : n + idx;
+    if (resolved < 0 || resolved >= n)
+        Fail(path, line, std::string(what) + " index " + std::to_string(idx) +
+                             " out of range (" + std::to_string(n) + " so far)");
+    return resolved;
+}
+
+struct CornerKey {
+    uint32_t v, vt, vn;
+    bool operator==(const CornerKey& o) const { return v == o.v && vt == o.vt && vn == o.vn; }
+};
+struct CornerHash {
+    size_t operator()(const CornerKey& k) const {
+        uint64_t h = k.v * 0x9E3779B97F4A7C15ull;
+        h ^= (uint64_t(k.vt) + 0x632BE59BD9B4E019ull) * 0xC2B2AE3D27D4EB4Full;
+        h ^= (uint64_t(k.vn) + 0x165667B19E3779F9ull) * 0x27D4EB2F165667C5ull;
+        return size_t(h ^ (h >> 29));
+    }
+};
+
+constexpr uint32_t kNone = 0xffffffffu;
+
 }  // namespace
 
-TriangleMesh LoadOBJ(const std::string& path) {
-    std::ifstream in(path);
+void ComputeVertexNormals(TriangleMesh& mesh) {
+    mesh.normals.assign(mesh.positions.size(), Vec3(0.0f));
+    for (size_t t = 0; t < mesh.triangle_count(); ++t) {
+        const uint32_t* i = &mesh.indices[3 * t];
+        const Vec3 p[3] = {mesh.positions[i[0]], mesh.positions[i[1]], mesh.positions[i[2]]};
+        const Vec3 c = Cross(p[1] - p[0], p[2] - p[0]);
+        const float len = Length(c);
+        if (!(len > 0)) continue;
+        const Vec3 n = c / len;
+        for (int k = 0; k < 3; ++k) {
+            const Vec3 d0 = p[(k + 1) % 3] - p[k], d1 = p[(k + 2) % 3] - p[k];
+            const float l0 = Length(d0), l1 = Length(d1);
+            if (!(l0 > 0 && l1 > 0)) continue;
+            // The corner's angle, computed stably (2 atan2 of the half-difference).
+            const Vec3 u0 = d0 / l0, u1 = d1 / l1;
+            const float angle = Dot(u0, u1) < 0 ? kPi - 2 * std::asin(0.5f * Length(u0 + u1))
+                                                : 2 * std::asin(0.5f * Length(u1 - u0));
+            mesh.normals[i[k]] += n * angle;
+        }
+    }
+    for (Vec3& n : mesh.normals) {
+        const float len = Length(n);
+        n = len > 0 ? n / len : Vec3(1, 0, 0);  // an unused vertex keeps any unit vector
+    }
+}
+
+OBJMesh LoadOBJ(const std::string& path, bool face_normals) {
+    std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open OBJ file");
-    TriangleMesh mesh;
-    std::string text, keyword, tok;
-    size_t line_no = 0;
+    std::string text;
+    {
+        std::stringstream ss;
+        ss << in.rdbuf();
+        text = ss.str();
+    }
+    std::vector<Vec3> v, vn;
+    std::vector<Vec2> vt;
+    OBJMesh out;
+    TriangleMesh& mesh = out.mesh;
+    std::unordered_map<CornerKey, uint32_t, CornerHash> corners;
+    std::unordered_map<std::string, uint16_t> group_index;
+    int current_group = -1;
+    bool faces_with_vt = false, faces_without_vt = false;
+    bool faces_with_vn = false, faces_without_vn = false;
     std::vector<uint32_t> face;
-    while (std::getline(in, text)) {
+
+    const char* p = text.data();
+    const char* const end = p + text.size();
+    size_t line_no = 0;
+    while (p < end) {
+        const char* eol = static_cast<const char*>(std::memchr(p, '\n', size_t(end - p)));
+        if (!eol) eol = end;
+        const char* line_end = eol;
+        if (line_end > p && line_end[-1] == '\r') --line_end;
         ++line_no;
-        if (!text.empty() && text.back() == '\r') text.pop_back();
-        std::istringstream ls(text);
-        if (!(ls >> keyword) || keyword[0] == '#') continue;
-        if (keyword == "v") {
-            Vec3 p;
+        LineCursor c{p, line_end};
+        p = eol + 1;
+        if (c.AtEnd()) continue;
+        const std::string_view keyword = c.Token();
+        if (keyword[0] == '#') continue;
+        if (keyword == "v" || keyword == "vn") {
+            Vec3 q;
             for (int i = 0; i < 3; ++i) {
-                if (!(ls >> tok)) Fail(path, line_no, "vertex needs 3 coordinates");
-                p[i] = ParseFloat(tok, path, line_no);
+                if (c.AtEnd())
+                    Fail(path, line_no, std::string(keyword) + " needs 3 coordinates");
+                q[i] = ParseFloat(c.Token(), path, line_no);
             }
-            mesh.positions.push_back(p);
+            if (keyword == "v") {
+                v.push_back(q);
+            } else {
+                const float len = Length(q);
+                if (!(len > 0)) Fail(path, line_no, "zero-length normal");
+                vn.push_back(q / len);
+            }
+        } else if (keyword == "vt") {
+            Vec2 q;
+            if (c.AtEnd()) Fail(path, line_no, "vt needs 2 coordinates");
+            q.x = ParseFloat(c.Token(), path, line_no);
+            if (c.AtEnd()) Fail(path, line_no, "vt needs 2 coordinates");
+            q.y = 1 - ParseFloat(c.Token(), path, line_no);
+            vt.push_back(q);
         } else if (keyword == "f") {
             face.clear();
-            while (ls >> tok) {
-                const std::string first = tok.substr(0, tok.find('/'));
-                char* end = nullptr;
-                const long idx = std::strtol(first.c_str(), &end, 10);
-                if (end == first.c_str() || *end != '\0' || idx == 0)
-                    Fail(path, line_no, "bad face index '" + tok + "'");
-                const long n = long(mesh.positions.size());
-                const long resolved = idx > 0 ? idx - 1 : n + idx;
-                if (resolved < 0 || resolved >= n)
-                    Fail(path, line_no, "face index " + std::to_string(idx) +
-                                            " out of range (" + std::to_string(n) +
-                                            " vertices so far)");
-                face.push_back(uint32_t(resolved));
+            bool has_vt = false, has_vn = false;
+            while (!c.AtEnd()) {
+                const std::string_view corner = c.Token();
+                // Split "v/vt/vn" into its (possibly empty) fields.
+                std::string_view field[3];
+                int nf = 0;
+                size_t start = 0;
+                for (size_t i = 0; i <= corner.size() && nf < 3; ++i)
+                    if (i == corner.size() || corner[i] == '/') {
+                        field[nf++] = corner.substr(start, i - start);
+                        start = i + 1;
+                    }
+                if (field[0].empty()) Fail(path, line_no, "bad face index '" + std::string(corner) + "'");
+                CornerKey key{uint32_t(ResolveIndex(field[0], long(v.size()), "vertex", corner,
+                                                    path, line_no)),
+                              kNone, kNone};
+                if (nf > 1 && !field[1].empty())
+                    key.vt = uint32_t(ResolveIndex(field[1], long(vt.size()),
+                                                   "texture coordinate", corner, path, line_no));
+                if (nf > 2 && !field[2].empty())
+                    key.vn = uint32_t(
+                        ResolveIndex(field[2], long(vn.size()), "normal", corner, path, line_no));
+                has_vt |= key.vt != kNone;
+                has_vn |= key.vn != kNone;
+                auto [it, inserted] = corners.try_emplace(key, uint32_t(mesh.positions.size()));
+                if (inserted) {
+                    mesh.positions.push_back(v[key.v]);
+                    out.corner_vt.push_back(key.vt);
+                    out.corner_vn.push_back(key.vn);
+                }
+                face.push_back(it->second);
             }
             if (face.size() < 3) Fail(path, line_no, "face needs at least 3 vertices");
+            if (current_group < 0) {  // faces before any usemtl: the unnamed group ""
+                auto [it, inserted] = group_index.try_emplace("", uint16_t(out.groups.size()));
+                if (inserted) out.groups.emplace_back("");
+                current_group = it->second;
+            }
+            (has_vt ? faces_with_vt : faces_without_vt) = true;
+            (has_vn ? faces_with_vn : faces_without_vn) = true;
             for (size_t i = 1; i + 1 < face.size(); ++i) {
                 mesh.indices.push_back(face[0]);
                 mesh.indices.push_back(face[i]);
                 mesh.indices.push_back(face[i + 1]);
+                out.face_group.push_back(uint16_t(current_group));
             }
-        } else if (keyword == "vt" || keyword == "vn" || keyword == "o" || keyword == "g" ||
-                   keyword == "s" || keyword == "mtllib" || keyword == "usemtl") {
+        } else if (keyword == "usemtl") {
+            const std::string_view name = c.Token();
+            if (name.empty()) Fail(path, line_no, "usemtl needs a name");
+            auto [it, inserted] =
+                group_index.try_emplace(std::string(name), uint16_t(out.groups.size()));
+            if (inserted) {
+                if (out.groups.size() >= 0xffff) Fail(path, line_no, "too many usemtl groups");
+                out.groups.emplace_back(name);
+            }
+            current_group = it->second;
+        } else if (keyword == "o" || keyword == "g" || keyword == "s" || keyword == "mtllib") {
             continue;
         } else {
-            Fail(path, line_no, "unsupported OBJ statement '" + keyword + "'");
+            Fail(path, line_no, "unsupported OBJ statement '" + std::string(keyword) + "'");
         }
     }
     if (mesh.indices.empty()) throw SceneError(path + ": OBJ file has no faces");
-    return mesh;
+    if (faces_with_vt && faces_without_vt)
+        throw SceneError(path + ": some faces have texture coordinates and some do not");
+    if (faces_with_vn && faces_without_vn && !face_normals)
+        throw SceneError(path + ": some faces have normals and some do not");
+    if (faces_with_vt) {
+        mesh.uvs.resize(mesh.positions.size());
+        for (size_t i = 0; i < mesh.positions.size(); ++i) mesh.uvs[i] = vt[out.corner_vt[i]];
+    }
+    if (!face_normals) {
+        if (faces_with_vn) {
+            mesh.normals.resize(mesh.positions.size());
+            for (size_t i = 0; i < mesh.positions.size(); ++i)
+                mesh.normals[i] = vn[out.corner_vn[i]];
+        } else {
+            ComputeVertexNormals(mesh);
+        }
+    }
+    out.corner_vt.clear();
+    out.corner_vt.shrink_to_fit();
+    out.corner_vn.clear();
+    out.corner_vn.shrink_to_fit();
+    return out;
 }
 
 }  // namespace lumenfarm

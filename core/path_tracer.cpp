@@ -19,9 +19,12 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
     const uint64_t pixel = uint64_t(y) * uint64_t(st.width) + uint64_t(x);
     Sampler sampler(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
 
-    // Box filter: one uniformly jittered position in the pixel.
+    // One position drawn from the pixel filter (camera.h): its weight is one.
+    const Camera& cam = ctx_.camera;
     const float jx = sampler.Get1D(), jy = sampler.Get1D();
-    Ray ray = ctx_.camera.GenerateRay(float(x) + jx, float(y) + jy);
+    float pdf_x, pdf_y;
+    Ray ray = cam.GenerateRay(SampleFilter(cam.filter(), x, cam.width(), jx, pdf_x),
+                              SampleFilter(cam.filter(), y, cam.height(), jy, pdf_y));
 
     Color L(0.0f), beta(1.0f);
     bool specular = true;  // the camera "vertex" counts as delta: no MIS for seen emitters
@@ -62,7 +65,9 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         if (depth >= st.max_depth) break;
 
         const Material& m = ctx_.scene.materials[size_t(shape.material)];
-        const Frame frame(hit.ng);
+        // The BSDF works in the shading frame (Mitsuba's sh_frame); radiance needs no
+        // shading-normal correction (Veach 5.3), only importance does (core/vcm.cpp).
+        const Frame frame(hit.ns);
         const Vec3 wo_local = frame.ToLocal(wo);
         // A fixed number of dimensions per vertex keeps streams aligned across paths.
         const float u_light = sampler.Get1D(), u_l1 = sampler.Get1D(), u_l2 = sampler.Get1D();

@@ -43,7 +43,19 @@ Scene LoadScene(const std::string& path, const std::string& assets_path = "");
 Scene ParseScene(const std::string& text, const std::string& origin,
                  const std::string& assets_path = "");
 
-// Reads a Wavefront OBJ file into a triangle mesh (positions and faces).
-TriangleMesh LoadOBJ(const std::string& path);
+// A Wavefront OBJ file as a triangle mesh with its usemtl groups: `groups` names them in
+// order of first use ("" for faces before any usemtl) and `face_group` gives each triangle's.
+struct OBJMesh {
+    TriangleMesh mesh;
+    std::vector<std::string> groups;
+    std::vector<uint16_t> face_group;
+    std::vector<uint32_t> corner_vt, corner_vn;  // load scratch (emptied)
+};
+// Reads an OBJ file (core/obj_loader.cpp says which statements, and how normals and texture
+// coordinates follow Mitsuba 3). `face_normals` drops shading normals (flat shading).
+OBJMesh LoadOBJ(const std::string& path, bool face_normals = false);
+// Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for a
+// mesh without normals.
+void ComputeVertexNormals(TriangleMesh& mesh);
 
 }  // namespace lumenfarm

@@ -4,6 +4,7 @@
 // the file and the field.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -33,6 +34,12 @@ public:
         std::set<std::string> ok(allowed.begin(), allowed.end());
         for (auto it = j_.begin(); it != j_.end(); ++it)
             if (!ok.count(it.key())) Fail(it.key(), "unknown key");
+    }
+    // An object whose keys are names (a map), not a fixed vocabulary.
+    struct AnyKeys {};
+    Reader(const json& j, std::string origin, std::string where, AnyKeys)
+        : j_(j), origin_(std::move(origin)), where_(std::move(where)) {
+        if (!j_.is_object()) Fail("expected an object");
     }
 
     [[noreturn]] void Fail(const std::string& what) const {
@@ -322,6 +329,37 @@ void CleanMesh(TriangleMesh& mesh, const Reader& r) {
     mesh.indices.swap(kept);
 }
 
+// The triangles of each usemtl group as a mesh of their own (vertices compacted), for an
+// obj shape with a material_map. Every group with faces must be in the map.
+std::vector<std::pair<TriangleMesh, std::string>> SplitByGroup(
+    const TriangleMesh& mesh, const std::vector<std::string>& groups,
+    const std::vector<uint16_t>& face_group, const json& map, const Reader& r) {
+    std::vector<std::pair<TriangleMesh, std::string>> parts;
+    std::vector<uint32_t> remap(mesh.positions.size());
+    for (size_t g = 0; g < groups.size(); ++g) {
+        TriangleMesh part;
+        std::fill(remap.begin(), remap.end(), 0xffffffffu);
+        for (size_t t = 0; t < mesh.triangle_count(); ++t) {
+            if (face_group[t] != g) continue;
+            for (int k = 0; k < 3; ++k) {
+                const uint32_t v = mesh.indices[3 * t + size_t(k)];
+                if (remap[v] == 0xffffffffu) {
+                    remap[v] = uint32_t(part.positions.size());
+                    part.positions.push_back(mesh.positions[v]);
+                    if (mesh.has_normals()) part.normals.push_back(mesh.normals[v]);
+                    if (mesh.has_uvs()) part.uvs.push_back(mesh.uvs[v]);
+                }
+                part.indices.push_back(remap[v]);
+            }
+        }
+        if (part.indices.empty()) continue;
+        if (!map.contains(groups[g]))
+            r.Fail("usemtl group '" + groups[g] + "' of the OBJ file has no entry");
+        parts.emplace_back(std::move(part), groups[g]);
+    }
+    return parts;
+}
+
 }  // namespace
 
 Bounds3 Scene::bounds() const {
@@ -362,7 +400,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
     // Camera.
     {
         const Reader c(top.Raw("camera"), origin, "camera",
-                       {"type", "eye", "target", "up", "fov", "fov_axis", "width", "height"});
+                       {"type", "eye", "target", "up", "fov", "fov_axis", "width", "height",
+                        "filter"});
         if (c.String("type") != "perspective")
             c.Fail("type", "unknown camera type '" + c.String("type") + "' (expected perspective)");
         CameraDesc& cam = scene.camera;
@@ -376,6 +415,12 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             } catch (const std::invalid_argument& e) {
                 c.Fail("fov_axis", e.what());
             }
+        }
+        if (c.Has("filter")) {
+            const std::string f = c.String("filter");
+            if (f == "box") cam.filter = PixelFilter::kBox;
+            else if (f == "tent") cam.filter = PixelFilter::kTent;
+            else c.Fail("filter", "unknown pixel filter '" + f + "' (expected box or tent)");
         }
         cam.width = c.Integer("width", 1, 1 << 15);
         cam.height = c.Integer("height", 1, 1 << 15);
@@ -405,15 +450,17 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         const std::string where = "shapes[" + std::to_string(i) + "]";
         const Reader r(shapes[i], origin, where,
                        {"type", "transform", "material", "emitter", "file", "center", "radius",
-                        "flip_normals"});
+                        "flip_normals", "face_normals", "material_map"});
         Shape s;
         s.name = where;
+        // An obj shape with a material_map becomes one shape per usemtl group.
+        std::vector<std::pair<TriangleMesh, std::string>> parts;
         const std::string type = r.String("type");
+        const std::initializer_list<const char*> obj_keys = {
+            "type", "transform", "material", "emitter", "file", "face_normals", "material_map"};
         if (type == "rectangle" || type == "cube" || type == "obj") {
             const Reader k(shapes[i], origin, where,
-                           type == "obj" ? std::initializer_list<const char*>{"type", "transform",
-                                                                              "material",
-                                                                              "emitter", "file"}
+                           type == "obj" ? obj_keys
                                          : std::initializer_list<const char*>{
                                                "type", "transform", "material", "emitter"});
             const Transform t = k.Matrix("transform");
@@ -422,18 +469,45 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             else {
                 const std::string file = ResolveAsset(k.String("file"), scene_dir, assets_path, k);
                 s.name += " (" + k.String("file") + ")";
+                OBJMesh obj;
                 try {
-                    s.mesh = LoadOBJ(file);
+                    obj = LoadOBJ(file, k.Bool("face_normals", false));
                 } catch (const SceneError& e) {
                     k.Fail("file", e.what());  // names the scene, the shape and the OBJ line
                 }
+                s.mesh = std::move(obj.mesh);
                 for (Vec3& p : s.mesh.positions) p = t.Point(p);
+                for (Vec3& n : s.mesh.normals) {
+                    const Vec3 tn = t.Normal(n);
+                    const float len = Length(tn);
+                    if (!(len > 0) || !std::isfinite(len))
+                        k.Fail("transform", "maps a vertex normal to zero or infinity");
+                    n = tn / len;
+                }
                 if (t.Determinant3() < 0)  // keep front faces front under a reflection
                     for (size_t f = 0; f < s.mesh.indices.size(); f += 3)
                         std::swap(s.mesh.indices[f + 1], s.mesh.indices[f + 2]);
+                if (k.Has("material_map")) {
+                    if (k.Has("material"))
+                        k.Fail("material_map", "give either material or material_map, not both");
+                    const Reader mm(k.Raw("material_map"), origin, where + ".material_map",
+                                   Reader::AnyKeys{});
+                    const json& map = k.Raw("material_map");
+                    if (!map.is_object() || map.empty())
+                        k.Fail("material_map", "expected an object from usemtl names to materials");
+                    for (auto it = map.begin(); it != map.end(); ++it)
+                        if (std::find(obj.groups.begin(), obj.groups.end(), it.key()) ==
+                            obj.groups.end())
+                            mm.Fail(it.key(), "the OBJ file has no usemtl group '" + it.key() + "'");
+                    parts = SplitByGroup(s.mesh, obj.groups, obj.face_group, map, mm);
+                }
             }
-            CleanMesh(s.mesh, Reader(shapes[i], origin, where,
-                                     {"type", "transform", "material", "emitter", "file"}));
+            if (parts.empty()) {
+                CleanMesh(s.mesh, Reader(shapes[i], origin, where, obj_keys));
+            } else {
+                for (auto& part : parts)
+                    CleanMesh(part.first, Reader(shapes[i], origin, where, obj_keys));
+            }
         } else if (type == "sphere") {
             const Reader k(shapes[i], origin, where,
                            {"type", "center", "radius", "flip_normals", "material", "emitter"});
@@ -446,17 +520,33 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             r.Fail("type", "unknown shape type '" + type +
                                "' (expected rectangle, cube, sphere or obj)");
         }
-        const std::string mat = r.String("material");
-        auto mi = material_index.find(mat);
-        if (mi == material_index.end()) r.Fail("material", "no material named '" + mat + "'");
-        s.material = mi->second;
+        auto find_material = [&](const std::string& mat, const Reader& at, const std::string& key) {
+            auto mi = material_index.find(mat);
+            if (mi == material_index.end()) at.Fail(key, "no material named '" + mat + "'");
+            return mi->second;
+        };
+        if (parts.empty()) s.material = find_material(r.String("material"), r, "material");
         if (r.Has("emitter")) {
             const Reader e(r.Raw("emitter"), origin, where + ".emitter", {"type", "radiance"});
             if (e.String("type") != "area")
                 e.Fail("type", "unknown emitter type '" + e.String("type") + "' (expected area)");
             s.radiance = e.RGB("radiance", 0, kBig);
         }
-        scene.shapes.push_back(std::move(s));
+        if (parts.empty()) {
+            scene.shapes.push_back(std::move(s));
+        } else {
+            const Reader mm(r.Raw("material_map"), origin, where + ".material_map",
+                            Reader::AnyKeys{});
+            for (auto& part : parts) {
+                Shape piece;
+                piece.name = s.name + " [usemtl " + part.second + "]";
+                piece.mesh = std::move(part.first);
+                piece.radiance = s.radiance;
+                piece.material =
+                    find_material(mm.String(part.second.c_str()), mm, part.second);
+                scene.shapes.push_back(std::move(piece));
+            }
+        }
     }
 
     // Lights.

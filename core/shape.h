@@ -19,10 +19,17 @@ struct Bounds3 {
     Vec3 Diagonal() const { return hi - lo; }
 };
 
+// Per-vertex attributes are optional: `normals` (unit shading normals, interpolated across a
+// triangle as Mitsuba 3 does) and `uvs` (texture coordinates in Mitsuba's convention) are
+// either empty or as long as `positions`.
 struct TriangleMesh {
     std::vector<Vec3> positions;
+    std::vector<Vec3> normals;
+    std::vector<Vec2> uvs;
     std::vector<uint32_t> indices;  // three per triangle
     size_t triangle_count() const { return indices.size() / 3; }
+    bool has_normals() const { return !normals.empty(); }
+    bool has_uvs() const { return !uvs.empty(); }
 };
 
 struct Shape {

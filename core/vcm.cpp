@@ -54,31 +54,56 @@ Vec3 DecodeOct(uint32_t code) {
 // Per-vertex state
 // ---------------------------------------------------------------------------------------
 
-// The BSDF at a path vertex, in the frame of the geometric normal, with its fixed direction
-// (towards the previous vertex) and its Russian roulette survival probability.
+// The BSDF at a path vertex, in the shading frame (Mitsuba's sh_frame: the interpolated
+// normal), with its fixed direction (towards the previous vertex) and its Russian roulette
+// survival probability.
+//
+// Shading normals (Veach's thesis, section 5.3). Throughputs use shading cosines on camera
+// sub-paths; on light sub-paths the adjoint BSDF needs the correction
+// |wo.ns| |wi.ng| / (|wo.ng| |wi.ns|), so a light vertex's factor for an outgoing direction w
+// is f |w.ng| |wo.ns| / |wo.ng| (ThroughputCos). The MIS pdfs convert between solid angle
+// and area with GEOMETRIC cosines (the true densities, as pbrt's ConvertDensity), the same
+// on both sub-paths, so the weights still sum to one. Merging estimates the irradiance on the
+// geometric surface, so the merged estimate is scaled by |wl.ns| / |wl.ng| at the camera
+// vertex. Without shading normals (ns = ng) all of this reduces to the usual formulas.
 struct VertexBSDF {
     const Material* m = nullptr;
     Frame frame;
+    Vec3 ng;               // geometric normal (world)
     Vec3 wo_local;
+    float cos_wo_geo = 0;  // |wo . ng|
+    float wo_ratio = 1;    // |wo . ns| / |wo . ng| (importance only; 1 for radiance)
     float cont = 1;
     bool valid = false;
 
     TransportMode mode;  // importance on light sub-paths, radiance on camera sub-paths
 
-    VertexBSDF(const Material& mat, const Vec3& ng, const Vec3& wo_world, TransportMode tm)
-        : m(&mat), frame(ng), wo_local(frame.ToLocal(wo_world)),
-          cont(ContinuationProbability(mat)), mode(tm) {
+    VertexBSDF(const Material& mat, const Vec3& ng_world, const Vec3& ns_world,
+               const Vec3& wo_world, TransportMode tm)
+        : m(&mat), frame(ns_world), ng(ng_world), wo_local(frame.ToLocal(wo_world)),
+          cos_wo_geo(std::fabs(Dot(ng_world, wo_world))), cont(ContinuationProbability(mat)),
+          mode(tm) {
         // (A black material, cont = 0, scatters nothing: every strategy at it is zero.)
         // A grazing or back-facing fixed direction on a one-sided surface scatters nothing.
-        valid = std::fabs(wo_local.z) > 1e-7f &&
+        valid = std::fabs(wo_local.z) > 1e-7f && cos_wo_geo > 1e-7f &&
                 !(!mat.IsTransmissive() && !mat.twosided && wo_local.z < 0);
+        if (tm == TransportMode::kImportance && valid)
+            wo_ratio = std::fabs(wo_local.z) / cos_wo_geo;
     }
     bool delta() const { return m->IsDelta(); }
-    // f(wo, w) without the cosine; cos_gen = |cos w|; the pdfs of generating w from wo and
-    // wo from w, both times the survival probability.
-    Color Evaluate(const Vec3& w, float& cos_gen, float& pdf_dir, float& pdf_rev) const {
+    // The cosine factor of the throughput for an outgoing world direction w whose shading
+    // cosine is cos_shading (see above).
+    float ThroughputCos(const Vec3& w, float cos_shading) const {
+        return mode == TransportMode::kRadiance ? cos_shading : std::fabs(Dot(ng, w)) * wo_ratio;
+    }
+    // f(wo, w) without the cosine; cos_shading = |cos w| in the shading frame, cos_geo its
+    // geometric cosine; the pdfs of generating w from wo and wo from w, both times the
+    // survival probability.
+    Color Evaluate(const Vec3& w, float& cos_shading, float& cos_geo, float& pdf_dir,
+                   float& pdf_rev) const {
         const Vec3 wl = frame.ToLocal(w);
-        cos_gen = std::fabs(wl.z);
+        cos_shading = std::fabs(wl.z);
+        cos_geo = std::fabs(Dot(ng, w));
         const Color f = EvalBSDF(*m, wo_local, wl, pdf_dir, pdf_rev, mode);
         pdf_dir *= cont;
         pdf_rev *= cont;
@@ -147,7 +172,15 @@ bool VertexCM::SampleScattering(const VertexBSDF& bsdf, float u_lobe, float u1, 
                                 PathState& st) const {
     const BSDFSample bs = SampleBSDF(*bsdf.m, bsdf.wo_local, u_lobe, u1, u2, mode);
     if (!bs.valid() || IsBlack(bs.weight)) return false;
-    const float cos_out = std::fabs(bs.wi.z);
+    const Vec3 wi = bsdf.frame.ToWorld(bs.wi);
+    const float cos_out = std::fabs(Dot(bsdf.ng, wi));  // geometric: for the MIS pdfs
+    Color weight = bs.weight;
+    if (mode == TransportMode::kImportance) {
+        // The adjoint's shading-normal correction (the sample's weight has |wi.ns|).
+        const float cos_sh = std::fabs(bs.wi.z);
+        if (!(cos_sh > 0)) return false;
+        weight *= bsdf.ThroughputCos(wi, cos_sh) / cos_sh;
+    }
     double pdf_dir = bs.pdfW;
     // For a delta lobe the reverse pdf equals the forward one; otherwise evaluate it.
     double pdf_rev = bs.delta ? pdf_dir : PdfBSDF(*bsdf.m, bs.wi, bsdf.wo_local);
@@ -158,8 +191,8 @@ bool VertexCM::SampleScattering(const VertexBSDF& bsdf, float u_lobe, float u1, 
 
     mis::AfterScatter(st.mis, cos_out, pdf_dir, pdf_rev, bs.delta, k.mis);
     if (!bs.delta) st.specular_path = false;
-    st.beta *= bs.weight / bsdf.cont;
-    st.ray = SpawnRay(st.at, bsdf.frame.ToWorld(bs.wi));
+    st.beta *= weight / bsdf.cont;
+    st.ray = SpawnRay(st.at, wi);
     return true;
 }
 
@@ -208,7 +241,8 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         if (!hit.valid()) break;
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
         const Material& mat = ctx_.scene.materials[size_t(shape.material)];
-        const VertexBSDF bsdf(mat, hit.ng, -ps.ray.d, TransportMode::kImportance);
+        const Vec3 wo = -ps.ray.d / float(Length(ps.ray.d));
+        const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kImportance);
         if (!bsdf.valid) break;
 
         // Complete the quantities with the segment just traced [VCM (31)-(36)]. A path from
@@ -216,7 +250,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         // [VCM section 5.1].
         const double dist = double(hit.t) * Length(ps.ray.d);
         const bool from_infinity = es.infinite && ps.length == 1;
-        mis::AfterSegment(ps.mis, from_infinity ? 1.0 : dist * dist, std::fabs(bsdf.wo_local.z));
+        mis::AfterSegment(ps.mis, from_infinity ? 1.0 : dist * dist, bsdf.cos_wo_geo);
 
         if (!bsdf.delta()) {
             if (use_vc_ || use_vm_) {
@@ -225,7 +259,9 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
                 v.p_error = MaxComponent(hit.p_error);
                 v.beta = ps.beta;
                 v.n_oct = EncodeOct(hit.ng);
-                v.wo_oct = EncodeOct(-ps.ray.d / float(Length(ps.ray.d)));
+                v.ns_oct = EncodeOct(hit.ns);
+                v.wo_oct = EncodeOct(wo);
+                v.uv = hit.uv;
                 v.material = uint16_t(shape.material);
                 v.length = uint16_t(ps.length);
                 v.dVCM = StoreMis(ps.mis.dVCM);
@@ -241,28 +277,52 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
                     const float dist2 = LengthSquared(to_cam);
                     const float d = std::sqrt(dist2);
                     to_cam /= d;
-                    float cos_to_cam, pdf_dir, pdf_rev;
-                    const Color f = bsdf.Evaluate(to_cam, cos_to_cam, pdf_dir, pdf_rev);
+                    float cos_sh, cos_geo, pdf_dir, pdf_rev;
+                    const Color f = bsdf.Evaluate(to_cam, cos_sh, cos_geo, pdf_dir, pdf_rev);
                     if (!IsBlack(f)) {
-                        // Image plane area (pixel area 1) to surface area at the vertex.
+                        // Image plane area (pixel area 1) to surface area at the vertex: with
+                        // the geometric cosine for the pdf, the throughput's for the value.
                         const double cos_at_cam = Dot(cam.direction(), -to_cam);
                         const double img_dist = image_plane_dist_ / cos_at_cam;
                         const double img_to_solid = img_dist * img_dist / cos_at_cam;
-                        const double img_to_surface = img_to_solid * cos_to_cam / dist2;
-                        const double mis =
-                            mode_ == Mode::kLightTrace
-                                ? 1.0
-                                : mis::WeightToCamera(ps.mis, img_to_surface, pdf_rev, k.mis);
-                        const Color c = ps.beta * f * float(mis * img_to_surface / n_light);
-                        if (!IsBlack(c)) {
-                            ++chunk.rays;
-                            const Ray shadow = SpawnRayTo(hit.p, hit.p_error, hit.ng,
-                                                          cam.position(), Vec3(0.0f),
-                                                          Vec3(0.0f));
-                            if (!ctx_.accel.Occluded(shadow)) {
-                                Splat(chunk, std::min(int(raster->first), cam.width() - 1),
-                                      std::min(int(raster->second), cam.height() - 1), c);
+                        const double img_to_surface = img_to_solid * cos_geo / dist2;
+                        const double value_factor =
+                            img_to_solid * bsdf.ThroughputCos(to_cam, cos_sh) / dist2 / n_light;
+                        bool visible = false, tested = false;
+                        // Every pixel whose filter covers the point (camera.h), with its weight.
+                        const PixelFilter pf = cam.filter();
+                        const float rad = FilterRadius(pf);
+                        const float rx = raster->first, ry = raster->second;
+                        const int x0 = std::max(0, int(std::floor(rx - 0.5f - rad)) + 1);
+                        const int x1 = std::min(cam.width() - 1, int(std::floor(rx - 0.5f + rad)));
+                        const int y0 = std::max(0, int(std::floor(ry - 0.5f - rad)) + 1);
+                        const int y1 = std::min(cam.height() - 1, int(std::floor(ry - 0.5f + rad)));
+                        for (int py = y0; py <= y1; ++py) {
+                            const float wy = FilterPdf(pf, py, cam.height(), ry);
+                            if (!(wy > 0)) continue;
+                            for (int px = x0; px <= x1; ++px) {
+                                const float wx = FilterPdf(pf, px, cam.width(), rx);
+                                if (!(wx > 0)) continue;
+                                const double fw = double(wx) * wy;
+                                const double mis =
+                                    mode_ == Mode::kLightTrace
+                                        ? 1.0
+                                        : mis::WeightToCamera(ps.mis, img_to_surface * fw,
+                                                              pdf_rev, k.mis);
+                                const Color c = ps.beta * f * float(mis * value_factor * fw);
+                                if (IsBlack(c)) continue;
+                                if (!tested) {
+                                    ++chunk.rays;
+                                    const Ray shadow = SpawnRayTo(hit.p, hit.p_error, hit.ng,
+                                                                  cam.position(), Vec3(0.0f),
+                                                                  Vec3(0.0f));
+                                    visible = !ctx_.accel.Occluded(shadow);
+                                    tested = true;
+                                }
+                                if (!visible) break;
+                                Splat(chunk, px, py, c);
                             }
+                            if (tested && !visible) break;
                         }
                     }
                 }
@@ -285,12 +345,16 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
     const float jx = s.Get1D(), jy = s.Get1D();
 
     PathState ps;
-    ps.ray = cam.GenerateRay(float(x) + jx, float(y) + jy);
+    float filter_x, filter_y;  // the pixel filter's density at the chosen raster position
+    ps.ray = cam.GenerateRay(SampleFilter(cam.filter(), x, cam.width(), jx, filter_x),
+                             SampleFilter(cam.filter(), y, cam.height(), jy, filter_y));
     {
-        // Solid-angle pdf of the primary ray with the pixel's area normalised to one.
+        // Solid-angle pdf of the primary ray: the filter's density on the image plane, whose
+        // pixels have area one.
         const double cos_at_cam = Dot(cam.direction(), ps.ray.d);
         const double img_dist = image_plane_dist_ / cos_at_cam;
-        const double camera_pdfW = img_dist * img_dist / cos_at_cam;
+        const double camera_pdfW =
+            img_dist * img_dist / cos_at_cam * double(filter_x) * double(filter_y);
         ps.mis = mis::CameraStart(camera_pdfW, k.mis);
     }
     const bool vm_only = use_vm_ && !use_vc_;
@@ -318,11 +382,10 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
         const Material& mat = ctx_.scene.materials[size_t(shape.material)];
         const Vec3 wo = -ps.ray.d;
-        const VertexBSDF bsdf(mat, hit.ng, wo, TransportMode::kRadiance);
+        const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kRadiance);
 
         const double dist = hit.t;
-        mis::AfterSegment(ps.mis, dist * dist,
-                          std::max(1e-12, double(std::fabs(Dot(hit.ng, wo)))));
+        mis::AfterSegment(ps.mis, dist * dist, std::max(1e-12, double(bsdf.cos_wo_geo)));
 
         // Emission found by the camera path (s = 0) [VCM (42)-(43)].
         if (shape.emissive()) {
@@ -349,14 +412,14 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                 // Next-event estimation (s = 1) [VCM (44)-(45)].
                 const LightSample ls = ctx_.lights.Sample(hit.p, u_sel, ul1, ul2);
                 if (ls.valid()) {
-                    float cos_to_light, pdf_dir, pdf_rev;
-                    const Color f = bsdf.Evaluate(ls.wi, cos_to_light, pdf_dir, pdf_rev);
+                    float cos_sh, cos_geo, pdf_dir, pdf_rev;
+                    const Color f = bsdf.Evaluate(ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
                     if (!IsBlack(f)) {
                         if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
-                        const double mis = mis::WeightLightSample(
-                            ps.mis, pdf_dir, pdf_rev, ls.pdfW, ls.emission_pdfW, cos_to_light,
-                            ls.cos_light, k.mis);
-                        const Color c = ls.Le * f * float(mis * cos_to_light / ls.pdfW);
+                        const double mis =
+                            mis::WeightLightSample(ps.mis, pdf_dir, pdf_rev, ls.pdfW,
+                                                   ls.emission_pdfW, cos_geo, ls.cos_light, k.mis);
+                        const Color c = ls.Le * f * float(mis * cos_sh / ls.pdfW);
                         if (!IsBlack(c)) {
                             ++rays;
                             const Ray shadow =
@@ -379,19 +442,22 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                     if (!(dist2 > 0)) continue;
                     const float d = std::sqrt(dist2);
                     dir /= d;
-                    float cos_cam, cam_dir, cam_rev;
-                    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cam_dir, cam_rev);
+                    float cos_cam, cos_cam_geo, cam_dir, cam_rev;
+                    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
                     if (IsBlack(f_cam)) continue;
                     const Material& lm = ctx_.scene.materials[v.material];
                     const Vec3 ln = DecodeOct(v.n_oct);
-                    const VertexBSDF lbsdf(lm, ln, DecodeOct(v.wo_oct),
+                    const VertexBSDF lbsdf(lm, ln, DecodeOct(v.ns_oct), DecodeOct(v.wo_oct),
                                            TransportMode::kImportance);
-                    float cos_light, l_dir, l_rev;
-                    const Color f_light = lbsdf.Evaluate(-dir, cos_light, l_dir, l_rev);
+                    if (!lbsdf.valid) continue;
+                    float cos_light, cos_light_geo, l_dir, l_rev;
+                    const Color f_light =
+                        lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
                     if (IsBlack(f_light)) continue;
-                    const double G = double(cos_light) * cos_cam / dist2;
-                    const double cam_dirA = double(cam_dir) * cos_light / dist2;
-                    const double l_dirA = double(l_dir) * cos_cam / dist2;
+                    const double G =
+                        double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
+                    const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;
+                    const double l_dirA = double(l_dir) * cos_cam_geo / dist2;
                     const double mis = mis::WeightConnect(LightState(v), ps.mis, cam_dirA,
                                                           cam_rev, l_dirA, l_rev, k.mis);
                     const Color c = f_cam * f_light * v.beta * float(mis * G);
@@ -413,16 +479,17 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                         const LightVertex& v = vertices_[slot];
                         if (v.length + ps.length > st.max_depth) return;
                         ++found;
-                        float cos_cam, cam_dir, cam_rev;
-                        const Color f = bsdf.Evaluate(DecodeOct(v.wo_oct), cos_cam, cam_dir,
-                                                      cam_rev);
-                        if (IsBlack(f)) return;
+                        float cos_cam, cos_geo, cam_dir, cam_rev;
+                        const Vec3 wl = DecodeOct(v.wo_oct);
+                        const Color f = bsdf.Evaluate(wl, cos_cam, cos_geo, cam_dir, cam_rev);
+                        if (IsBlack(f) || !(cos_geo > 0)) return;
                         // The reverse pdf belongs to the light vertex's survival
                         // probability: it would govern the light path's continuation.
                         cam_rev = cam_rev * inv_cont * cont_of_material_[v.material];
                         const double mis =
                             mis::WeightMerge(LightState(v), ps.mis, cam_dir, cam_rev, k.mis);
-                        sum += f * v.beta * float(mis);
+                        // Irradiance on the geometric surface, seen through the shading normal.
+                        sum += f * v.beta * float(mis * cos_cam / cos_geo);
                     });
                 merges += found;
                 L += ps.beta * sum * float(k.vm_normalization);

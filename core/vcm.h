@@ -34,19 +34,22 @@
 
 namespace lumenfarm {
 
-// A stored light vertex: 52 bytes. Directions are octahedral-encoded in 2 x 16 bits (angular
-// error below 1e-4 rad); the MIS quantities are floats clamped to a finite range.
+// A stored light vertex: 64 bytes (one cache line). Directions are octahedral-encoded in
+// 2 x 16 bits (angular error below 1e-4 rad); the MIS quantities are floats clamped to a
+// finite range.
 struct LightVertex {
     Vec3 p;             // position
     float p_error;      // bound on the position's rounding error (per axis)
     Color beta;         // throughput from the light, emission included
     uint32_t n_oct;     // geometric normal
+    uint32_t ns_oct;    // shading normal
     uint32_t wo_oct;    // direction towards the previous vertex
     uint16_t material;
     uint16_t length;    // segments from the light to this vertex
     float dVCM, dVC, dVM;
+    Vec2 uv;            // texture coordinates, for textured materials
 };
-static_assert(sizeof(LightVertex) == 52, "keep light vertices compact");
+static_assert(sizeof(LightVertex) == 64, "keep light vertices compact");
 
 uint32_t EncodeOct(const Vec3& unit);
 Vec3 DecodeOct(uint32_t code);
