@@ -20,3 +20,7 @@ if(LUMENFARM_BUILD_TESTS)
            COMMAND bench_farm_memory --workers 16 --flushes 48)
   set_tests_properties(farm_coordinator_memory_16_workers_1024x768 PROPERTIES TIMEOUT 120)
 endif()
+
+# Load time, memory and iterations/s per algorithm for one scene (bench/bench_scenes.sh).
+add_executable(bench_scene bench_scene.cpp)
+target_link_libraries(bench_scene PRIVATE lumenfarm::core lumenfarm::warnings lumenfarm::sanitizers)

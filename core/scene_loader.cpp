@@ -304,8 +304,8 @@ std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
 }
 
 // Drops zero-area triangles (they cannot be hit and have no emission area) and checks that
-// something remains.
-void CleanMesh(TriangleMesh& mesh, const Reader& r) {
+// something remains. Returns how many it dropped.
+size_t CleanMesh(TriangleMesh& mesh, const Reader& r) {
     std::vector<uint32_t> kept;
     kept.reserve(mesh.indices.size());
     size_t dropped = 0;
@@ -323,10 +323,8 @@ void CleanMesh(TriangleMesh& mesh, const Reader& r) {
         kept.insert(kept.end(), &mesh.indices[3 * t], &mesh.indices[3 * t] + 3);
     }
     if (kept.empty()) r.Fail("every triangle is degenerate (zero area)");
-    if (dropped)
-        spdlog::warn("{}: dropped {} zero-area triangle(s) of {}", r.origin(), dropped,
-                     mesh.triangle_count());
     mesh.indices.swap(kept);
+    return dropped;
 }
 
 // The triangles of each usemtl group as a mesh of their own (vertices compacted), for an
@@ -444,6 +442,7 @@ Scene ParseScene(const std::string& text, const std::string& origin,
 
     // Shapes.
     const json& shapes = top.Raw("shapes");
+    std::pair<size_t, size_t> degenerate{0, 0};  // shapes with zero-area triangles, triangles
     if (!shapes.is_array() || shapes.empty())
         top.Fail("shapes", "expected a non-empty array of shapes");
     for (size_t i = 0; i < shapes.size(); ++i) {
@@ -502,12 +501,15 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                     parts = SplitByGroup(s.mesh, obj.groups, obj.face_group, map, mm);
                 }
             }
+            const size_t before = degenerate.second;
             if (parts.empty()) {
-                CleanMesh(s.mesh, Reader(shapes[i], origin, where, obj_keys));
+                degenerate.second += CleanMesh(s.mesh, Reader(shapes[i], origin, where, obj_keys));
             } else {
                 for (auto& part : parts)
-                    CleanMesh(part.first, Reader(shapes[i], origin, where, obj_keys));
+                    degenerate.second +=
+                        CleanMesh(part.first, Reader(shapes[i], origin, where, obj_keys));
             }
+            if (degenerate.second > before) ++degenerate.first;
         } else if (type == "sphere") {
             const Reader k(shapes[i], origin, where,
                            {"type", "center", "radius", "flip_normals", "material", "emitter"});
@@ -548,6 +550,10 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             }
         }
     }
+
+    if (degenerate.second)
+        spdlog::warn("{}: dropped {} zero-area triangle(s) in {} shape(s)", origin,
+                     degenerate.second, degenerate.first);
 
     // Lights.
     if (top.Has("lights")) {
