@@ -49,7 +49,7 @@ EnvMap::EnvMap(int width, int height, std::vector<float> rgb, const Transform& t
     }
     // Mean radiance over the sphere: sum L sin(theta) dtheta dphi / 4 pi.
     const double mean = lum_sum * (kPiD / double(H)) * (2 * kPiD / double(W)) / (4 * kPiD);
-    power_ = float(4 * kPiD * mean);
+    image_power_ = float(4 * kPiD * mean);
     const double floor = total > 0 ? 1e-3 * total / double(W * H) : 1.0;
     total = 0;
     for (size_t j = 0; j < H; ++j) {
@@ -94,7 +94,72 @@ Color EnvMap::EvalUV(float u, float v) const {
     return (top * (1 - fy) + bottom * fy) * scale_;
 }
 
+EnvMap::EnvMap() = default;
+
+void EnvMap::SetSun(const Vec3& direction, double angular_radius, const Color& radiance) {
+    assert(angular_radius > 0 && angular_radius < kPiD / 2);
+    sun_dir_ = Normalize(direction);
+    sun_frame_ = Frame(sun_dir_);
+    sun_radiance_ = radiance;
+    // 1 - cos r = 2 sin^2(r / 2), free of cancellation for tiny radii.
+    const double h = std::sin(0.5 * angular_radius);
+    sun_one_minus_cos_ = 2 * h * h;
+    sun_chord2_ = float(4 * h * h);
+    sun_solid_angle_ = 2 * kPiD * sun_one_minus_cos_;
+    sun_power_ = float(std::max(0.0, double(Luminance(radiance))) * sun_solid_angle_);
+    // The mixture weight by power, kept away from 0 and 1 while both parts exist.
+    if (!has_image()) {
+        p_sun_ = 1;
+    } else {
+        const double total = double(sun_power_) + double(image_power_);
+        p_sun_ = float(std::clamp(total > 0 ? double(sun_power_) / total : 0.5, 0.1, 0.9));
+    }
+}
+
 Color EnvMap::Eval(const Vec3& w) const {
+    Color L = has_image() ? ImageEval(w) : Color(0.0f);
+    if (has_sun() && InSun(w)) L += sun_radiance_;
+    return L;
+}
+
+Vec3 EnvMap::Sample(float u1, float u2, float& pdfW) const {
+    Vec3 w;
+    if (has_sun() && u1 < p_sun_) {
+        // Uniform in the cone: 1 - cos(theta) = c uniform in [0, 1 - cos r], so
+        // sin^2(theta) = c (2 - c); w - s is formed first so that w keeps the small offset.
+        const double c = double(std::min(u1 / p_sun_, 1.0f)) * sun_one_minus_cos_;
+        const double sin_theta = std::sqrt(std::max(0.0, c * (2 - c)));
+        const double phi = 2 * kPiD * double(u2);
+        const Vec3 offset = sun_frame_.s * float(sin_theta * std::cos(phi)) +
+                            sun_frame_.t * float(sin_theta * std::sin(phi)) - sun_dir_ * float(c);
+        w = sun_dir_ + offset;
+    } else {
+        if (!has_image()) {
+            pdfW = 0;
+            return Vec3(0, 1, 0);
+        }
+        const float u = has_sun() ? std::min((u1 - p_sun_) / (1 - p_sun_), 0.99999994f) : u1;
+        bool ok;
+        w = ImageSample(u, u2, ok);
+        if (!ok) {
+            pdfW = 0;
+            return w;
+        }
+    }
+    // The pdf of the direction as PdfW sees it: a sample that rounding puts across a cell
+    // or cone boundary then still gets the pdf that MIS will use for the same direction.
+    pdfW = PdfW(w);
+    return w;
+}
+
+float EnvMap::PdfW(const Vec3& w) const {
+    float pdf = 0;
+    if (has_image()) pdf = (1 - p_sun_) * ImagePdfW(w);
+    if (has_sun() && InSun(w)) pdf += float(double(p_sun_) / sun_solid_angle_);
+    return pdf;
+}
+
+Color EnvMap::ImageEval(const Vec3& w) const {
     const Vec3 d = Apply(to_local_, w);
     float u = std::atan2(d.x, -d.z) * float(0.5 / kPiD);
     u -= std::floor(u);
@@ -102,7 +167,7 @@ Color EnvMap::Eval(const Vec3& w) const {
     return EvalUV(u, v);
 }
 
-Vec3 EnvMap::Sample(float u1, float u2, float& pdfW) const {
+Vec3 EnvMap::ImageSample(float u1, float u2, bool& ok) const {
     const size_t W = size_t(width_), H = size_t(height_);
     const size_t j = FindInterval(row_cdf_.data(), H, u1);
     const float row_lo = row_cdf_[j], row_hi = row_cdf_[j + 1];
@@ -112,20 +177,14 @@ Vec3 EnvMap::Sample(float u1, float u2, float& pdfW) const {
     const float u = (float(i) + std::clamp((u2 - cdf[i]) / std::max(cdf[i + 1] - cdf[i], 1e-30f), 0.0f, 1.0f)) / float(W);
     const double theta = double(v) * kPiD, phi = double(u) * 2 * kPiD;
     const double sin_theta = std::sin(theta);
-    if (sin_theta <= 0) {
-        pdfW = 0;
-        return Vec3(0, 1, 0);
-    }
+    ok = sin_theta > 0;
+    if (!ok) return Vec3(0, 1, 0);
     const Vec3 local(float(std::sin(phi) * sin_theta), float(std::cos(theta)),
                      float(-std::cos(phi) * sin_theta));
-    const Vec3 w = Normalize(Apply(to_world_, local));
-    // The pdf of the direction as PdfW sees it: a sample that rounding puts across a cell
-    // boundary then still gets the pdf that MIS will use for the same direction.
-    pdfW = PdfW(w);
-    return w;
+    return Normalize(Apply(to_world_, local));
 }
 
-float EnvMap::PdfW(const Vec3& w) const {
+float EnvMap::ImagePdfW(const Vec3& w) const {
     const Vec3 d = Apply(to_local_, w);
     float u = std::atan2(d.x, -d.z) * float(0.5 / kPiD);
     u -= std::floor(u);
