@@ -2,7 +2,9 @@
 //
 // Three kinds, exactly those the scenes use: area emission from the front side of a shape
 // (each triangle, or a whole sphere, is one light element), point lights (deltas, for
-// analytic tests) and an environment map (envmap.h; one element, at infinity). One discrete distribution over all elements, proportional to emitted power
+// analytic tests) and the background at infinity (envmap.h; one element: an environment map
+// or a baked sky, a sun disk, or both, as one emitter). One discrete distribution over all
+// elements, proportional to emitted power
 // (area x pi x luminance of radiance for area elements, 4 pi x luminance of intensity for
 // points), picks an element; a point on it is then chosen uniformly by area. The pdf of
 // reaching an area element by any other means (BSDF sampling, for MIS) is available per

@@ -10,12 +10,14 @@
 #include <fstream>
 #include <initializer_list>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 
 #include "core/image_io.h"
 #include "core/scene.h"
+#include "core/sky.h"
 
 namespace lumenfarm {
 
@@ -459,21 +461,31 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         scene.shapes.push_back(std::move(s));
     }
 
-    // Lights.
+    // Lights. The background (an envmap or a sky) and a sun become one EnvMap emitter
+    // (envmap.h), built after the loop since they may come in any order.
     if (top.Has("lights")) {
         const json& lights = top.Raw("lights");
         if (!lights.is_array()) top.Fail("lights", "expected an array");
+        std::shared_ptr<EnvMap> background;
+        std::string background_where;
+        bool have_sky = false;
+        Vec3 sky_sun;
+        std::optional<size_t> sun_index;
         for (size_t i = 0; i < lights.size(); ++i) {
             const std::string where = "lights[" + std::to_string(i) + "]";
             const Reader probe(lights[i], origin, where,
-                               {"type", "position", "intensity", "file", "transform", "scale"});
+                               {"type", "position", "intensity", "file", "transform", "scale",
+                                "model", "turbidity", "sun_direction", "resolution",
+                                "direction", "angular_radius", "radiance"});
             const std::string type = probe.String("type");
+            if ((type == "envmap" || type == "sky") && background)
+                probe.Fail("type", "only one envmap or sky per scene (" + background_where +
+                                       " is one already)");
             if (type == "point") {
                 const Reader r(lights[i], origin, where, {"type", "position", "intensity"});
                 scene.point_lights.push_back({r.Vector("position"), r.RGB("intensity", 0, kBig)});
             } else if (type == "envmap") {
                 const Reader r(lights[i], origin, where, {"type", "file", "transform", "scale"});
-                if (scene.envmap) r.Fail("type", "only one envmap per scene");
                 const Transform t = r.Matrix("transform");
                 // A rotation: orthonormal with determinant +1 and no translation that matters.
                 for (int a = 0; a < 3; ++a)
@@ -497,12 +509,90 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                 for (float v : img.rgb)
                     if (!std::isfinite(v) || v < 0)
                         r.Fail("file", "the environment map has a negative or non-finite texel");
-                scene.envmap = std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb),
-                                                        t, r.Number("scale", 0, kBig, 1.0f));
+                background = std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb),
+                                                      t, r.Number("scale", 0, kBig, 1.0f));
+                background_where = where;
+            } else if (type == "sky") {
+                const Reader r(lights[i], origin, where,
+                               {"type", "model", "turbidity", "sun_direction", "scale",
+                                "resolution"});
+                if (r.Has("model") && r.String("model") != "preetham")
+                    r.Fail("model", "unknown sky model '" + r.String("model") +
+                                        "' (expected preetham)");
+                // The range of turbidities the paper's fits were made for.
+                const float turbidity = r.Number("turbidity", 1.7f, 10.0f, 3.0f);
+                const Vec3 d = r.Vector("sun_direction");
+                if (!(Length(d) > 0)) r.Fail("sun_direction", "is zero");
+                sky_sun = Normalize(d);
+                if (sky_sun.y < 0)
+                    r.Fail("sun_direction", "points below the horizon (y < 0): the Preetham "
+                                            "model covers sun elevations from 0 to 90 degrees");
+                int res[2] = {512, 256};
+                if (r.Has("resolution")) {
+                    const json& v = r.Raw("resolution");
+                    if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() ||
+                        !v[1].is_number_integer())
+                        r.Fail("resolution", "expected [width, height] (two integers)");
+                    for (int k = 0; k < 2; ++k) {
+                        const long long n = v[size_t(k)].get<long long>();
+                        const int lo = k == 0 ? 2 : 3, hi = k == 0 ? 16384 : 8192;
+                        if (n < lo || n > hi)
+                            r.Fail("resolution", std::string(k == 0 ? "width " : "height ") +
+                                                     std::to_string(n) + " outside [" +
+                                                     std::to_string(lo) + ", " +
+                                                     std::to_string(hi) + "]");
+                        res[k] = int(n);
+                    }
+                }
+                const float scale = r.Number("scale", 0, kBig, 1.0f);
+                const PreethamSky sky(turbidity, sky_sun);
+                background = std::make_shared<EnvMap>(res[0], res[1],
+                                                      BakeSky(sky, res[0], res[1], scale),
+                                                      Transform(), 1.0f);
+                background_where = where;
+                have_sky = true;
+            } else if (type == "sun") {
+                const Reader r(lights[i], origin, where,
+                               {"type", "direction", "angular_radius", "radiance", "scale"});
+                if (sun_index) r.Fail("type", "only one sun per scene");
+                sun_index = i;
             } else {
-                probe.Fail("type", "unknown light type '" + type + "' (expected point or envmap)");
+                probe.Fail("type", "unknown light type '" + type +
+                                       "' (expected point, envmap, sky or sun)");
             }
         }
+        if (sun_index) {
+            const std::string where = "lights[" + std::to_string(*sun_index) + "]";
+            const Reader r(lights[*sun_index], origin, where,
+                           {"type", "direction", "angular_radius", "radiance", "scale"});
+            Vec3 d;
+            if (r.Has("direction")) {
+                d = r.Vector("direction");
+                if (!(Length(d) > 0)) r.Fail("direction", "is zero");
+                d = Normalize(d);
+            } else if (have_sky) {
+                d = sky_sun;  // the sky's sun_direction
+            } else {
+                r.Fail("direction", "missing (it may be left out only next to a sky)");
+            }
+            const double radius_deg = r.Number("angular_radius", 1e-3f, 45.0f, 0.2666f);
+            const double radius = radius_deg * 3.14159265358979323846 / 180;
+            if (r.Has("radiance") && r.Has("scale"))
+                r.Fail("scale", "give radiance or scale, not both");
+            Color L;
+            if (r.Has("radiance")) {
+                L = r.RGB("radiance", 0, kBig);
+            } else {
+                // The default: white, with 100 klx at normal incidence in the sky's units
+                // (1 = 1 kcd/m^2), i.e. L = 100 / (pi sin^2 r), times `scale`.
+                const double sr = std::sin(radius);
+                L = Color(float(100.0 / (3.14159265358979323846 * sr * sr) *
+                                r.Number("scale", 0, kBig, 1.0f)));
+            }
+            if (!background) background = std::make_shared<EnvMap>();
+            background->SetSun(d, radius, L);
+        }
+        scene.envmap = std::move(background);
     }
     bool any_light = !scene.point_lights.empty() || scene.envmap;
     for (const Shape& s : scene.shapes) any_light |= s.emissive();
