@@ -53,7 +53,8 @@ double PreethamSky::Perez::F(double cos_theta, double gamma) const {
     // PSS eq. 3. At the horizon (cos theta -> 0+) B < 0 makes e^(B / cos theta) -> 0: the
     // limit is finite and the division gives exactly that in double precision.
     const double cg = std::cos(gamma);
-    return (1 + A * std::exp(B / cos_theta)) * (1 + C * std::exp(D * gamma) + E * cg * cg);
+    return (1 + A * std::exp(B / cos_theta)) *
+           (1 + C * std::exp(D * gamma) + E * cg * cg);
 }
 
 double PreethamSky::ZenithLuminance(double T, double theta_s) {
@@ -76,7 +77,8 @@ PreethamSky::PreethamSky(double turbidity, const Vec3& sun)
     perez_y_ = MakePerez(kCoeffYc, turbidity);
     zenith_ = {ZenithLuminance(turbidity, theta_s_), ZenithX(turbidity, theta_s_),
                ZenithY(turbidity, theta_s_)};
-    // PSS eq. 4's denominator: F at the zenith (theta = 0), whose angle to the sun is theta_s.
+    // PSS eq. 4's denominator: F at the zenith (theta = 0), whose angle to the sun is
+    // theta_s.
     F0_Y_ = perez_Y_.F(1.0, theta_s_);
     F0_x_ = perez_x_.F(1.0, theta_s_);
     F0_y_ = perez_y_.F(1.0, theta_s_);
@@ -85,8 +87,8 @@ PreethamSky::PreethamSky(double turbidity, const Vec3& sun)
 Yxy PreethamSky::SkyYxy(const Vec3& w) const {
     const double cos_theta = w.y;
     if (!(cos_theta > 0)) return {};  // below the horizon: black (see the file comment)
-    const double cos_gamma =
-        std::clamp(double(w.x) * sun_.x + double(w.y) * sun_.y + double(w.z) * sun_.z, -1.0, 1.0);
+    const double cos_gamma = std::clamp(
+        double(w.x) * sun_.x + double(w.y) * sun_.y + double(w.z) * sun_.z, -1.0, 1.0);
     const double gamma = std::acos(cos_gamma);
     // PSS eq. 4 for each of Y, x, y.
     return {zenith_.Y * perez_Y_.F(cos_theta, gamma) / F0_Y_,
@@ -113,8 +115,8 @@ std::vector<float> BakeSky(const PreethamSky& sky, int width, int height, float 
     assert(width >= 2 && height >= 3);
     std::vector<float> rgb(3 * size_t(width) * size_t(height));
     for (int j = 0; j < height; ++j) {
-        // EnvMap's texel centres: rows at v = j / (H - 1), columns at u = (i + 1/2) / W, and
-        // its mapping d = (sin phi sin theta, cos theta, -cos phi sin theta).
+        // EnvMap's texel centres: rows at v = j / (H - 1), columns at u = (i + 1/2) / W,
+        // and its mapping d = (sin phi sin theta, cos theta, -cos phi sin theta).
         const double theta = double(j) / double(height - 1) * kPiD;
         for (int i = 0; i < width; ++i) {
             const double phi = (double(i) + 0.5) / double(width) * 2 * kPiD;

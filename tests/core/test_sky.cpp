@@ -1,10 +1,9 @@
-// Daylight: the Preetham sky against the paper's formulas (typed in again here, independently
-// of core/sky.cpp), the sun + sky mixture's pdf (normalised, and what sampling produces), the
-// irradiance a sun disk casts on a plane (E = L pi sin^2 r cos theta_z, exact for a uniform
-// disk wholly above the horizon), agreement of PT, BPT and VCM under sun and sky, and the
-// scene keys' errors.
+// Daylight: the Preetham sky against the paper's formulas (typed in again here,
+// independently of core/sky.cpp), the sun + sky mixture's pdf (normalised, and what
+// sampling produces), the irradiance a sun disk casts on a plane (E = L pi sin^2 r cos
+// theta_z, exact for a uniform disk wholly above the horizon), agreement of PT, BPT and
+// VCM under sun and sky, and the scene keys' errors.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <vector>
 
@@ -21,8 +20,8 @@ namespace {
 
 constexpr double kPiD = 3.14159265358979323846;
 
-// ---- The paper's model, written out once more for the test (PSS = Preetham, Shirley, Smits
-// 1999, appendix A.2). ----
+// ---- The paper's model, written out once more for the test (PSS = Preetham, Shirley,
+// Smits 1999, appendix A.2). ----
 struct RefYxy {
     double Y, x, y;
 };
@@ -59,7 +58,8 @@ RefYxy RefZenith(double T, double ts) {
     return {Yz, xz, yz};
 }
 
-// The sky's Yxy at zenith angle theta, angle gamma from a sun at zenith angle ts (PSS eq. 4).
+// The sky's Yxy at zenith angle theta, angle gamma from a sun at zenith angle ts (PSS eq.
+// 4).
 RefYxy RefSky(double T, double ts, double theta, double gamma) {
     double cY[5], cx[5], cy[5];
     RefCoefficients(T, cY, cx, cy);
@@ -80,24 +80,27 @@ Color RefRGB(const RefYxy& c) {
 
 Vec3 SunAt(double elevation_deg, double azimuth_deg) {
     const double e = elevation_deg * kPiD / 180, a = azimuth_deg * kPiD / 180;
-    return {float(std::cos(e) * std::cos(a)), float(std::sin(e)), float(std::cos(e) * std::sin(a))};
+    return {float(std::cos(e) * std::cos(a)), float(std::sin(e)),
+            float(std::cos(e) * std::sin(a))};
 }
 
 // A direction at angle `theta` from `axis`, at azimuth `phi` in the frame around it.
 Vec3 AroundAxis(const Frame& f, double theta, double phi) {
     return Normalize(f.s * float(std::sin(theta) * std::cos(phi)) +
-                     f.t * float(std::sin(theta) * std::sin(phi)) + f.n * float(std::cos(theta)));
+                     f.t * float(std::sin(theta) * std::sin(phi)) +
+                     f.n * float(std::cos(theta)));
 }
 
 // Midpoint quadrature of g(w) over the band theta in [t0, t1] of the frame around f.n.
 template <class G>
-double BandIntegral(const Frame& f, double t0, double t1, double p0, double p1, int nt, int np,
-                    const G& g) {
+double BandIntegral(const Frame& f, double t0, double t1, double p0, double p1, int nt,
+                    int np, const G& g) {
     double sum = 0;
     for (int j = 0; j < nt; ++j) {
         const double t = t0 + (j + 0.5) * (t1 - t0) / nt;
         const double dA = std::sin(t) * (t1 - t0) / nt * (p1 - p0) / np;
-        for (int i = 0; i < np; ++i) sum += g(AroundAxis(f, t, p0 + (i + 0.5) * (p1 - p0) / np)) * dA;
+        for (int i = 0; i < np; ++i)
+            sum += g(AroundAxis(f, t, p0 + (i + 0.5) * (p1 - p0) / np)) * dA;
     }
     return sum;
 }
@@ -107,7 +110,8 @@ std::shared_ptr<EnvMap> SunSky(double radius_deg, bool with_sky, const Vec3& sun
     std::shared_ptr<EnvMap> env;
     if (with_sky) {
         const PreethamSky sky(3.0, sun);
-        env = std::make_shared<EnvMap>(128, 64, BakeSky(sky, 128, 64, 1.0f), Transform(), 1.0f);
+        env = std::make_shared<EnvMap>(128, 64, BakeSky(sky, 128, 64, 1.0f), Transform(),
+                                       1.0f);
     } else {
         env = std::make_shared<EnvMap>();
     }
@@ -133,7 +137,8 @@ TEST_CASE("the Preetham sky follows the paper's formulas", "[sky]") {
                     const double th = theta_deg * kPiD / 180, ph = phi_deg * kPiD / 180;
                     const Vec3 w(float(std::sin(th) * std::cos(ph)), float(std::cos(th)),
                                  float(std::sin(th) * std::sin(ph)));
-                    const double gamma = std::acos(std::clamp(double(Dot(w, Normalize(sun))), -1.0, 1.0));
+                    const double gamma =
+                        std::acos(std::clamp(double(Dot(w, Normalize(sun))), -1.0, 1.0));
                     const RefYxy ref = RefSky(T, ts, std::acos(double(w.y)), gamma);
                     const Yxy got = sky.SkyYxy(w);
                     INFO("theta " << theta_deg << " phi " << phi_deg);
@@ -143,8 +148,8 @@ TEST_CASE("the Preetham sky follows the paper's formulas", "[sky]") {
                     const Color rgb = sky.Radiance(w), rgb_ref = RefRGB(ref);
                     for (int c = 0; c < 3; ++c)
                         CHECK(rgb[c] == Approx(rgb_ref[c]).epsilon(1e-4).margin(1e-6));
-                    // Rec. 709 luminance of the RGB is Y wherever no channel was clamped (to
-                    // the 4 digits of Luminance()'s weights).
+                    // Rec. 709 luminance of the RGB is Y wherever no channel was clamped
+                    // (to the 4 digits of Luminance()'s weights).
                     if (rgb.x > 0 && rgb.y > 0 && rgb.z > 0)
                         CHECK(Luminance(rgb) == Approx(ref.Y).epsilon(5e-4));
                 }
@@ -165,11 +170,13 @@ TEST_CASE("the baked sky reproduces the model at its texels", "[sky]") {
             const double th = double(j) / (H - 1) * kPiD, ph = (i + 0.5) / W * 2 * kPiD;
             const Vec3 d(float(std::sin(ph) * std::sin(th)), float(std::cos(th)),
                          float(-std::cos(ph) * std::sin(th)));
-            const double gamma = std::acos(std::clamp(double(Dot(d, Normalize(sun))), -1.0, 1.0));
+            const double gamma =
+                std::acos(std::clamp(double(Dot(d, Normalize(sun))), -1.0, 1.0));
             const Color ref = RefRGB(RefSky(4.0, 50 * kPiD / 180, th, gamma)) * 2.0f;
             const Color got = env.Eval(d);
             INFO("texel " << i << ", " << j);
-            for (int c = 0; c < 3; ++c) CHECK(got[c] == Approx(ref[c]).epsilon(1e-3).margin(1e-5));
+            for (int c = 0; c < 3; ++c)
+                CHECK(got[c] == Approx(ref[c]).epsilon(1e-3).margin(1e-5));
         }
     }
     // Row 32 is the nadir, rows below the horizon row 16 are black.
@@ -177,8 +184,9 @@ TEST_CASE("the baked sky reproduces the model at its texels", "[sky]") {
 }
 
 TEST_CASE("zenith luminance and colour stay in the paper's published range", "[sky]") {
-    // PSS fig. 6-7 (zenith luminance against solar altitude for several turbidities): a few
-    // kcd/m^2 for mid-high suns on clear days, rising with the sun and with turbidity.
+    // PSS fig. 6-7 (zenith luminance against solar altitude for several turbidities): a
+    // few kcd/m^2 for mid-high suns on clear days, rising with the sun and with
+    // turbidity.
     for (double T = 2; T <= 6; T += 1) {
         double last = 0;
         for (double elevation = 5; elevation <= 85; elevation += 10) {
@@ -223,20 +231,25 @@ TEST_CASE("sun + sky: the mixture pdf is normalised and is what sampling does", 
         INFO("radius " << c.radius_deg << " deg, sky " << c.with_sky << ", p_sun "
                        << env->sun_probability());
         auto pdf = [&](const Vec3& w) { return double(env->PdfW(w)); };
-        // (1) Normalisation, by quadrature in the sun's frame with the cone edge on a grid
-        // line, so that the quadrature sees the cone exactly.
+        // (1) Normalisation, by quadrature in the sun's frame with the cone edge on a
+        // grid line, so that the quadrature sees the cone exactly.
         const double inside = BandIntegral(f, 0, r, 0, 2 * kPiD, 64, 64, pdf);
         const double outside = BandIntegral(f, r, kPiD, 0, 2 * kPiD, 1500, 600, pdf);
         // The cone holds the sun's share, plus the sky's pdf inside it.
-        if (c.with_sky) CHECK(inside > env->sun_probability());
-        else CHECK(inside == Approx(1.0).epsilon(1e-3));
+        if (c.with_sky)
+            CHECK(inside > env->sun_probability());
+        else
+            CHECK(inside == Approx(1.0).epsilon(1e-3));
         CHECK(inside + outside == Approx(1.0).epsilon(3e-3));
         CHECK(std::isfinite(env->Eval(sun).y));
-        CHECK(env->Eval(sun).y == Approx((c.with_sky ? env->Eval(AroundAxis(f, 1.5 * r, 0)).y : 0) + L).epsilon(0.05));
+        CHECK(env->Eval(sun).y ==
+              Approx((c.with_sky ? env->Eval(AroundAxis(f, 1.5 * r, 0)).y : 0) + L)
+                  .epsilon(0.05));
 
-        // (2) Sampling: a histogram over bands around the sun (x 4 azimuth sectors) against
-        // the pdf's integral over each bin; Pearson's chi-square with bins of expected count
-        // < 5 pooled, accepted below dof + 5 sqrt(2 dof) (5 sigma of its normal limit).
+        // (2) Sampling: a histogram over bands around the sun (x 4 azimuth sectors)
+        // against the pdf's integral over each bin; Pearson's chi-square with bins of
+        // expected count < 5 pooled, accepted below dof + 5 sqrt(2 dof) (5 sigma of its
+        // normal limit).
         std::vector<double> edges = {0, r / std::sqrt(2.0), r};
         for (double e : {2.0, 10.0, 20.0, 40.0, 60.0, 80.0, 90.0, 110.0, 140.0, 180.0})
             if (e * kPiD / 180 > 1.5 * r) edges.push_back(e * kPiD / 180);
@@ -247,8 +260,8 @@ TEST_CASE("sun + sky: the mixture pdf is normalised and is what sampling does", 
         for (size_t b = 0; b + 1 < edges.size(); ++b)
             for (int s = 0; s < nsec; ++s)
                 expected[b * nsec + size_t(s)] =
-                    n * BandIntegral(f, edges[b], edges[b + 1], s * kPiD / 2, (s + 1) * kPiD / 2,
-                                     b < 2 ? 32 : 400, 100, pdf);
+                    n * BandIntegral(f, edges[b], edges[b + 1], s * kPiD / 2,
+                                     (s + 1) * kPiD / 2, b < 2 ? 32 : 400, 100, pdf);
         int failed = 0;
         for (int i = 0; i < n; ++i) {
             Sampler smp(StreamKey(21, 0, StreamPurpose::kTest, uint64_t(i)));
@@ -261,14 +274,15 @@ TEST_CASE("sun + sky: the mixture pdf is normalised and is what sampling does", 
             REQUIRE(std::isfinite(p));
             CHECK(p == Approx(env->PdfW(w)));
             const Vec3 l = f.ToLocal(w);
-            // The angle to the sun from the chord |w - s| = 2 sin(theta / 2): acos of a float
-            // cosine would resolve only ~0.02 degree near the sun.
+            // The angle to the sun from the chord |w - s| = 2 sin(theta / 2): acos of a
+            // float cosine would resolve only ~0.02 degree near the sun.
             const Vec3 chord = w - sun;
             const double theta =
                 2 * std::asin(std::min(1.0, 0.5 * std::sqrt(double(Dot(chord, chord)))));
             double phi = std::atan2(double(l.y), double(l.x));
             if (phi < 0) phi += 2 * kPiD;
-            size_t b = size_t(std::upper_bound(edges.begin(), edges.end(), theta) - edges.begin());
+            size_t b = size_t(std::upper_bound(edges.begin(), edges.end(), theta) -
+                              edges.begin());
             b = std::min(std::max<size_t>(b, 1), edges.size() - 1) - 1;
             const size_t s = std::min(size_t(phi / (kPiD / 2)), size_t(nsec - 1));
             observed[b * nsec + s] += 1;
@@ -290,7 +304,8 @@ TEST_CASE("sun + sky: the mixture pdf is normalised and is what sampling does", 
             chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
             ++dof;
         } else {
-            CHECK(pooled_o <= 20);  // hardly any samples where the pdf has hardly any mass
+            CHECK(pooled_o <=
+                  20);  // hardly any samples where the pdf has hardly any mass
         }
         INFO("chi2 " << chi2 << " dof " << dof);
         CHECK(dof > 4);
@@ -299,8 +314,8 @@ TEST_CASE("sun + sky: the mixture pdf is normalised and is what sampling does", 
 }
 
 TEST_CASE("a sun disk gives a plane the irradiance L pi sin^2(r) cos(theta_z)", "[sky]") {
-    // A diffuse plane (albedo 0.5) seen from above; the sun 40 degrees from the zenith. The
-    // radiance leaving the plane is 0.5 / pi E with E = L pi sin^2 r cos theta_z.
+    // A diffuse plane (albedo 0.5) seen from above; the sun 40 degrees from the zenith.
+    // The radiance leaving the plane is 0.5 / pi E with E = L pi sin^2 r cos theta_z.
     const double zenith_deg = 40;
     const Vec3 sun = SunAt(90 - zenith_deg, 30);
     for (double radius_deg : {0.2666, 0.01, 5.0}) {
@@ -316,8 +331,8 @@ TEST_CASE("a sun disk gives a plane the irradiance L pi sin^2(r) cos(theta_z)", 
           "lights": [{"type": "sun", "direction": [)" +
                                  Num(sun.x) + "," + Num(sun.y) + "," + Num(sun.z) +
                                  R"(], "angular_radius": )" + Num(radius_deg) +
-                                 R"(, "radiance": [)" + Num(L) + "," + Num(L) + "," + Num(L) +
-                                 "]}]}";
+                                 R"(, "radiance": [)" + Num(L) + "," + Num(L) + "," +
+                                 Num(L) + "]}]}";
         const Scene scene = ParseScene(text, "sun.json");
         for (Algorithm a : {Algorithm::kPT, Algorithm::kBPT, Algorithm::kVCM}) {
             RenderSettings s;
@@ -368,10 +383,13 @@ TEST_CASE("PT, BPT and VCM agree under sun and sky", "[sky]") {
     }
     for (int a = 0; a < 3; ++a)
         for (int b = a + 1; b < 3; ++b) {
-            const double se = std::sqrt(est[a].stderr_ * est[a].stderr_ + est[b].stderr_ * est[b].stderr_);
-            INFO(AlgorithmName(algs[a]) << " " << est[a].mean << " vs " << AlgorithmName(algs[b])
-                                        << " " << est[b].mean << " (se " << se << ")");
-            // VCM's merging is consistent, not unbiased: its radius adds a small blur bias.
+            const double se = std::sqrt(est[a].stderr_ * est[a].stderr_ +
+                                        est[b].stderr_ * est[b].stderr_);
+            INFO(AlgorithmName(algs[a])
+                 << " " << est[a].mean << " vs " << AlgorithmName(algs[b]) << " "
+                 << est[b].mean << " (se " << se << ")");
+            // VCM's merging is consistent, not unbiased: its radius adds a small blur
+            // bias.
             CHECK(std::fabs(est[a].mean - est[b].mean) <= 5 * se + 2e-3 * est[a].mean);
         }
 }
@@ -382,44 +400,62 @@ TEST_CASE("sky and sun scene keys are strict", "[sky][scene]") {
             "up": [0,1,0], "fov": 10, "width": 4, "height": 4},
           "materials": {"M": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
           "shapes": [{"type": "sphere", "center": [0,0,0], "radius": 1, "material": "M"}],
-          "lights": [)" + lights + "]}";
+          "lights": [)" +
+               lights + "]}";
     };
-    const std::string sky = R"({"type": "sky", "sun_direction": [1, 1, 0], "resolution": [16, 8]})";
+    const std::string sky =
+        R"({"type": "sky", "sun_direction": [1, 1, 0], "resolution": [16, 8]})";
     // The sun's direction comes from the sky when left out; it joins the same emitter.
-    const Scene ok = ParseScene(scene(sky + R"(, {"type": "sun", "radiance": [7, 7, 7]})"), "s.json");
+    const Scene ok =
+        ParseScene(scene(sky + R"(, {"type": "sun", "radiance": [7, 7, 7]})"), "s.json");
     const Scene sky_only = ParseScene(scene(sky), "s.json");
     REQUIRE(ok.envmap);
     CHECK(ok.envmap->has_image());
     CHECK_FALSE(sky_only.envmap->has_sun());
-    for (const Vec3& w : {Normalize(Vec3(1, 1, 0)), Normalize(Vec3(1, 1, 0.1f)), Vec3(0, 1, 0)}) {
+    for (const Vec3& w :
+         {Normalize(Vec3(1, 1, 0)), Normalize(Vec3(1, 1, 0.1f)), Vec3(0, 1, 0)}) {
         const bool in_sun = w.z == 0 && w.y != 1;
         CHECK(ok.envmap->Eval(w).y - sky_only.envmap->Eval(w).y ==
               Approx(in_sun ? 7.0 : 0.0).margin(1e-4));
     }
     // The default sun: 100 klx at normal incidence.
-    const Scene dflt = ParseScene(scene(R"({"type": "sun", "direction": [0, 1, 0]})"), "s.json");
+    const Scene dflt =
+        ParseScene(scene(R"({"type": "sun", "direction": [0, 1, 0]})"), "s.json");
     const double r = 0.2666 * kPiD / 180;
-    CHECK(dflt.envmap->Eval(Vec3(0, 1, 0)).y == Approx(100 / (kPiD * std::sin(r) * std::sin(r))).epsilon(1e-5));
-    CHECK(dflt.envmap->sun_solid_angle() == Approx(2 * kPiD * (1 - std::cos(r))).epsilon(1e-6));
+    CHECK(dflt.envmap->Eval(Vec3(0, 1, 0)).y ==
+          Approx(100 / (kPiD * std::sin(r) * std::sin(r))).epsilon(1e-5));
+    CHECK(dflt.envmap->sun_solid_angle() ==
+          Approx(2 * kPiD * (1 - std::cos(r))).epsilon(1e-6));
 
     auto fails = [&](const std::string& lights, const char* path, const char* what) {
         CHECK_THROWS_WITH(ParseScene(scene(lights), "/tmp/s.json"),
                           Catch::Contains(path) && Catch::Contains(what));
     };
     fails(sky + ", " + sky, "lights[1].type", "only one envmap or sky");
-    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "turbidity": 12})", "lights[0].turbidity",
-          "outside [1.7, 10]");
-    fails(R"({"type": "sky", "sun_direction": [0, -1, 0.2]})", "lights[0].sun_direction", "below the horizon");
-    fails(R"({"type": "sky", "sun_direction": [0, 0, 0]})", "lights[0].sun_direction", "zero");
+    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "turbidity": 12})",
+          "lights[0].turbidity", "outside [1.7, 10]");
+    fails(R"({"type": "sky", "sun_direction": [0, -1, 0.2]})", "lights[0].sun_direction",
+          "below the horizon");
+    fails(R"({"type": "sky", "sun_direction": [0, 0, 0]})", "lights[0].sun_direction",
+          "zero");
     fails(R"({"type": "sky"})", "lights[0].sun_direction", "missing");
-    fails(R"({"type": "sky", "model": "hosek", "sun_direction": [0, 1, 0]})", "lights[0].model", "preetham");
-    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "resolution": [16]})", "lights[0].resolution", "two integers");
-    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "resolution": [16, 2]})", "lights[0].resolution", "height 2");
-    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "direction": [0, 1, 0]})", "lights[0].direction", "unknown key");
+    fails(R"({"type": "sky", "model": "hosek", "sun_direction": [0, 1, 0]})",
+          "lights[0].model", "preetham");
+    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "resolution": [16]})",
+          "lights[0].resolution", "two integers");
+    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "resolution": [16, 2]})",
+          "lights[0].resolution", "height 2");
+    fails(R"({"type": "sky", "sun_direction": [0, 1, 0], "direction": [0, 1, 0]})",
+          "lights[0].direction", "unknown key");
     fails(R"({"type": "sun"})", "lights[0].direction", "next to a sky");
-    fails(R"({"type": "sun", "direction": [0, 1, 0], "radiance": [1, 1, 1], "scale": 2})", "lights[0].scale", "not both");
-    fails(R"({"type": "sun", "direction": [0, 1, 0], "angular_radius": 0})", "lights[0].angular_radius", "outside");
-    fails(R"({"type": "sun", "direction": [0, 1, 0], "turbidity": 3})", "lights[0].turbidity", "unknown key");
-    fails(R"({"type": "sun", "direction": [0, 1, 0]}, {"type": "sun", "direction": [1, 1, 0]})", "lights[1].type", "only one sun");
+    fails(R"({"type": "sun", "direction": [0, 1, 0], "radiance": [1, 1, 1], "scale": 2})",
+          "lights[0].scale", "not both");
+    fails(R"({"type": "sun", "direction": [0, 1, 0], "angular_radius": 0})",
+          "lights[0].angular_radius", "outside");
+    fails(R"({"type": "sun", "direction": [0, 1, 0], "turbidity": 3})",
+          "lights[0].turbidity", "unknown key");
+    fails(
+        R"({"type": "sun", "direction": [0, 1, 0]}, {"type": "sun", "direction": [1, 1, 0]})",
+        "lights[1].type", "only one sun");
     fails(R"({"type": "moon"})", "lights[0].type", "point, envmap, sky or sun");
 }
