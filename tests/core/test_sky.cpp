@@ -343,9 +343,9 @@ TEST_CASE("a sun disk gives a plane the irradiance L pi sin^2(r) cos(theta_z)", 
             INFO(AlgorithmName(a) << " radius " << radius_deg << ": " << e.mean << " +- "
                                   << e.stderr_ << " expected " << expected);
             CHECK(std::isfinite(e.mean));
-            // The floor covers the float resolution of the cone's edge (relative ~1e-3 at
-            // 0.01 degree; see envmap.h).
-            CHECK(Agrees(e, expected, 5, 2e-3));
+            // PT's estimate is nearly deterministic here (Le / pdf is constant over the
+            // cone, only cos varies), so the 1e-4 float floor of Agrees matters for it.
+            CHECK(Agrees(e, expected, 5, 1e-4));
             CHECK(e.stderr_ < 0.02 * expected);
         }
     }
