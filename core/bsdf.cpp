@@ -498,9 +498,9 @@ float ContinuationProbability(const Material& m) {
         case Material::Type::kDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
         case Material::Type::kConductor:
             return std::min(1.0f, MaxComponent(m.specular_reflectance));
-        case Material::Type::kDielectric: return 1.0f;
         case Material::Type::kRoughConductor:
             return std::min(1.0f, MaxComponent(m.specular_reflectance));
+        case Material::Type::kDielectric:
         case Material::Type::kRoughDielectric:
         case Material::Type::kThinDielectric:
             return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
@@ -545,6 +545,46 @@ BSDFSample SampleFront(const Material& m, const Vec3& wo, float u_lobe, float u1
         default: return BSDFSample{};
     }
 }
+
+// ---- dielectric (Mitsuba 3 dielectric.cpp): a delta material, both sides. ---------------
+//
+// Mitsuba 3 picks reflection with probability F and transmission with 1 - F whatever
+// specular_reflectance and specular_transmittance are, and scales the chosen lobe's weight
+// by them: with specular_transmittance = 0 (living-room-2's "zero-transmittance" glass) a
+// fraction 1 - F of its samples carries zero weight and ends the path. We choose the lobe
+// with ReflectProbability instead (as roughdielectric and thindielectric do): F when both
+// scales are non-black, else the non-black lobe with probability 1. The expected weight of
+// either lobe is the same as Mitsuba's (F R_s reflected, (1 - F) T_s transmitted), so the
+// image is Mitsuba's; but no path is spent on a lobe that carries nothing (a light or camera
+// sub-path that meets such glass is reflected, weight F R_s, instead of dying with
+// probability 1 - F). The lobe probability is the same from both ends of the sample (F at
+// |cos wo| equals F at |cos wi|, on either side of the interface), so the reverse pdf of
+// bsdf.h's delta contract still equals pdfW.
+BSDFSample SampleDielectric(const Material& m, const Vec3& wo, float u_lobe,
+                            TransportMode mode) {
+    BSDFSample bs;
+    if (wo.z == 0) return bs;
+    float cos_t, eta_it;
+    const float F = FresnelDielectric(wo.z, Eta(m), cos_t, eta_it);
+    const float P_r = ReflectProbability(m, F);
+    bs.delta = true;
+    if (u_lobe < P_r) {
+        bs.wi = Vec3(-wo.x, -wo.y, wo.z);
+        bs.pdfW = P_r;
+        bs.weight = m.specular_reflectance * (F / P_r);  // R_s with both lobes on
+        return bs;
+    }
+    if (F >= 1) return BSDFSample{};  // total internal reflection: nothing is transmitted
+    // Refraction: wi = -wo / eta_it + (cos_i / eta_it + cos_t) n, with signs that keep wi
+    // on the other side.
+    const float inv = 1 / eta_it;
+    bs.wi = Vec3(-wo.x * inv, -wo.y * inv, cos_t);
+    bs.pdfW = 1 - P_r;
+    // T_s (1 - F) / (1 - P_r), and radiance is compressed into the denser medium.
+    const float scale = mode == TransportMode::kRadiance ? inv * inv : 1.0f;
+    bs.weight = m.specular_transmittance * ((1 - F) / (1 - P_r) * scale);
+    return bs;
+}
 }  // namespace
 
 BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
@@ -584,26 +624,7 @@ BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
                         (ideal ? Color(1.0f) : FresnelConductor(std::fabs(wo.z), m.eta, m.k));
             return bs;
         }
-        case Material::Type::kDielectric: {
-            if (wo.z == 0) return bs;
-            float cos_t, eta_it;
-            const float F = FresnelDielectric(wo.z, m.int_ior / m.ext_ior, cos_t, eta_it);
-            bs.delta = true;
-            if (u_lobe < F) {
-                bs.wi = Vec3(-wo.x, -wo.y, wo.z);
-                bs.pdfW = F;
-                bs.weight = Color(1.0f);  // F / F
-            } else {
-                // Refraction: wi = -wo / eta_it + (cos_i / eta_it + cos_t) n, with signs
-                // that keep wi on the other side.
-                const float inv = 1 / eta_it;
-                bs.wi = Vec3(-wo.x * inv, -wo.y * inv, cos_t);
-                bs.pdfW = 1 - F;
-                // (1 - F) / (1 - F), and radiance is compressed into the denser medium.
-                bs.weight = Color(mode == TransportMode::kRadiance ? inv * inv : 1.0f);
-            }
-            return bs;
-        }
+        case Material::Type::kDielectric: return SampleDielectric(m, wo, u_lobe, mode);
     }
     return bs;
 }

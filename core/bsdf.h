@@ -60,7 +60,7 @@ struct Material {
     Color reflectance{0.5f};            // diffuse and roughdiffuse albedo
     Color eta{0.0f}, k{0.0f};           // conductor complex IOR (both zero: ideal mirror)
     Color specular_reflectance{1.0f};   // scale of every specular/glossy reflection lobe
-    Color specular_transmittance{1.0f}; // roughdielectric, thindielectric transmission scale
+    Color specular_transmittance{1.0f}; // dielectric, roughdielectric, thindielectric
     Color diffuse_reflectance{0.5f};    // plastic, roughplastic base
     float int_ior = 1.5046f, ext_ior = 1.000277f;  // dielectric interfaces (eta = int / ext)
     MicrofacetDistribution distribution;           // rough models: type and alpha

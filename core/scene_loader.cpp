@@ -175,9 +175,13 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         rgb(r, "specular_reflectance", m.specular_reflectance);
         m.twosided = r.Bool("twosided", false);
     } else if (type == "dielectric") {
-        const Reader r(j, origin, where, {"type", "int_ior", "ext_ior"});
+        const Reader r(j, origin, where,
+                       {"type", "int_ior", "ext_ior", "specular_reflectance",
+                        "specular_transmittance"});
         m.type = Material::Type::kDielectric;
         interface_ior(r, m.int_ior);
+        rgb(r, "specular_reflectance", m.specular_reflectance);
+        rgb(r, "specular_transmittance", m.specular_transmittance);
     } else if (type == "roughconductor") {
         const Reader r(j, origin, where, {"type", "distribution", "alpha", "eta", "k",
                                           "specular_reflectance", "twosided"});

@@ -100,6 +100,18 @@ std::vector<Model> AllModels() {
         on.alpha = a;
         add("roughdiffuse a=" + std::to_string(a).substr(0, 3), on);
     }
+    // Smooth glass with one lobe switched off (living-room-2's black specular_transmittance)
+    // and with coloured lobe scales.
+    Material mirror_glass = glass;
+    mirror_glass.specular_transmittance = Color(0.0f);
+    add("dielectric no transmission", mirror_glass);
+    Material refractor = glass;
+    refractor.specular_reflectance = Color(0.0f);
+    add("dielectric no reflection", refractor);
+    Material tinted = glass;
+    tinted.specular_reflectance = {0.9f, 0.7f, 0.5f};
+    tinted.specular_transmittance = {0.3f, 0.6f, 0.9f};
+    add("dielectric tinted", tinted);
     return out;
 }
 
@@ -110,8 +122,11 @@ std::vector<Model> WhiteModels() {
     for (Model& md : out) {
         Material& m = md.m;
         m.reflectance = m.diffuse_reflectance = Color(1.0f);
-        m.specular_reflectance = Color(1.0f);
-        if (m.type != Material::Type::kRoughDielectric || !IsBlack(m.specular_transmittance))
+        // A dielectric's switched-off lobe stays off.
+        const bool glass = m.type == Material::Type::kRoughDielectric ||
+                           m.type == Material::Type::kDielectric;
+        if (!glass || !IsBlack(m.specular_reflectance)) m.specular_reflectance = Color(1.0f);
+        if (!glass || !IsBlack(m.specular_transmittance))
             m.specular_transmittance = Color(1.0f);
         m.eta = m.k = Color(0.0f);
         PrepareMaterial(m);
@@ -316,8 +331,11 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
         double model_tolerance = 0;
         if (m.type == T::kPlastic || m.type == T::kRoughPlastic) model_tolerance = 3e-3;
         if (m.type == T::kRoughDiffuse) model_tolerance = 0.025;
-        const bool lossless = m.type == T::kDielectric || m.type == T::kThinDielectric ||
-                              m.type == T::kConductor || m.type == T::kDiffuse;
+        const bool both_lobes =
+            !IsBlack(m.specular_reflectance) && !IsBlack(m.specular_transmittance);
+        const bool lossless = (m.type == T::kDielectric && both_lobes) ||
+                              m.type == T::kThinDielectric || m.type == T::kConductor ||
+                              m.type == T::kDiffuse;
         std::vector<Vec3> dirs;
         for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f}) dirs.push_back(Dir(c, 0.7f));
         if (m.IsTransmissive())
@@ -420,6 +438,68 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
     CHECK(through.wi.y == Approx(-0.6f));
 }
 
+TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
+          "Mitsuba 3's lobes", "[bsdf][models]") {
+    // Mitsuba 3 weighs reflection F R_s and transmission (1 - F) T_s (eta_t / eta_i)^-2 for
+    // radiance; we choose a lobe with probability P_r (F, or 1 / 0 when a scale is black),
+    // so P_r weight_r and (1 - P_r) weight_t must be exactly those.
+    Material glass = Make(Material::Type::kDielectric);
+    glass.int_ior = 1.5f;
+    glass.ext_ior = 1.0f;
+    const Color R_s(0.9f, 0.7f, 0.5f), T_s(0.3f, 0.6f, 0.9f), black(0.0f);
+    struct Case {
+        const char* name;
+        Color R, T;
+    };
+    for (const Case& cs : {Case{"both", R_s, T_s}, Case{"no transmission", R_s, black},
+                           Case{"no reflection", black, T_s},
+                           Case{"neither", black, black}}) {
+        Material m = glass;
+        m.specular_reflectance = cs.R;
+        m.specular_transmittance = cs.T;
+        PrepareMaterial(m);
+        CHECK(m.IsDelta());
+        CHECK(ContinuationProbability(m) ==
+              Approx(std::max(MaxComponent(cs.R), MaxComponent(cs.T))));
+        for (const float cos_o : {0.9f, 0.4f, -0.95f, -0.5f}) {  // -0.5: total reflection
+            const Vec3 wo = Dir(cos_o, 0.6f);
+            float cos_t, eta_it;
+            const float F = FresnelDielectric(cos_o, 1.5f, cos_t, eta_it);
+            const BSDFSample r = SampleBSDF(m, wo, 0.0f, 0, 0, TransportMode::kRadiance);
+            const BSDFSample t = SampleBSDF(m, wo, 0.99999f, 0, 0, TransportMode::kRadiance);
+            INFO(cs.name << " cos wo = " << cos_o << " F = " << F);
+            Color expect_r = cs.R * F, expect_t = cs.T * ((1 - F) / (eta_it * eta_it));
+            Color got_r(0.0f), got_t(0.0f);
+            float p_r = 0;
+            if (r.valid() && r.wi.z * wo.z > 0) {
+                CHECK(r.delta);
+                got_r = r.weight * r.pdfW;
+                p_r = r.pdfW;
+                // The reverse lobe probability is the forward one (bsdf.h).
+                const BSDFSample back =
+                    SampleBSDF(m, r.wi, 0.0f, 0, 0, TransportMode::kRadiance);
+                CHECK(back.pdfW == Approx(r.pdfW));
+            }
+            if (t.valid() && t.wi.z * wo.z < 0) {
+                CHECK(t.delta);
+                got_t = t.weight * t.pdfW;
+                CHECK(t.pdfW == Approx(1 - p_r).margin(1e-6));
+                const BSDFSample back =
+                    SampleBSDF(m, t.wi, 0.99999f, 0, 0, TransportMode::kRadiance);
+                CHECK(back.pdfW == Approx(t.pdfW).epsilon(1e-4));
+            }
+            for (int c = 0; c < 3; ++c) {
+                CHECK(got_r[c] == Approx(expect_r[c]).epsilon(1e-5).margin(1e-7));
+                CHECK(got_t[c] == Approx(expect_t[c]).epsilon(1e-5).margin(1e-7));
+            }
+            // A black lobe is never chosen, and so no sample is spent on zero weight.
+            if (IsBlack(cs.T) && !IsBlack(cs.R)) CHECK(r.pdfW == 1);
+            if (IsBlack(cs.T) && !IsBlack(cs.R)) CHECK(t.wi.z * wo.z > 0);
+            if (IsBlack(cs.R) && !IsBlack(cs.T) && F < 1) CHECK(t.pdfW == 1);
+        }
+    }
+}
+
 TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are errors",
           "[bsdf][models][scene]") {
     const auto scene = [](const std::string& material) {
@@ -468,4 +548,53 @@ TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are
     expect_error(R"({"type": "plastic", "int_ior": 1, "ext_ior": 1})", "invisible");
     expect_error(R"({"type": "roughdiffuse", "alpha": -1})", "materials.M.alpha");
     expect_error(R"({"type": "velvet"})", "materials.M.type");
+}
+
+namespace {
+// A one-material scene for the loader cases below.
+const std::string kOrigin = "/tmp/lf_test/scene.json";
+std::string MaterialScene(const std::string& material) {
+    return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
+        "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 4, "height": 4},
+        "materials": {"M": )") + material +
+           R"(}, "shapes": [{"type": "rectangle", "material": "M", "emitter":
+           {"type": "area", "radiance": [1,1,1]}}]})";
+}
+Material LoadMaterial(const std::string& text) {
+    return ParseScene(MaterialScene(text), kOrigin).materials[0];
+}
+// The error names the file and contains `fragment` (the JSON path and what is wrong).
+void ExpectMaterialError(const std::string& text, const std::string& fragment) {
+    try {
+        ParseScene(MaterialScene(text), kOrigin);
+        FAIL("no error for " << text);
+    } catch (const SceneError& e) {
+        INFO(text << " -> " << e.what());
+        CHECK(std::string(e.what()).find(fragment) != std::string::npos);
+        CHECK(std::string(e.what()).find(kOrigin) != std::string::npos);
+    }
+}
+}  // namespace
+
+TEST_CASE("scene JSON: dielectric specular_reflectance and specular_transmittance",
+          "[bsdf][models][scene]") {
+    // living-room-2's glass.
+    const Material mirror_glass = LoadMaterial(R"({"type": "dielectric", "int_ior": 1.5,
+        "ext_ior": 1, "specular_transmittance": [0, 0, 0]})");
+    CHECK(mirror_glass.type == Material::Type::kDielectric);
+    CHECK(IsBlack(mirror_glass.specular_transmittance));
+    CHECK(mirror_glass.specular_reflectance.x == 1);
+    CHECK(LoadMaterial(R"({"type": "dielectric", "specular_reflectance": [0.5, 0.5, 0.5]})")
+              .specular_reflectance.z == Approx(0.5f));
+    const Material def = LoadMaterial(R"({"type": "dielectric"})");
+    CHECK(def.specular_reflectance.y == 1);
+    CHECK(def.specular_transmittance.y == 1);
+    ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": [0, 0, -0.1]})",
+                        "materials.M.specular_transmittance");
+    ExpectMaterialError(R"({"type": "dielectric", "specular_reflectance": [1, 2, 1]})",
+                        "materials.M.specular_reflectance: component 1");
+    ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": 0})",
+                        "materials.M.specular_transmittance");
+    ExpectMaterialError(R"({"type": "dielectric", "alpha": 0.1})",
+                        "materials.M.alpha: unknown key");
 }
