@@ -6,7 +6,7 @@
 // The microfacet models use the generalised half vector of Walter et al. 2007 ("Microfacet
 // models for refraction through rough surfaces", eqs. 13 and 16), the reflection and
 // refraction Jacobians |dm/dwi| (eqs. 14 and 17) and their BSDFs (eqs. 20 and 21).
-// Sampling a mixture (plastic, roughplastic) picks a lobe with probabilities Mitsuba
+// Sampling a mixture (plastic, roughplastic, phong) picks a lobe with probabilities Mitsuba
 // computes from the Fresnel reflectance at `wo` and specular_sampling_weight; the pdfs
 // returned include that choice.
 #include "core/bsdf.h"
@@ -399,6 +399,56 @@ Color EvalRoughDiffuse(const Material& m, const Vec3& wo, const Vec3& wi) {
     return (single + twice) * kInvPi;
 }
 
+// ---- phong (Mitsuba 0.6 phong.cpp, Lafortune and Willems 1994): wo.z > 0, wi.z > 0. -----
+
+// cos alpha, the cosine between wi and the mirror direction of wo (symmetric in wo, wi).
+inline float PhongCosAlpha(const Vec3& wo, const Vec3& wi) {
+    return -wo.x * wi.x - wo.y * wi.y + wo.z * wi.z;
+}
+
+Color EvalPhong(const Material& m, const Vec3& wo, const Vec3& wi) {
+    // f = d / pi + s (n + 2) / (2 pi) cos^n alpha: the energy-normalised lobe, whose
+    // cosine-weighted integral is at most 1 (the maximum at normal incidence).
+    const float c = PhongCosAlpha(wo, wi), n = m.exponent;
+    Color f = m.diffuse_reflectance * kInvPi;
+    if (c > 0) f += m.specular_reflectance * ((n + 2) * (0.5f * kInvPi) * std::pow(c, n));
+    return f * m.energy_scale;
+}
+
+float PdfPhong(const Material& m, const Vec3& wo, const Vec3& wi) {
+    // Mixture of the lobe (n + 1) / (2 pi) cos^n alpha around the mirror direction (whose
+    // part below the horizon is lost: those samples fail) and the cosine hemisphere.
+    const float c = PhongCosAlpha(wo, wi), n = m.exponent;
+    const float spec = c > 0 ? (n + 1) * (0.5f * kInvPi) * std::pow(c, n) : 0.0f;
+    const float w_s = m.specular_sampling_weight;
+    return w_s * spec + (1 - w_s) * wi.z * kInvPi;
+}
+
+BSDFSample SamplePhong(const Material& m, const Vec3& wo, float u_lobe, float u1,
+                       float u2) {
+    BSDFSample bs;
+    Vec3 wi;
+    if (u_lobe < m.specular_sampling_weight) {
+        // cos alpha = u^(1 / (n + 1)) inverts the lobe's cdf 1 - cos^(n+1) alpha; the lobe
+        // is centred on the mirror direction of wo.
+        const float n = m.exponent;
+        const float cos_a = std::pow(u2, 1 / (n + 1));
+        const float sin_a = std::sqrt(std::max(0.0f, 1 - cos_a * cos_a));
+        const float phi = 2 * kPi * u1;
+        const Frame lobe(Vec3(-wo.x, -wo.y, wo.z));
+        wi = lobe.ToWorld(Vec3(sin_a * std::cos(phi), sin_a * std::sin(phi), cos_a));
+    } else {
+        wi = SampleCosineHemisphere(u1, u2);
+    }
+    if (wi.z <= 0) return bs;
+    const float pdf = PdfPhong(m, wo, wi);
+    if (!(pdf > 0)) return bs;
+    bs.wi = wi;
+    bs.pdfW = pdf;
+    bs.weight = EvalPhong(m, wo, wi) * (wi.z / pdf);
+    return bs;
+}
+
 // The non-delta models' f and pdf after orientation (wo.z > 0 and wi.z > 0 for reflection).
 bool IsReflectionOnly(const Material& m) { return !m.IsTransmissive(); }
 
@@ -409,6 +459,7 @@ Color EvalOriented(const Material& m, const Vec3& wo, const Vec3& wi, TransportM
         case Material::Type::kPlastic: return EvalPlastic(m, wo, wi);
         case Material::Type::kRoughPlastic: return EvalRoughPlastic(m, wo, wi);
         case Material::Type::kRoughDiffuse: return EvalRoughDiffuse(m, wo, wi);
+        case Material::Type::kPhong: return EvalPhong(m, wo, wi);
         default: return Color(0.0f);
     }
 }
@@ -420,6 +471,7 @@ float PdfOriented(const Material& m, const Vec3& wo, const Vec3& wi) {
         case Material::Type::kPlastic: return PdfPlastic(m, wo, wi);
         case Material::Type::kRoughPlastic: return PdfRoughPlastic(m, wo, wi);
         case Material::Type::kRoughDiffuse: return wi.z * kInvPi;
+        case Material::Type::kPhong: return PdfPhong(m, wo, wi);
         default: return 0;
     }
 }
@@ -444,6 +496,19 @@ void PrepareMaterial(Material& m) {
     if (m.type == T::kPlastic || m.type == T::kRoughPlastic) {
         const float d_mean = Mean(m.diffuse_reflectance), s_mean = Mean(m.specular_reflectance);
         m.specular_sampling_weight = d_mean + s_mean > 0 ? s_mean / (d_mean + s_mean) : 0.5f;
+    }
+    if (m.type == T::kPhong) {
+        // Mitsuba 0.6 phong.cpp configure(): ensureEnergyConservation(specular, diffuse, 1)
+        // scales both by 0.99 / max(d + s) when that maximum exceeds one; the lobe weight is
+        // the luminance (Mitsuba 0.6's sRGB coefficients) of the averages. Both are ratios
+        // or bounds of the unscaled reflectances, so energy_scale does not enter the weight.
+        const float max_sum = MaxComponent(m.diffuse_reflectance + m.specular_reflectance);
+        m.energy_scale = max_sum > 1 ? 0.99f / max_sum : 1.0f;
+        const auto lum = [](const Color& c) {
+            return c.x * 0.212671f + c.y * 0.715160f + c.z * 0.072169f;
+        };
+        const float d_lum = lum(m.diffuse_reflectance), s_lum = lum(m.specular_reflectance);
+        m.specular_sampling_weight = d_lum + s_lum > 0 ? s_lum / (d_lum + s_lum) : 0.5f;
     }
     const float eta = Eta(m);
     if (m.type == T::kPlastic) m.internal_reflectance = FresnelDiffuseReflectance(1 / eta);
@@ -510,6 +575,10 @@ float ContinuationProbability(const Material& m) {
             return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
                                            MaxComponent(m.diffuse_reflectance)));
         case Material::Type::kRoughDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
+        case Material::Type::kPhong:
+            // The albedo is at most max(d + s) energy_scale (the lobe is normalised).
+            return std::min(1.0f, m.energy_scale * MaxComponent(m.diffuse_reflectance +
+                                                                m.specular_reflectance));
     }
     return 1.0f;
 }
@@ -533,6 +602,7 @@ BSDFSample SampleFront(const Material& m, const Vec3& wo, float u_lobe, float u1
         case Material::Type::kRoughConductor: return SampleRoughConductor(m, wo, u1, u2);
         case Material::Type::kPlastic: return SamplePlastic(m, wo, u_lobe, u1, u2);
         case Material::Type::kRoughPlastic: return SampleRoughPlastic(m, wo, u_lobe, u1, u2);
+        case Material::Type::kPhong: return SamplePhong(m, wo, u_lobe, u1, u2);
         case Material::Type::kRoughDiffuse: {
             BSDFSample bs;
             const Vec3 wi = SampleCosineHemisphere(u1, u2);
@@ -597,7 +667,8 @@ BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
         case Material::Type::kRoughConductor:
         case Material::Type::kPlastic:
         case Material::Type::kRoughPlastic:
-        case Material::Type::kRoughDiffuse: {
+        case Material::Type::kRoughDiffuse:
+        case Material::Type::kPhong: {
             if (wo.z == 0 || (wo.z < 0 && !m.twosided)) return bs;
             const bool back = wo.z < 0;
             bs = SampleFront(m, back ? Vec3(wo.x, wo.y, -wo.z) : wo, u_lobe, u1, u2);

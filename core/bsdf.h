@@ -5,6 +5,7 @@
 //   thindielectric                          both interfaces of a thin slab, Mitsuba 3
 //   plastic, roughplastic                   a diffuse base under a dielectric coat, Mitsuba 3
 //   roughdiffuse                            Oren-Nayar, Mitsuba 0.6 (useFastApprox = false)
+//   phong                                   modified Phong, Mitsuba 0.6 (Lafortune 1994)
 // Directions are in the local frame of the geometric normal (front side = +z); `wo` points
 // away from the surface towards where the path came from (the fixed direction), `wi`
 // towards where it goes next (the generated one).
@@ -53,24 +54,34 @@ struct Material {
     enum class Type {
         kDiffuse, kConductor, kDielectric,
         kRoughConductor, kRoughDielectric, kThinDielectric,
-        kPlastic, kRoughPlastic, kRoughDiffuse
+        kPlastic, kRoughPlastic, kRoughDiffuse, kPhong
     };
     Type type = Type::kDiffuse;
     bool twosided = false;
     Color reflectance{0.5f};            // diffuse and roughdiffuse albedo
     Color eta{0.0f}, k{0.0f};           // conductor complex IOR (both zero: ideal mirror)
-    Color specular_reflectance{1.0f};   // scale of every specular/glossy reflection lobe
+    // Scale of every specular/glossy reflection lobe. Default 1; phong's is 0.2 (Mitsuba
+    // 0.6), which the scene loader sets.
+    Color specular_reflectance{1.0f};
     Color specular_transmittance{1.0f}; // dielectric, roughdielectric, thindielectric
-    Color diffuse_reflectance{0.5f};    // plastic, roughplastic base
+    Color diffuse_reflectance{0.5f};    // plastic, roughplastic base; phong's diffuse lobe
     float int_ior = 1.5046f, ext_ior = 1.000277f;  // dielectric interfaces (eta = int / ext)
     MicrofacetDistribution distribution;           // rough models: type and alpha
     float alpha = 0.2f;                 // roughdiffuse (Mitsuba 0.6 default 0.2)
     bool nonlinear = false;             // plastic, roughplastic (Mitsuba's `nonlinear`)
+    float exponent = 30;                // phong's lobe exponent n (Mitsuba 0.6 default 30)
 
-    // Derived by PrepareMaterial (plastic, roughplastic).
-    float specular_sampling_weight = 0.5f;  // s_mean / (d_mean + s_mean), Mitsuba 3
+    // Derived by PrepareMaterial (plastic, roughplastic, phong).
+    // Probability of sampling the specular lobe: plastic, roughplastic s_mean / (d_mean +
+    // s_mean) (Mitsuba 3); phong lum(s) / (lum(d) + lum(s)) (Mitsuba 0.6, luminance of the
+    // reflectances' averages).
+    float specular_sampling_weight = 0.5f;
     float internal_reflectance = 0;         // plastic: Fdr(1 / eta); roughplastic: tabulated
     std::array<float, kRoughTransmittanceRes> external_transmittance{};  // roughplastic
+    // phong: Mitsuba 0.6's ensureEnergyConservation, a factor on both lobes of 0.99 / m
+    // where m = max over channels of (diffuse + specular) exceeds 1 (else 1). (A textured
+    // reflectance would use the texture's maximum, as Mitsuba's getMaximum.)
+    float energy_scale = 1;
     bool prepared = false;
 
     bool IsDelta() const {

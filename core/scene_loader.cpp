@@ -136,7 +136,8 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     const Reader probe(j, origin, where,
                        {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance",
                         "int_ior", "ext_ior", "distribution", "alpha",
-                        "specular_transmittance", "diffuse_reflectance", "nonlinear"});
+                        "specular_transmittance", "diffuse_reflectance", "nonlinear",
+                        "exponent"});
     const std::string type = probe.String("type");
     // The keys shared by several models, each with Mitsuba's name, default and range.
     auto complex_ior = [&](const Reader& r) {
@@ -230,13 +231,27 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         rgb(r, "reflectance", m.reflectance);
         m.alpha = r.Number("alpha", 0, 1, 0.2f);
         m.twosided = r.Bool("twosided", false);
+    } else if (type == "phong") {
+        const Reader r(j, origin, where,
+                       {"type", "diffuse_reflectance", "specular_reflectance", "exponent",
+                        "twosided"});
+        m.type = Material::Type::kPhong;
+        m.specular_reflectance = Color(0.2f);  // Mitsuba 0.6's defaults: 0.5, 0.2, 30
+        rgb(r, "diffuse_reflectance", m.diffuse_reflectance);
+        rgb(r, "specular_reflectance", m.specular_reflectance);
+        m.exponent = r.Number("exponent", 0, 1e5f, 30);
+        m.twosided = r.Bool("twosided", false);
     } else {
         probe.Fail("type", "unknown material type '" + type +
                                "' (expected diffuse, conductor, dielectric, roughconductor, "
-                               "roughdielectric, thindielectric, plastic, roughplastic or "
-                               "roughdiffuse)");
+                               "roughdielectric, thindielectric, plastic, roughplastic, "
+                               "roughdiffuse or phong)");
     }
     PrepareMaterial(m);
+    if (m.type == Material::Type::kPhong && m.energy_scale < 1)
+        spdlog::warn("{}: {}: diffuse_reflectance + specular_reflectance exceeds 1; both are "
+                     "scaled by {} (Mitsuba 0.6's ensureEnergyConservation)",
+                     origin, where, m.energy_scale);
     return m;
 }
 

@@ -38,6 +38,16 @@ Material Make(Material::Type type) {
     return m;
 }
 
+// Sponza's vault (sponza-dabrovic/scene.xml, sp_00_svod).
+Material SponzaPhong() {
+    Material m = Make(Material::Type::kPhong);
+    m.diffuse_reflectance = {0.941177f, 0.866667f, 0.737255f};
+    m.specular_reflectance = {0.034039f, 0.032314f, 0.029333f};
+    m.exponent = 1.07177f;
+    PrepareMaterial(m);
+    return m;
+}
+
 Material Rough(Material::Type type, MicrofacetType d, float alpha) {
     Material m = Make(type);
     m.distribution.type = d;
@@ -112,6 +122,14 @@ std::vector<Model> AllModels() {
     tinted.specular_reflectance = {0.9f, 0.7f, 0.5f};
     tinted.specular_transmittance = {0.3f, 0.6f, 0.9f};
     add("dielectric tinted", tinted);
+    add("phong sponza vault", SponzaPhong());
+    Material phong = Make(T::kPhong);
+    phong.diffuse_reflectance = {0.3f, 0.4f, 0.2f};
+    phong.specular_reflectance = {0.5f, 0.4f, 0.6f};
+    for (float n : {0.0f, 30.0f, 120.0f}) {
+        phong.exponent = n;
+        add("phong n=" + std::to_string(int(n)), phong);
+    }
     return out;
 }
 
@@ -438,6 +456,80 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
     CHECK(through.wi.y == Approx(-0.6f));
 }
 
+namespace {
+// Mean and standard error of the sampled weight (one channel) at wo.
+struct Albedo {
+    double mean, se;
+};
+Albedo EstimateAlbedo(const Material& m, const Vec3& wo, int c, uint64_t key, int n) {
+    Sampler s(StreamKey(23, key, StreamPurpose::kTest, 0));
+    double sum = 0, sum2 = 0;
+    for (int k = 0; k < n; ++k) {
+        const float ul = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D();
+        const BSDFSample bs = SampleBSDF(m, wo, ul, u1, u2, TransportMode::kImportance);
+        const double w = bs.valid() ? double(bs.weight[c]) : 0.0;
+        sum += w;
+        sum2 += w * w;
+    }
+    const double mean = sum / n;
+    return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
+}
+}  // namespace
+
+TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
+          "[bsdf][models]") {
+    const Material m = SponzaPhong();
+    const Color d = m.diffuse_reflectance, sp = m.specular_reflectance;
+    // Lobe choice by the luminance of the averages (Mitsuba 0.6 configure()).
+    const auto lum = [](const Color& c) {
+        return 0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z;
+    };
+    CHECK(m.specular_sampling_weight == Approx(lum(sp) / (lum(d) + lum(sp))).epsilon(1e-6));
+    CHECK(m.energy_scale == 1);  // 0.941 + 0.034 < 1
+    CHECK_FALSE(m.IsDelta());
+    CHECK_FALSE(m.IsTransmissive());
+    // f = d / pi + s (n + 2) / (2 pi) cos^n alpha, alpha measured from the mirror direction.
+    const Vec3 wo = Dir(0.8f, 0.3f), mirror(-wo.x, -wo.y, wo.z), wi = Dir(0.5f, 2.0f);
+    const double n = m.exponent, ca = Dot(mirror, wi);
+    REQUIRE(ca > 0);
+    const Color f = EvalBSDF(m, wo, wi);
+    for (int c = 0; c < 3; ++c)
+        CHECK(f[c] == Approx(d[c] / M_PI + sp[c] * (n + 2) / (2 * M_PI) * std::pow(ca, n))
+                          .epsilon(1e-5));
+    // Symmetric in wo and wi, and one-sided: black from the back.
+    CHECK(EvalBSDF(m, wi, wo).x == Approx(f.x).epsilon(1e-6));
+    CHECK(IsBlack(EvalBSDF(m, -wo, -wi)));
+    CHECK_FALSE(SampleBSDF(m, -wo, 0.5f, 0.5f, 0.5f, TransportMode::kRadiance).valid());
+    Material two = m;
+    two.twosided = true;
+    CHECK(EvalBSDF(two, Vec3(wo.x, wo.y, -wo.z), Vec3(wi.x, wi.y, -wi.z)).x ==
+          Approx(f.x).epsilon(1e-6));
+    // At normal incidence the lobe reflects exactly s: the albedo is d + s. Sampled with the
+    // lobe weights, 200k samples, within 4 standard errors.
+    for (const float exponent : {1.07177f, 30.0f}) {
+        Material p = m;
+        p.diffuse_reflectance = {0.3f, 0.3f, 0.3f};
+        p.specular_reflectance = {0.6f, 0.6f, 0.6f};
+        p.exponent = exponent;
+        PrepareMaterial(p);
+        const Albedo a =
+            EstimateAlbedo(p, Vec3(0, 0, 1), 1, uint64_t(exponent * 100), 200000);
+        INFO("n = " << exponent << " albedo " << a.mean << " +- " << a.se);
+        CHECK(a.mean == Approx(0.9).margin(4 * a.se));
+    }
+    // d + s > 1 somewhere: both scaled by 0.99 / max(d + s) (ensureEnergyConservation).
+    Material hot = Make(Material::Type::kPhong);
+    hot.diffuse_reflectance = {0.9f, 0.5f, 0.2f};
+    hot.specular_reflectance = {0.6f, 0.2f, 0.2f};
+    PrepareMaterial(hot);
+    CHECK(hot.energy_scale == Approx(0.99 / 1.5));
+    CHECK(EvalBSDF(hot, Vec3(0, 0, 1), Dir(0.3f, 1)).x ==
+          Approx(0.99 / 1.5 * (0.9 / M_PI + 0.6 * 32 / (2 * M_PI) * std::pow(0.3, 30)))
+              .epsilon(1e-5));
+    CHECK(ContinuationProbability(hot) == Approx(0.99f));
+    CHECK(ContinuationProbability(m) == Approx(0.941177f + 0.034039f));
+}
+
 TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
           "Mitsuba 3's lobes", "[bsdf][models]") {
     // Mitsuba 3 weighs reflection F R_s and transmission (1 - F) T_s (eta_t / eta_i)^-2 for
@@ -597,4 +689,32 @@ TEST_CASE("scene JSON: dielectric specular_reflectance and specular_transmittanc
                         "materials.M.specular_transmittance");
     ExpectMaterialError(R"({"type": "dielectric", "alpha": 0.1})",
                         "materials.M.alpha: unknown key");
+}
+
+TEST_CASE("scene JSON: phong keys, defaults and bad values", "[bsdf][models][scene]") {
+    // Mitsuba 0.6's defaults (0.5, 0.2, 30), and Sponza's vault.
+    const Material def = LoadMaterial(R"({"type": "phong"})");
+    CHECK(def.type == Material::Type::kPhong);
+    CHECK(def.diffuse_reflectance.y == Approx(0.5f));
+    CHECK(def.specular_reflectance.y == Approx(0.2f));
+    CHECK(def.exponent == 30);
+    CHECK_FALSE(def.twosided);
+    CHECK(def.prepared);
+    const Material vault = LoadMaterial(R"({"type": "phong",
+        "diffuse_reflectance": [0.941177, 0.866667, 0.737255],
+        "specular_reflectance": [0.034039, 0.032314, 0.029333], "exponent": 1.07177})");
+    CHECK(vault.exponent == Approx(1.07177f));
+    CHECK(vault.specular_sampling_weight == Approx(SponzaPhong().specular_sampling_weight));
+    CHECK(LoadMaterial(R"({"type": "phong", "twosided": true})").twosided);
+    ExpectMaterialError(R"({"type": "phong", "alpha": 0.1})",
+                        "materials.M.alpha: unknown key");
+    ExpectMaterialError(R"({"type": "phong", "reflectance": [1, 1, 1]})",
+                        "materials.M.reflectance");
+    ExpectMaterialError(R"({"type": "phong", "exponent": -1})",
+                        "materials.M.exponent: value -1");
+    ExpectMaterialError(R"({"type": "phong", "exponent": "high"})",
+                        "materials.M.exponent: expected a number");
+    ExpectMaterialError(R"({"type": "phong", "specular_reflectance": [0, 1.5, 0]})",
+                        "materials.M.specular_reflectance");
+    ExpectMaterialError(R"({"type": "phong", "nonlinear": true})", "materials.M.nonlinear");
 }
