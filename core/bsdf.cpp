@@ -8,7 +8,8 @@
 // refraction Jacobians |dm/dwi| (eqs. 14 and 17) and their BSDFs (eqs. 20 and 21).
 // Sampling a mixture (plastic, roughplastic, phong) picks a lobe with probabilities Mitsuba
 // computes from the Fresnel reflectance at `wo` and specular_sampling_weight; the pdfs
-// returned include that choice.
+// returned include that choice. The opacity mask wraps every model at the public entry
+// points (the end of this file).
 #include "core/bsdf.h"
 
 #include <algorithm>
@@ -450,7 +451,12 @@ BSDFSample SamplePhong(const Material& m, const Vec3& wo, float u_lobe, float u1
 }
 
 // The non-delta models' f and pdf after orientation (wo.z > 0 and wi.z > 0 for reflection).
-bool IsReflectionOnly(const Material& m) { return !m.IsTransmissive(); }
+// (By type: a mask's null lobe does not make its model transmissive here.)
+bool IsReflectionOnly(const Material& m) {
+    using T = Material::Type;
+    return m.type != T::kDielectric && m.type != T::kRoughDielectric &&
+           m.type != T::kThinDielectric;
+}
 
 Color EvalOriented(const Material& m, const Vec3& wo, const Vec3& wi, TransportMode mode) {
     switch (m.type) {
@@ -488,6 +494,42 @@ bool IsFoundationModel(const Material& m) {
     return m.type == Material::Type::kDiffuse || m.type == Material::Type::kConductor ||
            m.type == Material::Type::kDielectric;
 }
+
+// ---- Russian roulette (ContinuationProbability). -----------------------------------------
+
+float UnmaskedContinuation(const Material& m) {
+    switch (m.type) {
+        case Material::Type::kDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
+        case Material::Type::kConductor:
+            return std::min(1.0f, MaxComponent(m.specular_reflectance));
+        case Material::Type::kRoughConductor:
+            return std::min(1.0f, MaxComponent(m.specular_reflectance));
+        case Material::Type::kDielectric:
+        case Material::Type::kRoughDielectric:
+        case Material::Type::kThinDielectric:
+            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
+                                           MaxComponent(m.specular_transmittance)));
+        case Material::Type::kPlastic:
+        case Material::Type::kRoughPlastic:
+            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
+                                           MaxComponent(m.diffuse_reflectance)));
+        case Material::Type::kRoughDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
+        case Material::Type::kPhong:
+            // The albedo is at most max(d + s) energy_scale (the lobe is normalised).
+            return std::min(1.0f, m.energy_scale * MaxComponent(m.diffuse_reflectance +
+                                                                m.specular_reflectance));
+    }
+    return 1.0f;
+}
+
+// ContinuationProbability from the parameters. A masked material survives always: its null
+// lobe passes with weight one, and a value that followed the per-hit opacity would differ
+// between a material and its per-hit copies (VCM compares the two when merging).
+// Elsewhere: the largest weight the model's parameters allow.
+float ContinuationOf(const Material& m) {
+    if (m.IsMasked()) return 1.0f;
+    return UnmaskedContinuation(m);
+}
 }  // namespace
 
 void PrepareMaterial(Material& m) {
@@ -524,11 +566,15 @@ void PrepareMaterial(Material& m) {
         }
         m.internal_reflectance = float(2 * internal / kRoughTransmittanceRes);
     }
+    m.continuation = ContinuationOf(m);
     m.prepared = true;
 }
 
+namespace {
+// ---- Every model without its opacity mask. ----------------------------------------------
 
-Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, TransportMode mode) {
+Color EvalUnmasked(const Material& m, const Vec3& wo_in, const Vec3& wi_in,
+                   TransportMode mode) {
     if (!IsFoundationModel(m)) {
         Vec3 wo = wo_in, wi = wi_in;
         if (!OrientNew(m, wo, wi)) return Color(0.0f);
@@ -540,8 +586,8 @@ Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, Transpor
     return m.reflectance * kInvPi;
 }
 
-Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& pdf_dir,
-               float& pdf_rev, TransportMode mode) {
+Color EvalUnmasked(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& pdf_dir,
+                   float& pdf_rev, TransportMode mode) {
     pdf_dir = pdf_rev = 0;
     if (!IsFoundationModel(m)) {
         Vec3 wo = wo_in, wi = wi_in;
@@ -558,32 +604,7 @@ Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& p
     return m.reflectance * kInvPi;
 }
 
-float ContinuationProbability(const Material& m) {
-    switch (m.type) {
-        case Material::Type::kDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
-        case Material::Type::kConductor:
-            return std::min(1.0f, MaxComponent(m.specular_reflectance));
-        case Material::Type::kRoughConductor:
-            return std::min(1.0f, MaxComponent(m.specular_reflectance));
-        case Material::Type::kDielectric:
-        case Material::Type::kRoughDielectric:
-        case Material::Type::kThinDielectric:
-            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
-                                           MaxComponent(m.specular_transmittance)));
-        case Material::Type::kPlastic:
-        case Material::Type::kRoughPlastic:
-            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
-                                           MaxComponent(m.diffuse_reflectance)));
-        case Material::Type::kRoughDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
-        case Material::Type::kPhong:
-            // The albedo is at most max(d + s) energy_scale (the lobe is normalised).
-            return std::min(1.0f, m.energy_scale * MaxComponent(m.diffuse_reflectance +
-                                                                m.specular_reflectance));
-    }
-    return 1.0f;
-}
-
-float PdfBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
+float PdfUnmasked(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
     if (!IsFoundationModel(m)) {
         Vec3 wo = wo_in, wi = wi_in;
         if (!OrientNew(m, wo, wi)) return 0;
@@ -595,7 +616,6 @@ float PdfBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
     return wi.z * kInvPi;
 }
 
-namespace {
 // Samples of the reflection-only new models, with wo already on the front (wo.z > 0).
 BSDFSample SampleFront(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2) {
     switch (m.type) {
@@ -655,10 +675,9 @@ BSDFSample SampleDielectric(const Material& m, const Vec3& wo, float u_lobe,
     bs.weight = m.specular_transmittance * ((1 - F) / (1 - P_r) * scale);
     return bs;
 }
-}  // namespace
 
-BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
-                      TransportMode mode) {
+BSDFSample SampleUnmasked(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
+                          TransportMode mode) {
     BSDFSample bs;
     switch (m.type) {
         case Material::Type::kRoughDielectric:
@@ -697,6 +716,52 @@ BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
         }
         case Material::Type::kDielectric: return SampleDielectric(m, wo, u_lobe, mode);
     }
+    return bs;
+}
+
+}  // namespace
+
+// ---- The public entry points: the opacity mask (Mitsuba 3 mask.cpp) around every model. --
+// Eval and the pdfs are the model's times the opacity o (exact, and free, for o = 1).
+
+Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, TransportMode mode) {
+    return EvalUnmasked(m, wo, wi, mode) * m.opacity;
+}
+
+Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, float& pdf_dir,
+               float& pdf_rev, TransportMode mode) {
+    const Color f = EvalUnmasked(m, wo, wi, pdf_dir, pdf_rev, mode);
+    pdf_dir *= m.opacity;
+    pdf_rev *= m.opacity;
+    return f * m.opacity;
+}
+
+float ContinuationProbability(const Material& m) {
+    return m.prepared ? m.continuation : ContinuationOf(m);
+}
+
+float PdfBSDF(const Material& m, const Vec3& wo, const Vec3& wi) {
+    return PdfUnmasked(m, wo, wi) * m.opacity;
+}
+
+BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
+                      TransportMode mode) {
+    const float o = m.opacity;
+    if (o >= 1) return SampleUnmasked(m, wo, u_lobe, u1, u2, mode);
+    if (!(u_lobe < o)) {
+        // The null lobe, taken with probability 1 - o: straight through, on either side.
+        BSDFSample bs;
+        bs.wi = -wo;
+        bs.weight = Color(1.0f);  // (1 - o) / (1 - o)
+        bs.pdfW = 1 - o;
+        bs.delta = true;
+        return bs;
+    }
+    // The model itself, with u_lobe rescaled to [0, 1) (as Mitsuba's sample1 / opacity).
+    constexpr float kOneMinusEpsilon = 0x1.fffffep-1f;
+    const float u_model = std::min(u_lobe / o, kOneMinusEpsilon);
+    BSDFSample bs = SampleUnmasked(m, wo, u_model, u1, u2, mode);
+    bs.pdfW *= o;  // weight: o f |cos| / (o pdf), the model's own
     return bs;
 }
 

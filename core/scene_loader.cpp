@@ -137,7 +137,7 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
                        {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance",
                         "int_ior", "ext_ior", "distribution", "alpha",
                         "specular_transmittance", "diffuse_reflectance", "nonlinear",
-                        "exponent"});
+                        "exponent", "opacity"});
     const std::string type = probe.String("type");
     // The keys shared by several models, each with Mitsuba's name, default and range.
     auto complex_ior = [&](const Reader& r) {
@@ -165,12 +165,13 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     };
     constexpr float kPolypropylene = 1.49f;
     if (type == "diffuse") {
-        const Reader r(j, origin, where, {"type", "reflectance", "twosided"});
+        const Reader r(j, origin, where, {"type", "reflectance", "twosided", "opacity"});
         m.type = Material::Type::kDiffuse;
         m.reflectance = r.RGB("reflectance", 0, 1);
         m.twosided = r.Bool("twosided", false);
     } else if (type == "conductor") {
-        const Reader r(j, origin, where, {"type", "eta", "k", "specular_reflectance", "twosided"});
+        const Reader r(j, origin, where,
+                       {"type", "eta", "k", "specular_reflectance", "twosided", "opacity"});
         m.type = Material::Type::kConductor;
         complex_ior(r);
         rgb(r, "specular_reflectance", m.specular_reflectance);
@@ -178,14 +179,14 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     } else if (type == "dielectric") {
         const Reader r(j, origin, where,
                        {"type", "int_ior", "ext_ior", "specular_reflectance",
-                        "specular_transmittance"});
+                        "specular_transmittance", "opacity"});
         m.type = Material::Type::kDielectric;
         interface_ior(r, m.int_ior);
         rgb(r, "specular_reflectance", m.specular_reflectance);
         rgb(r, "specular_transmittance", m.specular_transmittance);
     } else if (type == "roughconductor") {
         const Reader r(j, origin, where, {"type", "distribution", "alpha", "eta", "k",
-                                          "specular_reflectance", "twosided"});
+                                          "specular_reflectance", "twosided", "opacity"});
         m.type = Material::Type::kRoughConductor;
         microfacet(r);
         complex_ior(r);
@@ -197,10 +198,12 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
                        rough ? std::initializer_list<const char*>{"type", "distribution", "alpha",
                                                                   "int_ior", "ext_ior",
                                                                   "specular_reflectance",
-                                                                  "specular_transmittance"}
+                                                                  "specular_transmittance",
+                                                                  "opacity"}
                              : std::initializer_list<const char*>{"type", "int_ior", "ext_ior",
                                                                   "specular_reflectance",
-                                                                  "specular_transmittance"});
+                                                                  "specular_transmittance",
+                                                                  "opacity"});
         m.type = rough ? Material::Type::kRoughDielectric : Material::Type::kThinDielectric;
         if (rough) microfacet(r);
         interface_ior(r, m.int_ior);
@@ -213,11 +216,13 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
                                                                   "int_ior", "ext_ior",
                                                                   "diffuse_reflectance",
                                                                   "specular_reflectance",
-                                                                  "nonlinear", "twosided"}
+                                                                  "nonlinear", "twosided",
+                                                                  "opacity"}
                              : std::initializer_list<const char*>{"type", "int_ior", "ext_ior",
                                                                   "diffuse_reflectance",
                                                                   "specular_reflectance",
-                                                                  "nonlinear", "twosided"});
+                                                                  "nonlinear", "twosided",
+                                                                  "opacity"});
         m.type = rough ? Material::Type::kRoughPlastic : Material::Type::kPlastic;
         if (rough) microfacet(r);
         interface_ior(r, kPolypropylene);
@@ -226,7 +231,8 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         m.nonlinear = r.Bool("nonlinear", false);
         m.twosided = r.Bool("twosided", false);
     } else if (type == "roughdiffuse") {
-        const Reader r(j, origin, where, {"type", "reflectance", "alpha", "twosided"});
+        const Reader r(j, origin, where,
+                       {"type", "reflectance", "alpha", "twosided", "opacity"});
         m.type = Material::Type::kRoughDiffuse;
         rgb(r, "reflectance", m.reflectance);
         m.alpha = r.Number("alpha", 0, 1, 0.2f);
@@ -234,7 +240,7 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     } else if (type == "phong") {
         const Reader r(j, origin, where,
                        {"type", "diffuse_reflectance", "specular_reflectance", "exponent",
-                        "twosided"});
+                        "twosided", "opacity"});
         m.type = Material::Type::kPhong;
         m.specular_reflectance = Color(0.2f);  // Mitsuba 0.6's defaults: 0.5, 0.2, 30
         rgb(r, "diffuse_reflectance", m.diffuse_reflectance);
@@ -247,6 +253,9 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
                                "roughdielectric, thindielectric, plastic, roughplastic, "
                                "roughdiffuse or phong)");
     }
+    // Mitsuba's `mask` adapter, on any type (core/bsdf.h): a number here; texture objects
+    // are not accepted (yet).
+    m.opacity = probe.Number("opacity", 0, 1, 1.0f);
     PrepareMaterial(m);
     if (m.type == Material::Type::kPhong && m.energy_scale < 1)
         spdlog::warn("{}: {}: diffuse_reflectance + specular_reflectance exceeds 1; both are "

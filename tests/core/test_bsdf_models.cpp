@@ -11,6 +11,10 @@
 //  (c) white furnace: with white parameters no model reflects more than it receives, and the
 //      lossless ones (smooth and thin dielectric, mirror, white diffuse) return exactly one;
 //  (d) each non-delta sample's weight is f |cos| / pdf and its pdfW is PdfBSDF.
+// The models include masked ones (an opacity below one): their null lobe's samples are delta
+// samples, so (a) counts them in the extra cell and (b)-(d) see the model scaled by the
+// opacity. Further cases test what is particular to phong, the dielectric's lobe scales and
+// the opacity mask, and the scene keys of each.
 // Significance: each chi-square test rejects at 1e-3 divided by the number of tests.
 #include <catch2/catch.hpp>
 
@@ -129,6 +133,28 @@ std::vector<Model> AllModels() {
     for (float n : {0.0f, 30.0f, 120.0f}) {
         phong.exponent = n;
         add("phong n=" + std::to_string(int(n)), phong);
+    }
+    // Masks over a one-sided and a two-sided non-delta model, a mixed one and delta ones.
+    for (const float o : {0.35f, 0.9f}) {
+        const std::string tag = " opacity " + std::to_string(o).substr(0, 4);
+        Material m = diffuse;
+        m.opacity = o;
+        add("masked diffuse" + tag, m);
+        m = phong;
+        m.exponent = 30;
+        m.twosided = true;
+        m.opacity = o;
+        add("masked twosided phong" + tag, m);
+        m = plastic;
+        m.nonlinear = false;
+        m.opacity = o;
+        add("masked plastic" + tag, m);
+        m = Rough(T::kRoughDielectric, D::kGGX, 0.3f);
+        m.opacity = o;
+        add("masked roughdielectric" + tag, m);
+        m = glass;
+        m.opacity = o;
+        add("masked dielectric" + tag, m);
     }
     return out;
 }
@@ -320,8 +346,10 @@ TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[
             if (MaxComponent(f) < 1e-6f && MaxComponent(b) < 1e-6f) continue;
             ++nonzero;
             // Generalised reciprocity: f(wo, wi) / eta_wo^2 = f(wi, wo) / eta_wi^2.
+            // (Refraction only: a mask's null lobe does not change the medium.)
+            const bool refracts = m.type == Material::Type::kRoughDielectric;
             const auto eta_of = [&](const Vec3& w) {
-                return m.IsTransmissive() && w.z < 0 ? m.int_ior / m.ext_ior : 1.0f;
+                return refracts && w.z < 0 ? m.int_ior / m.ext_ior : 1.0f;
             };
             const float e_o = eta_of(wo), e_i = eta_of(wi);
             for (int c = 0; c < 3; ++c) {
@@ -349,11 +377,13 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
         double model_tolerance = 0;
         if (m.type == T::kPlastic || m.type == T::kRoughPlastic) model_tolerance = 3e-3;
         if (m.type == T::kRoughDiffuse) model_tolerance = 0.025;
+        // (Masked models: their own test below, since a one-sided one loses o from the back.)
         const bool both_lobes =
             !IsBlack(m.specular_reflectance) && !IsBlack(m.specular_transmittance);
-        const bool lossless = (m.type == T::kDielectric && both_lobes) ||
-                              m.type == T::kThinDielectric || m.type == T::kConductor ||
-                              m.type == T::kDiffuse;
+        const bool lossless = !m.IsMasked() &&
+                              ((m.type == T::kDielectric && both_lobes) ||
+                               m.type == T::kThinDielectric || m.type == T::kConductor ||
+                               m.type == T::kDiffuse);
         std::vector<Vec3> dirs;
         for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f}) dirs.push_back(Dir(c, 0.7f));
         if (m.IsTransmissive())
@@ -406,7 +436,13 @@ TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF", "
                         CHECK(bs.weight[c] == Approx(expect[c]).epsilon(2e-3).margin(1e-6));
                     ++checked;
                 }
-                if (!m.IsDelta()) CHECK(checked > 500);
+                // A masked model acts in a fraction `opacity` of the samples, and a one-sided
+                // one not at all from the back (only its null lobe does).
+                const bool refl_only = m.type != Material::Type::kRoughDielectric;
+                const bool acts = !(refl_only && !m.twosided && wo.z < 0);
+                INFO(md.name << " wo.z = " << wo.z);
+                if (!m.IsDelta() && acts) CHECK(checked > 500 * m.opacity);
+                if (!acts) CHECK(checked == 0);
             }
     }
 }
@@ -430,8 +466,9 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
             const BSDFSample back =
                 SampleBSDF(m, c.wi, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
             CHECK(back.pdfW == Approx(c.pdfW));
-            // The diffuse pdf includes the probability of choosing it.
-            CHECK(PdfBSDF(m, wo, wo) == Approx((1 - c.pdfW) * wo.z * kInvPi));
+            // The diffuse pdf includes the probability of choosing it (o (1 - P_coat), and
+            // c.pdfW = o P_coat for a mask of opacity o).
+            CHECK(PdfBSDF(m, wo, wo) == Approx((m.opacity - c.pdfW) * wo.z * kInvPi));
         }
     }
     // The zero-transmittance glass never transmits.
@@ -592,6 +629,134 @@ TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
     }
 }
 
+TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
+          "[bsdf][models]") {
+    using T = Material::Type;
+    Material diffuse = Make(T::kDiffuse);
+    diffuse.reflectance = {0.2f, 0.5f, 0.8f};
+    Material masked = diffuse;
+    masked.opacity = 0.3f;
+    const Vec3 wo = Dir(0.6f, 0.2f), wi = Dir(0.8f, 2.5f);
+    // Eval, Pdf and both MIS pdfs are the model's times o.
+    float pd, pr, pd0, pr0;
+    const Color f = EvalBSDF(masked, wo, wi, pd, pr, TransportMode::kRadiance);
+    const Color f0 = EvalBSDF(diffuse, wo, wi, pd0, pr0, TransportMode::kRadiance);
+    CHECK(f.y == Approx(0.3f * f0.y));
+    CHECK(pd == Approx(0.3f * pd0));
+    CHECK(pr == Approx(0.3f * pr0));
+    CHECK(PdfBSDF(masked, wo, wi) == Approx(0.3f * PdfBSDF(diffuse, wo, wi)));
+    CHECK(EvalBSDF(masked, wo, wi).y == Approx(f.y));
+    // u_lobe >= o: the null lobe, straight through, weight one, pdfW 1 - o, delta.
+    for (const Vec3& w : {wo, Vec3(-wo.x, -wo.y, -wo.z)}) {  // from either side
+        const BSDFSample null =
+            SampleBSDF(masked, w, 0.3f, 0.5f, 0.5f, TransportMode::kRadiance);
+        REQUIRE(null.valid());
+        CHECK(null.delta);
+        CHECK(null.wi.x == -w.x);
+        CHECK(null.wi.y == -w.y);
+        CHECK(null.wi.z == -w.z);
+        CHECK(null.weight.x == 1);
+        CHECK(null.weight.z == 1);
+        CHECK(null.pdfW == Approx(0.7f));
+        // Its reverse: the same lobe with the same probability.
+        const BSDFSample back =
+            SampleBSDF(masked, null.wi, 0.9f, 0.5f, 0.5f, TransportMode::kRadiance);
+        CHECK(back.delta);
+        CHECK(back.pdfW == Approx(null.pdfW));
+    }
+    // u_lobe < o: the model with u_lobe / o, pdfW times o, weight unchanged.
+    const auto mode = TransportMode::kRadiance;
+    const BSDFSample in = SampleBSDF(masked, wo, 0.15f, 0.3f, 0.6f, mode);
+    const BSDFSample ref = SampleBSDF(diffuse, wo, 0.5f, 0.3f, 0.6f, mode);
+    REQUIRE(in.valid());
+    CHECK_FALSE(in.delta);
+    CHECK(in.wi.z == ref.wi.z);
+    CHECK(in.pdfW == Approx(0.3f * ref.pdfW));
+    CHECK(in.weight.z == Approx(ref.weight.z));
+    // One-sided, from the back: only the null lobe acts.
+    CHECK(IsBlack(EvalBSDF(masked, -wo, -wi)));
+    CHECK_FALSE(SampleBSDF(masked, -wo, 0.1f, 0.5f, 0.5f, TransportMode::kRadiance).valid());
+    // A masked surface responds on both sides (the integrators' "front-only" test).
+    CHECK(masked.IsTransmissive());
+    CHECK_FALSE(diffuse.IsTransmissive());
+    // Delta-ness: a masked non-delta model is mixed, a masked delta one stays delta, and
+    // opacity 0 leaves only the null lobe.
+    CHECK_FALSE(masked.IsDelta());
+    Material glass = Make(T::kDielectric);
+    glass.opacity = 0.5f;
+    CHECK(glass.IsDelta());
+    float cos_t, eta_it;
+    const float F = FresnelDielectric(wo.z, glass.int_ior / glass.ext_ior, cos_t, eta_it);
+    const BSDFSample g = SampleBSDF(glass, wo, 0.0f, 0, 0, TransportMode::kRadiance);
+    CHECK(g.delta);
+    CHECK(g.wi.z == Approx(wo.z));  // u_lobe / o = 0 < F: the mirror
+    CHECK(g.pdfW == Approx(0.5f * F));  // o times the lobe probability
+    CHECK(g.weight.x == Approx(1));
+    Material clear = diffuse;
+    clear.opacity = 0;
+    CHECK(clear.IsDelta());
+    CHECK(IsBlack(EvalBSDF(clear, wo, wi)));
+    const BSDFSample c = SampleBSDF(clear, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
+    CHECK(c.delta);
+    CHECK(c.pdfW == 1);
+    // Russian roulette: masked materials always survive (the null lobe's weight is one),
+    // whatever the opacity, and so do materials whose opacity comes from a texture.
+    Material black = Make(T::kDiffuse);
+    black.reflectance = Color(0.0f);
+    CHECK(ContinuationProbability(black) == 0);
+    black.opacity = 0.5f;
+    CHECK(ContinuationProbability(black) == 1);
+    Material textured = diffuse;
+    textured.opacity_texture = 0;
+    CHECK(textured.IsMasked());
+    CHECK(ContinuationProbability(textured) == 1);
+    CHECK(ContinuationProbability(diffuse) == Approx(0.8f));
+    // Fixed by PrepareMaterial: a per-hit copy with other (texture) values keeps it.
+    Material leaf = diffuse;
+    leaf.opacity_texture = 3;
+    leaf.reflectance_texture = 4;
+    leaf.reflectance = Color(0.9f);  // the texture's maximum, as the loader would put it
+    PrepareMaterial(leaf);
+    Material hit = leaf;
+    hit.opacity = 1;
+    hit.reflectance = Color(0.05f);
+    CHECK(ContinuationProbability(hit) == ContinuationProbability(leaf));
+    Material paper = diffuse;
+    paper.reflectance_texture = 4;
+    paper.reflectance = Color(0.9f);
+    PrepareMaterial(paper);
+    Material paper_hit = paper;
+    paper_hit.reflectance = Color(0.05f);
+    CHECK(ContinuationProbability(paper_hit) == Approx(0.9f));
+}
+
+TEST_CASE("white furnace with opacity: total = opacity * albedo + (1 - opacity)",
+          "[bsdf][models]") {
+    uint64_t key = 1000;
+    const int n = 100000;
+    for (const Model& md : AllModels()) {
+        if (!md.m.IsMasked()) continue;
+        Material bare = md.m;
+        bare.opacity = 1;
+        const float o = md.m.opacity;
+        std::vector<Vec3> dirs = {Dir(0.9f, 0.4f), Dir(0.3f, 1.9f)};
+        dirs.push_back(Dir(-0.7f, 0.8f));  // the back: a one-sided model passes 1 - o only
+        for (const Vec3& wo : dirs)
+            for (int c = 0; c < 3; c += 2) {
+                const Albedo masked = EstimateAlbedo(md.m, wo, c, ++key, n);
+                const Albedo model = EstimateAlbedo(bare, wo, c, ++key, n);
+                const double expect = o * model.mean + (1 - o);
+                const double se =
+                    std::sqrt(masked.se * masked.se + o * o * model.se * model.se);
+                INFO(md.name << " wo.z = " << wo.z << " channel " << c << " total "
+                             << masked.mean << " +- " << masked.se << " model albedo "
+                             << model.mean);
+                CHECK(masked.mean == Approx(expect).margin(4 * se + 1e-6));
+                CHECK(masked.mean <= 1 + 4 * masked.se);
+            }
+    }
+}
+
 TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are errors",
           "[bsdf][models][scene]") {
     const auto scene = [](const std::string& material) {
@@ -717,4 +882,38 @@ TEST_CASE("scene JSON: phong keys, defaults and bad values", "[bsdf][models][sce
     ExpectMaterialError(R"({"type": "phong", "specular_reflectance": [0, 1.5, 0]})",
                         "materials.M.specular_reflectance");
     ExpectMaterialError(R"({"type": "phong", "nonlinear": true})", "materials.M.nonlinear");
+}
+
+TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]") {
+    CHECK(LoadMaterial(R"({"type": "diffuse", "reflectance": [1, 1, 1]})").opacity == 1);
+    // living-room-2's lampshade and blind, and every other type.
+    CHECK(LoadMaterial(R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 0.893289})")
+              .opacity == Approx(0.893289f));
+    for (const char* text :
+         {R"({"type": "diffuse", "reflectance": [1, 1, 1], "twosided": true,
+              "opacity": 0.978132})",
+          R"({"type": "conductor", "opacity": 0.5})",
+          R"({"type": "dielectric", "opacity": 0.5})",
+          R"({"type": "roughconductor", "opacity": 0.5})",
+          R"({"type": "roughdielectric", "opacity": 0.5})",
+          R"({"type": "thindielectric", "opacity": 0.5})",
+          R"({"type": "plastic", "opacity": 0.5})",
+          R"({"type": "roughplastic", "opacity": 0.5})",
+          R"({"type": "roughdiffuse", "opacity": 0.5})",
+          R"({"type": "phong", "opacity": 0})"}) {
+        INFO(text);
+        const Material m = LoadMaterial(text);
+        CHECK(m.opacity < 1);
+        CHECK(m.IsMasked());
+        CHECK(m.IsTransmissive());
+    }
+    ExpectMaterialError(R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 1.5})",
+                        "materials.M.opacity: value 1.5 outside [0, 1]");
+    ExpectMaterialError(R"({"type": "plastic", "opacity": -0.1})", "materials.M.opacity");
+    ExpectMaterialError(R"({"type": "conductor", "opacity": [0.5, 0.5, 0.5]})",
+                        "materials.M.opacity: expected a number");
+    ExpectMaterialError(
+        R"({"type": "roughdiffuse", "opacity": {"type": "bitmap", "file": "a.png"}})",
+        "materials.M.opacity: expected a number");
+    ExpectMaterialError(R"({"type": "phong", "opacity": "half"})", "materials.M.opacity");
 }
