@@ -6,9 +6,10 @@
 // The microfacet models use the generalised half vector of Walter et al. 2007 ("Microfacet
 // models for refraction through rough surfaces", eqs. 13 and 16), the reflection and
 // refraction Jacobians |dm/dwi| (eqs. 14 and 17) and their BSDFs (eqs. 20 and 21).
-// Sampling a mixture (plastic, roughplastic) picks a lobe with probabilities Mitsuba
+// Sampling a mixture (plastic, roughplastic, phong) picks a lobe with probabilities Mitsuba
 // computes from the Fresnel reflectance at `wo` and specular_sampling_weight; the pdfs
-// returned include that choice.
+// returned include that choice. The opacity mask wraps every model at the public entry
+// points (the end of this file).
 #include "core/bsdf.h"
 
 #include <algorithm>
@@ -399,8 +400,63 @@ Color EvalRoughDiffuse(const Material& m, const Vec3& wo, const Vec3& wi) {
     return (single + twice) * kInvPi;
 }
 
+// ---- phong (Mitsuba 0.6 phong.cpp, Lafortune and Willems 1994): wo.z > 0, wi.z > 0. -----
+
+// cos alpha, the cosine between wi and the mirror direction of wo (symmetric in wo, wi).
+inline float PhongCosAlpha(const Vec3& wo, const Vec3& wi) {
+    return -wo.x * wi.x - wo.y * wi.y + wo.z * wi.z;
+}
+
+Color EvalPhong(const Material& m, const Vec3& wo, const Vec3& wi) {
+    // f = d / pi + s (n + 2) / (2 pi) cos^n alpha: the energy-normalised lobe, whose
+    // cosine-weighted integral is at most 1 (the maximum at normal incidence).
+    const float c = PhongCosAlpha(wo, wi), n = m.exponent;
+    Color f = m.diffuse_reflectance * kInvPi;
+    if (c > 0) f += m.specular_reflectance * ((n + 2) * (0.5f * kInvPi) * std::pow(c, n));
+    return f * m.energy_scale;
+}
+
+float PdfPhong(const Material& m, const Vec3& wo, const Vec3& wi) {
+    // Mixture of the lobe (n + 1) / (2 pi) cos^n alpha around the mirror direction (whose
+    // part below the horizon is lost: those samples fail) and the cosine hemisphere.
+    const float c = PhongCosAlpha(wo, wi), n = m.exponent;
+    const float spec = c > 0 ? (n + 1) * (0.5f * kInvPi) * std::pow(c, n) : 0.0f;
+    const float w_s = m.specular_sampling_weight;
+    return w_s * spec + (1 - w_s) * wi.z * kInvPi;
+}
+
+BSDFSample SamplePhong(const Material& m, const Vec3& wo, float u_lobe, float u1,
+                       float u2) {
+    BSDFSample bs;
+    Vec3 wi;
+    if (u_lobe < m.specular_sampling_weight) {
+        // cos alpha = u^(1 / (n + 1)) inverts the lobe's cdf 1 - cos^(n+1) alpha; the lobe
+        // is centred on the mirror direction of wo.
+        const float n = m.exponent;
+        const float cos_a = std::pow(u2, 1 / (n + 1));
+        const float sin_a = std::sqrt(std::max(0.0f, 1 - cos_a * cos_a));
+        const float phi = 2 * kPi * u1;
+        const Frame lobe(Vec3(-wo.x, -wo.y, wo.z));
+        wi = lobe.ToWorld(Vec3(sin_a * std::cos(phi), sin_a * std::sin(phi), cos_a));
+    } else {
+        wi = SampleCosineHemisphere(u1, u2);
+    }
+    if (wi.z <= 0) return bs;
+    const float pdf = PdfPhong(m, wo, wi);
+    if (!(pdf > 0)) return bs;
+    bs.wi = wi;
+    bs.pdfW = pdf;
+    bs.weight = EvalPhong(m, wo, wi) * (wi.z / pdf);
+    return bs;
+}
+
 // The non-delta models' f and pdf after orientation (wo.z > 0 and wi.z > 0 for reflection).
-bool IsReflectionOnly(const Material& m) { return !m.IsTransmissive(); }
+// (By type: a mask's null lobe does not make its model transmissive here.)
+bool IsReflectionOnly(const Material& m) {
+    using T = Material::Type;
+    return m.type != T::kDielectric && m.type != T::kRoughDielectric &&
+           m.type != T::kThinDielectric;
+}
 
 Color EvalOriented(const Material& m, const Vec3& wo, const Vec3& wi, TransportMode mode) {
     switch (m.type) {
@@ -409,6 +465,7 @@ Color EvalOriented(const Material& m, const Vec3& wo, const Vec3& wi, TransportM
         case Material::Type::kPlastic: return EvalPlastic(m, wo, wi);
         case Material::Type::kRoughPlastic: return EvalRoughPlastic(m, wo, wi);
         case Material::Type::kRoughDiffuse: return EvalRoughDiffuse(m, wo, wi);
+        case Material::Type::kPhong: return EvalPhong(m, wo, wi);
         default: return Color(0.0f);
     }
 }
@@ -420,6 +477,7 @@ float PdfOriented(const Material& m, const Vec3& wo, const Vec3& wi) {
         case Material::Type::kPlastic: return PdfPlastic(m, wo, wi);
         case Material::Type::kRoughPlastic: return PdfRoughPlastic(m, wo, wi);
         case Material::Type::kRoughDiffuse: return wi.z * kInvPi;
+        case Material::Type::kPhong: return PdfPhong(m, wo, wi);
         default: return 0;
     }
 }
@@ -436,6 +494,42 @@ bool IsFoundationModel(const Material& m) {
     return m.type == Material::Type::kDiffuse || m.type == Material::Type::kConductor ||
            m.type == Material::Type::kDielectric;
 }
+
+// ---- Russian roulette (ContinuationProbability). -----------------------------------------
+
+float UnmaskedContinuation(const Material& m) {
+    switch (m.type) {
+        case Material::Type::kDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
+        case Material::Type::kConductor:
+            return std::min(1.0f, MaxComponent(m.specular_reflectance));
+        case Material::Type::kRoughConductor:
+            return std::min(1.0f, MaxComponent(m.specular_reflectance));
+        case Material::Type::kDielectric:
+        case Material::Type::kRoughDielectric:
+        case Material::Type::kThinDielectric:
+            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
+                                           MaxComponent(m.specular_transmittance)));
+        case Material::Type::kPlastic:
+        case Material::Type::kRoughPlastic:
+            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
+                                           MaxComponent(m.diffuse_reflectance)));
+        case Material::Type::kRoughDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
+        case Material::Type::kPhong:
+            // The albedo is at most max(d + s) energy_scale (the lobe is normalised).
+            return std::min(1.0f, m.energy_scale * MaxComponent(m.diffuse_reflectance +
+                                                                m.specular_reflectance));
+    }
+    return 1.0f;
+}
+
+// ContinuationProbability from the parameters. A masked material survives always: its null
+// lobe passes with weight one, and a value that followed the per-hit opacity would differ
+// between a material and its per-hit copies (VCM compares the two when merging).
+// Elsewhere: the largest weight the model's parameters allow.
+float ContinuationOf(const Material& m) {
+    if (m.IsMasked()) return 1.0f;
+    return UnmaskedContinuation(m);
+}
 }  // namespace
 
 void PrepareMaterial(Material& m) {
@@ -444,6 +538,19 @@ void PrepareMaterial(Material& m) {
     if (m.type == T::kPlastic || m.type == T::kRoughPlastic) {
         const float d_mean = Mean(m.diffuse_reflectance), s_mean = Mean(m.specular_reflectance);
         m.specular_sampling_weight = d_mean + s_mean > 0 ? s_mean / (d_mean + s_mean) : 0.5f;
+    }
+    if (m.type == T::kPhong) {
+        // Mitsuba 0.6 phong.cpp configure(): ensureEnergyConservation(specular, diffuse, 1)
+        // scales both by 0.99 / max(d + s) when that maximum exceeds one; the lobe weight is
+        // the luminance (Mitsuba 0.6's sRGB coefficients) of the averages. Both are ratios
+        // or bounds of the unscaled reflectances, so energy_scale does not enter the weight.
+        const float max_sum = MaxComponent(m.diffuse_reflectance + m.specular_reflectance);
+        m.energy_scale = max_sum > 1 ? 0.99f / max_sum : 1.0f;
+        const auto lum = [](const Color& c) {
+            return c.x * 0.212671f + c.y * 0.715160f + c.z * 0.072169f;
+        };
+        const float d_lum = lum(m.diffuse_reflectance), s_lum = lum(m.specular_reflectance);
+        m.specular_sampling_weight = d_lum + s_lum > 0 ? s_lum / (d_lum + s_lum) : 0.5f;
     }
     const float eta = Eta(m);
     if (m.type == T::kPlastic) m.internal_reflectance = FresnelDiffuseReflectance(1 / eta);
@@ -459,11 +566,15 @@ void PrepareMaterial(Material& m) {
         }
         m.internal_reflectance = float(2 * internal / kRoughTransmittanceRes);
     }
+    m.continuation = ContinuationOf(m);
     m.prepared = true;
 }
 
+namespace {
+// ---- Every model without its opacity mask. ----------------------------------------------
 
-Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, TransportMode mode) {
+Color EvalUnmasked(const Material& m, const Vec3& wo_in, const Vec3& wi_in,
+                   TransportMode mode) {
     if (!IsFoundationModel(m)) {
         Vec3 wo = wo_in, wi = wi_in;
         if (!OrientNew(m, wo, wi)) return Color(0.0f);
@@ -475,8 +586,8 @@ Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, Transpor
     return m.reflectance * kInvPi;
 }
 
-Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& pdf_dir,
-               float& pdf_rev, TransportMode mode) {
+Color EvalUnmasked(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& pdf_dir,
+                   float& pdf_rev, TransportMode mode) {
     pdf_dir = pdf_rev = 0;
     if (!IsFoundationModel(m)) {
         Vec3 wo = wo_in, wi = wi_in;
@@ -493,28 +604,7 @@ Color EvalBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in, float& p
     return m.reflectance * kInvPi;
 }
 
-float ContinuationProbability(const Material& m) {
-    switch (m.type) {
-        case Material::Type::kDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
-        case Material::Type::kConductor:
-            return std::min(1.0f, MaxComponent(m.specular_reflectance));
-        case Material::Type::kDielectric: return 1.0f;
-        case Material::Type::kRoughConductor:
-            return std::min(1.0f, MaxComponent(m.specular_reflectance));
-        case Material::Type::kRoughDielectric:
-        case Material::Type::kThinDielectric:
-            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
-                                           MaxComponent(m.specular_transmittance)));
-        case Material::Type::kPlastic:
-        case Material::Type::kRoughPlastic:
-            return std::min(1.0f, std::max(MaxComponent(m.specular_reflectance),
-                                           MaxComponent(m.diffuse_reflectance)));
-        case Material::Type::kRoughDiffuse: return std::min(1.0f, MaxComponent(m.reflectance));
-    }
-    return 1.0f;
-}
-
-float PdfBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
+float PdfUnmasked(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
     if (!IsFoundationModel(m)) {
         Vec3 wo = wo_in, wi = wi_in;
         if (!OrientNew(m, wo, wi)) return 0;
@@ -526,13 +616,13 @@ float PdfBSDF(const Material& m, const Vec3& wo_in, const Vec3& wi_in) {
     return wi.z * kInvPi;
 }
 
-namespace {
 // Samples of the reflection-only new models, with wo already on the front (wo.z > 0).
 BSDFSample SampleFront(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2) {
     switch (m.type) {
         case Material::Type::kRoughConductor: return SampleRoughConductor(m, wo, u1, u2);
         case Material::Type::kPlastic: return SamplePlastic(m, wo, u_lobe, u1, u2);
         case Material::Type::kRoughPlastic: return SampleRoughPlastic(m, wo, u_lobe, u1, u2);
+        case Material::Type::kPhong: return SamplePhong(m, wo, u_lobe, u1, u2);
         case Material::Type::kRoughDiffuse: {
             BSDFSample bs;
             const Vec3 wi = SampleCosineHemisphere(u1, u2);
@@ -545,10 +635,49 @@ BSDFSample SampleFront(const Material& m, const Vec3& wo, float u_lobe, float u1
         default: return BSDFSample{};
     }
 }
-}  // namespace
 
-BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
-                      TransportMode mode) {
+// ---- dielectric (Mitsuba 3 dielectric.cpp): a delta material, both sides. ---------------
+//
+// Mitsuba 3 picks reflection with probability F and transmission with 1 - F whatever
+// specular_reflectance and specular_transmittance are, and scales the chosen lobe's weight
+// by them: with specular_transmittance = 0 (living-room-2's "zero-transmittance" glass) a
+// fraction 1 - F of its samples carries zero weight and ends the path. We choose the lobe
+// with ReflectProbability instead (as roughdielectric and thindielectric do): F when both
+// scales are non-black, else the non-black lobe with probability 1. The expected weight of
+// either lobe is the same as Mitsuba's (F R_s reflected, (1 - F) T_s transmitted), so the
+// image is Mitsuba's; but no path is spent on a lobe that carries nothing (a light or camera
+// sub-path that meets such glass is reflected, weight F R_s, instead of dying with
+// probability 1 - F). The lobe probability is the same from both ends of the sample (F at
+// |cos wo| equals F at |cos wi|, on either side of the interface), so the reverse pdf of
+// bsdf.h's delta contract still equals pdfW.
+BSDFSample SampleDielectric(const Material& m, const Vec3& wo, float u_lobe,
+                            TransportMode mode) {
+    BSDFSample bs;
+    if (wo.z == 0) return bs;
+    float cos_t, eta_it;
+    const float F = FresnelDielectric(wo.z, Eta(m), cos_t, eta_it);
+    const float P_r = ReflectProbability(m, F);
+    bs.delta = true;
+    if (u_lobe < P_r) {
+        bs.wi = Vec3(-wo.x, -wo.y, wo.z);
+        bs.pdfW = P_r;
+        bs.weight = m.specular_reflectance * (F / P_r);  // R_s with both lobes on
+        return bs;
+    }
+    if (F >= 1) return BSDFSample{};  // total internal reflection: nothing is transmitted
+    // Refraction: wi = -wo / eta_it + (cos_i / eta_it + cos_t) n, with signs that keep wi
+    // on the other side.
+    const float inv = 1 / eta_it;
+    bs.wi = Vec3(-wo.x * inv, -wo.y * inv, cos_t);
+    bs.pdfW = 1 - P_r;
+    // T_s (1 - F) / (1 - P_r), and radiance is compressed into the denser medium.
+    const float scale = mode == TransportMode::kRadiance ? inv * inv : 1.0f;
+    bs.weight = m.specular_transmittance * ((1 - F) / (1 - P_r) * scale);
+    return bs;
+}
+
+BSDFSample SampleUnmasked(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
+                          TransportMode mode) {
     BSDFSample bs;
     switch (m.type) {
         case Material::Type::kRoughDielectric:
@@ -557,7 +686,8 @@ BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
         case Material::Type::kRoughConductor:
         case Material::Type::kPlastic:
         case Material::Type::kRoughPlastic:
-        case Material::Type::kRoughDiffuse: {
+        case Material::Type::kRoughDiffuse:
+        case Material::Type::kPhong: {
             if (wo.z == 0 || (wo.z < 0 && !m.twosided)) return bs;
             const bool back = wo.z < 0;
             bs = SampleFront(m, back ? Vec3(wo.x, wo.y, -wo.z) : wo, u_lobe, u1, u2);
@@ -584,27 +714,54 @@ BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
                         (ideal ? Color(1.0f) : FresnelConductor(std::fabs(wo.z), m.eta, m.k));
             return bs;
         }
-        case Material::Type::kDielectric: {
-            if (wo.z == 0) return bs;
-            float cos_t, eta_it;
-            const float F = FresnelDielectric(wo.z, m.int_ior / m.ext_ior, cos_t, eta_it);
-            bs.delta = true;
-            if (u_lobe < F) {
-                bs.wi = Vec3(-wo.x, -wo.y, wo.z);
-                bs.pdfW = F;
-                bs.weight = Color(1.0f);  // F / F
-            } else {
-                // Refraction: wi = -wo / eta_it + (cos_i / eta_it + cos_t) n, with signs
-                // that keep wi on the other side.
-                const float inv = 1 / eta_it;
-                bs.wi = Vec3(-wo.x * inv, -wo.y * inv, cos_t);
-                bs.pdfW = 1 - F;
-                // (1 - F) / (1 - F), and radiance is compressed into the denser medium.
-                bs.weight = Color(mode == TransportMode::kRadiance ? inv * inv : 1.0f);
-            }
-            return bs;
-        }
+        case Material::Type::kDielectric: return SampleDielectric(m, wo, u_lobe, mode);
     }
+    return bs;
+}
+
+}  // namespace
+
+// ---- The public entry points: the opacity mask (Mitsuba 3 mask.cpp) around every model. --
+// Eval and the pdfs are the model's times the opacity o (exact, and free, for o = 1).
+
+Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, TransportMode mode) {
+    return EvalUnmasked(m, wo, wi, mode) * m.opacity;
+}
+
+Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, float& pdf_dir,
+               float& pdf_rev, TransportMode mode) {
+    const Color f = EvalUnmasked(m, wo, wi, pdf_dir, pdf_rev, mode);
+    pdf_dir *= m.opacity;
+    pdf_rev *= m.opacity;
+    return f * m.opacity;
+}
+
+float ContinuationProbability(const Material& m) {
+    return m.prepared ? m.continuation : ContinuationOf(m);
+}
+
+float PdfBSDF(const Material& m, const Vec3& wo, const Vec3& wi) {
+    return PdfUnmasked(m, wo, wi) * m.opacity;
+}
+
+BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
+                      TransportMode mode) {
+    const float o = m.opacity;
+    if (o >= 1) return SampleUnmasked(m, wo, u_lobe, u1, u2, mode);
+    if (!(u_lobe < o)) {
+        // The null lobe, taken with probability 1 - o: straight through, on either side.
+        BSDFSample bs;
+        bs.wi = -wo;
+        bs.weight = Color(1.0f);  // (1 - o) / (1 - o)
+        bs.pdfW = 1 - o;
+        bs.delta = true;
+        return bs;
+    }
+    // The model itself, with u_lobe rescaled to [0, 1) (as Mitsuba's sample1 / opacity).
+    constexpr float kOneMinusEpsilon = 0x1.fffffep-1f;
+    const float u_model = std::min(u_lobe / o, kOneMinusEpsilon);
+    BSDFSample bs = SampleUnmasked(m, wo, u_model, u1, u2, mode);
+    bs.pdfW *= o;  // weight: o f |cos| / (o pdf), the model's own
     return bs;
 }
 

@@ -11,6 +11,10 @@
 //  (c) white furnace: with white parameters no model reflects more than it receives, and the
 //      lossless ones (smooth and thin dielectric, mirror, white diffuse) return exactly one;
 //  (d) each non-delta sample's weight is f |cos| / pdf and its pdfW is PdfBSDF.
+// The models include masked ones (an opacity below one): their null lobe's samples are delta
+// samples, so (a) counts them in the extra cell and (b)-(d) see the model scaled by the
+// opacity. Further cases test what is particular to phong, the dielectric's lobe scales and
+// the opacity mask, and the scene keys of each.
 // Significance: each chi-square test rejects at 1e-3 divided by the number of tests.
 #include <catch2/catch.hpp>
 
@@ -35,6 +39,16 @@ struct Model {
 Material Make(Material::Type type) {
     Material m;
     m.type = type;
+    return m;
+}
+
+// Sponza's vault (sponza-dabrovic/scene.xml, sp_00_svod).
+Material SponzaPhong() {
+    Material m = Make(Material::Type::kPhong);
+    m.diffuse_reflectance = {0.941177f, 0.866667f, 0.737255f};
+    m.specular_reflectance = {0.034039f, 0.032314f, 0.029333f};
+    m.exponent = 1.07177f;
+    PrepareMaterial(m);
     return m;
 }
 
@@ -100,6 +114,48 @@ std::vector<Model> AllModels() {
         on.alpha = a;
         add("roughdiffuse a=" + std::to_string(a).substr(0, 3), on);
     }
+    // Smooth glass with one lobe switched off (living-room-2's black specular_transmittance)
+    // and with coloured lobe scales.
+    Material mirror_glass = glass;
+    mirror_glass.specular_transmittance = Color(0.0f);
+    add("dielectric no transmission", mirror_glass);
+    Material refractor = glass;
+    refractor.specular_reflectance = Color(0.0f);
+    add("dielectric no reflection", refractor);
+    Material tinted = glass;
+    tinted.specular_reflectance = {0.9f, 0.7f, 0.5f};
+    tinted.specular_transmittance = {0.3f, 0.6f, 0.9f};
+    add("dielectric tinted", tinted);
+    add("phong sponza vault", SponzaPhong());
+    Material phong = Make(T::kPhong);
+    phong.diffuse_reflectance = {0.3f, 0.4f, 0.2f};
+    phong.specular_reflectance = {0.5f, 0.4f, 0.6f};
+    for (float n : {0.0f, 30.0f, 120.0f}) {
+        phong.exponent = n;
+        add("phong n=" + std::to_string(int(n)), phong);
+    }
+    // Masks over a one-sided and a two-sided non-delta model, a mixed one and delta ones.
+    for (const float o : {0.35f, 0.9f}) {
+        const std::string tag = " opacity " + std::to_string(o).substr(0, 4);
+        Material m = diffuse;
+        m.opacity = o;
+        add("masked diffuse" + tag, m);
+        m = phong;
+        m.exponent = 30;
+        m.twosided = true;
+        m.opacity = o;
+        add("masked twosided phong" + tag, m);
+        m = plastic;
+        m.nonlinear = false;
+        m.opacity = o;
+        add("masked plastic" + tag, m);
+        m = Rough(T::kRoughDielectric, D::kGGX, 0.3f);
+        m.opacity = o;
+        add("masked roughdielectric" + tag, m);
+        m = glass;
+        m.opacity = o;
+        add("masked dielectric" + tag, m);
+    }
     return out;
 }
 
@@ -110,8 +166,11 @@ std::vector<Model> WhiteModels() {
     for (Model& md : out) {
         Material& m = md.m;
         m.reflectance = m.diffuse_reflectance = Color(1.0f);
-        m.specular_reflectance = Color(1.0f);
-        if (m.type != Material::Type::kRoughDielectric || !IsBlack(m.specular_transmittance))
+        // A dielectric's switched-off lobe stays off.
+        const bool glass = m.type == Material::Type::kRoughDielectric ||
+                           m.type == Material::Type::kDielectric;
+        if (!glass || !IsBlack(m.specular_reflectance)) m.specular_reflectance = Color(1.0f);
+        if (!glass || !IsBlack(m.specular_transmittance))
             m.specular_transmittance = Color(1.0f);
         m.eta = m.k = Color(0.0f);
         PrepareMaterial(m);
@@ -287,8 +346,10 @@ TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[
             if (MaxComponent(f) < 1e-6f && MaxComponent(b) < 1e-6f) continue;
             ++nonzero;
             // Generalised reciprocity: f(wo, wi) / eta_wo^2 = f(wi, wo) / eta_wi^2.
+            // (Refraction only: a mask's null lobe does not change the medium.)
+            const bool refracts = m.type == Material::Type::kRoughDielectric;
             const auto eta_of = [&](const Vec3& w) {
-                return m.IsTransmissive() && w.z < 0 ? m.int_ior / m.ext_ior : 1.0f;
+                return refracts && w.z < 0 ? m.int_ior / m.ext_ior : 1.0f;
             };
             const float e_o = eta_of(wo), e_i = eta_of(wi);
             for (int c = 0; c < 3; ++c) {
@@ -316,8 +377,13 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
         double model_tolerance = 0;
         if (m.type == T::kPlastic || m.type == T::kRoughPlastic) model_tolerance = 3e-3;
         if (m.type == T::kRoughDiffuse) model_tolerance = 0.025;
-        const bool lossless = m.type == T::kDielectric || m.type == T::kThinDielectric ||
-                              m.type == T::kConductor || m.type == T::kDiffuse;
+        // (Masked models: their own test below, since a one-sided one loses o from the back.)
+        const bool both_lobes =
+            !IsBlack(m.specular_reflectance) && !IsBlack(m.specular_transmittance);
+        const bool lossless = !m.IsMasked() &&
+                              ((m.type == T::kDielectric && both_lobes) ||
+                               m.type == T::kThinDielectric || m.type == T::kConductor ||
+                               m.type == T::kDiffuse);
         std::vector<Vec3> dirs;
         for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f}) dirs.push_back(Dir(c, 0.7f));
         if (m.IsTransmissive())
@@ -370,7 +436,13 @@ TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF", "
                         CHECK(bs.weight[c] == Approx(expect[c]).epsilon(2e-3).margin(1e-6));
                     ++checked;
                 }
-                if (!m.IsDelta()) CHECK(checked > 500);
+                // A masked model acts in a fraction `opacity` of the samples, and a one-sided
+                // one not at all from the back (only its null lobe does).
+                const bool refl_only = m.type != Material::Type::kRoughDielectric;
+                const bool acts = !(refl_only && !m.twosided && wo.z < 0);
+                INFO(md.name << " wo.z = " << wo.z);
+                if (!m.IsDelta() && acts) CHECK(checked > 500 * m.opacity);
+                if (!acts) CHECK(checked == 0);
             }
     }
 }
@@ -394,8 +466,9 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
             const BSDFSample back =
                 SampleBSDF(m, c.wi, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
             CHECK(back.pdfW == Approx(c.pdfW));
-            // The diffuse pdf includes the probability of choosing it.
-            CHECK(PdfBSDF(m, wo, wo) == Approx((1 - c.pdfW) * wo.z * kInvPi));
+            // The diffuse pdf includes the probability of choosing it (o (1 - P_coat), and
+            // c.pdfW = o P_coat for a mask of opacity o).
+            CHECK(PdfBSDF(m, wo, wo) == Approx((m.opacity - c.pdfW) * wo.z * kInvPi));
         }
     }
     // The zero-transmittance glass never transmits.
@@ -418,6 +491,270 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
                                           TransportMode::kRadiance);
     CHECK(through.wi.z == Approx(-0.8f));
     CHECK(through.wi.y == Approx(-0.6f));
+}
+
+namespace {
+// Mean and standard error of the sampled weight (one channel) at wo.
+struct Albedo {
+    double mean, se;
+};
+Albedo EstimateAlbedo(const Material& m, const Vec3& wo, int c, uint64_t key, int n) {
+    Sampler s(StreamKey(23, key, StreamPurpose::kTest, 0));
+    double sum = 0, sum2 = 0;
+    for (int k = 0; k < n; ++k) {
+        const float ul = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D();
+        const BSDFSample bs = SampleBSDF(m, wo, ul, u1, u2, TransportMode::kImportance);
+        const double w = bs.valid() ? double(bs.weight[c]) : 0.0;
+        sum += w;
+        sum2 += w * w;
+    }
+    const double mean = sum / n;
+    return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
+}
+}  // namespace
+
+TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
+          "[bsdf][models]") {
+    const Material m = SponzaPhong();
+    const Color d = m.diffuse_reflectance, sp = m.specular_reflectance;
+    // Lobe choice by the luminance of the averages (Mitsuba 0.6 configure()).
+    const auto lum = [](const Color& c) {
+        return 0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z;
+    };
+    CHECK(m.specular_sampling_weight == Approx(lum(sp) / (lum(d) + lum(sp))).epsilon(1e-6));
+    CHECK(m.energy_scale == 1);  // 0.941 + 0.034 < 1
+    CHECK_FALSE(m.IsDelta());
+    CHECK_FALSE(m.IsTransmissive());
+    // f = d / pi + s (n + 2) / (2 pi) cos^n alpha, alpha measured from the mirror direction.
+    const Vec3 wo = Dir(0.8f, 0.3f), mirror(-wo.x, -wo.y, wo.z), wi = Dir(0.5f, 2.0f);
+    const double n = m.exponent, ca = Dot(mirror, wi);
+    REQUIRE(ca > 0);
+    const Color f = EvalBSDF(m, wo, wi);
+    for (int c = 0; c < 3; ++c)
+        CHECK(f[c] == Approx(d[c] / M_PI + sp[c] * (n + 2) / (2 * M_PI) * std::pow(ca, n))
+                          .epsilon(1e-5));
+    // Symmetric in wo and wi, and one-sided: black from the back.
+    CHECK(EvalBSDF(m, wi, wo).x == Approx(f.x).epsilon(1e-6));
+    CHECK(IsBlack(EvalBSDF(m, -wo, -wi)));
+    CHECK_FALSE(SampleBSDF(m, -wo, 0.5f, 0.5f, 0.5f, TransportMode::kRadiance).valid());
+    Material two = m;
+    two.twosided = true;
+    CHECK(EvalBSDF(two, Vec3(wo.x, wo.y, -wo.z), Vec3(wi.x, wi.y, -wi.z)).x ==
+          Approx(f.x).epsilon(1e-6));
+    // At normal incidence the lobe reflects exactly s: the albedo is d + s. Sampled with the
+    // lobe weights, 200k samples, within 4 standard errors.
+    for (const float exponent : {1.07177f, 30.0f}) {
+        Material p = m;
+        p.diffuse_reflectance = {0.3f, 0.3f, 0.3f};
+        p.specular_reflectance = {0.6f, 0.6f, 0.6f};
+        p.exponent = exponent;
+        PrepareMaterial(p);
+        const Albedo a =
+            EstimateAlbedo(p, Vec3(0, 0, 1), 1, uint64_t(exponent * 100), 200000);
+        INFO("n = " << exponent << " albedo " << a.mean << " +- " << a.se);
+        CHECK(a.mean == Approx(0.9).margin(4 * a.se));
+    }
+    // d + s > 1 somewhere: both scaled by 0.99 / max(d + s) (ensureEnergyConservation).
+    Material hot = Make(Material::Type::kPhong);
+    hot.diffuse_reflectance = {0.9f, 0.5f, 0.2f};
+    hot.specular_reflectance = {0.6f, 0.2f, 0.2f};
+    PrepareMaterial(hot);
+    CHECK(hot.energy_scale == Approx(0.99 / 1.5));
+    CHECK(EvalBSDF(hot, Vec3(0, 0, 1), Dir(0.3f, 1)).x ==
+          Approx(0.99 / 1.5 * (0.9 / M_PI + 0.6 * 32 / (2 * M_PI) * std::pow(0.3, 30)))
+              .epsilon(1e-5));
+    CHECK(ContinuationProbability(hot) == Approx(0.99f));
+    CHECK(ContinuationProbability(m) == Approx(0.941177f + 0.034039f));
+}
+
+TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
+          "Mitsuba 3's lobes", "[bsdf][models]") {
+    // Mitsuba 3 weighs reflection F R_s and transmission (1 - F) T_s (eta_t / eta_i)^-2 for
+    // radiance; we choose a lobe with probability P_r (F, or 1 / 0 when a scale is black),
+    // so P_r weight_r and (1 - P_r) weight_t must be exactly those.
+    Material glass = Make(Material::Type::kDielectric);
+    glass.int_ior = 1.5f;
+    glass.ext_ior = 1.0f;
+    const Color R_s(0.9f, 0.7f, 0.5f), T_s(0.3f, 0.6f, 0.9f), black(0.0f);
+    struct Case {
+        const char* name;
+        Color R, T;
+    };
+    for (const Case& cs : {Case{"both", R_s, T_s}, Case{"no transmission", R_s, black},
+                           Case{"no reflection", black, T_s},
+                           Case{"neither", black, black}}) {
+        Material m = glass;
+        m.specular_reflectance = cs.R;
+        m.specular_transmittance = cs.T;
+        PrepareMaterial(m);
+        CHECK(m.IsDelta());
+        CHECK(ContinuationProbability(m) ==
+              Approx(std::max(MaxComponent(cs.R), MaxComponent(cs.T))));
+        for (const float cos_o : {0.9f, 0.4f, -0.95f, -0.5f}) {  // -0.5: total reflection
+            const Vec3 wo = Dir(cos_o, 0.6f);
+            float cos_t, eta_it;
+            const float F = FresnelDielectric(cos_o, 1.5f, cos_t, eta_it);
+            const BSDFSample r = SampleBSDF(m, wo, 0.0f, 0, 0, TransportMode::kRadiance);
+            const BSDFSample t = SampleBSDF(m, wo, 0.99999f, 0, 0, TransportMode::kRadiance);
+            INFO(cs.name << " cos wo = " << cos_o << " F = " << F);
+            Color expect_r = cs.R * F, expect_t = cs.T * ((1 - F) / (eta_it * eta_it));
+            Color got_r(0.0f), got_t(0.0f);
+            float p_r = 0;
+            if (r.valid() && r.wi.z * wo.z > 0) {
+                CHECK(r.delta);
+                got_r = r.weight * r.pdfW;
+                p_r = r.pdfW;
+                // The reverse lobe probability is the forward one (bsdf.h).
+                const BSDFSample back =
+                    SampleBSDF(m, r.wi, 0.0f, 0, 0, TransportMode::kRadiance);
+                CHECK(back.pdfW == Approx(r.pdfW));
+            }
+            if (t.valid() && t.wi.z * wo.z < 0) {
+                CHECK(t.delta);
+                got_t = t.weight * t.pdfW;
+                CHECK(t.pdfW == Approx(1 - p_r).margin(1e-6));
+                const BSDFSample back =
+                    SampleBSDF(m, t.wi, 0.99999f, 0, 0, TransportMode::kRadiance);
+                CHECK(back.pdfW == Approx(t.pdfW).epsilon(1e-4));
+            }
+            for (int c = 0; c < 3; ++c) {
+                CHECK(got_r[c] == Approx(expect_r[c]).epsilon(1e-5).margin(1e-7));
+                CHECK(got_t[c] == Approx(expect_t[c]).epsilon(1e-5).margin(1e-7));
+            }
+            // A black lobe is never chosen, and so no sample is spent on zero weight.
+            if (IsBlack(cs.T) && !IsBlack(cs.R)) CHECK(r.pdfW == 1);
+            if (IsBlack(cs.T) && !IsBlack(cs.R)) CHECK(t.wi.z * wo.z > 0);
+            if (IsBlack(cs.R) && !IsBlack(cs.T) && F < 1) CHECK(t.pdfW == 1);
+        }
+    }
+}
+
+TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
+          "[bsdf][models]") {
+    using T = Material::Type;
+    Material diffuse = Make(T::kDiffuse);
+    diffuse.reflectance = {0.2f, 0.5f, 0.8f};
+    Material masked = diffuse;
+    masked.opacity = 0.3f;
+    const Vec3 wo = Dir(0.6f, 0.2f), wi = Dir(0.8f, 2.5f);
+    // Eval, Pdf and both MIS pdfs are the model's times o.
+    float pd, pr, pd0, pr0;
+    const Color f = EvalBSDF(masked, wo, wi, pd, pr, TransportMode::kRadiance);
+    const Color f0 = EvalBSDF(diffuse, wo, wi, pd0, pr0, TransportMode::kRadiance);
+    CHECK(f.y == Approx(0.3f * f0.y));
+    CHECK(pd == Approx(0.3f * pd0));
+    CHECK(pr == Approx(0.3f * pr0));
+    CHECK(PdfBSDF(masked, wo, wi) == Approx(0.3f * PdfBSDF(diffuse, wo, wi)));
+    CHECK(EvalBSDF(masked, wo, wi).y == Approx(f.y));
+    // u_lobe >= o: the null lobe, straight through, weight one, pdfW 1 - o, delta.
+    for (const Vec3& w : {wo, Vec3(-wo.x, -wo.y, -wo.z)}) {  // from either side
+        const BSDFSample null =
+            SampleBSDF(masked, w, 0.3f, 0.5f, 0.5f, TransportMode::kRadiance);
+        REQUIRE(null.valid());
+        CHECK(null.delta);
+        CHECK(null.wi.x == -w.x);
+        CHECK(null.wi.y == -w.y);
+        CHECK(null.wi.z == -w.z);
+        CHECK(null.weight.x == 1);
+        CHECK(null.weight.z == 1);
+        CHECK(null.pdfW == Approx(0.7f));
+        // Its reverse: the same lobe with the same probability.
+        const BSDFSample back =
+            SampleBSDF(masked, null.wi, 0.9f, 0.5f, 0.5f, TransportMode::kRadiance);
+        CHECK(back.delta);
+        CHECK(back.pdfW == Approx(null.pdfW));
+    }
+    // u_lobe < o: the model with u_lobe / o, pdfW times o, weight unchanged.
+    const auto mode = TransportMode::kRadiance;
+    const BSDFSample in = SampleBSDF(masked, wo, 0.15f, 0.3f, 0.6f, mode);
+    const BSDFSample ref = SampleBSDF(diffuse, wo, 0.5f, 0.3f, 0.6f, mode);
+    REQUIRE(in.valid());
+    CHECK_FALSE(in.delta);
+    CHECK(in.wi.z == ref.wi.z);
+    CHECK(in.pdfW == Approx(0.3f * ref.pdfW));
+    CHECK(in.weight.z == Approx(ref.weight.z));
+    // One-sided, from the back: only the null lobe acts.
+    CHECK(IsBlack(EvalBSDF(masked, -wo, -wi)));
+    CHECK_FALSE(SampleBSDF(masked, -wo, 0.1f, 0.5f, 0.5f, TransportMode::kRadiance).valid());
+    // A masked surface responds on both sides (the integrators' "front-only" test).
+    CHECK(masked.IsTransmissive());
+    CHECK_FALSE(diffuse.IsTransmissive());
+    // Delta-ness: a masked non-delta model is mixed, a masked delta one stays delta, and
+    // opacity 0 leaves only the null lobe.
+    CHECK_FALSE(masked.IsDelta());
+    Material glass = Make(T::kDielectric);
+    glass.opacity = 0.5f;
+    CHECK(glass.IsDelta());
+    float cos_t, eta_it;
+    const float F = FresnelDielectric(wo.z, glass.int_ior / glass.ext_ior, cos_t, eta_it);
+    const BSDFSample g = SampleBSDF(glass, wo, 0.0f, 0, 0, TransportMode::kRadiance);
+    CHECK(g.delta);
+    CHECK(g.wi.z == Approx(wo.z));  // u_lobe / o = 0 < F: the mirror
+    CHECK(g.pdfW == Approx(0.5f * F));  // o times the lobe probability
+    CHECK(g.weight.x == Approx(1));
+    Material clear = diffuse;
+    clear.opacity = 0;
+    CHECK(clear.IsDelta());
+    CHECK(IsBlack(EvalBSDF(clear, wo, wi)));
+    const BSDFSample c = SampleBSDF(clear, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
+    CHECK(c.delta);
+    CHECK(c.pdfW == 1);
+    // Russian roulette: masked materials always survive (the null lobe's weight is one),
+    // whatever the opacity, and so do materials whose opacity comes from a texture.
+    Material black = Make(T::kDiffuse);
+    black.reflectance = Color(0.0f);
+    CHECK(ContinuationProbability(black) == 0);
+    black.opacity = 0.5f;
+    CHECK(ContinuationProbability(black) == 1);
+    Material textured = diffuse;
+    textured.opacity_texture = 0;
+    CHECK(textured.IsMasked());
+    CHECK(ContinuationProbability(textured) == 1);
+    CHECK(ContinuationProbability(diffuse) == Approx(0.8f));
+    // Fixed by PrepareMaterial: a per-hit copy with other (texture) values keeps it.
+    Material leaf = diffuse;
+    leaf.opacity_texture = 3;
+    leaf.reflectance_texture = 4;
+    leaf.reflectance = Color(0.9f);  // the texture's maximum, as the loader would put it
+    PrepareMaterial(leaf);
+    Material hit = leaf;
+    hit.opacity = 1;
+    hit.reflectance = Color(0.05f);
+    CHECK(ContinuationProbability(hit) == ContinuationProbability(leaf));
+    Material paper = diffuse;
+    paper.reflectance_texture = 4;
+    paper.reflectance = Color(0.9f);
+    PrepareMaterial(paper);
+    Material paper_hit = paper;
+    paper_hit.reflectance = Color(0.05f);
+    CHECK(ContinuationProbability(paper_hit) == Approx(0.9f));
+}
+
+TEST_CASE("white furnace with opacity: total = opacity * albedo + (1 - opacity)",
+          "[bsdf][models]") {
+    uint64_t key = 1000;
+    const int n = 100000;
+    for (const Model& md : AllModels()) {
+        if (!md.m.IsMasked()) continue;
+        Material bare = md.m;
+        bare.opacity = 1;
+        const float o = md.m.opacity;
+        std::vector<Vec3> dirs = {Dir(0.9f, 0.4f), Dir(0.3f, 1.9f)};
+        dirs.push_back(Dir(-0.7f, 0.8f));  // the back: a one-sided model passes 1 - o only
+        for (const Vec3& wo : dirs)
+            for (int c = 0; c < 3; c += 2) {
+                const Albedo masked = EstimateAlbedo(md.m, wo, c, ++key, n);
+                const Albedo model = EstimateAlbedo(bare, wo, c, ++key, n);
+                const double expect = o * model.mean + (1 - o);
+                const double se =
+                    std::sqrt(masked.se * masked.se + o * o * model.se * model.se);
+                INFO(md.name << " wo.z = " << wo.z << " channel " << c << " total "
+                             << masked.mean << " +- " << masked.se << " model albedo "
+                             << model.mean);
+                CHECK(masked.mean == Approx(expect).margin(4 * se + 1e-6));
+                CHECK(masked.mean <= 1 + 4 * masked.se);
+            }
+    }
 }
 
 TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are errors",
@@ -468,4 +805,115 @@ TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are
     expect_error(R"({"type": "plastic", "int_ior": 1, "ext_ior": 1})", "invisible");
     expect_error(R"({"type": "roughdiffuse", "alpha": -1})", "materials.M.alpha");
     expect_error(R"({"type": "velvet"})", "materials.M.type");
+}
+
+namespace {
+// A one-material scene for the loader cases below.
+const std::string kOrigin = "/tmp/lf_test/scene.json";
+std::string MaterialScene(const std::string& material) {
+    return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
+        "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 4, "height": 4},
+        "materials": {"M": )") + material +
+           R"(}, "shapes": [{"type": "rectangle", "material": "M", "emitter":
+           {"type": "area", "radiance": [1,1,1]}}]})";
+}
+Material LoadMaterial(const std::string& text) {
+    return ParseScene(MaterialScene(text), kOrigin).materials[0];
+}
+// The error names the file and contains `fragment` (the JSON path and what is wrong).
+void ExpectMaterialError(const std::string& text, const std::string& fragment) {
+    try {
+        ParseScene(MaterialScene(text), kOrigin);
+        FAIL("no error for " << text);
+    } catch (const SceneError& e) {
+        INFO(text << " -> " << e.what());
+        CHECK(std::string(e.what()).find(fragment) != std::string::npos);
+        CHECK(std::string(e.what()).find(kOrigin) != std::string::npos);
+    }
+}
+}  // namespace
+
+TEST_CASE("scene JSON: dielectric specular_reflectance and specular_transmittance",
+          "[bsdf][models][scene]") {
+    // living-room-2's glass.
+    const Material mirror_glass = LoadMaterial(R"({"type": "dielectric", "int_ior": 1.5,
+        "ext_ior": 1, "specular_transmittance": [0, 0, 0]})");
+    CHECK(mirror_glass.type == Material::Type::kDielectric);
+    CHECK(IsBlack(mirror_glass.specular_transmittance));
+    CHECK(mirror_glass.specular_reflectance.x == 1);
+    CHECK(LoadMaterial(R"({"type": "dielectric", "specular_reflectance": [0.5, 0.5, 0.5]})")
+              .specular_reflectance.z == Approx(0.5f));
+    const Material def = LoadMaterial(R"({"type": "dielectric"})");
+    CHECK(def.specular_reflectance.y == 1);
+    CHECK(def.specular_transmittance.y == 1);
+    ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": [0, 0, -0.1]})",
+                        "materials.M.specular_transmittance");
+    ExpectMaterialError(R"({"type": "dielectric", "specular_reflectance": [1, 2, 1]})",
+                        "materials.M.specular_reflectance: component 1");
+    ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": 0})",
+                        "materials.M.specular_transmittance");
+    ExpectMaterialError(R"({"type": "dielectric", "alpha": 0.1})",
+                        "materials.M.alpha: unknown key");
+}
+
+TEST_CASE("scene JSON: phong keys, defaults and bad values", "[bsdf][models][scene]") {
+    // Mitsuba 0.6's defaults (0.5, 0.2, 30), and Sponza's vault.
+    const Material def = LoadMaterial(R"({"type": "phong"})");
+    CHECK(def.type == Material::Type::kPhong);
+    CHECK(def.diffuse_reflectance.y == Approx(0.5f));
+    CHECK(def.specular_reflectance.y == Approx(0.2f));
+    CHECK(def.exponent == 30);
+    CHECK_FALSE(def.twosided);
+    CHECK(def.prepared);
+    const Material vault = LoadMaterial(R"({"type": "phong",
+        "diffuse_reflectance": [0.941177, 0.866667, 0.737255],
+        "specular_reflectance": [0.034039, 0.032314, 0.029333], "exponent": 1.07177})");
+    CHECK(vault.exponent == Approx(1.07177f));
+    CHECK(vault.specular_sampling_weight == Approx(SponzaPhong().specular_sampling_weight));
+    CHECK(LoadMaterial(R"({"type": "phong", "twosided": true})").twosided);
+    ExpectMaterialError(R"({"type": "phong", "alpha": 0.1})",
+                        "materials.M.alpha: unknown key");
+    ExpectMaterialError(R"({"type": "phong", "reflectance": [1, 1, 1]})",
+                        "materials.M.reflectance");
+    ExpectMaterialError(R"({"type": "phong", "exponent": -1})",
+                        "materials.M.exponent: value -1");
+    ExpectMaterialError(R"({"type": "phong", "exponent": "high"})",
+                        "materials.M.exponent: expected a number");
+    ExpectMaterialError(R"({"type": "phong", "specular_reflectance": [0, 1.5, 0]})",
+                        "materials.M.specular_reflectance");
+    ExpectMaterialError(R"({"type": "phong", "nonlinear": true})", "materials.M.nonlinear");
+}
+
+TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]") {
+    CHECK(LoadMaterial(R"({"type": "diffuse", "reflectance": [1, 1, 1]})").opacity == 1);
+    // living-room-2's lampshade and blind, and every other type.
+    CHECK(LoadMaterial(R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 0.893289})")
+              .opacity == Approx(0.893289f));
+    for (const char* text :
+         {R"({"type": "diffuse", "reflectance": [1, 1, 1], "twosided": true,
+              "opacity": 0.978132})",
+          R"({"type": "conductor", "opacity": 0.5})",
+          R"({"type": "dielectric", "opacity": 0.5})",
+          R"({"type": "roughconductor", "opacity": 0.5})",
+          R"({"type": "roughdielectric", "opacity": 0.5})",
+          R"({"type": "thindielectric", "opacity": 0.5})",
+          R"({"type": "plastic", "opacity": 0.5})",
+          R"({"type": "roughplastic", "opacity": 0.5})",
+          R"({"type": "roughdiffuse", "opacity": 0.5})",
+          R"({"type": "phong", "opacity": 0})"}) {
+        INFO(text);
+        const Material m = LoadMaterial(text);
+        CHECK(m.opacity < 1);
+        CHECK(m.IsMasked());
+        CHECK(m.IsTransmissive());
+    }
+    ExpectMaterialError(R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 1.5})",
+                        "materials.M.opacity: value 1.5 outside [0, 1]");
+    ExpectMaterialError(R"({"type": "plastic", "opacity": -0.1})", "materials.M.opacity");
+    ExpectMaterialError(R"({"type": "conductor", "opacity": [0.5, 0.5, 0.5]})",
+                        "materials.M.opacity: expected a number");
+    ExpectMaterialError(
+        R"({"type": "roughdiffuse", "opacity": {"type": "bitmap", "file": "a.png"}})",
+        "materials.M.opacity: expected a number");
+    ExpectMaterialError(R"({"type": "phong", "opacity": "half"})", "materials.M.opacity");
 }
