@@ -6,5 +6,5 @@ add_library(lumenfarm::core ALIAS lumenfarm_core)
 target_include_directories(lumenfarm_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lumenfarm_core
   PUBLIC TBB::tbb
-  PRIVATE embree OpenEXR::OpenEXR PNG::PNG nlohmann_json::nlohmann_json spdlog::spdlog
+  PRIVATE embree OpenEXR::OpenEXR PNG::PNG JPEG::JPEG nlohmann_json::nlohmann_json spdlog::spdlog
           lumenfarm::warnings lumenfarm::sanitizers)

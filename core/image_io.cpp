@@ -1,6 +1,11 @@
 #include "core/image_io.h"
 
 #include <png.h>
+// jpeglib.h needs FILE and size_t declared before it.
+#include <cstddef>
+#include <cstdio>
+#include <jpeglib.h>
+#include <jerror.h>
 
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
@@ -8,9 +13,14 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <algorithm>
+#include <array>
+#include <cerrno>
+#include <csetjmp>
 #include <cmath>
-#include <cstdio>
+#include <cstring>
+#include <fstream>
 #include <memory>
+#include <set>
 
 namespace lumenfarm {
 
@@ -98,6 +108,285 @@ void WritePNG(const std::string& path, const ImageRGB& image, float exposure) {
     if (!fp) throw ImageError(path + ": cannot open for writing");
     if (!WritePNGRows(fp.get(), image.width, image.height, pixels.data()))
         throw ImageError(path + ": cannot write PNG");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading texture files.
+//
+// libpng and libjpeg report errors by longjmp. The decoding frames below therefore hold only
+// plain data; everything with a destructor lives in the caller, reached through pointers.
+
+namespace {
+
+using FilePtr = std::unique_ptr<FILE, int (*)(FILE*)>;
+
+FilePtr OpenForReading(const std::string& path) {
+    FilePtr fp(std::fopen(path.c_str(), "rb"), &std::fclose);
+    if (!fp) throw ImageError(path + ": cannot open for reading: " + std::strerror(errno));
+    return fp;
+}
+
+// Integer samples become code * (1 / max) evaluated in float: Mitsuba 3 normalises 8-bit
+// texels this way (checked: its raw lookups equal code * float(1 / 255) bit for bit).
+void Normalise(const unsigned char* bytes, size_t count, int bit_depth, float* out) {
+    if (bit_depth == 8) {
+        const float scale = 1.0f / 255.0f;
+        for (size_t i = 0; i < count; ++i) out[i] = float(bytes[i]) * scale;
+    } else {
+        const float scale = 1.0f / 65535.0f;
+        const auto* words = reinterpret_cast<const uint16_t*>(bytes);  // native order
+        for (size_t i = 0; i < count; ++i) out[i] = float(words[i]) * scale;
+    }
+}
+
+// ---- PNG ----
+
+struct PngState {
+    char message[200] = "";
+};
+
+void PngError(png_structp png, png_const_charp msg) {
+    auto* state = static_cast<PngState*>(png_get_error_ptr(png));
+    std::snprintf(state->message, sizeof state->message, "%s", msg);
+    png_longjmp(png, 1);
+}
+void PngWarning(png_structp, png_const_charp) {}  // ancillary-chunk complaints (iCCP, ...)
+
+struct PngHeader {
+    png_uint_32 width = 0, height = 0;
+    int channels = 0, bit_depth = 0;
+    size_t row_bytes = 0;
+};
+
+// Decodes the whole file into `pixels`, which `resize` sizes once the header is known.
+// Returns false (message in state) on a libpng error.
+bool DecodePNG(FILE* fp, PngState* state, PngHeader* header,
+               std::vector<unsigned char>* pixels, std::vector<png_bytep>* rows) {
+    png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, state, &PngError,
+                                             &PngWarning);
+    if (!png) return false;
+    png_infop info = png_create_info_struct(png);
+    if (!info || setjmp(png_jmpbuf(png))) {
+        png_destroy_read_struct(&png, &info, nullptr);
+        return false;
+    }
+    png_init_io(png, fp);
+    png_read_info(png, info);
+    int bit_depth = png_get_bit_depth(png, info);
+    const int color_type = png_get_color_type(png, info);
+    // The expansions Mitsuba 3's reader asks for: low-depth gray to 8 bits, palettes to RGB,
+    // tRNS to a real alpha channel. 16-bit samples are read in native byte order.
+    if (color_type == PNG_COLOR_TYPE_GRAY && bit_depth < 8) png_set_expand_gray_1_2_4_to_8(png);
+    if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+    if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
+    if (bit_depth == 16) {
+        const uint16_t probe = 1;
+        if (*reinterpret_cast<const unsigned char*>(&probe) == 1) png_set_swap(png);
+    }
+    png_set_interlace_handling(png);
+    png_read_update_info(png, info);
+    header->width = png_get_image_width(png, info);
+    header->height = png_get_image_height(png, info);
+    header->channels = png_get_channels(png, info);
+    header->bit_depth = bit_depth = png_get_bit_depth(png, info);
+    header->row_bytes = png_get_rowbytes(png, info);
+    if ((bit_depth != 8 && bit_depth != 16) || header->channels < 1 || header->channels > 4 ||
+        header->width == 0 || header->height == 0 ||
+        header->row_bytes != size_t(header->width) * size_t(header->channels) * size_t(bit_depth / 8)) {
+        std::snprintf(state->message, sizeof state->message,
+                      "unsupported PNG layout (%d channels of %d bits)", header->channels,
+                      bit_depth);
+        png_destroy_read_struct(&png, &info, nullptr);
+        return false;
+    }
+    pixels->resize(header->row_bytes * header->height);
+    rows->resize(header->height);
+    for (png_uint_32 y = 0; y < header->height; ++y)
+        (*rows)[y] = pixels->data() + size_t(y) * header->row_bytes;
+    png_read_image(png, rows->data());
+    png_read_end(png, nullptr);
+    png_destroy_read_struct(&png, &info, nullptr);
+    return true;
+}
+
+Image ReadPNG(const std::string& path, FILE* fp) {
+    PngState state;
+    PngHeader header;
+    std::vector<unsigned char> bytes;
+    std::vector<png_bytep> rows;
+    if (!DecodePNG(fp, &state, &header, &bytes, &rows))
+        throw ImageError(path + ": cannot read PNG: " +
+                         (state.message[0] ? state.message : "libpng failed"));
+    Image img;
+    img.width = int(header.width);
+    img.height = int(header.height);
+    img.channels = header.channels;
+    img.format = header.bit_depth == 8 ? SampleFormat::kUInt8 : SampleFormat::kUInt16;
+    img.srgb = true;
+    const size_t count = size_t(img.width) * size_t(img.height) * size_t(img.channels);
+    img.pixels.resize(count);
+    Normalise(bytes.data(), count, header.bit_depth, img.pixels.data());
+    return img;
+}
+
+// ---- JPEG ----
+
+struct JpegError {
+    jpeg_error_mgr mgr;  // first member: libjpeg hands back a pointer to it
+    std::jmp_buf jump;
+    char message[JMSG_LENGTH_MAX];
+    bool truncated;
+};
+
+void JpegErrorExit(j_common_ptr cinfo) {
+    auto* err = reinterpret_cast<JpegError*>(cinfo->err);
+    cinfo->err->format_message(cinfo, err->message);
+    std::longjmp(err->jump, 1);
+}
+
+// Warnings are not printed. Running out of data is an error here (libjpeg would pad the
+// image with grey); the other warnings (e.g. extraneous bytes) leave the pixels intact.
+void JpegEmitMessage(j_common_ptr cinfo, int msg_level) {
+    auto* err = reinterpret_cast<JpegError*>(cinfo->err);
+    if (msg_level < 0 && cinfo->err->msg_code == JWRN_JPEG_EOF) err->truncated = true;
+}
+
+struct JpegHeader {
+    JDIMENSION width = 0, height = 0;
+    int channels = 0;
+};
+
+bool DecodeJPEG(FILE* fp, JpegError* err, JpegHeader* header,
+                std::vector<unsigned char>* pixels) {
+    jpeg_decompress_struct cinfo;
+    cinfo.err = jpeg_std_error(&err->mgr);
+    err->mgr.error_exit = &JpegErrorExit;
+    err->mgr.emit_message = &JpegEmitMessage;
+    err->truncated = false;
+    if (setjmp(err->jump)) {
+        jpeg_destroy_decompress(&cinfo);
+        return false;
+    }
+    jpeg_create_decompress(&cinfo);
+    jpeg_stdio_src(&cinfo, fp);
+    jpeg_read_header(&cinfo, TRUE);
+    // libjpeg's defaults (islow DCT, fancy upsampling), as Mitsuba 3 decodes.
+    jpeg_start_decompress(&cinfo);
+    header->width = cinfo.output_width;
+    header->height = cinfo.output_height;
+    header->channels = cinfo.output_components;
+    if (header->channels != 1 && header->channels != 3) {
+        std::snprintf(err->message, sizeof err->message,
+                      "unsupported JPEG with %d components (only gray and RGB)",
+                      header->channels);
+        jpeg_destroy_decompress(&cinfo);
+        return false;
+    }
+    const size_t row_bytes = size_t(header->width) * size_t(header->channels);
+    pixels->resize(row_bytes * header->height);
+    while (cinfo.output_scanline < cinfo.output_height) {
+        JSAMPROW row = pixels->data() + size_t(cinfo.output_scanline) * row_bytes;
+        jpeg_read_scanlines(&cinfo, &row, 1);
+    }
+    jpeg_finish_decompress(&cinfo);
+    jpeg_destroy_decompress(&cinfo);
+    if (err->truncated) {
+        std::snprintf(err->message, sizeof err->message, "premature end of JPEG data");
+        return false;
+    }
+    return true;
+}
+
+Image ReadJPEG(const std::string& path, FILE* fp) {
+    JpegError err;
+    err.message[0] = 0;
+    JpegHeader header;
+    std::vector<unsigned char> bytes;
+    if (!DecodeJPEG(fp, &err, &header, &bytes))
+        throw ImageError(path + ": cannot read JPEG: " +
+                         (err.message[0] ? err.message : "libjpeg failed"));
+    Image img;
+    img.width = int(header.width);
+    img.height = int(header.height);
+    img.channels = header.channels;
+    img.format = SampleFormat::kUInt8;
+    img.srgb = true;
+    img.pixels.resize(bytes.size());
+    Normalise(bytes.data(), bytes.size(), 8, img.pixels.data());
+    return img;
+}
+
+// ---- OpenEXR ----
+
+Image ReadEXRImage(const std::string& path) {
+    try {
+        Imf::InputFile file(path.c_str());
+        const Imf::ChannelList& list = file.header().channels();
+        std::set<std::string> names;
+        for (auto it = list.begin(); it != list.end(); ++it) names.insert(it.name());
+        auto has = [&](const char* n) { return names.count(n) != 0; };
+        std::vector<std::string> take;
+        if (has("R") && has("G") && has("B"))
+            take = {"R", "G", "B"};
+        else if (has("Y") && !has("RY") && !has("BY"))
+            take = {"Y"};
+        if (!take.empty() && has("A")) take.push_back("A");
+        if (take.empty() || take.size() != names.size()) {
+            std::string all;
+            for (const auto& n : names) all += (all.empty() ? "" : ",") + n;
+            throw ImageError(path + ": unsupported EXR channels {" + all +
+                             "} (expected R,G,B[,A] or Y[,A])");
+        }
+        bool all_half = true;
+        for (const auto& n : take) {
+            const Imf::Channel& ch = *list.findChannel(n.c_str());
+            if (ch.type == Imf::UINT)
+                throw ImageError(path + ": EXR channel " + n + " holds integers (unsupported)");
+            if (ch.xSampling != 1 || ch.ySampling != 1)
+                throw ImageError(path + ": EXR channel " + n + " is subsampled (unsupported)");
+            all_half = all_half && ch.type == Imf::HALF;
+        }
+        const Imath::Box2i dw = file.header().dataWindow();
+        Image img;
+        img.width = dw.max.x - dw.min.x + 1;
+        img.height = dw.max.y - dw.min.y + 1;
+        img.channels = int(take.size());
+        img.format = all_half ? SampleFormat::kHalf : SampleFormat::kFloat;
+        img.srgb = false;
+        img.pixels.assign(size_t(img.channels) * size_t(img.width) * size_t(img.height), 0.0f);
+        Imf::FrameBuffer fb;
+        const size_t xs = size_t(img.channels) * sizeof(float), ys = xs * size_t(img.width);
+        for (int c = 0; c < img.channels; ++c) {
+            // Slices are addressed relative to the data window's origin.
+            char* base = (char*)(img.pixels.data() + c) - dw.min.x * xs - dw.min.y * ys;
+            fb.insert(take[size_t(c)].c_str(), Imf::Slice(Imf::FLOAT, base, xs, ys));
+        }
+        file.setFrameBuffer(fb);
+        file.readPixels(dw.min.y, dw.max.y);
+        return img;
+    } catch (const ImageError&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw ImageError(path + ": cannot read EXR: " + e.what());
+    }
+}
+
+}  // namespace
+
+Image ReadImage(const std::string& path) {
+    FilePtr fp = OpenForReading(path);
+    std::array<unsigned char, 8> magic{};
+    const size_t n = std::fread(magic.data(), 1, magic.size(), fp.get());
+    std::rewind(fp.get());
+    static const unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (n == 8 && std::memcmp(magic.data(), kPng, 8) == 0) return ReadPNG(path, fp.get());
+    if (n >= 3 && magic[0] == 0xff && magic[1] == 0xd8 && magic[2] == 0xff)
+        return ReadJPEG(path, fp.get());
+    if (n >= 4 && magic[0] == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 && magic[3] == 0x01) {
+        fp.reset();
+        return ReadEXRImage(path);
+    }
+    throw ImageError(path + ": not a PNG, JPEG or OpenEXR file");
 }
 
 }  // namespace lumenfarm

@@ -5,7 +5,7 @@
 set -euo pipefail
 PACKAGES=(
   cmake ninja-build g++ pkg-config git
-  libembree-dev libtbb-dev libopenexr-dev libpng-dev
+  libembree-dev libtbb-dev libopenexr-dev libpng-dev libjpeg62-turbo-dev
   libzmq3-dev cppzmq-dev libprotobuf-dev protobuf-compiler libhwloc-dev
   libspdlog-dev libfmt-dev nlohmann-json3-dev catch2
   python3
