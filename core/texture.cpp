@@ -1,5 +1,6 @@
 #include "core/texture.h"
 
+#include <algorithm>
 #include <array>
 #include <cassert>
 #include <cmath>
@@ -127,7 +128,9 @@ std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw, const st
             grid->storage = TexelGrid::Storage::kUInt8;
             grid->srgb = image.srgb;
             grid->u8.resize(n * out_c);
-            each([&](size_t i, float v) { grid->u8[i] = uint8_t(std::lround(v * 255.0f)); });
+            each([&](size_t i, float v) {
+                grid->u8[i] = uint8_t(std::clamp(std::lround(v * 255.0f), 0L, 255L));
+            });
             break;
         case SampleFormat::kUInt16:
             // Mitsuba decodes 16-bit data at load and stores half floats.
@@ -136,7 +139,8 @@ std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw, const st
             grid->f16.resize(n * out_c);
             each([&](size_t i, float v) {
                 if (image.srgb && !raw)
-                    v = float(SrgbToLinear(double(std::lround(v * 65535.0f)) / 65535.0));
+                    v = float(SrgbToLinear(
+                        double(std::clamp(std::lround(v * 65535.0f), 0L, 65535L)) / 65535.0));
                 grid->f16[i] = FloatToHalf(v);
             });
             break;

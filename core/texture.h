@@ -30,9 +30,10 @@
 // constant 1 / 255, the luminance's grouping) follows Mitsuba's, so raw 8-bit, raw 16-bit and
 // EXR textures give Mitsuba's values bit for bit. The one deliberate difference is the sRGB
 // curve: Mitsuba evaluates a rational approximation of it in float; we use the exact
-// IEC 61966-2-1 curve (in double, rounded to float). That moves 8-bit values by at most
-// 4.2e-7 (2.4e-6 relative), and for 16-bit data changes 45 of the 65536 codes by one
-// half-float step (rounding to half lands on the other side).
+// IEC 61966-2-1 curve (in double, rounded to float). That moves 8-bit texel values by at
+// most 4.2e-7 (2.4e-6 relative; bilinear lookups by at most 5.4e-7), and for 16-bit data
+// changes 45 of the 65536 codes by one half-float step (rounding to half lands on the other
+// side).
 // Verified against Mitsuba 3.9.1 itself (mi.load_dict({'type': 'bitmap', ...}) evaluated with
 // eval and eval_1 at ~3000 uv per file, inside and outside [0, 1], for raw/not raw and both
 // filters, on all scene textures and on synthetic PNG/JPEG/EXR files of every layout core/image_io.h reads;
