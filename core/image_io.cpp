@@ -110,11 +110,12 @@ void WritePNG(const std::string& path, const ImageRGB& image, float exposure) {
         throw ImageError(path + ": cannot write PNG");
 }
 
-// ---------------------------------------------------------------------------------------------
+// ------------------------------------------------------------------------------------
 // Reading texture files.
 //
-// libpng and libjpeg report errors by longjmp. The decoding frames below therefore hold only
-// plain data; everything with a destructor lives in the caller, reached through pointers.
+// libpng and libjpeg report errors by longjmp. The decoding frames below therefore hold
+// only plain data; everything with a destructor lives in the caller, reached through
+// pointers.
 
 namespace {
 
@@ -122,7 +123,8 @@ using FilePtr = std::unique_ptr<FILE, int (*)(FILE*)>;
 
 FilePtr OpenForReading(const std::string& path) {
     FilePtr fp(std::fopen(path.c_str(), "rb"), &std::fclose);
-    if (!fp) throw ImageError(path + ": cannot open for reading: " + std::strerror(errno));
+    if (!fp)
+        throw ImageError(path + ": cannot open for reading: " + std::strerror(errno));
     return fp;
 }
 
@@ -150,7 +152,8 @@ void PngError(png_structp png, png_const_charp msg) {
     std::snprintf(state->message, sizeof state->message, "%s", msg);
     png_longjmp(png, 1);
 }
-void PngWarning(png_structp, png_const_charp) {}  // ancillary-chunk complaints (iCCP, ...)
+// Warnings (ancillary-chunk complaints such as iCCP profiles) are not errors.
+void PngWarning(png_structp, png_const_charp) {}
 
 struct PngHeader {
     png_uint_32 width = 0, height = 0;
@@ -162,8 +165,8 @@ struct PngHeader {
 // Returns false (message in state) on a libpng error.
 bool DecodePNG(FILE* fp, PngState* state, PngHeader* header,
                std::vector<unsigned char>* pixels, std::vector<png_bytep>* rows) {
-    png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, state, &PngError,
-                                             &PngWarning);
+    png_structp png =
+        png_create_read_struct(PNG_LIBPNG_VER_STRING, state, &PngError, &PngWarning);
     if (!png) return false;
     png_infop info = png_create_info_struct(png);
     if (!info || setjmp(png_jmpbuf(png))) {
@@ -174,9 +177,10 @@ bool DecodePNG(FILE* fp, PngState* state, PngHeader* header,
     png_read_info(png, info);
     int bit_depth = png_get_bit_depth(png, info);
     const int color_type = png_get_color_type(png, info);
-    // The expansions Mitsuba 3's reader asks for: low-depth gray to 8 bits, palettes to RGB,
-    // tRNS to a real alpha channel. 16-bit samples are read in native byte order.
-    if (color_type == PNG_COLOR_TYPE_GRAY && bit_depth < 8) png_set_expand_gray_1_2_4_to_8(png);
+    // The expansions Mitsuba 3's reader asks for: low-depth gray to 8 bits, palettes to
+    // RGB, tRNS to a real alpha channel. 16-bit samples are read in native byte order.
+    if (color_type == PNG_COLOR_TYPE_GRAY && bit_depth < 8)
+        png_set_expand_gray_1_2_4_to_8(png);
     if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
     if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
     if (bit_depth == 16) {
@@ -190,9 +194,10 @@ bool DecodePNG(FILE* fp, PngState* state, PngHeader* header,
     header->channels = png_get_channels(png, info);
     header->bit_depth = bit_depth = png_get_bit_depth(png, info);
     header->row_bytes = png_get_rowbytes(png, info);
-    if ((bit_depth != 8 && bit_depth != 16) || header->channels < 1 || header->channels > 4 ||
-        header->width == 0 || header->height == 0 ||
-        header->row_bytes != size_t(header->width) * size_t(header->channels) * size_t(bit_depth / 8)) {
+    if ((bit_depth != 8 && bit_depth != 16) || header->channels < 1 ||
+        header->channels > 4 || header->width == 0 || header->height == 0 ||
+        header->row_bytes !=
+            size_t(header->width) * size_t(header->channels) * size_t(bit_depth / 8)) {
         std::snprintf(state->message, sizeof state->message,
                       "unsupported PNG layout (%d channels of %d bits)", header->channels,
                       bit_depth);
@@ -341,9 +346,11 @@ Image ReadEXRImage(const std::string& path) {
         for (const auto& n : take) {
             const Imf::Channel& ch = *list.findChannel(n.c_str());
             if (ch.type == Imf::UINT)
-                throw ImageError(path + ": EXR channel " + n + " holds integers (unsupported)");
+                throw ImageError(path + ": EXR channel " + n +
+                                 " holds integers (unsupported)");
             if (ch.xSampling != 1 || ch.ySampling != 1)
-                throw ImageError(path + ": EXR channel " + n + " is subsampled (unsupported)");
+                throw ImageError(path + ": EXR channel " + n +
+                                 " is subsampled (unsupported)");
             all_half = all_half && ch.type == Imf::HALF;
         }
         const Imath::Box2i dw = file.header().dataWindow();
@@ -353,9 +360,11 @@ Image ReadEXRImage(const std::string& path) {
         img.channels = int(take.size());
         img.format = all_half ? SampleFormat::kHalf : SampleFormat::kFloat;
         img.srgb = false;
-        img.pixels.assign(size_t(img.channels) * size_t(img.width) * size_t(img.height), 0.0f);
+        img.pixels.assign(size_t(img.channels) * size_t(img.width) * size_t(img.height),
+                          0.0f);
         Imf::FrameBuffer fb;
-        const size_t xs = size_t(img.channels) * sizeof(float), ys = xs * size_t(img.width);
+        const size_t xs = size_t(img.channels) * sizeof(float),
+                     ys = xs * size_t(img.width);
         for (int c = 0; c < img.channels; ++c) {
             // Slices are addressed relative to the data window's origin.
             char* base = (char*)(img.pixels.data() + c) - dw.min.x * xs - dw.min.y * ys;
@@ -382,7 +391,8 @@ Image ReadImage(const std::string& path) {
     if (n == 8 && std::memcmp(magic.data(), kPng, 8) == 0) return ReadPNG(path, fp.get());
     if (n >= 3 && magic[0] == 0xff && magic[1] == 0xd8 && magic[2] == 0xff)
         return ReadJPEG(path, fp.get());
-    if (n >= 4 && magic[0] == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 && magic[3] == 0x01) {
+    if (n >= 4 && magic[0] == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 &&
+        magic[3] == 0x01) {
         fp.reset();
         return ReadEXRImage(path);
     }

@@ -1,5 +1,5 @@
-// Image files: linear-RGB OpenEXR (the product), a tone-mapped sRGB PNG (the preview), and
-// the texture files scenes use (PNG, JPEG, OpenEXR) read into one in-memory layout.
+// Image files: linear-RGB OpenEXR (the product), a tone-mapped sRGB PNG (the preview),
+// and the texture files scenes use (PNG, JPEG, OpenEXR) read into one in-memory layout.
 // The only file that includes OpenEXR, libpng and libjpeg (STYLE.md rule 7).
 //
 // ReadImage keeps what the file stores and decides nothing about colour: integer samples
@@ -7,15 +7,17 @@
 // normalises them), still sRGB-encoded; `srgb` says so (every 8- and 16-bit PNG and JPEG:
 // like Mitsuba 3, no gAMA/iCCP/sRGB chunk is consulted). EXR samples are linear, half or
 // float as stored. Layout rules follow Mitsuba 3's Bitmap reader:
-//   - PNG: gray, gray+alpha, RGB, RGBA at 8 or 16 bits; 1/2/4-bit gray is expanded to 8 bits,
-//     a palette to RGB, a tRNS chunk to an alpha channel; interlaced files are de-interlaced.
+//   - PNG: gray, gray+alpha, RGB, RGBA at 8 or 16 bits; 1/2/4-bit gray is expanded to
+//     8 bits, a palette to RGB, a tRNS chunk to an alpha channel; interlaced files are
+//     de-interlaced.
 //   - JPEG: 1 (gray) or 3 (RGB, libjpeg's default YCbCr conversion and upsampling)
-//     components; CMYK/YCCK files are an error.
-//   - EXR: channels R, G, B (+ A) or Y (+ A) of the data window; any other set is an error.
+//     components; CMYK/YCCK files are an error, so is a truncated file.
+//   - EXR: channels R, G, B (+ A) or Y (+ A) of the data window; any other set is an
+//     error.
 // The file type comes from its first bytes, not its name.
-// Checked: for every scene texture (JPEG, PNG, EXR) and synthetic files of each layout, the
-// pixels equal those of Mitsuba 3.9.1's Bitmap reader exactly (Debian's libjpeg-turbo 2.1.5
-// and Mitsuba's bundled decoder agree on all of them).
+// Checked: for every scene texture (JPEG, PNG, EXR) and synthetic files of each layout,
+// the pixels equal those of Mitsuba 3.9.1's Bitmap reader exactly (Debian's
+// libjpeg-turbo 2.1.5 and Mitsuba's bundled decoder agree on all of them).
 #pragma once
 
 #include <cstdint>

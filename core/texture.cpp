@@ -15,8 +15,8 @@ namespace lumenfarm {
 namespace {
 
 // Mitsuba's scalar_rgb build evaluates dr::fmadd as a fused multiply-add (checked: the
-// bilinear values agree bit for bit only with fused arithmetic), so we fuse explicitly; the
-// compiler never contracts a * b + c on its own here (ISO C++ mode, no -mfma).
+// bilinear values agree bit for bit only with fused arithmetic), so we fuse explicitly;
+// the compiler never contracts a * b + c on its own here (ISO C++ mode, no -mfma).
 inline float Madd(float a, float b, float c) { return std::fma(a, b, c); }
 
 // Without -mfma, std::fma is a libm call. On x86-64 the two entry points below are also
@@ -40,17 +40,20 @@ uint16_t FloatToHalf(float f) {
     std::memcpy(&b, &f, 4);
     const uint16_t sign = uint16_t((b >> 16) & 0x8000u);
     const uint32_t a = b & 0x7fffffffu;
-    if (a >= 0x7f800000u) return uint16_t(sign | 0x7c00u | (a > 0x7f800000u ? 0x200u : 0u));
+    if (a >= 0x7f800000u)
+        return uint16_t(sign | 0x7c00u | (a > 0x7f800000u ? 0x200u : 0u));
     if (a >= 0x477ff000u) return uint16_t(sign | 0x7c00u);  // >= 65520 rounds to infinity
     if (a < 0x38800000u) {  // below 2^-14: a multiple of 2^-24 (or zero)
         float m;
         std::memcpy(&m, &a, 4);
-        return uint16_t(sign | uint16_t(std::nearbyint(m * 16777216.0f)));  // exact scaling
+        return uint16_t(sign |
+                        uint16_t(std::nearbyint(m * 16777216.0f)));  // exact scaling
     }
     const uint32_t h = a - 0x38000000u;  // rebias the exponent from 127 to 15
     uint32_t r = h >> 13;
     const uint32_t rest = h & 0x1fffu;
-    if (rest > 0x1000u || (rest == 0x1000u && (r & 1u))) ++r;  // a carry bumps the exponent
+    if (rest > 0x1000u || (rest == 0x1000u && (r & 1u)))
+        ++r;  // a carry bumps the exponent
     return uint16_t(sign | r);
 }
 
@@ -61,7 +64,8 @@ inline float HalfToFloat(uint16_t h) {
         const float v = float(mant) * 5.9604644775390625e-8f;  // 2^-24
         return sign ? -v : v;
     }
-    const uint32_t bits = sign | (exp == 31 ? 0x7f800000u : (exp + 112u) << 23) | (mant << 13);
+    const uint32_t bits =
+        sign | (exp == 31 ? 0x7f800000u : (exp + 112u) << 23) | (mant << 13);
     float f;
     std::memcpy(&f, &bits, 4);
     return f;
@@ -101,7 +105,8 @@ const float* DecodeTable(bool srgb) {
     return tables[srgb ? 1 : 0].data();
 }
 
-std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw, const std::string& name) {
+std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw,
+                                          const std::string& name) {
     if (image.channels < 1 || image.channels > 4)
         throw ImageError(name + ": texture with " + std::to_string(image.channels) +
                          " channels (expected 1 to 4)");
@@ -120,7 +125,8 @@ std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw, const st
     const size_t in_c = size_t(image.channels), out_c = size_t(grid->channels);
     auto each = [&](auto&& store) {
         for (size_t p = 0; p < n; ++p)
-            for (size_t c = 0; c < out_c; ++c) store(p * out_c + c, image.pixels[p * in_c + c]);
+            for (size_t c = 0; c < out_c; ++c)
+                store(p * out_c + c, image.pixels[p * in_c + c]);
     };
     switch (image.format) {
         case SampleFormat::kUInt8:
@@ -140,7 +146,8 @@ std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw, const st
             each([&](size_t i, float v) {
                 if (image.srgb && !raw)
                     v = float(SrgbToLinear(
-                        double(std::clamp(std::lround(v * 65535.0f), 0L, 65535L)) / 65535.0));
+                        double(std::clamp(std::lround(v * 65535.0f), 0L, 65535L)) /
+                        65535.0));
                 grid->f16[i] = FloatToHalf(v);
             });
             break;
@@ -166,7 +173,8 @@ std::optional<TextureFilter> TextureFilterFromName(std::string_view name) {
     return std::nullopt;
 }
 
-Texture::Texture(const Image& image, bool raw, TextureFilter filter, const std::string& name)
+Texture::Texture(const Image& image, bool raw, TextureFilter filter,
+                 const std::string& name)
     : Texture(MakeGrid(image, raw, name), raw, filter) {}
 
 Texture::Texture(std::shared_ptr<const TexelGrid> grid, bool raw, TextureFilter filter)
@@ -176,8 +184,8 @@ Texture::Texture(std::shared_ptr<const TexelGrid> grid, bool raw, TextureFilter 
 }
 
 // dr::Texture's lookup (drjit/texture_impl.h, tex_eval): weights from one fused
-// multiply-add per axis, corners visited (i, j), (i+1, j), (i, j+1), (i+1, j+1), each added
-// with a fused multiply-add onto a zero start.
+// multiply-add per axis, corners visited (i, j), (i+1, j), (i, j+1), (i+1, j+1), each
+// added with a fused multiply-add onto a zero start.
 template <int C, class Fetch>
 void Texture::Interpolate(Vec2 uv, const Fetch& fetch, float* out) const {
     const int W = grid_->width, H = grid_->height;
@@ -192,7 +200,8 @@ void Texture::Interpolate(Vec2 uv, const Fetch& fetch, float* out) const {
     const float fx1 = x - float(i), fx0 = 1.0f - fx1;
     const float fy1 = y - float(j), fy0 = 1.0f - fy1;
     const size_t i0 = size_t(Wrap(i, W)), i1 = size_t(Wrap(i + 1, W));
-    const size_t r0 = size_t(Wrap(j, H)) * size_t(W), r1 = size_t(Wrap(j + 1, H)) * size_t(W);
+    const size_t r0 = size_t(Wrap(j, H)) * size_t(W),
+                 r1 = size_t(Wrap(j + 1, H)) * size_t(W);
     const size_t idx[4] = {r0 + i0, r0 + i1, r1 + i0, r1 + i1};
     const float w[4] = {fx0 * fy0, fx1 * fy0, fx0 * fy1, fx1 * fy1};
     for (int c = 0; c < C; ++c) out[c] = 0.0f;
@@ -208,22 +217,31 @@ void Texture::Lookup(Vec2 uv, float* out) const {
     const TexelGrid& g = *grid_;
     switch (g.storage) {
         case TexelGrid::Storage::kUInt8:
-            Interpolate<C>(uv, [&](size_t p, float* t) {
-                const uint8_t* s = &g.u8[p * C];
-                for (int c = 0; c < C; ++c) t[c] = lut_[s[c]];
-            }, out);
+            Interpolate<C>(
+                uv,
+                [&](size_t p, float* t) {
+                    const uint8_t* s = &g.u8[p * C];
+                    for (int c = 0; c < C; ++c) t[c] = lut_[s[c]];
+                },
+                out);
             break;
         case TexelGrid::Storage::kHalf:
-            Interpolate<C>(uv, [&](size_t p, float* t) {
-                const uint16_t* s = &g.f16[p * C];
-                for (int c = 0; c < C; ++c) t[c] = HalfToFloat(s[c]);
-            }, out);
+            Interpolate<C>(
+                uv,
+                [&](size_t p, float* t) {
+                    const uint16_t* s = &g.f16[p * C];
+                    for (int c = 0; c < C; ++c) t[c] = HalfToFloat(s[c]);
+                },
+                out);
             break;
         case TexelGrid::Storage::kFloat:
-            Interpolate<C>(uv, [&](size_t p, float* t) {
-                const float* s = &g.f32[p * C];
-                for (int c = 0; c < C; ++c) t[c] = s[c];
-            }, out);
+            Interpolate<C>(
+                uv,
+                [&](size_t p, float* t) {
+                    const float* s = &g.f32[p * C];
+                    for (int c = 0; c < C; ++c) t[c] = s[c];
+                },
+                out);
             break;
     }
 }
@@ -250,8 +268,8 @@ LUMENFARM_FMA_CLONES float Texture::EvalScalar(Vec2 uv) const {
     return MitsubaLuminance(c);
 }
 
-std::shared_ptr<const Texture> TextureCache::Get(const std::string& resolved_path, bool raw,
-                                                 TextureFilter filter) {
+std::shared_ptr<const Texture> TextureCache::Get(const std::string& resolved_path,
+                                                 bool raw, TextureFilter filter) {
     std::error_code ec;
     std::string key = std::filesystem::weakly_canonical(resolved_path, ec).string();
     if (ec || key.empty()) key = resolved_path;
