@@ -27,6 +27,7 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
                               SampleFilter(cam.filter(), y, cam.height(), jy, pdf_y));
 
     Color L(0.0f), beta(1.0f);
+    Material scratch;  // a textured material's values at the current hit
     bool specular = true;  // the camera "vertex" counts as delta: no MIS for seen emitters
     float prev_pdfW = 0;
     Vec3 prev_p = ray.o;
@@ -64,7 +65,7 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         }
         if (depth >= st.max_depth) break;
 
-        const Material& m = ctx_.scene.materials[size_t(shape.material)];
+        const Material& m = ctx_.scene.ShadingMaterial(shape.material, hit.uv, scratch);
         // The BSDF works in the shading frame (Mitsuba's sh_frame); radiance needs no
         // shading-normal correction (Veach 5.3), only importance does (core/vcm.cpp).
         const Frame frame(hit.ns);

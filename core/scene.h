@@ -4,6 +4,7 @@
 // JSON path (or OBJ line) at fault.
 #pragma once
 
+#include <algorithm>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -14,6 +15,7 @@
 #include "core/envmap.h"
 #include "core/lights.h"
 #include "core/shape.h"
+#include "core/texture.h"
 
 namespace lumenfarm {
 
@@ -30,6 +32,30 @@ struct Scene {
     std::vector<Shape> shapes;
     std::vector<PointLight> point_lights;
     std::shared_ptr<const EnvMap> envmap;  // at most one; null if none
+    // Textures the materials refer to (Material::reflectance_texture, opacity_texture).
+    std::vector<std::shared_ptr<const Texture>> textures;
+
+    // The material of a hit with texture coordinates uv: `materials[index]` itself, or, for
+    // a textured one, a copy in `scratch` with the textures' values at uv substituted
+    // (core/bsdf.h, "Textures"). The result lives as long as `scratch` and the scene.
+    const Material& ShadingMaterial(int index, Vec2 uv, Material& scratch) const {
+        const Material& m = materials[size_t(index)];
+        if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
+        scratch = m;
+        if (m.reflectance_texture >= 0) {
+            const Color c = textures[size_t(m.reflectance_texture)]->Eval(uv);
+            scratch.reflectance = c;
+            scratch.diffuse_reflectance = c;
+        }
+        if (m.opacity_texture >= 0)
+            scratch.opacity =
+                std::clamp(textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
+        return scratch;
+    }
+    bool Textured(int index) const {
+        const Material& m = materials[size_t(index)];
+        return m.reflectance_texture >= 0 || m.opacity_texture >= 0;
+    }
 
     Bounds3 bounds() const;
     size_t triangle_count() const;

@@ -140,7 +140,58 @@ private:
 
 constexpr float kBig = 1e30f;
 
-Material ParseMaterial(const json& j, const std::string& origin, const std::string& where) {
+std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
+                         const std::string& assets_path, const Reader& r);
+
+// Loads the bitmap textures materials name (each file once) into the scene's list.
+struct TextureLoader {
+    fs::path scene_dir;
+    std::string assets_path;
+    std::vector<std::shared_ptr<const Texture>>* textures;
+    TextureCache cache;
+
+    // A `{"type": "bitmap", ...}` object (FORMAT.md, textures): its index in the scene's list
+    // and the largest value it can give (per channel for a colour; `scalar` for opacity,
+    // Mitsuba's eval_1).
+    int Load(const json& j, const std::string& origin, const std::string& where, bool scalar,
+             Color& max_value) {
+        const Reader r(j, origin, where, {"type", "file", "raw", "filter"});
+        if (r.String("type") != "bitmap")
+            r.Fail("type", "unknown texture type '" + r.String("type") + "' (expected bitmap)");
+        TextureFilter filter = TextureFilter::kBilinear;
+        if (r.Has("filter")) {
+            const auto f = TextureFilterFromName(r.String("filter"));
+            if (!f) r.Fail("filter", "expected bilinear or nearest, got '" + r.String("filter") + "'");
+            filter = *f;
+        }
+        const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r);
+        std::shared_ptr<const Texture> tex;
+        try {
+            tex = cache.Get(file, r.Bool("raw", false), filter);
+        } catch (const ImageError& e) {
+            r.Fail("file", e.what());
+        }
+        // The extremes are texel values (bilinear weights are convex): scan the centres.
+        Color hi(0.0f);
+        for (int y = 0; y < tex->height(); ++y)
+            for (int x = 0; x < tex->width(); ++x) {
+                const Vec2 uv((float(x) + 0.5f) / float(tex->width()),
+                              (float(y) + 0.5f) / float(tex->height()));
+                if (scalar) hi = Max(hi, Color(std::clamp(tex->EvalScalar(uv), 0.0f, 1.0f)));
+                else hi = Max(hi, tex->Eval(uv));
+            }
+        if (!scalar && MaxComponent(hi) > 1)
+            r.Fail("file", "texel values above 1: a reflectance texture must stay in [0, 1]");
+        max_value = hi;
+        for (size_t i = 0; i < textures->size(); ++i)
+            if ((*textures)[i] == tex) return int(i);
+        textures->push_back(tex);
+        return int(textures->size() - 1);
+    }
+};
+
+Material ParseMaterial(const json& j, const std::string& origin, const std::string& where,
+                       TextureLoader& textures) {
     Material m;
     const Reader probe(j, origin, where,
                        {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance",
@@ -172,11 +223,23 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     auto rgb = [&](const Reader& r, const char* key, Color& out) {
         if (r.Has(key)) out = r.RGB(key, 0, 1);
     };
+    // A reflectance that may be a texture: the material keeps the texture's maximum (which
+    // fixes its continuation probability, core/bsdf.h) and the texture's index.
+    auto texturable = [&](const Reader& r, const char* key, Color& out) {
+        if (!r.Has(key)) return;
+        if (r.Raw(key).is_object()) {
+            m.reflectance_texture = textures.Load(r.Raw(key), origin, r.Path(key), false, out);
+            if (IsBlack(out)) r.Fail(key, "the texture is black everywhere");
+        } else {
+            out = r.RGB(key, 0, 1);
+        }
+    };
     constexpr float kPolypropylene = 1.49f;
     if (type == "diffuse") {
         const Reader r(j, origin, where, {"type", "reflectance", "twosided", "opacity"});
         m.type = Material::Type::kDiffuse;
-        m.reflectance = r.RGB("reflectance", 0, 1);
+        if (!r.Has("reflectance")) r.Fail("reflectance", "missing");
+        texturable(r, "reflectance", m.reflectance);
         m.twosided = r.Bool("twosided", false);
     } else if (type == "conductor") {
         const Reader r(j, origin, where,
@@ -235,7 +298,7 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         m.type = rough ? Material::Type::kRoughPlastic : Material::Type::kPlastic;
         if (rough) microfacet(r);
         interface_ior(r, kPolypropylene);
-        rgb(r, "diffuse_reflectance", m.diffuse_reflectance);
+        texturable(r, "diffuse_reflectance", m.diffuse_reflectance);
         rgb(r, "specular_reflectance", m.specular_reflectance);
         m.nonlinear = r.Bool("nonlinear", false);
         m.twosided = r.Bool("twosided", false);
@@ -243,7 +306,7 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         const Reader r(j, origin, where,
                        {"type", "reflectance", "alpha", "twosided", "opacity"});
         m.type = Material::Type::kRoughDiffuse;
-        rgb(r, "reflectance", m.reflectance);
+        texturable(r, "reflectance", m.reflectance);
         m.alpha = r.Number("alpha", 0, 1, 0.2f);
         m.twosided = r.Bool("twosided", false);
     } else if (type == "phong") {
@@ -252,7 +315,7 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
                         "twosided", "opacity"});
         m.type = Material::Type::kPhong;
         m.specular_reflectance = Color(0.2f);  // Mitsuba 0.6's defaults: 0.5, 0.2, 30
-        rgb(r, "diffuse_reflectance", m.diffuse_reflectance);
+        texturable(r, "diffuse_reflectance", m.diffuse_reflectance);
         rgb(r, "specular_reflectance", m.specular_reflectance);
         m.exponent = r.Number("exponent", 0, 1e5f, 30);
         m.twosided = r.Bool("twosided", false);
@@ -262,9 +325,16 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
                                "roughdielectric, thindielectric, plastic, roughplastic, "
                                "roughdiffuse or phong)");
     }
-    // Mitsuba's `mask` adapter, on any type (core/bsdf.h): a number here; texture objects
-    // are not accepted (yet).
-    m.opacity = probe.Number("opacity", 0, 1, 1.0f);
+    // Mitsuba's `mask` adapter, on any type (core/bsdf.h): a number or a texture (its
+    // eval_1: luminance for a colour file, whose alpha Mitsuba drops).
+    if (probe.Has("opacity") && probe.Raw("opacity").is_object()) {
+        Color hi;
+        m.opacity_texture =
+            textures.Load(probe.Raw("opacity"), origin, probe.Path("opacity"), true, hi);
+        m.opacity = hi.x;
+    } else {
+        m.opacity = probe.Number("opacity", 0, 1, 1.0f);
+    }
     PrepareMaterial(m);
     if (m.type == Material::Type::kPhong && m.energy_scale < 1)
         spdlog::warn("{}: {}: diffuse_reflectance + specular_reflectance exceeds 1; both are "
@@ -460,12 +530,17 @@ Scene ParseScene(const std::string& text, const std::string& origin,
 
     // Materials.
     std::map<std::string, int> material_index;
+    TextureLoader texture_loader;
+    texture_loader.scene_dir = scene_dir;
+    texture_loader.assets_path = assets_path;
+    texture_loader.textures = &scene.textures;
     {
         const json& mats = top.Raw("materials");
         if (!mats.is_object()) top.Fail("materials", "expected an object of named materials");
         for (auto it = mats.begin(); it != mats.end(); ++it) {
             material_index[it.key()] = int(scene.materials.size());
-            scene.materials.push_back(ParseMaterial(it.value(), origin, "materials." + it.key()));
+            scene.materials.push_back(ParseMaterial(it.value(), origin, "materials." + it.key(),
+                                                   texture_loader));
             scene.material_names.push_back(it.key());
         }
     }
@@ -564,7 +639,16 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                 e.Fail("type", "unknown emitter type '" + e.String("type") + "' (expected area)");
             s.radiance = e.RGB("radiance", 0, kBig);
         }
+        // A texture needs texture coordinates (spheres and built-in shapes have none).
+        auto check_uvs = [&](const Shape& shape) {
+            if (scene.Textured(shape.material) &&
+                !(shape.kind == Shape::Kind::kMesh && shape.mesh.has_uvs()))
+                r.Fail("material", "material '" + scene.material_names[size_t(shape.material)] +
+                                       "' is textured but " + shape.name +
+                                       " has no texture coordinates");
+        };
         if (parts.empty()) {
+            check_uvs(s);
             scene.shapes.push_back(std::move(s));
         } else {
             const Reader mm(r.Raw("material_map"), origin, where + ".material_map",
@@ -576,6 +660,7 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                 piece.radiance = s.radiance;
                 piece.material =
                     find_material(mm.String(part.second.c_str()), mm, part.second);
+                check_uvs(piece);
                 scene.shapes.push_back(std::move(piece));
             }
         }

@@ -66,13 +66,6 @@ namespace lumenfarm {
 
 struct Image;  // core/image_io.h
 
-// Texture coordinates (core/math.h has no 2-vector).
-struct Vec2 {
-    float x = 0, y = 0;
-    constexpr Vec2() = default;
-    constexpr Vec2(float x_, float y_) : x(x_), y(y_) {}
-};
-
 enum class TextureFilter { kBilinear, kNearest };
 
 // "bilinear" / "nearest" (Mitsuba's filter_type names); nullopt for anything else.

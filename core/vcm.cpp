@@ -227,6 +227,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
     const EmissionSample es = ctx_.lights.Emit(u_sel, u1, u2, u3, u4);
     if (!es.valid()) return;
 
+    Material scratch;  // a textured material's values at the current vertex
     PathState ps;
     ps.beta = es.Le_cos / es.emission_pdfW;
     ps.mis = mis::LightStart(es.direct_pdfA, es.emission_pdfW, es.cos_light, es.delta, k.mis);
@@ -240,7 +241,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         ++chunk.rays;
         if (!hit.valid()) break;
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
-        const Material& mat = ctx_.scene.materials[size_t(shape.material)];
+        const Material& mat = ctx_.scene.ShadingMaterial(shape.material, hit.uv, scratch);
         const Vec3 wo = -ps.ray.d / float(Length(ps.ray.d));
         const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kImportance);
         if (!bsdf.valid) break;
@@ -344,6 +345,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
     Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
     const float jx = s.Get1D(), jy = s.Get1D();
 
+    Material scratch, light_scratch;  // textured materials at the camera / light vertex
     PathState ps;
     float filter_x, filter_y;  // the pixel filter's density at the chosen raster position
     ps.ray = cam.GenerateRay(SampleFilter(cam.filter(), x, cam.width(), jx, filter_x),
@@ -380,7 +382,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
             break;
         }
         const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
-        const Material& mat = ctx_.scene.materials[size_t(shape.material)];
+        const Material& mat = ctx_.scene.ShadingMaterial(shape.material, hit.uv, scratch);
         const Vec3 wo = -ps.ray.d;
         const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kRadiance);
 
@@ -445,7 +447,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
                     float cos_cam, cos_cam_geo, cam_dir, cam_rev;
                     const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
                     if (IsBlack(f_cam)) continue;
-                    const Material& lm = ctx_.scene.materials[v.material];
+                    const Material& lm =
+                        ctx_.scene.ShadingMaterial(int(v.material), v.uv, light_scratch);
                     const Vec3 ln = DecodeOct(v.n_oct);
                     const VertexBSDF lbsdf(lm, ln, DecodeOct(v.ns_oct), DecodeOct(v.wo_oct),
                                            TransportMode::kImportance);
