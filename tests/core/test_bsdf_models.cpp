@@ -914,6 +914,8 @@ TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]")
                         "materials.M.opacity: expected a number");
     ExpectMaterialError(
         R"({"type": "roughdiffuse", "opacity": {"type": "bitmap", "file": "a.png"}})",
-        "materials.M.opacity: expected a number");
+        "materials.M.opacity.file: file 'a.png' not found");
+    ExpectMaterialError(R"({"type": "roughdiffuse", "opacity": {"type": "checker"}})",
+                        "materials.M.opacity.type: unknown texture type 'checker'");
     ExpectMaterialError(R"({"type": "phong", "opacity": "half"})", "materials.M.opacity");
 }

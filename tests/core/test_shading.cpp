@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "core/camera.h"
+#include "core/image_io.h"
 #include "core/scene.h"
 #include "render_test_util.h"
 
@@ -64,6 +65,52 @@ std::string LowPolySphereOBJ(const Vec3& c, float r, int stacks, int slices) {
              std::to_string(ring(stacks - 1, j + 1)) + "\n";
     }
     return s;
+}
+
+struct Region {
+    const char* name;
+    int x0, y0, x1, y1;
+};
+
+// Per-region, per-channel means over iterations (each iteration one sample) and their
+// standard errors.
+std::vector<Estimate> RegionMeans(const Scene& scene, Algorithm a, int W, int H, int iterations,
+                                  const Region* regions, size_t n_regions, int max_depth = 12) {
+    RenderSettings s;
+    s.algorithm = a;
+    s.width = W;
+    s.height = H;
+    s.seed = 77;
+    s.max_depth = max_depth;
+    s.radius = 0.01f;
+    RenderContext ctx(scene, s);
+    auto integ = MakeIntegrator(ctx);
+    tbb::task_arena arena(2);
+    std::vector<double> sum(n_regions * 3, 0), sum2(sum.size(), 0);
+    for (int i = 0; i < iterations; ++i) {
+        Film f(W, H);
+        integ->RunIteration(uint64_t(i), f, arena);
+        for (size_t r = 0; r < n_regions; ++r) {
+            const Region& g = regions[r];
+            double m[3] = {0, 0, 0};
+            for (int y = g.y0; y < g.y1; ++y)
+                for (int x = g.x0; x < g.x1; ++x)
+                    for (int c = 0; c < 3; ++c) m[c] += f.sums()[3 * size_t(y * W + x) + size_t(c)];
+            const double n = double(g.x1 - g.x0) * (g.y1 - g.y0);
+            for (int c = 0; c < 3; ++c) {
+                sum[3 * r + size_t(c)] += m[c] / n;
+                sum2[3 * r + size_t(c)] += (m[c] / n) * (m[c] / n);
+            }
+        }
+    }
+    std::vector<Estimate> out(sum.size());
+    for (size_t i = 0; i < sum.size(); ++i) {
+        out[i].n = iterations;
+        out[i].mean = sum[i] / iterations;
+        const double var = (sum2[i] - sum[i] * sum[i] / iterations) / (iterations - 1);
+        out[i].stderr_ = std::sqrt(std::max(0.0, var) / iterations);
+    }
+    return out;
 }
 
 }  // namespace
@@ -245,50 +292,12 @@ TEST_CASE("with shading normals and the tent filter, PT, LT, BPT, BPM and VCM ag
     REQUIRE(scene.shapes[2].mesh.has_normals());
     const int W = 48, H = 36, iterations = 160;
     // Regions: the lower quadrants hold the spheres (where shading normals matter).
-    struct Region {
-        const char* name;
-        int x0, y0, x1, y1;
-    };
     const Region regions[] = {{"lower left (red sphere)", 0, H / 2, W / 2, H},
                               {"lower right (gold sphere)", W / 2, H / 2, W, H},
                               {"upper half", 0, 0, W, H / 2},
                               {"whole image", 0, 0, W, H}};
     auto run = [&](Algorithm a) {
-        RenderSettings s;
-        s.algorithm = a;
-        s.width = W;
-        s.height = H;
-        s.seed = 77;
-        s.max_depth = 12;
-        s.radius = 0.01f;
-        RenderContext ctx(scene, s);
-        auto integ = MakeIntegrator(ctx);
-        tbb::task_arena arena(2);
-        std::vector<double> sum(std::size(regions) * 3, 0), sum2(sum.size(), 0);
-        for (int i = 0; i < iterations; ++i) {
-            Film f(W, H);
-            integ->RunIteration(uint64_t(i), f, arena);
-            for (size_t r = 0; r < std::size(regions); ++r) {
-                const Region& g = regions[r];
-                double m[3] = {0, 0, 0};
-                for (int y = g.y0; y < g.y1; ++y)
-                    for (int x = g.x0; x < g.x1; ++x)
-                        for (int c = 0; c < 3; ++c) m[c] += f.sums()[3 * size_t(y * W + x) + c];
-                const double n = double(g.x1 - g.x0) * (g.y1 - g.y0);
-                for (int c = 0; c < 3; ++c) {
-                    sum[3 * r + c] += m[c] / n;
-                    sum2[3 * r + c] += (m[c] / n) * (m[c] / n);
-                }
-            }
-        }
-        std::vector<Estimate> out(sum.size());
-        for (size_t i = 0; i < sum.size(); ++i) {
-            out[i].n = iterations;
-            out[i].mean = sum[i] / iterations;
-            const double var = (sum2[i] - sum[i] * sum[i] / iterations) / (iterations - 1);
-            out[i].stderr_ = std::sqrt(std::max(0.0, var) / iterations);
-        }
-        return out;
+        return RegionMeans(scene, a, W, H, iterations, regions, std::size(regions));
     };
     const auto pt = run(Algorithm::kPT);
     for (Algorithm a : {Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM, Algorithm::kVCM}) {
@@ -304,5 +313,89 @@ TEST_CASE("with shading normals and the tent filter, PT, LT, BPT, BPM and VCM ag
             // grazing the leaning plate, so BPM is checked for agreement only.
             if (a != Algorithm::kBPM) CHECK(5 * se < 0.1 * pt[i].mean + 1e-6);
         }
+    }
+}
+
+TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreement][texture]") {
+    // A closed box whose floor plate has a colour checker texture and in which a card with
+    // an opacity gradient (opaque at the top, clear at the bottom) hangs between the camera
+    // and the back wall. Light vertices must look the texture up at their own uv.
+    TempDir dir;
+    ImageRGB checker;
+    checker.width = 4;
+    checker.height = 4;
+    for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) {
+            const bool on = (x + y) % 2 == 0;
+            checker.rgb.insert(checker.rgb.end(), {on ? 0.9f : 0.1f, 0.5f, on ? 0.1f : 0.8f});
+        }
+    WriteEXR((dir.path / "checker.exr").string(), checker);
+    ImageRGB gradient;
+    gradient.width = 2;
+    gradient.height = 8;
+    for (int y = 0; y < 8; ++y)
+        for (int x = 0; x < 2; ++x)
+            gradient.rgb.insert(gradient.rgb.end(), 3, 1.0f - float(y) / 7.0f);
+    WriteEXR((dir.path / "gradient.exr").string(), gradient);
+    dir.Write("plate.obj",
+              "v -0.95 -0.97 -0.95\nv 0.95 -0.97 -0.95\nv 0.95 -0.97 0.9\nv -0.95 -0.97 0.9\n"
+              "vt 0 0\nvt 3 0\nvt 3 3\nvt 0 3\nf 1/1 4/4 3/3 2/2\n");
+    dir.Write("card.obj",
+              "v -0.5 -0.6 -0.3\nv 0.5 -0.6 -0.3\nv 0.5 0.6 -0.3\nv -0.5 0.6 -0.3\n"
+              "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n");
+    const std::string text = R"({"camera": {"type": "perspective", "eye": [0,0,0.9],
+        "target": [0,0,0], "up": [0,1,0], "fov": 60, "width": 48, "height": 36},
+      "materials": {"White": {"type": "diffuse", "reflectance": [0.7,0.7,0.7], "twosided": true},
+                    "Checker": {"type": "diffuse", "twosided": true,
+                                "reflectance": {"type": "bitmap", "file": "checker.exr"}},
+                    "Card": {"type": "roughplastic", "twosided": true, "distribution": "ggx",
+                             "alpha": 0.2, "diffuse_reflectance": [0.8,0.3,0.3],
+                             "opacity": {"type": "bitmap", "file": "gradient.exr"}},
+                    "Black": {"type": "diffuse", "reflectance": [0,0,0]}},
+      "shapes": [
+        {"type": "cube", "material": "White"},
+        {"type": "obj", "file": "plate.obj", "material": "Checker"},
+        {"type": "obj", "file": "card.obj", "material": "Card"},
+        {"type": "rectangle", "transform": [0.3,0,0,0, 0,0,-1,0.999, 0,0.3,0,0, 0,0,0,1],
+         "material": "Black", "emitter": {"type": "area", "radiance": [12,12,12]}}]})";
+    const Scene scene = ParseScene(text, (dir.path / "s.json").string());
+    REQUIRE(scene.textures.size() == 2);
+    // The material keeps the texture's maximum (it fixes the survival probability); a hit
+    // gets the texel's value.
+    const int checker_index = scene.shapes[1].material;
+    CHECK(scene.materials[size_t(checker_index)].reflectance.x == Approx(0.9f));
+    Material scratch;
+    CHECK(scene.ShadingMaterial(checker_index, Vec2(0.375f, 0.125f), scratch).reflectance.x ==
+          Approx(0.1f));
+    CHECK(scene.ShadingMaterial(scene.shapes[2].material, Vec2(0.5f, 1.0f / 16), scratch).opacity ==
+          Approx(1.0f));
+    const int W = 48, H = 36, iterations = 160;
+    const Region regions[] = {{"floor", 0, 27, W, H},
+                              {"card top", 18, 8, 30, 14},
+                              {"card bottom", 18, 20, 30, 26},
+                              {"whole image", 0, 0, W, H}};
+    const auto pt = RegionMeans(scene, Algorithm::kPT, W, H, iterations, regions, std::size(regions));
+    for (Algorithm a : {Algorithm::kBPT, Algorithm::kVCM}) {
+        const auto e = RegionMeans(scene, a, W, H, iterations, regions, std::size(regions));
+        for (size_t i = 0; i < e.size(); ++i) {
+            const double se = std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
+            INFO(AlgorithmName(a) << " " << regions[i / 3].name << " channel " << i % 3 << ": "
+                                  << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
+            CHECK(std::fabs(e[i].mean - pt[i].mean) <= 5 * se);
+            CHECK(5 * se < 0.1 * pt[i].mean + 1e-6);
+        }
+    }
+    // A textured material needs texture coordinates.
+    const std::string on_sphere = R"({"camera": {"type": "perspective", "eye": [0,0,5],
+        "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 8, "height": 6},
+      "materials": {"C": {"type": "diffuse", "reflectance": {"type": "bitmap", "file": "checker.exr"}}},
+      "shapes": [{"type": "sphere", "center": [0,0,0], "radius": 1, "material": "C"}],
+      "lights": [{"type": "point", "position": [0,0,3], "intensity": [1,1,1]}]})";
+    try {
+        ParseScene(on_sphere, (dir.path / "t.json").string());
+        FAIL("a textured sphere was accepted");
+    } catch (const SceneError& e) {
+        CHECK(std::string(e.what()).find("is textured but shapes[0] has no texture coordinates") !=
+              std::string::npos);
     }
 }
