@@ -114,18 +114,27 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
     // The 2x2x2 block of cells nearest to x: per axis, the cell of x and its neighbour on
     // the side of the nearer cell boundary.
     int c[3], step[3];
+    float gap2[3];  // squared distance from x to the boundary with the neighbour, per axis
     for (int a = 0; a < 3; ++a) {
         const float f = (x[a] - lo_[a]) * inv_cell_;
         c[a] = int(std::floor(f));
-        step[a] = (f - float(c[a])) < 0.5f ? -1 : 1;
+        const float frac = f - float(c[a]);
+        step[a] = frac < 0.5f ? -1 : 1;
+        const float gap = (step[a] < 0 ? frac : 1 - frac) / inv_cell_;
+        gap2[a] = gap * gap;
     }
     // Resolve the (distinct) buckets first and prefetch their offsets and their first points,
-    // so that the cache misses of the eight lookups overlap instead of queueing.
+    // so that the cache misses of the lookups overlap instead of queueing. A neighbour cell
+    // farther from x than r (an edge or corner cell, about a third of the time) holds nothing
+    // in range and is skipped.
     uint32_t bucket[8];
     int n = 0;
     for (int dz = 0; dz < 2; ++dz)
         for (int dy = 0; dy < 2; ++dy)
             for (int dx = 0; dx < 2; ++dx) {
+                const float d2 = (dx ? gap2[0] : 0.0f) + (dy ? gap2[1] : 0.0f) +
+                                 (dz ? gap2[2] : 0.0f);
+                if (d2 > radius2_) continue;
                 const uint32_t b = Bucket(c[0] + dx * step[0], c[1] + dy * step[1],
                                           c[2] + dz * step[2]);
                 bool dup = false;  // two cells may hash to one bucket: visit it once
