@@ -358,6 +358,30 @@ float CoatReflectance(const MicrofacetDistribution& d, const Vec3& w, float eta)
     return float(sum / (n * n));
 }
 
+// Mitsuba 3's eval_transmittance (microfacet.h): the energy a rough dielectric interface
+// transmits from w, E[(1 - F(w.m)) G1(w_t, m)] over the normals m visible from w, w_t the
+// refracted direction. It is less than 1 - CoatReflectance: the masking of the refracted
+// ray loses energy too, most at grazing angles (at alpha 0.15 and cos 0.05 the two differ
+// by 12%).
+float CoatTransmittance(const MicrofacetDistribution& d, const Vec3& w, float eta) {
+    constexpr int n = 48;
+    double sum = 0;
+    for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) {
+            const Vec3 h = d.Sample(w, (float(a) + 0.5f) / n, (float(b) + 0.5f) / n);
+            const float pdf_m = d.Pdf(w, h), dot_w = Dot(w, h);
+            if (!(pdf_m > 0) || dot_w <= 0) continue;
+            float cos_t, eta_it;
+            const float F = FresnelDielectric(dot_w, eta, cos_t, eta_it);
+            if (F >= 1) continue;
+            const float inv = 1 / eta_it;
+            const Vec3 wt = Normalize(-w * inv + h * (dot_w * inv + cos_t));
+            if (wt.z * w.z >= 0) continue;
+            sum += double((1 - F) * VisibleRatio(d, w, wt, h, pdf_m));
+        }
+    return float(sum / (n * n));
+}
+
 // ---- roughdiffuse (Mitsuba 0.6 roughdiffuse.cpp, the complete Oren-Nayar model). -------
 
 Color EvalRoughDiffuse(const Material& m, const Vec3& wo, const Vec3& wi) {
@@ -555,13 +579,13 @@ void PrepareMaterial(Material& m) {
     const float eta = Eta(m);
     if (m.type == T::kPlastic) m.internal_reflectance = FresnelDiffuseReflectance(1 / eta);
     if (m.type == T::kRoughPlastic) {
-        // Mitsuba 3: t(mu) = 1 - R(mu, eta) at mu = i / (N - 1), and the internal
-        // reflectance 2 * mean(R(mu, 1 / eta) mu), both for the rough coat.
+        // Mitsuba 3.9: t(mu) = eval_transmittance(mu, eta) at mu = i / (N - 1), and the
+        // internal reflectance 2 * mean(R(mu, 1 / eta) mu), both for the rough coat.
         double internal = 0;
         for (int i = 0; i < kRoughTransmittanceRes; ++i) {
             const float mu = std::max(1e-6f, float(i) / float(kRoughTransmittanceRes - 1));
             const Vec3 w(std::sqrt(1 - mu * mu), 0, mu);
-            m.external_transmittance[size_t(i)] = 1 - CoatReflectance(m.distribution, w, eta);
+            m.external_transmittance[size_t(i)] = CoatTransmittance(m.distribution, w, eta);
             internal += double(CoatReflectance(m.distribution, w, 1 / eta) * mu);
         }
         m.internal_reflectance = float(2 * internal / kRoughTransmittanceRes);

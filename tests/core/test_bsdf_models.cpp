@@ -919,3 +919,48 @@ TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]")
                         "materials.M.opacity.type: unknown texture type 'checker'");
     ExpectMaterialError(R"({"type": "phong", "opacity": "half"})", "materials.M.opacity");
 }
+
+TEST_CASE("roughplastic's coat transmittance is Mitsuba 3's eval_transmittance",
+          "[bsdf][models]") {
+    // Mitsuba 3.9 tabulates t(mu) = E[(1 - F(w.m)) G1(w_t, m)] over the normals m visible
+    // from w (w_t refracted), not 1 - R(mu): the refracted ray's masking loses energy too.
+    // Recomputed here by quadrature over m in spherical coordinates, independently of the
+    // samplers the material uses. (Checked against mitsuba 3.9.1's roughplastic eval: GGX
+    // 0.15 / 0.4 and Beckmann 0.15, nonlinear or not, within 0.3%.)
+    for (MicrofacetType type : {MicrofacetType::kGGX, MicrofacetType::kBeckmann}) {
+        Material m;
+        m.type = Material::Type::kRoughPlastic;
+        m.distribution.type = type;
+        m.distribution.alpha = 0.15f;
+        m.int_ior = 1.5f;
+        m.ext_ior = 1.0f;
+        PrepareMaterial(m);
+        for (int i : {3, 10, 32, 63}) {
+            const float mu = std::max(1e-6f, float(i) / float(kRoughTransmittanceRes - 1));
+            const Vec3 w(std::sqrt(1 - mu * mu), 0, mu);
+            double t = 0;
+            const int nt = 1200, np = 240;
+            for (int a = 0; a < nt; ++a) {
+                const double th = (a + 0.5) / nt * (kPi / 2);
+                for (int b = 0; b < np; ++b) {
+                    const double ph = (b + 0.5) / np * 2 * kPi;
+                    const Vec3 h(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
+                                 float(std::cos(th)));
+                    const float dot_w = Dot(w, h);
+                    if (dot_w <= 0) continue;
+                    const double dw = std::sin(th) * (kPi / 2 / nt) * (2 * kPi / np);
+                    const double visible = m.distribution.G1(w, h) * dot_w *
+                                           m.distribution.D(h) / w.z;
+                    float cos_t, eta_it;
+                    const float F = FresnelDielectric(dot_w, 1.5f, cos_t, eta_it);
+                    if (F >= 1) continue;
+                    const Vec3 wt = Normalize(-w / eta_it + h * (dot_w / eta_it + cos_t));
+                    if (wt.z >= 0) continue;
+                    t += visible * (1 - F) * m.distribution.G1(wt, h) * dw;
+                }
+            }
+            INFO("type " << int(type) << " mu " << mu);
+            CHECK(m.external_transmittance[size_t(i)] == Approx(t).margin(2e-3));
+        }
+    }
+}
