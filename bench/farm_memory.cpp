@@ -7,9 +7,10 @@
 //
 //   bench_farm_memory [--workers N] [--flushes K] [--width W --height H]
 //
-// Bound (PROTOCOL.md, "Memory"): base + (N + 4) * F, F = W * H * 48 bytes: the job's sum,
-// at most one frame per worker queued in ZeroMQ, and the one being received (the ZeroMQ
-// message, its copy in the packet, and the result frame being sent to the client).
+// Bound (PROTOCOL.md, "Memory"): base + (N + 4) * F, F = W * H * 48 bytes (the largest
+// frame, every block wide, which is what these workers send): the job's sum, at most one
+// frame per worker queued in ZeroMQ, and the one being received (the ZeroMQ message, kept
+// as the packet's frame), and the result frame being sent to the client.
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -92,15 +93,16 @@ int main(int argc, char** argv) {
     DealerTransport client(addr, "memory-client");
     client.Send(Packet{"", codec::Encode({0, sub}), "", false});
 
-    // Every value 1.0 in fixed point: a valid frame of one iteration.
+    // Every value 1000.0 in fixed point: a valid frame of one iteration, and the largest
+    // kind (every block wide, 48 bytes per pixel: 1000 * 2^56 does not fit 64 bits).
     FixedFilm one(width, height);
     {
         Film f(width, height);
-        std::fill(f.sums().begin(), f.sums().end(), 1.0);
+        std::fill(f.sums().begin(), f.sums().end(), 1000.0);
         f.AddIterations(1);
         one.AddIteration(f);
     }
-    const std::string frame(one.frame());
+    const std::string frame = one.Frame();
     const double F = double(frame.size());
 
     std::vector<FakeWorker> ws(static_cast<size_t>(workers));

@@ -216,7 +216,7 @@ void WriteJobCheckpoint(const std::string& path, const JobView& job) {
     if (job.done_bits && job.film && job.done_count > 0) {
         blobs.emplace_back(reinterpret_cast<const char*>(job.done_bits->data()),
                            job.done_bits->size() * sizeof(uint64_t));
-        blobs.push_back(job.film->frame());
+        blobs.push_back(job.film->dense());
     }
     WriteAtomically(path, h.dump(), blobs);
 }
@@ -268,7 +268,7 @@ JobState ReadJobCheckpoint(const std::string& path) {
     }
     if (count != s.done_count) throw CheckpointError(path + ": done set disagrees with count");
     const auto& st = s.plan.job.settings;
-    if (!FixedFilm::FromFrame(p.blobs[1], st.width, st.height, s.done_count, s.film))
+    if (!FixedFilm::FromDense(p.blobs[1], st.width, st.height, s.done_count, s.film))
         throw CheckpointError(path + ": film of the wrong size or out of range");
     return s;
 }
@@ -322,7 +322,7 @@ uint64_t CheckpointStore::Save(const Scheduler& sched, double now) {
     sched.ForEachJob(now, [&](const JobView& v) {
         WriteJobCheckpoint(JobPath(v.plan.job.job_id), v);
         live.push_back(v.plan.job.job_id);
-        bytes += v.film ? v.film->frame_bytes() : 0;
+        bytes += v.film ? v.film->dense_bytes() : 0;
     });
     for (const auto& e : fs::directory_iterator(dir_)) {
         const uint64_t id = IdOf(e.path().filename().string(), "job-");

@@ -79,6 +79,12 @@ nlohmann::json JobReport(const JobOutcome& o) {
                       {"flushes_dropped", w.flushes_dropped},
                       {"rays", w.rays},
                       {"render_seconds", w.render_seconds},
+                      {"convert_seconds", w.convert_seconds},
+                      {"pack_seconds", w.pack_seconds},
+                      {"pack_ms_per_flush",
+                       w.flushes_accepted ? 1000 * w.pack_seconds / double(w.flushes_accepted)
+                                          : 0.0},
+                      {"wait_seconds", w.wait_seconds},
                       {"load_seconds", w.load_seconds},
                       {"peak_rss_bytes", w.peak_rss_bytes},
                       {"refusal", w.refusal}});

@@ -135,7 +135,10 @@ void RouterTransport::Send(Packet p) {
         if (!impl_->sock.send(zmq::buffer(p.peer), flags | zmq::send_flags::sndmore)) return;
         impl_->sock.send(zmq::buffer(p.header),
                          p.has_frame ? flags | zmq::send_flags::sndmore : flags);
-        if (p.has_frame) impl_->sock.send(zmq::buffer(p.frame), flags);
+        if (p.has_frame) {
+            zmq::message_t frame = FrameMessage(p);
+            impl_->sock.send(frame, flags);
+        }
     } catch (const zmq::error_t& e) {
         spdlog::warn("send failed: {}", e.what());
     }
@@ -158,8 +161,7 @@ std::optional<Packet> RouterTransport::Receive(double timeout_s) {
     // an empty header and is dropped there.
     if (parts.size() == 2 || parts.size() == 3) p.header = parts[1].to_string();
     if (parts.size() == 3) {
-        p.frame = parts[2].to_string();
-        p.has_frame = true;
+        TakeFrame(std::move(parts[2]), p);
     }
     return p;
 }

@@ -345,9 +345,9 @@ void Scheduler::Finish(double now, const std::string& error) {
         if (error.empty()) {
             r.report_json = JobReport(o).dump();
             if (r.report_json.size() > codec::kMaxReportBytes) r.report_json = "{}";
-            const std::string_view fr = o.film.frame();
+            std::string fr = o.film.Frame();
             if (archive_) archive_->Keep(o.plan.client, r, fr);
-            SendTo(o.plan.client, std::move(r), now, std::string(fr), true);
+            SendTo(o.plan.client, std::move(r), now, std::move(fr), true);
         } else {
             if (archive_) archive_->Keep(o.plan.client, r, {});
             SendTo(o.plan.client, std::move(r), now);
@@ -429,7 +429,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         return;
     }
     s->last_heard = now;
-    if (job_) StatsOf(*s).bytes_received += p.header.size() + p.frame.size();
+    if (job_) StatsOf(*s).bytes_received += p.header.size() + p.frame_bytes().size();
     const uint64_t current_job = job_ ? job_->plan.job.job_id : 0;
 
     std::visit(
@@ -533,7 +533,7 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         return;
     }
     const auto t_receive = std::chrono::steady_clock::now();
-    if (!f.iterations.empty() && !j.film.ValidFrame(p.frame, f.iterations.size())) {
+    if (!f.iterations.empty() && !j.film.ValidFrame(p.frame_bytes(), f.iterations.size())) {
         ++j.flushes_dropped;
         EndSession(s.id, "sent a malformed pixel frame", true, now);
         return;
@@ -556,7 +556,7 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
     } else {
         if (!f.iterations.empty()) {
-            j.film.AddFrame(p.frame, f.iterations.size());
+            j.film.AddFrame(p.frame_bytes(), f.iterations.size());
             j.receive_seconds += std::chrono::duration<double>(
                                      std::chrono::steady_clock::now() - t_receive)
                                      .count();
@@ -574,6 +574,9 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         w.samples += f.samples;
         w.invalid_samples += f.invalid_samples;
         w.render_seconds += f.render_seconds;
+        w.convert_seconds += f.convert_seconds;
+        w.pack_seconds += f.pack_seconds;
+        w.wait_seconds += f.wait_seconds;
         w.peak_rss_bytes = std::max(w.peak_rss_bytes, f.peak_rss_bytes);
         j.rays += f.rays;
         j.samples += f.samples;

@@ -14,6 +14,12 @@ namespace {
 
 [[noreturn]] void Fail(const std::string& why) { throw ProtocolError(why); }
 
+// A duration a peer reports: finite, not negative, under a year (reports sum them).
+double Seconds(double v, const char* field) {
+    if (!(v >= 0 && v < 3.2e7)) Fail(std::string(field) + ": not a duration in seconds");
+    return v;
+}
+
 void CheckString(const std::string& s, const char* field, size_t max = kMaxStringBytes) {
     if (s.size() > max) Fail(std::string(field) + ": longer than " + std::to_string(max));
 }
@@ -190,6 +196,9 @@ std::string Encode(const msg::Message& m) {
                 o->set_photon_map_bytes(v.photon_map_bytes);
                 o->set_light_pass_ns(v.light_pass_ns);
                 o->set_grid_build_ns(v.grid_build_ns);
+                o->set_convert_seconds(v.convert_seconds);
+                o->set_pack_seconds(v.pack_seconds);
+                o->set_wait_seconds(v.wait_seconds);
             },
             [&](const msg::FlushAck& v) {
                 e.mutable_flush_ack()->set_job_id(v.job_id);
@@ -309,7 +318,10 @@ msg::Message Decode(std::string_view bytes) {
             r.rays = f.rays();
             r.samples = f.samples();
             r.invalid_samples = f.invalid_samples();
-            r.render_seconds = f.render_seconds();
+            r.render_seconds = Seconds(f.render_seconds(), "flush.render_seconds");
+            r.convert_seconds = Seconds(f.convert_seconds(), "flush.convert_seconds");
+            r.pack_seconds = Seconds(f.pack_seconds(), "flush.pack_seconds");
+            r.wait_seconds = Seconds(f.wait_seconds(), "flush.wait_seconds");
             r.final = f.final();
             r.peak_rss_bytes = f.peak_rss_bytes();
             r.light_vertices = f.light_vertices();

@@ -1,10 +1,13 @@
 #include "proto/fixed_film.h"
 
+#if defined(__x86_64__)
+#include <emmintrin.h>
+#endif
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
-
 #include <bit>
 #include <cassert>
 #include <cmath>
@@ -23,7 +26,14 @@ constexpr Int128 kMaxPerIteration = Int128(1) << 88;
 }  // namespace
 
 FixedFilm::FixedFilm(int width, int height)
-    : width_(width), height_(height), sum_(3 * size_t(width) * size_t(height), Int128(0)) {}
+    : width_(width),
+      height_(height),
+      sum_(3 * size_t(width) * size_t(height), Int128(0)) {}
+
+size_t FixedFilm::FrameBytes(int width, int height, size_t value_bytes) {
+    const size_t n = 3 * size_t(width) * size_t(height);
+    return TableBytes(Blocks(n)) + n * value_bytes;
+}
 
 namespace {
 
@@ -45,10 +55,52 @@ inline Int128 RoundToInt128(double y) {
     } else {
         r = y;
     }
-    if (std::fabs(r) < 0x1p63) return Int128(int64_t(r));
+    if (std::fabs(r) < 0x1p63) return Int128(int64_t(r));  // exact: r is an integer
     const double hi = std::floor(r * 0x1p-64);
     const double lo = r - hi * 0x1p64;  // exact, in [0, 2^64)
     return Int128(int64_t(hi)) * (Int128(1) << 64) + Int128(uint64_t(lo));
+}
+
+// RoundToInt128 for |y| < 2^63 (the result fits 64 bits): one SSE2 conversion on x86-64,
+// which rounds in the same default mode (to nearest, ties to even).
+inline int64_t RoundToInt64(double y) {
+#if defined(__x86_64__)
+    return _mm_cvtsd_si64(_mm_set_sd(y));
+#else
+    return int64_t(RoundToInt128(y));
+#endif
+}
+
+// The sum fits a signed 64-bit integer (its narrow wire form).
+inline bool Fits64(Int128 s) { return s == Int128(int64_t(s)); }
+
+// The values of block k: [k * kBlockValues, min(n, (k + 1) * kBlockValues)).
+inline size_t BlockBegin(size_t k) { return k * FixedFilm::kBlockValues; }
+inline size_t BlockEnd(size_t k, size_t n) {
+    return std::min(n, (k + 1) * FixedFilm::kBlockValues);
+}
+
+// Writes block k's sums at `out` (8 or 16 bytes each, little-endian) and returns the end.
+inline char* PackBlock(const Int128* sums, size_t b, size_t e, bool wide, char* out) {
+    if (wide) {
+        std::memcpy(out, sums + b, (e - b) * sizeof(Int128));
+        return out + (e - b) * sizeof(Int128);
+    }
+    for (size_t i = b; i != e; ++i, out += sizeof(int64_t)) {
+        const int64_t v = int64_t(sums[i]);
+        std::memcpy(out, &v, sizeof(v));
+    }
+    return out;
+}
+
+// Byte offsets of each block's values in a frame with this width table (`wide` per block),
+// and the frame's size as the last entry.
+std::vector<size_t> BlockOffsets(const std::vector<uint8_t>& wide, size_t n, size_t table) {
+    std::vector<size_t> off(wide.size() + 1);
+    off[0] = table;
+    for (size_t k = 0; k < wide.size(); ++k)
+        off[k + 1] = off[k] + (BlockEnd(k, n) - BlockBegin(k)) * (wide[k] ? 16 : 8);
+    return off;
 }
 
 }  // namespace
@@ -71,60 +123,74 @@ uint64_t FixedFilm::AddIteration(const Film& one) {
     return clamped;
 }
 
-uint64_t FixedFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
-    assert(one.width() == width_ && one.height() == height_);
-    std::vector<double>& v = one.sums();
-    std::atomic<uint64_t> clamped{0}, bad{0};
-    // Each value is independent, so the blocks may run on any thread in any order. Zeros
-    // (background, unlit pixels) add nothing and are already clear: skipping them halves the
-    // memory traffic of a typical frame.
-    arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, v.size(), 1 << 14),
-                          [&](const tbb::blocked_range<size_t>& r) {
-                              uint64_t c = 0, b = 0;
-                              for (size_t i = r.begin(); i != r.end(); ++i) {
-                                  double x = v[i];
-                                  if (x == 0) continue;
-                                  v[i] = 0;
-                                  if (!std::isfinite(x)) {
-                                      ++b;
-                                      continue;
-                                  }
-                                  if (std::fabs(x) > kMaxValue) {
-                                      x = std::copysign(kMaxValue, x);
-                                      ++c;
-                                  }
-                                  sum_[i] += RoundToInt128(x * kScale);
-                              }
-                              if (c) clamped += c;
-                              if (b) bad += b;
-                          });
-    });
-    one.set_iterations(0);
-    if (bad) throw std::invalid_argument("film value is NaN or infinite");
-    ++iterations_;
-    return clamped;
+std::string FixedFilm::Frame() const {
+    std::vector<uint8_t> wide(blocks(), 0);
+    const size_t n = sum_.size();
+    for (size_t k = 0; k < wide.size(); ++k)
+        for (size_t i = BlockBegin(k), e = BlockEnd(k, n); i != e && !wide[k]; ++i)
+            wide[k] = !Fits64(sum_[i]);
+    const size_t table = TableBytes(wide.size());
+    const std::vector<size_t> off = BlockOffsets(wide, n, table);
+    std::string out(off.back(), '\0');
+    for (size_t k = 0; k < wide.size(); ++k) {
+        out[k] = char(wide[k] ? 16 : 8);
+        PackBlock(sum_.data(), BlockBegin(k), BlockEnd(k, n), wide[k], out.data() + off[k]);
+    }
+    return out;
 }
 
 bool FixedFilm::ValidFrame(std::string_view frame, uint64_t iterations) const {
     if (iterations == 0 || iterations > kMaxIterations) return false;
-    if (frame.size() != frame_bytes()) return false;
+    const size_t n = sum_.size(), nb = blocks(), table = TableBytes(nb);
+    if (frame.size() < table) return false;
+    const auto* t = reinterpret_cast<const unsigned char*>(frame.data());
+    size_t size = table;
+    for (size_t k = 0; k < nb; ++k) {
+        if (t[k] != 8 && t[k] != 16) return false;
+        size += (BlockEnd(k, n) - BlockBegin(k)) * t[k];
+    }
+    for (size_t k = nb; k < table; ++k)
+        if (t[k] != 0) return false;
+    if (size != frame.size()) return false;
+    // Any 64-bit value is within the bound of one iteration (2^88); wide ones are checked.
     const Int128 bound = kMaxPerIteration * Int128(iterations);
-    for (size_t i = 0; i < sum_.size(); ++i) {
-        Int128 x;
-        std::memcpy(&x, frame.data() + i * sizeof(Int128), sizeof(Int128));
-        if (x > bound || x < -bound) return false;
+    const char* p = frame.data() + table;
+    for (size_t k = 0; k < nb; ++k) {
+        const size_t count = BlockEnd(k, n) - BlockBegin(k);
+        if (t[k] == 16) {
+            for (size_t i = 0; i < count; ++i) {
+                Int128 x;
+                std::memcpy(&x, p + i * sizeof(Int128), sizeof(Int128));
+                if (x > bound || x < -bound) return false;
+            }
+        }
+        p += count * t[k];
     }
     return true;
 }
 
 void FixedFilm::AddFrame(std::string_view frame, uint64_t iterations) {
-    assert(frame.size() == frame_bytes());
-    for (size_t i = 0; i < sum_.size(); ++i) {
-        Int128 x;
-        std::memcpy(&x, frame.data() + i * sizeof(Int128), sizeof(Int128));
-        sum_[i] += x;
+    const size_t n = sum_.size(), nb = blocks(), table = TableBytes(nb);
+    assert(frame.size() >= table);
+    const auto* t = reinterpret_cast<const unsigned char*>(frame.data());
+    const char* p = frame.data() + table;
+    for (size_t k = 0; k < nb; ++k) {
+        const size_t b = BlockBegin(k), e = BlockEnd(k, n);
+        if (t[k] == 16) {
+            for (size_t i = b; i != e; ++i, p += sizeof(Int128)) {
+                Int128 x;
+                std::memcpy(&x, p, sizeof(x));
+                sum_[i] += x;
+            }
+        } else {
+            for (size_t i = b; i != e; ++i, p += sizeof(int64_t)) {
+                int64_t x;
+                std::memcpy(&x, p, sizeof(x));
+                sum_[i] += x;
+            }
+        }
     }
+    assert(p == frame.data() + frame.size());
     iterations_ += iterations;
 }
 
@@ -144,9 +210,24 @@ bool FixedFilm::FromFrame(std::string_view frame, int width, int height, uint64_
     out = FixedFilm();
     if (width <= 0 || height <= 0 || iterations == 0 || iterations > kMaxIterations)
         return false;
-    if (frame.size() != FrameBytes(width, height)) return false;
+    if (frame.size() < MinFrameBytes(width, height) ||
+        frame.size() > MaxFrameBytes(width, height))
+        return false;
     FixedFilm f(width, height);
-    std::memcpy(f.sum_.data(), frame.data(), frame.size());
+    if (!f.ValidFrame(frame, iterations)) return false;
+    f.AddFrame(frame, iterations);
+    out = std::move(f);
+    return true;
+}
+
+bool FixedFilm::FromDense(std::string_view dense, int width, int height, uint64_t iterations,
+                          FixedFilm& out) {
+    out = FixedFilm();
+    if (width <= 0 || height <= 0 || iterations == 0 || iterations > kMaxIterations)
+        return false;
+    if (dense.size() != 3 * size_t(width) * size_t(height) * kBytesPerValue) return false;
+    FixedFilm f(width, height);
+    std::memcpy(f.sum_.data(), dense.data(), dense.size());
     const Int128 bound = kMaxPerIteration * Int128(iterations);
     for (const Int128 x : f.sum_)
         if (x > bound || x < -bound) return false;
@@ -162,6 +243,117 @@ Film FixedFilm::ToFilm() const {
         s[i] = std::ldexp(static_cast<double>(sum_[i]), -kFractionBits);
     film.set_iterations(iterations_);
     return film;
+}
+
+// --- FlushFilm ------------------------------------------------------------------------
+
+FlushFilm::FlushFilm(int width, int height)
+    : width_(width),
+      height_(height),
+      narrow_(3 * size_t(width) * size_t(height), 0),
+      wide_(FixedFilm::Blocks(narrow_.size())) {}
+
+size_t FlushFilm::wide_blocks() const {
+    return size_t(std::count_if(wide_.begin(), wide_.end(), [](const auto& b) { return !!b; }));
+}
+
+uint64_t FlushFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
+    assert(one.width() == width_ && one.height() == height_);
+    std::vector<double>& v = one.sums();
+    const size_t n = v.size();
+    std::atomic<uint64_t> clamped{0}, bad{0};
+    constexpr size_t B = FixedFilm::kBlockValues;
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, wide_.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
+            uint64_t c = 0, b = 0;
+            int64_t t[B];  // the block's new sums, kept only if all of them fit
+            for (size_t k = r.begin(); k != r.end(); ++k) {
+                const size_t i0 = BlockBegin(k), count = BlockEnd(k, n) - i0;
+                double* x = v.data() + i0;
+                if (!wide_[k]) {
+                    // Narrow: every value below 2^7 in magnitude (so it rounds to below
+                    // 2^63, NaN fails the test) and no sum overflowing 64 bits.
+                    bool fits = true;
+                    const int64_t* s = narrow_.data() + i0;
+                    for (size_t i = 0; i < count; ++i) fits &= std::fabs(x[i]) < 0x1p7;
+                    if (fits) {
+                        uint64_t overflow = 0;
+                        for (size_t i = 0; i < count; ++i) {
+                            const int64_t a = s[i], d = RoundToInt64(x[i] * kScale);
+                            const int64_t sum = int64_t(uint64_t(a) + uint64_t(d));
+                            overflow |= uint64_t((a ^ sum) & (d ^ sum));  // sign bit: overflow
+                            t[i] = sum;
+                        }
+                        if (!(overflow >> 63)) {
+                            std::memcpy(narrow_.data() + i0, t, count * sizeof(int64_t));
+                            std::fill(x, x + count, 0.0);
+                            continue;
+                        }
+                    }
+                    // Some sum needs more than 64 bits: widen the block, then add as wide.
+                    wide_[k] = std::make_unique<Int128[]>(count);
+                    for (size_t i = 0; i < count; ++i) wide_[k][i] = s[i];
+                }
+                Int128* w = wide_[k].get();
+                for (size_t i = 0; i < count; ++i) {
+                    double y = x[i];
+                    if (y == 0) continue;
+                    x[i] = 0;
+                    if (!std::isfinite(y)) {
+                        ++b;
+                        continue;
+                    }
+                    if (std::fabs(y) > FixedFilm::kMaxValue) {
+                        y = std::copysign(FixedFilm::kMaxValue, y);
+                        ++c;
+                    }
+                    w[i] += RoundToInt128(y * kScale);
+                }
+            }
+            if (c) clamped += c;
+            if (b) bad += b;
+        });
+    });
+    one.set_iterations(0);
+    if (bad) throw std::invalid_argument("film value is NaN or infinite");
+    ++iterations_;
+    return clamped;
+}
+
+void FlushFilm::TakeFrame(std::string& out, tbb::task_arena& arena) {
+    const size_t n = narrow_.size(), nb = wide_.size(), table = FixedFilm::TableBytes(nb);
+    std::vector<uint8_t> wide(nb);
+    for (size_t k = 0; k < nb; ++k) wide[k] = wide_[k] != nullptr;
+    const std::vector<size_t> off = BlockOffsets(wide, n, table);
+    out.resize(off.back());  // reuses the storage of an earlier frame
+    char* o = out.data();
+    std::memset(o + nb, 0, table - nb);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, nb, 4), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t k = r.begin(); k != r.end(); ++k) {
+                const size_t b = BlockBegin(k), count = BlockEnd(k, n) - b;
+                o[k] = char(wide[k] ? 16 : 8);
+                if (wide[k]) {
+                    std::memcpy(o + off[k], wide_[k].get(), count * sizeof(Int128));
+                    wide_[k].reset();
+                } else {
+                    std::memcpy(o + off[k], narrow_.data() + b, count * sizeof(int64_t));
+                }
+                std::fill(narrow_.begin() + long(b), narrow_.begin() + long(b + count), 0);
+            }
+        });
+    });
+    iterations_ = 0;
+}
+
+FixedFilm FlushFilm::ToFixed() const {
+    FixedFilm f(width_, height_);
+    const size_t n = narrow_.size();
+    for (size_t k = 0; k < wide_.size(); ++k)
+        for (size_t i = BlockBegin(k); i != BlockEnd(k, n); ++i)
+            f.sum_[i] = wide_[k] ? wide_[k][i - BlockBegin(k)] : Int128(narrow_[i]);
+    f.iterations_ = iterations_;
+    return f;
 }
 
 }  // namespace lumenfarm

@@ -10,14 +10,18 @@
 // Range: one iteration stays below 2^88, so 2^39 iterations stay below 2^127 (the scheduler
 // never runs more).
 //
-// Frame layout (PROTOCOL.md): width * height * 3 values, row-major from the top row, RGB
-// interleaved, each a 16-byte little-endian two's-complement integer (low 8 bytes first).
-// A 1024x768 film is 37.7 MB; workers flush about once a second.
+// Wire frame (PROTOCOL.md, "The pixel frame"): the width * height * 3 values, row-major from
+// the top row, RGB interleaved, cut into blocks of kBlockValues values; a table gives each
+// block's value width, 8 bytes when all its sums fit a signed 64-bit integer (the common
+// case: a few iterations of radiance below 2^7), else 16. A 1024x768 frame is 18.9 MB when
+// every block is narrow (37.7 MB when all are wide); workers flush about once a second.
+// The dense layout (every value 16 bytes, no table) is what checkpoints store.
 #pragma once
 
 #include <tbb/task_arena.h>
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -33,7 +37,8 @@ public:
     static constexpr int kFractionBits = 56;
     static constexpr double kMaxValue = 4294967296.0;   // 2^32 per value and iteration
     static constexpr uint64_t kMaxIterations = uint64_t(1) << 39;
-    static constexpr size_t kBytesPerValue = 16;
+    static constexpr size_t kBytesPerValue = 16;  // in the dense layout
+    static constexpr size_t kBlockValues = 4096;  // values per block of the wire frame
 
     FixedFilm() = default;
     FixedFilm(int width, int height);
@@ -42,36 +47,41 @@ public:
     int height() const { return height_; }
     uint64_t iterations() const { return iterations_; }
     size_t values() const { return sum_.size(); }
-    size_t frame_bytes() const { return sum_.size() * kBytesPerValue; }
-    static size_t FrameBytes(int width, int height) {
-        return size_t(width) * size_t(height) * 3 * kBytesPerValue;
-    }
+    size_t blocks() const { return Blocks(sum_.size()); }
+    static size_t Blocks(size_t values) { return (values + kBlockValues - 1) / kBlockValues; }
+    // Wire frame sizes: every block narrow, every block wide.
+    static size_t MinFrameBytes(int width, int height) { return FrameBytes(width, height, 8); }
+    static size_t MaxFrameBytes(int width, int height) { return FrameBytes(width, height, 16); }
 
     // Adds one iteration rendered into `one` (a film holding that iteration only). Returns
     // the number of values clamped; throws std::invalid_argument on NaN or infinity.
     uint64_t AddIteration(const Film& one);
-    // AddIteration, and leaves `one` cleared for the next iteration (one pass, not two),
-    // run in parallel in `arena`. Throws like AddIteration, with `one` cleared and this film
-    // then unusable (its job fails).
-    uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena);
     // Adds another fixed film of the same size (its iteration count too).
     void Merge(const FixedFilm& other);
     void Clear();
 
-    // The wire frame (little-endian host, see the static_assert in the .cpp).
-    std::string_view frame() const {
-        return {reinterpret_cast<const char*>(sum_.data()), frame_bytes()};
-    }
-    // Parses a frame that claims to hold `iterations` iterations. Returns false (and leaves
-    // `out` cleared) if its size is not the film's or a value is out of the range that many
-    // iterations can reach.
+    // The wire frame of these sums (a worker's comes from FlushFilm::TakeFrame).
+    std::string Frame() const;
+    // Parses a wire frame that claims to hold `iterations` iterations. Returns false (and
+    // leaves `out` cleared) unless ValidFrame would accept it for a film of that size.
     static bool FromFrame(std::string_view frame, int width, int height, uint64_t iterations,
                           FixedFilm& out);
-    // The same checks without building a film: the frame is well formed for this film's size
-    // and `iterations` iterations.
+    // The wire frame is well formed for this film's size and `iterations` iterations: its
+    // block table holds only 8 and 16, its padding is zero, its size is what the table
+    // says, and no value exceeds what that many iterations can reach.
     bool ValidFrame(std::string_view frame, uint64_t iterations) const;
     // Adds a frame that ValidFrame accepted, in place (no temporary film of its size).
     void AddFrame(std::string_view frame, uint64_t iterations);
+
+    // The dense layout (16 bytes per value, no table), for checkpoints.
+    size_t dense_bytes() const { return sum_.size() * kBytesPerValue; }
+    std::string_view dense() const {
+        return {reinterpret_cast<const char*>(sum_.data()), dense_bytes()};
+    }
+    // Parses a dense layout; false (and `out` cleared) on a wrong size or a value out of
+    // the range `iterations` iterations can reach.
+    static bool FromDense(std::string_view dense, int width, int height, uint64_t iterations,
+                          FixedFilm& out);
 
     // The sums as a double film (one rounding per value) with the iteration count.
     Film ToFilm() const;
@@ -81,6 +91,44 @@ private:
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
     std::vector<Int128> sum_;
+
+    static size_t FrameBytes(int width, int height, size_t value_bytes);
+    static size_t TableBytes(size_t blocks) { return (blocks + 7) / 8 * 8; }
+    friend class FlushFilm;
+};
+
+// A worker's sum between two flushes, in the wire frame's own shape: 64-bit sums per block,
+// and a block widened to 128 bits (for the rest of the flush) the first time one of its
+// sums would not fit. Most blocks stay narrow, so rounding an iteration in reads and
+// writes 8 bytes per sum instead of 16, and packing a narrow block is a copy. Its sums are
+// those a FixedFilm of the same iterations holds, bit for bit, and so are its frames.
+class FlushFilm {
+public:
+    FlushFilm() = default;
+    FlushFilm(int width, int height);
+
+    int width() const { return width_; }
+    int height() const { return height_; }
+    uint64_t iterations() const { return iterations_; }
+    size_t wide_blocks() const;
+
+    // Adds one iteration rendered into `one` (a film holding that iteration only), rounded
+    // as FixedFilm::AddIteration does, and leaves `one` cleared for the next iteration (one
+    // pass, not two), in parallel in `arena`. Returns the number of values clamped; throws
+    // std::invalid_argument on NaN or infinity, with `one` cleared and this film then
+    // unusable (its job fails).
+    uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena);
+    // Writes the wire frame into `out` (its storage reused when large enough) and clears
+    // the sums, every block narrow again: a flush.
+    void TakeFrame(std::string& out, tbb::task_arena& arena);
+    // The sums (for tests).
+    FixedFilm ToFixed() const;
+
+private:
+    int width_ = 0, height_ = 0;
+    uint64_t iterations_ = 0;
+    std::vector<int64_t> narrow_;                  // every value; unused in a wide block
+    std::vector<std::unique_ptr<Int128[]>> wide_;  // per block: its sums, null while narrow
 };
 
 }  // namespace lumenfarm

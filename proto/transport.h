@@ -3,8 +3,10 @@
 // worker/dealer_transport); tests use an in-memory fake. Nothing here includes zmq.hpp.
 #pragma once
 
+#include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 
 namespace lumenfarm {
 
@@ -13,6 +15,15 @@ struct Packet {
     std::string header;      // an encoded msg::Message
     std::string frame;       // pixel data (Flush, Result); empty otherwise
     bool has_frame = false;
+    // Zero copy: when set, the pixel data are `frame_view`, kept alive by `frame_owner`
+    // (a worker's reused flush buffer, a received ZeroMQ message), and `frame` is unused.
+    // Frames are tens of MB: every copy of one costs the render threads time.
+    std::shared_ptr<const void> frame_owner;
+    std::string_view frame_view;
+
+    std::string_view frame_bytes() const {
+        return frame_owner ? frame_view : std::string_view(frame);
+    }
 };
 
 class Transport {

@@ -5,8 +5,11 @@
 #pragma once
 
 #include <cerrno>
+#include <memory>
 #include <vector>
 #include <zmq.hpp>
+
+#include "proto/transport.h"
 
 namespace lumenfarm {
 
@@ -25,6 +28,32 @@ inline std::vector<zmq::message_t> RecvParts(zmq::socket_t& sock, size_t keep) {
         if (!more) break;
     }
     return parts;
+}
+
+// The packet's pixel frame as a ZeroMQ message that borrows its bytes (no copy): ZeroMQ's
+// I/O thread releases them when it has written them to the socket.
+inline zmq::message_t FrameMessage(Packet& p) {
+    auto* keep = new std::shared_ptr<const void>;
+    std::string_view bytes;
+    if (p.frame_owner) {
+        *keep = std::move(p.frame_owner);
+        bytes = p.frame_view;
+    } else {
+        auto s = std::make_shared<const std::string>(std::move(p.frame));
+        bytes = *s;
+        *keep = std::move(s);
+    }
+    return zmq::message_t(
+        const_cast<char*>(bytes.data()), bytes.size(),
+        [](void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); }, keep);
+}
+
+// A received pixel frame, kept in its ZeroMQ message (no copy).
+inline void TakeFrame(zmq::message_t&& m, Packet& p) {
+    auto owned = std::make_shared<zmq::message_t>(std::move(m));
+    p.frame_view = std::string_view(owned->data<char>(), owned->size());
+    p.frame_owner = std::move(owned);
+    p.has_frame = true;
 }
 
 }  // namespace lumenfarm

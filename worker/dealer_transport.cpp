@@ -64,7 +64,10 @@ void DealerTransport::Send(Packet p) {
         if (!impl_->sock.send(zmq::buffer(p.header),
                               p.has_frame ? flags | zmq::send_flags::sndmore : flags))
             return;
-        if (p.has_frame) impl_->sock.send(zmq::buffer(p.frame), flags);
+        if (p.has_frame) {
+            zmq::message_t frame = FrameMessage(p);
+            impl_->sock.send(frame, flags);
+        }
     } catch (const zmq::error_t& e) {
         spdlog::warn("send failed: {}", e.what());
     }
@@ -90,8 +93,7 @@ std::optional<Packet> DealerTransport::Receive(double timeout_s) {
     Packet p;
     if (parts.size() <= 2) p.header = parts[0].to_string();
     if (parts.size() == 2) {
-        p.frame = parts[1].to_string();
-        p.has_frame = true;
+        TakeFrame(std::move(parts[1]), p);
     }
     return p;
 }

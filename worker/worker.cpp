@@ -54,8 +54,7 @@ struct Shared {
     struct Out {
         uint64_t generation;
         msg::Body body;
-        std::string frame;
-        bool has_frame;
+        std::shared_ptr<const std::string> frame;  // the flush buffer, sent without a copy
     };
     std::deque<Out> outbox;             // filled by the render thread
     Transport* transport = nullptr;     // to wake the I/O thread (set and reset under m)
@@ -86,7 +85,13 @@ public:
                     continue;
                 }
             }
+            // Starved: ready for work with none in hand (the credits should prevent it).
+            const bool starved = loaded_ && !drained_ && integrator_ && !sh_.drain &&
+                                 sh_.assigned.empty();
+            const auto t0 = Clock::now();
             sh_.cv.wait_for(lock, std::chrono::milliseconds(10));
+            if (starved)
+                wait_seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
         }
     }
 
@@ -101,9 +106,9 @@ private:
         held_.clear();
     }
 
-    void Post(std::unique_lock<std::mutex>&, msg::Body body, std::string frame = {},
-              bool has_frame = false) {
-        sh_.outbox.push_back({gen_, std::move(body), std::move(frame), has_frame});
+    void Post(std::unique_lock<std::mutex>&, msg::Body body,
+              std::shared_ptr<const std::string> frame = nullptr) {
+        sh_.outbox.push_back({gen_, std::move(body), std::move(frame)});
         if (sh_.transport) sh_.transport->Wake();
     }
 
@@ -143,13 +148,13 @@ private:
             return;
         }
         job_ = job;
-        sum_ = FixedFilm(job.settings.width, job.settings.height);
+        sum_ = FlushFilm(job.settings.width, job.settings.height);
         scratch_ = Film(job.settings.width, job.settings.height);
         last_flush_ = Clock::now();
         loaded_ = true;
         sent_rays_ = sent_samples_ = sent_invalid_ = 0;
         sent_light_vertices_ = sent_merges_ = sent_light_pass_ns_ = sent_grid_build_ns_ = 0;
-        render_seconds_ = 0;
+        render_seconds_ = convert_seconds_ = wait_seconds_ = 0;
         spdlog::info("job {}: loaded {} in {:.2f} s", job.job_id, job.scene_path, secs);
         Post(lock, msg::JobReady{job.job_id, secs});
     }
@@ -160,6 +165,7 @@ private:
         const auto t0 = Clock::now();
         // scratch_ is clear here: a new job's film starts so, and every iteration leaves it so.
         integrator_->RunIteration(i, scratch_, arena_);
+        const auto t1 = Clock::now();
         uint64_t clamped = 0;
         bool finite = true;
         try {
@@ -168,7 +174,8 @@ private:
             finite = false;
             scratch_.Clear();
         }
-        const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
+        const auto t2 = Clock::now();
+        const double secs = std::chrono::duration<double>(t2 - t0).count();
         lock.lock();
         if (gen != sh_.generation) return;
         if (!finite) {
@@ -179,6 +186,7 @@ private:
         }
         if (clamped) spdlog::warn("iteration {}: {} value(s) clamped to 2^32", i, clamped);
         render_seconds_ += secs;
+        convert_seconds_ += std::chrono::duration<double>(t2 - t1).count();
         last_render_ = Clock::now();
         held_.push_back(i);
         Post(lock, msg::Rendered{job_.job_id, i, secs});
@@ -216,17 +224,33 @@ private:
         sent_light_pass_ns_ += f.light_pass_ns;
         sent_grid_build_ns_ += f.grid_build_ns;
         f.render_seconds = render_seconds_;
-        render_seconds_ = 0;
+        f.convert_seconds = convert_seconds_;
+        f.wait_seconds = wait_seconds_;
+        render_seconds_ = convert_seconds_ = wait_seconds_ = 0;
         f.final = sh_.drain;
         f.peak_rss_bytes = PeakRSSBytes();
-        const bool has_frame = !held_.empty();
-        std::string frame = has_frame ? std::string(sum_.frame()) : std::string();
-        Post(lock, f, std::move(frame), has_frame);
         sh_.flush_credit = false;
-        sum_.Clear();
         held_.clear();
-        last_flush_ = Clock::now();
         if (f.final) drained_ = true;
+        std::shared_ptr<const std::string> frame;
+        if (!f.iterations.empty()) {
+            // Pack the frame (and clear the sum) without the lock: the I/O thread goes on
+            // answering meanwhile. Only this thread touches sum_ and frame_.
+            const uint64_t gen = gen_;
+            lock.unlock();
+            const auto t0 = Clock::now();
+            // The previous frame's buffer is reused once ZeroMQ has let go of it (it has,
+            // unless that flush is still being written): no fresh pages to fault in.
+            if (!frame_ || frame_.use_count() > 1) frame_ = std::make_shared<std::string>();
+            std::atomic_thread_fence(std::memory_order_acquire);
+            sum_.TakeFrame(*frame_, arena_);
+            f.pack_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+            frame = frame_;
+            lock.lock();
+            if (gen != sh_.generation) return true;  // voided meanwhile: never sent
+        }
+        Post(lock, f, std::move(frame));
+        last_flush_ = Clock::now();
         return true;
     }
 
@@ -239,15 +263,16 @@ private:
     std::unique_ptr<Scene> scene_;
     std::unique_ptr<RenderContext> ctx_;
     std::unique_ptr<Integrator> integrator_;
-    FixedFilm sum_;
+    FlushFilm sum_;
     Film scratch_;
+    std::shared_ptr<std::string> frame_;  // the last flush's frame buffer
     std::vector<uint64_t> held_;
     Clock::time_point last_flush_, last_render_;
     static constexpr double kIdleFlushS = 0.05;
     uint64_t sent_rays_ = 0, sent_samples_ = 0, sent_invalid_ = 0;
     uint64_t sent_light_vertices_ = 0, sent_merges_ = 0, sent_light_pass_ns_ = 0,
              sent_grid_build_ns_ = 0;
-    double render_seconds_ = 0;
+    double render_seconds_ = 0, convert_seconds_ = 0, wait_seconds_ = 0;
 };
 
 }  // namespace
@@ -285,7 +310,7 @@ int RunWorker(const WorkerOptions& opt) {
     attach(transport.get());
     double last_heard = Now(), last_sent = 0;
 
-    auto send = [&](msg::Body body, std::string frame = {}, bool has_frame = false) {
+    auto send = [&](msg::Body body, std::shared_ptr<const std::string> frame = nullptr) {
         Packet p;
         uint64_t session;
         {
@@ -293,8 +318,11 @@ int RunWorker(const WorkerOptions& opt) {
             session = sh.session;
         }
         p.header = codec::Encode(msg::Message{session, std::move(body)});
-        p.frame = std::move(frame);
-        p.has_frame = has_frame;
+        if (frame) {
+            p.frame_view = *frame;
+            p.frame_owner = std::move(frame);
+            p.has_frame = true;
+        }
         transport->Send(std::move(p));
         last_sent = Now();
     };
@@ -409,7 +437,7 @@ int RunWorker(const WorkerOptions& opt) {
                 if (const auto* f = std::get_if<msg::Flush>(&out.body); f && f->final)
                     sh.final_sent = true;
             }
-            send(std::move(out.body), std::move(out.frame), out.has_frame);
+            send(std::move(out.body), std::move(out.frame));
         }
         const double now = Now();
         if (now - last_sent >= heartbeat_s) send(msg::Heartbeat{});

@@ -94,7 +94,7 @@ struct Farm {
         h.width = kW;
         h.height = kH;
         h.final = final;
-        return MakePacket(w.peer, w.session, h, std::string(f.frame()), !its.empty());
+        return MakePacket(w.peer, w.session, h, f.Frame(), !its.empty());
     }
     void RenderAndFlush(Worker& w, size_t k) {
         k = std::min(k, w.assigned.size());

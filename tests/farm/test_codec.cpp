@@ -3,7 +3,10 @@
 #include <random>
 #include <catch2/catch.hpp>
 
+#include <tbb/task_arena.h>
+
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "fake_transport.h"
@@ -124,12 +127,16 @@ TEST_CASE("fixed-point films sum bit-identically in any grouping and order", "[c
 
     // The frame round-trips, and a wrong size or an impossible value is refused.
     FixedFilm parsed;
-    REQUIRE(FixedFilm::FromFrame(forward.frame(), w, h, 40, parsed));
+    REQUIRE(FixedFilm::FromFrame(forward.Frame(), w, h, 40, parsed));
     CHECK(parsed.sums() == forward.sums());
-    CHECK_FALSE(FixedFilm::FromFrame(forward.frame().substr(1), w, h, 40, parsed));
-    CHECK_FALSE(FixedFilm::FromFrame(forward.frame(), w + 1, h, 40, parsed));
-    std::string huge(FixedFilm::FrameBytes(w, h), '\x7f');
+    CHECK_FALSE(FixedFilm::FromFrame(forward.Frame().substr(1), w, h, 40, parsed));
+    CHECK_FALSE(FixedFilm::FromFrame(forward.Frame(), w + 1, h, 40, parsed));
+    std::string huge(FixedFilm::MaxFrameBytes(w, h), '\x7f');
     CHECK_FALSE(FixedFilm::FromFrame(huge, w, h, 1, parsed));
+    // The dense layout of checkpoints too.
+    REQUIRE(FixedFilm::FromDense(forward.dense(), w, h, 40, parsed));
+    CHECK(parsed.sums() == forward.sums());
+    CHECK_FALSE(FixedFilm::FromDense(forward.dense().substr(16), w, h, 40, parsed));
 
     Film bad(w, h);
     bad.sums()[4] = std::numeric_limits<double>::quiet_NaN();
@@ -166,10 +173,122 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
     }
     lumenfarm::FixedFilm sum(64, 64);
     sum.AddIteration(one);
+    // The worker's parallel pass rounds the same, in its narrow (|x| < 2^7) and wide paths.
+    lumenfarm::FlushFilm flush(64, 64);
+    tbb::task_arena arena(2);
+    flush.AddIterationAndClear(one, arena);
+    const lumenfarm::FixedFilm fused = flush.ToFixed();
     for (size_t i = 0; i < values.size(); ++i) {
         const lumenfarm::Int128 want =
             lumenfarm::Int128(std::nearbyint(std::ldexp(values[i], lumenfarm::FixedFilm::kFractionBits)));
         INFO("value " << values[i]);
         CHECK((sum.sums()[i] == want));
+        CHECK((fused.sums()[i] == want));
+        CHECK(one.sums()[i] == 0);
+    }
+}
+
+namespace {
+// A film whose value k is v(k) in every channel, as one iteration.
+template <class F>
+Film ValueFilm(int w, int h, F v) {
+    Film f(w, h);
+    for (size_t k = 0; k < f.sums().size(); ++k) f.sums()[k] = v(k);
+    f.AddIterations(1);
+    return f;
+}
+}  // namespace
+
+TEST_CASE("the wire frame is narrow where the sums fit 64 bits and exact everywhere",
+          "[codec]") {
+    // 300x20x3 = 18000 values: 5 blocks, the last one short. Block 2 holds one value that
+    // needs more than 64 bits after 2 iterations (2 * 100 * 2^56 > 2^63); a negative one
+    // tests the sign.
+    const int w = 300, h = 20;
+    const size_t n = 3 * size_t(w) * size_t(h), nb = FixedFilm::Blocks(n);
+    REQUIRE(nb == 5);
+    const auto v = [&](size_t k) {
+        if (k == 2 * FixedFilm::kBlockValues + 7) return 100.0;
+        if (k == 4 * FixedFilm::kBlockValues + 3) return -0.25;
+        return 0.001 * double(k % 97) + 1e-9;
+    };
+    FlushFilm worker(w, h);
+    FixedFilm plain(w, h);
+    tbb::task_arena arena(2);
+    for (int i = 0; i < 3; ++i) {
+        Film one = ValueFilm(w, h, v);
+        plain.AddIteration(one);
+        worker.AddIterationAndClear(one, arena);
+        CHECK(worker.wide_blocks() == (i == 0 ? 0u : 1u));  // 200 * 2^56 > 2^63
+    }
+    CHECK(worker.ToFixed().sums() == plain.sums());
+    const std::string frame = plain.Frame();
+    const size_t table = 8;  // 5 width bytes, padded to 8
+    CHECK(frame.size() == table + (n - FixedFilm::kBlockValues) * 8 +
+                              FixedFilm::kBlockValues * 16);
+    for (size_t k = 0; k < nb; ++k) CHECK(int(frame[k]) == (k == 2 ? 16 : 8));
+    for (size_t k = nb; k < table; ++k) CHECK(frame[k] == 0);
+    // The worker's flush packs the same bytes and leaves its film clear.
+    std::string taken = "stale bytes from an earlier, longer frame" + std::string(400000, 'x');
+    worker.TakeFrame(taken, arena);
+    CHECK(taken == frame);
+    CHECK(worker.iterations() == 0);
+    CHECK(worker.wide_blocks() == 0);
+    const FixedFilm cleared = worker.ToFixed();
+    for (const Int128 x : cleared.sums()) CHECK((x == 0));
+    // After its flush the film is narrow again: only new sums count.
+    Film small = ValueFilm(w, h, [](size_t) { return 0.5; });
+    worker.AddIterationAndClear(small, arena);
+    std::string again;
+    worker.TakeFrame(again, arena);
+    CHECK(again.size() == FixedFilm::MinFrameBytes(w, h));
+
+    // The coordinator adds it exactly, into a film of more iterations too.
+    FixedFilm sum(w, h);
+    REQUIRE(sum.ValidFrame(frame, 3));
+    sum.AddFrame(frame, 3);
+    CHECK(sum.sums() == plain.sums());
+    CHECK(sum.iterations() == 3);
+    sum.AddFrame(frame, 3);
+    FixedFilm twice;
+    REQUIRE(FixedFilm::FromFrame(sum.Frame(), w, h, 6, twice));
+    for (size_t k = 0; k < n; ++k) CHECK((twice.sums()[k] == 2 * plain.sums()[k]));
+
+    // Malformed frames are refused: a width other than 8 or 16, a table that does not
+    // match the size, padding that is not zero, a wide value out of range, no iterations.
+    std::string bad = frame;
+    bad[1] = 12;
+    CHECK_FALSE(sum.ValidFrame(bad, 3));
+    bad = frame;
+    bad[0] = 16;  // claims a wide block 0, but the bytes are those of a narrow one
+    CHECK_FALSE(sum.ValidFrame(bad, 3));
+    bad = frame;
+    bad[6] = 1;
+    CHECK_FALSE(sum.ValidFrame(bad, 3));
+    CHECK_FALSE(sum.ValidFrame(frame.substr(0, frame.size() - 8), 3));
+    CHECK_FALSE(sum.ValidFrame(frame + std::string(8, '\0'), 3));
+    CHECK_FALSE(sum.ValidFrame(std::string(4, char(8)), 3));
+    CHECK_FALSE(sum.ValidFrame(frame, 0));
+    bad = frame;
+    const size_t wide_at = table + 2 * FixedFilm::kBlockValues * 8 + 7 * 16;
+    const Int128 too_big = (Int128(1) << 88) * 3 + 1;
+    std::memcpy(bad.data() + wide_at, &too_big, sizeof(too_big));
+    CHECK_FALSE(sum.ValidFrame(bad, 3));
+    CHECK(sum.ValidFrame(bad, 4));  // four iterations can reach it
+    // A frame for another size.
+    CHECK_FALSE(FixedFilm::FromFrame(frame, w, h + 1, 3, twice));
+
+    // The worker's pass clamps like AddIteration and refuses NaN and infinity.
+    FlushFilm c(w, h);
+    Film big = ValueFilm(w, h, [](size_t k) { return k == 9000 ? 1e30 : 1.0; });
+    CHECK(c.AddIterationAndClear(big, arena) == 1);
+    CHECK((c.ToFixed().sums()[9000] == Int128(1) << 88));
+    for (const double x : big.sums()) CHECK(x == 0);
+    for (const double bad_value : {std::numeric_limits<double>::quiet_NaN(),
+                                   -std::numeric_limits<double>::infinity()}) {
+        Film nan = ValueFilm(w, h, [&](size_t k) { return k == 77 ? bad_value : 1.0; });
+        FlushFilm d(w, h);
+        CHECK_THROWS_AS(d.AddIterationAndClear(nan, arena), std::invalid_argument);
+        for (const double x : nan.sums()) CHECK(x == 0);
     }
 }
