@@ -1,7 +1,7 @@
 #include "proto/fixed_film.h"
 
 #if defined(__x86_64__)
-#include <emmintrin.h>
+#include <immintrin.h>
 #endif
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -70,6 +70,78 @@ inline int64_t RoundToInt64(double y) {
     return int64_t(RoundToInt128(y));
 #endif
 }
+
+// A narrow block's iteration: adds round(x[i] * 2^56) to the 64-bit sums s[i] and clears x,
+// if every |x[i]| is below 2^7 (so it rounds to below 2^63; NaN fails the test) and no sum
+// overflows; else leaves both as they were (the sums are put back: wrapping addition is
+// undone exactly by subtracting the same values) and returns false.
+bool AddNarrowScalar(double* x, int64_t* s, size_t count) {
+    bool fits = true;
+    for (size_t i = 0; i < count; ++i) fits &= std::fabs(x[i]) < 0x1p7;
+    if (!fits) return false;
+    uint64_t overflow = 0;
+    for (size_t i = 0; i < count; ++i) {
+        const uint64_t a = uint64_t(s[i]), d = uint64_t(RoundToInt64(x[i] * kScale));
+        const uint64_t sum = a + d;
+        overflow |= (a ^ sum) & (d ^ sum);  // the sign bit: a and d agreed, the sum did not
+        s[i] = int64_t(sum);
+    }
+    if (overflow >> 63) {
+        for (size_t i = 0; i < count; ++i)
+            s[i] = int64_t(uint64_t(s[i]) - uint64_t(RoundToInt64(x[i] * kScale)));
+        return false;
+    }
+    std::fill(x, x + count, 0.0);
+    return true;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// The same, four values at a time where the CPU converts doubles to 64-bit integers in
+// vectors (AVX-512 DQ and VL, on 256-bit registers); the rounding is the same instruction
+// family in the same mode, so the sums are the same bits.
+__attribute__((target("avx2,avx512f,avx512dq,avx512vl"))) bool AddNarrowVector(
+    double* x, int64_t* s, size_t count) {
+    const __m256d scale = _mm256_set1_pd(kScale), limit = _mm256_set1_pd(0x1p7);
+    const __m256d sign = _mm256_set1_pd(-0.0);
+    const size_t m = count / 4 * 4;
+    int in_range = 0xf;
+    __m256i overflow = _mm256_setzero_si256();
+    for (size_t i = 0; i < m; i += 4) {
+        const __m256d v = _mm256_loadu_pd(x + i);
+        in_range &= _mm256_movemask_pd(_mm256_cmp_pd(_mm256_andnot_pd(sign, v), limit, _CMP_LT_OQ));
+        const __m256i d = _mm256_cvtpd_epi64(_mm256_mul_pd(v, scale));
+        const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i));
+        const __m256i sum = _mm256_add_epi64(a, d);
+        overflow = _mm256_or_si256(
+            overflow, _mm256_and_si256(_mm256_xor_si256(a, sum), _mm256_xor_si256(d, sum)));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + i), sum);
+    }
+    alignas(32) uint64_t lanes[4];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), overflow);
+    const bool ok = in_range == 0xf && !((lanes[0] | lanes[1] | lanes[2] | lanes[3]) >> 63);
+    if (!ok || !AddNarrowScalar(x + m, s + m, count - m)) {
+        for (size_t i = 0; i < m; i += 4) {
+            const __m256i d = _mm256_cvtpd_epi64(_mm256_mul_pd(_mm256_loadu_pd(x + i), scale));
+            const __m256i sum = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i));
+            _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + i), _mm256_sub_epi64(sum, d));
+        }
+        return false;
+    }
+    std::fill(x, x + m, 0.0);
+    return true;
+}
+#endif
+
+bool (*PickAddNarrow())(double*, int64_t*, size_t) {
+#if defined(__x86_64__) && defined(__GNUC__)
+    __builtin_cpu_init();  // this runs from a static initializer
+    if (__builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl"))
+        return AddNarrowVector;
+#endif
+    return AddNarrowScalar;
+}
+
+bool (*g_add_narrow)(double*, int64_t*, size_t) = PickAddNarrow();
 
 // The sum fits a signed 64-bit integer (its narrow wire form).
 inline bool Fits64(Int128 s) { return s == Int128(int64_t(s)); }
@@ -262,35 +334,18 @@ uint64_t FlushFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
     std::vector<double>& v = one.sums();
     const size_t n = v.size();
     std::atomic<uint64_t> clamped{0}, bad{0};
-    constexpr size_t B = FixedFilm::kBlockValues;
+    const auto add_narrow = vectorized_ ? g_add_narrow : AddNarrowScalar;
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, wide_.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
             uint64_t c = 0, b = 0;
-            int64_t t[B];  // the block's new sums, kept only if all of them fit
             for (size_t k = r.begin(); k != r.end(); ++k) {
                 const size_t i0 = BlockBegin(k), count = BlockEnd(k, n) - i0;
                 double* x = v.data() + i0;
                 if (!wide_[k]) {
-                    // Narrow: every value below 2^7 in magnitude (so it rounds to below
-                    // 2^63, NaN fails the test) and no sum overflowing 64 bits.
-                    bool fits = true;
-                    const int64_t* s = narrow_.data() + i0;
-                    for (size_t i = 0; i < count; ++i) fits &= std::fabs(x[i]) < 0x1p7;
-                    if (fits) {
-                        uint64_t overflow = 0;
-                        for (size_t i = 0; i < count; ++i) {
-                            const int64_t a = s[i], d = RoundToInt64(x[i] * kScale);
-                            const int64_t sum = int64_t(uint64_t(a) + uint64_t(d));
-                            overflow |= uint64_t((a ^ sum) & (d ^ sum));  // sign bit: overflow
-                            t[i] = sum;
-                        }
-                        if (!(overflow >> 63)) {
-                            std::memcpy(narrow_.data() + i0, t, count * sizeof(int64_t));
-                            std::fill(x, x + count, 0.0);
-                            continue;
-                        }
-                    }
-                    // Some sum needs more than 64 bits: widen the block, then add as wide.
+                    int64_t* s = narrow_.data() + i0;
+                    if (add_narrow(x, s, count)) continue;
+                    // A value of 2^7 or more (or not finite), or a sum that needs more than
+                    // 64 bits: widen the block, then add as wide.
                     wide_[k] = std::make_unique<Int128[]>(count);
                     for (size_t i = 0; i < count; ++i) wide_[k][i] = s[i];
                 }

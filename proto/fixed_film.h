@@ -123,12 +123,16 @@ public:
     void TakeFrame(std::string& out, tbb::task_arena& arena);
     // The sums (for tests).
     FixedFilm ToFixed() const;
+    // Off: the narrow blocks' scalar code even where the CPU has the vector one (for tests:
+    // both must give the same bits).
+    void set_vectorized(bool on) { vectorized_ = on; }
 
 private:
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
     std::vector<int64_t> narrow_;                  // every value; unused in a wide block
     std::vector<std::unique_ptr<Int128[]>> wide_;  // per block: its sums, null while narrow
+    bool vectorized_ = true;
 };
 
 }  // namespace lumenfarm

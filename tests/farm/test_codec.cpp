@@ -174,9 +174,14 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
     lumenfarm::FixedFilm sum(64, 64);
     sum.AddIteration(one);
     // The worker's parallel pass rounds the same, in its narrow (|x| < 2^7) and wide paths.
-    lumenfarm::FlushFilm flush(64, 64);
+    // Both versions of the narrow path (vector where the CPU has it, scalar) are checked.
+    lumenfarm::FlushFilm flush(64, 64), scalar(64, 64);
+    scalar.set_vectorized(false);
     tbb::task_arena arena(2);
+    lumenfarm::Film copy = one;
     flush.AddIterationAndClear(one, arena);
+    scalar.AddIterationAndClear(copy, arena);
+    CHECK(scalar.ToFixed().sums() == flush.ToFixed().sums());
     const lumenfarm::FixedFilm fused = flush.ToFixed();
     for (size_t i = 0; i < values.size(); ++i) {
         const lumenfarm::Int128 want =
@@ -185,6 +190,36 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
         CHECK((sum.sums()[i] == want));
         CHECK((fused.sums()[i] == want));
         CHECK(one.sums()[i] == 0);
+    }
+
+    // Values below 2^7 keep every block narrow: the narrow paths round the same. 65x63x3 =
+    // 12285 values, so the last block ends in a part the vector loop leaves to scalar code.
+    lumenfarm::Film small(65, 63);
+    std::uniform_int_distribution<int> small_expo(-70, 6);
+    std::vector<double> xs;
+    for (size_t i = 0; i < small.sums().size(); ++i) {
+        double x = std::ldexp(mant(rng), small_expo(rng));
+        if (i % 89 == 0) x = std::ldexp(double(int64_t(rng() % 1000)) - 499.5, -56);  // ties
+        if (i + 1 == small.sums().size()) x = std::ldexp(2.5, -56);  // a tie in the tail
+        small.sums()[i] = x;
+        xs.push_back(x);
+    }
+    lumenfarm::Film small_copy = small;
+    lumenfarm::FlushFilm vec(65, 63), sca(65, 63);
+    sca.set_vectorized(false);
+    vec.AddIterationAndClear(small, arena);
+    sca.AddIterationAndClear(small_copy, arena);
+    CHECK(vec.wide_blocks() == 0);
+    CHECK(sca.wide_blocks() == 0);
+    const lumenfarm::FixedFilm v_sums = vec.ToFixed(), s_sums = sca.ToFixed();
+    for (size_t i = 0; i < xs.size(); ++i) {
+        const lumenfarm::Int128 want =
+            lumenfarm::Int128(std::nearbyint(std::ldexp(xs[i], lumenfarm::FixedFilm::kFractionBits)));
+        INFO("value " << xs[i]);
+        CHECK((v_sums.sums()[i] == want));
+        CHECK((s_sums.sums()[i] == want));
+        CHECK(small.sums()[i] == 0);
+        CHECK(small_copy.sums()[i] == 0);
     }
 }
 
@@ -212,16 +247,20 @@ TEST_CASE("the wire frame is narrow where the sums fit 64 bits and exact everywh
         if (k == 4 * FixedFilm::kBlockValues + 3) return -0.25;
         return 0.001 * double(k % 97) + 1e-9;
     };
-    FlushFilm worker(w, h);
+    FlushFilm worker(w, h), scalar(w, h);
+    scalar.set_vectorized(false);
     FixedFilm plain(w, h);
     tbb::task_arena arena(2);
     for (int i = 0; i < 3; ++i) {
-        Film one = ValueFilm(w, h, v);
+        Film one = ValueFilm(w, h, v), copy = one;
         plain.AddIteration(one);
         worker.AddIterationAndClear(one, arena);
+        scalar.AddIterationAndClear(copy, arena);
         CHECK(worker.wide_blocks() == (i == 0 ? 0u : 1u));  // 200 * 2^56 > 2^63
+        CHECK(scalar.wide_blocks() == (i == 0 ? 0u : 1u));
     }
     CHECK(worker.ToFixed().sums() == plain.sums());
+    CHECK(scalar.ToFixed().sums() == plain.sums());
     const std::string frame = plain.Frame();
     const size_t table = 8;  // 5 width bytes, padded to 8
     CHECK(frame.size() == table + (n - FixedFilm::kBlockValues) * 8 +
