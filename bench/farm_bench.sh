@@ -25,6 +25,7 @@
 #   pack_ms_per_flush: a worker's time writing a flush's frame (and clearing its sum).
 #   wait_ms: time the workers' render threads waited with no assignment in hand (summed).
 # The load average is printed before and after: other work on the machine skews all figures.
+# FARM_FLAGS adds flags to the two farm layouts (e.g. FARM_FLAGS="--flush-ms 2000").
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 bin="${1:-$here/build/release/coordinator/lumenfarm}"
@@ -71,8 +72,9 @@ header="layout,iterations,wall_seconds,iterations_per_second,cpu_ms_per_iteratio
 echo "$header"
 rows=()
 for ((k = 1; k <= repeats; ++k)); do
-  for layout in "inprocess_t2 --in-process --threads 2" "farm_w1_t2 --workers 1 --threads 2" \
-                "farm_w2_t1 --workers 2 --threads 1"; do
+  for layout in "inprocess_t2 --in-process --threads 2" \
+                "farm_w1_t2 --workers 1 --threads 2 ${FARM_FLAGS:-}" \
+                "farm_w2_t1 --workers 2 --threads 1 ${FARM_FLAGS:-}"; do
     # shellcheck disable=SC2086
     line=$(run $layout)
     echo "$line"

@@ -5,7 +5,7 @@
 // coordinator (liveness missed heartbeats) and reconnects with exponential back-off
 // (1 s doubling to 32 s, zguide's Paranoid Pirate). The render thread loads the scene once
 // per job (checking its FNV-1a hash against the job's), renders assigned iterations in a
-// oneTBB arena of the device's threads, rounds each into the local exact sum (FixedFilm) and
+// oneTBB arena of the device's threads, rounds each into the local exact sum (FlushFilm) and
 // flushes it about once per flush interval, whenever it runs out of assignments, and on
 // Drain (final). It holds at most one unacknowledged flush (the flush credit).
 //
