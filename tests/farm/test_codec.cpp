@@ -61,10 +61,16 @@ TEST_CASE("every message survives a round trip through the codec", "[codec]") {
     f.height = 48;
     f.rays = 1000;
     f.final = true;
+    f.convert_seconds = 0.25;
+    f.pack_seconds = 0.125;
+    f.wait_seconds = 2;
     const auto f2 = std::get<msg::Flush>(codec::Decode(codec::Encode({3, f})).body);
     CHECK(f2.iterations == f.iterations);
     CHECK(f2.rays == 1000);
     CHECK(f2.final);
+    CHECK(f2.convert_seconds == 0.25);
+    CHECK(f2.pack_seconds == 0.125);
+    CHECK(f2.wait_seconds == 2);
 
     const auto r2 = std::get<msg::Refusal>(
         codec::Decode(codec::Encode({0, msg::Refusal{msg::RefusalCode::kHashMismatch, "x", 7}}))
@@ -95,6 +101,22 @@ TEST_CASE("malformed, oversized and out-of-range messages are refused", "[codec]
     f.iterations = {};
     CHECK_THROWS_AS(codec::Decode(codec::Encode({1, f})), ProtocolError);
     f.iterations = {1};
+    // The durations a worker reports are checked: NaN, infinite or negative is refused.
+    for (const double bad : {std::numeric_limits<double>::quiet_NaN(),
+                             std::numeric_limits<double>::infinity(), -1.0}) {
+        msg::Flush g = f;
+        g.convert_seconds = bad;
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("convert_seconds"));
+        g = f;
+        g.pack_seconds = bad;
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("pack_seconds"));
+        g = f;
+        g.wait_seconds = bad;
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("wait_seconds"));
+        g = f;
+        g.render_seconds = bad;
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("render_seconds"));
+    }
     f.width = 0;
     CHECK_THROWS_AS(codec::Decode(codec::Encode({1, f})), ProtocolError);
 
