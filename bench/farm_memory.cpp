@@ -1,9 +1,9 @@
-// The coordinator's memory under load: a real `lumenfarm coordinator` on a loopback socket,
-// one client submitting a WxH job, and N fake workers (DEALER sockets in this process that
-// speak the protocol but render nothing) flushing full-size frames as fast as their flush
-// credit allows. Reports the coordinator's peak RSS (VmHWM) after a first and after all
-// flushes: credits bound the flushes in flight (one per worker), so the peak must not grow
-// with the number of flushes. Exits 1 if the stated bound is exceeded.
+// The coordinator's memory under load: a real `lumenfarm coordinator` on a loopback
+// socket, one client submitting a WxH job, and N fake workers (DEALER sockets in this
+// process that speak the protocol but render nothing) flushing full-size frames as fast
+// as their flush credit allows. Reports the coordinator's peak RSS (VmHWM) after a first
+// and after all flushes: credits bound the flushes in flight (one per worker), so the
+// peak must not grow with the number of flushes. Exits 1 if the stated bound is exceeded.
 //
 //   bench_farm_memory [--workers N] [--flushes K] [--width W --height H]
 //

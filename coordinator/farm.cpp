@@ -306,8 +306,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         if (!r) continue;
         if (!r->error.empty()) throw std::runtime_error(r->error);
         FixedFilm film;
-        if (!p->has_frame ||
-            !FixedFilm::FromFrame(p->frame_bytes(), int(r->width), int(r->height), r->iterations, film))
+        if (!p->has_frame || !FixedFilm::FromFrame(p->frame_bytes(), int(r->width),
+                                                   int(r->height), r->iterations, film))
             throw std::runtime_error("the coordinator's result has a malformed pixel frame");
         nlohmann::json report = nlohmann::json::parse(r->report_json, nullptr, false);
         if (report.is_discarded()) report = nlohmann::json::object();

@@ -63,31 +63,32 @@ nlohmann::json JobReport(const JobOutcome& o) {
         o.frames_summed ? 1000 * o.receive_seconds / double(o.frames_summed) : 0.0;
     nlohmann::json ws = nlohmann::json::array();
     for (const WorkerStats& w : o.workers) {
-        ws.push_back({{"name", w.name},
-                      {"pid", w.pid},
-                      {"build_version", w.build_version},
-                      {"host", w.device.host},
-                      {"device_cores", w.device.cores},
-                      {"numa_node", w.device.numa_node},
-                      {"threads", w.device.threads},
-                      {"iterations_done", w.iterations_done},
-                      {"iterations_per_second", double(w.iterations_done) / secs},
-                      {"iterations_lost_and_redone", w.iterations_lost},
-                      {"bytes_sent", w.bytes_received},
-                      {"bytes_per_second", double(w.bytes_received) / secs},
-                      {"flushes_accepted", w.flushes_accepted},
-                      {"flushes_dropped", w.flushes_dropped},
-                      {"rays", w.rays},
-                      {"render_seconds", w.render_seconds},
-                      {"convert_seconds", w.convert_seconds},
-                      {"pack_seconds", w.pack_seconds},
-                      {"pack_ms_per_flush",
-                       w.flushes_accepted ? 1000 * w.pack_seconds / double(w.flushes_accepted)
-                                          : 0.0},
-                      {"wait_seconds", w.wait_seconds},
-                      {"load_seconds", w.load_seconds},
-                      {"peak_rss_bytes", w.peak_rss_bytes},
-                      {"refusal", w.refusal}});
+        ws.push_back(
+            {{"name", w.name},
+             {"pid", w.pid},
+             {"build_version", w.build_version},
+             {"host", w.device.host},
+             {"device_cores", w.device.cores},
+             {"numa_node", w.device.numa_node},
+             {"threads", w.device.threads},
+             {"iterations_done", w.iterations_done},
+             {"iterations_per_second", double(w.iterations_done) / secs},
+             {"iterations_lost_and_redone", w.iterations_lost},
+             {"bytes_sent", w.bytes_received},
+             {"bytes_per_second", double(w.bytes_received) / secs},
+             {"flushes_accepted", w.flushes_accepted},
+             {"flushes_dropped", w.flushes_dropped},
+             {"rays", w.rays},
+             {"render_seconds", w.render_seconds},
+             {"convert_seconds", w.convert_seconds},
+             {"pack_seconds", w.pack_seconds},
+             {"pack_ms_per_flush",
+              w.flushes_accepted ? 1000 * w.pack_seconds / double(w.flushes_accepted)
+                                 : 0.0},
+             {"wait_seconds", w.wait_seconds},
+             {"load_seconds", w.load_seconds},
+             {"peak_rss_bytes", w.peak_rss_bytes},
+             {"refusal", w.refusal}});
     }
     r["workers"] = ws;
     return r;

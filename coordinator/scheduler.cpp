@@ -533,7 +533,8 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         return;
     }
     const auto t_receive = std::chrono::steady_clock::now();
-    if (!f.iterations.empty() && !j.film.ValidFrame(p.frame_bytes(), f.iterations.size())) {
+    if (!f.iterations.empty() &&
+        !j.film.ValidFrame(p.frame_bytes(), f.iterations.size())) {
         ++j.flushes_dropped;
         EndSession(s.id, "sent a malformed pixel frame", true, now);
         return;

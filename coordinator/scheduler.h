@@ -96,8 +96,8 @@ struct WorkerStats {
     uint64_t bytes_received = 0;      // what it sent us (headers and frames)
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
     double render_seconds = 0, load_seconds = 0;
-    // From its flushes: rounding iterations into its sum (part of render_seconds), packing
-    // frames, and waiting for an assignment with none in hand.
+    // From its flushes: rounding iterations into its sum (part of render_seconds),
+    // packing frames, and waiting for an assignment with none in hand.
     double convert_seconds = 0, pack_seconds = 0, wait_seconds = 0;
     uint64_t peak_rss_bytes = 0;
     std::string refusal;              // the last reason it refused a job

@@ -71,10 +71,10 @@ inline int64_t RoundToInt64(double y) {
 #endif
 }
 
-// A narrow block's iteration: adds round(x[i] * 2^56) to the 64-bit sums s[i] and clears x,
-// if every |x[i]| is below 2^7 (so it rounds to below 2^63; NaN fails the test) and no sum
-// overflows; else leaves both as they were (the sums are put back: wrapping addition is
-// undone exactly by subtracting the same values) and returns false.
+// A narrow block's iteration: adds round(x[i] * 2^56) to the 64-bit sums s[i] and clears
+// x, if every |x[i]| is below 2^7 (so it rounds to below 2^63; NaN fails the test) and no
+// sum overflows; else leaves both as they were (the sums are put back: wrapping addition
+// is undone exactly by subtracting the same values) and returns false.
 bool AddNarrowScalar(double* x, int64_t* s, size_t count) {
     bool fits = true;
     for (size_t i = 0; i < count; ++i) fits &= std::fabs(x[i]) < 0x1p7;
@@ -83,7 +83,8 @@ bool AddNarrowScalar(double* x, int64_t* s, size_t count) {
     for (size_t i = 0; i < count; ++i) {
         const uint64_t a = uint64_t(s[i]), d = uint64_t(RoundToInt64(x[i] * kScale));
         const uint64_t sum = a + d;
-        overflow |= (a ^ sum) & (d ^ sum);  // the sign bit: a and d agreed, the sum did not
+        overflow |=
+            (a ^ sum) & (d ^ sum);  // the sign bit: a and d agreed, the sum did not
         s[i] = int64_t(sum);
     }
     if (overflow >> 63) {
@@ -108,22 +109,27 @@ __attribute__((target("avx2,avx512f,avx512dq,avx512vl"))) bool AddNarrowVector(
     __m256i overflow = _mm256_setzero_si256();
     for (size_t i = 0; i < m; i += 4) {
         const __m256d v = _mm256_loadu_pd(x + i);
-        in_range &= _mm256_movemask_pd(_mm256_cmp_pd(_mm256_andnot_pd(sign, v), limit, _CMP_LT_OQ));
+        in_range &= _mm256_movemask_pd(
+            _mm256_cmp_pd(_mm256_andnot_pd(sign, v), limit, _CMP_LT_OQ));
         const __m256i d = _mm256_cvtpd_epi64(_mm256_mul_pd(v, scale));
         const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i));
         const __m256i sum = _mm256_add_epi64(a, d);
-        overflow = _mm256_or_si256(
-            overflow, _mm256_and_si256(_mm256_xor_si256(a, sum), _mm256_xor_si256(d, sum)));
+        overflow = _mm256_or_si256(overflow, _mm256_and_si256(_mm256_xor_si256(a, sum),
+                                                              _mm256_xor_si256(d, sum)));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + i), sum);
     }
     alignas(32) uint64_t lanes[4];
     _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), overflow);
-    const bool ok = in_range == 0xf && !((lanes[0] | lanes[1] | lanes[2] | lanes[3]) >> 63);
+    const bool ok =
+        in_range == 0xf && !((lanes[0] | lanes[1] | lanes[2] | lanes[3]) >> 63);
     if (!ok || !AddNarrowScalar(x + m, s + m, count - m)) {
         for (size_t i = 0; i < m; i += 4) {
-            const __m256i d = _mm256_cvtpd_epi64(_mm256_mul_pd(_mm256_loadu_pd(x + i), scale));
-            const __m256i sum = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i));
-            _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + i), _mm256_sub_epi64(sum, d));
+            const __m256i d =
+                _mm256_cvtpd_epi64(_mm256_mul_pd(_mm256_loadu_pd(x + i), scale));
+            const __m256i sum =
+                _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i));
+            _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + i),
+                                _mm256_sub_epi64(sum, d));
         }
         return false;
     }
@@ -165,9 +171,10 @@ inline char* PackBlock(const Int128* sums, size_t b, size_t e, bool wide, char* 
     return out;
 }
 
-// Byte offsets of each block's values in a frame with this width table (`wide` per block),
-// and the frame's size as the last entry.
-std::vector<size_t> BlockOffsets(const std::vector<uint8_t>& wide, size_t n, size_t table) {
+// Byte offsets of each block's values in a frame with this width table (`wide` per
+// block), and the frame's size as the last entry.
+std::vector<size_t> BlockOffsets(const std::vector<uint8_t>& wide, size_t n,
+                                 size_t table) {
     std::vector<size_t> off(wide.size() + 1);
     off[0] = table;
     for (size_t k = 0; k < wide.size(); ++k)
@@ -206,7 +213,8 @@ std::string FixedFilm::Frame() const {
     std::string out(off.back(), '\0');
     for (size_t k = 0; k < wide.size(); ++k) {
         out[k] = char(wide[k] ? 16 : 8);
-        PackBlock(sum_.data(), BlockBegin(k), BlockEnd(k, n), wide[k], out.data() + off[k]);
+        PackBlock(sum_.data(), BlockBegin(k), BlockEnd(k, n), wide[k],
+                  out.data() + off[k]);
     }
     return out;
 }
@@ -224,7 +232,8 @@ bool FixedFilm::ValidFrame(std::string_view frame, uint64_t iterations) const {
     for (size_t k = nb; k < table; ++k)
         if (t[k] != 0) return false;
     if (size != frame.size()) return false;
-    // Any 64-bit value is within the bound of one iteration (2^88); wide ones are checked.
+    // Any 64-bit value is within the bound of one iteration (2^88); wide ones are
+    // checked.
     const Int128 bound = kMaxPerIteration * Int128(iterations);
     const char* p = frame.data() + table;
     for (size_t k = 0; k < nb; ++k) {
@@ -292,8 +301,8 @@ bool FixedFilm::FromFrame(std::string_view frame, int width, int height, uint64_
     return true;
 }
 
-bool FixedFilm::FromDense(std::string_view dense, int width, int height, uint64_t iterations,
-                          FixedFilm& out) {
+bool FixedFilm::FromDense(std::string_view dense, int width, int height,
+                          uint64_t iterations, FixedFilm& out) {
     out = FixedFilm();
     if (width <= 0 || height <= 0 || iterations == 0 || iterations > kMaxIterations)
         return false;
@@ -326,7 +335,8 @@ FlushFilm::FlushFilm(int width, int height)
       wide_(FixedFilm::Blocks(narrow_.size())) {}
 
 size_t FlushFilm::wide_blocks() const {
-    return size_t(std::count_if(wide_.begin(), wide_.end(), [](const auto& b) { return !!b; }));
+    return size_t(
+        std::count_if(wide_.begin(), wide_.end(), [](const auto& b) { return !!b; }));
 }
 
 uint64_t FlushFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
@@ -336,38 +346,42 @@ uint64_t FlushFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
     std::atomic<uint64_t> clamped{0}, bad{0};
     const auto add_narrow = vectorized_ ? g_add_narrow : AddNarrowScalar;
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, wide_.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
-            uint64_t c = 0, b = 0;
-            for (size_t k = r.begin(); k != r.end(); ++k) {
-                const size_t i0 = BlockBegin(k), count = BlockEnd(k, n) - i0;
-                double* x = v.data() + i0;
-                if (!wide_[k]) {
-                    int64_t* s = narrow_.data() + i0;
-                    if (add_narrow(x, s, count)) continue;
-                    // A value of 2^7 or more (or not finite), or a sum that needs more than
-                    // 64 bits: widen the block, then add as wide.
-                    wide_[k] = std::make_unique<Int128[]>(count);
-                    for (size_t i = 0; i < count; ++i) wide_[k][i] = s[i];
-                }
-                Int128* w = wide_[k].get();
-                for (size_t i = 0; i < count; ++i) {
-                    double y = x[i];
-                    if (y == 0) continue;
-                    x[i] = 0;
-                    if (!std::isfinite(y)) {
-                        ++b;
-                        continue;
-                    }
-                    if (std::fabs(y) > FixedFilm::kMaxValue) {
-                        y = std::copysign(FixedFilm::kMaxValue, y);
-                        ++c;
-                    }
-                    w[i] += RoundToInt128(y * kScale);
-                }
-            }
-            if (c) clamped += c;
-            if (b) bad += b;
-        });
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, wide_.size(), 4),
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              uint64_t c = 0, b = 0;
+                              for (size_t k = r.begin(); k != r.end(); ++k) {
+                                  const size_t i0 = BlockBegin(k),
+                                               count = BlockEnd(k, n) - i0;
+                                  double* x = v.data() + i0;
+                                  if (!wide_[k]) {
+                                      int64_t* s = narrow_.data() + i0;
+                                      if (add_narrow(x, s, count)) continue;
+                                      // A value of 2^7 or more (or not finite), or a sum
+                                      // that needs more than 64 bits: widen the block,
+                                      // then add as wide.
+                                      wide_[k] = std::make_unique<Int128[]>(count);
+                                      for (size_t i = 0; i < count; ++i)
+                                          wide_[k][i] = s[i];
+                                  }
+                                  Int128* w = wide_[k].get();
+                                  for (size_t i = 0; i < count; ++i) {
+                                      double y = x[i];
+                                      if (y == 0) continue;
+                                      x[i] = 0;
+                                      if (!std::isfinite(y)) {
+                                          ++b;
+                                          continue;
+                                      }
+                                      if (std::fabs(y) > FixedFilm::kMaxValue) {
+                                          y = std::copysign(FixedFilm::kMaxValue, y);
+                                          ++c;
+                                      }
+                                      w[i] += RoundToInt128(y * kScale);
+                                  }
+                              }
+                              if (c) clamped += c;
+                              if (b) bad += b;
+                          });
     });
     one.set_iterations(0);
     if (bad) throw std::invalid_argument("film value is NaN or infinite");
@@ -384,19 +398,23 @@ void FlushFilm::TakeFrame(std::string& out, tbb::task_arena& arena) {
     char* o = out.data();
     std::memset(o + nb, 0, table - nb);
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, nb, 4), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t k = r.begin(); k != r.end(); ++k) {
-                const size_t b = BlockBegin(k), count = BlockEnd(k, n) - b;
-                o[k] = char(wide[k] ? 16 : 8);
-                if (wide[k]) {
-                    std::memcpy(o + off[k], wide_[k].get(), count * sizeof(Int128));
-                    wide_[k].reset();
-                } else {
-                    std::memcpy(o + off[k], narrow_.data() + b, count * sizeof(int64_t));
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, nb, 4),
+            [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t k = r.begin(); k != r.end(); ++k) {
+                    const size_t b = BlockBegin(k), count = BlockEnd(k, n) - b;
+                    o[k] = char(wide[k] ? 16 : 8);
+                    if (wide[k]) {
+                        std::memcpy(o + off[k], wide_[k].get(), count * sizeof(Int128));
+                        wide_[k].reset();
+                    } else {
+                        std::memcpy(o + off[k], narrow_.data() + b,
+                                    count * sizeof(int64_t));
+                    }
+                    std::fill(narrow_.begin() + long(b),
+                              narrow_.begin() + long(b + count), 0);
                 }
-                std::fill(narrow_.begin() + long(b), narrow_.begin() + long(b + count), 0);
-            }
-        });
+            });
     });
     iterations_ = 0;
 }

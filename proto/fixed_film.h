@@ -1,21 +1,22 @@
-// The film on the wire and in the farm's sums: exact fixed-point, so the job's image does not
-// depend on the schedule (DESIGN.md invariant 2), bit for bit.
+// The film on the wire and in the farm's sums: exact fixed-point, so the job's image does
+// not depend on the schedule (DESIGN.md invariant 2), bit for bit.
 //
-// A worker renders every iteration into a cleared double film, then rounds each of its values
-// v once to the grid 2^-56: x = round(v * 2^56), a signed 128-bit integer (|v| is clamped to
-// 2^32 first; a clamp is counted and logged). Rounding depends on the iteration alone, and
-// integer addition is associative, so any grouping of iterations into flushes, any order of
-// flushes and any number of workers gives the same sums. Rounding is exact for |v| >= 2^-4
-// and within 2^-57 otherwise, far below the 1e-6 relative tolerance of DESIGN.md.
-// Range: one iteration stays below 2^88, so 2^39 iterations stay below 2^127 (the scheduler
-// never runs more).
+// A worker renders every iteration into a cleared double film, then rounds each of its
+// values v once to the grid 2^-56: x = round(v * 2^56), a signed 128-bit integer (|v| is
+// clamped to 2^32 first; a clamp is counted and logged). Rounding depends on the
+// iteration alone, and integer addition is associative, so any grouping of iterations
+// into flushes, any order of flushes and any number of workers gives the same sums.
+// Rounding is exact for |v| >= 2^-4 and within 2^-57 otherwise, far below the 1e-6
+// relative tolerance of DESIGN.md. Range: one iteration stays below 2^88, so 2^39
+// iterations stay below 2^127 (the scheduler never runs more).
 //
-// Wire frame (PROTOCOL.md, "The pixel frame"): the width * height * 3 values, row-major from
-// the top row, RGB interleaved, cut into blocks of kBlockValues values; a table gives each
-// block's value width, 8 bytes when all its sums fit a signed 64-bit integer (the common
-// case: a few iterations of radiance below 2^7), else 16. A 1024x768 frame is 18.9 MB when
-// every block is narrow (37.7 MB when all are wide); workers flush about once a second.
-// The dense layout (every value 16 bytes, no table) is what checkpoints store.
+// Wire frame (PROTOCOL.md, "The pixel frame"): the width * height * 3 values, row-major
+// from the top row, RGB interleaved, cut into blocks of kBlockValues values; a table
+// gives each block's value width, 8 bytes when all its sums fit a signed 64-bit integer
+// (the common case: a few iterations of radiance below 2^7), else 16. A 1024x768 frame
+// is 18.9 MB when every block is narrow (37.7 MB when all are wide); workers flush about
+// once a second. The dense layout (every value 16 bytes, no table) is what checkpoints
+// store.
 #pragma once
 
 #include <tbb/task_arena.h>
@@ -48,10 +49,16 @@ public:
     uint64_t iterations() const { return iterations_; }
     size_t values() const { return sum_.size(); }
     size_t blocks() const { return Blocks(sum_.size()); }
-    static size_t Blocks(size_t values) { return (values + kBlockValues - 1) / kBlockValues; }
+    static size_t Blocks(size_t values) {
+        return (values + kBlockValues - 1) / kBlockValues;
+    }
     // Wire frame sizes: every block narrow, every block wide.
-    static size_t MinFrameBytes(int width, int height) { return FrameBytes(width, height, 8); }
-    static size_t MaxFrameBytes(int width, int height) { return FrameBytes(width, height, 16); }
+    static size_t MinFrameBytes(int width, int height) {
+        return FrameBytes(width, height, 8);
+    }
+    static size_t MaxFrameBytes(int width, int height) {
+        return FrameBytes(width, height, 16);
+    }
 
     // Adds one iteration rendered into `one` (a film holding that iteration only). Returns
     // the number of values clamped; throws std::invalid_argument on NaN or infinity.
@@ -80,8 +87,8 @@ public:
     }
     // Parses a dense layout; false (and `out` cleared) on a wrong size or a value out of
     // the range `iterations` iterations can reach.
-    static bool FromDense(std::string_view dense, int width, int height, uint64_t iterations,
-                          FixedFilm& out);
+    static bool FromDense(std::string_view dense, int width, int height,
+                          uint64_t iterations, FixedFilm& out);
 
     // The sums as a double film (one rounding per value) with the iteration count.
     Film ToFilm() const;
@@ -97,13 +104,14 @@ private:
     friend class FlushFilm;
 };
 
-// A worker's sum between two flushes, in the wire frame's own shape: 64-bit sums per block,
-// and a block widened to 128 bits (for the rest of the flush) the first time one of its
-// sums would not fit. Most blocks stay narrow, so rounding an iteration in reads and
-// writes 8 bytes per sum instead of 16, and packing a narrow block is a copy. Its sums are
-// those a FixedFilm of the same iterations holds, bit for bit, and so are its frames.
+// A worker's sum between two flushes, in the wire frame's own shape: 64-bit sums per
+// block, and a block widened to 128 bits (for the rest of the flush) the first time one
+// of its sums would not fit. Most blocks stay narrow, so rounding an iteration in reads
+// and writes 8 bytes per sum instead of 16, and packing a narrow block is a copy. Its
+// sums are those a FixedFilm of the same iterations holds, bit for bit, and so are its
+// frames.
 class FlushFilm {
-public:
+  public:
     FlushFilm() = default;
     FlushFilm(int width, int height);
 
@@ -112,26 +120,27 @@ public:
     uint64_t iterations() const { return iterations_; }
     size_t wide_blocks() const;
 
-    // Adds one iteration rendered into `one` (a film holding that iteration only), rounded
-    // as FixedFilm::AddIteration does, and leaves `one` cleared for the next iteration (one
-    // pass, not two), in parallel in `arena`. Returns the number of values clamped; throws
-    // std::invalid_argument on NaN or infinity, with `one` cleared and this film then
-    // unusable (its job fails).
+    // Adds one iteration rendered into `one` (a film holding that iteration only),
+    // rounded as FixedFilm::AddIteration does, and leaves `one` cleared for the next
+    // iteration (one pass, not two), in parallel in `arena`. Returns the number of values
+    // clamped; throws std::invalid_argument on NaN or infinity, with `one` cleared and
+    // this film then unusable (its job fails).
     uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena);
     // Writes the wire frame into `out` (its storage reused when large enough) and clears
     // the sums, every block narrow again: a flush.
     void TakeFrame(std::string& out, tbb::task_arena& arena);
     // The sums (for tests).
     FixedFilm ToFixed() const;
-    // Off: the narrow blocks' scalar code even where the CPU has the vector one (for tests:
-    // both must give the same bits).
+    // Off: the narrow blocks' scalar code even where the CPU has the vector one (for
+    // tests: both must give the same bits).
     void set_vectorized(bool on) { vectorized_ = on; }
 
-private:
+  private:
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
-    std::vector<int64_t> narrow_;                  // every value; unused in a wide block
-    std::vector<std::unique_ptr<Int128[]>> wide_;  // per block: its sums, null while narrow
+    std::vector<int64_t> narrow_;  // every value; unused in a wide block
+    std::vector<std::unique_ptr<Int128[]>>
+        wide_;  // per block: its sums, null while narrow
     bool vectorized_ = true;
 };
 

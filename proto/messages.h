@@ -74,9 +74,9 @@ struct Flush {
     uint64_t peak_rss_bytes = 0;
     uint64_t light_vertices = 0, merges = 0, photon_map_bytes = 0;
     uint64_t light_pass_ns = 0, grid_build_ns = 0;
-    // Where the worker's time went since its last flush (PROTOCOL.md): rounding iterations
-    // into the fixed-point sum (part of render_seconds), packing this frame, and waiting
-    // for an assignment with none in hand.
+    // Where the worker's time went since its last flush (PROTOCOL.md): rounding
+    // iterations into the fixed-point sum (part of render_seconds), packing this frame,
+    // and waiting for an assignment with none in hand.
     double convert_seconds = 0, pack_seconds = 0, wait_seconds = 0;
 };
 struct FlushAck {

@@ -45,7 +45,8 @@ inline zmq::message_t FrameMessage(Packet& p) {
     }
     return zmq::message_t(
         const_cast<char*>(bytes.data()), bytes.size(),
-        [](void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); }, keep);
+        [](void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); },
+        keep);
 }
 
 // A received pixel frame, kept in its ZeroMQ message (no copy).

@@ -54,7 +54,8 @@ struct Shared {
     struct Out {
         uint64_t generation;
         msg::Body body;
-        std::shared_ptr<const std::string> frame;  // the flush buffer, sent without a copy
+        std::shared_ptr<const std::string>
+            frame;  // the flush buffer, sent without a copy
     };
     std::deque<Out> outbox;             // filled by the render thread
     Transport* transport = nullptr;     // to wake the I/O thread (set and reset under m)
@@ -86,8 +87,8 @@ public:
                 }
             }
             // Starved: ready for work with none in hand (the credits should prevent it).
-            const bool starved = loaded_ && !drained_ && integrator_ && !sh_.drain &&
-                                 sh_.assigned.empty();
+            const bool starved =
+                loaded_ && !drained_ && integrator_ && !sh_.drain && sh_.assigned.empty();
             const auto t0 = Clock::now();
             sh_.cv.wait_for(lock, std::chrono::milliseconds(10));
             if (starved)
@@ -241,7 +242,8 @@ private:
             const auto t0 = Clock::now();
             // The previous frame's buffer is reused once ZeroMQ has let go of it (it has,
             // unless that flush is still being written): no fresh pages to fault in.
-            if (!frame_ || frame_.use_count() > 1) frame_ = std::make_shared<std::string>();
+            if (!frame_ || frame_.use_count() > 1)
+                frame_ = std::make_shared<std::string>();
             std::atomic_thread_fence(std::memory_order_acquire);
             sum_.TakeFrame(*frame_, arena_);
             f.pack_seconds = std::chrono::duration<double>(Clock::now() - t0).count();

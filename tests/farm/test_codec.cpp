@@ -1,13 +1,12 @@
 // The protocol layer: every message survives a round trip, bad bytes are refused with a
 // reason, the pixel frame sums exactly in any grouping, and the content hash is FNV-1a 64.
-#include <random>
-#include <catch2/catch.hpp>
-
 #include <tbb/task_arena.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <random>
 
 #include "fake_transport.h"
 #include "proto/codec.h"
@@ -106,16 +105,20 @@ TEST_CASE("malformed, oversized and out-of-range messages are refused", "[codec]
                              std::numeric_limits<double>::infinity(), -1.0}) {
         msg::Flush g = f;
         g.convert_seconds = bad;
-        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("convert_seconds"));
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})),
+                          Catch::Contains("convert_seconds"));
         g = f;
         g.pack_seconds = bad;
-        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("pack_seconds"));
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})),
+                          Catch::Contains("pack_seconds"));
         g = f;
         g.wait_seconds = bad;
-        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("wait_seconds"));
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})),
+                          Catch::Contains("wait_seconds"));
         g = f;
         g.render_seconds = bad;
-        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})), Catch::Contains("render_seconds"));
+        CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, g})),
+                          Catch::Contains("render_seconds"));
     }
     f.width = 0;
     CHECK_THROWS_AS(codec::Decode(codec::Encode({1, f})), ProtocolError);
@@ -195,8 +198,9 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
     }
     lumenfarm::FixedFilm sum(64, 64);
     sum.AddIteration(one);
-    // The worker's parallel pass rounds the same, in its narrow (|x| < 2^7) and wide paths.
-    // Both versions of the narrow path (vector where the CPU has it, scalar) are checked.
+    // The worker's parallel pass rounds the same, in its narrow (|x| < 2^7) and wide
+    // paths. Both versions of the narrow path (vector where the CPU has it, scalar) are
+    // checked.
     lumenfarm::FlushFilm flush(64, 64), scalar(64, 64);
     scalar.set_vectorized(false);
     tbb::task_arena arena(2);
@@ -214,14 +218,16 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
         CHECK(one.sums()[i] == 0);
     }
 
-    // Values below 2^7 keep every block narrow: the narrow paths round the same. 65x63x3 =
-    // 12285 values, so the last block ends in a part the vector loop leaves to scalar code.
+    // Values below 2^7 keep every block narrow: the narrow paths round the same. 65x63x3
+    // = 12285 values, so the last block ends in a part the vector loop leaves to scalar
+    // code.
     lumenfarm::Film small(65, 63);
     std::uniform_int_distribution<int> small_expo(-70, 6);
     std::vector<double> xs;
     for (size_t i = 0; i < small.sums().size(); ++i) {
         double x = std::ldexp(mant(rng), small_expo(rng));
-        if (i % 89 == 0) x = std::ldexp(double(int64_t(rng() % 1000)) - 499.5, -56);  // ties
+        if (i % 89 == 0)
+            x = std::ldexp(double(int64_t(rng() % 1000)) - 499.5, -56);  // ties
         if (i + 1 == small.sums().size()) x = std::ldexp(2.5, -56);  // a tie in the tail
         small.sums()[i] = x;
         xs.push_back(x);
@@ -235,8 +241,8 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
     CHECK(sca.wide_blocks() == 0);
     const lumenfarm::FixedFilm v_sums = vec.ToFixed(), s_sums = sca.ToFixed();
     for (size_t i = 0; i < xs.size(); ++i) {
-        const lumenfarm::Int128 want =
-            lumenfarm::Int128(std::nearbyint(std::ldexp(xs[i], lumenfarm::FixedFilm::kFractionBits)));
+        const lumenfarm::Int128 want = lumenfarm::Int128(
+            std::nearbyint(std::ldexp(xs[i], lumenfarm::FixedFilm::kFractionBits)));
         INFO("value " << xs[i]);
         CHECK((v_sums.sums()[i] == want));
         CHECK((s_sums.sums()[i] == want));
@@ -285,12 +291,13 @@ TEST_CASE("the wire frame is narrow where the sums fit 64 bits and exact everywh
     CHECK(scalar.ToFixed().sums() == plain.sums());
     const std::string frame = plain.Frame();
     const size_t table = 8;  // 5 width bytes, padded to 8
-    CHECK(frame.size() == table + (n - FixedFilm::kBlockValues) * 8 +
-                              FixedFilm::kBlockValues * 16);
+    CHECK(frame.size() ==
+          table + (n - FixedFilm::kBlockValues) * 8 + FixedFilm::kBlockValues * 16);
     for (size_t k = 0; k < nb; ++k) CHECK(int(frame[k]) == (k == 2 ? 16 : 8));
     for (size_t k = nb; k < table; ++k) CHECK(frame[k] == 0);
     // The worker's flush packs the same bytes and leaves its film clear.
-    std::string taken = "stale bytes from an earlier, longer frame" + std::string(400000, 'x');
+    std::string taken =
+        "stale bytes from an earlier, longer frame" + std::string(400000, 'x');
     worker.TakeFrame(taken, arena);
     CHECK(taken == frame);
     CHECK(worker.iterations() == 0);

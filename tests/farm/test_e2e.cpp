@@ -287,8 +287,8 @@ TEST_CASE("a rogue client's garbage and wrong-size films change nothing", "[e2e]
         send(codec::Encode({session, f}),
              std::string(FixedFilm::MaxFrameBytes(64, 48), '\x7f'), true);
         f.job_id = job + 100;
-        send(codec::Encode({session, f}), std::string(FixedFilm::MaxFrameBytes(64, 48), '\0'),
-             true);
+        send(codec::Encode({session, f}),
+             std::string(FixedFilm::MaxFrameBytes(64, 48), '\0'), true);
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     const int code = submit->Wait(60);
