@@ -166,7 +166,8 @@ class Node:
 
 class Converter:
     def __init__(self, xml_path, out_path, assets_root=None, defines=None, rigid_tol=RIGID_TOL,
-                 allow_box_filter=False, all_errors=False):
+                 allow_box_filter=False, all_errors=False, bilinear_textures=False,
+                 luminance_opacity=False):
         self.rigid_tol = rigid_tol
         self.xml_path = xml_path
         self.out_path = out_path
@@ -180,6 +181,9 @@ class Converter:
         self.material_nodes = {}      # name -> Node that produced it
         self.envmap_seen = None       # the envmap emitter Node, once converted
         self.allow_box_filter = allow_box_filter
+        self.bilinear_textures = bilinear_textures
+        self.luminance_opacity = luminance_opacity
+        self.texture_of_node = {}     # id(Node) -> texture dict (a texture is converted once)
         self.all_errors = all_errors
         self.errors = []              # collected ConversionErrors (all_errors mode)
 
@@ -513,18 +517,17 @@ class Converter:
     TWOSIDED_OK = ("diffuse", "roughdiffuse", "conductor", "roughconductor", "plastic",
                    "roughplastic")
     SUPPORTED_BSDFS = ("diffuse, roughdiffuse (0.x), conductor, roughconductor, dielectric, "
-                       "roughdielectric, thindielectric, plastic, roughplastic, "
-                       "twosided(one reflection-only bsdf)")
+                       "roughdielectric, thindielectric, plastic, roughplastic, phong (0.x), "
+                       "twosided(one reflection-only bsdf), mask")
 
     def convert_bsdf(self, node):
         btype = node.attrs.get("type")
         old = self.version < (2, 0, 0)
         if btype == "mask":
-            self.error(node, "alpha masks (mask bsdf, opacity) cannot be expressed: lumenfarm "
-                             "has no cut-out / opacity support")
+            return self.convert_mask(node)
         if btype in ("blendbsdf", "bumpmap", "normalmap", "hair", "principled",
                      "principledthin", "polarizer", "retarder", "circular", "measured",
-                     "pplastic", "null", "phong", "ward", "coating", "roughcoating",
+                     "pplastic", "null", "ward", "coating", "roughcoating",
                      "difftrans", "irawan", "hk", "dipole", "mixturebsdf"):
             self.error(node, 'unsupported bsdf type "%s" (supported: %s)'
                        % (btype, self.SUPPORTED_BSDFS))
@@ -539,11 +542,23 @@ class Converter:
             if inner.tag != "bsdf":
                 self.error(inner, "twosided expects a nested <bsdf>")
             itype = inner.attrs.get("type")
+            if itype == "mask":
+                # twosided(mask(X)) = mask(twosided(X)): the null lobe passes straight through
+                # on either side, and X sees the side flipped to its front.
+                p.finish()
+                mat = self.convert_mask(inner)
+                if mat.get("twosided") is True:
+                    self.error(inner, "a twosided around a mask around a twosided cannot be "
+                                      "expressed (nested twosided)")
+                if mat["type"] not in self.TWOSIDED_OK:
+                    self.error(inner, "twosided %s (inside the mask) cannot be expressed"
+                               % mat["type"])
+                mat["twosided"] = True
+                return mat
             if itype not in self.TWOSIDED_OK:
-                if itype in ("dielectric", "roughdielectric", "thindielectric", "twosided"):
+                if itype in ("dielectric", "roughdielectric", "thindielectric", "twosided",
+                             "phong"):
                     self.error(inner, "twosided %s cannot be expressed" % itype)
-                if itype == "mask":
-                    self.convert_bsdf(inner)    # the mask's own error
                 self.error(inner, 'unsupported bsdf type "%s" (supported: %s)'
                            % (itype, self.SUPPORTED_BSDFS))
             p.finish()
@@ -551,7 +566,7 @@ class Converter:
             mat["twosided"] = True
             return mat
         if btype == "diffuse":
-            refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
+            refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0, texture=True)
             p.finish()
             return {"type": "diffuse", "reflectance": refl, "twosided": False}
         if btype == "roughdiffuse":
@@ -559,7 +574,7 @@ class Converter:
                 self.error(node, "roughdiffuse is a Mitsuba 0.x plugin; Mitsuba 3 has none (the "
                                  "scene does not load there), so its meaning in a version %s "
                                  "scene is undefined" % ".".join(map(str, self.version)))
-            refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
+            refl = p.color("reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0, texture=True)
             alpha = p.float("alpha", 0.2)
             if not (0.0 <= alpha <= 1.0):
                 p.error_prop("alpha", "roughdiffuse alpha %r outside [0, 1] cannot be expressed"
@@ -570,6 +585,23 @@ class Converter:
             p.finish()
             return {"type": "roughdiffuse", "reflectance": refl, "alpha": alpha,
                     "twosided": False}
+        if btype == "phong":
+            if not old:
+                self.error(node, "phong is a Mitsuba 0.x plugin; Mitsuba 3 has none, so its "
+                                 "meaning in a version %s scene is undefined"
+                           % ".".join(map(str, self.version)))
+            diff = p.color("diffuse_reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0, texture=True)
+            spec = p.color("specular_reflectance", [0.2, 0.2, 0.2], lo=0.0, hi=1.0)
+            exponent = p.float("exponent", 30.0)
+            p.finish()
+            if exponent <= 0.0:
+                p.error_prop("exponent", "phong exponent must be positive")
+            if not isinstance(diff, dict) and any(d + s_ > 1.0 for d, s_ in zip(diff, spec)):
+                # 0.6 would rescale both (ensureEnergyConservation), with a warning
+                self.error(node, "phong diffuse + specular reflectance above 1 (Mitsuba 0.x "
+                                 "rescales them) cannot be expressed")
+            return {"type": "phong", "diffuse_reflectance": diff, "specular_reflectance": spec,
+                    "exponent": exponent}
         if btype in ("conductor", "roughconductor"):
             rough = btype == "roughconductor"
             if rough:
@@ -589,15 +621,11 @@ class Converter:
             return mat
         if btype == "dielectric":
             int_ior, ext_ior = self.interface_ior(p, node, "bk7")
-            for name in ("specular_reflectance", "specular_transmittance"):
-                if p.has(name):
-                    val = p.color(name, None)
-                    if val != [1.0, 1.0, 1.0]:
-                        p.error_prop(name, "%s other than 1 on a smooth dielectric cannot be "
-                                           "expressed (lumenfarm's dielectric has no %s key)"
-                                     % (name, name))
+            spec_r = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
+            spec_t = p.color("specular_transmittance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
             p.finish()
-            return {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior}
+            return {"type": "dielectric", "int_ior": int_ior, "ext_ior": ext_ior,
+                    "specular_reflectance": spec_r, "specular_transmittance": spec_t}
         if btype in ("roughdielectric", "thindielectric"):
             rough = btype == "roughdielectric"
             if rough:
@@ -618,7 +646,7 @@ class Converter:
             if rough:
                 dist, alpha = self.microfacet(p, node)
             int_ior, ext_ior = self.interface_ior(p, node, "polypropylene")
-            diff = p.color("diffuse_reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0)
+            diff = p.color("diffuse_reflectance", [0.5, 0.5, 0.5], lo=0.0, hi=1.0, texture=True)
             spec = p.color("specular_reflectance", [1.0, 1.0, 1.0], lo=0.0, hi=1.0)
             nonlinear = p.boolean("nonlinear", False)
             p.finish()
@@ -632,6 +660,119 @@ class Converter:
             return mat
         self.error(node, 'unsupported bsdf type "%s" (supported: %s)'
                    % (btype, self.SUPPORTED_BSDFS))
+
+    def convert_mask(self, node):
+        """Mitsuba's mask: the nested material with "opacity" (number or texture).
+        Mitsuba 3's opacity is a scalar (a float texture: an RGB image gives its luminance,
+        the alpha channel is dropped; checked with mitsuba 3.9.1). Mitsuba 0.x's is per
+        channel (a Spectrum: eval = opacity * f, null lobe 1 - opacity, its luminance the
+        sampling probability), the same only when it is grey."""
+        old = self.version < (2, 0, 0)
+        p = self.props(node)
+        opacity = p.color("opacity", [0.5, 0.5, 0.5], lo=0.0, hi=1.0, texture=True)
+        children = p.objects()
+        p.finish()
+        if len(children) != 1 or children[0].tag != "bsdf":
+            self.error(node, "mask needs exactly one nested bsdf (got %d objects)"
+                       % len(children))
+        inner = children[0]
+        if isinstance(opacity, dict):
+            if old:
+                where = p.ref_of.get("opacity", node)
+                if not self.luminance_opacity:
+                    self.error(where, "a Mitsuba 0.x mask opacity texture is per colour channel "
+                                      "(RGB of the image, alpha dropped); lumenfarm's opacity is "
+                                      "one number (Mitsuba 3: the luminance); cannot be expressed "
+                                      "exactly (--luminance-opacity substitutes Mitsuba 3's "
+                                      "luminance, an approximation)")
+                self.warn("line %d: mask opacity texture %s: Mitsuba 0.x's per-channel opacity "
+                          "SUBSTITUTED by Mitsuba 3's scalar (luminance) opacity "
+                          "(--luminance-opacity)" % (where.line, opacity["file"]))
+            value = opacity
+        else:
+            if len(set(opacity)) != 1:
+                self.error(self.prop_node(node, "opacity") or node,
+                           "a coloured opacity %r cannot be expressed (lumenfarm's opacity is "
+                           "one number)" % (opacity,))
+            value = opacity[0]
+        itype = inner.attrs.get("type")
+        if itype == "mask":
+            self.error(inner, "a mask inside a mask cannot be expressed")
+        mat = self.convert_bsdf(inner)
+        mat["opacity"] = value
+        return mat
+
+    TEXTURE_EXTS = (".png", ".jpg", ".jpeg", ".exr")
+
+    def convert_texture(self, node):
+        """A <texture type="bitmap"> as a FORMAT.md texture object (memoised per node)."""
+        key = id(node)
+        if key in self.texture_of_node:
+            return dict(self.texture_of_node[key])
+        old = self.version < (2, 0, 0)
+        ttype = node.attrs.get("type")
+        if ttype != "bitmap":
+            self.error(node, 'texture type "%s" cannot be expressed (supported: bitmap)' % ttype)
+        p = self.props(node)
+        filename = p.string("filename", None)
+        if filename is None:
+            self.error(node, 'bitmap texture needs a "filename" string')
+        if not filename.lower().endswith(self.TEXTURE_EXTS):
+            p.error_prop("filename", 'texture file "%s": lumenfarm reads PNG, JPEG and OpenEXR '
+                                     "only" % filename)
+        # Mitsuba 3: bilinear (default) or nearest. Mitsuba 0.x: ewa (default), trilinear,
+        # nearest, and an undocumented bilinear; 0.x's nearest and bilinear read MIP level 0
+        # exactly as Mitsuba 3 does (texel centres at (i + 0.5) / size, wrap repeat), its ewa
+        # and trilinear filter with the ray footprint, which lumenfarm does not have.
+        filt = p.string("filter_type", "ewa" if old else "bilinear").lower()
+        if filt in ("ewa", "trilinear") and old:
+            where = self.prop_node(node, "filter_type") or node
+            if not self.bilinear_textures:
+                self.error(where, 'texture filter "%s" (Mitsuba 0.x, %s) cannot be expressed: '
+                                  "it filters over the ray footprint (MIP map); lumenfarm "
+                                  "textures are bilinear or nearest (--bilinear-textures "
+                                  "substitutes bilinear, an approximation)"
+                           % (filt, "its default" if where is node else "given"))
+            self.warn('line %d: texture "%s": filter "%s" SUBSTITUTED by bilinear '
+                      "(--bilinear-textures)" % (where.line, filename, filt))
+            filt = "bilinear"
+        if filt not in ("bilinear", "nearest"):
+            p.error_prop("filter_type", 'texture filter "%s" cannot be expressed (supported: '
+                                        "bilinear, nearest)" % filt)
+        raw = False
+        if old:
+            if p.has("gamma"):
+                p.error_prop("gamma", "a 0.x bitmap gamma override cannot be expressed")
+            if p.has("channel"):
+                p.error_prop("channel", "a single-channel texture (0.x channel) cannot be "
+                                        "expressed")
+            for name, neutral in (("uscale", 1.0), ("vscale", 1.0), ("uoffset", 0.0),
+                                  ("voffset", 0.0)):
+                if p.float(name, neutral) != neutral:
+                    p.error_prop(name, "%s (a uv transform) cannot be expressed" % name)
+            p.float("max_anisotropy", 20.0)   # ewa only: replaced or refused above
+            p.boolean("cache", False)         # MIP map cache file
+            wraps = [p.string(n, None) for n in ("wrap_mode", "wrap_mode_u", "wrap_mode_v")]
+        else:
+            raw = p.boolean("raw", False)
+            m = p.transform("to_uv")
+            if m != self.identity():
+                p.error_prop("to_uv", "a texture to_uv transform cannot be expressed")
+            fmt = p.string("format", "variant")
+            if fmt != "variant":
+                p.error_prop("format", 'bitmap format "%s" cannot be expressed' % fmt)
+            p.boolean("accel", True)          # lookup acceleration only
+            wraps = [p.string("wrap_mode", None)]
+        for name, w in zip(("wrap_mode", "wrap_mode_u", "wrap_mode_v"), wraps):
+            if w is not None and w != "repeat":
+                p.error_prop(name, 'wrap mode "%s" cannot be expressed (lumenfarm: repeat)' % w)
+        if p.objects():
+            self.error(p.objects()[0], "unexpected nested object in a texture")
+        p.finish()
+        tex = {"type": "bitmap", "file": self.resolve_asset(node, filename), "raw": raw,
+               "filter": filt}
+        self.texture_of_node[key] = tex
+        return dict(tex)
 
     def interface_ior(self, p, node, int_default):
         """int_ior / ext_ior as numbers (named IORs resolved), with Mitsuba's and the loader's
@@ -792,18 +933,22 @@ class Converter:
             face_normals = p.boolean("face_normals", False)
             if p.boolean("flip_normals", False):
                 p.error_prop("flip_normals", "flipped obj normals cannot be expressed")
-            p.boolean("flip_tex_coords", True)   # texture coordinates are not used
+            # FORMAT.md's uv is Mitsuba's default reading of "vt u v": (u, 1 - v)
+            if not p.boolean("flip_tex_coords", True):
+                p.error_prop("flip_tex_coords", "flip_tex_coords=false cannot be expressed "
+                                                "(lumenfarm reads vt u v as uv = (u, 1 - v), "
+                                                "Mitsuba's default)")
             if m[3] != [0.0, 0.0, 0.0, 1.0]:
                 p.error_prop("to_world", "projective to_world cannot be expressed")
             if self.det3(m) <= 0.0:
                 p.error_prop("to_world", "obj to_world with determinant <= 0 (mirrored): the "
                                          "orientation of its face normals is ambiguous")
-            if not face_normals:
-                self.error(node, "obj without face_normals=true: Mitsuba shades it with "
-                                 "interpolated vertex normals (from 'vn' or computed), which "
-                                 "lumenfarm meshes do not have")
+            # Without face_normals Mitsuba shades with interpolated vertex normals (the file's
+            # vn, or computed as Mitsuba 3 does), as the lumenfarm loader does.
             shape["file"] = self.resolve_asset(node, filename)
             shape["transform"] = [v for row in m for v in row]
+            if face_normals:
+                shape["face_normals"] = True
         else:
             self.error(node, 'unsupported shape type "%s" (supported: rectangle, cube, sphere, '
                              "obj)" % stype)
@@ -900,15 +1045,21 @@ class Converter:
 
     def convert_envmap(self, node):
         """Mitsuba 3's envmap: filename (a linear OpenEXR), scale, to_world (a rotation)."""
-        if self.version < (2, 0, 0):
+        old = self.version < (2, 0, 0)
+        if old:
             # Mitsuba 0.x's envmap is not Mitsuba 3's: rays with differentials (camera rays)
             # get a filtered MIP-map lookup (filterType, EWA by default), and sampleDirect()
             # interpolates with texel centres at integer positions while eval() uses
             # uv * size - 0.5. Neither can be expressed.
-            self.error(node, "a Mitsuba 0.x envmap cannot be expressed: 0.x filters the lookups "
-                             "of camera rays through its MIP map (filterType, EWA by default) "
-                             "and its direct sampling interpolates texels differently from its "
-                             "evaluation; lumenfarm's envmap is Mitsuba 3's (bilinear)")
+            if not self.bilinear_textures:
+                self.error(node, "a Mitsuba 0.x envmap cannot be expressed: 0.x filters the "
+                                 "lookups of camera rays through its MIP map (filterType, EWA "
+                                 "by default) and its direct sampling interpolates texels "
+                                 "differently from its evaluation; lumenfarm's envmap is "
+                                 "Mitsuba 3's (bilinear) (--bilinear-textures substitutes it, "
+                                 "an approximation)")
+            self.warn("line %d: Mitsuba 0.x envmap SUBSTITUTED by Mitsuba 3's (bilinear "
+                      "lookups everywhere, --bilinear-textures)" % node.line)
         if self.envmap_seen is not None:
             self.error(node, "more than one envmap (previous at line %d): Mitsuba 3 allows one "
                              "environment emitter" % self.envmap_seen.line)
@@ -928,7 +1079,14 @@ class Converter:
         if scale < 0.0:
             p.error_prop("scale", "negative scale")
         m = p.transform("to_world")
-        filt = p.string("filter_type", "bilinear")
+        filt = p.string("filter_type", "ewa" if old else "bilinear")
+        if old and filt in ("ewa", "trilinear"):
+            filt = "bilinear"          # substituted (warned above)
+        if old:
+            if p.has("gamma"):
+                p.error_prop("gamma", "a 0.x envmap gamma override cannot be expressed")
+            p.boolean("cache", False)
+            p.float("max_anisotropy", 20.0)
         if filt != "bilinear":
             p.error_prop("filter_type", 'envmap filter_type "%s" cannot be expressed (lumenfarm '
                                         "interpolates bilinearly, Mitsuba 3's default)" % filt)
@@ -998,9 +1156,11 @@ class Converter:
         camera.update(self.camera_frame(node, m))
         camera["fov"] = fov
         camera["fov_axis"] = axis
-        width, height = self.convert_film(film, node)
+        width, height, filt = self.convert_film(film, node)
         camera["width"] = width
         camera["height"] = height
+        if filt != "box":
+            camera["filter"] = filt      # box is the default and is not written
         if sampler is not None:
             self.convert_sampler(sampler)
         else:
@@ -1066,10 +1226,20 @@ class Converter:
                 self.warn("line %d: the film has no <rfilter> (Mitsuba's default is gaussian): "
                           "APPROXIMATED by lumenfarm's box filter (--allow-box-filter); the "
                           "image is not Mitsuba's" % film.line)
-                return width, height
+                return width, height, "box"
             self.error(film, "the film has no <rfilter>: Mitsuba's default is gaussian, "
                              "lumenfarm uses a box filter" + hint)
         rf = rfilters[0]
+        if rf.attrs.get("type") == "tent":
+            # Mitsuba's tent, radius 1 (its default) is FORMAT.md's "tent"
+            rp = self.props(rf)
+            radius = rp.float("radius", 1.0)
+            if radius == 1.0:
+                rp.finish()
+                return width, height, "tent"
+            if not self.allow_box_filter:
+                rp.error_prop("radius", "tent filter radius %r cannot be expressed (lumenfarm's "
+                                        "tent has radius 1)" % radius + hint)
         if rf.attrs.get("type") != "box":
             if self.allow_box_filter:
                 rp = self.props(rf)
@@ -1078,14 +1248,14 @@ class Converter:
                 self.warn('line %d: reconstruction filter "%s" APPROXIMATED by lumenfarm\'s box '
                           "filter (--allow-box-filter); the image is not Mitsuba's"
                           % (rf.line, rf.attrs.get("type")))
-                return width, height
+                return width, height, "box"
             self.error(rf, 'reconstruction filter "%s" cannot be expressed (lumenfarm uses box)'
                        % rf.attrs.get("type") + hint)
         rp = self.props(rf)
         if rp.has("radius") and rp.float("radius", 0.5) != 0.5:
             rp.error_prop("radius", "box filter radius other than 0.5 cannot be expressed")
         rp.finish()
-        return width, height
+        return width, height, "box"
 
     def convert_sampler(self, node):
         stype = node.attrs.get("type")
@@ -1114,8 +1284,15 @@ class Converter:
         p = self.props(node)
         max_depth = p.integer("max_depth", -1)
         p.integer("rr_depth", 5)                 # Russian roulette: unbiased
-        if old:
-            p.boolean("strict_normals", False)   # meshes use face normals only: no effect
+        if old and p.boolean("strict_normals", False):
+            # Mitsuba 0.5/0.6's strictNormals drops a path vertex whose direction is on
+            # different sides of the geometric and the shading normal. lumenfarm (as
+            # Mitsuba 3) does not; it matters only where shading normals are inconsistent.
+            self.warn("line %d: integrator strict_normals=true IGNORED: it changes Mitsuba "
+                      "0.5/0.6's result only at shading-normal inconsistencies (directions on "
+                      "different sides of the geometric and the shading normal), which "
+                      "lumenfarm, like Mitsuba 3, shades as they come"
+                      % self.prop_node(node, "strict_normals").line)
         if p.boolean("hide_emitters", False):
             p.error_prop("hide_emitters", "hide_emitters cannot be expressed")
         if p.objects():
@@ -1202,9 +1379,12 @@ class Converter:
             elif tag == "emitter":
                 self.check_object_attrs(child)
                 lights.append(self.convert_top_emitter(child))
-            elif tag in ("texture", "medium", "phase", "volume", "spectrum"):
-                self.error(child, "<%s> is not supported (textures and media cannot be "
-                                  "expressed yet)" % tag)
+            elif tag == "texture":
+                self.check_object_attrs(child)
+                self.convert_texture(child)        # checked; used where it is referenced
+            elif tag in ("medium", "phase", "volume", "spectrum"):
+                self.error(child, "<%s> is not supported (media and spectra cannot be "
+                                  "expressed)" % tag)
             elif tag in ("include", "alias", "path"):
                 self.error(child, "<%s> is not supported" % tag)
             elif tag in PROPERTY_TAGS or tag == "ref":
@@ -1252,6 +1432,7 @@ class Props:
         self.nested = []       # nested object Nodes (refs resolved), in order
         self.nested_src = []   # the node that introduced each (the object itself or the <ref>)
         self.used = set()
+        self.ref_of = {}       # name -> the <ref> that brought a texture in (for messages)
         conv.check_attrs(node, {"type", "id", "name"}, required={"type"})
         for child in node.children:
             tag = child.tag
@@ -1275,14 +1456,18 @@ class Props:
                 target = conv.ids.get(child.attrs["id"])
                 if target is None:
                     conv.error(child, 'reference to unknown id "%s"' % child.attrs["id"])
-                if target.tag in ("texture", "spectrum"):
-                    conv.error(child, "textures are not supported")
+                if target.tag == "spectrum":
+                    conv.error(child, "spectrum objects are not supported")
+                if target.tag == "texture":
+                    self._add_texture(child.attrs.get("name"), target, child)
+                    continue
                 self.nested.append(target)
                 self.nested_src.append(child)
             elif tag in OBJECT_TAGS:
-                if tag == "texture":
-                    conv.error(child, "textures are not supported")
                 conv.check_attrs(child, {"type", "id", "name"}, required={"type"})
+                if tag == "texture":
+                    self._add_texture(child.attrs.get("name"), child, child)
+                    continue
                 self.nested.append(child)
                 self.nested_src.append(child)
             elif tag in TRANSFORM_OPS:
@@ -1291,6 +1476,17 @@ class Props:
                 conv.error(child, "<default> is only supported at the top level of the scene")
             else:
                 conv.error(child, 'unexpected tag "%s"' % tag)
+
+    def _add_texture(self, name, tex, where):
+        # A texture is a parameter value: <texture name="reflectance" type="bitmap"> or
+        # <ref name="reflectance" id="tex"/> to a top-level <texture id="tex">.
+        if not name:
+            self.conv.error(where, 'a texture needs a "name" (the parameter it gives)')
+        if name in self.entries:
+            self.conv.error(where, 'parameter "%s" given twice (first at line %d)'
+                            % (name, self.entries[name].line))
+        self.entries[name] = tex
+        self.ref_of[name] = where
 
     def objects(self):
         self.used.add("__objects__")
@@ -1307,6 +1503,12 @@ class Props:
         if node is None:
             return None
         self.used.add(name)
+        if node.tag == "texture" and "texture" not in tags:
+            self.conv.error(self.ref_of.get(name, node),
+                            'parameter "%s" of %s type "%s" cannot be a texture (lumenfarm '
+                            "textures: diffuse/roughdiffuse reflectance, plastic/roughplastic "
+                            "diffuse_reflectance, mask opacity)"
+                            % (name, self.node.tag, self.node.attrs.get("type")))
         if node.tag not in tags:
             self.conv.error(node, 'parameter "%s" must be given as %s'
                             % (name, " or ".join("<%s>" % t for t in tags)))
@@ -1361,10 +1563,13 @@ class Props:
             return self.conv.identity()
         return self.conv.parse_transform(node)
 
-    def color(self, name, default, lo=None, hi=None, emitter=False):
-        node = self._take(name, ("rgb", "float", "integer", "spectrum", "srgb", "blackbody"))
+    def color(self, name, default, lo=None, hi=None, emitter=False, texture=False):
+        tags = ("rgb", "float", "integer", "spectrum", "srgb", "blackbody")
+        node = self._take(name, tags + (("texture",) if texture else ()))
         if node is None:
             return default
+        if node.tag == "texture":
+            return self.conv.convert_texture(node)
         if node.tag in ("srgb", "blackbody"):
             self.conv.error(node, "<%s> colours are not supported (use <rgb>)" % node.tag)
         if node.tag == "spectrum" and emitter:
@@ -1459,12 +1664,14 @@ def to_json(value, indent=0):
 
 
 def convert_file(xml_path, out_path=None, assets_root=None, defines=None, rigid_tol=RIGID_TOL,
-                 allow_box_filter=False, all_errors=False):
+                 allow_box_filter=False, all_errors=False, bilinear_textures=False,
+                 luminance_opacity=False):
     """Returns (scene dict, notes); a note starting with "warning: " is an approximation that
-    was asked for (allow_box_filter). Raises ConversionError (in all_errors mode its message
+    was asked for (allow_box_filter, bilinear_textures, luminance_opacity) or a 0.x setting
+    that is ignored (strict_normals). Raises ConversionError (in all_errors mode its message
     lists every element's first error, one per line)."""
     conv = Converter(xml_path, out_path or xml_path, assets_root, defines, rigid_tol,
-                     allow_box_filter, all_errors)
+                     allow_box_filter, all_errors, bilinear_textures, luminance_opacity)
     scene = conv.convert()
     return scene, conv.notes
 
@@ -1485,6 +1692,14 @@ def main(argv=None):
                     help="APPROXIMATION: replace the film's reconstruction filter (tent, "
                          "gaussian, ...) by lumenfarm's box filter, with a warning on stderr; "
                          "the only approximation the converter makes, and only when asked")
+    ap.add_argument("--bilinear-textures", action="store_true",
+                    help="APPROXIMATION: Mitsuba 0.x texture filters ewa/trilinear (ray-"
+                         "footprint MIP mapping) and 0.x envmaps become bilinear lookups "
+                         "(Mitsuba 3's); each substitution is listed as a warning")
+    ap.add_argument("--luminance-opacity", action="store_true",
+                    help="APPROXIMATION: a Mitsuba 0.x mask opacity texture (per colour "
+                         "channel) becomes Mitsuba 3's scalar opacity (its luminance), with a "
+                         "warning")
     ap.add_argument("--all-errors", action="store_true",
                     help="diagnostics: do not stop at the first error; report the first error "
                          "of every top-level element (and of a failing shape's inline bsdfs)")
@@ -1497,7 +1712,8 @@ def main(argv=None):
         defines[k] = v
     try:
         scene, notes = convert_file(args.input, args.output, args.assets_root, defines,
-                                    args.camera_tol, args.allow_box_filter, args.all_errors)
+                                    args.camera_tol, args.allow_box_filter, args.all_errors,
+                                    args.bilinear_textures, args.luminance_opacity)
     except ConversionError as e:
         print(str(e), file=sys.stderr)
         return 1

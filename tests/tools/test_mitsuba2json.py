@@ -230,7 +230,7 @@ def unknown_parameter_names_element_and_line():
 def unsupported_things_are_errors():
     expect_error(scene_xml('<shape type="rectangle"><bsdf type="diffuse"><texture type="bitmap" '
                            'name="reflectance"><string name="filename" value="a.png"/>'
-                           '</texture></bsdf></shape>'), "texture")
+                           '</texture></bsdf></shape>'), 'file "a.png" not found')
     expect_error(scene_xml('<shape type="ply"/>'), "unsupported shape type")
     expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
                            'name="radiance" value="5"/></emitter></shape>'), "D65")
@@ -347,8 +347,10 @@ def materials():
 """
     scene = convert(scene_xml(body))
     mats = scene["materials"]
-    assert mats["Glass"] == {"type": "dielectric", "int_ior": 1.5046, "ext_ior": 1.000277}
-    assert mats["Water"] == {"type": "dielectric", "int_ior": 1.333, "ext_ior": 1}
+    assert mats["Glass"] == {"type": "dielectric", "int_ior": 1.5046, "ext_ior": 1.000277,
+                             "specular_reflectance": [1, 1, 1],
+                             "specular_transmittance": [1, 1, 1]}, mats["Glass"]
+    assert mats["Water"]["int_ior"] == 1.333 and mats["Water"]["ext_ior"] == 1
     assert mats["Mirror"] == {"type": "conductor", "specular_reflectance": [1, 1, 1],
                               "twosided": True}
     assert mats["Gold"]["eta"] == [0.2, 0.9, 1.1] and mats["Gold"]["k"] == [3.9, 2.4, 2.2]
@@ -363,7 +365,8 @@ def materials():
     assert scene["lights"] == [{"type": "point", "position": [1, 2, 3], "intensity": [4, 4, 4]}]
     for name in mats:
         assert set(mats[name]) <= {"type", "reflectance", "twosided", "eta", "k",
-                                   "specular_reflectance", "int_ior", "ext_ior"}
+                                   "specular_reflectance", "specular_transmittance", "int_ior",
+                                   "ext_ior"}
 
 
 @test
@@ -390,7 +393,9 @@ def mitsuba05_scene():
     assert close(cam["eye"], [0, 0, 5]) and close(cam["target"], [0, 0, 4])
     assert cam["fov_axis"] == "y" and (cam["width"], cam["height"]) == (64, 32)
     mats = scene["materials"]
-    assert mats["Glass"] == {"type": "dielectric", "int_ior": 1.5, "ext_ior": 1}
+    assert mats["Glass"] == {"type": "dielectric", "int_ior": 1.5, "ext_ior": 1,
+                             "specular_reflectance": [1, 1, 1],
+                             "specular_transmittance": [1, 1, 1]}, mats["Glass"]
     assert mats["D"]["reflectance"] == [0.1, 0.2, 0.3]
     assert mats["M"]["eta"] == [1, 1, 1] and mats["M"]["k"] == [2, 2, 2]   # divided by extEta
     # 0.5 conductors default to copper: not expressible
@@ -412,8 +417,22 @@ def obj_shapes():
     scene, _ = m2j.convert_file(xml, os.path.join(out_dir, "s.json"),
                                 assets_root=os.path.join(TMP, "assets"))
     assert scene["shapes"][0]["file"] == "meshes/tri.obj", scene["shapes"][0]
-    expect_error(scene_xml(body.replace("true", "false")), "face_normals")
+    assert scene["shapes"][0]["face_normals"] is True, scene["shapes"][0]
+    assert list(scene["shapes"][0]) == ["type", "file", "transform", "face_normals", "material"]
+    # without face_normals: the loader interpolates vn (or computes normals as Mitsuba 3)
+    shape = convert(scene_xml(body.replace("true", "false")))["shapes"][0]
+    assert "face_normals" not in shape, shape
+    shape = convert(scene_xml(body.replace('<boolean name="face_normals" value="true"/>', "")))
+    assert "face_normals" not in shape["shapes"][0], shape
+    # 0.x spelling
+    text = scene_xml(body.replace("face_normals", "faceNormals"), version="0.5.0",
+                     sensor=SENSOR.replace("to_world", "toWorld"))
+    assert convert(text)["shapes"][0]["face_normals"] is True
     expect_error(scene_xml(body.replace("tri.obj", "missing.obj")), "not found")
+    text = scene_xml(body.replace("</shape>", '<boolean name="flip_tex_coords" value="false"/>'
+                                  "</shape>"))
+    expect_error(text, "flip_tex_coords=false cannot be expressed",
+                 ":%d:" % line_of(text, "flip_tex_coords"))
 
 
 # ------------------------------------------------------------------------------ new materials
@@ -502,9 +521,22 @@ def roughdielectric_and_thindielectric_mapping():
                            'value="0.1"/></bsdf>'), 'unsupported parameter "alpha"')
     expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="thindielectric"/></bsdf>'),
                  "twosided thindielectric")
-    # the smooth dielectric still has no transmittance/reflectance keys
+    # the smooth dielectric's specular_reflectance / specular_transmittance (Mitsuba 3's)
+    m = one_material('<bsdf type="dielectric" id="G"><rgb name="specular_transmittance" '
+                     'value="0"/><rgb name="specular_reflectance" value="0.5, 0.6, 0.7"/></bsdf>')
+    assert m == {"type": "dielectric", "int_ior": 1.5046, "ext_ior": 1.000277,
+                 "specular_reflectance": [0.5, 0.6, 0.7],
+                 "specular_transmittance": [0, 0, 0]}, m
+    # 0.x names (living-room-2's CandleHolders)
+    m = one_material('<bsdf type="dielectric" id="G"><rgb name="specularTransmittance" '
+                     'value="0, 0, 0"/></bsdf>', version="0.5.0", name="d05.xml")
+    assert m["specular_transmittance"] == [0, 0, 0] and m["specular_reflectance"] == [1, 1, 1]
     expect_error(scene_xml('<bsdf type="dielectric" id="G"><rgb name="specular_transmittance" '
-                           'value="0"/></bsdf>'), "specular_transmittance other than 1")
+                           'value="1.5"/></bsdf>'), "above 1", '<rgb name="specular_transmittance"')
+    expect_error(scene_xml('<bsdf type="dielectric" id="G"><texture type="bitmap" '
+                           'name="specular_reflectance"><string name="filename" value="x.png"/>'
+                           '</texture></bsdf>'), 'parameter "specular_reflectance"',
+                 "cannot be a texture")
 
 
 @test
@@ -527,6 +559,26 @@ def plastic_and_roughplastic_mapping():
                            'value="1.5"/></bsdf>'), "above 1")
     expect_error(scene_xml('<bsdf type="roughplastic" id="P"><texture type="bitmap" '
                            'name="diffuse_reflectance"/></bsdf>'), "texture")
+
+
+@test
+def phong_mapping():
+    # Mitsuba 0.6's modified Phong (sponza's vaults); not a Mitsuba 3 plugin
+    m = one_material('<bsdf type="phong" id="sp_00_svod"><rgb name="diffuseReflectance" '
+                     'value="0.941177 0.866667 0.737255"/><rgb name="specularReflectance" '
+                     'value="0.034039 0.032314 0.029333"/><float name="exponent" '
+                     'value="1.07177"/></bsdf>', version="0.6.0", name="ph.xml")
+    assert m == {"type": "phong", "diffuse_reflectance": [0.941177, 0.866667, 0.737255],
+                 "specular_reflectance": [0.034039, 0.032314, 0.029333],
+                 "exponent": 1.07177}, m
+    m = one_material('<bsdf type="phong" id="P"/>', version="0.6.0", name="ph.xml")
+    assert m == {"type": "phong", "diffuse_reflectance": [0.5] * 3,
+                 "specular_reflectance": [0.2] * 3, "exponent": 30}, m
+    expect_error(scene_xml('<bsdf type="phong" id="P"/>'), "phong is a Mitsuba 0.x plugin")
+    expect_error(scene_xml('<bsdf type="phong" id="P"><rgb name="diffuseReflectance" '
+                           'value="0.9"/></bsdf>', version="0.6.0"), "above 1")
+    expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="phong"/></bsdf>',
+                           version="0.6.0"), "twosided phong cannot be expressed")
 
 
 @test
@@ -571,14 +623,186 @@ def mitsuba05_material_names():
     expect_error(scene_xml('<bsdf type="roughdiffuse" id="R"/>'), "Mitsuba 3 has none")
 
 
+# ------------------------------------------------------------------------------ textures
+
+def make_texture_files():
+    # the converter checks that the files exist; the renderer reads them
+    os.makedirs(os.path.join(TMP, "assets", "tex"), exist_ok=True)
+    for name in ("wood.jpg", "leaf.png", "bump.exr", "old.tga"):
+        with open(os.path.join(TMP, "assets", "tex", name), "wb") as f:
+            f.write(b"placeholder")
+
+
+def bitmap(name, filename="assets/tex/wood.jpg", extra=""):
+    return ('<texture type="bitmap" name="%s"><string name="filename" value="%s"/>%s'
+            '</texture>' % (name, filename, extra))
+
+
 @test
-def masks_are_errors():
-    text = scene_xml('<bsdf type="mask" id="Leaves"><float name="opacity" value="0.5"/>'
+def texture_mapping():
+    make_texture_files()
+    body = ('<bsdf type="twosided" id="Wood"><bsdf type="diffuse">%s</bsdf></bsdf>'
+            '<bsdf type="roughplastic" id="P">%s</bsdf>'
+            '<bsdf type="diffuse" id="Raw">%s</bsdf>'
+            % (bitmap("reflectance"),
+               bitmap("diffuse_reflectance", extra='<string name="filter_type" value="nearest"/>'),
+               bitmap("reflectance", "assets/tex/bump.exr", '<boolean name="raw" value="true"/>'
+                      '<string name="wrap_mode" value="repeat"/>')))
+    xml = write("tex.xml", scene_xml(body))
+    mats, _ = m2j.convert_file(xml, os.path.join(TMP, "tex.json"),
+                               assets_root=os.path.join(TMP, "assets"))
+    mats = mats["materials"]
+    assert mats["Wood"] == {"type": "diffuse", "reflectance": {
+        "type": "bitmap", "file": "tex/wood.jpg", "raw": False, "filter": "bilinear"},
+        "twosided": True}, mats["Wood"]
+    assert mats["P"]["diffuse_reflectance"] == {"type": "bitmap", "file": "tex/wood.jpg",
+                                                "raw": False, "filter": "nearest"}, mats["P"]
+    assert mats["Raw"]["reflectance"]["raw"] is True
+    # without --assets-root the path is relative to the output file, as for meshes
+    mats = convert(scene_xml(body))["materials"]
+    assert mats["Wood"]["reflectance"]["file"] == "assets/tex/wood.jpg", mats["Wood"]
+    # a top-level texture, referenced by name (twice: converted once)
+    body2 = ('<texture type="bitmap" id="T"><string name="filename" value="assets/tex/wood.jpg"/>'
+             '</texture><bsdf type="diffuse" id="A"><ref name="reflectance" id="T"/></bsdf>'
+             '<bsdf type="plastic" id="B"><ref name="diffuse_reflectance" id="T"/></bsdf>')
+    mats = convert(scene_xml(body2))["materials"]
+    assert mats["A"]["reflectance"] == mats["B"]["diffuse_reflectance"], mats
+    assert mats["A"]["reflectance"]["file"] == "assets/tex/wood.jpg"
+    # 0.x names; nearest and (undocumented) bilinear read level 0 as Mitsuba 3 does
+    for f in ("nearest", "bilinear"):
+        m = one_material('<bsdf type="diffuse" id="D">%s</bsdf>'
+                         % bitmap("reflectance", extra='<string name="filterType" value="%s"/>'
+                                  '<string name="wrapMode" value="repeat"/>' % f),
+                         version="0.5.0", name="t05.xml")
+        assert m["reflectance"]["filter"] == f, m
+
+
+@test
+def texture_refusals():
+    make_texture_files()
+
+    def diffuse(extra="", filename="assets/tex/wood.jpg", version="3.0.0"):
+        return scene_xml('<bsdf type="diffuse" id="D">%s</bsdf>'
+                         % bitmap("reflectance", filename, extra), version=version)
+    text = diffuse('<string name="wrap_mode" value="mirror"/>')
+    expect_error(text, 'wrap mode "mirror" cannot be expressed', ":%d:" % line_of(text, "mirror"))
+    expect_error(diffuse('<transform name="to_uv"><scale x="2"/></transform>'), "to_uv")
+    expect_error(diffuse(filename="assets/tex/old.tga"), "PNG, JPEG and OpenEXR")
+    expect_error(diffuse(filename="assets/tex/none.jpg"), "not found")
+    expect_error(diffuse('<string name="filter_type" value="trilinear"/>'),
+                 'texture filter "trilinear" cannot be expressed')
+    expect_error(scene_xml('<bsdf type="diffuse" id="D"><texture type="checkerboard" '
+                           'name="reflectance"/></bsdf>'), 'texture type "checkerboard"')
+    expect_error(scene_xml('<bsdf type="conductor" id="C">%s</bsdf>'
+                           % bitmap("specular_reflectance")), "cannot be a texture")
+    expect_error(scene_xml('<bsdf type="diffuse" id="D"><texture type="bitmap">'
+                           '<string name="filename" value="assets/tex/wood.jpg"/></texture>'
+                           '</bsdf>'), 'a texture needs a "name"')
+    # 0.x: trilinear and ewa (the default) are not expressible without --bilinear-textures
+    text = diffuse('<string name="filterType" value="trilinear"/>', version="0.5.0")
+    msg = expect_error(text, 'texture filter "trilinear"', "--bilinear-textures",
+                       ":%d:" % line_of(text, "trilinear"))
+    assert "given" in msg, msg
+    msg = expect_error(diffuse(version="0.5.0"), 'texture filter "ewa"', "its default",
+                       "--bilinear-textures")
+    expect_error(diffuse('<string name="channel" value="a"/><string name="filterType" '
+                         'value="nearest"/>', version="0.5.0"), "channel")
+    expect_error(diffuse('<float name="uscale" value="2"/><string name="filterType" '
+                         'value="nearest"/>', version="0.5.0"), "uscale")
+    expect_error(diffuse('<float name="gamma" value="1"/><string name="filterType" '
+                         'value="nearest"/>', version="0.5.0"), "gamma")
+
+
+@test
+def bilinear_textures_option():
+    make_texture_files()
+    text = scene_xml('<bsdf type="diffuse" id="D">%s</bsdf><bsdf type="plastic" id="P">%s</bsdf>'
+                     % (bitmap("reflectance", extra='<string name="filterType" '
+                               'value="trilinear"/><float name="maxAnisotropy" value="8"/>'),
+                        bitmap("diffuseReflectance", "assets/tex/leaf.png")),
+                     version="0.5.0")
+    path = write("trilinear.xml", text)
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json"], capture_output=True,
+                       text=True)
+    assert r.returncode == 1 and "--bilinear-textures" in r.stderr, r.stderr
+    assert not os.path.exists(path + ".json")
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json", "--bilinear-textures"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    warnings = [l for l in r.stderr.splitlines() if "warning:" in l]
+    assert len(warnings) == 2, r.stderr
+    assert ('line %d: texture "assets/tex/wood.jpg": filter "trilinear" SUBSTITUTED by bilinear'
+            % line_of(text, "trilinear")) in warnings[0], warnings
+    assert 'texture "assets/tex/leaf.png": filter "ewa" SUBSTITUTED' in warnings[1], warnings
+    with open(path + ".json") as f:
+        mats = json.load(f)["materials"]
+    assert mats["D"]["reflectance"]["filter"] == "bilinear"
+    assert mats["P"]["diffuse_reflectance"]["filter"] == "bilinear"
+    # a 3.x file is not affected
+    scene, notes = m2j.convert_file(write("t3.xml", scene_xml('<bsdf type="diffuse" id="D">%s'
+                                                              '</bsdf>' % bitmap("reflectance"))),
+                                    bilinear_textures=True)
+    assert not any(n.startswith("warning") for n in notes), notes
+
+
+# ------------------------------------------------------------------------------ masks
+
+@test
+def mask_mapping():
+    make_texture_files()
+    m = one_material('<bsdf type="mask" id="Blind"><rgb name="opacity" value="0.978132, '
+                     '0.978132, 0.978132"/><bsdf type="twosided"><bsdf type="diffuse">'
+                     '<rgb name="reflectance" value="1"/></bsdf></bsdf></bsdf>')
+    assert m == {"type": "diffuse", "reflectance": [1, 1, 1], "twosided": True,
+                 "opacity": 0.978132}, m
+    m = one_material('<bsdf type="mask" id="M"><bsdf type="diffuse"/></bsdf>')
+    assert m["opacity"] == 0.5 and m["twosided"] is False, m     # Mitsuba's default
+    m = one_material('<bsdf type="mask" id="M"><float name="opacity" value="0.25"/>'
+                     '<bsdf type="dielectric"/></bsdf>')
+    assert m["type"] == "dielectric" and m["opacity"] == 0.25, m
+    # twosided(mask(x)) is mask(twosided(x))
+    m = one_material('<bsdf type="twosided" id="T"><bsdf type="mask"><float name="opacity" '
+                     'value="0.7"/><bsdf type="roughplastic"/></bsdf></bsdf>')
+    assert m["type"] == "roughplastic" and m["twosided"] is True and m["opacity"] == 0.7, m
+    # a texture opacity (Mitsuba 3: a scalar, the image's luminance)
+    m = one_material('<bsdf type="mask" id="Leaves">%s<bsdf type="diffuse">%s</bsdf></bsdf>'
+                     % (bitmap("opacity", "assets/tex/leaf.png"),
+                        bitmap("reflectance", "assets/tex/leaf.png")))
+    assert m["opacity"] == {"type": "bitmap", "file": "assets/tex/leaf.png", "raw": False,
+                            "filter": "bilinear"}, m
+    assert m["reflectance"] == m["opacity"]
+
+
+@test
+def mask_refusals():
+    make_texture_files()
+    text = scene_xml('<bsdf type="mask" id="M"><rgb name="opacity" value="0.1, 0.5, 0.9"/>'
                      '<bsdf type="diffuse"/></bsdf>')
-    expect_error(text, '<bsdf type="mask" id="Leaves">', ":%d:" % line_of(text, "mask"),
-                 "alpha masks")
+    expect_error(text, "a coloured opacity", ":%d:" % line_of(text, "opacity"))
+    expect_error(scene_xml('<bsdf type="mask" id="M"><float name="opacity" value="1.5"/>'
+                           '<bsdf type="diffuse"/></bsdf>'), "above 1")
+    expect_error(scene_xml('<bsdf type="mask" id="M"/>'), "exactly one nested bsdf")
+    expect_error(scene_xml('<bsdf type="mask" id="M"><bsdf type="mask"><bsdf type="diffuse"/>'
+                           '</bsdf></bsdf>'), "a mask inside a mask")
     expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="mask"><bsdf '
-                           'type="diffuse"/></bsdf></bsdf>'), "alpha masks")
+                           'type="dielectric"/></bsdf></bsdf>'), "twosided dielectric")
+    expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="mask"><bsdf type="twosided">'
+                           '<bsdf type="diffuse"/></bsdf></bsdf></bsdf>'), "nested twosided")
+    # Mitsuba 0.x: a texture opacity is per colour channel (the image's RGB; alpha dropped)
+    text = scene_xml('<bsdf type="mask" id="Leaves">%s<bsdf type="diffuse"/></bsdf>'
+                     % bitmap("opacity", "assets/tex/leaf.png",
+                              '<string name="filterType" value="bilinear"/>'),
+                     version="0.5.0")
+    expect_error(text, "per colour channel", "--luminance-opacity",
+                 ":%d:" % line_of(text, 'name="opacity"'))
+    scene, notes = m2j.convert_file(write("lum.xml", text), luminance_opacity=True)
+    assert scene["materials"]["Leaves"]["opacity"]["file"] == "assets/tex/leaf.png"
+    assert any(n.startswith("warning: line %d: mask opacity texture" % line_of(
+        text, 'name="opacity"')) and "luminance" in n for n in notes), notes
+    # a grey 0.x opacity is the same in both versions
+    m = one_material('<bsdf type="mask" id="M"><spectrum name="opacity" value="0.3"/>'
+                     '<bsdf type="diffuse"/></bsdf>', version="0.5.0", name="m05.xml")
+    assert m["opacity"] == 0.3, m
 
 
 # ------------------------------------------------------------------------------ envmap
@@ -619,19 +843,40 @@ def envmap_mapping():
     write("sky.png", "x")
     expect_error(scene_xml(body.replace("sky.exr", "sky.png")), "OpenEXR")
     expect_error(scene_xml(body + body), "more than one envmap")
-    # Mitsuba 0.x's envmap is a different lookup
+    # Mitsuba 0.x's envmap is a different lookup; --bilinear-textures substitutes Mitsuba 3's
     text = scene_xml(body.replace("to_world", "toWorld"), version="0.5.0",
                      sensor=SENSOR.replace("to_world", "toWorld"))
-    expect_error(text, "0.x envmap", ":%d:" % line_of(text, "envmap"))
+    expect_error(text, "0.x envmap", ":%d:" % line_of(text, "envmap"), "--bilinear-textures")
+    scene, notes = m2j.convert_file(write("env05.xml", text), bilinear_textures=True)
+    assert scene["lights"][0]["scale"] == 2.5 and scene["lights"][0]["file"] == "sky.exr"
+    assert any(n.startswith("warning: line %d: Mitsuba 0.x envmap SUBSTITUTED"
+                            % line_of(text, "envmap")) for n in notes), notes
 
 
 # ------------------------------------------------------------------------------ options
 
 @test
+def tent_filter():
+    tent = SENSOR.replace('<rfilter type="box"/>', '<rfilter type="tent"/>')
+    cam = convert(scene_xml("", sensor=tent))["camera"]
+    assert cam["filter"] == "tent" and list(cam)[-1] == "filter", cam
+    cam = convert(scene_xml("", sensor=tent.replace('<rfilter type="tent"/>',
+                                                    '<rfilter type="tent"><float name="radius" '
+                                                    'value="1"/></rfilter>')))["camera"]
+    assert cam["filter"] == "tent", cam
+    assert "filter" not in convert(scene_xml(""))["camera"]      # box: the default, not written
+    text = scene_xml("", sensor=tent.replace('<rfilter type="tent"/>',
+                                             '<rfilter type="tent"><float name="radius" '
+                                             'value="2"/></rfilter>'))
+    expect_error(text, "tent filter radius 2.0 cannot be expressed", "--allow-box-filter",
+                 ":%d:" % line_of(text, 'name="radius"'))
+
+
+@test
 def allow_box_filter_option():
     text = scene_xml("", sensor=SENSOR.replace('<rfilter type="box"/>',
                                                '<rfilter type="tent"><float name="radius" '
-                                               'value="1"/></rfilter>'))
+                                               'value="2"/></rfilter>'))
     path = write("tent.xml", text)
     r = subprocess.run([sys.executable, TOOL, path, path + ".json"], capture_output=True,
                        text=True)
@@ -642,7 +887,12 @@ def allow_box_filter_option():
     assert r.returncode == 0, r.stderr
     assert "warning:" in r.stderr and 'filter "tent" APPROXIMATED' in r.stderr, r.stderr
     with open(path + ".json") as f:
-        assert json.load(f)["camera"]["width"] == 160
+        cam = json.load(f)["camera"]
+    assert cam["width"] == 160 and "filter" not in cam, cam
+    # gaussian too
+    scene, notes = m2j.convert_file(write("gauss.xml", scene_xml("", sensor=SENSOR.replace(
+        '"box"', '"gaussian"'))), allow_box_filter=True)
+    assert any('filter "gaussian" APPROXIMATED' in n for n in notes), notes
     # without a box filter in the file nothing is said
     ok = write("box.xml", scene_xml(""))
     r = subprocess.run([sys.executable, TOOL, ok, ok + ".json", "--allow-box-filter"],
@@ -655,20 +905,79 @@ def allow_box_filter_option():
 
 
 @test
+def strict_normals_warning():
+    text = """<scene version="0.5.0">
+  <integrator type="path"><integer name="maxDepth" value="7"/>
+    <boolean name="strictNormals" value="true"/></integrator>
+%s</scene>
+""" % SENSOR.replace("to_world", "toWorld")
+    _, notes = m2j.convert_file(write("strict.xml", text))
+    (w,) = [n for n in notes if n.startswith("warning: ")]
+    assert w.startswith("warning: line %d: integrator strict_normals=true IGNORED"
+                        % line_of(text, "strictNormals")), w
+    assert "shading-normal inconsistencies" in w, w
+    _, notes = m2j.convert_file(write("strict0.xml", text.replace('"true"', '"false"')))
+    assert not any(n.startswith("warning") for n in notes), notes
+    # Mitsuba 3 has no strict_normals
+    expect_error(scene_xml('<integrator type="path"><boolean name="strict_normals" '
+                           'value="true"/></integrator>'), "strict_normals")
+
+
+@test
 def all_errors_option():
-    body = ('<bsdf type="mask" id="M"><bsdf type="diffuse"/></bsdf>\n'
+    body = ('<bsdf type="mask" id="M"><rgb name="opacity" value="0.1, 0.2, 0.3"/>'
+            '<bsdf type="diffuse"/></bsdf>\n'
             '<shape type="ply"/>\n'
             '<shape type="obj"><string name="filename" value="x.obj"/>'
-            '<bsdf type="roughplastic"><texture type="bitmap" name="diffuse_reflectance"/>'
+            '<bsdf type="roughplastic"><texture type="checkerboard" name="diffuse_reflectance"/>'
             '</bsdf></shape>\n')
-    text = scene_xml(body, sensor=SENSOR.replace('"box"', '"tent"'))
+    text = scene_xml(body, sensor=SENSOR.replace('"box"', '"gaussian"'))
     msg = expect_error(text, all_errors=True)
     lines = msg.splitlines()
     assert len(lines) == 6 and lines[-1].endswith("5 error(s)"), msg
-    for needle in ("tent", "alpha masks", "unsupported shape type", "face_normals", "texture"):
+    for needle in ("gaussian", "coloured opacity", "unsupported shape type", "x.obj",
+                   "checkerboard"):
         assert needle in msg, (needle, msg)
     # without it only the first
     assert "\n" not in expect_error(text)
+
+
+# ------------------------------------------------------------------------------ the scenes
+
+SCENES = [
+    # (checked-in json, source xml under shared/scenes, flags)
+    ("cornell-box.json", "cornell-box/scene_mitsuba3.xml", []),
+    ("veach-bidir.json", "veach-bidir/scene_mitsuba3.xml", ["--camera-tol", "2e-5"]),
+    ("living-room.json", "living-room/scene.xml", ["--bilinear-textures", "--luminance-opacity"]),
+    ("living-room-2.json", "living-room-2/scene_mitsuba3.xml", []),
+]
+
+
+@test
+def checked_in_scenes_are_fresh_conversions():
+    sd = shared_dir()
+    assert sd is not None, "shared/ not found (set LUMENFARM_SHARED)"
+    for json_name, xml, flags in SCENES[1:]:
+        out = os.path.join(TMP, json_name)
+        r = subprocess.run([sys.executable, TOOL, os.path.join(sd, "scenes", xml), out,
+                            "--assets-root", os.path.join(sd, "scenes")] + flags,
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        with open(out) as f:
+            text = f.read()
+        with open(os.path.join(REPO, "scenes", json_name)) as f:
+            assert f.read() == text, "scenes/%s differs from a fresh conversion" % json_name
+    # veach-bidir's camera matrix has 6 significant digits: 1.8e-5 from rigid
+    r = subprocess.run([sys.executable, TOOL, os.path.join(sd, "scenes", SCENES[1][1]),
+                        os.path.join(TMP, "vb.json")], capture_output=True, text=True)
+    assert r.returncode == 1 and "not a rigid look-at" in r.stderr, r.stderr
+    # living-room (Mitsuba 0.5) needs both approximations
+    for drop in ("--bilinear-textures", "--luminance-opacity"):
+        flags = [f for f in SCENES[2][2] if f != drop]
+        r = subprocess.run([sys.executable, TOOL, os.path.join(sd, "scenes", SCENES[2][1]),
+                            os.path.join(TMP, "lr.json"), "--assets-root",
+                            os.path.join(sd, "scenes")] + flags, capture_output=True, text=True)
+        assert r.returncode == 1 and drop in r.stderr, (drop, r.stderr)
 
 
 def main():
