@@ -515,7 +515,7 @@ class Converter:
 
     # The reflection-only types, which take "twosided" (FORMAT.md).
     TWOSIDED_OK = ("diffuse", "roughdiffuse", "conductor", "roughconductor", "plastic",
-                   "roughplastic")
+                   "roughplastic", "phong")
     SUPPORTED_BSDFS = ("diffuse, roughdiffuse (0.x), conductor, roughconductor, dielectric, "
                        "roughdielectric, thindielectric, plastic, roughplastic, phong (0.x), "
                        "twosided(one reflection-only bsdf), mask")
@@ -556,8 +556,7 @@ class Converter:
                 mat["twosided"] = True
                 return mat
             if itype not in self.TWOSIDED_OK:
-                if itype in ("dielectric", "roughdielectric", "thindielectric", "twosided",
-                             "phong"):
+                if itype in ("dielectric", "roughdielectric", "thindielectric", "twosided"):
                     self.error(inner, "twosided %s cannot be expressed" % itype)
                 self.error(inner, 'unsupported bsdf type "%s" (supported: %s)'
                            % (itype, self.SUPPORTED_BSDFS))
@@ -594,14 +593,13 @@ class Converter:
             spec = p.color("specular_reflectance", [0.2, 0.2, 0.2], lo=0.0, hi=1.0)
             exponent = p.float("exponent", 30.0)
             p.finish()
-            if exponent <= 0.0:
-                p.error_prop("exponent", "phong exponent must be positive")
-            if not isinstance(diff, dict) and any(d + s_ > 1.0 for d, s_ in zip(diff, spec)):
-                # 0.6 would rescale both (ensureEnergyConservation), with a warning
-                self.error(node, "phong diffuse + specular reflectance above 1 (Mitsuba 0.x "
-                                 "rescales them) cannot be expressed")
+            if not (0.0 <= exponent <= 1e5):
+                p.error_prop("exponent", "phong exponent %r outside [0, 1e5] cannot be "
+                                         "expressed" % exponent)
+            # A diffuse + specular sum above 1 is rescaled by the loader exactly as 0.6's
+            # ensureEnergyConservation does (FORMAT.md), so it is copied as given.
             return {"type": "phong", "diffuse_reflectance": diff, "specular_reflectance": spec,
-                    "exponent": exponent}
+                    "exponent": exponent, "twosided": False}
         if btype in ("conductor", "roughconductor"):
             rough = btype == "roughconductor"
             if rough:

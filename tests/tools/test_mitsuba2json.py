@@ -570,15 +570,20 @@ def phong_mapping():
                      'value="1.07177"/></bsdf>', version="0.6.0", name="ph.xml")
     assert m == {"type": "phong", "diffuse_reflectance": [0.941177, 0.866667, 0.737255],
                  "specular_reflectance": [0.034039, 0.032314, 0.029333],
-                 "exponent": 1.07177}, m
+                 "exponent": 1.07177, "twosided": False}, m
     m = one_material('<bsdf type="phong" id="P"/>', version="0.6.0", name="ph.xml")
     assert m == {"type": "phong", "diffuse_reflectance": [0.5] * 3,
-                 "specular_reflectance": [0.2] * 3, "exponent": 30}, m
+                 "specular_reflectance": [0.2] * 3, "exponent": 30, "twosided": False}, m
     expect_error(scene_xml('<bsdf type="phong" id="P"/>'), "phong is a Mitsuba 0.x plugin")
-    expect_error(scene_xml('<bsdf type="phong" id="P"><rgb name="diffuseReflectance" '
-                           'value="0.9"/></bsdf>', version="0.6.0"), "above 1")
-    expect_error(scene_xml('<bsdf type="twosided" id="T"><bsdf type="phong"/></bsdf>',
-                           version="0.6.0"), "twosided phong cannot be expressed")
+    # a sum above 1: the loader rescales as 0.6 does, so it is copied
+    m = one_material('<bsdf type="phong" id="P"><rgb name="diffuseReflectance" value="0.9"/>'
+                     '</bsdf>', version="0.6.0", name="ph.xml")
+    assert m["diffuse_reflectance"] == [0.9] * 3, m
+    m = one_material('<bsdf type="twosided" id="T"><bsdf type="phong"/></bsdf>',
+                     version="0.6.0", name="ph.xml")
+    assert m["type"] == "phong" and m["twosided"] is True, m
+    expect_error(scene_xml('<bsdf type="phong" id="P"><float name="exponent" value="-1"/>'
+                           '</bsdf>', version="0.6.0"), "outside [0, 1e5]")
 
 
 @test
