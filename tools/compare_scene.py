@@ -17,7 +17,8 @@ the reconstruction filter is wider than a pixel (Mitsuba's tent splats a sample 
 pixels), so D is summed over tiles of 8x8 pixels (tiles are nearly uncorrelated) and
 SE^2 = sum over tiles of (tile sum of D)^2 / (4 N^2), N the region's pixel count. The estimate
 has as many degrees of freedom as the region has tiles (12 for a 4x3 grid at 128x72), i.e.
-it is good to about 20 %. A and B's errors add: SE(A - B)^2 = SE_A^2 + SE_B^2.
+it is good to about 20 %, and it misses the correlation across tile borders (about 8 % low
+for noise spread over 2x2 pixels; tests/tools/test_compare_scene.py). A and B's errors add: SE(A - B)^2 = SE_A^2 + SE_B^2.
 
 Exit status: 0, or 1 when --tol is given and some |relative difference| exceeds it, 2 when it
 cannot compare. Reads EXRs with the `mitsuba` package (tools/compare_regions.py's loader).
@@ -124,7 +125,10 @@ def main(argv=None):
             else:
                 rel.append((ma[ch] - mb[ch]) / abs(mb[ch]))
                 se_rel.append(se[ch] / abs(mb[ch]))
-            z.append((ma[ch] - mb[ch]) / se[ch] if se[ch] > 0 else math.nan)
+            if se[ch] > 0:
+                z.append((ma[ch] - mb[ch]) / se[ch])
+            else:   # both exactly equal and noiseless (e.g. black everywhere): 0, else inf
+                z.append(0.0 if ma[ch] == mb[ch] else math.copysign(math.inf, ma[ch] - mb[ch]))
         line = "%-6s %-29s %-29s %-23s" % (cell[0], " ".join("%.5g" % v for v in ma),
                                            " ".join("%.5g" % v for v in mb),
                                            " ".join("%+.4f" % v for v in rel))
