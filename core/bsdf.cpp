@@ -340,10 +340,11 @@ BSDFSample SampleRoughPlastic(const Material& m, const Vec3& wo, float u_lobe, f
     return bs;
 }
 
-// The reflectance of a rough dielectric coat seen from w, integral of F D G / (4 cos wo)
-// over the hemisphere, by a stratified midpoint rule over the microfacet sampler (Mitsuba 3
-// tabulates the same integral by Gauss-Legendre quadrature: eval_reflectance).
-float CoatReflectance(const MicrofacetDistribution& d, const Vec3& w, float eta) {
+// A stratified midpoint rule over the microfacet sampler from w: the mean of
+// g(h, w.h, pdf(h)) over its normals h, where g returns the integrand divided by the sampler's
+// density (VisibleRatio does that conversion), or 0 for a normal that contributes nothing.
+template <class G>
+float VisibleNormalMean(const MicrofacetDistribution& d, const Vec3& w, G&& g) {
     constexpr int n = 48;
     double sum = 0;
     for (int a = 0; a < n; ++a)
@@ -351,11 +352,19 @@ float CoatReflectance(const MicrofacetDistribution& d, const Vec3& w, float eta)
             const Vec3 h = d.Sample(w, (float(a) + 0.5f) / n, (float(b) + 0.5f) / n);
             const float pdf_m = d.Pdf(w, h), dot_w = Dot(w, h);
             if (!(pdf_m > 0) || dot_w <= 0) continue;
-            const Vec3 wi = Reflect(w, h);
-            if (wi.z <= 0) continue;
-            sum += double(Fresnel(dot_w, eta) * VisibleRatio(d, w, wi, h, pdf_m));
+            sum += double(g(h, dot_w, pdf_m));
         }
     return float(sum / (n * n));
+}
+
+// The reflectance of a rough dielectric coat seen from w, integral of F D G / (4 cos wo)
+// over the hemisphere (Mitsuba 3 tabulates the same integral by Gauss-Legendre quadrature:
+// eval_reflectance).
+float CoatReflectance(const MicrofacetDistribution& d, const Vec3& w, float eta) {
+    return VisibleNormalMean(d, w, [&](const Vec3& h, float dot_w, float pdf_m) {
+        const Vec3 wi = Reflect(w, h);
+        return wi.z <= 0 ? 0.0f : Fresnel(dot_w, eta) * VisibleRatio(d, w, wi, h, pdf_m);
+    });
 }
 
 // Mitsuba 3's eval_transmittance (microfacet.h): the energy a rough dielectric interface
@@ -364,22 +373,15 @@ float CoatReflectance(const MicrofacetDistribution& d, const Vec3& w, float eta)
 // ray loses energy too, most at grazing angles (at alpha 0.15 and cos 0.05 the two differ
 // by 12%).
 float CoatTransmittance(const MicrofacetDistribution& d, const Vec3& w, float eta) {
-    constexpr int n = 48;
-    double sum = 0;
-    for (int a = 0; a < n; ++a)
-        for (int b = 0; b < n; ++b) {
-            const Vec3 h = d.Sample(w, (float(a) + 0.5f) / n, (float(b) + 0.5f) / n);
-            const float pdf_m = d.Pdf(w, h), dot_w = Dot(w, h);
-            if (!(pdf_m > 0) || dot_w <= 0) continue;
-            float cos_t, eta_it;
-            const float F = FresnelDielectric(dot_w, eta, cos_t, eta_it);
-            if (F >= 1) continue;
-            const float inv = 1 / eta_it;
-            const Vec3 wt = Normalize(-w * inv + h * (dot_w * inv + cos_t));
-            if (wt.z * w.z >= 0) continue;
-            sum += double((1 - F) * VisibleRatio(d, w, wt, h, pdf_m));
-        }
-    return float(sum / (n * n));
+    return VisibleNormalMean(d, w, [&](const Vec3& h, float dot_w, float pdf_m) {
+        float cos_t, eta_it;
+        const float F = FresnelDielectric(dot_w, eta, cos_t, eta_it);
+        if (F >= 1) return 0.0f;
+        const float inv = 1 / eta_it;
+        const Vec3 wt = Normalize(-w * inv + h * (dot_w * inv + cos_t));
+        if (wt.z * w.z >= 0) return 0.0f;
+        return (1 - F) * VisibleRatio(d, w, wt, h, pdf_m);
+    });
 }
 
 // ---- roughdiffuse (Mitsuba 0.6 roughdiffuse.cpp, the complete Oren-Nayar model). -------
