@@ -67,50 +67,15 @@ std::string LowPolySphereOBJ(const Vec3& c, float r, int stacks, int slices) {
     return s;
 }
 
-struct Region {
-    const char* name;
-    int x0, y0, x1, y1;
-};
-
-// Per-region, per-channel means over iterations (each iteration one sample) and their
-// standard errors.
-std::vector<Estimate> RegionMeans(const Scene& scene, Algorithm a, int W, int H, int iterations,
-                                  const Region* regions, size_t n_regions, int max_depth = 12) {
+RenderSettings ShadingSettings(Algorithm a, int W, int H) {
     RenderSettings s;
     s.algorithm = a;
     s.width = W;
     s.height = H;
     s.seed = 77;
-    s.max_depth = max_depth;
+    s.max_depth = 12;
     s.radius = 0.01f;
-    RenderContext ctx(scene, s);
-    auto integ = MakeIntegrator(ctx);
-    tbb::task_arena arena(2);
-    std::vector<double> sum(n_regions * 3, 0), sum2(sum.size(), 0);
-    for (int i = 0; i < iterations; ++i) {
-        Film f(W, H);
-        integ->RunIteration(uint64_t(i), f, arena);
-        for (size_t r = 0; r < n_regions; ++r) {
-            const Region& g = regions[r];
-            double m[3] = {0, 0, 0};
-            for (int y = g.y0; y < g.y1; ++y)
-                for (int x = g.x0; x < g.x1; ++x)
-                    for (int c = 0; c < 3; ++c) m[c] += f.sums()[3 * size_t(y * W + x) + size_t(c)];
-            const double n = double(g.x1 - g.x0) * (g.y1 - g.y0);
-            for (int c = 0; c < 3; ++c) {
-                sum[3 * r + size_t(c)] += m[c] / n;
-                sum2[3 * r + size_t(c)] += (m[c] / n) * (m[c] / n);
-            }
-        }
-    }
-    std::vector<Estimate> out(sum.size());
-    for (size_t i = 0; i < sum.size(); ++i) {
-        out[i].n = iterations;
-        out[i].mean = sum[i] / iterations;
-        const double var = (sum2[i] - sum[i] * sum[i] / iterations) / (iterations - 1);
-        out[i].stderr_ = std::sqrt(std::max(0.0, var) / iterations);
-    }
-    return out;
+    return s;
 }
 
 }  // namespace
@@ -297,7 +262,7 @@ TEST_CASE("with shading normals and the tent filter, PT, LT, BPT, BPM and VCM ag
                               {"upper half", 0, 0, W, H / 2},
                               {"whole image", 0, 0, W, H}};
     auto run = [&](Algorithm a) {
-        return RegionMeans(scene, a, W, H, iterations, regions, std::size(regions));
+        return RegionMeans(scene, ShadingSettings(a, W, H), iterations, regions, std::size(regions));
     };
     const auto pt = run(Algorithm::kPT);
     for (Algorithm a : {Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM, Algorithm::kVCM}) {
@@ -374,9 +339,11 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreeme
                               {"card top", 18, 8, 30, 14},
                               {"card bottom", 18, 20, 30, 26},
                               {"whole image", 0, 0, W, H}};
-    const auto pt = RegionMeans(scene, Algorithm::kPT, W, H, iterations, regions, std::size(regions));
+    const auto pt = RegionMeans(scene, ShadingSettings(Algorithm::kPT, W, H), iterations, regions,
+                                  std::size(regions));
     for (Algorithm a : {Algorithm::kBPT, Algorithm::kVCM}) {
-        const auto e = RegionMeans(scene, a, W, H, iterations, regions, std::size(regions));
+        const auto e = RegionMeans(scene, ShadingSettings(a, W, H), iterations, regions,
+                                   std::size(regions));
         for (size_t i = 0; i < e.size(); ++i) {
             const double se = std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
             INFO(AlgorithmName(a) << " " << regions[i / 3].name << " channel " << i % 3 << ": "

@@ -244,17 +244,21 @@ TEST_CASE("PT, LT, BPT, VCM and merging-only VCM agree on the Cornell box", "[vc
     // Region means per channel, each iteration one sample: every algorithm must agree with PT
     // within 5 combined standard errors.
     const Scene scene = LoadScene(std::string(LUMENFARM_SCENES) + "/cornell-box.json");
-    struct Region {
+    struct Fraction {
         const char* name;
         float x0, y0, x1, y1;  // fractions of the image (tools/compare_regions.py)
     };
-    const Region regions[] = {{"left", 0.3016f, 0.3053f, 0.3359f, 0.6947f},
-                              {"right", 0.6641f, 0.3063f, 0.6984f, 0.6937f},
-                              {"back", 0.3547f, 0.3063f, 0.6453f, 0.4395f},
-                              {"ceiling", 0.3274f, 0.2313f, 0.6726f, 0.2541f},
-                              {"tall box", 0.4149f, 0.4657f, 0.4820f, 0.7218f},
-                              {"short box", 0.5008f, 0.6188f, 0.5968f, 0.7458f}};
+    const Fraction fractions[] = {{"left", 0.3016f, 0.3053f, 0.3359f, 0.6947f},
+                                  {"right", 0.6641f, 0.3063f, 0.6984f, 0.6937f},
+                                  {"back", 0.3547f, 0.3063f, 0.6453f, 0.4395f},
+                                  {"ceiling", 0.3274f, 0.2313f, 0.6726f, 0.2541f},
+                                  {"tall box", 0.4149f, 0.4657f, 0.4820f, 0.7218f},
+                                  {"short box", 0.5008f, 0.6188f, 0.5968f, 0.7458f}};
     const int W = 128, H = 96, iterations = 120;
+    std::vector<Region> regions;
+    for (const Fraction& g : fractions)
+        regions.push_back({g.name, int(g.x0 * W), int(g.y0 * H), int(std::ceil(g.x1 * W)),
+                           int(std::ceil(g.y1 * H))});
     auto run = [&](Algorithm a) {
         RenderSettings s;
         s.algorithm = a;
@@ -263,34 +267,7 @@ TEST_CASE("PT, LT, BPT, VCM and merging-only VCM agree on the Cornell box", "[vc
         s.seed = 21;
         s.max_depth = 64;
         s.radius = 0.01f;
-        RenderContext ctx(scene, s);
-        auto integ = MakeIntegrator(ctx);
-        tbb::task_arena arena(2);
-        std::vector<double> sum(std::size(regions) * 3, 0), sum2(sum.size(), 0);
-        for (int i = 0; i < iterations; ++i) {
-            Film f(W, H);
-            integ->RunIteration(uint64_t(i), f, arena);
-            for (size_t r = 0; r < std::size(regions); ++r) {
-                const Region& g = regions[r];
-                double m[3] = {0, 0, 0};
-                int n = 0;
-                for (int y = int(g.y0 * H); y < int(std::ceil(g.y1 * H)); ++y)
-                    for (int x = int(g.x0 * W); x < int(std::ceil(g.x1 * W)); ++x, ++n)
-                        for (int c = 0; c < 3; ++c) m[c] += f.sums()[3 * size_t(y * W + x) + c];
-                for (int c = 0; c < 3; ++c) {
-                    sum[3 * r + c] += m[c] / n;
-                    sum2[3 * r + c] += (m[c] / n) * (m[c] / n);
-                }
-            }
-        }
-        std::vector<Estimate> out(sum.size());
-        for (size_t i = 0; i < sum.size(); ++i) {
-            out[i].n = iterations;
-            out[i].mean = sum[i] / iterations;
-            const double var = (sum2[i] - sum[i] * sum[i] / iterations) / (iterations - 1);
-            out[i].stderr_ = std::sqrt(std::max(0.0, var) / iterations);
-        }
-        return out;
+        return RegionMeans(scene, s, iterations, regions.data(), regions.size());
     };
     const auto pt = run(Algorithm::kPT);
     for (Algorithm a : kBidirectional) {
