@@ -3,10 +3,11 @@
 // Cells are cubes of side 2r; a query at x visits the 2x2x2 cells nearest to it, which hold
 // every point within r. Cell coordinates hash into a table of buckets, the power of two at or
 // above the number of points.
-// The build is a counting sort done in parallel: per-bucket counters with atomic increments,
-// an exclusive prefix sum into offsets, a parallel scatter, and a sort of each bucket by point
-// index, so the layout (and the order merges are summed in) does not depend on how threads
-// interleaved: the grid is the same for any thread count (DESIGN.md invariant 2).
+// The build sorts (bucket, point) keys with a parallel stable radix sort (11-bit digits, so
+// each pass writes 2048 sequential runs instead of scattering at random over the table): the
+// points enter in index order, so each bucket's points leave in index order and the layout
+// (and the order merges are summed in) does not depend on how threads interleaved: the grid
+// is the same for any thread count (DESIGN.md invariant 2).
 //
 // The grid does not keep the points: Build returns each point's *slot*, and the caller stores
 // its points in slot order, so that a bucket's points are contiguous in memory and a query
@@ -40,9 +41,10 @@ public:
     void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
 
     size_t bytes() const { return starts_.capacity() * sizeof(uint32_t); }
-    // The build's scratch memory (8 bytes per point and 4 per bucket).
+    // The build's scratch memory (16 bytes per point and the digit counts).
     size_t scratch_bytes() const {
-        return (bucket_of_.capacity() + order_.capacity() + fill_size_) * sizeof(uint32_t);
+        return (keys_.capacity() + tmp_.capacity()) * sizeof(uint64_t) +
+               hist_.capacity() * sizeof(uint32_t);
     }
     float radius() const { return radius_; }
 
@@ -65,9 +67,8 @@ private:
     std::vector<uint32_t> starts_;  // bucket b holds slots [starts_[b], starts_[b+1])
     // Build scratch, kept between iterations: fresh allocations each time would page-fault
     // tens of megabytes per iteration under the kernel's mm lock, which serialises threads.
-    std::vector<uint32_t> bucket_of_, order_;
-    std::unique_ptr<std::atomic<uint32_t>[]> fill_;
-    size_t fill_size_ = 0;
+    std::vector<uint64_t> keys_, tmp_;  // (bucket << 32 | point), sorted by bucket
+    std::vector<uint32_t> hist_;        // radix-sort digit counts per block of points
 };
 
 }  // namespace lumenfarm

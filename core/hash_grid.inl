@@ -37,69 +37,72 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
     });
     lo_ = bounds_.lo;
 
-    // Count per bucket (the bucket of each point is kept for the scatter), then offsets.
+    // Sort (bucket, point) keys by bucket with a stable least-significant-digit radix sort:
+    // points enter in index order, so each bucket's points come out in index order whatever
+    // the threads did (the result of a stable sort is unique). Each pass streams through the
+    // keys and writes to 2^kDigitBits sequential runs, instead of the random counter updates
+    // and scatter of a counting sort over the whole table.
     const size_t buckets = starts_.size() - 1;
-    if (fill_size_ < buckets) {
-        fill_.reset(new std::atomic<uint32_t>[buckets]);
-        fill_size_ = buckets;
-    }
-    std::atomic<uint32_t>* fill = fill_.get();
-    bucket_of_.resize(count);
-    order_.resize(count);
-    uint32_t* bucket_of = bucket_of_.data();
-    uint32_t* order = order_.data();
+    keys_.resize(count);
+    tmp_.resize(count);
+    uint64_t* keys = keys_.data();
+    uint64_t* tmp = tmp_.data();
     arena.execute([&] {
-        tbb::parallel_for(size_t(0), buckets, [&](size_t b) { fill[b].store(0); });
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
                           [&](const tbb::blocked_range<size_t>& r) {
                               for (size_t i = r.begin(); i != r.end(); ++i) {
                                   int c[3];
                                   CellOf(position(i), c);
-                                  bucket_of[i] = Bucket(c[0], c[1], c[2]);
-                                  fill[bucket_of[i]].fetch_add(1, std::memory_order_relaxed);
+                                  keys[i] = uint64_t(Bucket(c[0], c[1], c[2])) << 32 | i;
                               }
                           });
     });
-    // Exclusive prefix sum of the counts in two parallel passes over blocks of buckets (block
-    // totals, then offsets), with a short serial scan of the block totals between them.
-    constexpr size_t kBlock = 1 << 14;
-    const size_t blocks = (buckets + kBlock - 1) / kBlock;
-    std::vector<uint32_t> block_sum(blocks + 1, 0);
-    arena.execute([&] {
-        tbb::parallel_for(size_t(0), blocks, [&](size_t k) {
-            uint32_t t = 0;
-            for (size_t b = k * kBlock; b < std::min(buckets, (k + 1) * kBlock); ++b)
-                t += fill[b].load(std::memory_order_relaxed);
-            block_sum[k + 1] = t;
+    constexpr int kDigitBits = 11;
+    constexpr size_t kDigits = size_t(1) << kDigitBits;
+    const int key_bits = 64 - shift_;
+    // Fixed blocks of points (their number does not depend on the thread count; the sort's
+    // result would not either).
+    const size_t block = std::max<size_t>(4096, (count + 63) / 64);
+    const size_t n_blocks = (count + block - 1) / block;
+    hist_.assign(n_blocks * kDigits, 0);
+    uint32_t* hist = hist_.data();
+    for (int pass_shift = 32; pass_shift < 32 + key_bits; pass_shift += kDigitBits) {
+        auto digit = [&](uint64_t k) { return size_t(k >> pass_shift) & (kDigits - 1); };
+        arena.execute([&] {
+            tbb::parallel_for(size_t(0), n_blocks, [&](size_t b) {
+                uint32_t* h = hist + b * kDigits;
+                std::fill(h, h + kDigits, 0u);
+                for (size_t i = b * block; i < std::min(count, (b + 1) * block); ++i)
+                    ++h[digit(keys[i])];
+            });
         });
-    });
-    for (size_t k = 0; k < blocks; ++k) block_sum[k + 1] += block_sum[k];
-    arena.execute([&] {
-        tbb::parallel_for(size_t(0), blocks, [&](size_t k) {
-            uint32_t sum = block_sum[k];
-            for (size_t b = k * kBlock; b < std::min(buckets, (k + 1) * kBlock); ++b) {
-                starts_[b] = sum;
-                sum += fill[b].load(std::memory_order_relaxed);
-                fill[b].store(starts_[b], std::memory_order_relaxed);
+        // Offsets: digit-major, block-minor.
+        uint32_t run = 0;
+        for (size_t d = 0; d < kDigits; ++d)
+            for (size_t b = 0; b < n_blocks; ++b) {
+                const uint32_t c = hist[b * kDigits + d];
+                hist[b * kDigits + d] = run;
+                run += c;
             }
+        arena.execute([&] {
+            tbb::parallel_for(size_t(0), n_blocks, [&](size_t b) {
+                uint32_t* h = hist + b * kDigits;
+                for (size_t i = b * block; i < std::min(count, (b + 1) * block); ++i)
+                    tmp[h[digit(keys[i])]++] = keys[i];
+            });
         });
-    });
-    starts_[buckets] = block_sum[blocks];
+        std::swap(keys, tmp);
+    }
+    // Bucket b starts at the first key whose bucket is b or more; each bucket's start is
+    // written by exactly one key (or by the end).
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, count + 1, 4096),
                           [&](const tbb::blocked_range<size_t>& r) {
-                              for (size_t i = r.begin(); i != r.end(); ++i)
-                                  order[fill[bucket_of[i]].fetch_add(
-                                      1, std::memory_order_relaxed)] = uint32_t(i);
-                          });
-        // Sorting each bucket by point index removes the trace of the scatter's
-        // interleaving; then invert the permutation.
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, buckets, 1024),
-                          [&](const tbb::blocked_range<size_t>& r) {
-                              for (size_t b = r.begin(); b != r.end(); ++b) {
-                                  std::sort(order + starts_[b], order + starts_[b + 1]);
-                                  for (uint32_t k = starts_[b]; k < starts_[b + 1]; ++k)
-                                      slot_of[order[k]] = k;
+                              for (size_t k = r.begin(); k != r.end(); ++k) {
+                                  const size_t lo = k == 0 ? 0 : size_t(keys[k - 1] >> 32) + 1;
+                                  const size_t hi = k == count ? buckets : size_t(keys[k] >> 32);
+                                  for (size_t b = lo; b <= hi; ++b) starts_[b] = uint32_t(k);
+                                  if (k < count) slot_of[uint32_t(keys[k])] = uint32_t(k);
                               }
                           });
     });
