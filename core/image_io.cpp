@@ -44,26 +44,35 @@ void WriteEXR(const std::string& path, const ImageRGB& image) {
     }
 }
 
+namespace {
+// Reads the named channels of an open EXR file's data window as interleaved floats, top row
+// first (OpenEXR converts half data).
+void ReadEXRChannels(Imf::InputFile& file, const std::vector<std::string>& names, int& width,
+                     int& height, std::vector<float>& out) {
+    const Imath::Box2i dw = file.header().dataWindow();
+    width = dw.max.x - dw.min.x + 1;
+    height = dw.max.y - dw.min.y + 1;
+    out.assign(names.size() * size_t(width) * size_t(height), 0.0f);
+    Imf::FrameBuffer fb;
+    const size_t xs = names.size() * sizeof(float), ys = xs * size_t(width);
+    for (size_t c = 0; c < names.size(); ++c) {
+        // Slices are addressed relative to the data window's origin.
+        char* base = (char*)(out.data() + c) - dw.min.x * xs - dw.min.y * ys;
+        fb.insert(names[c].c_str(), Imf::Slice(Imf::FLOAT, base, xs, ys));
+    }
+    file.setFrameBuffer(fb);
+    file.readPixels(dw.min.y, dw.max.y);
+}
+}  // namespace
+
 ImageRGB ReadEXR(const std::string& path) {
     try {
         Imf::InputFile file(path.c_str());
-        const Imath::Box2i dw = file.header().dataWindow();
+        for (const char* n : {"R", "G", "B"})
+            if (!file.header().channels().findChannel(n))
+                throw ImageError(path + ": EXR has no channel " + n);
         ImageRGB img;
-        img.width = dw.max.x - dw.min.x + 1;
-        img.height = dw.max.y - dw.min.y + 1;
-        img.rgb.assign(3 * size_t(img.width) * size_t(img.height), 0.0f);
-        const char* names[3] = {"R", "G", "B"};
-        Imf::FrameBuffer fb;
-        const size_t xs = 3 * sizeof(float), ys = xs * size_t(img.width);
-        for (int c = 0; c < 3; ++c) {
-            if (!file.header().channels().findChannel(names[c]))
-                throw ImageError(path + ": EXR has no channel " + names[c]);
-            // Slices are addressed relative to the data window's origin.
-            char* base = (char*)(img.rgb.data() + c) - dw.min.x * xs - dw.min.y * ys;
-            fb.insert(names[c], Imf::Slice(Imf::FLOAT, base, xs, ys));
-        }
-        file.setFrameBuffer(fb);
-        file.readPixels(dw.min.y, dw.max.y);
+        ReadEXRChannels(file, {"R", "G", "B"}, img.width, img.height, img.rgb);
         return img;
     } catch (const ImageError&) {
         throw;
@@ -353,25 +362,11 @@ Image ReadEXRImage(const std::string& path) {
                                  " is subsampled (unsupported)");
             all_half = all_half && ch.type == Imf::HALF;
         }
-        const Imath::Box2i dw = file.header().dataWindow();
         Image img;
-        img.width = dw.max.x - dw.min.x + 1;
-        img.height = dw.max.y - dw.min.y + 1;
         img.channels = int(take.size());
         img.format = all_half ? SampleFormat::kHalf : SampleFormat::kFloat;
         img.srgb = false;
-        img.pixels.assign(size_t(img.channels) * size_t(img.width) * size_t(img.height),
-                          0.0f);
-        Imf::FrameBuffer fb;
-        const size_t xs = size_t(img.channels) * sizeof(float),
-                     ys = xs * size_t(img.width);
-        for (int c = 0; c < img.channels; ++c) {
-            // Slices are addressed relative to the data window's origin.
-            char* base = (char*)(img.pixels.data() + c) - dw.min.x * xs - dw.min.y * ys;
-            fb.insert(take[size_t(c)].c_str(), Imf::Slice(Imf::FLOAT, base, xs, ys));
-        }
-        file.setFrameBuffer(fb);
-        file.readPixels(dw.min.y, dw.max.y);
+        ReadEXRChannels(file, take, img.width, img.height, img.pixels);
         return img;
     } catch (const ImageError&) {
         throw;
