@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -90,12 +92,45 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     return plan;
 }
 
+// The embedded farm's endpoint: a Unix socket in a fresh directory only this user can
+// enter (mode 0700), removed when the render ends. Local by nature, and cheaper than TCP
+// on loopback for the frames; TCP on 127.0.0.1 where no such directory can be made.
+class PrivateSocketDir {
+public:
+    PrivateSocketDir() {
+        const char* const bases[] = {std::getenv("XDG_RUNTIME_DIR"), std::getenv("TMPDIR"),
+                                     "/tmp"};
+        for (const char* b : bases) {
+            if (!b || !*b) continue;
+            std::string t = std::string(b) + "/lumenfarm-XXXXXX";
+            // A Unix socket path is at most 107 bytes.
+            if (t.size() + std::strlen("/farm") >= 100) continue;
+            if (mkdtemp(t.data())) {
+                dir_ = t;
+                break;
+            }
+        }
+    }
+    ~PrivateSocketDir() {
+        if (dir_.empty()) return;
+        std::error_code ec;
+        std::filesystem::remove_all(dir_, ec);
+    }
+    std::string endpoint() const {
+        return dir_.empty() ? "tcp://127.0.0.1:*" : "ipc://" + dir_ + "/farm";
+    }
+
+private:
+    std::string dir_;
+};
+
 RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerConfig& config,
                             const std::string& self) {
     JobPlan plan = MakeJobPlan(job);
     SchedulerConfig cfg = config;
     cfg.shutdown_workers = true;
-    RouterTransport net("tcp://127.0.0.1:*");
+    const PrivateSocketDir socket_dir;
+    RouterTransport net(socket_dir.endpoint());
     const std::string endpoint = net.endpoint();
 
     // Devices: one per NUMA node by default, else the allowed cores split N ways.

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <cstdio>
 #include <cstring>
+#include <malloc.h>
 #include <iostream>
 
 #include "coordinator/farm.h"
@@ -272,6 +273,11 @@ int Keygen(ArgList& args) {
 
 int main(int argc, char** argv) {
     spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+    // Pixel frames are ~19 MB and come and go about once a second: keep them in the heap
+    // rather than mapping, faulting in and zeroing fresh pages for each (glibc's dynamic
+    // threshold otherwise trims them back to the system).
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's upper limit on 64-bit hosts
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
     if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
         std::fputs(kUsage, argc < 2 ? stderr : stdout);
         return argc < 2 ? 2 : 0;

@@ -83,10 +83,14 @@ protected:
 void ValidateSettings(const RenderSettings& settings);
 std::unique_ptr<Integrator> MakeIntegrator(const RenderContext& ctx);
 
-// Runs `tile_fn(x0, y0, x1, y1)` over the image's tiles, handed to the arena's threads on
-// demand (one tile per task). How tiles are scheduled stays apart from how one is rendered.
+// Runs `tile_fn(FilmTile& tile)` over the film's tiles, handed to the arena's threads on
+// demand (one tile per task); `tile_fn` adds one estimate per pixel of the tile to `tile`.
+// How tiles are scheduled stays apart from how one is rendered. Once `tile_fn` returns,
+// the tile's pixels are final for the iteration: the tile goes to the film's TileSink if
+// it has one, else it is added to the film. So an integrator adds whatever it writes to
+// the film directly (light-tracing splats) before its ForEachTile, never after.
 template <class TileFn>
-void ForEachTile(int width, int height, int tile, tbb::task_arena& arena, TileFn&& tile_fn);
+void ForEachTile(Film& film, int tile, tbb::task_arena& arena, TileFn&& tile_fn);
 
 }  // namespace lumenfarm
 

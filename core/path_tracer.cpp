@@ -119,17 +119,17 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
 void PathTracer::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) {
     const RenderSettings& st = ctx_.settings;
     assert(film.width() == st.width && film.height() == st.height);
-    ForEachTile(st.width, st.height, st.tile_size, arena, [&](int x0, int y0, int x1, int y1) {
+    ForEachTile(film, st.tile_size, arena, [&](FilmTile& tile) {
         uint64_t rays = 0, invalid = 0;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) {
+        for (int y = tile.y0(); y < tile.y1(); ++y)
+            for (int x = tile.x0(); x < tile.x1(); ++x) {
                 const Color L = Li(iteration, x, y, rays);
                 // A non-finite estimate is a bug; it must never poison the sum.
-                if (IsFinite(L)) film.Add(x, y, L);
+                if (IsFinite(L)) tile.Add(x, y, L);
                 else ++invalid;
             }
         stats_.rays += rays;
-        stats_.samples += uint64_t(x1 - x0) * uint64_t(y1 - y0);
+        stats_.samples += uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
         if (invalid) stats_.invalid_samples += invalid;
     });
     film.AddIterations(1);

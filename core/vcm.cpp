@@ -651,17 +651,17 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
     });
 
     // Camera sub-paths, by tiles.
-    ForEachTile(W, H, st.tile_size, arena, [&](int x0, int y0, int x1, int y1) {
+    ForEachTile(film, st.tile_size, arena, [&](FilmTile& tile) {
         uint64_t rays = 0, merges = 0, bad = 0;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) {
+        for (int y = tile.y0(); y < tile.y1(); ++y)
+            for (int x = tile.x0(); x < tile.x1(); ++x) {
                 const Color L = TraceCameraPath(iteration, x, y, k, rays, merges);
-                if (IsFinite(L)) film.Add(x, y, L);
+                if (IsFinite(L)) tile.Add(x, y, L);
                 else ++bad;
             }
         stats_.rays += rays;
         stats_.merges += merges;
-        stats_.samples += uint64_t(x1 - x0) * uint64_t(y1 - y0);
+        stats_.samples += uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
         if (bad) invalid += bad;
     });
     if (invalid) stats_.invalid_samples += invalid.load();

@@ -339,50 +339,123 @@ size_t FlushFilm::wide_blocks() const {
         std::count_if(wide_.begin(), wide_.end(), [](const auto& b) { return !!b; }));
 }
 
-uint64_t FlushFilm::AddIterationAndClear(Film& one, tbb::task_arena& arena) {
+// Adds one range of values of block k, [i0, i0 + count), from x. A narrow block takes them
+// as 64-bit sums when they fit (and x is cleared); otherwise, if `may_widen`, the block is
+// widened first, else nothing changes and false is returned. A wide block takes them
+// (clamped, NaN and infinity counted and skipped) and x is cleared.
+bool FlushFilm::AddRange(size_t k, size_t i0, size_t count, double* x, bool may_widen,
+                         uint64_t& clamped, uint64_t& bad) {
+    if (!wide_[k]) {
+        const auto add_narrow = vectorized_ ? g_add_narrow : AddNarrowScalar;
+        if (add_narrow(x, narrow_.data() + i0, count)) return true;
+        // A value of 2^7 or more (or not finite), or a sum that needs more than 64 bits:
+        // widen the block, then add as wide.
+        if (!may_widen) return false;
+        const size_t b = BlockBegin(k), e = BlockEnd(k, narrow_.size());
+        wide_[k] = std::make_unique<Int128[]>(e - b);
+        for (size_t i = b; i != e; ++i) wide_[k][i - b] = narrow_[i];
+    }
+    Int128* w = wide_[k].get() + (i0 - BlockBegin(k));
+    for (size_t i = 0; i < count; ++i) {
+        double y = x[i];
+        if (y == 0) continue;
+        x[i] = 0;
+        if (!std::isfinite(y)) {
+            ++bad;
+            continue;
+        }
+        if (std::fabs(y) > FixedFilm::kMaxValue) {
+            y = std::copysign(FixedFilm::kMaxValue, y);
+            ++clamped;
+        }
+        w[i] += RoundToInt128(y * kScale);
+    }
+    return true;
+}
+
+void FlushFilm::AddTile(Film& one, FilmTile& tile) {
     assert(one.width() == width_ && one.height() == height_);
-    std::vector<double>& v = one.sums();
-    const size_t n = v.size();
-    std::atomic<uint64_t> clamped{0}, bad{0};
-    const auto add_narrow = vectorized_ ? g_add_narrow : AddNarrowScalar;
-    arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, wide_.size(), 4),
-                          [&](const tbb::blocked_range<size_t>& r) {
-                              uint64_t c = 0, b = 0;
-                              for (size_t k = r.begin(); k != r.end(); ++k) {
-                                  const size_t i0 = BlockBegin(k),
-                                               count = BlockEnd(k, n) - i0;
-                                  double* x = v.data() + i0;
-                                  if (!wide_[k]) {
-                                      int64_t* s = narrow_.data() + i0;
-                                      if (add_narrow(x, s, count)) continue;
-                                      // A value of 2^7 or more (or not finite), or a sum
-                                      // that needs more than 64 bits: widen the block,
-                                      // then add as wide.
-                                      wide_[k] = std::make_unique<Int128[]>(count);
-                                      for (size_t i = 0; i < count; ++i)
-                                          wide_[k][i] = s[i];
+    double* v = one.sums().data();
+    const size_t W = size_t(width_), row_values = 3 * size_t(tile.x1() - tile.x0());
+    uint64_t clamped = 0, bad = 0;
+    for (int y = tile.y0(); y < tile.y1(); ++y) {
+        const size_t first = 3 * (size_t(y) * W + size_t(tile.x0()));
+        double* t = tile.row(y);
+        // What was added to the film directly (splats) joins the tile's values: film +
+        // tile, as Film::AddTile adds them, and the film's values are cleared.
+        if (one.touched(y)) {
+            double* f = v + first;
+            for (size_t i = 0; i < row_values; ++i) {
+                t[i] = f[i] + t[i];
+                f[i] = 0;
+            }
+        }
+        // The row's values, cut at block boundaries.
+        for (size_t i = first, e = first + row_values; i < e;) {
+            const size_t k = i / FixedFilm::kBlockValues;
+            const size_t count = std::min(e, BlockEnd(k, narrow_.size())) - i;
+            double* x = t + (i - first);
+            // Widening touches the whole block, which other tiles share: it waits for
+            // EndIteration, which has the film to itself. The values wait in the film.
+            if (!AddRange(k, i, count, x, false, clamped, bad)) {
+                std::copy(x, x + count, v + i);
+                std::lock_guard lock(tile_mutex_);
+                deferred_.push_back({i, count});
+            }
+            i += count;
+        }
+    }
+    tile_values_.fetch_add(uint64_t(row_values) * uint64_t(tile.y1() - tile.y0()),
+                           std::memory_order_relaxed);
+    if (clamped) tile_clamped_.fetch_add(clamped, std::memory_order_relaxed);
+    if (bad) tile_bad_.fetch_add(bad, std::memory_order_relaxed);
+}
+
+void FlushFilm::PrefetchTile(const FilmTile& tile) const {
+    const size_t W = size_t(width_), bytes = 3 * size_t(tile.x1() - tile.x0()) * sizeof(int64_t);
+    for (int y = tile.y0(); y < tile.y1(); ++y) {
+        const char* p =
+            reinterpret_cast<const char*>(narrow_.data() + 3 * (size_t(y) * W + size_t(tile.x0())));
+        for (size_t b = 0; b < bytes; b += 64) __builtin_prefetch(p + b, 1, 2);
+        __builtin_prefetch(p + bytes - 1, 1, 2);
+    }
+}
+
+uint64_t FlushFilm::EndIteration(Film& one, tbb::task_arena& arena) {
+    assert(one.width() == width_ && one.height() == height_);
+    double* v = one.sums().data();
+    const size_t n = narrow_.size();
+    uint64_t clamped = tile_clamped_.exchange(0), bad = tile_bad_.exchange(0);
+    if (tile_values_.exchange(0) == n) {
+        // Every tile was rounded as it finished; what is left are the deferred ranges.
+        for (const auto& [i0, count] : deferred_)
+            AddRange(i0 / FixedFilm::kBlockValues, i0, count, v + i0, true, clamped, bad);
+    } else {
+        // Tiles that were never reported (or none were): one pass over the whole film.
+        // Reported tiles are zero there by now (their deferred values aside) and add
+        // nothing.
+        std::atomic<uint64_t> c_all{0}, b_all{0};
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, wide_.size(), 4),
+                              [&](const tbb::blocked_range<size_t>& r) {
+                                  uint64_t c = 0, b = 0;
+                                  for (size_t k = r.begin(); k != r.end(); ++k) {
+                                      const size_t i0 = BlockBegin(k);
+                                      AddRange(k, i0, BlockEnd(k, n) - i0, v + i0, true, c,
+                                               b);
                                   }
-                                  Int128* w = wide_[k].get();
-                                  for (size_t i = 0; i < count; ++i) {
-                                      double y = x[i];
-                                      if (y == 0) continue;
-                                      x[i] = 0;
-                                      if (!std::isfinite(y)) {
-                                          ++b;
-                                          continue;
-                                      }
-                                      if (std::fabs(y) > FixedFilm::kMaxValue) {
-                                          y = std::copysign(FixedFilm::kMaxValue, y);
-                                          ++c;
-                                      }
-                                      w[i] += RoundToInt128(y * kScale);
-                                  }
-                              }
-                              if (c) clamped += c;
-                              if (b) bad += b;
-                          });
-    });
+                                  if (c) c_all += c;
+                                  if (b) b_all += b;
+                              });
+        });
+        clamped += c_all;
+        bad += b_all;
+    }
+    deferred_.clear();
+    one.ClearTouched();
+    // Every value was rounded and cleared; one left over was written to a tile after it
+    // was reported, against ForEachTile's rule, and would be lost.
+    assert(std::all_of(v, v + n, [](double x) { return x == 0; }));
     one.set_iterations(0);
     if (bad) throw std::invalid_argument("film value is NaN or infinite");
     ++iterations_;

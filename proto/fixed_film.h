@@ -22,9 +22,12 @@
 #include <tbb/task_arena.h>
 
 #include <cstdint>
+#include <atomic>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "core/film.h"
@@ -125,7 +128,23 @@ class FlushFilm {
     // iteration (one pass, not two), in parallel in `arena`. Returns the number of values
     // clamped; throws std::invalid_argument on NaN or infinity, with `one` cleared and
     // this film then unusable (its job fails).
-    uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena);
+    uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena) {
+        return EndIteration(one, arena);
+    }
+    // The same, a tile at a time while the iteration renders (a worker's TileSink): rounds
+    // the finished tile's values (the film's in `one`, in its touched rows, plus the
+    // tile's) into the sums while they are in the cache, and clears them in `one`. Safe
+    // to call concurrently for disjoint tiles. Values that would widen a block are left
+    // in `one` for EndIteration.
+    void AddTile(Film& one, FilmTile& tile);
+    // Asks the memory for the sums AddTile will read and write for `tile` (a hint: the
+    // tile renders meanwhile, and the tile's rows of sums are too short for the hardware
+    // to see them coming).
+    void PrefetchTile(const FilmTile& tile) const;
+    // Ends the iteration rendered into `one`: rounds what the tiles left (or, unless every
+    // value was reported by AddTile, the whole film) and counts the iteration.
+    // Returns and throws as AddIterationAndClear; the sums are the same bits.
+    uint64_t EndIteration(Film& one, tbb::task_arena& arena);
     // Writes the wire frame into `out` (its storage reused when large enough) and clears
     // the sums, every block narrow again: a flush.
     void TakeFrame(std::string& out, tbb::task_arena& arena);
@@ -136,12 +155,20 @@ class FlushFilm {
     void set_vectorized(bool on) { vectorized_ = on; }
 
   private:
+    bool AddRange(size_t k, size_t i0, size_t count, double* x, bool may_widen,
+                  uint64_t& clamped, uint64_t& bad);
+
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
     std::vector<int64_t> narrow_;  // every value; unused in a wide block
     std::vector<std::unique_ptr<Int128[]>>
         wide_;  // per block: its sums, null while narrow
     bool vectorized_ = true;
+    // The iteration in progress, tile by tile: the values reported, the ranges left to
+    // EndIteration (first value, count), and what the tiles clamped or found not finite.
+    std::atomic<uint64_t> tile_values_{0}, tile_clamped_{0}, tile_bad_{0};
+    std::mutex tile_mutex_;
+    std::vector<std::pair<size_t, size_t>> deferred_;
 };
 
 }  // namespace lumenfarm

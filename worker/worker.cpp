@@ -149,8 +149,10 @@ private:
             return;
         }
         job_ = job;
-        sum_ = FlushFilm(job.settings.width, job.settings.height);
+        sum_ = std::make_unique<FlushFilm>(job.settings.width, job.settings.height);
+        rounder_.sum = sum_.get();
         scratch_ = Film(job.settings.width, job.settings.height);
+        scratch_.set_tile_sink(&rounder_);
         last_flush_ = Clock::now();
         loaded_ = true;
         sent_rays_ = sent_samples_ = sent_invalid_ = 0;
@@ -165,20 +167,41 @@ private:
         lock.unlock();
         const auto t0 = Clock::now();
         // scratch_ is clear here: a new job's film starts so, and every iteration leaves it so.
-        integrator_->RunIteration(i, scratch_, arena_);
+        // Its tile sink rounds each tile into sum_ as it finishes; EndIteration the rest.
+        std::string failure;
+        try {
+            integrator_->RunIteration(i, scratch_, arena_);
+        } catch (const std::exception& e) {
+            failure = e.what();
+        }
         const auto t1 = Clock::now();
         uint64_t clamped = 0;
         bool finite = true;
-        try {
-            clamped = sum_.AddIterationAndClear(scratch_, arena_);
-        } catch (const std::invalid_argument&) {
-            finite = false;
-            scratch_.Clear();
+        if (failure.empty()) {
+            try {
+                clamped = sum_->EndIteration(scratch_, arena_);
+            } catch (const std::invalid_argument&) {
+                finite = false;
+                scratch_.Clear();
+            }
         }
         const auto t2 = Clock::now();
         const double secs = std::chrono::duration<double>(t2 - t0).count();
         lock.lock();
         if (gen != sh_.generation) return;
+        if (!failure.empty()) {
+            // The sum holds part of this iteration now: it is never sent. The job fails
+            // with the reason (out of memory for the light vertices, say); the iterations
+            // this worker held are handed out again.
+            spdlog::error("iteration {} failed: {}", i, failure);
+            Post(lock, msg::Refusal{msg::RefusalCode::kBadJob,
+                                    "iteration " + std::to_string(i) + ": " + failure,
+                                    job_.job_id});
+            integrator_.reset();
+            held_.clear();
+            drained_ = true;
+            return;
+        }
         if (!finite) {
             // Cannot happen with an integrator that drops non-finite samples; never send it.
             spdlog::error("iteration {} produced NaN or infinity; resetting the session", i);
@@ -206,8 +229,8 @@ private:
         msg::Flush f;
         f.job_id = job_.job_id;
         f.iterations = held_;
-        f.width = uint32_t(sum_.width());
-        f.height = uint32_t(sum_.height());
+        f.width = uint32_t(sum_->width());
+        f.height = uint32_t(sum_->height());
         const RenderStats& st = integrator_->stats();
         f.rays = st.rays.load() - sent_rays_;
         f.samples = st.samples.load() - sent_samples_;
@@ -245,7 +268,7 @@ private:
             if (!frame_ || frame_.use_count() > 1)
                 frame_ = std::make_shared<std::string>();
             std::atomic_thread_fence(std::memory_order_acquire);
-            sum_.TakeFrame(*frame_, arena_);
+            sum_->TakeFrame(*frame_, arena_);
             f.pack_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
             frame = frame_;
             lock.lock();
@@ -265,7 +288,14 @@ private:
     std::unique_ptr<Scene> scene_;
     std::unique_ptr<RenderContext> ctx_;
     std::unique_ptr<Integrator> integrator_;
-    FlushFilm sum_;
+    // Rounds each finished tile of scratch_ into sum_ (ForEachTile calls it).
+    struct TileRounder : TileSink {
+        FlushFilm* sum = nullptr;
+        void TileBegin(const Film&, const FilmTile& tile) override { sum->PrefetchTile(tile); }
+        void TileDone(Film& film, FilmTile& tile) override { sum->AddTile(film, tile); }
+    };
+    std::unique_ptr<FlushFilm> sum_;
+    TileRounder rounder_;
     Film scratch_;
     std::shared_ptr<std::string> frame_;  // the last flush's frame buffer
     std::vector<uint64_t> held_;

@@ -3,11 +3,13 @@
 #include <tbb/task_arena.h>
 
 #include <catch2/catch.hpp>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <random>
 
+#include "core/integrator.h"
 #include "fake_transport.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
@@ -359,4 +361,126 @@ TEST_CASE("the wire frame is narrow where the sums fit 64 bits and exact everywh
         CHECK_THROWS_AS(d.AddIterationAndClear(nan, arena), std::invalid_argument);
         for (const double x : nan.sums()) CHECK(x == 0);
     }
+}
+
+namespace {
+// Rounds each finished tile into a FlushFilm, as a worker does.
+struct TileRounder : TileSink {
+    FlushFilm* sum = nullptr;
+    std::atomic<int> tiles{0};
+    void TileDone(Film& film, FilmTile& tile) override {
+        sum->AddTile(film, tile);
+        ++tiles;
+    }
+};
+}  // namespace
+
+TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sums",
+          "[codec]") {
+    // 300x20: rows of 900 values, so rows cross the 4096-value blocks at odd places; 16x16
+    // tiles leave short tiles at the right and bottom edges, and a 4096 tile is rendered
+    // in strips. Values of 2^7 and more (widening a block mid-iteration), a clamp, sums
+    // that overflow 64 bits after a few iterations (widening at the iteration's end), and
+    // "splats" added to the film directly before the tiles, in some rows only.
+    const int w = 300, h = 20;
+    for (const int tile : {16, 4096}) {
+        INFO("tile size " << tile);
+        std::mt19937_64 rng(7);
+        std::uniform_real_distribution<double> unit(0, 1);
+        tbb::task_arena arena(2);
+        FlushFilm tiled(w, h), whole(w, h);
+        FixedFilm plain(w, h);
+        TileRounder sink;
+        sink.sum = &tiled;
+        for (int it = 0; it < 6; ++it) {
+            std::vector<double> values(3 * size_t(w) * size_t(h));
+            for (size_t k = 0; k < values.size(); ++k) {
+                double x = unit(rng) * 4;
+                if (k % 1777 == 5) x = 200 + 1000 * unit(rng);      // wide at once
+                if (k % 4001 == 11) x = 40 + it;                      // wide after 3 or 4
+                if (k % 2999 == 17) x = -std::ldexp(unit(rng), -60);  // tiny, negative
+                if (it == 2 && k == 12345) x = 1e12;                  // clamped
+                // Colours are floats: keep values a float holds (GCC 12.2 at -O2 drops a
+                // double -> float -> double round trip in the SLP vectorizer).
+                values[k] = double(float(x));
+            }
+            std::vector<Color> splats;
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x)
+                    splats.push_back(y % 3 == 1 && x % 5 == it
+                                         ? Color(float(unit(rng)), 300.0f, float(unit(rng)))
+                                         : Color(0.0f));
+            Film one(w, h), copy(w, h);
+            one.set_tile_sink(&sink);
+            sink.tiles = 0;
+            // The integrator: splats first, then its tile loop, each pixel once.
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x)
+                    if (splats[size_t(y * w + x)].x != 0) {
+                        one.Add(x, y, splats[size_t(y * w + x)]);
+                        copy.Add(x, y, splats[size_t(y * w + x)]);
+                    }
+            const auto pixel = [&](int x, int y) {
+                const size_t p = 3 * (size_t(y) * size_t(w) + size_t(x));
+                return Color(float(values[p]), float(values[p + 1]), float(values[p + 2]));
+            };
+            ForEachTile(one, tile, arena, [&](FilmTile& t) {
+                for (int y = t.y0(); y < t.y1(); ++y)
+                    for (int x = t.x0(); x < t.x1(); ++x) t.Add(x, y, pixel(x, y));
+            });
+            CHECK(sink.tiles >= ((w + tile - 1) / tile) * ((h + tile - 1) / tile));
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x) copy.Add(x, y, pixel(x, y));
+            Film plain_one = copy;
+            const uint64_t clamped_tiled = tiled.EndIteration(one, arena);
+            const uint64_t clamped_whole = whole.AddIterationAndClear(copy, arena);
+            CHECK(clamped_tiled == clamped_whole);
+            CHECK(clamped_tiled == (it == 2 ? 1u : 0u));
+            plain.AddIteration(plain_one);
+            for (const double x : one.sums()) REQUIRE(x == 0);
+            REQUIRE(tiled.ToFixed().sums() == plain.sums());
+            REQUIRE(whole.ToFixed().sums() == plain.sums());
+            CHECK(tiled.wide_blocks() == whole.wide_blocks());
+        }
+        CHECK(tiled.wide_blocks() > 0);
+        CHECK(tiled.iterations() == 6);
+        std::string a, b;
+        tiled.TakeFrame(a, arena);
+        whole.TakeFrame(b, arena);
+        CHECK(a == b);
+
+        // Without a sink the same tiles are added to the film: the same bits as adding
+        // each pixel directly.
+        Film direct(w, h), through(w, h);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                direct.Add(x, y, Color(0.25f, 1.0f / 3.0f, 7.0f));
+                through.Add(x, y, Color(0.25f, 1.0f / 3.0f, 7.0f));
+                direct.Add(x, y, Color(float(x) / 7.0f, float(y) * 1e-3f, 1e-7f));
+            }
+        ForEachTile(through, tile, arena, [&](FilmTile& t) {
+            for (int y = t.y0(); y < t.y1(); ++y)
+                for (int x = t.x0(); x < t.x1(); ++x)
+                    t.Add(x, y, Color(float(x) / 7.0f, float(y) * 1e-3f, 1e-7f));
+        });
+        CHECK(through.sums() == direct.sums());
+    }
+
+    // An integrator that writes without ForEachTile reports no tiles: the end of the
+    // iteration finds the count short and takes the whole film.
+    const int w2 = 300, h2 = 20;
+    tbb::task_arena arena(2);
+    TileRounder sink;
+    Film flat(w2, h2);
+    flat.set_tile_sink(&sink);
+    for (int y = 0; y < h2; ++y)
+        for (int x = 0; x < w2; ++x) flat.Add(x, y, Color(1.5f, 300.0f, -2.0f));
+    FixedFilm want(w2, h2);
+    want.AddIteration(flat);
+    FlushFilm fresh(w2, h2);
+    sink.sum = &fresh;
+    CHECK(fresh.EndIteration(flat, arena) == 0);
+    CHECK(sink.tiles == 0);
+    CHECK(fresh.ToFixed().sums() == want.sums());
+    for (const double x : flat.sums()) CHECK(x == 0);
 }
