@@ -24,3 +24,9 @@ endif()
 # Load time, memory and iterations/s per algorithm for one scene (bench/bench_scenes.sh).
 add_executable(bench_scene bench_scene.cpp)
 target_link_libraries(bench_scene PRIVATE lumenfarm::core lumenfarm::warnings lumenfarm::sanitizers)
+
+# A worker's per-iteration cost (tile rounding, packing) against the in-process renderer's.
+add_executable(bench_farm_iteration farm_iteration.cpp)
+target_link_libraries(bench_farm_iteration PRIVATE lumenfarm::proto lumenfarm::core
+  lumenfarm::warnings lumenfarm::sanitizers)
+target_compile_definitions(bench_farm_iteration PRIVATE LUMENFARM_SCENES="${PROJECT_SOURCE_DIR}/scenes")

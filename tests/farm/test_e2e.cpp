@@ -205,6 +205,27 @@ TEST_CASE("farm layouts give one image, equal to the in-process one", "[e2e]") {
     CHECK(rep["rays"].get<uint64_t>() >= 40u * 64 * 48);
 }
 
+TEST_CASE("a bidirectional integrator's splats reach the farm's sums as in-process",
+          "[e2e]") {
+    // VCM splats light-tracing paths into the film before its camera tiles; a worker
+    // rounds each tile with the splats of its pixels (FlushFilm::AddTile).
+    for (const char* algo : {"vcm", "bpt"}) {
+        INFO(algo);
+        const std::string common =
+            "render " + kMixed + kSize + "--iterations 6 --algo " + algo + " ";
+        REQUIRE(Run(common + "--in-process --threads 2 --out " + Tmp("vip.exr"),
+                    Tmp("vip.log")) == 0);
+        INFO(Slurp(Tmp("vw2.log")));
+        REQUIRE(Run(common + "--workers 2 --threads 1 --out " + Tmp("vw2.exr"), Tmp("vw2.log")) ==
+                0);
+        const ImageRGB ip = ReadEXR(Tmp("vip.exr")), w2 = ReadEXR(Tmp("vw2.exr"));
+        CHECK(MaxRelDiff(ip, w2) <= 1e-6);
+        double total = 0;
+        for (const float v : ip.rgb) total += v;
+        CHECK(total > 0);
+    }
+}
+
 TEST_CASE("SIGKILL of one of two workers: exact count, same image", "[e2e][signal]") {
     const ImageRGB& ref = Reference();
     StandaloneFarm farm(2);
