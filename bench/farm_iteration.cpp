@@ -32,11 +32,6 @@ double Median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
     return v.empty() ? 0 : v[v.size() / 2];
 }
-struct Rounder : TileSink {
-    FlushFilm* sum = nullptr;
-    void TileBegin(const Film&, const FilmTile& t) override { sum->PrefetchTile(t); }
-    void TileDone(Film& film, FilmTile& t) override { sum->AddTile(film, t); }
-};
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -75,8 +70,7 @@ int main(int argc, char** argv) {
 
     Film plain(st.width, st.height), scratch(st.width, st.height);
     FlushFilm sum(st.width, st.height);
-    Rounder rounder;
-    rounder.sum = &sum;
+    FlushTileSink rounder(&sum);
     scratch.set_tile_sink(&rounder);
     std::string frame;
     std::vector<double> t_plain, t_worker, t_pack;

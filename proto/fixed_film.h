@@ -171,4 +171,17 @@ class FlushFilm {
     std::vector<std::pair<size_t, size_t>> deferred_;
 };
 
+// A worker's scratch film's sink: prefetches each tile's sums as the tile starts and
+// rounds the tile into `sum` as it finishes (FlushFilm::AddTile).
+class FlushTileSink : public TileSink {
+  public:
+    explicit FlushTileSink(FlushFilm* sum = nullptr) : sum_(sum) {}
+    void set_sum(FlushFilm* sum) { sum_ = sum; }
+    void TileBegin(const Film&, const FilmTile& tile) override { sum_->PrefetchTile(tile); }
+    void TileDone(Film& film, FilmTile& tile) override { sum_->AddTile(film, tile); }
+
+  private:
+    FlushFilm* sum_;
+};
+
 }  // namespace lumenfarm

@@ -150,7 +150,7 @@ private:
         }
         job_ = job;
         sum_ = std::make_unique<FlushFilm>(job.settings.width, job.settings.height);
-        rounder_.sum = sum_.get();
+        rounder_.set_sum(sum_.get());
         scratch_ = Film(job.settings.width, job.settings.height);
         scratch_.set_tile_sink(&rounder_);
         last_flush_ = Clock::now();
@@ -288,14 +288,8 @@ private:
     std::unique_ptr<Scene> scene_;
     std::unique_ptr<RenderContext> ctx_;
     std::unique_ptr<Integrator> integrator_;
-    // Rounds each finished tile of scratch_ into sum_ (ForEachTile calls it).
-    struct TileRounder : TileSink {
-        FlushFilm* sum = nullptr;
-        void TileBegin(const Film&, const FilmTile& tile) override { sum->PrefetchTile(tile); }
-        void TileDone(Film& film, FilmTile& tile) override { sum->AddTile(film, tile); }
-    };
     std::unique_ptr<FlushFilm> sum_;
-    TileRounder rounder_;
+    FlushTileSink rounder_;  // rounds each finished tile of scratch_ into sum_
     Film scratch_;
     std::shared_ptr<std::string> frame_;  // the last flush's frame buffer
     std::vector<uint64_t> held_;

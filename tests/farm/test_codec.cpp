@@ -364,12 +364,11 @@ TEST_CASE("the wire frame is narrow where the sums fit 64 bits and exact everywh
 }
 
 namespace {
-// Rounds each finished tile into a FlushFilm, as a worker does.
-struct TileRounder : TileSink {
-    FlushFilm* sum = nullptr;
+// The worker's sink, counting the tiles it is told of.
+struct TileRounder : FlushTileSink {
     std::atomic<int> tiles{0};
     void TileDone(Film& film, FilmTile& tile) override {
-        sum->AddTile(film, tile);
+        FlushTileSink::TileDone(film, tile);
         ++tiles;
     }
 };
@@ -391,7 +390,7 @@ TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sum
         FlushFilm tiled(w, h), whole(w, h);
         FixedFilm plain(w, h);
         TileRounder sink;
-        sink.sum = &tiled;
+        sink.set_sum(&tiled);
         for (int it = 0; it < 6; ++it) {
             std::vector<double> values(3 * size_t(w) * size_t(h));
             for (size_t k = 0; k < values.size(); ++k) {
@@ -478,7 +477,7 @@ TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sum
     FixedFilm want(w2, h2);
     want.AddIteration(flat);
     FlushFilm fresh(w2, h2);
-    sink.sum = &fresh;
+    sink.set_sum(&fresh);
     CHECK(fresh.EndIteration(flat, arena) == 0);
     CHECK(sink.tiles == 0);
     CHECK(fresh.ToFixed().sums() == want.sums());
