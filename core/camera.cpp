@@ -38,15 +38,6 @@ Camera::Camera(const CameraDesc& desc, int width, int height)
     raster_to_y_ = float(2 * ty / height);
 }
 
-Ray Camera::GenerateRay(float x, float y) const {
-    const float sx = x * raster_to_x_ - tan_x_;
-    const float sy = tan_y_ - y * raster_to_y_;
-    Ray ray;
-    ray.o = eye_;
-    ray.d = Normalize(dir_ + right_ * sx + up_ * sy);
-    return ray;
-}
-
 std::optional<std::pair<float, float>> Camera::WorldToRaster(const Vec3& p) const {
     const Vec3 v = p - eye_;
     const float z = Dot(v, dir_);

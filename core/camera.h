@@ -54,8 +54,18 @@ public:
     const Vec3& position() const { return eye_; }
     const Vec3& direction() const { return dir_; }
 
-    // The primary ray through raster position (x, y) (continuous, in pixels).
-    Ray GenerateRay(float x, float y) const;
+    // The primary ray through raster position (x, y) (continuous, in pixels). Inline: it
+    // runs once per camera path, and as a call its 32-byte result went through memory, a
+    // store the following loads of the camera could stall on, by how the caller's stack
+    // happened to line up with the camera in the address space (up to 2% of an iteration).
+    Ray GenerateRay(float x, float y) const {
+        const float sx = x * raster_to_x_ - tan_x_;
+        const float sy = tan_y_ - y * raster_to_y_;
+        Ray ray;
+        ray.o = eye_;
+        ray.d = Normalize(dir_ + right_ * sx + up_ * sy);
+        return ray;
+    }
 
     // Raster position of a world point, if it projects inside the image.
     std::optional<std::pair<float, float>> WorldToRaster(const Vec3& p) const;
