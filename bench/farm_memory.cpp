@@ -8,9 +8,10 @@
 //   bench_farm_memory [--workers N] [--flushes K] [--width W --height H]
 //
 // Bound (PROTOCOL.md, "Memory"): base + (N + 4) * F, F = W * H * 48 bytes (the largest
-// frame, every block wide, which is what these workers send): the job's sum, at most one
-// frame per worker queued in ZeroMQ, and the one being received (the ZeroMQ message, kept
-// as the packet's frame), and the result frame being sent to the client.
+// frame, every block wide, which is what these workers send): the job's sum (F, and F / 2
+// of 64-bit staging sums), at most one frame per worker queued in ZeroMQ, and the one
+// being received (the ZeroMQ message, kept as the packet's frame), and the result frame
+// being sent to the client.
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>

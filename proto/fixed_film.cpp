@@ -149,6 +149,26 @@ bool (*PickAddNarrow())(double*, int64_t*, size_t) {
 
 bool (*g_add_narrow)(double*, int64_t*, size_t) = PickAddNarrow();
 
+// Adds `count` little-endian 64-bit values at `frame` to the staging sums s, if none
+// overflows; else leaves s as it was (wrapping addition undone) and returns false.
+bool AddStaged(int64_t* s, const char* frame, size_t count) {
+    uint64_t overflow = 0;
+    for (size_t i = 0; i < count; ++i) {
+        uint64_t d;
+        std::memcpy(&d, frame + i * sizeof(d), sizeof(d));
+        const uint64_t a = uint64_t(s[i]), sum = a + d;
+        overflow |= (a ^ sum) & (d ^ sum);  // the sign bit: a and d agreed, the sum did not
+        s[i] = int64_t(sum);
+    }
+    if (!(overflow >> 63)) return true;
+    for (size_t i = 0; i < count; ++i) {
+        uint64_t d;
+        std::memcpy(&d, frame + i * sizeof(d), sizeof(d));
+        s[i] = int64_t(uint64_t(s[i]) - d);
+    }
+    return false;
+}
+
 // The sum fits a signed 64-bit integer (its narrow wire form).
 inline bool Fits64(Int128 s) { return s == Int128(int64_t(s)); }
 
@@ -203,6 +223,7 @@ uint64_t FixedFilm::AddIteration(const Film& one) {
 }
 
 std::string FixedFilm::Frame() const {
+    Fold();
     std::vector<uint8_t> wide(blocks(), 0);
     const size_t n = sum_.size();
     for (size_t k = 0; k < wide.size(); ++k)
@@ -264,25 +285,46 @@ void FixedFilm::AddFrame(std::string_view frame, uint64_t iterations) {
                 sum_[i] += x;
             }
         } else {
-            for (size_t i = b; i != e; ++i, p += sizeof(int64_t)) {
-                int64_t x;
-                std::memcpy(&x, p, sizeof(x));
-                sum_[i] += x;
+            if (stage_.empty()) stage_.assign(n, 0);
+            staged_ = true;
+            if (!AddStaged(stage_.data() + b, p, e - b)) {
+                // A staged sum would overflow: this block's staged sums go to the wide
+                // ones, and the frame's values are staged in their place.
+                for (size_t i = b; i != e; ++i) {
+                    int64_t x;
+                    std::memcpy(&x, p + (i - b) * sizeof(int64_t), sizeof(x));
+                    sum_[i] += stage_[i];
+                    stage_[i] = x;
+                }
             }
+            p += (e - b) * sizeof(int64_t);
         }
     }
     assert(p == frame.data() + frame.size());
     iterations_ += iterations;
 }
 
+void FixedFilm::Fold() const {
+    if (!staged_) return;
+    for (size_t i = 0; i < sum_.size(); ++i) {
+        sum_[i] += stage_[i];
+        stage_[i] = 0;
+    }
+    staged_ = false;
+}
+
 void FixedFilm::Merge(const FixedFilm& other) {
     assert(other.width_ == width_ && other.height_ == height_);
+    Fold();
+    other.Fold();
     for (size_t i = 0; i < sum_.size(); ++i) sum_[i] += other.sum_[i];
     iterations_ += other.iterations_;
 }
 
 void FixedFilm::Clear() {
     std::fill(sum_.begin(), sum_.end(), Int128(0));
+    std::fill(stage_.begin(), stage_.end(), 0);
+    staged_ = false;
     iterations_ = 0;
 }
 
@@ -318,6 +360,7 @@ bool FixedFilm::FromDense(std::string_view dense, int width, int height,
 }
 
 Film FixedFilm::ToFilm() const {
+    Fold();
     Film film(width_, height_);
     std::vector<double>& s = film.sums();
     for (size_t i = 0; i < sum_.size(); ++i)

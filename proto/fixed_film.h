@@ -81,11 +81,15 @@ public:
     // says, and no value exceeds what that many iterations can reach.
     bool ValidFrame(std::string_view frame, uint64_t iterations) const;
     // Adds a frame that ValidFrame accepted, in place (no temporary film of its size).
+    // A narrow block goes to 64-bit staging sums first, folded into the 128-bit ones a
+    // block at a time when one would overflow and whenever the sums are read: so adding a
+    // frame reads and writes 8 bytes per value, not 16 (the coordinator's cost per flush).
     void AddFrame(std::string_view frame, uint64_t iterations);
 
     // The dense layout (16 bytes per value, no table), for checkpoints.
     size_t dense_bytes() const { return sum_.size() * kBytesPerValue; }
     std::string_view dense() const {
+        Fold();
         return {reinterpret_cast<const char*>(sum_.data()), dense_bytes()};
     }
     // Parses a dense layout; false (and `out` cleared) on a wrong size or a value out of
@@ -95,12 +99,20 @@ public:
 
     // The sums as a double film (one rounding per value) with the iteration count.
     Film ToFilm() const;
-    const std::vector<Int128>& sums() const { return sum_; }
+    const std::vector<Int128>& sums() const {
+        Fold();
+        return sum_;
+    }
 
 private:
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
-    std::vector<Int128> sum_;
+    // The sums are sum_ + stage_, value by value. Folding moves stage_ into sum_: it
+    // changes how they are held, not what they are, so a const reader may do it.
+    mutable std::vector<Int128> sum_;
+    mutable std::vector<int64_t> stage_;  // empty until a narrow block is added
+    mutable bool staged_ = false;         // some value of stage_ may be non-zero
+    void Fold() const;
 
     static size_t FrameBytes(int width, int height, size_t value_bytes);
     static size_t TableBytes(size_t blocks) { return (blocks + 7) / 8 * 8; }

@@ -363,6 +363,44 @@ TEST_CASE("the wire frame is narrow where the sums fit 64 bits and exact everywh
     }
 }
 
+TEST_CASE("the coordinator's 64-bit staging sums fold into its exact sums", "[codec]") {
+    // Frames of one iteration whose narrow values are near 2^62 (and -2^62): the staging
+    // sums overflow on the second frame already, block by block, and must fold exactly.
+    const int w = 300, h = 20;
+    const size_t n = 3 * size_t(w) * size_t(h);
+    FixedFilm one(w, h);
+    one.AddIteration(ValueFilm(w, h, [](size_t k) {
+        return k % 3 == 0 ? 64.0 : k % 3 == 1 ? -63.75 : 1e-3 * double(k % 1000);
+    }));
+    const std::string frame = one.Frame();
+    REQUIRE(frame.size() == FixedFilm::MinFrameBytes(w, h));  // every block narrow
+    FixedFilm sum(w, h);
+    for (int r = 1; r <= 10; ++r) {
+        REQUIRE(sum.ValidFrame(frame, 1));
+        sum.AddFrame(frame, 1);
+        if (r == 3 || r == 4) {  // reading in the middle folds; adding goes on after it
+            for (size_t k = 0; k < n; ++k) CHECK((sum.sums()[k] == r * one.sums()[k]));
+        }
+    }
+    CHECK(sum.iterations() == 10);
+    FixedFilm ten(w, h);
+    for (int r = 0; r < 10; ++r) ten.Merge(one);
+    CHECK(sum.sums() == ten.sums());
+    sum.AddFrame(frame, 1);
+    FixedFilm from_dense;  // the checkpoint's layout holds the staged part too
+    REQUIRE(FixedFilm::FromDense(sum.dense(), w, h, 11, from_dense));
+    ten.Merge(one);
+    CHECK(from_dense.sums() == ten.sums());
+    sum.AddFrame(frame, 1);
+    const Film img = sum.ToFilm();
+    ten.Merge(one);
+    CHECK(img.sums() == ten.ToFilm().sums());
+    sum.AddFrame(frame, 1);
+    CHECK(sum.Frame() == [&] { ten.Merge(one); return ten.Frame(); }());
+    sum.Clear();
+    for (const Int128 x : sum.sums()) CHECK((x == 0));
+}
+
 namespace {
 // The worker's sink, counting the tiles it is told of.
 struct TileRounder : FlushTileSink {
