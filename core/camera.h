@@ -40,7 +40,7 @@ struct CameraDesc {
     PixelFilter filter = PixelFilter::kBox;
 };
 
-struct Ray {
+struct alignas(32) Ray {
     Vec3 o, d;
     float tmin = 0, tmax = kInfinity;
 };
