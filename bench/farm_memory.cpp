@@ -105,6 +105,16 @@ int main(int argc, char** argv) {
     }
     const std::string frame = one.Frame();
     const double F = double(frame.size());
+    // The first flush is narrow (every value 1.0), so the coordinator's 64-bit staging sums
+    // exist for all the wide ones after it.
+    FixedFilm small(width, height);
+    {
+        Film f(width, height);
+        std::fill(f.sums().begin(), f.sums().end(), 1.0);
+        f.AddIterations(1);
+        small.AddIteration(f);
+    }
+    const std::string narrow = small.Frame();
 
     std::vector<FakeWorker> ws(static_cast<size_t>(workers));
     for (int k = 0; k < workers; ++k) {
@@ -147,7 +157,8 @@ int main(int argc, char** argv) {
                 f.iterations = {i};
                 f.width = uint32_t(width);
                 f.height = uint32_t(height);
-                w.net->Send(Packet{"", codec::Encode({w.session, f}), frame, true});
+                w.net->Send(
+                    Packet{"", codec::Encode({w.session, f}), sent == 0 ? narrow : frame, true});
                 w.awaiting_ack = true;
                 ++w.flushes;
                 ++sent;
