@@ -94,27 +94,22 @@ int main(int argc, char** argv) {
     DealerTransport client(addr, "memory-client");
     client.Send(Packet{"", codec::Encode({0, sub}), "", false});
 
-    // Every value 1000.0 in fixed point: a valid frame of one iteration, and the largest
-    // kind (every block wide, 48 bytes per pixel: 1000 * 2^56 does not fit 64 bits).
-    FixedFilm one(width, height);
-    {
+    // The frame of one iteration whose every value is v.
+    const auto uniform_frame = [&](double v) {
         Film f(width, height);
-        std::fill(f.sums().begin(), f.sums().end(), 1000.0);
+        std::fill(f.sums().begin(), f.sums().end(), v);
         f.AddIterations(1);
-        one.AddIteration(f);
-    }
-    const std::string frame = one.Frame();
+        FixedFilm fixed(width, height);
+        fixed.AddIteration(f);
+        return fixed.Frame();
+    };
+    // Every value 1000.0: a valid frame of the largest kind (every block wide, 48 bytes per
+    // pixel: 1000 * 2^56 does not fit 64 bits).
+    const std::string frame = uniform_frame(1000.0);
     const double F = double(frame.size());
     // The first flush is narrow (every value 1.0), so the coordinator's 64-bit staging sums
     // exist for all the wide ones after it.
-    FixedFilm small(width, height);
-    {
-        Film f(width, height);
-        std::fill(f.sums().begin(), f.sums().end(), 1.0);
-        f.AddIterations(1);
-        small.AddIteration(f);
-    }
-    const std::string narrow = small.Frame();
+    const std::string narrow = uniform_frame(1.0);
 
     std::vector<FakeWorker> ws(static_cast<size_t>(workers));
     for (int k = 0; k < workers; ++k) {
