@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -30,6 +31,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double Now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
+
+std::string FormatSeconds(double s) {
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%g s", s);
+    return buf;
+}
 
 // Resolution from the scene file's camera, without building anything; the strict loader
 // reports a malformed scene properly.
@@ -154,20 +161,22 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
     }
     spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
 
+    cfg.expected_workers = pids.size();  // no other worker will ever come
     Scheduler sched(cfg, net);
     sched.Submit(plan, Now());
     const double t_start = Now();
     double last_progress = Now();
-    int stops_seen = 0;
     std::optional<JobOutcome> outcome;
     size_t alive = pids.size();
+    // The outcome is taken first on every pass: the rules below are about a job still
+    // running, never about one that has just finished.
     while (!(outcome = sched.TakeOutcome())) {
         if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
         const double now = Now();
         sched.Tick(now);
+        if ((outcome = sched.TakeOutcome())) break;
         if (g_stop_requested.load()) {
             g_stop_requested.store(false);
-            ++stops_seen;
             sched.RequestStop(now);
         }
         for (pid_t& pid : pids) {
@@ -185,8 +194,11 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
             if ((outcome = sched.TakeOutcome())) break;
             throw std::runtime_error("every worker process exited before the job finished");
         }
-        if (sched.ready_sessions() == 0 && sched.done_count() == 0 && now - t_start > 120)
-            throw std::runtime_error("no worker became ready within 120 s");
+        // Start-up only: once a worker has been ready, a slow job is not a stuck one.
+        if (sched.HasJob() && !sched.job_started() && now - t_start > cfg.ready_timeout_s)
+            throw std::runtime_error("no worker became ready for the job within " +
+                                     FormatSeconds(cfg.ready_timeout_s) +
+                                     " (--ready-s); see the workers' messages above");
         if (job.progress && now - last_progress >= 5) {
             spdlog::info("{} iteration(s) summed", sched.done_count());
             last_progress = now;
@@ -207,9 +219,14 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
             waitpid(pid, &status, 0);
         }
     }
-    if (!outcome->error.empty()) throw std::runtime_error(outcome->error);
-    if (outcome->film.iterations() == 0)
-        throw std::runtime_error("no iteration finished: nothing to write");
+    if (!outcome->error.empty()) {
+        // Stopped by a signal before anything finished: say so, and exit as stopped.
+        if (outcome->interrupted && outcome->film.iterations() == 0) {
+            spdlog::error("{}", outcome->error);
+            return RenderOutcome{0, outcome->seconds, true};
+        }
+        throw std::runtime_error(outcome->error);
+    }
     if (outcome->interrupted)
         spdlog::warn("interrupted: writing the {} finished iteration(s)",
                      outcome->film.iterations());
@@ -220,7 +237,6 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
                  outcome->workers.size(), job.out,
                  std::filesystem::path(job.out).replace_extension(".png").string(), report_path);
-    (void)stops_seen;
     return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
 }
 
@@ -270,29 +286,31 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
         if (store && g_suspend_requested.load()) {
             save(now);
             spdlog::info("coordinator suspended: unfinished jobs are in {}", store->dir());
-            return 0;
+            return 128 + SIGTERM;
         }
         if (g_stop_requested.load()) {
+            // The first signal stops the running job (its final flushes are collected and
+            // its client gets what is summed) and tells every queued client its job was
+            // not run; a second one finishes the running job at once.
             g_stop_requested.store(false);
-            if (stopping || !sched.HasJob()) {
-                sched.RequestStop(now);
-                break;
-            }
+            const int sig = g_stop_signal.load();
+            sched.Shutdown(now, std::string("the coordinator was stopped by ") +
+                                    (sig == SIGTERM ? "SIGTERM" : "SIGINT"));
             stopping = true;
-            sched.RequestStop(now);
         }
         if (stopping && !sched.HasJob()) break;
     }
     Pump(net, sched, 0.2);  // let the last Result and JobEnds leave
     while (auto o = sched.TakeOutcome())
         if (store) store->Forget(o->plan.job.job_id);
-    if (store) save(Now());  // queued jobs not yet started stay for the next start
+    if (store) save(Now());
     spdlog::info("coordinator stopped");
-    return 0;
+    const int sig = g_stop_signal.load();
+    return sig ? 128 + sig : 0;
 }
 
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s,
-              const std::string& curve_keys) {
+              const std::string& curve_keys, double hint_s) {
     JobPlan plan = MakeJobPlan(job);
     std::random_device rd;
     const std::string identity = "client-" + std::to_string(getpid()) + "-" +
@@ -303,15 +321,40 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     net.Send(Packet{"", submit, "", false});
     double last_heard = Now(), last_sent = Now();
     constexpr double kResendS = 2;
+    bool heard = false, hinted = false;
     uint64_t job_id = 0;
     while (true) {
-        if (g_stop_requested.load()) throw std::runtime_error("interrupted while waiting");
+        if (g_stop_requested.load()) {
+            spdlog::warn("interrupted: no longer waiting for job {} (it goes on at the "
+                         "coordinator)",
+                         job_id);
+            return 128 + (g_stop_signal.load() ? g_stop_signal.load() : SIGINT);
+        }
         auto p = net.Receive(0.1);
         if (!p) {
             const double now = Now();
+            // Say what we are waiting for, once, after a few seconds of silence.
+            if (!hinted && now - last_heard > hint_s) {
+                hinted = true;
+                if (!heard)
+                    spdlog::warn(
+                        "no answer from a coordinator at {} after {}: check the address, that "
+                        "a coordinator is running there and that it can be reached{}; "
+                        "waiting up to --wait-s {}",
+                        coordinator, FormatSeconds(hint_s),
+                        curve_keys.empty()
+                            ? ", and whether it uses CURVE (then give --curve-keys DIR)"
+                            : ", and that this client's key in " + curve_keys +
+                                  " is authorised there",
+                        FormatSeconds(wait_s));
+                else
+                    spdlog::warn("the coordinator at {} has been silent for {} (restarting?); "
+                                 "waiting up to --wait-s {}",
+                                 coordinator, FormatSeconds(hint_s), FormatSeconds(wait_s));
+            }
             if (now - last_heard > wait_s)
                 throw std::runtime_error("no word from the coordinator at " + coordinator +
-                                         " for " + std::to_string(int(wait_s)) + " s");
+                                         " for " + FormatSeconds(wait_s) + " (--wait-s)");
             // Silence: the coordinator may have restarted. The same Submit from the same
             // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is safe.
             if (now - last_heard > kResendS && now - last_sent > kResendS) {
@@ -321,6 +364,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
             continue;
         }
         last_heard = Now();
+        heard = true;
+        hinted = false;
         msg::Message m;
         try {
             m = codec::Decode(p->header);
@@ -361,6 +406,7 @@ int RunStatus(const std::string& coordinator, double timeout_s,
     net.Send(Packet{"", codec::Encode(msg::Message{0, msg::StatusRequest{}}), "", false});
     const double until = Now() + timeout_s;
     while (Now() < until) {
+        if (g_stop_requested.load()) return 128 + SIGINT;
         auto p = net.Receive(0.1);
         if (!p) continue;
         try {
@@ -373,7 +419,13 @@ int RunStatus(const std::string& coordinator, double timeout_s,
             spdlog::warn("dropped a malformed message: {}", e.what());
         }
     }
-    throw std::runtime_error("no answer from the coordinator at " + coordinator);
+    throw std::runtime_error("no answer from a coordinator at " + coordinator + " within " +
+                             FormatSeconds(timeout_s) +
+                             " (--wait-s): check the address, that a coordinator is running "
+                             "there" +
+                             (curve_keys.empty() ? ", and whether it uses CURVE (--curve-keys)"
+                                                 : ", and that this client's key is "
+                                                   "authorised there"));
 }
 
 }  // namespace lumenfarm

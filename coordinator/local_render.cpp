@@ -16,6 +16,7 @@
 namespace lumenfarm {
 
 std::atomic<bool> g_stop_requested{false};
+std::atomic<int> g_stop_signal{0};
 
 uint64_t PeakRSSBytes() {
     rusage ru{};
@@ -116,7 +117,11 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     if (out.interrupted)
         spdlog::warn("interrupted: writing the {} finished iteration(s)", out.iterations);
-    if (out.iterations == 0) throw std::runtime_error("no iteration finished: nothing to write");
+    if (out.iterations == 0) {
+        if (!out.interrupted) throw std::runtime_error("no iteration finished: nothing to write");
+        spdlog::error("stopped before any iteration finished: nothing to write");
+        return out;
+    }
 
     // Outputs: linear EXR of the mean, a PNG preview beside it, and the report.
     const RenderStats& st = integrator->stats();

@@ -31,6 +31,9 @@ struct RenderOutcome {
 // Set from a signal handler to stop after the current iteration; every finished iteration
 // is kept and written.
 extern std::atomic<bool> g_stop_requested;
+// The last stop signal received (SIGINT, SIGTERM; 0: none): a command stopped by it exits
+// with 128 + its number (130, 143), the shells' convention.
+extern std::atomic<int> g_stop_signal;
 
 RenderOutcome RunLocalRender(const RenderJob& job);
 

@@ -58,15 +58,39 @@ public keys in DIR/authorized/*.pub; workers and clients use DIR/coordinator.pub
 DIR/client.key, DIR/client.pub. keygen writes a pair DIR/NAME.key, DIR/NAME.pub (default
 NAME: client); authorise a client by copying its client.pub into authorized/ as NAME.pub.
 farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
-            --credits C (2) --drain-s S (30)
+            --credits C (2) --drain-s S (30) --refused-s S (10) --ready-s S (120)
+            --memory-budget-mib M (what the machine has)
+--lease-ms bounds one iteration, counted from when the worker can start it; --drain-s how
+long a stop waits for final flushes after a draining worker's last progress; --refused-s how
+long a job that every connected worker refused waits for another before it fails (the next
+job then runs); --ready-s how long `render --workers` waits for its first ready worker.
+worker: --memory-budget-mib M (a job whose buffers need more is refused), --stop-s S (10,
+on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush).
+submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
+Exit codes: 0 done; 1 error; 2 bad command line; 130 after SIGINT, 143 after SIGTERM (and
+`submit` 130 when its job was stopped with part of it summed).
 )";
 
-void OnSignal(int) {
+void OnSignal(int sig) {
+    g_stop_signal.store(sig);
     g_stop_requested.store(true);
     g_worker_stop.store(true);
 }
 
-void OnSuspendSignal(int) { g_suspend_requested.store(true); }
+void OnSuspendSignal(int sig) {
+    g_stop_signal.store(sig);
+    g_suspend_requested.store(true);
+}
+
+// 128 + the stop signal's number (130 after SIGINT, 143 after SIGTERM), 130 if unknown.
+int StoppedExitCode() {
+    const int sig = g_stop_signal.load();
+    return 128 + (sig ? sig : SIGINT);
+}
+
+uint64_t MemoryBudgetFlag(ArgList& args, const std::string& a) {
+    return uint64_t(args.Int(a, 1, int64_t(1) << 30)) << 20;
+}
 
 // Flags of the farm's scheduler; true if `a` was one.
 bool FarmFlag(ArgList& args, const std::string& a, SchedulerConfig& cfg) {
@@ -75,6 +99,9 @@ bool FarmFlag(ArgList& args, const std::string& a, SchedulerConfig& cfg) {
     else if (a == "--flush-ms") cfg.flush_interval_s = double(args.Int(a, 1, 3600000)) / 1000;
     else if (a == "--credits") cfg.credits = uint32_t(args.Int(a, 1, 64));
     else if (a == "--drain-s") cfg.drain_timeout_s = args.Real(a, 0, 86400);
+    else if (a == "--refused-s") cfg.refused_timeout_s = args.Real(a, 0, 86400);
+    else if (a == "--ready-s") cfg.ready_timeout_s = args.Real(a, 0.1, 86400);
+    else if (a == "--memory-budget-mib") cfg.memory_budget_bytes = MemoryBudgetFlag(args, a);
     else return false;
     return true;
 }
@@ -165,7 +192,7 @@ int Render(ArgList& args) {
     std::signal(SIGTERM, OnSignal);
     const RenderOutcome out = (in_process || workers == 0) ? RunLocalRender(job)
                                                            : RunFarmRender(job, workers, cfg);
-    return out.interrupted ? 130 : 0;
+    return out.interrupted ? StoppedExitCode() : 0;
 }
 
 int Coordinator(ArgList& args) {
@@ -211,6 +238,8 @@ int Worker(ArgList& args) {
         else if (a == "--credits") opt.credits = uint32_t(args.Int(a, 1, 64));
         else if (a == "--assets") opt.assets = args.Value(a);
         else if (a == "--curve-keys") opt.curve_keys = args.Value(a);
+        else if (a == "--memory-budget-mib") opt.memory_budget_bytes = MemoryBudgetFlag(args, a);
+        else if (a == "--stop-s") opt.stop_timeout_s = args.Real(a, 0, 86400);
         else throw UsageError("unknown option '" + a + "'");
     }
     if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");
@@ -218,13 +247,14 @@ int Worker(ArgList& args) {
     opt.device = ResolveDevice(cores, numa_node);
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    return RunWorker(opt);
+    const int code = RunWorker(opt);
+    return code == 0 && g_stop_signal.load() ? StoppedExitCode() : code;
 }
 
 int Submit(ArgList& args) {
     RenderJob job;
     std::string coordinator;
-    double wait_s = 60;
+    double wait_s = 60, hint_s = 5;
     std::string curve_keys;
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
@@ -232,24 +262,31 @@ int Submit(ArgList& args) {
         if (RenderFlag(args, a, job, have_iterations)) continue;
         if (a == "--coordinator") coordinator = args.Value(a);
         else if (a == "--wait-s") wait_s = args.Real(a, 1, 86400);
+        else if (a == "--hint-s") hint_s = args.Real(a, 0.1, 86400);
         else if (a == "--curve-keys") curve_keys = args.Value(a);
         else TakeScene(a, job, have_scene);
     }
     if (coordinator.empty()) throw UsageError("submit needs --coordinator ADDR");
     FinishRenderFlags(job, have_scene, have_iterations);
-    return RunSubmit(coordinator, job, wait_s, curve_keys);
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s);
 }
 
 int Status(ArgList& args) {
     std::string coordinator, curve_keys;
+    double wait_s = 5;
     while (!args.Done()) {
         const std::string a = args.Next();
         if (a == "--coordinator") coordinator = args.Value(a);
         else if (a == "--curve-keys") curve_keys = args.Value(a);
+        else if (a == "--wait-s") wait_s = args.Real(a, 0.1, 86400);
         else throw UsageError("unknown option '" + a + "'");
     }
     if (coordinator.empty()) throw UsageError("status needs --coordinator ADDR");
-    return RunStatus(coordinator, 5, curve_keys);
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunStatus(coordinator, wait_s, curve_keys);
 }
 
 int Keygen(ArgList& args) {

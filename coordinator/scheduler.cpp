@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "coordinator/report.h"
+#include "core/memory.h"
 #include "proto/codec.h"
 
 namespace lumenfarm {
@@ -40,6 +41,7 @@ struct Scheduler::ActiveJob {
     uint64_t done_count = 0;
     bool started = false, stopping = false, interrupted = false;
     double t_start = 0, drain_deadline = 0;
+    double refused_since = -1;          // every worker there is has refused it since then
     double elapsed_before = 0;          // of the time budget, before a restart
     uint64_t from_checkpoint = 0;       // iterations summed before a restart
     double receive_seconds = 0;
@@ -107,6 +109,20 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
         throw std::invalid_argument("more than 2^39 iterations");
     if (plan.iterations == 0 && plan.time_budget_s <= 0)
         throw std::invalid_argument("a job needs a stop rule");
+    if (shutting_down_) throw std::invalid_argument("the coordinator is shutting down");
+    const auto& st = plan.job.settings;
+    if (st.width < 1 || st.height < 1)
+        throw std::invalid_argument("the job has no resolution");
+    try {
+        CheckMemoryBudget("a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
+                              " job's sums at the coordinator",
+                          uint64_t(st.width) * uint64_t(st.height) * kCoordinatorBytesPerPixel,
+                          MemoryBudgetBytes(cfg_.memory_budget_bytes),
+                          "lower the resolution, or raise the coordinator's "
+                          "--memory-budget-mib");
+    } catch (const MemoryBudgetError& e) {
+        throw std::invalid_argument(e.what());
+    }
     plan.job.job_id = next_job_++;
     plan.job.flush_interval_ms = uint32_t(std::max(1.0, cfg_.flush_interval_s * 1000));
     plan.job.lease_ms = uint32_t(std::max(10.0, cfg_.lease_s * 1000));
@@ -154,7 +170,7 @@ void Scheduler::ForEachJob(double now, const std::function<void(const JobView&)>
 }
 
 void Scheduler::StartNext(double now) {
-    if (queue_.empty()) return;
+    if (queue_.empty() || shutting_down_) return;
     job_ = std::make_unique<ActiveJob>();
     JobState state = std::move(queue_.front());
     queue_.erase(queue_.begin());
@@ -171,7 +187,14 @@ void Scheduler::StartNext(double now) {
         for (uint64_t i = 0; i < job_->next_fresh; ++i)
             if (!job_->IsDone(i)) job_->requeued.insert(i);
     } else {
-        job_->film = FixedFilm(st.width, st.height);
+        try {
+            job_->film = FixedFilm(st.width, st.height);
+        } catch (const std::bad_alloc&) {
+            Finish(now, "the coordinator cannot allocate the sums of a " +
+                            std::to_string(st.width) + "x" + std::to_string(st.height) +
+                            " job");
+            return;  // Finish started the next one
+        }
         job_->next_fresh = 0;
     }
     job_->elapsed_before = state.elapsed_s;
@@ -188,6 +211,7 @@ void Scheduler::OfferJob(Session& s, double now) {
     if (!job_ || job_->stopping || s.state != SessionState::kIdle) return;
     StatsOf(s);
     s.state = SessionState::kLoading;
+    job_->refused_since = -1;  // someone new may take it
     SendTo(s.peer, job_->plan.job, now);
 }
 
@@ -308,6 +332,9 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.film = std::move(job_->film);
     o.interrupted = job_->interrupted;
     o.error = error;
+    if (o.error.empty() && o.film.iterations() == 0)
+        o.error = std::string("the job was ") + (o.interrupted ? "stopped" : "ended") +
+                  " before any iteration finished: nothing to write";
     o.seconds = job_->started ? now - job_->t_start : 0;
     o.rays = job_->rays;
     o.samples = job_->samples;
@@ -331,6 +358,7 @@ void Scheduler::Finish(double now, const std::string& error) {
             SendTo(s.peer, msg::JobEnd{job_id, cfg_.shutdown_workers}, now);
         s.state = SessionState::kIdle;
         s.leases.clear();
+        s.refusal.clear();
     }
     job_.reset();
     ++version_;
@@ -342,7 +370,7 @@ void Scheduler::Finish(double now, const std::string& error) {
         r.height = uint32_t(o.plan.job.settings.height);
         r.interrupted = o.interrupted;
         r.error = o.error;
-        if (error.empty()) {
+        if (o.error.empty()) {
             r.report_json = JobReport(o).dump();
             if (r.report_json.size() > codec::kMaxReportBytes) r.report_json = "{}";
             std::string fr = o.film.Frame();
@@ -391,6 +419,26 @@ void Scheduler::OnPacket(const Packet& p, double now) {
     if (const auto* h = std::get_if<msg::Hello>(&m.body)) {
         if (const auto it = peer_session_.find(p.peer); it != peer_session_.end())
             EndSession(it->second, "said Hello again", false, now);
+        // A worker's name is its identity in reports and logs: a second connection may not
+        // take over the name of a live session, unless it is the same process (host and
+        // pid) coming back on a new connection.
+        for (const auto& [id, other] : sessions_) {
+            if (other.hello.worker_name != h->worker_name) continue;
+            if (other.hello.pid == h->pid && other.hello.device.host == h->device.host) {
+                EndSession(id, "came back on a new connection", false, now);
+                break;
+            }
+            ++messages_dropped_;
+            spdlog::warn("refused a second worker named {} (pid {} on {}): session {} holds "
+                         "that name",
+                         h->worker_name, h->pid, h->device.host, id);
+            Refuse(p.peer, msg::RefusalCode::kNameInUse,
+                   "the worker name '" + h->worker_name + "' is held by a live session (pid " +
+                       std::to_string(other.hello.pid) + " on " + other.hello.device.host +
+                       "): give this worker another --name",
+                   now, 0);
+            return;
+        }
         Session s;
         s.id = next_session_++;
         s.peer = p.peer;
@@ -452,14 +500,16 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                 StatsOf(*s).refusal = r.reason;
                 spdlog::warn("worker {} refused job {}: {}", s->hello.worker_name, r.job_id,
                              r.reason);
+                // The worker sits the job out, whatever its reason: another worker may
+                // have the assets, the memory or the same scene file. The job fails only
+                // when every worker there is has refused it (CheckRefused).
                 const std::vector<uint64_t> held(s->leases.begin(), s->leases.end());
                 for (const uint64_t i : held) Release(*s, i, true);
                 s->state = SessionState::kOut;
-                if (r.code == msg::RefusalCode::kBadJob) Finish(now, r.reason);
-                else {
-                    for (auto& [sid, other] : sessions_) Fill(other, now);
-                    MaybeFinish(now);
-                }
+                s->refusal = r.reason.empty() ? "no reason given" : r.reason;
+                for (auto& [sid, other] : sessions_) Fill(other, now);
+                MaybeFinish(now);
+                CheckRefused(now);
             },
             [&](const msg::Rendered& r) {
                 if (!job_ || r.job_id != current_job) return;
@@ -467,6 +517,13 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                 if (it == job_->leases.end() || it->second.session != s->id) return;
                 it->second.rendered = true;
                 it->second.deadline = now + cfg_.lease_s;
+                // The session's next unrendered iteration starts now: its lease counts
+                // from here, not from when it was handed out behind this one.
+                for (const uint64_t i : s->leases) {
+                    Lease& l = job_->leases.at(i);
+                    if (!l.rendered) l.deadline = std::max(l.deadline, now + cfg_.lease_s);
+                }
+                if (job_->stopping) job_->drain_deadline = now + cfg_.drain_timeout_s;
                 Fill(*s, now);
             },
             [&](const msg::Flush& f) {
@@ -619,8 +676,10 @@ void Scheduler::Tick(double now) {
     for (const auto& [id, why] : ending) EndSession(id, why, true, now);
     for (auto& [id, s] : sessions_)
         if (now - s.last_sent >= cfg_.heartbeat_s) SendTo(s.peer, msg::Heartbeat{}, now);
+    // Clients hear from us at least every second whatever the workers' interval, so that
+    // `submit --wait-s` (its silence limit) never runs out during a long job.
     for (auto& [peer, last] : clients_)
-        if (now - last >= cfg_.heartbeat_s) {
+        if (now - last >= std::min(cfg_.heartbeat_s, 1.0)) {
             SendTo(peer, msg::Heartbeat{}, now);
             last = now;
         }
@@ -630,7 +689,74 @@ void Scheduler::Tick(double now) {
         BeginStop(now, false);
     for (auto& [id, s] : sessions_) Fill(s, now);
     MaybeFinish(now);
+    CheckRefused(now);
 }
+
+void Scheduler::CheckRefused(double now) {
+    if (!job_ || job_->stopping) return;
+    size_t refused = 0;
+    bool taker = false;  // a session loading, ready for or draining this job
+    for (const auto& [id, s] : sessions_) {
+        if (!s.refusal.empty()) ++refused;
+        else if (s.state != SessionState::kOut) taker = true;
+    }
+    if (taker || refused == 0) {
+        job_->refused_since = -1;
+        return;
+    }
+    if (job_->refused_since < 0) job_->refused_since = now;
+    const bool all_there_are = cfg_.expected_workers > 0 && refused >= cfg_.expected_workers;
+    if (!all_there_are && now - job_->refused_since < cfg_.refused_timeout_s) return;
+    std::string why = "no worker can take job " + std::to_string(job_->plan.job.job_id) + ":";
+    for (const auto& [id, s] : sessions_)
+        if (!s.refusal.empty()) why += " worker " + s.hello.worker_name + ": " + s.refusal + ";";
+    why.pop_back();
+    // Keep what was summed before the refusals (a worker's memory can run out mid-job).
+    if (job_->done_count > 0) {
+        spdlog::error("{}", why);
+        job_->interrupted = true;
+        Finish(now, "");
+    } else {
+        Finish(now, why);
+    }
+}
+
+void Scheduler::FailQueued(const std::string& why, double now) {
+    std::vector<JobState> queued = std::move(queue_);
+    queue_.clear();
+    for (JobState& q : queued) {
+        spdlog::warn("job {}: not run: {}", q.plan.job.job_id, why);
+        ++version_;
+        JobOutcome o;
+        o.plan = std::move(q.plan);
+        o.interrupted = true;
+        o.error = "job " + std::to_string(o.plan.job.job_id) + " was not run: " + why;
+        if (!o.plan.client.empty()) {
+            msg::Result r;
+            r.job_id = o.plan.job.job_id;
+            r.width = uint32_t(o.plan.job.settings.width);
+            r.height = uint32_t(o.plan.job.settings.height);
+            r.interrupted = true;
+            r.error = o.error;
+            if (archive_) archive_->Keep(o.plan.client, r, {});
+            SendTo(o.plan.client, std::move(r), now);
+            clients_.erase(o.plan.client);
+        }
+        outcomes_.push_back(std::move(o));
+    }
+}
+
+void Scheduler::Shutdown(double now, const std::string& why) {
+    if (!shutting_down_) {
+        shutting_down_ = true;
+        FailQueued(why, now);
+        if (job_) BeginStop(now, true);
+        return;
+    }
+    RequestStop(now);  // a second request: finish at once with what is summed
+}
+
+bool Scheduler::job_started() const { return job_ && job_->started; }
 
 size_t Scheduler::ready_sessions() const {
     size_t n = 0;

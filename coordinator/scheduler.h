@@ -39,8 +39,21 @@ struct SchedulerConfig {
     double lease_s = 60;            // to render an iteration, then again to flush it
     uint32_t credits = 2;           // unrendered leases per session (capped by its Hello)
     double flush_interval_s = 1.0;  // told to workers
-    double drain_timeout_s = 30;    // after a stop, how long to wait for final flushes
+    double drain_timeout_s = 30;    // after a stop, how long to wait for final flushes,
+                                    // counted from the last progress of a draining worker
+    // A job that every connected worker has refused fails after this long (unless another
+    // worker takes it meanwhile); the next job then runs.
+    double refused_timeout_s = 10;
+    // > 0: the number of workers there will ever be (the embedded farm): once that many
+    // have refused the job, it fails at once.
+    size_t expected_workers = 0;
+    // The coordinator's memory for one job (its exact sums and their Result frame); a job
+    // that needs more is refused at Submit. 0: what the machine has (MemoryBudgetBytes).
+    uint64_t memory_budget_bytes = 0;
     bool shutdown_workers = false;  // JobEnd tells workers to exit (embedded render)
+    // The embedded farm (`render --workers N`) fails when no worker process has become
+    // ready for the job this long after it started them; once one has, never.
+    double ready_timeout_s = 120;
     // Session ids start here. A restarted coordinator starts them from the clock, so a late
     // message of a session of the previous process never matches a new session.
     uint64_t first_session_id = 1;
@@ -146,6 +159,13 @@ public:
     // A stop request (SIGINT): hand out nothing more, collect the final flushes, finish.
     // A second request finishes at once with what is summed.
     void RequestStop(double now);
+    // The coordinator is going away (SIGINT/SIGTERM): the running job stops as by
+    // RequestStop, every queued job fails with `why` (its client is told it was not run),
+    // and later Submits are refused. HasJob() turns false once the running job is over.
+    void Shutdown(double now, const std::string& why);
+    bool shutting_down() const { return shutting_down_; }
+    // True once a worker has been ready for the running job (its time budget runs).
+    bool job_started() const;
     // Finished jobs, in order; the embedded render takes its one outcome from here.
     std::optional<JobOutcome> TakeOutcome();
 
@@ -169,6 +189,7 @@ private:
         double last_heard = 0, last_sent = 0;
         SessionState state = SessionState::kIdle;
         std::set<uint64_t> leases;
+        std::string refusal;  // why it refused the running job ("" : it did not)
     };
     struct ActiveJob;
 
@@ -181,6 +202,9 @@ private:
     void Release(Session& s, uint64_t iteration, bool requeue);
     void BeginStop(double now, bool interrupted);
     void MaybeFinish(double now);
+    // Fails the running job if every worker there is has refused it (see refused_timeout_s).
+    void CheckRefused(double now);
+    void FailQueued(const std::string& why, double now);
     void Finish(double now, const std::string& error);
     void SendTo(const std::string& peer, msg::Body body, double now, std::string frame = {},
                 bool has_frame = false);
@@ -201,6 +225,7 @@ private:
     std::vector<JobState> queue_;
     std::vector<JobOutcome> outcomes_;
     uint64_t messages_dropped_ = 0;
+    bool shutting_down_ = false;
     uint64_t version_ = 0;
     ResultArchive* archive_ = nullptr;
 };

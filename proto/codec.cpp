@@ -344,7 +344,8 @@ msg::Message Decode(std::string_view bytes) {
             const auto& v = e.refusal();
             CheckString(v.reason(), "refusal.reason");
             const int code = int(v.code());
-            if (code < 0 || code > int(msg::RefusalCode::kVersion)) Fail("refusal.code unknown");
+            if (code < 0 || code > int(msg::RefusalCode::kCannotLoad))
+                Fail("refusal.code unknown");
             m.body = msg::Refusal{msg::RefusalCode(code), v.reason(), v.job_id()};
             break;
         }

@@ -101,6 +101,8 @@ enum class RefusalCode {
     kBadJob = 6,
     kBusy = 7,
     kVersion = 8,
+    kNameInUse = 9,
+    kCannotLoad = 10,
 };
 struct Refusal {
     RefusalCode code = RefusalCode::kUnspecified;

@@ -10,10 +10,12 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <random>
 #include <thread>
 
 #include "coordinator/local_render.h"
 #include "core/integrator.h"
+#include "core/memory.h"
 #include "core/scene.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
@@ -32,6 +34,16 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double Now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
+
+// The routing identity of one connection: the worker's name and a random suffix, so that a
+// second process with the same name cannot take over a live session's connection (the
+// coordinator refuses its Hello instead, PROTOCOL.md "Worker names").
+std::string ConnectionId(const std::string& name) {
+    std::random_device rd;
+    char suffix[24];
+    std::snprintf(suffix, sizeof(suffix), "#%08x%08x", rd(), rd());
+    return name + suffix;
+}
 
 std::string HostName() {
     char buf[256] = {};
@@ -127,15 +139,31 @@ private:
                                            " differs from the job's " + HashHex(job.scene_hash),
                                        job.job_id};
             } else {
+                // The job's buffers must fit before any is allocated; the rest is caught
+                // below, so that a worker that cannot allocate refuses instead of dying.
+                const auto& st = job.settings;
+                const uint64_t pixels = uint64_t(st.width) * uint64_t(st.height);
+                CheckMemoryBudget(
+                    "a " + std::to_string(st.width) + "x" + std::to_string(st.height) + " " +
+                        AlgorithmName(st.algorithm) + " job on this worker",
+                    pixels * (kWorkerBytesPerPixel +
+                              (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
+                    MemoryBudgetBytes(opt_.memory_budget_bytes),
+                    "the worker's --memory-budget-mib");
                 scene_ = std::make_unique<Scene>(LoadScene(job.scene_path, opt_.assets));
                 ctx_ = std::make_unique<RenderContext>(*scene_, job.settings);
                 if (ctx_->settings.width != job.settings.width ||
                     ctx_->settings.height != job.settings.height)
                     throw std::invalid_argument("film size mismatch");
                 integrator_ = MakeIntegrator(*ctx_);
+                sum_ = std::make_unique<FlushFilm>(job.settings.width, job.settings.height);
+                scratch_ = Film(job.settings.width, job.settings.height);
             }
+        } catch (const std::bad_alloc&) {
+            refusal = msg::Refusal{msg::RefusalCode::kCannotLoad,
+                                   "out of memory loading " + job.scene_path, job.job_id};
         } catch (const std::exception& e) {
-            refusal = msg::Refusal{msg::RefusalCode::kBadJob, e.what(), job.job_id};
+            refusal = msg::Refusal{msg::RefusalCode::kCannotLoad, e.what(), job.job_id};
         }
         const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
         lock.lock();
@@ -144,14 +172,16 @@ private:
             spdlog::error("refusing job {}: {}", job.job_id, refusal->reason);
             Post(lock, *refusal);
             integrator_.reset();
+            sum_.reset();
+            scratch_ = Film();
+            ctx_.reset();
+            scene_.reset();
             drained_ = true;
             loaded_ = true;
             return;
         }
         job_ = job;
-        sum_ = std::make_unique<FlushFilm>(job.settings.width, job.settings.height);
         rounder_.set_sum(sum_.get());
-        scratch_ = Film(job.settings.width, job.settings.height);
         scratch_.set_tile_sink(&rounder_);
         last_flush_ = Clock::now();
         loaded_ = true;
@@ -171,6 +201,8 @@ private:
         std::string failure;
         try {
             integrator_->RunIteration(i, scratch_, arena_);
+        } catch (const std::bad_alloc&) {
+            failure = "out of memory";
         } catch (const std::exception& e) {
             failure = e.what();
         }
@@ -190,11 +222,12 @@ private:
         lock.lock();
         if (gen != sh_.generation) return;
         if (!failure.empty()) {
-            // The sum holds part of this iteration now: it is never sent. The job fails
-            // with the reason (out of memory for the light vertices, say); the iterations
-            // this worker held are handed out again.
+            // The sum holds part of this iteration now: it is never sent. The worker sits
+            // the rest of the job out with the reason (out of memory for the light
+            // vertices, say); the iterations it held are handed out again, and the job
+            // fails only if no other worker can take it.
             spdlog::error("iteration {} failed: {}", i, failure);
-            Post(lock, msg::Refusal{msg::RefusalCode::kBadJob,
+            Post(lock, msg::Refusal{msg::RefusalCode::kCannotLoad,
                                     "iteration " + std::to_string(i) + ": " + failure,
                                     job_.job_id});
             integrator_.reset();
@@ -328,7 +361,8 @@ int RunWorker(const WorkerOptions& opt) {
     uint32_t liveness = 3;
     bool stopping = false;
     double stop_deadline = 0;
-    auto transport = std::make_unique<DealerTransport>(opt.connect, name, opt.curve_keys);
+    auto transport =
+        std::make_unique<DealerTransport>(opt.connect, ConnectionId(name), opt.curve_keys);
     auto attach = [&](Transport* t) {
         std::lock_guard lock(sh.m);
         sh.transport = t;
@@ -370,7 +404,7 @@ int RunWorker(const WorkerOptions& opt) {
     while (true) {
         if (g_worker_stop.load() && !stopping) {
             stopping = true;
-            stop_deadline = Now() + 10;
+            stop_deadline = Now() + opt.stop_timeout_s;
             std::lock_guard lock(sh.m);
             if (sh.job) {
                 spdlog::info("stopping: flushing the finished iterations");
@@ -448,6 +482,20 @@ int RunWorker(const WorkerOptions& opt) {
                     void_session(false);
                     if (stopping) break;
                     send(hello);
+                } else if (r->code == msg::RefusalCode::kNameInUse && current == 0) {
+                    // Another live process has our name (or our previous session is not
+                    // yet dead): try again with back-off, never take its place.
+                    if (stopping) break;
+                    spdlog::error("the coordinator refused this worker: {}; trying again "
+                                  "in {:.0f} s",
+                                  r->reason, backoff);
+                    for (double waited = 0; waited < backoff && !g_worker_stop.load();
+                         waited += 0.05)
+                        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+                    backoff = std::min(backoff * 2, opt.backoff_max_s);
+                    last_heard = Now();
+                    if (g_worker_stop.load()) break;
+                    send(hello);
                 }
             }
         }
@@ -479,7 +527,8 @@ int RunWorker(const WorkerOptions& opt) {
             backoff = std::min(backoff * 2, opt.backoff_max_s);
             heartbeat_s = 1.0;
             liveness = 3;
-            transport = std::make_unique<DealerTransport>(opt.connect, name, opt.curve_keys);
+            transport = std::make_unique<DealerTransport>(opt.connect, ConnectionId(name),
+                                                          opt.curve_keys);
             attach(transport.get());
             last_heard = Now();
             send(hello);

@@ -29,6 +29,10 @@ struct WorkerOptions {
     double backoff_initial_s = 1, backoff_max_s = 32;
     std::string assets;               // LUMENFARM_ASSETS-style mesh search path
     std::string curve_keys;           // CURVE key folder (dealer_transport.h); "" : none
+    uint64_t memory_budget_bytes = 0; // a job whose buffers need more is refused; 0: all
+                                      // the machine has (core/memory.h)
+    double stop_timeout_s = 10;       // on SIGINT/SIGTERM, how long to wait for the
+                                      // iteration in hand and the final flush
 };
 
 // Set from a signal handler: finish the iteration in hand, flush, say Bye, return.

@@ -395,7 +395,7 @@ TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finis
     CHECK_FALSE(fs::exists(ckpt));              // the finished job's checkpoint is gone
     CHECK(fs::exists(dir + "/result-1.lfck"));  // its result is kept
     restarted->Signal(SIGINT);
-    CHECK(restarted->Wait(10) == 0);
+    CHECK(restarted->Wait(10) == 130);  // 128 + SIGINT
     for (auto& w : workers) w->Signal(SIGTERM);
     for (auto& w : workers) w->Wait(5);
 }
