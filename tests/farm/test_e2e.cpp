@@ -22,100 +22,22 @@
 #include "proto/codec.h"
 #include "proto/fixed_film.h"
 #include "worker/dealer_transport.h"
+#include "e2e_util.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
 using nlohmann::json;
+using test::Cores;
+using test::MaxRelDiff;
+using test::Proc;
+using test::Run;
+using test::Slurp;
+using test::Tmp;
 
 namespace {
 
 const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
 const std::string kSize = " --width 64 --height 48 --seed 5 --no-progress ";
-
-std::string Tmp(const std::string& name) {
-    const fs::path dir = fs::temp_directory_path() / ("lf_farm_" + std::to_string(getpid()));
-    fs::create_directories(dir);
-    return (dir / name).string();
-}
-
-int Run(const std::string& args, const std::string& log) {
-    const std::string cmd = std::string(LUMENFARM_BIN) + " " + args + " > " + log + " 2>&1";
-    const int status = std::system(cmd.c_str());
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string Slurp(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
-
-// A child process of the lumenfarm binary, killed if still running at the end.
-class Proc {
-public:
-    Proc(std::vector<std::string> args, const std::string& log) {
-        args.insert(args.begin(), LUMENFARM_BIN);
-        pid_ = fork();
-        REQUIRE(pid_ >= 0);
-        if (pid_ == 0) {
-            const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-            dup2(fd, 1);
-            dup2(fd, 2);
-            std::vector<char*> argv;
-            for (auto& a : args) argv.push_back(a.data());
-            argv.push_back(nullptr);
-            execv(LUMENFARM_BIN, argv.data());
-            _exit(127);
-        }
-    }
-    ~Proc() {
-        if (pid_ > 0 && !exited_) {
-            kill(pid_, SIGCONT);
-            kill(pid_, SIGKILL);
-            waitpid(pid_, nullptr, 0);
-        }
-    }
-    pid_t pid() const { return pid_; }
-    void Signal(int sig) { kill(pid_, sig); }
-    // Waits up to `seconds`; the exit code, or -1 on timeout or a signal.
-    int Wait(double seconds) {
-        int status = 0;
-        for (double t = 0; t < seconds; t += 0.02) {
-            if (waitpid(pid_, &status, WNOHANG) == pid_) {
-                exited_ = true;
-                return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-            }
-            std::this_thread::sleep_for(std::chrono::milliseconds(20));
-        }
-        return -1;
-    }
-
-private:
-    pid_t pid_ = -1;
-    bool exited_ = false;
-};
-
-double MaxRelDiff(const ImageRGB& a, const ImageRGB& b) {
-    REQUIRE(a.rgb.size() == b.rgb.size());
-    double worst = 0;
-    for (size_t i = 0; i < a.rgb.size(); ++i) {
-        const double x = a.rgb[i], y = b.rgb[i];
-        const double scale = std::max({std::fabs(x), std::fabs(y), 1e-30});
-        worst = std::max(worst, std::fabs(x - y) / scale);
-    }
-    return worst;
-}
-
-std::vector<int> Cores() {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    sched_getaffinity(0, sizeof(set), &set);
-    std::vector<int> out;
-    for (int c = 0; c < CPU_SETSIZE; ++c)
-        if (CPU_ISSET(c, &set)) out.push_back(c);
-    return out;
-}
 
 constexpr int kFarmIterations = 1500;
 

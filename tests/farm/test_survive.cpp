@@ -1,0 +1,299 @@
+// Real jobs survive (end to end, real processes on an ipc socket): jobs that outlast every
+// timeout, a job no worker can take, a worker without the job's assets or memory, a job too
+// large for the coordinator, signals with queued jobs, clients told what they wait for, and
+// worker names that cannot be taken over. Every timeout is shrunk so that each test takes
+// seconds; every wait is bounded.
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include "core/image_io.h"
+#include "e2e_util.h"
+
+using namespace lumenfarm;
+using namespace lumenfarm::test;
+using nlohmann::json;
+
+namespace {
+
+const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
+
+// Every timeout of the farm well under the jobs' length (each about 3-5 s).
+const std::vector<std::string> kShortTimeouts = {
+    "--heartbeat-ms", "100", "--lease-ms", "800", "--flush-ms", "100",
+    "--drain-s",      "0.5", "--refused-s", "0.5"};
+constexpr int kLongIterations = 3000;
+
+std::vector<std::string> Concat(std::vector<std::string> a, const std::vector<std::string>& b) {
+    a.insert(a.end(), b.begin(), b.end());
+    return a;
+}
+
+std::vector<std::string> JobFlags(const std::string& scene, int iterations,
+                                  const std::string& out) {
+    return {scene,  "--width", "64", "--height", "48", "--seed", "5", "--iterations",
+            std::to_string(iterations), "--no-progress", "--out", out};
+}
+
+// A coordinator on a fresh ipc socket with the short timeouts, and its workers.
+struct Farm {
+    std::string addr;
+    std::unique_ptr<Proc> coordinator;
+    std::vector<std::unique_ptr<Proc>> workers;
+    std::string tag;
+
+    explicit Farm(const std::string& t, std::vector<std::string> extra = {}) : tag(t) {
+        addr = "ipc://" + Tmp(tag + ".sock");
+        coordinator = std::make_unique<Proc>(
+            Concat(Concat({"coordinator", "--bind", addr}, kShortTimeouts), extra),
+            Tmp(tag + "_coord.log"));
+    }
+    Proc& AddWorker(const std::string& name, std::vector<std::string> extra = {}) {
+        const std::vector<int> cores = Cores();
+        const std::string core = std::to_string(cores[workers.size() % cores.size()]);
+        workers.push_back(std::make_unique<Proc>(
+            Concat({"worker", "--connect", addr, "--name", name, "--threads", "1", "--cores",
+                    core},
+                   extra),
+            Tmp(tag + "_" + name + ".log")));
+        return *workers.back();
+    }
+    std::unique_ptr<Proc> Submit(const std::string& name, std::vector<std::string> flags) {
+        return std::make_unique<Proc>(
+            Concat(Concat({"submit", "--coordinator", addr, "--wait-s", "20"}, flags), {}),
+            Tmp(tag + "_" + name + ".log"));
+    }
+    std::string Log(const std::string& name) { return Slurp(Tmp(tag + "_" + name + ".log")); }
+    ~Farm() {
+        coordinator->Signal(SIGINT);
+        coordinator->Wait(5);
+        for (auto& w : workers) w->Signal(SIGTERM);
+        for (auto& w : workers) w->Wait(5);
+    }
+};
+
+const ImageRGB& InProcessReference() {
+    static const ImageRGB ref = [] {
+        const std::string out = Tmp("survive_ref.exr");
+        std::string args = "render";
+        for (const auto& a : JobFlags(kMixed, kLongIterations, out)) args += " " + a;
+        REQUIRE(Run(args + " --in-process --threads 1", Tmp("survive_ref.log")) == 0);
+        return ReadEXR(out);
+    }();
+    return ref;
+}
+
+// A copy of the test scene in a folder of its own, so that a test may change it.
+std::string SceneCopy(const std::string& name) {
+    const std::string dir = Tmp(name + "_dir");
+    fs::create_directories(dir);
+    const std::string path = dir + "/scene.json";
+    fs::copy_file(kMixed, path, fs::copy_options::overwrite_existing);
+    return path;
+}
+
+}  // namespace
+
+TEST_CASE("the embedded farm finishes a job that outlasts its readiness timeout many times",
+          "[e2e][survive][timers]") {
+    const std::string out = Tmp("long_embedded.exr");
+    std::vector<std::string> args = Concat({"render"}, JobFlags(kMixed, kLongIterations, out));
+    args = Concat(Concat(args, kShortTimeouts), {"--ready-s", "0.5", "--workers", "2",
+                                                 "--threads", "1"});
+    Proc render(args, Tmp("long_embedded.log"));
+    const int code = render.Wait(120);
+    INFO(Slurp(Tmp("long_embedded.log")));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("long_embedded.json")));
+    CHECK(rep["iterations"] == kLongIterations);
+    CHECK(rep["wall_seconds"].get<double>() > 4 * 0.5);  // past --ready-s, --drain-s ...
+    CHECK(MaxRelDiff(ReadEXR(out), InProcessReference()) <= 1e-6);
+}
+
+TEST_CASE("coordinator, two workers and submit finish a job longer than every timeout",
+          "[e2e][survive][timers]") {
+    Farm farm("long");
+    farm.AddWorker("w0");
+    farm.AddWorker("w1");
+    const std::string out = Tmp("long_farm.exr");
+    auto submit = farm.Submit(
+        "submit", Concat(JobFlags(kMixed, kLongIterations, out), {"--hint-s", "0.3"}));
+    const int code = submit->Wait(120);
+    INFO(farm.Log("coord"));
+    INFO(farm.Log("submit"));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("long_farm.json")));
+    CHECK(rep["iterations"] == kLongIterations);
+    CHECK(rep["wall_seconds"].get<double>() > 4 * 0.8);  // past the lease and the others
+    CHECK(MaxRelDiff(ReadEXR(out), InProcessReference()) <= 1e-6);
+    // And bit-identical to the embedded farm (exact sums: the layout does not matter).
+    const std::string emb = Tmp("long_embedded2.exr");
+    std::string args = "render";
+    for (const auto& a : JobFlags(kMixed, kLongIterations, emb)) args += " " + a;
+    REQUIRE(Run(args + " --workers 1 --threads 2", Tmp("long_embedded2.log")) == 0);
+    CHECK(ReadEXR(out).rgb == ReadEXR(emb).rgb);
+}
+
+TEST_CASE("a job whose scene changed before any worker loaded it fails; the next one runs",
+          "[e2e][survive][refusal]") {
+    Farm farm("wedge");
+    const std::string scene = SceneCopy("wedge");
+    auto first = farm.Submit("first", JobFlags(scene, 20, Tmp("wedge1.exr")));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    auto second = farm.Submit("second", JobFlags(kMixed, 20, Tmp("wedge2.exr")));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    std::ofstream(scene, std::ios::app) << "\n";  // its content hash no longer matches
+    farm.AddWorker("w0");
+    const int code1 = first->Wait(30);
+    const int code2 = second->Wait(30);
+    INFO(farm.Log("coord"));
+    INFO(farm.Log("first"));
+    INFO(farm.Log("second"));
+    CHECK(code1 == 1);
+    const std::string log1 = farm.Log("first");
+    CHECK(log1.find("no worker can take job 1") != std::string::npos);
+    CHECK(log1.find("worker w0: " + fs::weakly_canonical(scene).string() +
+                    ": content hash") != std::string::npos);
+    CHECK(code2 == 0);
+    CHECK(fs::exists(Tmp("wedge2.exr")));
+}
+
+TEST_CASE("workers without the job's asset or memory sit it out while another renders it",
+          "[e2e][survive][refusal]") {
+    // A scene whose mesh lives in an assets folder that only one worker is given.
+    const std::string dir = Tmp("assets_scene");
+    const std::string assets = Tmp("assets_root");
+    fs::create_directories(dir);
+    fs::create_directories(assets);
+    std::ofstream(assets + "/lf_tri_only_here.obj") << "v -1 0 -1\nv 1 0 -1\nv 0 0 1\nf 1 2 3\n";
+    json scene = json::parse(std::ifstream(kMixed));
+    scene["shapes"].push_back(
+        {{"type", "obj"}, {"file", "lf_tri_only_here.obj"}, {"material", "White"}});
+    const std::string path = dir + "/scene.json";
+    std::ofstream(path) << scene.dump(2);
+
+    Farm farm("assets");
+    farm.AddWorker("lacks", {"--assets", Tmp("assets_empty")});
+    farm.AddWorker("small", {"--assets", assets, "--memory-budget-mib", "1"});
+    farm.AddWorker("has", {"--assets", assets});
+    const std::string out = Tmp("assets.exr");
+    // 160x120: the job's buffers need 2.6 MiB at a worker, more than "small" may use.
+    std::vector<std::string> flags = JobFlags(path, 200, out);
+    flags[2] = "160";
+    flags[4] = "120";
+    auto submit = farm.Submit("submit", flags);
+    const int code = submit->Wait(60);
+    INFO(farm.Log("coord"));
+    INFO(farm.Log("submit"));
+    REQUIRE(code == 0);
+    const json rep = json::parse(std::ifstream(Tmp("assets.json")));
+    CHECK(rep["iterations"] == 200);
+    std::map<std::string, json> by_name;
+    for (const auto& w : rep["workers"]) by_name[w["name"]] = w;
+    CHECK(by_name["has"]["iterations_done"] == 200);
+    CHECK(by_name["lacks"]["refusal"].get<std::string>().find("lf_tri_only_here.obj") !=
+          std::string::npos);
+    CHECK(by_name["small"]["refusal"].get<std::string>().find("memory budget") !=
+          std::string::npos);
+}
+
+TEST_CASE("a job too large for the coordinator is refused up front; the coordinator goes on",
+          "[e2e][survive][memory]") {
+    Farm farm("huge");
+    farm.AddWorker("w0");
+    auto huge = farm.Submit("huge", {kMixed, "--width", "32768", "--height", "32768",
+                                     "--iterations", "1", "--out", Tmp("huge.exr")});
+    const int code = huge->Wait(30);
+    INFO(farm.Log("coord"));
+    const std::string log = farm.Log("huge");
+    INFO(log);
+    CHECK(code == 1);
+    CHECK(log.find("32768x32768") != std::string::npos);
+    CHECK(log.find("128849018880 bytes") != std::string::npos);  // 32768^2 * 120
+    CHECK(log.find("memory budget") != std::string::npos);
+    auto ok = farm.Submit("ok", JobFlags(kMixed, 10, Tmp("huge_ok.exr")));
+    CHECK(ok->Wait(30) == 0);
+}
+
+TEST_CASE("one SIGINT to a coordinator with queued jobs: the running job keeps its sums, the "
+          "queued one is told, exit 130",
+          "[e2e][survive][signal]") {
+    Farm farm("sigint");
+    farm.AddWorker("w0");
+    auto running = farm.Submit("running", JobFlags(kMixed, 200000, Tmp("sigint1.exr")));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    auto queued = farm.Submit("queued", JobFlags(kMixed, 10, Tmp("sigint2.exr")));
+    // Wait until the running job has summed something.
+    for (int k = 0; k < 200 && farm.Log("coord").find("joined") == std::string::npos; ++k)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+    farm.coordinator->Signal(SIGINT);
+    const int coord = farm.coordinator->Wait(20);
+    const int c1 = running->Wait(20), c2 = queued->Wait(20);
+    INFO(farm.Log("coord"));
+    INFO(farm.Log("running"));
+    INFO(farm.Log("queued"));
+    CHECK(coord == 130);
+    CHECK(c1 == 130);  // its job was stopped with part of it summed
+    const json rep = json::parse(std::ifstream(Tmp("sigint1.json")));
+    CHECK(rep["interrupted"] == true);
+    CHECK(rep["iterations"].get<uint64_t>() > 0);
+    CHECK(c2 == 1);
+    CHECK(farm.Log("queued").find("job 2 was not run: the coordinator was stopped by SIGINT") !=
+          std::string::npos);
+    CHECK_FALSE(fs::exists(Tmp("sigint2.exr")));
+}
+
+TEST_CASE("SIGTERM: a render exits 143 with what is summed, a checkpointing coordinator 143",
+          "[e2e][survive][signal]") {
+    const std::string out = Tmp("sigterm.exr");
+    Proc render(Concat({"render"}, JobFlags(kMixed, 1000000, out)), Tmp("sigterm.log"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    render.Signal(SIGTERM);
+    const int code = render.Wait(30);
+    INFO(Slurp(Tmp("sigterm.log")));
+    CHECK(code == 143);
+    CHECK(fs::exists(out));
+
+    Farm farm("sigterm", {"--checkpoint", Tmp("sigterm_ckpt")});
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    farm.coordinator->Signal(SIGTERM);
+    CHECK(farm.coordinator->Wait(10) == 143);
+}
+
+TEST_CASE("submit says what it waits for when nothing answers, then gives up",
+          "[e2e][survive][client]") {
+    const std::string addr = "ipc://" + Tmp("nobody.sock");
+    Proc submit({"submit", "--coordinator", addr, kMixed, "--iterations", "1", "--out",
+                 Tmp("nobody.exr"), "--hint-s", "0.3", "--wait-s", "1.5"},
+                Tmp("nobody.log"));
+    const int code = submit.Wait(20);
+    const std::string log = Slurp(Tmp("nobody.log"));
+    INFO(log);
+    CHECK(code == 1);
+    CHECK(log.find("no answer from a coordinator at " + addr + " after 0.3 s") !=
+          std::string::npos);
+    CHECK(log.find("--curve-keys") != std::string::npos);
+    CHECK(log.find("no word from the coordinator at " + addr + " for 1.5 s (--wait-s)") !=
+          std::string::npos);
+}
+
+TEST_CASE("a second worker with a live worker's name does not take its place",
+          "[e2e][survive][identity]") {
+    Farm farm("names");
+    farm.AddWorker("same");
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    farm.AddWorker("same");
+    const std::string out = Tmp("names.exr");
+    auto submit = farm.Submit("submit", JobFlags(kMixed, 300, out));
+    const int code = submit->Wait(60);
+    INFO(farm.Log("coord"));
+    REQUIRE(code == 0);
+    const std::string coord = farm.Log("coord");
+    CHECK(coord.find("refused a second worker named same") != std::string::npos);
+    CHECK(coord.find("came back on a new connection") == std::string::npos);
+    const json rep = json::parse(std::ifstream(Tmp("names.json")));
+    REQUIRE(rep["workers"].size() == 1);
+    CHECK(rep["workers"][0]["iterations_done"] == 300);
+    CHECK(rep["iterations_requeued"] == 0);  // the first one was never displaced
+}
