@@ -377,7 +377,7 @@ TEST_CASE("CURVE keys: authorised workers and clients are served, others are not
     REQUIRE(rep["workers"].size() == 1);
     CHECK(rep["workers"][0]["name"] == "cw");
     coordinator.Signal(SIGINT);
-    CHECK(coordinator.Wait(10) == 0);
+    CHECK(coordinator.Wait(10) == 130);  // 128 + SIGINT
     worker.Signal(SIGTERM);
     worker.Wait(5);
 }
