@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/image_io.h"
+#include "core/memory.h"
 
 namespace lumenfarm {
 
@@ -83,10 +84,30 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
         throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
     ValidateSettings(job.settings);
     const int threads = job.threads > 0 ? job.threads : AllowedCPUCount();
+    if (job.settings.width > 0) {
+        // The resolution is known: the film must fit before the scene is even read.
+        const auto& st = job.settings;
+        CheckMemoryBudget("a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
+                              " " + AlgorithmName(st.algorithm) + " render",
+                          uint64_t(st.width) * uint64_t(st.height) *
+                              (kLocalBytesPerPixel +
+                               (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
+                          MemoryBudgetBytes(job.memory_budget_bytes),
+                          "lower the resolution or raise --memory-budget-mib");
+    }
 
     const auto t_load = Clock::now();
     const Scene scene = LoadScene(job.scene_path);
     const RenderContext ctx(scene, job.settings);
+    if (job.settings.width <= 0)
+        CheckMemoryBudget("the scene's " + std::to_string(ctx.settings.width) + "x" +
+                              std::to_string(ctx.settings.height) + " render",
+                          uint64_t(ctx.settings.width) * uint64_t(ctx.settings.height) *
+                              (kLocalBytesPerPixel + (ctx.settings.algorithm == Algorithm::kPT
+                                                          ? 0
+                                                          : kBidirBytesPerPixel)),
+                          MemoryBudgetBytes(job.memory_budget_bytes),
+                          "lower the resolution or raise --memory-budget-mib");
     auto integrator = MakeIntegrator(ctx);
     const double load_seconds = std::chrono::duration<double>(Clock::now() - t_load).count();
     spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s", job.scene_path,

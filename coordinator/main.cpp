@@ -188,6 +188,7 @@ int Render(ArgList& args) {
         else TakeScene(a, job, have_scene);
     }
     FinishRenderFlags(job, have_scene, have_iterations);
+    job.memory_budget_bytes = cfg.memory_budget_bytes;
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     const RenderOutcome out = (in_process || workers == 0) ? RunLocalRender(job)
@@ -336,6 +337,9 @@ int main(int argc, char** argv) {
     } catch (const UsageError& e) {
         std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n", e.what());
         return 2;
+    } catch (const std::bad_alloc&) {
+        std::fprintf(stderr, "lumenfarm: out of memory (see --memory-budget-mib)\n");
+        return 1;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "lumenfarm: %s\n", e.what());
         return 1;
