@@ -1,5 +1,5 @@
-# lumenfarm::local — the in-process render loop.
-add_library(lumenfarm_local local_render.cpp)
+# lumenfarm::local — the in-process render loop and the output files (planned, written).
+add_library(lumenfarm_local local_render.cpp outputs.cpp)
 add_library(lumenfarm::local ALIAS lumenfarm_local)
 target_link_libraries(lumenfarm_local
   PUBLIC lumenfarm::core

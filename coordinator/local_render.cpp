@@ -7,10 +7,9 @@
 
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "coordinator/outputs.h"
 #include "core/image_io.h"
 
 namespace lumenfarm {
@@ -71,16 +70,13 @@ private:
     Clock::time_point start_, last_;
 };
 
-std::string ReplaceExtension(const std::string& path, const std::string& ext) {
-    return std::filesystem::path(path).replace_extension(ext).string();
-}
-
 }  // namespace
 
 RenderOutcome RunLocalRender(const RenderJob& job) {
     if (job.iterations == 0 && job.time_budget <= 0)
         throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
     ValidateSettings(job.settings);
+    const OutputPlan plan = PlanOutputs(job);  // before the work, not after it
     const int threads = job.threads > 0 ? job.threads : AllowedCPUCount();
 
     const auto t_load = Clock::now();
@@ -124,11 +120,6 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
         spdlog::error("{} non-finite sample(s) were dropped (this is a bug)",
                       st.invalid_samples.load());
     ImageRGB image{film.width(), film.height(), film.MeanRGB()};
-    WriteEXR(job.out, image);
-    const std::string png = ReplaceExtension(job.out, ".png");
-    WritePNG(png, image);
-    const std::string report_path =
-        job.report.empty() ? ReplaceExtension(job.out, ".json") : job.report;
 
     nlohmann::json r;
     r["scene"] = job.scene_path;
@@ -160,13 +151,10 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
         r["light_pass_seconds"] = double(st.light_pass_ns.load()) * 1e-9;
         r["grid_build_seconds"] = double(st.grid_build_ns.load()) * 1e-9;
     }
-    r["outputs"] = {{"exr", job.out}, {"png", png}};
-    std::ofstream rf(report_path);
-    if (!rf) throw std::runtime_error(report_path + ": cannot write the report");
-    rf << r.dump(2) << "\n";
-    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s, {:.2f} Mrays/s); wrote {}, {}, {}",
+    const std::vector<std::string> written = WriteOutputs(plan, image, std::move(r));
+    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s, {:.2f} Mrays/s); wrote {}",
                  out.iterations, out.seconds, double(out.iterations) / out.seconds,
-                 double(st.rays.load()) / out.seconds * 1e-6, job.out, png, report_path);
+                 double(st.rays.load()) / out.seconds * 1e-6, JoinPaths(written));
     return out;
 }
 

@@ -11,6 +11,7 @@
 #include "coordinator/farm.h"
 #include "coordinator/local_render.h"
 #include "coordinator/options.h"
+#include "coordinator/outputs.h"
 #include "coordinator/router_transport.h"
 #include "worker/device.h"
 #include "worker/worker.h"
@@ -127,18 +128,8 @@ void FinishRenderFlags(RenderJob& job, bool have_scene, bool have_iterations) {
     if (have_iterations && job.time_budget > 0)
         throw UsageError("give --iterations or --time, not both");
     if (!have_iterations && job.time_budget <= 0) job.iterations = 64;
-    // The outputs (EXR, PNG beside it, report beside it unless --report) must never
-    // overwrite the scene: `--out scene.exr` next to scene.json would, through the report.
-    namespace fs = std::filesystem;
-    const fs::path scene = fs::weakly_canonical(job.scene_path);
-    const fs::path exr = fs::path(job.out);
-    const fs::path outputs[] = {
-        exr, fs::path(exr).replace_extension(".png"),
-        job.report.empty() ? fs::path(exr).replace_extension(".json") : fs::path(job.report)};
-    for (const fs::path& o : outputs)
-        if (fs::weakly_canonical(o) == scene)
-            throw UsageError("output " + o.string() + " would overwrite the scene file " +
-                             job.scene_path + " (choose another --out or --report)");
+    // Every output is checked now, before any work (outputs.h).
+    PlanOutputs(job);
 }
 
 void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {

@@ -1,8 +1,5 @@
 #include "coordinator/report.h"
 
-#include <filesystem>
-#include <fstream>
-
 #include "coordinator/local_render.h"
 #include "core/image_io.h"
 #include "proto/content_hash.h"
@@ -94,21 +91,17 @@ nlohmann::json JobReport(const JobOutcome& o) {
     return r;
 }
 
+std::vector<std::string> WriteJobOutputs(const FixedFilm& film, nlohmann::json r,
+                                         const OutputPlan& plan) {
+    const Film f = film.ToFilm();
+    return WriteOutputs(plan, ImageRGB{f.width(), f.height(), f.MeanRGB()}, std::move(r));
+}
+
 std::string WriteJobOutputs(const FixedFilm& film, nlohmann::json r, const std::string& out,
                             const std::string& report) {
-    const Film f = film.ToFilm();
-    ImageRGB image{f.width(), f.height(), f.MeanRGB()};
-    WriteEXR(out, image);
-    const std::string png = std::filesystem::path(out).replace_extension(".png").string();
-    WritePNG(png, image);
-    const std::string path =
-        report.empty() ? std::filesystem::path(out).replace_extension(".json").string() : report;
-    r["outputs"] = {{"exr", out}, {"png", png}};
-    std::ofstream rf(path);
-    if (!rf) throw std::runtime_error(path + ": cannot write the report");
-    rf << r.dump(2) << "\n";
-    if (!rf) throw std::runtime_error(path + ": cannot write the report");
-    return path;
+    const OutputPlan plan = PlanOutputNames(out, report);
+    WriteJobOutputs(film, std::move(r), plan);
+    return plan.report;
 }
 
 }  // namespace lumenfarm

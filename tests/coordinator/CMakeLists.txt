@@ -1,4 +1,4 @@
-add_executable(test_coordinator main.cpp test_local_render.cpp)
+add_executable(test_coordinator main.cpp test_local_render.cpp test_outputs.cpp)
 target_link_libraries(test_coordinator PRIVATE lumenfarm::local Catch2::Catch2
   lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_coordinator PRIVATE

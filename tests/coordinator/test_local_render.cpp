@@ -15,39 +15,12 @@
 #include <thread>
 
 #include "core/image_io.h"
+#include "tests/coordinator/cli.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
 
-namespace {
-
-struct Result {
-    int code;
-    std::string output;
-};
-
-Result Run(const std::string& args) {
-    const fs::path log = fs::temp_directory_path() / ("lf_cli_" + std::to_string(getpid()) + ".log");
-    const std::string cmd = std::string(LUMENFARM_BIN) + " " + args + " > " + log.string() + " 2>&1";
-    const int status = std::system(cmd.c_str());
-    std::ifstream in(log);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    fs::remove(log);
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
-}
-
-std::string ReadText(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
-
-std::string Tmp(const std::string& name) { return (fs::temp_directory_path() / name).string(); }
-const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
-
-}  // namespace
+using namespace lumenfarm::test;
 
 TEST_CASE("render writes the EXR and the PNG and a complete report", "[cli]") {
     const std::string out = Tmp("lf_cli_a.exr");
