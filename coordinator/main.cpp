@@ -132,6 +132,13 @@ void FinishRenderFlags(RenderJob& job, bool have_scene, bool have_iterations) {
     PlanOutputs(job);
 }
 
+// --threads against the cores the threads can run on: more would be reported, not run.
+void CheckThreads(int threads, int cores, const std::string& which) {
+    if (threads > cores)
+        throw UsageError("--threads: " + std::to_string(threads) + " is outside [1, " +
+                         std::to_string(cores) + "] (" + which + ")");
+}
+
 void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {
     if (!a.empty() && a[0] == '-') throw UsageError("unknown option '" + a + "'");
     if (have_scene) throw UsageError("more than one scene given ('" + a + "')");
@@ -152,6 +159,16 @@ int Render(ArgList& args) {
         else TakeScene(a, job, have_scene);
     }
     FinishRenderFlags(job, have_scene, have_iterations);
+    if (in_process || workers == 0) {
+        CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
+    } else if (workers > 0) {
+        CheckThreads(job.threads, std::max(1, AllowedCPUCount() / workers),
+                     "the cores of each of the " + std::to_string(workers) + " workers");
+    } else {
+        size_t cores = SIZE_MAX;
+        for (const DeviceBinding& d : NumaDevices()) cores = std::min(cores, d.cores.size());
+        CheckThreads(job.threads, int(cores), "the cores of each NUMA node's worker");
+    }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     const RenderOutcome out = (in_process || workers == 0) ? RunLocalRender(job)
@@ -166,7 +183,7 @@ int Coordinator(ArgList& args) {
     while (!args.Done()) {
         const std::string a = args.Next();
         if (FarmFlag(args, a, cfg)) continue;
-        if (a == "--bind") opt.bind = args.Value(a);
+        if (a == "--bind") opt.bind = CheckEndpoint(a, args.Value(a), true);
         else if (a == "--public") allow_public = true;
         else if (a == "--checkpoint") opt.checkpoint_dir = args.Value(a);
         else if (a == "--checkpoint-s") opt.checkpoint_s = args.Real(a, 0, 86400);
@@ -189,7 +206,7 @@ int Worker(ArgList& args) {
     int numa_node = -1;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--connect") opt.connect = args.Value(a);
+        if (a == "--connect") opt.connect = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--cores") {
             try {
                 cores = ParseCoreList(args.Value(a));
@@ -207,6 +224,8 @@ int Worker(ArgList& args) {
     if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");
     if (!cores.empty() && numa_node >= 0) throw UsageError("give --cores or --numa-node");
     opt.device = ResolveDevice(cores, numa_node);
+    CheckThreads(opt.threads, int(opt.device.cores.size()),
+                 "the cores of this worker's device, " + FormatCoreList(opt.device.cores));
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     return RunWorker(opt);
@@ -220,8 +239,11 @@ int Submit(ArgList& args) {
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
+        if (a == "--threads")
+            throw UsageError("--threads is not a submit flag: each worker's own --threads sets "
+                             "its threads");
         if (RenderFlag(args, a, job, have_iterations)) continue;
-        if (a == "--coordinator") coordinator = args.Value(a);
+        if (a == "--coordinator") coordinator = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--wait-s") wait_s = args.Real(a, 1, 86400);
         else if (a == "--curve-keys") curve_keys = args.Value(a);
         else TakeScene(a, job, have_scene);
@@ -235,7 +257,7 @@ int Status(ArgList& args) {
     std::string coordinator, curve_keys;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--coordinator") coordinator = args.Value(a);
+        if (a == "--coordinator") coordinator = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--curve-keys") curve_keys = args.Value(a);
         else throw UsageError("unknown option '" + a + "'");
     }

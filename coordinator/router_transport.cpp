@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <arpa/inet.h>
+#include <net/if.h>
 #include <sys/stat.h>
 
 #include <atomic>
@@ -12,6 +14,7 @@
 #include <vector>
 #include <zmq.hpp>
 
+#include "coordinator/options.h"
 #include "proto/zmq_parts.h"
 
 namespace lumenfarm {
@@ -22,7 +25,16 @@ namespace fs = std::filesystem;
 
 // A Z85 key file: 40 characters, whitespace around them ignored.
 std::string ReadKey(const fs::path& path) {
+    std::error_code ec;
+    if (!fs::is_directory(path.parent_path(), ec))
+        throw std::runtime_error("--curve-keys: the folder " + path.parent_path().string() +
+                                 " does not exist");
+    if (!fs::exists(path, ec))
+        throw std::runtime_error(path.string() + ": no such key file (lumenfarm keygen " +
+                                 path.parent_path().string() + " --name " +
+                                 path.stem().string() + " makes one)");
     std::ifstream in(path);
+    if (!in) throw std::runtime_error(path.string() + ": cannot read the key file");
     std::string key;
     if (!(in >> key) || key.size() != 40)
         throw std::runtime_error(path.string() + ": not a CURVE key (40 Z85 characters)");
@@ -189,6 +201,50 @@ void GenerateCurveKeys(const std::string& dir, const std::string& name) {
     std::ofstream p(pub);
     p << public_z85 << "\n";
     if (!p) throw std::runtime_error(pub.string() + ": cannot write");
+}
+
+std::string CheckEndpoint(const std::string& flag, const std::string& e, bool bind) {
+    const auto bad = [&](const std::string& why) {
+        return UsageError(flag + " " + e + ": " + why +
+                          "; give tcp://HOST:PORT with PORT in [1, 65535]" +
+                          (bind ? " or *" : "") + ", or ipc://PATH");
+    };
+    if (e.rfind("ipc://", 0) == 0) {
+        const std::string path = e.substr(6);
+        if (path.empty()) throw bad("no socket path");
+        if (path.size() > 107) throw bad("the socket path is longer than 107 bytes");
+        return e;
+    }
+    if (e.rfind("inproc://", 0) == 0 && e.size() > 9) return e;
+    if (e.rfind("tcp://", 0) != 0) throw bad("not a tcp:// or ipc:// address");
+    const std::string hp = e.substr(6);
+    const size_t colon = hp.rfind(':');
+    if (colon == std::string::npos) throw bad("no port");
+    std::string host = hp.substr(0, colon);
+    const std::string port = hp.substr(colon + 1);
+    if (port == "*") {
+        if (!bind) throw bad("a connection needs a port number, not *");
+    } else {
+        const bool digits = !port.empty() && port.size() <= 5 &&
+                            port.find_first_not_of("0123456789") == std::string::npos;
+        if (!digits || std::stoi(port) < 1 || std::stoi(port) > 65535)
+            throw bad("port '" + port + "' is outside [1, 65535]");
+    }
+    if (host.empty()) throw bad("no host");
+    if (host == "localhost") host = "127.0.0.1";
+    if (host == "*" && !bind) throw bad("a connection needs a host, not *");
+    if (bind && host != "*") {
+        in_addr v4{};
+        in6_addr v6{};
+        const bool ip =
+            inet_pton(AF_INET, host.c_str(), &v4) == 1 ||
+            (host.size() > 2 && host.front() == '[' && host.back() == ']' &&
+             inet_pton(AF_INET6, host.substr(1, host.size() - 2).c_str(), &v6) == 1);
+        if (!ip && if_nametoindex(host.c_str()) == 0)
+            throw bad("'" + host + "' is neither an IP address nor a network interface (a bind "
+                      "takes an address: 127.0.0.1 for this machine only, * for all)");
+    }
+    return "tcp://" + host + ":" + port;
 }
 
 bool IsLocalEndpoint(const std::string& e) {

@@ -4,6 +4,7 @@
 #include <sys/eventfd.h>
 #include <unistd.h>
 
+#include <filesystem>
 #include <fstream>
 #include <vector>
 #include <zmq.hpp>
@@ -28,7 +29,14 @@ DealerTransport::DealerTransport(const std::string& endpoint, const std::string&
         // A CURVE client: the coordinator's public key and our own pair (router_transport.h).
         const auto key = [&](const char* file) {
             const std::string path = curve_keys + "/" + file;
+            std::error_code ec;
+            if (!std::filesystem::is_directory(curve_keys, ec))
+                throw std::runtime_error("--curve-keys: the folder " + curve_keys +
+                                         " does not exist");
+            if (!std::filesystem::exists(path, ec))
+                throw std::runtime_error(path + ": no such key file");
             std::ifstream in(path);
+            if (!in) throw std::runtime_error(path + ": cannot read the key file");
             std::string k;
             if (!(in >> k) || k.size() != 40)
                 throw std::runtime_error(path + ": not a CURVE key (40 Z85 characters)");

@@ -1,4 +1,5 @@
-add_executable(test_coordinator main.cpp test_local_render.cpp test_outputs.cpp)
+add_executable(test_coordinator main.cpp test_local_render.cpp test_outputs.cpp
+  test_cli_messages.cpp)
 target_link_libraries(test_coordinator PRIVATE lumenfarm::local Catch2::Catch2
   lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_coordinator PRIVATE
