@@ -24,7 +24,7 @@ constexpr const char* kUsage = R"(usage:
   lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
-                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr]
+                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
                    [--report REPORT.json] [--no-progress] [farm flags]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
                    [--curve-keys DIR] [farm flags]
@@ -37,7 +37,8 @@ constexpr const char* kUsage = R"(usage:
   lumenfarm --version
 
 render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
-PNG beside it and a JSON report. Without a stop rule it renders 64 iterations. By default it
+PNG beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked
+before the render starts. Without a stop rule it renders 64 iterations. By default it
 starts a local coordinator and one worker process per NUMA node; --workers N splits the
 allowed cores into N devices (--threads T threads each); --workers 0 or --in-process renders
 in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
