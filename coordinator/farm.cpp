@@ -133,6 +133,7 @@ private:
 
 RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerConfig& config,
                             const std::string& self) {
+    const OutputPlan outputs = PlanOutputs(job);  // before any work
     JobPlan plan = MakeJobPlan(job);
     SchedulerConfig cfg = config;
     cfg.shutdown_workers = true;
@@ -231,12 +232,11 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
         spdlog::warn("interrupted: writing the {} finished iteration(s)",
                      outcome->film.iterations());
     nlohmann::json report = JobReport(*outcome);
-    const std::string report_path = WriteJobOutputs(outcome->film, report, job.out, job.report);
-    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}, {}, {}",
+    const std::vector<std::string> written = WriteJobOutputs(outcome->film, report, outputs);
+    spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}",
                  outcome->film.iterations(), outcome->seconds,
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
-                 outcome->workers.size(), job.out,
-                 std::filesystem::path(job.out).replace_extension(".png").string(), report_path);
+                 outcome->workers.size(), JoinPaths(written));
     return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
 }
 
@@ -311,6 +311,7 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
 
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s,
               const std::string& curve_keys, double hint_s) {
+    const OutputPlan outputs = PlanOutputs(job);  // before the job is sent
     JobPlan plan = MakeJobPlan(job);
     std::random_device rd;
     const std::string identity = "client-" + std::to_string(getpid()) + "-" +
@@ -392,10 +393,9 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         nlohmann::json report = nlohmann::json::parse(r->report_json, nullptr, false);
         if (report.is_discarded()) report = nlohmann::json::object();
         report["scene"] = job.scene_path;
-        const std::string path = WriteJobOutputs(film, report, job.out, job.report);
-        spdlog::info("job {}: {} iterations; wrote {}, {}, {}", r->job_id, r->iterations,
-                     job.out, std::filesystem::path(job.out).replace_extension(".png").string(),
-                     path);
+        const std::vector<std::string> written = WriteJobOutputs(film, report, outputs);
+        spdlog::info("job {}: {} iterations; wrote {}", r->job_id, r->iterations,
+                     JoinPaths(written));
         return r->interrupted ? 130 : 0;
     }
 }

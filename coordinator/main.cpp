@@ -11,6 +11,7 @@
 #include "coordinator/farm.h"
 #include "coordinator/local_render.h"
 #include "coordinator/options.h"
+#include "coordinator/outputs.h"
 #include "coordinator/router_transport.h"
 #include "worker/device.h"
 #include "worker/worker.h"
@@ -23,7 +24,7 @@ constexpr const char* kUsage = R"(usage:
   lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
-                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr]
+                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
                    [--report REPORT.json] [--no-progress] [farm flags]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
                    [--curve-keys DIR] [farm flags]
@@ -36,7 +37,8 @@ constexpr const char* kUsage = R"(usage:
   lumenfarm --version
 
 render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
-PNG beside it and a JSON report. Without a stop rule it renders 64 iterations. By default it
+PNG beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked
+before the render starts. Without a stop rule it renders 64 iterations. By default it
 starts a local coordinator and one worker process per NUMA node; --workers N splits the
 allowed cores into N devices (--threads T threads each); --workers 0 or --in-process renders
 in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
@@ -154,18 +156,15 @@ void FinishRenderFlags(RenderJob& job, bool have_scene, bool have_iterations) {
     if (have_iterations && job.time_budget > 0)
         throw UsageError("give --iterations or --time, not both");
     if (!have_iterations && job.time_budget <= 0) job.iterations = 64;
-    // The outputs (EXR, PNG beside it, report beside it unless --report) must never
-    // overwrite the scene: `--out scene.exr` next to scene.json would, through the report.
-    namespace fs = std::filesystem;
-    const fs::path scene = fs::weakly_canonical(job.scene_path);
-    const fs::path exr = fs::path(job.out);
-    const fs::path outputs[] = {
-        exr, fs::path(exr).replace_extension(".png"),
-        job.report.empty() ? fs::path(exr).replace_extension(".json") : fs::path(job.report)};
-    for (const fs::path& o : outputs)
-        if (fs::weakly_canonical(o) == scene)
-            throw UsageError("output " + o.string() + " would overwrite the scene file " +
-                             job.scene_path + " (choose another --out or --report)");
+    // Every output is checked now, before any work (outputs.h).
+    PlanOutputs(job);
+}
+
+// --threads against the cores the threads can run on: more would be reported, not run.
+void CheckThreads(int threads, int cores, const std::string& which) {
+    if (threads > cores)
+        throw UsageError("--threads: " + std::to_string(threads) + " is outside [1, " +
+                         std::to_string(cores) + "] (" + which + ")");
 }
 
 void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {
@@ -189,6 +188,16 @@ int Render(ArgList& args) {
     }
     FinishRenderFlags(job, have_scene, have_iterations);
     job.memory_budget_bytes = cfg.memory_budget_bytes;
+    if (in_process || workers == 0) {
+        CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
+    } else if (workers > 0) {
+        CheckThreads(job.threads, std::max(1, AllowedCPUCount() / workers),
+                     "the cores of each of the " + std::to_string(workers) + " workers");
+    } else {
+        size_t cores = SIZE_MAX;
+        for (const DeviceBinding& d : NumaDevices()) cores = std::min(cores, d.cores.size());
+        CheckThreads(job.threads, int(cores), "the cores of each NUMA node's worker");
+    }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     const RenderOutcome out = (in_process || workers == 0) ? RunLocalRender(job)
@@ -203,7 +212,7 @@ int Coordinator(ArgList& args) {
     while (!args.Done()) {
         const std::string a = args.Next();
         if (FarmFlag(args, a, cfg)) continue;
-        if (a == "--bind") opt.bind = args.Value(a);
+        if (a == "--bind") opt.bind = CheckEndpoint(a, args.Value(a), true);
         else if (a == "--public") allow_public = true;
         else if (a == "--checkpoint") opt.checkpoint_dir = args.Value(a);
         else if (a == "--checkpoint-s") opt.checkpoint_s = args.Real(a, 0, 86400);
@@ -226,7 +235,7 @@ int Worker(ArgList& args) {
     int numa_node = -1;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--connect") opt.connect = args.Value(a);
+        if (a == "--connect") opt.connect = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--cores") {
             try {
                 cores = ParseCoreList(args.Value(a));
@@ -246,6 +255,8 @@ int Worker(ArgList& args) {
     if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");
     if (!cores.empty() && numa_node >= 0) throw UsageError("give --cores or --numa-node");
     opt.device = ResolveDevice(cores, numa_node);
+    CheckThreads(opt.threads, int(opt.device.cores.size()),
+                 "the cores of this worker's device, " + FormatCoreList(opt.device.cores));
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     const int code = RunWorker(opt);
@@ -260,8 +271,11 @@ int Submit(ArgList& args) {
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
+        if (a == "--threads")
+            throw UsageError("--threads is not a submit flag: each worker's own --threads sets "
+                             "its threads");
         if (RenderFlag(args, a, job, have_iterations)) continue;
-        if (a == "--coordinator") coordinator = args.Value(a);
+        if (a == "--coordinator") coordinator = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--wait-s") wait_s = args.Real(a, 1, 86400);
         else if (a == "--hint-s") hint_s = args.Real(a, 0.1, 86400);
         else if (a == "--curve-keys") curve_keys = args.Value(a);
@@ -279,7 +293,7 @@ int Status(ArgList& args) {
     double wait_s = 5;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--coordinator") coordinator = args.Value(a);
+        if (a == "--coordinator") coordinator = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--curve-keys") curve_keys = args.Value(a);
         else if (a == "--wait-s") wait_s = args.Real(a, 0.1, 86400);
         else throw UsageError("unknown option '" + a + "'");
