@@ -18,8 +18,10 @@
 #include <csetjmp>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <memory>
+#include <new>
 #include <set>
 
 namespace lumenfarm {
@@ -45,14 +47,48 @@ void WriteEXR(const std::string& path, const ImageRGB& image) {
 }
 
 namespace {
+// Whether width x height is within kMaxImageSide and kMaxImagePixels; if not, says why in
+// `message` (a plain buffer: the PNG and JPEG decoders call this between setjmp and
+// longjmp).
+bool ImageSizeOK(int64_t width, int64_t height, char* message, size_t size) {
+    if (width >= 1 && height >= 1 && width <= kMaxImageSide && height <= kMaxImageSide &&
+        width * height <= kMaxImagePixels)
+        return true;
+    std::snprintf(message, size,
+                  "%lldx%lld pixels, more than the limit of %lld per side and %lld in all "
+                  "(or empty)",
+                  (long long)width, (long long)height, (long long)kMaxImageSide,
+                  (long long)kMaxImagePixels);
+    return false;
+}
+
+// Refuses folders, devices and FIFOs before fopen (which would block on a FIFO).
+void CheckRegularFile(const std::string& path) {
+    std::error_code ec;
+    const auto st = std::filesystem::status(path, ec);
+    if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+        throw ImageError(path + ": not a regular file");
+}
+
 // Reads the named channels of an open EXR file's data window as interleaved floats, top row
 // first (OpenEXR converts half data).
-void ReadEXRChannels(Imf::InputFile& file, const std::vector<std::string>& names, int& width,
-                     int& height, std::vector<float>& out) {
+void ReadEXRChannels(const std::string& path, Imf::InputFile& file,
+                     const std::vector<std::string>& names, int& width, int& height,
+                     std::vector<float>& out) {
     const Imath::Box2i dw = file.header().dataWindow();
-    width = dw.max.x - dw.min.x + 1;
-    height = dw.max.y - dw.min.y + 1;
-    out.assign(names.size() * size_t(width) * size_t(height), 0.0f);
+    const int64_t w = int64_t(dw.max.x) - dw.min.x + 1, h = int64_t(dw.max.y) - dw.min.y + 1;
+    char problem[200];
+    if (!ImageSizeOK(w, h, problem, sizeof problem))
+        throw ImageError(path + ": EXR of " + problem);
+    width = int(w);
+    height = int(h);
+    const size_t count = names.size() * size_t(width) * size_t(height);
+    try {
+        out.assign(count, 0.0f);
+    } catch (const std::bad_alloc&) {
+        throw ImageError("cannot allocate " + std::to_string(count * sizeof(float)) +
+                         " bytes for " + path);
+    }
     Imf::FrameBuffer fb;
     const size_t xs = names.size() * sizeof(float), ys = xs * size_t(width);
     for (size_t c = 0; c < names.size(); ++c) {
@@ -66,16 +102,19 @@ void ReadEXRChannels(Imf::InputFile& file, const std::vector<std::string>& names
 }  // namespace
 
 ImageRGB ReadEXR(const std::string& path) {
+    CheckRegularFile(path);
     try {
         Imf::InputFile file(path.c_str());
         for (const char* n : {"R", "G", "B"})
             if (!file.header().channels().findChannel(n))
                 throw ImageError(path + ": EXR has no channel " + n);
         ImageRGB img;
-        ReadEXRChannels(file, {"R", "G", "B"}, img.width, img.height, img.rgb);
+        ReadEXRChannels(path, file, {"R", "G", "B"}, img.width, img.height, img.rgb);
         return img;
     } catch (const ImageError&) {
         throw;
+    } catch (const std::bad_alloc&) {
+        throw ImageError("cannot allocate the memory to decode " + path);
     } catch (const std::exception& e) {
         throw ImageError(path + ": cannot read EXR: " + e.what());
     }
@@ -153,7 +192,7 @@ void Normalise(const unsigned char* bytes, size_t count, int bit_depth, float* o
 // ---- PNG ----
 
 struct PngState {
-    char message[200] = "";
+    char message[300] = "";
 };
 
 void PngError(png_structp png, png_const_charp msg) {
@@ -213,8 +252,24 @@ bool DecodePNG(FILE* fp, PngState* state, PngHeader* header,
         png_destroy_read_struct(&png, &info, nullptr);
         return false;
     }
-    pixels->resize(header->row_bytes * header->height);
-    rows->resize(header->height);
+    // Checked before allocating: a 100-byte file may claim 100000 x 100000 pixels.
+    bool allocated = ImageSizeOK(header->width, header->height, state->message,
+                                 sizeof state->message);
+    if (allocated) {
+        try {
+            pixels->resize(header->row_bytes * header->height);
+            rows->resize(header->height);
+        } catch (const std::bad_alloc&) {
+            allocated = false;
+            std::snprintf(state->message, sizeof state->message,
+                          "cannot allocate %zu bytes for its pixels",
+                          header->row_bytes * size_t(header->height));
+        }
+    }
+    if (!allocated) {
+        png_destroy_read_struct(&png, &info, nullptr);
+        return false;
+    }
     for (png_uint_32 y = 0; y < header->height; ++y)
         (*rows)[y] = pixels->data() + size_t(y) * header->row_bytes;
     png_read_image(png, rows->data());
@@ -284,6 +339,12 @@ bool DecodeJPEG(FILE* fp, JpegError* err, JpegHeader* header,
     jpeg_create_decompress(&cinfo);
     jpeg_stdio_src(&cinfo, fp);
     jpeg_read_header(&cinfo, TRUE);
+    // Checked before libjpeg allocates its buffers and we the pixels.
+    if (!ImageSizeOK(cinfo.image_width, cinfo.image_height, err->message,
+                     sizeof err->message)) {
+        jpeg_destroy_decompress(&cinfo);
+        return false;
+    }
     // libjpeg's defaults (islow DCT, fancy upsampling), as Mitsuba 3 decodes.
     jpeg_start_decompress(&cinfo);
     header->width = cinfo.output_width;
@@ -297,7 +358,15 @@ bool DecodeJPEG(FILE* fp, JpegError* err, JpegHeader* header,
         return false;
     }
     const size_t row_bytes = size_t(header->width) * size_t(header->channels);
-    pixels->resize(row_bytes * header->height);
+    try {
+        pixels->resize(row_bytes * header->height);
+    } catch (const std::bad_alloc&) {
+        std::snprintf(err->message, sizeof err->message,
+                      "cannot allocate %zu bytes for its pixels",
+                      row_bytes * size_t(header->height));
+        jpeg_destroy_decompress(&cinfo);
+        return false;
+    }
     while (cinfo.output_scanline < cinfo.output_height) {
         JSAMPROW row = pixels->data() + size_t(cinfo.output_scanline) * row_bytes;
         jpeg_read_scanlines(&cinfo, &row, 1);
@@ -366,18 +435,19 @@ Image ReadEXRImage(const std::string& path) {
         img.channels = int(take.size());
         img.format = all_half ? SampleFormat::kHalf : SampleFormat::kFloat;
         img.srgb = false;
-        ReadEXRChannels(file, take, img.width, img.height, img.pixels);
+        ReadEXRChannels(path, file, take, img.width, img.height, img.pixels);
         return img;
     } catch (const ImageError&) {
         throw;
+    } catch (const std::bad_alloc&) {
+        throw ImageError("cannot allocate the memory to decode " + path);
     } catch (const std::exception& e) {
         throw ImageError(path + ": cannot read EXR: " + e.what());
     }
 }
 
-}  // namespace
-
-Image ReadImage(const std::string& path) {
+// The file type from its first bytes.
+Image ReadImageFile(const std::string& path) {
     FilePtr fp = OpenForReading(path);
     std::array<unsigned char, 8> magic{};
     const size_t n = std::fread(magic.data(), 1, magic.size(), fp.get());
@@ -392,6 +462,17 @@ Image ReadImage(const std::string& path) {
         return ReadEXRImage(path);
     }
     throw ImageError(path + ": not a PNG, JPEG or OpenEXR file");
+}
+
+}  // namespace
+
+Image ReadImage(const std::string& path) {
+    CheckRegularFile(path);
+    try {
+        return ReadImageFile(path);
+    } catch (const std::bad_alloc&) {
+        throw ImageError("cannot allocate the memory to decode " + path);
+    }
 }
 
 }  // namespace lumenfarm
