@@ -20,6 +20,8 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
+#include <new>
 #include <sstream>
 #include <string>
 #include <unordered_map>
@@ -52,15 +54,30 @@ struct LineCursor {
     }
 };
 
+// A coordinate: a finite number in float range (values below the smallest float round to
+// zero or a subnormal, as strtof would give them).
 float ParseFloat(std::string_view tok, const std::string& path, size_t line) {
-    float v = 0;
+    double d = 0;
     const char* b = tok.data();
     if (!tok.empty() && *b == '+') ++b;  // from_chars does not take a leading '+'
-    const auto [ptr, ec] = std::from_chars(b, tok.data() + tok.size(), v);
-    if (ec != std::errc() || ptr != tok.data() + tok.size())
+    const auto [ptr, ec] = std::from_chars(b, tok.data() + tok.size(), d);
+    const bool whole = ptr == tok.data() + tok.size();
+    const std::string range = " (coordinates must be finite, within +-3.4e38)";
+    if (ec == std::errc::result_out_of_range && whole) {
+        // Outside double's range: tiny values underflow to zero, huge ones are refused.
+        const std::string_view digits(b, size_t(tok.data() + tok.size() - b));
+        const auto e = digits.find_first_of("eE");
+        if (e == std::string_view::npos || digits.substr(e + 1).find('-') == std::string_view::npos)
+            Fail(path, line, "'" + std::string(tok) + "' is outside the float range" + range);
+        return 0.0f;
+    }
+    if (ec != std::errc() || !whole)
         Fail(path, line, "not a number: '" + std::string(tok) + "'");
-    if (!std::isfinite(v)) Fail(path, line, "non-finite coordinate: '" + std::string(tok) + "'");
-    return v;
+    if (!std::isfinite(d))
+        Fail(path, line, "non-finite coordinate '" + std::string(tok) + "'" + range);
+    if (std::fabs(d) > double(std::numeric_limits<float>::max()))
+        Fail(path, line, "'" + std::string(tok) + "' is outside the float range" + range);
+    return float(d);
 }
 
 // One index of a face corner ("" means absent); resolves negative indices against n.
@@ -120,15 +137,27 @@ void ComputeVertexNormals(TriangleMesh& mesh) {
     }
 }
 
-OBJMesh LoadOBJ(const std::string& path, bool face_normals) {
+namespace {
+OBJMesh ParseOBJ(const std::string& path, const std::string& text, bool face_normals);
+}  // namespace
+
+OBJMesh LoadOBJ(const std::string& path, bool face_normals, const FileAccess& access) {
+    const uint64_t size = CheckInputFile(path, InputKind::kMesh, access);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open OBJ file");
-    std::string text;
-    {
-        std::stringstream ss;
-        ss << in.rdbuf();
-        text = ss.str();
+    try {
+        std::string text(size_t(size), '\0');
+        in.read(text.data(), std::streamsize(size));
+        text.resize(size_t(in.gcount()));  // never more than was checked
+        return ParseOBJ(path, text, face_normals);
+    } catch (const std::bad_alloc&) {
+        throw SceneError(path + ": cannot allocate memory for the mesh of this " +
+                         std::to_string(size) + "-byte OBJ file");
     }
+}
+
+namespace {
+OBJMesh ParseOBJ(const std::string& path, const std::string& text, bool face_normals) {
     std::vector<Vec3> v, vn;
     std::vector<Vec2> vt;
     OBJMesh out;
@@ -263,5 +292,6 @@ OBJMesh LoadOBJ(const std::string& path, bool face_normals) {
     out.corner_vn.shrink_to_fit();
     return out;
 }
+}  // namespace
 
 }  // namespace lumenfarm

@@ -13,16 +13,12 @@
 #include "core/bsdf.h"
 #include "core/camera.h"
 #include "core/envmap.h"
+#include "core/file_access.h"  // SceneError, FileAccess
 #include "core/lights.h"
 #include "core/shape.h"
 #include "core/texture.h"
 
 namespace lumenfarm {
-
-class SceneError : public std::runtime_error {
-public:
-    using std::runtime_error::runtime_error;
-};
 
 struct Scene {
     std::string path;  // the file it came from
@@ -62,12 +58,14 @@ struct Scene {
 };
 
 // Loads a scene file. Mesh paths resolve against the scene's folder, then the folders of
-// `assets_path` (colon-separated; LUMENFARM_ASSETS when empty).
-Scene LoadScene(const std::string& path, const std::string& assets_path = "");
+// `assets_path` (colon-separated; LUMENFARM_ASSETS when empty). The scene and every file it
+// names pass CheckInputFile (core/file_access.h) under `access` before they are read.
+Scene LoadScene(const std::string& path, const std::string& assets_path = "",
+                const FileAccess& access = {});
 // Parses scene JSON text; `origin` names it in messages and is the folder meshes resolve
-// against.
+// against. The files it names are checked against `access` (the text itself is not).
 Scene ParseScene(const std::string& text, const std::string& origin,
-                 const std::string& assets_path = "");
+                 const std::string& assets_path = "", const FileAccess& access = {});
 
 // A Wavefront OBJ file as a triangle mesh with its usemtl groups: `groups` names them in
 // order of first use ("" for faces before any usemtl) and `face_group` gives each triangle's.
@@ -78,8 +76,10 @@ struct OBJMesh {
     std::vector<uint32_t> corner_vt, corner_vn;  // load scratch (emptied)
 };
 // Reads an OBJ file (core/obj_loader.cpp says which statements, and how normals and texture
-// coordinates follow Mitsuba 3). `face_normals` drops shading normals (flat shading).
-OBJMesh LoadOBJ(const std::string& path, bool face_normals = false);
+// coordinates follow Mitsuba 3). `face_normals` drops shading normals (flat shading). The
+// file must pass CheckInputFile as a mesh under `access`.
+OBJMesh LoadOBJ(const std::string& path, bool face_normals = false,
+                const FileAccess& access = {});
 // Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for a
 // mesh without normals.
 void ComputeVertexNormals(TriangleMesh& mesh);

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <initializer_list>
@@ -26,6 +27,12 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 namespace {
+
+std::string Fmt(double d) {
+    std::ostringstream s;
+    s << d;
+    return s.str();
+}
 
 class Reader {
 public:
@@ -107,6 +114,15 @@ public:
         const auto a = Array(key, 3);
         return {float(a[0]), float(a[1]), float(a[2])};
     }
+    // A 3-vector whose components lie in [-bound, bound] (checked before rounding to float).
+    Vec3 Vector(const char* key, double bound) const {
+        const auto a = Array(key, 3);
+        for (size_t i = 0; i < 3; ++i)
+            if (std::fabs(a[i]) > bound)
+                Fail(key, "component " + std::to_string(i) + " = " + Fmt(a[i]) + " outside [" +
+                              Fmt(-bound) + ", " + Fmt(bound) + "]");
+        return {float(a[0]), float(a[1]), float(a[2])};
+    }
     Color RGB(const char* key, float lo, float hi) const {
         const Vec3 c = Vector(key);
         for (int i = 0; i < 3; ++i)
@@ -129,11 +145,6 @@ public:
     const std::string& origin() const { return origin_; }
 
 private:
-    static std::string Fmt(double d) {
-        std::ostringstream s;
-        s << d;
-        return s.str();
-    }
     const json& j_;
     std::string origin_, where_;
 };
@@ -141,12 +152,14 @@ private:
 constexpr float kBig = 1e30f;
 
 std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
-                         const std::string& assets_path, const Reader& r);
+                         const std::string& assets_path, const Reader& r, InputKind kind,
+                         const FileAccess& access);
 
 // Loads the bitmap textures materials name (each file once) into the scene's list.
 struct TextureLoader {
     fs::path scene_dir;
     std::string assets_path;
+    FileAccess access;
     std::vector<std::shared_ptr<const Texture>>* textures;
     TextureCache cache;
 
@@ -164,13 +177,24 @@ struct TextureLoader {
             if (!f) r.Fail("filter", "expected bilinear or nearest, got '" + r.String("filter") + "'");
             filter = *f;
         }
-        const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r);
+        const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r,
+                                              InputKind::kTexture, access);
         std::shared_ptr<const Texture> tex;
         try {
             tex = cache.Get(file, r.Bool("raw", false), filter);
         } catch (const ImageError& e) {
             r.Fail("file", e.what());
+        } catch (const std::bad_alloc&) {
+            r.Fail("file", "cannot allocate the memory to hold the texels of " + file);
         }
+        // A reflectance must be in [0, 1] (and finite) everywhere, as an opacity must; one bad
+        // texel would give invalid samples (NaN or negative pixels) wherever it is read.
+        if (const auto bad = FirstTexelOutside(*tex->grid(), 0.0f, 1.0f))
+            r.Fail("file", file + ": texel (" + std::to_string(bad->x) + ", " +
+                               std::to_string(bad->y) + ") channel " +
+                               std::to_string(bad->channel) + " is " + Fmt(bad->value) +
+                               (scalar ? ": an opacity" : ": a reflectance") +
+                               " texture must stay in [0, 1]");
         // The extremes are texel values (bilinear weights are convex): scan the centres.
         Color hi(0.0f);
         for (int y = 0; y < tex->height(); ++y)
@@ -379,12 +403,22 @@ TriangleMesh MakeCube(const Transform& t) {
     return mesh;
 }
 
+// The first candidate that exists, checked (CheckInputFile) as a file of `kind`.
 std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
-                         const std::string& assets_path, const Reader& r) {
+                         const std::string& assets_path, const Reader& r, InputKind kind,
+                         const FileAccess& access) {
+    auto checked = [&](const fs::path& p) {
+        try {
+            CheckInputFile(p.string(), kind, access);
+        } catch (const SceneError& e) {
+            r.Fail("file", e.what());
+        }
+        return p.string();
+    };
     std::vector<fs::path> tried;
     const fs::path rel(file);
     if (rel.is_absolute()) {
-        if (fs::exists(rel)) return rel.string();
+        if (fs::exists(rel)) return checked(rel);
         tried.push_back(rel);
     } else {
         tried.push_back(scene_dir / rel);
@@ -396,7 +430,7 @@ std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
         while (std::getline(ss, root, ':'))
             if (!root.empty()) tried.push_back(fs::path(root) / rel);
         for (const auto& p : tried)
-            if (fs::exists(p)) return p.string();
+            if (fs::exists(p)) return checked(p);
     }
     std::string msg = "file '" + file + "' not found (tried";
     for (const auto& p : tried) msg += " " + p.string();
@@ -473,20 +507,101 @@ size_t Scene::triangle_count() const {
     return n;
 }
 
-Scene ParseScene(const std::string& text, const std::string& origin,
-                 const std::string& assets_path) {
-    json root;
-    try {
-        root = json::parse(text);
-    } catch (const json::parse_error& e) {
-        // Turn the byte offset into a line and column.
-        size_t line = 1, col = 1;
-        for (size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
-            if (text[i] == '\n') { ++line; col = 1; } else { ++col; }
+namespace {
+
+// A character iterator over the scene text that records how far the JSON lexer has read, so
+// that errors nlohmann reports without a position (a number out of range, a duplicate key
+// seen by the parser callback) can still name a line.
+class TrackingIterator {
+public:
+    using iterator_category = std::input_iterator_tag;
+    using value_type = char;
+    using difference_type = std::ptrdiff_t;
+    using pointer = const char*;
+    using reference = const char&;
+    TrackingIterator(const char* p, const char** furthest) : p_(p), furthest_(furthest) {}
+    const char& operator*() const { return *p_; }
+    TrackingIterator& operator++() {
+        ++p_;
+        if (p_ > *furthest_) *furthest_ = p_;
+        return *this;
+    }
+    TrackingIterator operator++(int) {
+        TrackingIterator old = *this;
+        ++*this;
+        return old;
+    }
+    bool operator==(const TrackingIterator& o) const { return p_ == o.p_; }
+    bool operator!=(const TrackingIterator& o) const { return p_ != o.p_; }
+
+private:
+    const char* p_;
+    const char** furthest_;
+};
+
+// "origin:line:column" of the byte at `offset` (0-based).
+std::string TextPosition(const std::string& text, const std::string& origin, size_t offset) {
+    size_t line = 1, col = 1;
+    for (size_t i = 0; i < offset && i < text.size(); ++i) {
+        if (text[i] == '\n') {
+            ++line;
+            col = 1;
+        } else {
+            ++col;
         }
-        throw SceneError(origin + ":" + std::to_string(line) + ":" + std::to_string(col) +
+    }
+    return origin + ":" + std::to_string(line) + ":" + std::to_string(col);
+}
+
+// Parses the scene text; a syntax error, a number outside the double range and a key given
+// twice in one object (nlohmann would keep the last silently) name the line.
+json ParseJSON(const std::string& text, const std::string& origin) {
+    const char* furthest = text.data();
+    std::vector<std::set<std::string>> keys;  // of each object being parsed
+    const json::parser_callback_t check_keys = [&](int, json::parse_event_t event,
+                                                   json& parsed) {
+        if (event == json::parse_event_t::object_start) {
+            keys.emplace_back();
+        } else if (event == json::parse_event_t::object_end) {
+            keys.pop_back();
+        } else if (event == json::parse_event_t::key && !keys.empty()) {
+            const std::string& key = parsed.get_ref<const std::string&>();
+            // The lexer has just read the key's closing quote.
+            if (!keys.back().insert(key).second)
+                throw SceneError(TextPosition(text, origin, size_t(furthest - text.data()) - 1) +
+                                 ": duplicate key '" + key +
+                                 "' (an object may give each key once)");
+        }
+        return true;
+    };
+    try {
+        return json::parse(TrackingIterator(text.data(), &furthest),
+                           TrackingIterator(text.data() + text.size(), &furthest), check_keys);
+    } catch (const json::parse_error& e) {
+        throw SceneError(TextPosition(text, origin, e.byte > 0 ? e.byte - 1 : 0) +
+                         ": invalid JSON (" + e.what() + ")");
+    } catch (const json::out_of_range& e) {
+        // 406, a number outside the double range: the lexer read the number and one
+        // character after it.
+        size_t end = size_t(furthest - text.data());
+        if (end > 0 && end <= text.size()) --end;
+        size_t begin = end;
+        while (begin > 0 && std::strchr("0123456789+-.eE", text[begin - 1])) --begin;
+        throw SceneError(TextPosition(text, origin, begin) + ": number " +
+                         text.substr(begin, end - begin) +
+                         " out of range (a finite double, magnitude below 1.8e308, is "
+                         "expected; most keys accept far less)");
+    } catch (const json::exception& e) {
+        throw SceneError(TextPosition(text, origin, size_t(furthest - text.data())) +
                          ": invalid JSON (" + e.what() + ")");
     }
+}
+
+}  // namespace
+
+Scene ParseScene(const std::string& text, const std::string& origin,
+                 const std::string& assets_path, const FileAccess& access) {
+    const json root = ParseJSON(text, origin);
     const Reader top(root, origin, "", {"format", "camera", "materials", "shapes", "lights"});
     if (top.Has("format") && top.String("format") != "lumenfarm-scene-1")
         top.Fail("format", "unsupported format '" + top.String("format") +
@@ -503,9 +618,11 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         if (c.String("type") != "perspective")
             c.Fail("type", "unknown camera type '" + c.String("type") + "' (expected perspective)");
         CameraDesc& cam = scene.camera;
-        cam.eye = c.Vector("eye");
-        cam.target = c.Vector("target");
-        cam.up = c.Vector("up");
+        // Bounded so that target - eye and the frame's cross products stay in float range.
+        constexpr double kCameraBound = 1e18;
+        cam.eye = c.Vector("eye", kCameraBound);
+        cam.target = c.Vector("target", kCameraBound);
+        cam.up = c.Vector("up", kCameraBound);
         cam.fov_degrees = c.Number("fov", 1e-3f, 179.999f);
         if (c.Has("fov_axis")) {
             try {
@@ -524,7 +641,16 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         cam.height = c.Integer("height", 1, 1 << 15);
         const Vec3 dir = cam.target - cam.eye;
         if (!(Length(dir) > 0)) c.Fail("target", "equals eye: no view direction");
-        if (!(Length(Cross(dir, cam.up)) > 1e-6f * Length(dir) * Length(cam.up)))
+        // In double: |dir| |up| may reach 2e36.
+        const double d[3] = {dir.x, dir.y, dir.z}, u[3] = {cam.up.x, cam.up.y, cam.up.z};
+        double cross2 = 0, dir2 = 0, up2 = 0;
+        for (int a = 0; a < 3; ++a) {
+            const double x = d[(a + 1) % 3] * u[(a + 2) % 3] - d[(a + 2) % 3] * u[(a + 1) % 3];
+            cross2 += x * x;
+            dir2 += d[a] * d[a];
+            up2 += u[a] * u[a];
+        }
+        if (!(cross2 > 1e-12 * dir2 * up2))
             c.Fail("up", "is zero or parallel to the view direction");
     }
 
@@ -533,6 +659,7 @@ Scene ParseScene(const std::string& text, const std::string& origin,
     TextureLoader texture_loader;
     texture_loader.scene_dir = scene_dir;
     texture_loader.assets_path = assets_path;
+    texture_loader.access = access;
     texture_loader.textures = &scene.textures;
     {
         const json& mats = top.Raw("materials");
@@ -571,11 +698,12 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             if (type == "rectangle") s.mesh = MakeRectangle(t);
             else if (type == "cube") s.mesh = MakeCube(t);
             else {
-                const std::string file = ResolveAsset(k.String("file"), scene_dir, assets_path, k);
+                const std::string file = ResolveAsset(k.String("file"), scene_dir, assets_path, k,
+                                                      InputKind::kMesh, access);
                 s.name += " (" + k.String("file") + ")";
                 OBJMesh obj;
                 try {
-                    obj = LoadOBJ(file, k.Bool("face_normals", false));
+                    obj = LoadOBJ(file, k.Bool("face_normals", false), access);
                 } catch (const SceneError& e) {
                     k.Fail("file", e.what());  // names the scene, the shape and the OBJ line
                 }
@@ -706,7 +834,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                     }
                 if (t.Determinant3() < 0)
                     r.Fail("transform", "an envmap's transform must be a rotation (det < 0)");
-                const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r);
+                const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r,
+                                                      InputKind::kEnvMap, access);
                 ImageRGB img;
                 try {
                     img = ReadEXR(file);
@@ -715,9 +844,15 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                 }
                 if (img.width < 2 || img.height < 3)
                     r.Fail("file", "the environment map must be at least 2x3 pixels");
-                for (float v : img.rgb)
-                    if (!std::isfinite(v) || v < 0)
-                        r.Fail("file", "the environment map has a negative or non-finite texel");
+                for (size_t k = 0; k < img.rgb.size(); ++k)
+                    if (!std::isfinite(img.rgb[k]) || img.rgb[k] < 0) {
+                        const size_t texel = k / 3, w = size_t(img.width);
+                        r.Fail("file", file + ": texel (" + std::to_string(texel % w) + ", " +
+                                           std::to_string(texel / w) + ") channel " +
+                                           std::to_string(k % 3) + " is " + Fmt(img.rgb[k]) +
+                                           ": an environment map's radiance must be finite "
+                                           "and >= 0");
+                    }
                 background = std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb),
                                                       t, r.Number("scale", 0, kBig, 1.0f));
                 background_where = where;
@@ -809,12 +944,22 @@ Scene ParseScene(const std::string& text, const std::string& origin,
     return scene;
 }
 
-Scene LoadScene(const std::string& path, const std::string& assets_path) {
+Scene LoadScene(const std::string& path, const std::string& assets_path,
+                const FileAccess& access) {
+    const uint64_t size = CheckInputFile(path, InputKind::kScene, access);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open scene file");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ParseScene(ss.str(), path, assets_path);
+    // Never more than the limit, even if the file grew since it was checked.
+    std::string text;
+    text.reserve(size_t(size));
+    char chunk[1 << 16];
+    while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+        text.append(chunk, size_t(in.gcount()));
+        if (text.size() > access.max_scene_bytes)
+            throw SceneError(path + ": more than the limit of " +
+                             std::to_string(access.max_scene_bytes) + " bytes for a scene");
+    }
+    return ParseScene(text, path, assets_path, access);
 }
 
 }  // namespace lumenfarm
