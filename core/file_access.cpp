@@ -1,6 +1,8 @@
 #include "core/file_access.h"
 
+#include <cstdlib>
 #include <filesystem>
+#include <sstream>
 
 namespace lumenfarm {
 
@@ -29,6 +31,21 @@ bool IsUnder(const fs::path& path, const fs::path& root) {
 }
 }  // namespace
 
+FileAccess SceneAndAssetsAccess(const std::string& scene_path,
+                                const std::string& assets_path) {
+    FileAccess access;
+    fs::path folder = fs::path(scene_path).parent_path();
+    access.roots.push_back(folder.empty() ? "." : folder.string());
+    std::string list = assets_path;
+    if (list.empty())
+        if (const char* env = std::getenv("LUMENFARM_ASSETS")) list = env;
+    std::stringstream ss(list);
+    std::string root;
+    while (std::getline(ss, root, ':'))
+        if (!root.empty()) access.roots.push_back(root);
+    return access;
+}
+
 uint64_t CheckInputFile(const std::string& path, InputKind kind, const FileAccess& access) {
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);  // follows symlinks; opens nothing
@@ -45,7 +62,8 @@ uint64_t CheckInputFile(const std::string& path, InputKind kind, const FileAcces
     const uint64_t size = fs::file_size(path, ec);
     if (ec) throw SceneError(path + ": cannot inspect: " + ec.message());
     if (size > access.MaxBytes(kind))
-        throw SceneError(path + ": " + std::to_string(size) + " bytes, more than the limit of " +
+        throw SceneError(path + ": " + std::to_string(size) +
+                         " bytes, more than the limit of " +
                          std::to_string(access.MaxBytes(kind)) + " bytes for a " +
                          InputKindName(kind));
     if (!access.roots.empty()) {

@@ -40,6 +40,11 @@ struct FileAccess {
     }
 };
 
+// What a worker serves a job by default: the folder of `scene_path` and each folder of
+// `assets_path` (colon-separated; LUMENFARM_ASSETS when empty), with the default limits.
+FileAccess SceneAndAssetsAccess(const std::string& scene_path,
+                                const std::string& assets_path = "");
+
 // Throws SceneError unless `path` is a regular file (symlinks followed) of at most
 // access.MaxBytes(kind) bytes whose canonical path is under one of access.roots (if any):
 //   "FILE: no such file", "FILE is a folder, not a scene file",

@@ -567,9 +567,9 @@ json ParseJSON(const std::string& text, const std::string& origin) {
         } else if (event == json::parse_event_t::key && !keys.empty()) {
             const std::string& key = parsed.get_ref<const std::string&>();
             // The lexer has just read the key's closing quote.
+            const size_t at = size_t(furthest - text.data()) - 1;
             if (!keys.back().insert(key).second)
-                throw SceneError(TextPosition(text, origin, size_t(furthest - text.data()) - 1) +
-                                 ": duplicate key '" + key +
+                throw SceneError(TextPosition(text, origin, at) + ": duplicate key '" + key +
                                  "' (an object may give each key once)");
         }
         return true;
@@ -698,8 +698,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             if (type == "rectangle") s.mesh = MakeRectangle(t);
             else if (type == "cube") s.mesh = MakeCube(t);
             else {
-                const std::string file = ResolveAsset(k.String("file"), scene_dir, assets_path, k,
-                                                      InputKind::kMesh, access);
+                const std::string file = ResolveAsset(k.String("file"), scene_dir,
+                                                      assets_path, k, InputKind::kMesh, access);
                 s.name += " (" + k.String("file") + ")";
                 OBJMesh obj;
                 try {
@@ -834,8 +834,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                     }
                 if (t.Determinant3() < 0)
                     r.Fail("transform", "an envmap's transform must be a rotation (det < 0)");
-                const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r,
-                                                      InputKind::kEnvMap, access);
+                const std::string file = ResolveAsset(r.String("file"), scene_dir,
+                                                      assets_path, r, InputKind::kEnvMap, access);
                 ImageRGB img;
                 try {
                     img = ReadEXR(file);

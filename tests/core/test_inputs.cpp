@@ -310,6 +310,28 @@ TEST_CASE("files outside the served folders are refused, symlinks resolved", "[i
     CHECK_NOTHROW(LoadScene(outside, "", served));
 }
 
+TEST_CASE("SceneAndAssetsAccess serves the scene's folder and the assets path", "[inputs]") {
+    TempDir dir;
+    fs::create_directories(dir.path / "scenes");
+    fs::create_directories(dir.path / "assets");
+    fs::create_directories(dir.path / "other");
+    const std::string tri = "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n";
+    dir.Write("assets/a.obj", tri);
+    dir.Write("other/b.obj", tri);
+    const std::string scene =
+        dir.Write("scenes/s.json",
+                  SceneWithShapes(std::string(kLight) +
+                                  R"(, {"type": "obj", "material": "W", "file": "a.obj"})"));
+    const std::string assets = (dir / "other") + ":" + (dir / "assets");
+    const FileAccess access = SceneAndAssetsAccess(scene, assets);
+    REQUIRE(access.roots.size() == 3);
+    CHECK(access.roots[0] == dir / "scenes");
+    CHECK_NOTHROW(LoadScene(scene, assets, access));
+    CHECK_HAS(ErrorOf([&] { CheckInputFile(dir / "other/b.obj", InputKind::kMesh,
+                                           SceneAndAssetsAccess(scene, dir / "assets")); }),
+              "is outside the folders this process serves");
+}
+
 // ---- Item 3: messages that name the file, the line or key, and the range --------------
 
 TEST_CASE("a JSON number out of range names the file and line", "[inputs]") {
