@@ -89,6 +89,8 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     ValidateSettings(job.settings);
     JobPlan plan;
     plan.job.scene_path = std::filesystem::absolute(job.scene_path).lexically_normal().string();
+    // A regular file under the scene size limit, before a byte of it is read.
+    CheckInputFile(job.scene_path, InputKind::kScene, FileAccess{});
     plan.job.scene_hash = HashFile(job.scene_path);
     plan.job.settings = job.settings;
     if (job.settings.width <= 0)

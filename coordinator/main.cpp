@@ -29,7 +29,8 @@ constexpr const char* kUsage = R"(usage:
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
                    [--curve-keys DIR] [farm flags]
   lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
-                   [--name NAME] [--credits C] [--curve-keys DIR]
+                   [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
+                   [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
   lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
                    [--wait-s S] [--curve-keys DIR]
   lumenfarm status --coordinator ADDR [--curve-keys DIR]
@@ -66,6 +67,10 @@ farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
 long a stop waits for final flushes after a draining worker's last progress; --refused-s how
 long a job that every connected worker refused waits for another before it fails (the next
 job then runs); --ready-s how long `render --workers` waits for its first ready worker.
+worker: --serve DIRS: the only folders whose files (scene, meshes, textures) it opens
+(default: the job's scene folder and the folders of --assets or LUMENFARM_ASSETS); every
+input must be a regular file (scenes at most 64 MiB, assets 2 GiB), else the worker refuses
+the job and sits it out.
 worker: --memory-budget-mib M (a job whose buffers need more is refused), --stop-s S (10,
 on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush).
 submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
@@ -250,6 +255,23 @@ int Worker(ArgList& args) {
         else if (a == "--curve-keys") opt.curve_keys = args.Value(a);
         else if (a == "--memory-budget-mib") opt.memory_budget_bytes = MemoryBudgetFlag(args, a);
         else if (a == "--stop-s") opt.stop_timeout_s = args.Real(a, 0, 86400);
+        else if (a == "--serve") {
+            // Colon-separated folders; each must exist (a typo would refuse every job).
+            const std::string v = args.Value(a);
+            size_t start = 0;
+            while (start <= v.size()) {
+                const size_t end = std::min(v.find(':', start), v.size());
+                const std::string dir = v.substr(start, end - start);
+                if (!dir.empty()) {
+                    std::error_code ec;
+                    if (!std::filesystem::is_directory(dir, ec))
+                        throw UsageError("--serve: " + dir + " is not a folder");
+                    opt.serve.push_back(std::filesystem::canonical(dir).string());
+                }
+                start = end + 1;
+            }
+            if (opt.serve.empty()) throw UsageError("--serve: give at least one folder");
+        }
         else throw UsageError("unknown option '" + a + "'");
     }
     if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");

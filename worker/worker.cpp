@@ -132,6 +132,11 @@ private:
         const auto t0 = Clock::now();
         std::optional<msg::Refusal> refusal;
         try {
+            // Only files under the folders this worker serves, regular and of bounded
+            // size: a client cannot make it read /dev/zero or /etc.
+            FileAccess access = SceneAndAssetsAccess(job.scene_path, opt_.assets);
+            if (!opt_.serve.empty()) access.roots = opt_.serve;
+            CheckInputFile(job.scene_path, InputKind::kScene, access);
             const uint64_t hash = HashFile(job.scene_path);
             if (hash != job.scene_hash) {
                 refusal = msg::Refusal{msg::RefusalCode::kHashMismatch,
@@ -150,7 +155,8 @@ private:
                               (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
                     MemoryBudgetBytes(opt_.memory_budget_bytes),
                     "the worker's --memory-budget-mib");
-                scene_ = std::make_unique<Scene>(LoadScene(job.scene_path, opt_.assets));
+                scene_ =
+                    std::make_unique<Scene>(LoadScene(job.scene_path, opt_.assets, access));
                 ctx_ = std::make_unique<RenderContext>(*scene_, job.settings);
                 if (ctx_->settings.width != job.settings.width ||
                     ctx_->settings.height != job.settings.height)

@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <string>
+#include <vector>
 
 #include "worker/device.h"
 
@@ -28,6 +29,9 @@ struct WorkerOptions {
     uint32_t credits = 2;             // assignments it is willing to hold
     double backoff_initial_s = 1, backoff_max_s = 32;
     std::string assets;               // LUMENFARM_ASSETS-style mesh search path
+    // The folders whose files it may open (the scene and every asset; symlinks resolved).
+    // Empty: the job's scene folder and the folders of `assets` (or LUMENFARM_ASSETS).
+    std::vector<std::string> serve;
     std::string curve_keys;           // CURVE key folder (dealer_transport.h); "" : none
     uint64_t memory_budget_bytes = 0; // a job whose buffers need more is refused; 0: all
                                       // the machine has (core/memory.h)
