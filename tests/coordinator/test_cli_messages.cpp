@@ -85,7 +85,7 @@ TEST_CASE("endpoints are checked before binding or connecting", "[cli][messages]
     CHECK(Has(r.output, "--coordinator"));
 }
 
-TEST_CASE("--threads beyond the usable cores is refused with the accepted range",
+TEST_CASE("a thread count beyond the usable cores is refused with the accepted range",
           "[cli][messages]") {
     const std::string range = "[1, " + std::to_string(AllowedCPUCount()) + "]";
     Result r = Run("render " + kMixed + kSmall + "--threads 1000 --out " +

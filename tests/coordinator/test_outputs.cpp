@@ -75,7 +75,7 @@ const std::string kSmall = " --iterations 1 --width 8 --height 6 --no-progress "
 
 }  // namespace
 
-TEST_CASE("--out into a missing folder is refused before any rendering", "[cli][outputs]") {
+TEST_CASE("an --out into a missing folder is refused before any rendering", "[cli][outputs]") {
     const std::string out = "/nonexistent_lf_dir/sub/img.exr";
     for (const char* mode : {"--in-process", "--workers 1"}) {
         INFO(mode);
@@ -100,7 +100,7 @@ TEST_CASE("--out into a missing folder is refused before any rendering", "[cli][
     CHECK(Has(rep.output, "--report /nonexistent_lf_dir/r.json"));
 }
 
-TEST_CASE("--out NAME.png writes only the PNG, and the log and report say so",
+TEST_CASE("an --out NAME.png writes only the PNG, and the log and report say so",
           "[cli][outputs]") {
     for (const char* mode : {"--in-process", "--workers 1"}) {
         INFO(mode);

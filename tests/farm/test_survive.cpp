@@ -7,8 +7,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include <optional>
+
 #include "core/image_io.h"
 #include "e2e_util.h"
+#include "proto/codec.h"
+#include "worker/dealer_transport.h"
 
 using namespace lumenfarm;
 using namespace lumenfarm::test;
@@ -296,4 +300,58 @@ TEST_CASE("a second worker with a live worker's name does not take its place",
     REQUIRE(rep["workers"].size() == 1);
     CHECK(rep["workers"][0]["iterations_done"] == 300);
     CHECK(rep["iterations_requeued"] == 0);  // the first one was never displaced
+}
+
+namespace {
+// Sends `sub` as a client would, and waits up to `seconds` for its Result.
+std::optional<msg::Result> SubmitRaw(const std::string& addr, const msg::Submit& sub,
+                                     double seconds) {
+    DealerTransport client(addr, "raw-client-" + std::to_string(getpid()));
+    client.Send(Packet{"", codec::Encode(msg::Message{0, sub}), "", false});
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < until) {
+        auto p = client.Receive(0.1);
+        if (!p) continue;
+        const msg::Message m = codec::Decode(p->header);
+        if (const auto* r = std::get_if<msg::Result>(&m.body)) return *r;
+    }
+    return std::nullopt;
+}
+
+msg::Submit RawJob(const std::string& scene) {
+    msg::Submit sub;
+    sub.job.scene_path = scene;
+    sub.job.scene_hash = 1;
+    sub.job.settings.width = 32;
+    sub.job.settings.height = 24;
+    sub.iterations = 4;
+    return sub;
+}
+}  // namespace
+
+TEST_CASE("a worker opens only regular files under the folders it serves",
+          "[e2e][survive][files]") {
+    const std::string served = Tmp("served");
+    fs::create_directories(served);
+    Farm farm("files");
+    farm.AddWorker("w0", {"--serve", served});
+    // A Submit naming /dev/zero: the worker refuses without reading it, the job fails.
+    auto r = SubmitRaw(farm.addr, RawJob("/dev/zero"), 20);
+    INFO(farm.Log("coord"));
+    INFO(farm.Log("w0"));
+    REQUIRE(r);
+    CHECK(r->error.find("worker w0: /dev/zero") != std::string::npos);
+    CHECK(r->error.find("not a regular file") != std::string::npos);
+    // A real scene outside the served folder is refused, naming the folders served.
+    r = SubmitRaw(farm.addr, RawJob(kMixed), 20);
+    REQUIRE(r);
+    CHECK(r->error.find("outside the folders this process serves") != std::string::npos);
+    CHECK(r->error.find(fs::canonical(served).string()) != std::string::npos);
+    // And the client's own side refuses a device before hashing it.
+    const int code = Run("submit --coordinator " + farm.addr + " /dev/zero --iterations 1 --out " +
+                             Tmp("files.exr"),
+                         Tmp("files_submit.log"));
+    CHECK(code == 1);
+    CHECK(Slurp(Tmp("files_submit.log")).find("/dev/zero: not a regular file") !=
+          std::string::npos);
 }
