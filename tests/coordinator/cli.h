@@ -34,6 +34,10 @@ inline Result Run(const std::string& args, int timeout_s = 300) {
     return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
 }
 
+inline bool Has(const std::string& text, const std::string& part) {
+    return text.find(part) != std::string::npos;
+}
+
 inline std::string ReadText(const std::string& path) {
     std::ifstream in(path);
     std::stringstream ss;

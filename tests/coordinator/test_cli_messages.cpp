@@ -1,4 +1,4 @@
-// Issue 11, item 10 (the command line): each refusal names the flag or file and says what
+// The command line's refusals: each names the flag or file and says what
 // would be accepted. Runs the real binary; commands that the old code would have left
 // running are bounded by the helper's timeout.
 #include <catch2/catch.hpp>
@@ -13,10 +13,6 @@ using namespace lumenfarm::test;
 namespace fs = std::filesystem;
 
 namespace {
-
-bool Has(const std::string& text, const std::string& part) {
-    return text.find(part) != std::string::npos;
-}
 
 const std::string kSmall = " --iterations 1 --width 8 --height 6 --no-progress --in-process ";
 

@@ -1,4 +1,4 @@
-// Issue 11, item 5: the outputs are decided and checked before the work, and written
+// The outputs are decided and checked before the work, and written
 // exactly as planned and reported (outputs.h). Runs the real binary.
 #include <catch2/catch.hpp>
 
@@ -20,10 +20,6 @@ using namespace lumenfarm::test;
 namespace fs = std::filesystem;
 
 namespace {
-
-bool Has(const std::string& text, const std::string& part) {
-    return text.find(part) != std::string::npos;
-}
 
 // A fresh empty folder under the temp folder.
 fs::path Folder(const std::string& name) {

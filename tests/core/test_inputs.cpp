@@ -1,4 +1,4 @@
-// Input validation (issue 11): whatever a job names, the loader either loads it or throws
+// Input validation: whatever a job names, the loader either loads it or throws
 // its typed error naming the file and the line, key or texel at fault — never a crash, a
 // bare std::bad_alloc, a read of gigabytes, or NaN in the image.
 #include <catch2/catch.hpp>
@@ -104,7 +104,7 @@ void AppendChunk(std::string& out, const char* type, const std::string& data) {
 
 }  // namespace
 
-// ---- Item 1: bad texel values --------------------------------------------------------
+// ---- Bad texel values ---------------------------------------------------------------
 
 TEST_CASE("reflectance textures with NaN, Inf or negative texels are refused", "[inputs]") {
     TempDir dir;
@@ -191,7 +191,7 @@ TEST_CASE("environment maps with NaN, Inf or negative texels name the texel", "[
     }
 }
 
-// ---- Item 2: regular files under a size limit, inside the served folders ---------------
+// ---- Regular files under a size limit, inside the served folders ----------------------
 
 TEST_CASE("CheckInputFile refuses folders, devices, FIFOs and oversized files", "[inputs]") {
     TempDir dir;
@@ -332,7 +332,7 @@ TEST_CASE("SceneAndAssetsAccess serves the scene's folder and the assets path", 
               "is outside the folders this process serves");
 }
 
-// ---- Item 3: messages that name the file, the line or key, and the range --------------
+// ---- Messages that name the file, the line or key, and the range --------------
 
 TEST_CASE("a JSON number out of range names the file and line", "[inputs]") {
     const std::string text = "{\n  \"camera\": {\n    \"fov\": 1e400\n  }\n}\n";

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The bad-input table: every input a user or a client can get wrong, fed to the real
-`lumenfarm` binary, with the exit code and the message each must give (issue "Real jobs
-survive", items 4-7 and 10). A case passes when the process exits with the expected code
+`lumenfarm` binary, with the exit code and the message each must give: memory (4),
+outputs (5), texels (6), files (7) and messages (10), as the table groups them. A case passes when the process exits with the expected code
 within its time limit, its stderr matches the expected pattern (naming the file, line, key
 or flag and the accepted range), and it leaves no process behind (each case runs in a
 process group of its own, which must be empty afterwards).
@@ -118,7 +118,7 @@ def cases(d):
     small = ["--width", "16", "--height", "12", "--iterations", "1"]
     inproc = ["--in-process"]
 
-    # Item 6: texels.
+    # Texels.
     nan, inf = float("nan"), float("inf")
     write_exr(j("nan.exr"), 4, 2, [0.5] * 12 + [nan] + [0.5] * 11)
     write_exr(j("allnan.exr"), 2, 2, [nan] * 12)
@@ -126,12 +126,12 @@ def cases(d):
     write_exr(j("neg.exr"), 2, 2, [0.5] * 7 + [-0.25] + [0.5] * 4)
     write_exr(j("two.exr"), 2, 2, [0.5] * 3 + [2.0] * 3 + [0.5] * 6)
     write_exr(j("envnan.exr"), 4, 3, [1.0] * 15 + [nan] * 21)
-    # Item 7: files.
+    # Files.
     os.mkdir(j("folder.obj"))
     os.symlink(j("o.exr"), j("link.json"))
     with open(j("huge.json"), "wb") as f:
         f.truncate((64 << 20) + 1)  # sparse: a regular file one byte over the scene limit
-    # Item 10: messages.
+    # Messages.
     with open(j("range.obj"), "w") as f:
         f.write("v 0 0 0\nv 1 0 0\nv 0 1e39 0\nf 1 2 3\n")
     with open(j("nanobj.obj"), "w") as f:
