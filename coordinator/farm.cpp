@@ -234,7 +234,8 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
         spdlog::warn("interrupted: writing the {} finished iteration(s)",
                      outcome->film.iterations());
     nlohmann::json report = JobReport(*outcome);
-    const std::vector<std::string> written = WriteJobOutputs(outcome->film, report, outputs);
+    const std::vector<std::string> written =
+        WriteJobOutputs(outcome->film, report, outputs);
     spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}",
                  outcome->film.iterations(), outcome->seconds,
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
@@ -328,9 +329,10 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     uint64_t job_id = 0;
     while (true) {
         if (g_stop_requested.load()) {
-            spdlog::warn("interrupted: no longer waiting for job {} (it goes on at the "
-                         "coordinator)",
-                         job_id);
+            spdlog::warn(
+                "interrupted: no longer waiting for job {} (it goes on at the "
+                "coordinator)",
+                job_id);
             return 128 + (g_stop_signal.load() ? g_stop_signal.load() : SIGINT);
         }
         auto p = net.Receive(0.1);
@@ -341,7 +343,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
                 hinted = true;
                 if (!heard)
                     spdlog::warn(
-                        "no answer from a coordinator at {} after {}: check the address, that "
+                        "no answer from a coordinator at {} after {}: check the address, "
+                        "that "
                         "a coordinator is running there and that it can be reached{}; "
                         "waiting up to --wait-s {}",
                         coordinator, FormatSeconds(hint_s),
@@ -351,13 +354,15 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
                                   " is authorised there",
                         FormatSeconds(wait_s));
                 else
-                    spdlog::warn("the coordinator at {} has been silent for {} (restarting?); "
-                                 "waiting up to --wait-s {}",
-                                 coordinator, FormatSeconds(hint_s), FormatSeconds(wait_s));
+                    spdlog::warn(
+                        "the coordinator at {} has been silent for {} (restarting?); "
+                        "waiting up to --wait-s {}",
+                        coordinator, FormatSeconds(hint_s), FormatSeconds(wait_s));
             }
             if (now - last_heard > wait_s)
-                throw std::runtime_error("no word from the coordinator at " + coordinator +
-                                         " for " + FormatSeconds(wait_s) + " (--wait-s)");
+                throw std::runtime_error("no word from the coordinator at " +
+                                         coordinator + " for " + FormatSeconds(wait_s) +
+                                         " (--wait-s)");
             // Silence: the coordinator may have restarted. The same Submit from the same
             // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is safe.
             if (now - last_heard > kResendS && now - last_sent > kResendS) {
@@ -421,13 +426,14 @@ int RunStatus(const std::string& coordinator, double timeout_s,
             spdlog::warn("dropped a malformed message: {}", e.what());
         }
     }
-    throw std::runtime_error("no answer from a coordinator at " + coordinator + " within " +
-                             FormatSeconds(timeout_s) +
-                             " (--wait-s): check the address, that a coordinator is running "
-                             "there" +
-                             (curve_keys.empty() ? ", and whether it uses CURVE (--curve-keys)"
-                                                 : ", and that this client's key is "
-                                                   "authorised there"));
+    throw std::runtime_error(
+        "no answer from a coordinator at " + coordinator + " within " +
+        FormatSeconds(timeout_s) +
+        " (--wait-s): check the address, that a coordinator is running "
+        "there" +
+        (curve_keys.empty() ? ", and whether it uses CURVE (--curve-keys)"
+                            : ", and that this client's key is "
+                              "authorised there"));
 }
 
 }  // namespace lumenfarm

@@ -37,10 +37,11 @@ extern std::atomic<bool> g_suspend_requested;
 // queued jobs every `checkpoint_s` (when they changed) and keeps finished results.
 int RunCoordinator(const CoordinatorOptions& options, const SchedulerConfig& config);
 
-// `lumenfarm submit`: sends the job, waits for its result and writes the outputs. Returns the
-// exit code (130 if the job was interrupted). While the coordinator is silent (restarting) it
-// sends the same Submit again every 2 s; it gives up after `wait_s` of silence.
-// After `hint_s` of silence it says, once, what it is waiting for and what to check.
+// `lumenfarm submit`: sends the job, waits for its result and writes the outputs. Returns
+// the exit code (130 if the job was interrupted). While the coordinator is silent
+// (restarting) it sends the same Submit again every 2 s; it gives up after `wait_s` of
+// silence. After `hint_s` of silence it says, once, what it is waiting for and what to
+// check.
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s = 60,
               const std::string& curve_keys = "", double hint_s = 5);
 

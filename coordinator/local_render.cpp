@@ -83,27 +83,28 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     if (job.settings.width > 0) {
         // The resolution is known: the film must fit before the scene is even read.
         const auto& st = job.settings;
-        CheckMemoryBudget("a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
-                              " " + AlgorithmName(st.algorithm) + " render",
-                          uint64_t(st.width) * uint64_t(st.height) *
-                              (kLocalBytesPerPixel +
-                               (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
-                          MemoryBudgetBytes(job.memory_budget_bytes),
-                          "lower the resolution or raise --memory-budget-mib");
+        CheckMemoryBudget(
+            "a " + std::to_string(st.width) + "x" + std::to_string(st.height) + " " +
+                AlgorithmName(st.algorithm) + " render",
+            uint64_t(st.width) * uint64_t(st.height) *
+                (kLocalBytesPerPixel +
+                 (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
+            MemoryBudgetBytes(job.memory_budget_bytes),
+            "lower the resolution or raise --memory-budget-mib");
     }
 
     const auto t_load = Clock::now();
     const Scene scene = LoadScene(job.scene_path);
     const RenderContext ctx(scene, job.settings);
     if (job.settings.width <= 0)
-        CheckMemoryBudget("the scene's " + std::to_string(ctx.settings.width) + "x" +
-                              std::to_string(ctx.settings.height) + " render",
-                          uint64_t(ctx.settings.width) * uint64_t(ctx.settings.height) *
-                              (kLocalBytesPerPixel + (ctx.settings.algorithm == Algorithm::kPT
-                                                          ? 0
-                                                          : kBidirBytesPerPixel)),
-                          MemoryBudgetBytes(job.memory_budget_bytes),
-                          "lower the resolution or raise --memory-budget-mib");
+        CheckMemoryBudget(
+            "the scene's " + std::to_string(ctx.settings.width) + "x" +
+                std::to_string(ctx.settings.height) + " render",
+            uint64_t(ctx.settings.width) * uint64_t(ctx.settings.height) *
+                (kLocalBytesPerPixel +
+                 (ctx.settings.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
+            MemoryBudgetBytes(job.memory_budget_bytes),
+            "lower the resolution or raise --memory-budget-mib");
     auto integrator = MakeIntegrator(ctx);
     const double load_seconds = std::chrono::duration<double>(Clock::now() - t_load).count();
     spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s", job.scene_path,
@@ -135,7 +136,8 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     if (out.interrupted)
         spdlog::warn("interrupted: writing the {} finished iteration(s)", out.iterations);
     if (out.iterations == 0) {
-        if (!out.interrupted) throw std::runtime_error("no iteration finished: nothing to write");
+        if (!out.interrupted)
+            throw std::runtime_error("no iteration finished: nothing to write");
         spdlog::error("stopped before any iteration finished: nothing to write");
         return out;
     }

@@ -20,7 +20,8 @@ struct RenderJob {
     std::string out = "out.exr";
     std::string report;        // JSON report path ("" : beside the EXR as .json)
     bool progress = true;      // a progress bar when stderr is a terminal
-    uint64_t memory_budget_bytes = 0;  // in-process: the job must fit (0: what the machine has)
+    uint64_t memory_budget_bytes =
+        0;  // in-process: the job must fit (0: what the machine has)
 };
 
 struct RenderOutcome {

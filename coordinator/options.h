@@ -53,18 +53,18 @@ public:
             used = 0;
         }
         if (used != v.size() || v.empty() || !(d >= lo && d <= hi))
-            throw UsageError(flag + ": '" + v + "' is not a number in [" + Number(lo) + ", " +
-                             Number(hi) + "]");
+            throw UsageError(flag + ": '" + v + "' is not a number in [" + Number(lo) +
+                             ", " + Number(hi) + "]");
         return d;
     }
 
 private:
-    // %g: a bound of 1e-07 prints as 1e-07, not as std::to_string's 0.000000.
-    static std::string Number(double d) {
-        char buf[32];
-        std::snprintf(buf, sizeof(buf), "%g", d);
-        return buf;
-    }
+  // %g: a bound of 1e-07 prints as 1e-07, not as std::to_string's 0.000000.
+  static std::string Number(double d) {
+      char buf[32];
+      std::snprintf(buf, sizeof(buf), "%g", d);
+      return buf;
+  }
     std::vector<std::string> args_;
     size_t pos_ = 0;
 };

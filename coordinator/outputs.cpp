@@ -79,15 +79,16 @@ void CheckWritable(const Output& o) {
     }
     const fs::path dir = target.parent_path();
     const auto dst = Stat(dir);
-    if (!dst) throw UsageError(o.label + ": the folder " + dir.string() + " does not exist");
+    if (!dst)
+        throw UsageError(o.label + ": the folder " + dir.string() + " does not exist");
     if (!S_ISDIR(dst->st_mode))
         throw UsageError(o.label + ": " + dir.string() + " is not a folder");
     // Permissions are not the whole story (read-only mounts, ACLs, quotas): try it.
     std::string probe = (dir / ".lumenfarm-probe-XXXXXX").string();
     const int fd = mkstemp(probe.data());
     if (fd < 0)
-        throw UsageError(o.label + ": cannot create a file in the folder " + dir.string() +
-                         " (" + std::strerror(errno) + ")");
+        throw UsageError(o.label + ": cannot create a file in the folder " +
+                         dir.string() + " (" + std::strerror(errno) + ")");
     close(fd);
     unlink(probe.c_str());
 }
@@ -104,12 +105,14 @@ std::vector<Output> Named(const OutputPlan& plan, const std::string& out,
     std::vector<Output> v;
     if (!plan.exr.empty()) {
         v.push_back({"--out " + out, plan.exr});
-        v.push_back({"the PNG preview of --out " + out + " (" + plan.png + ")", plan.png});
+        v.push_back(
+            {"the PNG preview of --out " + out + " (" + plan.png + ")", plan.png});
     } else {
         v.push_back({"--out " + out, plan.png});
     }
-    v.push_back({report.empty() ? "the report beside --out " + out + " (" + plan.report + ")"
-                                : "--report " + report,
+    v.push_back({report.empty()
+                     ? "the report beside --out " + out + " (" + plan.report + ")"
+                     : "--report " + report,
                  plan.report});
     return v;
 }
@@ -132,7 +135,8 @@ using FileWriter = std::function<void(const std::string& tmp)>;
 void WriteReplacing(const std::string& path, const FileWriter& write_tmp) {
     const fs::path target = Resolved(path);
     if (const auto st = Stat(target); st && !S_ISREG(st->st_mode))
-        throw OutputWriteError(path + " is " + KindOf(st->st_mode) + ", not a regular file");
+        throw OutputWriteError(path + " is " + KindOf(st->st_mode) +
+                               ", not a regular file");
     const std::string hidden = "." + target.filename().string() + ".tmp-XXXXXX";
     std::string tmp = (target.parent_path() / hidden).string();
     const int fd = mkstemp(tmp.data());
@@ -184,7 +188,8 @@ void CheckImage(const std::string& tmp, const ImageRGB& image, const std::string
     const Image back = ReadImage(tmp);
     if (back.width != image.width || back.height != image.height)
         throw OutputWriteError(path + ": the written file reads back as " +
-                               std::to_string(back.width) + "x" + std::to_string(back.height));
+                               std::to_string(back.width) + "x" +
+                               std::to_string(back.height));
 }
 
 }  // namespace
@@ -215,7 +220,8 @@ OutputPlan PlanOutputNames(const std::string& out, const std::string& report) {
         plan.report = WithExt(out, ".json");
     } else {
         if (Ext(report) != ".json")
-            throw UsageError("--report " + report + ": the report is JSON; give a name ending "
+            throw UsageError("--report " + report +
+                             ": the report is JSON; give a name ending "
                              "in .json");
         plan.report = report;
     }
@@ -228,8 +234,8 @@ OutputPlan PlanOutputs(const std::string& out, const std::string& report,
     const std::vector<Output> named = Named(plan, out, report);
     for (size_t i = 0; i < named.size(); ++i) {
         if (!scene_path.empty() && SameFile(named[i].path, scene_path))
-            throw UsageError(named[i].label + " would overwrite the scene file " + scene_path +
-                             " (choose another --out or --report)");
+            throw UsageError(named[i].label + " would overwrite the scene file " +
+                             scene_path + " (choose another --out or --report)");
         for (size_t j = 0; j < i; ++j)
             if (SameFile(named[i].path, named[j].path))
                 throw UsageError(named[j].label + " and " + named[i].label +

@@ -1,9 +1,10 @@
 // A job's output files, decided and checked before any work is done, then written exactly
 // as planned.
 //
-// Formats come from --out's extension, as pbrt-v4 and Mitsuba 3 do it (the file you name is
-// the file you get):
-//   .exr  linear-RGB OpenEXR of the mean (the product) and a tone-mapped PNG preview beside
+// Formats come from --out's extension, as pbrt-v4 and Mitsuba 3 do it (the file you name
+// is the file you get):
+//   .exr  linear-RGB OpenEXR of the mean (the product) and a tone-mapped PNG preview
+//   beside
 //         it (same name, .png);
 //   .png  the tone-mapped PNG only (no EXR is written);
 // any other extension is refused. The JSON report goes to --report (which must end in
@@ -11,15 +12,15 @@
 //
 // PlanOutputs checks, for every file: its folder exists and a file can be created there
 // (it creates and removes one), an existing file there is a regular file we may write (a
-// device such as /dev/full, a folder or a FIFO is refused), no two outputs are the same file
-// (canonical paths, so through symlinks, and st_dev/st_ino for hard links) and none is the
-// scene file. A failed check is a UsageError naming the flag and the file.
+// device such as /dev/full, a folder or a FIFO is refused), no two outputs are the same
+// file (canonical paths, so through symlinks, and st_dev/st_ino for hard links) and none
+// is the scene file. A failed check is a UsageError naming the flag and the file.
 //
 // WriteOutputs writes each file to a temporary file beside it, checks it (the images are
-// read back, so a short write or a lost final flush is caught; the report's write, fsync and
-// close are checked), and renames it into place; a symlinked output is written through the
-// link. A failed file is never reported as written: the images that did succeed are kept and
-// listed, and OutputWriteError says which file failed and why.
+// read back, so a short write or a lost final flush is caught; the report's write, fsync
+// and close are checked), and renames it into place; a symlinked output is written
+// through the link. A failed file is never reported as written: the images that did
+// succeed are kept and listed, and OutputWriteError says which file failed and why.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -42,7 +43,8 @@ struct OutputPlan {
 };
 
 // Decides and checks the outputs of `job` (its out, report and scene_path). Throws
-// UsageError (options.h) naming the flag and file. Cheap: call it before loading the scene.
+// UsageError (options.h) naming the flag and file. Cheap: call it before loading the
+// scene.
 OutputPlan PlanOutputs(const RenderJob& job);
 // The same from the names alone (`scene_path` "": no scene to protect).
 OutputPlan PlanOutputs(const std::string& out, const std::string& report,
@@ -51,7 +53,7 @@ OutputPlan PlanOutputs(const std::string& out, const std::string& report,
 OutputPlan PlanOutputNames(const std::string& out, const std::string& report);
 
 class OutputWriteError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 

@@ -13,9 +13,10 @@ namespace lumenfarm {
 
 nlohmann::json JobReport(const JobOutcome& outcome);
 
-// Writes the planned files (outputs.h: the images, then the report with "outputs" set) and
-// returns the files written, for the log line. Throws OutputWriteError if one failed.
-std::vector<std::string> WriteJobOutputs(const FixedFilm& film, nlohmann::json report_json,
+// Writes the planned files (outputs.h: the images, then the report with "outputs" set)
+// and returns the files written, for the log line. Throws OutputWriteError if one failed.
+std::vector<std::string> WriteJobOutputs(const FixedFilm& film,
+                                         nlohmann::json report_json,
                                          const OutputPlan& plan);
 // The same from the names (--out, --report: "" for beside the image); returns the report
 // path. Kept for callers that have no plan yet; prefer the plan made before the work.

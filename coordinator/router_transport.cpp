@@ -1,9 +1,8 @@
 #include "coordinator/router_transport.h"
 
-#include <spdlog/spdlog.h>
-
 #include <arpa/inet.h>
 #include <net/if.h>
+#include <spdlog/spdlog.h>
 #include <sys/stat.h>
 
 #include <atomic>
@@ -27,8 +26,8 @@ namespace fs = std::filesystem;
 std::string ReadKey(const fs::path& path) {
     std::error_code ec;
     if (!fs::is_directory(path.parent_path(), ec))
-        throw std::runtime_error("--curve-keys: the folder " + path.parent_path().string() +
-                                 " does not exist");
+        throw std::runtime_error("--curve-keys: the folder " +
+                                 path.parent_path().string() + " does not exist");
     if (!fs::exists(path, ec))
         throw std::runtime_error(path.string() + ": no such key file (lumenfarm keygen " +
                                  path.parent_path().string() + " --name " +
@@ -241,7 +240,8 @@ std::string CheckEndpoint(const std::string& flag, const std::string& e, bool bi
             (host.size() > 2 && host.front() == '[' && host.back() == ']' &&
              inet_pton(AF_INET6, host.substr(1, host.size() - 2).c_str(), &v6) == 1);
         if (!ip && if_nametoindex(host.c_str()) == 0)
-            throw bad("'" + host + "' is neither an IP address nor a network interface (a bind "
+            throw bad("'" + host +
+                      "' is neither an IP address nor a network interface (a bind "
                       "takes an address: 127.0.0.1 for this machine only, * for all)");
     }
     return "tcp://" + host + ":" + port;

@@ -40,12 +40,14 @@ bool CurveAvailable();
 // DIR/NAME.pub; with NAME "coordinator" also creates DIR/authorized/. Refuses to overwrite.
 void GenerateCurveKeys(const std::string& dir, const std::string& name);
 
-// Checks an endpoint given to `flag` before any socket sees it (ZeroMQ turns port 99999 into
-// a random port and reads a bind host name as a network interface): tcp://HOST:PORT with
-// PORT 1-65535 (or * when binding), ipc://PATH, inproc://NAME. HOST localhost becomes
-// 127.0.0.1; a bind HOST must be an IP address, [IPv6], * or an interface name. Returns the
-// endpoint to use; throws UsageError (options.h) naming the flag and the accepted forms.
-std::string CheckEndpoint(const std::string& flag, const std::string& endpoint, bool bind);
+// Checks an endpoint given to `flag` before any socket sees it (ZeroMQ turns port 99999
+// into a random port and reads a bind host name as a network interface): tcp://HOST:PORT
+// with PORT 1-65535 (or * when binding), ipc://PATH, inproc://NAME. HOST localhost
+// becomes 127.0.0.1; a bind HOST must be an IP address, [IPv6], * or an interface name.
+// Returns the endpoint to use; throws UsageError (options.h) naming the flag and the
+// accepted forms.
+std::string CheckEndpoint(const std::string& flag, const std::string& endpoint,
+                          bool bind);
 
 // True if `endpoint` is a loopback, ipc or inproc address (the default farm stays on the
 // machine; anything else must be asked for with --public).

@@ -114,12 +114,13 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
     if (st.width < 1 || st.height < 1)
         throw std::invalid_argument("the job has no resolution");
     try {
-        CheckMemoryBudget("a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
-                              " job's sums at the coordinator",
-                          uint64_t(st.width) * uint64_t(st.height) * kCoordinatorBytesPerPixel,
-                          MemoryBudgetBytes(cfg_.memory_budget_bytes),
-                          "lower the resolution, or raise the coordinator's "
-                          "--memory-budget-mib");
+        CheckMemoryBudget(
+            "a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
+                " job's sums at the coordinator",
+            uint64_t(st.width) * uint64_t(st.height) * kCoordinatorBytesPerPixel,
+            MemoryBudgetBytes(cfg_.memory_budget_bytes),
+            "lower the resolution, or raise the coordinator's "
+            "--memory-budget-mib");
     } catch (const MemoryBudgetError& e) {
         throw std::invalid_argument(e.what());
     }
@@ -419,9 +420,9 @@ void Scheduler::OnPacket(const Packet& p, double now) {
     if (const auto* h = std::get_if<msg::Hello>(&m.body)) {
         if (const auto it = peer_session_.find(p.peer); it != peer_session_.end())
             EndSession(it->second, "said Hello again", false, now);
-        // A worker's name is its identity in reports and logs: a second connection may not
-        // take over the name of a live session, unless it is the same process (host and
-        // pid) coming back on a new connection.
+        // A worker's name is its identity in reports and logs: a second connection may
+        // not take over the name of a live session, unless it is the same process (host
+        // and pid) coming back on a new connection.
         for (const auto& [id, other] : sessions_) {
             if (other.hello.worker_name != h->worker_name) continue;
             if (other.hello.pid == h->pid && other.hello.device.host == h->device.host) {
@@ -429,13 +430,15 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                 break;
             }
             ++messages_dropped_;
-            spdlog::warn("refused a second worker named {} (pid {} on {}): session {} holds "
-                         "that name",
-                         h->worker_name, h->pid, h->device.host, id);
+            spdlog::warn(
+                "refused a second worker named {} (pid {} on {}): session {} holds "
+                "that name",
+                h->worker_name, h->pid, h->device.host, id);
             Refuse(p.peer, msg::RefusalCode::kNameInUse,
-                   "the worker name '" + h->worker_name + "' is held by a live session (pid " +
-                       std::to_string(other.hello.pid) + " on " + other.hello.device.host +
-                       "): give this worker another --name",
+                   "the worker name '" + h->worker_name +
+                       "' is held by a live session (pid " +
+                       std::to_string(other.hello.pid) + " on " +
+                       other.hello.device.host + "): give this worker another --name",
                    now, 0);
             return;
         }
@@ -521,7 +524,8 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                 // from here, not from when it was handed out behind this one.
                 for (const uint64_t i : s->leases) {
                     Lease& l = job_->leases.at(i);
-                    if (!l.rendered) l.deadline = std::max(l.deadline, now + cfg_.lease_s);
+                    if (!l.rendered)
+                        l.deadline = std::max(l.deadline, now + cfg_.lease_s);
                 }
                 if (job_->stopping) job_->drain_deadline = now + cfg_.drain_timeout_s;
                 Fill(*s, now);
@@ -697,19 +701,24 @@ void Scheduler::CheckRefused(double now) {
     size_t refused = 0;
     bool taker = false;  // a session loading, ready for or draining this job
     for (const auto& [id, s] : sessions_) {
-        if (!s.refusal.empty()) ++refused;
-        else if (s.state != SessionState::kOut) taker = true;
+        if (!s.refusal.empty())
+            ++refused;
+        else if (s.state != SessionState::kOut)
+            taker = true;
     }
     if (taker || refused == 0) {
         job_->refused_since = -1;
         return;
     }
     if (job_->refused_since < 0) job_->refused_since = now;
-    const bool all_there_are = cfg_.expected_workers > 0 && refused >= cfg_.expected_workers;
+    const bool all_there_are =
+        cfg_.expected_workers > 0 && refused >= cfg_.expected_workers;
     if (!all_there_are && now - job_->refused_since < cfg_.refused_timeout_s) return;
-    std::string why = "no worker can take job " + std::to_string(job_->plan.job.job_id) + ":";
+    std::string why =
+        "no worker can take job " + std::to_string(job_->plan.job.job_id) + ":";
     for (const auto& [id, s] : sessions_)
-        if (!s.refusal.empty()) why += " worker " + s.hello.worker_name + ": " + s.refusal + ";";
+        if (!s.refusal.empty())
+            why += " worker " + s.hello.worker_name + ": " + s.refusal + ";";
     why.pop_back();
     // Keep what was summed before the refusals (a worker's memory can run out mid-job).
     if (job_->done_count > 0) {

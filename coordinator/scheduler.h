@@ -202,7 +202,8 @@ private:
     void Release(Session& s, uint64_t iteration, bool requeue);
     void BeginStop(double now, bool interrupted);
     void MaybeFinish(double now);
-    // Fails the running job if every worker there is has refused it (see refused_timeout_s).
+    // Fails the running job if every worker there is has refused it (see
+    // refused_timeout_s).
     void CheckRefused(double now);
     void FailQueued(const std::string& why, double now);
     void Finish(double now, const std::string& error);

@@ -10,10 +10,14 @@ namespace fs = std::filesystem;
 
 const char* InputKindName(InputKind kind) {
     switch (kind) {
-        case InputKind::kScene: return "scene";
-        case InputKind::kMesh: return "mesh";
-        case InputKind::kTexture: return "texture";
-        case InputKind::kEnvMap: return "environment map";
+        case InputKind::kScene:
+            return "scene";
+        case InputKind::kMesh:
+            return "mesh";
+        case InputKind::kTexture:
+            return "texture";
+        case InputKind::kEnvMap:
+            return "environment map";
     }
     return "input";
 }
@@ -46,7 +50,8 @@ FileAccess SceneAndAssetsAccess(const std::string& scene_path,
     return access;
 }
 
-uint64_t CheckInputFile(const std::string& path, InputKind kind, const FileAccess& access) {
+uint64_t CheckInputFile(const std::string& path, InputKind kind,
+                        const FileAccess& access) {
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);  // follows symlinks; opens nothing
     if (ec || !fs::exists(st)) {
@@ -57,7 +62,8 @@ uint64_t CheckInputFile(const std::string& path, InputKind kind, const FileAcces
     if (fs::is_directory(st))
         throw SceneError(path + " is a folder, not a " + InputKindName(kind) + " file");
     if (!fs::is_regular_file(st))
-        throw SceneError(path + ": not a regular file (a device, FIFO or socket), so not a " +
+        throw SceneError(path +
+                         ": not a regular file (a device, FIFO or socket), so not a " +
                          InputKindName(kind) + " file");
     const uint64_t size = fs::file_size(path, ec);
     if (ec) throw SceneError(path + ": cannot inspect: " + ec.message());
@@ -76,10 +82,11 @@ uint64_t CheckInputFile(const std::string& path, InputKind kind, const FileAcces
             const fs::path r = fs::canonical(root, rec);
             if (!rec && IsUnder(canonical, r)) return size;
         }
-        const std::string resolved =
-            canonical.string() == path ? "" : " (it resolves to " + canonical.string() + ")";
-        throw SceneError(path + " is outside the folders this process serves (" + list + ")" +
-                         resolved);
+        const std::string resolved = canonical.string() == path
+                                         ? ""
+                                         : " (it resolves to " + canonical.string() + ")";
+        throw SceneError(path + " is outside the folders this process serves (" + list +
+                         ")" + resolved);
     }
     return size;
 }

@@ -1,11 +1,11 @@
 // Which input files a process may read, and how large they may be. A render job names a
 // scene, and the scene names meshes, textures and an environment map; a worker reads them
-// all from its own disk. Before reading one, the loader checks (CheckInputFile) that it is
-// a regular file (not a folder, device, FIFO or socket: `render /dev/zero` must not read
-// gigabytes first), no larger than the limit for its kind, and, when the caller gives an
-// allow-list of folders, that its canonical path (symlinks resolved) lies under one of
-// them. A worker serves the scene's folder and LUMENFARM_ASSETS; an empty list allows any
-// folder, which is what the command-line renderer uses.
+// all from its own disk. Before reading one, the loader checks (CheckInputFile) that it
+// is a regular file (not a folder, device, FIFO or socket: `render /dev/zero` must not
+// read gigabytes first), no larger than the limit for its kind, and, when the caller
+// gives an allow-list of folders, that its canonical path (symlinks resolved) lies under
+// one of them. A worker serves the scene's folder and LUMENFARM_ASSETS; an empty list
+// allows any folder, which is what the command-line renderer uses.
 #pragma once
 
 #include <cstdint>
@@ -15,10 +15,10 @@
 
 namespace lumenfarm {
 
-// The error of everything that reads a scene (scene.h): the message names the file and the
-// line, JSON path or key at fault.
+// The error of everything that reads a scene (scene.h): the message names the file and
+// the line, JSON path or key at fault.
 class SceneError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
@@ -52,6 +52,7 @@ FileAccess SceneAndAssetsAccess(const std::string& scene_path,
 //   "FILE: N bytes, more than the limit of M bytes for a mesh",
 //   "FILE is outside the folders this process serves (ROOT1:ROOT2)".
 // Returns the file's size in bytes.
-uint64_t CheckInputFile(const std::string& path, InputKind kind, const FileAccess& access);
+uint64_t CheckInputFile(const std::string& path, InputKind kind,
+                        const FileAccess& access);
 
 }  // namespace lumenfarm

@@ -2,21 +2,21 @@
 
 #include <png.h>
 // jpeglib.h needs FILE and size_t declared before it.
-#include <cstddef>
-#include <cstdio>
-#include <jpeglib.h>
-#include <jerror.h>
-
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <jerror.h>
+#include <jpeglib.h>
+
 #include <algorithm>
 #include <array>
 #include <cerrno>
-#include <csetjmp>
 #include <cmath>
+#include <csetjmp>
+#include <cstddef>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -54,11 +54,12 @@ bool ImageSizeOK(int64_t width, int64_t height, char* message, size_t size) {
     if (width >= 1 && height >= 1 && width <= kMaxImageSide && height <= kMaxImageSide &&
         width * height <= kMaxImagePixels)
         return true;
-    std::snprintf(message, size,
-                  "%lldx%lld pixels, more than the limit of %lld per side and %lld in all "
-                  "(or empty)",
-                  (long long)width, (long long)height, (long long)kMaxImageSide,
-                  (long long)kMaxImagePixels);
+    std::snprintf(
+        message, size,
+        "%lldx%lld pixels, more than the limit of %lld per side and %lld in all "
+        "(or empty)",
+        (long long)width, (long long)height, (long long)kMaxImageSide,
+        (long long)kMaxImagePixels);
     return false;
 }
 
@@ -76,7 +77,8 @@ void ReadEXRChannels(const std::string& path, Imf::InputFile& file,
                      const std::vector<std::string>& names, int& width, int& height,
                      std::vector<float>& out) {
     const Imath::Box2i dw = file.header().dataWindow();
-    const int64_t w = int64_t(dw.max.x) - dw.min.x + 1, h = int64_t(dw.max.y) - dw.min.y + 1;
+    const int64_t w = int64_t(dw.max.x) - dw.min.x + 1,
+                  h = int64_t(dw.max.y) - dw.min.y + 1;
     char problem[200];
     if (!ImageSizeOK(w, h, problem, sizeof problem))
         throw ImageError(path + ": EXR of " + problem);
@@ -253,8 +255,8 @@ bool DecodePNG(FILE* fp, PngState* state, PngHeader* header,
         return false;
     }
     // Checked before allocating: a 100-byte file may claim 100000 x 100000 pixels.
-    bool allocated = ImageSizeOK(header->width, header->height, state->message,
-                                 sizeof state->message);
+    bool allocated =
+        ImageSizeOK(header->width, header->height, state->message, sizeof state->message);
     if (allocated) {
         try {
             pixels->resize(header->row_bytes * header->height);

@@ -49,15 +49,15 @@ struct Image {
     bool srgb = false;          // integer samples that are sRGB-encoded (PNG, JPEG)
 };
 
-// The largest image ReadImage and ReadEXR decode, checked against the file's header before
-// any pixel memory is allocated: 32768 pixels per side and 2^28 pixels in all (1 GiB of
-// 8-bit RGBA, 4 GiB as float RGBA).
+// The largest image ReadImage and ReadEXR decode, checked against the file's header
+// before any pixel memory is allocated: 32768 pixels per side and 2^28 pixels in all (1
+// GiB of 8-bit RGBA, 4 GiB as float RGBA).
 inline constexpr int64_t kMaxImageSide = 32768;
 inline constexpr int64_t kMaxImagePixels = int64_t(1) << 28;
 
 // Reads a PNG, JPEG or OpenEXR file as described above. Throws ImageError naming the file
-// for a missing, unreadable or non-regular file, corrupt data, unsupported layouts, a size
-// beyond the limits above, and memory that cannot be allocated.
+// for a missing, unreadable or non-regular file, corrupt data, unsupported layouts, a
+// size beyond the limits above, and memory that cannot be allocated.
 Image ReadImage(const std::string& path);
 
 // Writes 32-bit float R, G, B channels (no alpha). Throws ImageError naming the file.

@@ -35,7 +35,8 @@ uint64_t MemoryAvailableBytes() {
     rlimit lim{};
     if (getrlimit(RLIMIT_AS, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY) {
         const uint64_t used = VirtualSize();
-        const uint64_t room = uint64_t(lim.rlim_cur) > used ? uint64_t(lim.rlim_cur) - used : 0;
+        const uint64_t room =
+            uint64_t(lim.rlim_cur) > used ? uint64_t(lim.rlim_cur) - used : 0;
         avail = std::min(avail, room);
     }
     return avail;
@@ -63,8 +64,8 @@ void CheckMemoryBudget(const std::string& what, uint64_t need, uint64_t budget,
     if (need <= budget) return;
     throw MemoryBudgetError(what + " needs " + std::to_string(need) + " bytes (" +
                             FormatBytes(need) + ") but the memory budget is " +
-                            std::to_string(budget) + " bytes (" + FormatBytes(budget) + ")" +
-                            (hint.empty() ? "" : " (" + hint + ")"));
+                            std::to_string(budget) + " bytes (" + FormatBytes(budget) +
+                            ")" + (hint.empty() ? "" : " (" + hint + ")"));
 }
 
 }  // namespace lumenfarm

@@ -1,6 +1,7 @@
 // Memory budgets: what a job's large buffers need is checked against what the process may
-// use before any of them is allocated (DESIGN.md invariant 6), so a job that cannot fit is
-// refused with the bytes it needs and the budget, instead of ending a process in bad_alloc.
+// use before any of them is allocated (DESIGN.md invariant 6), so a job that cannot fit
+// is refused with the bytes it needs and the budget, instead of ending a process in
+// bad_alloc.
 #pragma once
 
 #include <cstdint>
@@ -11,15 +12,17 @@ namespace lumenfarm {
 
 // A job does not fit the memory budget; what() names the bytes needed and the budget.
 class MemoryBudgetError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
-// What this process may still allocate: the machine's MemAvailable (/proc/meminfo), capped
-// by the room left under the address-space limit (RLIMIT_AS, `ulimit -v`) if one is set.
+// What this process may still allocate: the machine's MemAvailable (/proc/meminfo),
+// capped by the room left under the address-space limit (RLIMIT_AS, `ulimit -v`) if one
+// is set.
 uint64_t MemoryAvailableBytes();
 
-// `configured` (a --memory-budget-mib setting) when non-zero, else MemoryAvailableBytes().
+// `configured` (a --memory-budget-mib setting) when non-zero, else
+// MemoryAvailableBytes().
 uint64_t MemoryBudgetBytes(uint64_t configured);
 
 // "3.2 GiB", "512 MiB", "12 KiB", "800 B".

@@ -67,10 +67,11 @@ float ParseFloat(std::string_view tok, const std::string& path, size_t line) {
         // Outside double's range: tiny values underflow to zero, huge ones are refused.
         const std::string_view digits(b, size_t(tok.data() + tok.size() - b));
         const auto e = digits.find_first_of("eE");
-        const bool underflow =
-            e != std::string_view::npos && digits.substr(e + 1).find('-') != std::string_view::npos;
+        const bool underflow = e != std::string_view::npos &&
+                               digits.substr(e + 1).find('-') != std::string_view::npos;
         if (!underflow)
-            Fail(path, line, "'" + std::string(tok) + "' is outside the float range" + range);
+            Fail(path, line,
+                 "'" + std::string(tok) + "' is outside the float range" + range);
         return 0.0f;
     }
     if (ec != std::errc() || !whole)

@@ -58,8 +58,8 @@ struct Scene {
 };
 
 // Loads a scene file. Mesh paths resolve against the scene's folder, then the folders of
-// `assets_path` (colon-separated; LUMENFARM_ASSETS when empty). The scene and every file it
-// names pass CheckInputFile (core/file_access.h) under `access` before they are read.
+// `assets_path` (colon-separated; LUMENFARM_ASSETS when empty). The scene and every file
+// it names pass CheckInputFile (core/file_access.h) under `access` before they are read.
 Scene LoadScene(const std::string& path, const std::string& assets_path = "",
                 const FileAccess& access = {});
 // Parses scene JSON text; `origin` names it in messages and is the folder meshes resolve
@@ -75,9 +75,9 @@ struct OBJMesh {
     std::vector<uint16_t> face_group;
     std::vector<uint32_t> corner_vt, corner_vn;  // load scratch (emptied)
 };
-// Reads an OBJ file (core/obj_loader.cpp says which statements, and how normals and texture
-// coordinates follow Mitsuba 3). `face_normals` drops shading normals (flat shading). The
-// file must pass CheckInputFile as a mesh under `access`.
+// Reads an OBJ file (core/obj_loader.cpp says which statements, and how normals and
+// texture coordinates follow Mitsuba 3). `face_normals` drops shading normals (flat
+// shading). The file must pass CheckInputFile as a mesh under `access`.
 OBJMesh LoadOBJ(const std::string& path, bool face_normals = false,
                 const FileAccess& access = {});
 // Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for a

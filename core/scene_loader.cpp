@@ -12,8 +12,8 @@
 #include <fstream>
 #include <initializer_list>
 #include <map>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -114,13 +114,14 @@ public:
         const auto a = Array(key, 3);
         return {float(a[0]), float(a[1]), float(a[2])};
     }
-    // A 3-vector whose components lie in [-bound, bound] (checked before rounding to float).
+    // A 3-vector whose components lie in [-bound, bound] (checked before rounding to
+    // float).
     Vec3 Vector(const char* key, double bound) const {
         const auto a = Array(key, 3);
         for (size_t i = 0; i < 3; ++i)
             if (std::fabs(a[i]) > bound)
-                Fail(key, "component " + std::to_string(i) + " = " + Fmt(a[i]) + " outside [" +
-                              Fmt(-bound) + ", " + Fmt(bound) + "]");
+                Fail(key, "component " + std::to_string(i) + " = " + Fmt(a[i]) +
+                              " outside [" + Fmt(-bound) + ", " + Fmt(bound) + "]");
         return {float(a[0]), float(a[1]), float(a[2])};
     }
     Color RGB(const char* key, float lo, float hi) const {
@@ -144,7 +145,7 @@ public:
     }
     const std::string& origin() const { return origin_; }
 
-private:
+  private:
     const json& j_;
     std::string origin_, where_;
 };
@@ -187,8 +188,9 @@ struct TextureLoader {
         } catch (const std::bad_alloc&) {
             r.Fail("file", "cannot allocate the memory to hold the texels of " + file);
         }
-        // A reflectance must be in [0, 1] (and finite) everywhere, as an opacity must; one bad
-        // texel would give invalid samples (NaN or negative pixels) wherever it is read.
+        // A reflectance must be in [0, 1] (and finite) everywhere, as an opacity must;
+        // one bad texel would give invalid samples (NaN or negative pixels) wherever it
+        // is read.
         if (const auto bad = FirstTexelOutside(*tex->grid(), 0.0f, 1.0f))
             r.Fail("file", file + ": texel (" + std::to_string(bad->x) + ", " +
                                std::to_string(bad->y) + ") channel " +
@@ -509,11 +511,11 @@ size_t Scene::triangle_count() const {
 
 namespace {
 
-// A character iterator over the scene text that records how far the JSON lexer has read, so
-// that errors nlohmann reports without a position (a number out of range, a duplicate key
-// seen by the parser callback) can still name a line.
+// A character iterator over the scene text that records how far the JSON lexer has read,
+// so that errors nlohmann reports without a position (a number out of range, a duplicate
+// key seen by the parser callback) can still name a line.
 class TrackingIterator {
-public:
+  public:
     using iterator_category = std::input_iterator_tag;
     using value_type = char;
     using difference_type = std::ptrdiff_t;
@@ -534,13 +536,14 @@ public:
     bool operator==(const TrackingIterator& o) const { return p_ == o.p_; }
     bool operator!=(const TrackingIterator& o) const { return p_ != o.p_; }
 
-private:
+  private:
     const char* p_;
     const char** furthest_;
 };
 
 // "origin:line:column" of the byte at `offset` (0-based).
-std::string TextPosition(const std::string& text, const std::string& origin, size_t offset) {
+std::string TextPosition(const std::string& text, const std::string& origin,
+                         size_t offset) {
     size_t line = 1, col = 1;
     for (size_t i = 0; i < offset && i < text.size(); ++i) {
         if (text[i] == '\n') {
@@ -553,8 +556,8 @@ std::string TextPosition(const std::string& text, const std::string& origin, siz
     return origin + ":" + std::to_string(line) + ":" + std::to_string(col);
 }
 
-// Parses the scene text; a syntax error, a number outside the double range and a key given
-// twice in one object (nlohmann would keep the last silently) name the line.
+// Parses the scene text; a syntax error, a number outside the double range and a key
+// given twice in one object (nlohmann would keep the last silently) name the line.
 json ParseJSON(const std::string& text, const std::string& origin) {
     const char* furthest = text.data();
     std::vector<std::set<std::string>> keys;  // of each object being parsed
@@ -569,14 +572,15 @@ json ParseJSON(const std::string& text, const std::string& origin) {
             // The lexer has just read the key's closing quote.
             const size_t at = size_t(furthest - text.data()) - 1;
             if (!keys.back().insert(key).second)
-                throw SceneError(TextPosition(text, origin, at) + ": duplicate key '" + key +
-                                 "' (an object may give each key once)");
+                throw SceneError(TextPosition(text, origin, at) + ": duplicate key '" +
+                                 key + "' (an object may give each key once)");
         }
         return true;
     };
     try {
         return json::parse(TrackingIterator(text.data(), &furthest),
-                           TrackingIterator(text.data() + text.size(), &furthest), check_keys);
+                           TrackingIterator(text.data() + text.size(), &furthest),
+                           check_keys);
     } catch (const json::parse_error& e) {
         throw SceneError(TextPosition(text, origin, e.byte > 0 ? e.byte - 1 : 0) +
                          ": invalid JSON (" + e.what() + ")");
@@ -618,7 +622,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         if (c.String("type") != "perspective")
             c.Fail("type", "unknown camera type '" + c.String("type") + "' (expected perspective)");
         CameraDesc& cam = scene.camera;
-        // Bounded so that target - eye and the frame's cross products stay in float range.
+        // Bounded so that target - eye and the frame's cross products stay in float
+        // range.
         constexpr double kCameraBound = 1e18;
         cam.eye = c.Vector("eye", kCameraBound);
         cam.target = c.Vector("target", kCameraBound);
@@ -645,7 +650,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         const double d[3] = {dir.x, dir.y, dir.z}, u[3] = {cam.up.x, cam.up.y, cam.up.z};
         double cross2 = 0, dir2 = 0, up2 = 0;
         for (int a = 0; a < 3; ++a) {
-            const double x = d[(a + 1) % 3] * u[(a + 2) % 3] - d[(a + 2) % 3] * u[(a + 1) % 3];
+            const double x =
+                d[(a + 1) % 3] * u[(a + 2) % 3] - d[(a + 2) % 3] * u[(a + 1) % 3];
             cross2 += x * x;
             dir2 += d[a] * d[a];
             up2 += u[a] * u[a];
@@ -698,8 +704,9 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             if (type == "rectangle") s.mesh = MakeRectangle(t);
             else if (type == "cube") s.mesh = MakeCube(t);
             else {
-                const std::string file = ResolveAsset(k.String("file"), scene_dir,
-                                                      assets_path, k, InputKind::kMesh, access);
+                const std::string file =
+                    ResolveAsset(k.String("file"), scene_dir, assets_path, k,
+                                 InputKind::kMesh, access);
                 s.name += " (" + k.String("file") + ")";
                 OBJMesh obj;
                 try {
@@ -834,8 +841,9 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                     }
                 if (t.Determinant3() < 0)
                     r.Fail("transform", "an envmap's transform must be a rotation (det < 0)");
-                const std::string file = ResolveAsset(r.String("file"), scene_dir,
-                                                      assets_path, r, InputKind::kEnvMap, access);
+                const std::string file =
+                    ResolveAsset(r.String("file"), scene_dir, assets_path, r,
+                                 InputKind::kEnvMap, access);
                 ImageRGB img;
                 try {
                     img = ReadEXR(file);
@@ -847,11 +855,12 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                 for (size_t k = 0; k < img.rgb.size(); ++k)
                     if (!std::isfinite(img.rgb[k]) || img.rgb[k] < 0) {
                         const size_t texel = k / 3, w = size_t(img.width);
-                        r.Fail("file", file + ": texel (" + std::to_string(texel % w) + ", " +
-                                           std::to_string(texel / w) + ") channel " +
-                                           std::to_string(k % 3) + " is " + Fmt(img.rgb[k]) +
-                                           ": an environment map's radiance must be finite "
-                                           "and >= 0");
+                        r.Fail("file",
+                               file + ": texel (" + std::to_string(texel % w) + ", " +
+                                   std::to_string(texel / w) + ") channel " +
+                                   std::to_string(k % 3) + " is " + Fmt(img.rgb[k]) +
+                                   ": an environment map's radiance must be finite "
+                                   "and >= 0");
                     }
                 background = std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb),
                                                       t, r.Number("scale", 0, kBig, 1.0f));
@@ -957,7 +966,8 @@ Scene LoadScene(const std::string& path, const std::string& assets_path,
         text.append(chunk, size_t(in.gcount()));
         if (text.size() > access.max_scene_bytes)
             throw SceneError(path + ": more than the limit of " +
-                             std::to_string(access.max_scene_bytes) + " bytes for a scene");
+                             std::to_string(access.max_scene_bytes) +
+                             " bytes for a scene");
     }
     return ParseScene(text, path, assets_path, access);
 }

@@ -167,14 +167,21 @@ std::shared_ptr<const TexelGrid> MakeGrid(const Image& image, bool raw,
 
 }  // namespace
 
-std::optional<TexelLocation> FirstTexelOutside(const TexelGrid& grid, float lo, float hi) {
+std::optional<TexelLocation> FirstTexelOutside(const TexelGrid& grid, float lo,
+                                               float hi) {
     const size_t n = size_t(grid.width) * size_t(grid.height) * size_t(grid.channels);
     for (size_t i = 0; i < n; ++i) {
         float v = 0;
         switch (grid.storage) {
-            case TexelGrid::Storage::kUInt8: v = float(grid.u8[i]) * (1.0f / 255.0f); break;
-            case TexelGrid::Storage::kHalf: v = HalfToFloat(grid.f16[i]); break;
-            case TexelGrid::Storage::kFloat: v = grid.f32[i]; break;
+            case TexelGrid::Storage::kUInt8:
+                v = float(grid.u8[i]) * (1.0f / 255.0f);
+                break;
+            case TexelGrid::Storage::kHalf:
+                v = HalfToFloat(grid.f16[i]);
+                break;
+            case TexelGrid::Storage::kFloat:
+                v = grid.f32[i];
+                break;
         }
         if (!(v >= lo && v <= hi)) {  // also NaN
             const size_t texel = i / size_t(grid.channels), w = size_t(grid.width);

@@ -87,14 +87,14 @@ struct TexelGrid {
     }
 };
 
-// A texel value outside a range: texel (x, y) of the file (y = 0 the top row), channel 0..2
-// (R, G, B; 0 for gray).
+// A texel value outside a range: texel (x, y) of the file (y = 0 the top row), channel
+// 0..2 (R, G, B; 0 for gray).
 struct TexelLocation {
     int x = 0, y = 0, channel = 0;
     float value = 0;
 };
-// The first texel (row by row) with a channel that is NaN, infinite or outside [lo, hi], as
-// stored (8-bit codes count as code / 255); nullopt if there is none.
+// The first texel (row by row) with a channel that is NaN, infinite or outside [lo, hi],
+// as stored (8-bit codes count as code / 255); nullopt if there is none.
 std::optional<TexelLocation> FirstTexelOutside(const TexelGrid& grid, float lo, float hi);
 
 class Texture {

@@ -35,8 +35,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
 
-// The routing identity of one connection: the worker's name and a random suffix, so that a
-// second process with the same name cannot take over a live session's connection (the
+// The routing identity of one connection: the worker's name and a random suffix, so that
+// a second process with the same name cannot take over a live session's connection (the
 // coordinator refuses its Hello instead, PROTOCOL.md "Worker names").
 std::string ConnectionId(const std::string& name) {
     std::random_device rd;
@@ -149,20 +149,21 @@ private:
                 const auto& st = job.settings;
                 const uint64_t pixels = uint64_t(st.width) * uint64_t(st.height);
                 CheckMemoryBudget(
-                    "a " + std::to_string(st.width) + "x" + std::to_string(st.height) + " " +
-                        AlgorithmName(st.algorithm) + " job on this worker",
+                    "a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
+                        " " + AlgorithmName(st.algorithm) + " job on this worker",
                     pixels * (kWorkerBytesPerPixel +
                               (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
                     MemoryBudgetBytes(opt_.memory_budget_bytes),
                     "the worker's --memory-budget-mib");
-                scene_ =
-                    std::make_unique<Scene>(LoadScene(job.scene_path, opt_.assets, access));
+                scene_ = std::make_unique<Scene>(
+                    LoadScene(job.scene_path, opt_.assets, access));
                 ctx_ = std::make_unique<RenderContext>(*scene_, job.settings);
                 if (ctx_->settings.width != job.settings.width ||
                     ctx_->settings.height != job.settings.height)
                     throw std::invalid_argument("film size mismatch");
                 integrator_ = MakeIntegrator(*ctx_);
-                sum_ = std::make_unique<FlushFilm>(job.settings.width, job.settings.height);
+                sum_ =
+                    std::make_unique<FlushFilm>(job.settings.width, job.settings.height);
                 scratch_ = Film(job.settings.width, job.settings.height);
             }
         } catch (const std::bad_alloc&) {
@@ -367,8 +368,8 @@ int RunWorker(const WorkerOptions& opt) {
     uint32_t liveness = 3;
     bool stopping = false;
     double stop_deadline = 0;
-    auto transport =
-        std::make_unique<DealerTransport>(opt.connect, ConnectionId(name), opt.curve_keys);
+    auto transport = std::make_unique<DealerTransport>(opt.connect, ConnectionId(name),
+                                                       opt.curve_keys);
     auto attach = [&](Transport* t) {
         std::lock_guard lock(sh.m);
         sh.transport = t;
@@ -492,9 +493,10 @@ int RunWorker(const WorkerOptions& opt) {
                     // Another live process has our name (or our previous session is not
                     // yet dead): try again with back-off, never take its place.
                     if (stopping) break;
-                    spdlog::error("the coordinator refused this worker: {}; trying again "
-                                  "in {:.0f} s",
-                                  r->reason, backoff);
+                    spdlog::error(
+                        "the coordinator refused this worker: {}; trying again "
+                        "in {:.0f} s",
+                        r->reason, backoff);
                     for (double waited = 0; waited < backoff && !g_worker_stop.load();
                          waited += 0.05)
                         std::this_thread::sleep_for(std::chrono::milliseconds(50));

@@ -24,8 +24,8 @@ inline Result Run(const std::string& args, int timeout_s = 300) {
     const fs::path log =
         fs::temp_directory_path() / ("lf_cli_" + std::to_string(getpid()) + ".log");
     const std::string cmd = "timeout " + std::to_string(timeout_s) + " " +
-                            std::string(LUMENFARM_BIN) + " " + args + " > " + log.string() +
-                            " 2>&1";
+                            std::string(LUMENFARM_BIN) + " " + args + " > " +
+                            log.string() + " 2>&1";
     const int status = std::system(cmd.c_str());
     std::ifstream in(log);
     std::stringstream ss;

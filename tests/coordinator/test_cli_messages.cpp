@@ -2,7 +2,6 @@
 // would be accepted. Runs the real binary; commands that the old code would have left
 // running are bounded by the helper's timeout.
 #include <catch2/catch.hpp>
-
 #include <filesystem>
 
 #include "coordinator/local_render.h"
@@ -14,11 +13,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kSmall = " --iterations 1 --width 8 --height 6 --no-progress --in-process ";
+const std::string kSmall =
+    " --iterations 1 --width 8 --height 6 --no-progress --in-process ";
 
 }  // namespace
 
-TEST_CASE("a real flag's range is printed with its small bound readable", "[cli][messages]") {
+TEST_CASE("a real flag's range is printed with its small bound readable",
+          "[cli][messages]") {
     const Result r = Run("render " + kMixed + " --algo vcm --radius 1000 --iterations 1");
     INFO(r.output);
     CHECK(r.code == 2);
@@ -26,21 +27,25 @@ TEST_CASE("a real flag's range is printed with its small bound readable", "[cli]
 }
 
 TEST_CASE("a missing CURVE key folder or file is named as missing", "[cli][messages]") {
-    Result r = Run("coordinator --bind tcp://127.0.0.1:* --curve-keys /nonexistent_lf_keys", 20);
+    Result r =
+        Run("coordinator --bind tcp://127.0.0.1:* --curve-keys /nonexistent_lf_keys", 20);
     INFO(r.output);
-    if (Has(r.output, "no CURVE support")) SUCCEED("this libzmq has no CURVE");
+    if (Has(r.output, "no CURVE support"))
+        SUCCEED("this libzmq has no CURVE");
     else {
         CHECK(r.code == 1);
         CHECK(Has(r.output, "/nonexistent_lf_keys"));
         CHECK(Has(r.output, "does not exist"));
         CHECK_FALSE(Has(r.output, "not a CURVE key"));
         // A folder without the key file.
-        const fs::path dir = fs::temp_directory_path() / ("lf_keys_" + std::to_string(getpid()));
+        const fs::path dir =
+            fs::temp_directory_path() / ("lf_keys_" + std::to_string(getpid()));
         fs::create_directories(dir);
         r = Run("coordinator --bind tcp://127.0.0.1:* --curve-keys " + dir.string(), 20);
         CHECK(r.code == 1);
         CHECK(Has(r.output, (dir / "coordinator.key").string() + ": no such key file"));
-        r = Run("status --coordinator tcp://127.0.0.1:9 --curve-keys " + dir.string(), 20);
+        r = Run("status --coordinator tcp://127.0.0.1:9 --curve-keys " + dir.string(),
+                20);
         CHECK(r.code == 1);
         CHECK(Has(r.output, (dir / "coordinator.pub").string() + ": no such key file"));
         fs::remove_all(dir);
@@ -84,13 +89,15 @@ TEST_CASE("endpoints are checked before binding or connecting", "[cli][messages]
 TEST_CASE("a thread count beyond the usable cores is refused with the accepted range",
           "[cli][messages]") {
     const std::string range = "[1, " + std::to_string(AllowedCPUCount()) + "]";
-    Result r = Run("render " + kMixed + kSmall + "--threads 1000 --out " +
-                   Tmp("lf_msg_t.exr"));
+    Result r =
+        Run("render " + kMixed + kSmall + "--threads 1000 --out " + Tmp("lf_msg_t.exr"));
     INFO(r.output);
     CHECK(r.code == 2);
     CHECK(Has(r.output, "--threads: 1000 is outside " + range));
-    r = Run("render " + kMixed + " --iterations 1 --no-progress --workers 1 --threads 1000 "
-            "--out " + Tmp("lf_msg_t.exr"));
+    r = Run("render " + kMixed +
+            " --iterations 1 --no-progress --workers 1 --threads 1000 "
+            "--out " +
+            Tmp("lf_msg_t.exr"));
     CHECK(r.code == 2);
     CHECK(Has(r.output, "--threads: 1000 is outside " + range));
     // The worker knows its device's cores.

@@ -1,11 +1,10 @@
 // `lumenfarm render` end to end: outputs, determinism across thread counts, stop rules,
 // errors and interruption. Runs the real binary.
-#include <catch2/catch.hpp>
-
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>

@@ -1,13 +1,12 @@
 // The outputs are decided and checked before the work, and written
 // exactly as planned and reported (outputs.h). Runs the real binary.
-#include <catch2/catch.hpp>
-
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -23,7 +22,8 @@ namespace {
 
 // A fresh empty folder under the temp folder.
 fs::path Folder(const std::string& name) {
-    const fs::path d = fs::temp_directory_path() / (name + "_" + std::to_string(getpid()));
+    const fs::path d =
+        fs::temp_directory_path() / (name + "_" + std::to_string(getpid()));
     fs::remove_all(d);
     fs::create_directories(d);
     return d;
@@ -37,8 +37,9 @@ int Leftovers(const fs::path& dir) {
     return n;
 }
 
-// Runs the binary with files limited to `max_file_bytes` (SIGXFSZ ignored, so a write past
-// it fails with EFBIG, like a full disk), output through a pipe, which the limit spares.
+// Runs the binary with files limited to `max_file_bytes` (SIGXFSZ ignored, so a write
+// past it fails with EFBIG, like a full disk), output through a pipe, which the limit
+// spares.
 Result RunWithFileLimit(const std::vector<std::string>& args, rlim_t max_file_bytes) {
     int fds[2];
     REQUIRE(pipe(fds) == 0);
@@ -71,7 +72,8 @@ const std::string kSmall = " --iterations 1 --width 8 --height 6 --no-progress "
 
 }  // namespace
 
-TEST_CASE("an --out into a missing folder is refused before any rendering", "[cli][outputs]") {
+TEST_CASE("an --out into a missing folder is refused before any rendering",
+          "[cli][outputs]") {
     const std::string out = "/nonexistent_lf_dir/sub/img.exr";
     for (const char* mode : {"--in-process", "--workers 1"}) {
         INFO(mode);
@@ -84,8 +86,9 @@ TEST_CASE("an --out into a missing folder is refused before any rendering", "[cl
         CHECK_FALSE(Has(r.output, "loaded and built"));
     }
     // submit checks before it sends: no coordinator is needed to see the refusal.
-    const Result r = Run("submit --coordinator tcp://127.0.0.1:9 " + kMixed +
-                             " --wait-s 1 --out " + out, 30);
+    const Result r = Run(
+        "submit --coordinator tcp://127.0.0.1:9 " + kMixed + " --wait-s 1 --out " + out,
+        30);
     INFO(r.output);
     CHECK(r.code == 2);
     CHECK(Has(r.output, "does not exist"));
@@ -120,15 +123,16 @@ TEST_CASE("an --out NAME.png writes only the PNG, and the log and report say so"
     const Result r = Run("render " + kMixed + kSmall + "--in-process --out " +
                          (dir / "a.exr").string());
     REQUIRE(r.code == 0);
-    CHECK(Has(r.output, "wrote " + (dir / "a.exr").string() + ", " + (dir / "a.png").string() +
-                            ", " + (dir / "a.json").string()));
+    CHECK(Has(r.output, "wrote " + (dir / "a.exr").string() + ", " +
+                            (dir / "a.png").string() + ", " + (dir / "a.json").string()));
     const auto rep = nlohmann::json::parse(std::ifstream(dir / "a.json"));
     CHECK(rep["outputs"]["exr"] == (dir / "a.exr").string());
     CHECK(rep["outputs"]["png"] == (dir / "a.png").string());
 }
 
-TEST_CASE("unknown image formats and a non-JSON report are refused, naming the known ones",
-          "[cli][outputs]") {
+TEST_CASE(
+    "unknown image formats and a non-JSON report are refused, naming the known ones",
+    "[cli][outputs]") {
     Result r = Run("render " + kMixed + kSmall + "--out " + Tmp("lf_out.tiff"));
     CHECK(r.code == 2);
     CHECK(Has(r.output, "--out"));
@@ -141,21 +145,22 @@ TEST_CASE("unknown image formats and a non-JSON report are refused, naming the k
     CHECK(Has(r.output, ".json"));
 }
 
-TEST_CASE("two outputs naming one file are refused, also through links", "[cli][outputs]") {
+TEST_CASE("two outputs naming one file are refused, also through links",
+          "[cli][outputs]") {
     const fs::path dir = Folder("lf_out_same");
     const std::string exr = (dir / "same.exr").string();
     std::ofstream(exr) << "keep";
     // Same name: the report must be .json, so this is refused as a format.
-    Result r = Run("render " + kMixed + kSmall + "--in-process --out " + exr + " --report " +
-                   exr);
+    Result r = Run("render " + kMixed + kSmall + "--in-process --out " + exr +
+                   " --report " + exr);
     INFO(r.output);
     CHECK(r.code == 2);
     CHECK(Has(r.output, "--report " + exr));
     CHECK(ReadText(exr) == "keep");
     // Through a symlink (the file need not exist yet).
     fs::create_symlink(dir / "other.exr", dir / "link.json");
-    r = Run("render " + kMixed + kSmall + "--in-process --out " + (dir / "other.exr").string() +
-            " --report " + (dir / "link.json").string());
+    r = Run("render " + kMixed + kSmall + "--in-process --out " +
+            (dir / "other.exr").string() + " --report " + (dir / "link.json").string());
     CHECK(r.code == 2);
     CHECK(Has(r.output, "same file"));
     // A hard link to the EXR.
@@ -170,17 +175,19 @@ TEST_CASE("two outputs naming one file are refused, also through links", "[cli][
             (dir / "hard.json").string());
     CHECK(r.code == 2);
     CHECK(Has(r.output, "same file"));
-    r = Run("submit --coordinator tcp://127.0.0.1:9 --wait-s 1 " + kMixed + " --out " + exr +
-            " --report " + (dir / "hard.json").string(), 30);
+    r = Run("submit --coordinator tcp://127.0.0.1:9 --wait-s 1 " + kMixed + " --out " +
+                exr + " --report " + (dir / "hard.json").string(),
+            30);
     CHECK(r.code == 2);
     CHECK(Has(r.output, "same file"));
     CHECK(ReadText(exr) == "keep");
 }
 
-TEST_CASE("a device as an output is refused, and a failed write is an error, never 'wrote'",
-          "[cli][outputs]") {
-    Result r = Run("render " + kMixed + kSmall + "--in-process --out " + Tmp("lf_out_d.exr") +
-                   " --report /dev/full");
+TEST_CASE(
+    "a device as an output is refused, and a failed write is an error, never 'wrote'",
+    "[cli][outputs]") {
+    Result r = Run("render " + kMixed + kSmall + "--in-process --out " +
+                   Tmp("lf_out_d.exr") + " --report /dev/full");
     INFO(r.output);
     CHECK(r.code == 2);
     CHECK(Has(r.output, "--report /dev/full"));
@@ -194,16 +201,19 @@ TEST_CASE("a device as an output is refused, and a failed write is an error, nev
     CHECK(Has(r.output, "--report " + (ddir / "full.json").string() + " is a device"));
     CHECK_FALSE(Has(r.output, "iterations in"));
     // A write that fails at the end (here: past a 512-byte file size limit, as on a full
-    // disk). The 1x1 images (about 340 and 70 bytes) fit, the report (about 700) does not:
-    // it must not be left short and called written.
+    // disk). The 1x1 images (about 340 and 70 bytes) fit, the report (about 700) does
+    // not: it must not be left short and called written.
     for (const char* mode : {"--in-process", "--workers=1"}) {
         INFO(mode);
         const fs::path dir = Folder("lf_out_full");
         const std::string exr = (dir / "f.exr").string();
-        std::vector<std::string> args = {"render", kMixed, "--iterations", "1", "--width", "1",
-                                         "--height", "1", "--no-progress", "--out", exr};
-        if (std::string(mode) == "--in-process") args.push_back("--in-process");
-        else args.insert(args.end(), {"--workers", "1"});
+        std::vector<std::string> args = {
+            "render",   kMixed, "--iterations",  "1",     "--width", "1",
+            "--height", "1",    "--no-progress", "--out", exr};
+        if (std::string(mode) == "--in-process")
+            args.push_back("--in-process");
+        else
+            args.insert(args.end(), {"--workers", "1"});
         r = RunWithFileLimit(args, 512);
         INFO(r.output);
         CHECK(r.code == 1);

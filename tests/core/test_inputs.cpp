@@ -1,12 +1,11 @@
 // Input validation: whatever a job names, the loader either loads it or throws
 // its typed error naming the file and the line, key or texel at fault — never a crash, a
 // bare std::bad_alloc, a read of gigabytes, or NaN in the image.
-#include <catch2/catch.hpp>
-
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <array>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -29,8 +28,9 @@ struct TempDir {
     fs::path path;
     TempDir() {
         static int counter = 0;
-        path = fs::temp_directory_path() / ("lumenfarm_inputs_" + std::to_string(::getpid()) +
-                                            "_" + std::to_string(++counter));
+        path = fs::temp_directory_path() /
+               ("lumenfarm_inputs_" + std::to_string(::getpid()) + "_" +
+                std::to_string(++counter));
         fs::remove_all(path);
         fs::create_directories(path);
     }
@@ -42,16 +42,20 @@ struct TempDir {
         std::ofstream(path / name, std::ios::binary) << text;
         return (path / name).string();
     }
-    std::string operator/(const std::string& name) const { return (path / name).string(); }
+    std::string operator/(const std::string& name) const {
+        return (path / name).string();
+    }
 };
 
-const char* kCamera = R"("camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
+const char* kCamera =
+    R"("camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
     "up": [0,1,0], "fov": 40, "width": 16, "height": 12})";
 const char* kLight = R"({"type": "rectangle", "material": "W", "emitter": {"type": "area",
     "radiance": [1,1,1]}})";
 
 // A scene whose one material W is `material` (JSON), lit by an emissive rectangle.
-std::string SceneWithMaterial(const std::string& material, const std::string& extra = "") {
+std::string SceneWithMaterial(const std::string& material,
+                              const std::string& extra = "") {
     return std::string("{") + kCamera + R"(, "materials": {"W": )" + material +
            R"(}, "shapes": [)" + kLight + "]" + extra + "}";
 }
@@ -61,7 +65,8 @@ std::string SceneWithShapes(const std::string& shapes) {
            R"( "shapes": [)" + shapes + "]}";
 }
 
-// The message of the SceneError that `f` throws (fails the test if none, or another type).
+// The message of the SceneError that `f` throws (fails the test if none, or another
+// type).
 template <class F>
 std::string ErrorOf(F&& f) {
     try {
@@ -106,7 +111,8 @@ void AppendChunk(std::string& out, const char* type, const std::string& data) {
 
 // ---- Bad texel values ---------------------------------------------------------------
 
-TEST_CASE("reflectance textures with NaN, Inf or negative texels are refused", "[inputs]") {
+TEST_CASE("reflectance textures with NaN, Inf or negative texels are refused",
+          "[inputs]") {
     TempDir dir;
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const float inf = std::numeric_limits<float>::infinity();
@@ -120,11 +126,11 @@ TEST_CASE("reflectance textures with NaN, Inf or negative texels are refused", "
                  {"plastic", -0.25f, "-0.25"}};
     for (const Case& c : cases) {
         WriteTexture(dir, "bad.exr", 2, 1, 1, c.value);
-        const std::string key = std::string(c.material) == "plastic" ? "diffuse_reflectance"
-                                                                      : "reflectance";
-        const std::string text = SceneWithMaterial(
-            std::string(R"({"type": ")") + c.material + R"(", ")" + key +
-            R"(": {"type": "bitmap", "file": "bad.exr"}})");
+        const std::string key =
+            std::string(c.material) == "plastic" ? "diffuse_reflectance" : "reflectance";
+        const std::string text =
+            SceneWithMaterial(std::string(R"({"type": ")") + c.material + R"(", ")" +
+                              key + R"(": {"type": "bitmap", "file": "bad.exr"}})");
         const std::string msg = ErrorOf([&] { ParseScene(text, origin); });
         INFO(msg);
         CHECK_HAS(msg, "materials.W." + key + ".file");
@@ -141,9 +147,10 @@ TEST_CASE("an all-NaN reflectance texture is not called black", "[inputs]") {
     img.rgb.assign(27, std::numeric_limits<float>::quiet_NaN());
     WriteEXR(dir / "nan.exr", img);
     const std::string msg = ErrorOf([&] {
-        ParseScene(SceneWithMaterial(
-                       R"({"type": "diffuse", "reflectance": {"type": "bitmap", "file": "nan.exr"}})"),
-                   dir / "scene.json");
+        ParseScene(
+            SceneWithMaterial(
+                R"({"type": "diffuse", "reflectance": {"type": "bitmap", "file": "nan.exr"}})"),
+            dir / "scene.json");
     });
     CHECK_HAS(msg, "texel (0, 0) channel 0 is nan");
     CHECK_THAT(msg, !Catch::Contains("black"));
@@ -154,9 +161,10 @@ TEST_CASE("opacity textures outside [0, 1] are refused", "[inputs]") {
     for (float v : {1.5f, -0.1f, std::numeric_limits<float>::quiet_NaN()}) {
         WriteTexture(dir, "mask.exr", 3, 2, 0, v);
         const std::string msg = ErrorOf([&] {
-            ParseScene(SceneWithMaterial(R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5],
+            ParseScene(
+                SceneWithMaterial(R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5],
                 "opacity": {"type": "bitmap", "file": "mask.exr"}})"),
-                       dir / "scene.json");
+                dir / "scene.json");
         });
         INFO(msg);
         CHECK_HAS(msg, "materials.W.opacity.file");
@@ -166,21 +174,24 @@ TEST_CASE("opacity textures outside [0, 1] are refused", "[inputs]") {
     // In range the texture loads (the scene then fails later: its rectangle has no uvs).
     WriteTexture(dir, "mask.exr", 3, 2, 0, 1.0f);
     CHECK_HAS(ErrorOf([&] {
-                  ParseScene(SceneWithMaterial(R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5],
+                  ParseScene(SceneWithMaterial(
+                                 R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5],
                 "opacity": {"type": "bitmap", "file": "mask.exr"}})"),
                              dir / "scene.json");
               }),
               "has no texture coordinates");
 }
 
-TEST_CASE("environment maps with NaN, Inf or negative texels name the texel", "[inputs]") {
+TEST_CASE("environment maps with NaN, Inf or negative texels name the texel",
+          "[inputs]") {
     TempDir dir;
     for (float v : {std::numeric_limits<float>::quiet_NaN(),
                     std::numeric_limits<float>::infinity(), -1.0f}) {
         WriteTexture(dir, "sky.exr", 1, 3, 2, v);
         const std::string msg = ErrorOf([&] {
-            ParseScene(SceneWithMaterial(R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]})",
-                                         R"(, "lights": [{"type": "envmap", "file": "sky.exr"}])"),
+            ParseScene(SceneWithMaterial(
+                           R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]})",
+                           R"(, "lights": [{"type": "envmap", "file": "sky.exr"}])"),
                        dir / "scene.json");
         });
         INFO(msg);
@@ -193,7 +204,8 @@ TEST_CASE("environment maps with NaN, Inf or negative texels name the texel", "[
 
 // ---- Regular files under a size limit, inside the served folders ----------------------
 
-TEST_CASE("CheckInputFile refuses folders, devices, FIFOs and oversized files", "[inputs]") {
+TEST_CASE("CheckInputFile refuses folders, devices, FIFOs and oversized files",
+          "[inputs]") {
     TempDir dir;
     const FileAccess any;
     CHECK_HAS(ErrorOf([&] { CheckInputFile(dir / "none.json", InputKind::kScene, any); }),
@@ -211,18 +223,22 @@ TEST_CASE("CheckInputFile refuses folders, devices, FIFOs and oversized files", 
     small.max_asset_bytes = 999;
     CHECK_HAS(ErrorOf([&] { CheckInputFile(big, InputKind::kMesh, small); }),
               big + ": 1000 bytes, more than the limit of 999 bytes for a mesh");
-    CHECK(CheckInputFile(big, InputKind::kScene, small) == 1000);  // the scene limit is 64 MiB
+    CHECK(CheckInputFile(big, InputKind::kScene, small) ==
+          1000);  // the scene limit is 64 MiB
     CHECK(any.max_scene_bytes == kMaxSceneBytes);
     CHECK(any.max_asset_bytes == kMaxAssetBytes);
 }
 
-TEST_CASE("LoadScene refuses /dev/zero, a folder and a scene over the limit before reading",
-          "[inputs]") {
+TEST_CASE(
+    "LoadScene refuses /dev/zero, a folder and a scene over the limit before reading",
+    "[inputs]") {
     TempDir dir;
     CHECK_HAS(ErrorOf([&] { LoadScene("/dev/zero"); }), "/dev/zero: not a regular file");
-    CHECK_HAS(ErrorOf([&] { LoadScene(dir.path.string()); }), "is a folder, not a scene file");
+    CHECK_HAS(ErrorOf([&] { LoadScene(dir.path.string()); }),
+              "is a folder, not a scene file");
     const std::string scene =
-        dir.Write("scene.json", SceneWithMaterial(R"({"type": "diffuse", "reflectance": [1,1,1]})"));
+        dir.Write("scene.json",
+                  SceneWithMaterial(R"({"type": "diffuse", "reflectance": [1,1,1]})"));
     FileAccess tight;
     tight.max_scene_bytes = 100;
     CHECK_HAS(ErrorOf([&] { LoadScene(scene, "", tight); }),
@@ -235,8 +251,9 @@ TEST_CASE("meshes and textures must be regular files under the asset limit", "[i
     const std::string origin = dir / "scene.json";
     fs::create_directories(dir.path / "folder.obj");
     std::string msg = ErrorOf([&] {
-        ParseScene(SceneWithShapes(std::string(kLight) +
-                                   R"(, {"type": "obj", "material": "W", "file": "folder.obj"})"),
+        ParseScene(SceneWithShapes(
+                       std::string(kLight) +
+                       R"(, {"type": "obj", "material": "W", "file": "folder.obj"})"),
                    origin);
     });
     CHECK_HAS(msg, "shapes[1].file");
@@ -246,9 +263,10 @@ TEST_CASE("meshes and textures must be regular files under the asset limit", "[i
     FileAccess tight;
     tight.max_asset_bytes = 10;
     msg = ErrorOf([&] {
-        ParseScene(SceneWithShapes(std::string(kLight) +
-                                   R"(, {"type": "obj", "material": "W", "file": "quad.obj"})"),
-                   origin, "", tight);
+        ParseScene(
+            SceneWithShapes(std::string(kLight) +
+                            R"(, {"type": "obj", "material": "W", "file": "quad.obj"})"),
+            origin, "", tight);
     });
     CHECK_HAS(msg, "more than the limit of 10 bytes for a mesh");
     // LoadOBJ checks on its own too.
@@ -256,17 +274,19 @@ TEST_CASE("meshes and textures must be regular files under the asset limit", "[i
 
     WriteTexture(dir, "t.exr", 0, 0, 0, 0.5f);
     msg = ErrorOf([&] {
-        ParseScene(SceneWithMaterial(
-                       R"({"type": "diffuse", "reflectance": {"type": "bitmap", "file": "t.exr"}})"),
-                   origin, "", tight);
+        ParseScene(
+            SceneWithMaterial(
+                R"({"type": "diffuse", "reflectance": {"type": "bitmap", "file": "t.exr"}})"),
+            origin, "", tight);
     });
     CHECK_HAS(msg, "materials.W.reflectance.file");
     CHECK_HAS(msg, "bytes for a texture");
     // An env map's path is a device: refused, not read.
     msg = ErrorOf([&] {
-        ParseScene(SceneWithMaterial(R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]})",
-                                     R"(, "lights": [{"type": "envmap", "file": "/dev/zero"}])"),
-                   origin);
+        ParseScene(
+            SceneWithMaterial(R"({"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]})",
+                              R"(, "lights": [{"type": "envmap", "file": "/dev/zero"}])"),
+            origin);
     });
     CHECK_HAS(msg, "lights[0].file");
     CHECK_HAS(msg, "/dev/zero: not a regular file");
@@ -284,7 +304,8 @@ TEST_CASE("files outside the served folders are refused, symlinks resolved", "[i
     fs::create_symlink(dir.path / "private/secret.obj", dir.path / "served/link.obj");
     auto scene_text = [&](const std::string& file) {
         return SceneWithShapes(std::string(kLight) +
-                               R"(, {"type": "obj", "material": "W", "file": ")" + file + "\"}");
+                               R"(, {"type": "obj", "material": "W", "file": ")" + file +
+                               "\"}");
     };
     const std::string scene = dir.Write("served/scene.json", scene_text("quad.obj"));
     FileAccess served;
@@ -298,7 +319,8 @@ TEST_CASE("files outside the served folders are refused, symlinks resolved", "[i
         const std::string msg = ErrorOf([&] { LoadScene(scene, "", served); });
         INFO(msg);
         CHECK_HAS(msg, "shapes[1].file");
-        CHECK_HAS(msg, "is outside the folders this process serves (" + (dir / "served") + ")");
+        CHECK_HAS(
+            msg, "is outside the folders this process serves (" + (dir / "served") + ")");
     }
     // The scene itself, and CheckInputFile directly.
     const std::string outside = dir.Write("private/scene.json", scene_text("secret.obj"));
@@ -310,7 +332,8 @@ TEST_CASE("files outside the served folders are refused, symlinks resolved", "[i
     CHECK_NOTHROW(LoadScene(outside, "", served));
 }
 
-TEST_CASE("SceneAndAssetsAccess serves the scene's folder and the assets path", "[inputs]") {
+TEST_CASE("SceneAndAssetsAccess serves the scene's folder and the assets path",
+          "[inputs]") {
     TempDir dir;
     fs::create_directories(dir.path / "scenes");
     fs::create_directories(dir.path / "assets");
@@ -318,17 +341,19 @@ TEST_CASE("SceneAndAssetsAccess serves the scene's folder and the assets path", 
     const std::string tri = "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n";
     dir.Write("assets/a.obj", tri);
     dir.Write("other/b.obj", tri);
-    const std::string scene =
-        dir.Write("scenes/s.json",
-                  SceneWithShapes(std::string(kLight) +
-                                  R"(, {"type": "obj", "material": "W", "file": "a.obj"})"));
+    const std::string scene = dir.Write(
+        "scenes/s.json",
+        SceneWithShapes(std::string(kLight) +
+                        R"(, {"type": "obj", "material": "W", "file": "a.obj"})"));
     const std::string assets = (dir / "other") + ":" + (dir / "assets");
     const FileAccess access = SceneAndAssetsAccess(scene, assets);
     REQUIRE(access.roots.size() == 3);
     CHECK(access.roots[0] == dir / "scenes");
     CHECK_NOTHROW(LoadScene(scene, assets, access));
-    CHECK_HAS(ErrorOf([&] { CheckInputFile(dir / "other/b.obj", InputKind::kMesh,
-                                           SceneAndAssetsAccess(scene, dir / "assets")); }),
+    CHECK_HAS(ErrorOf([&] {
+                  CheckInputFile(dir / "other/b.obj", InputKind::kMesh,
+                                 SceneAndAssetsAccess(scene, dir / "assets"));
+              }),
               "is outside the folders this process serves");
 }
 
@@ -344,36 +369,45 @@ TEST_CASE("duplicate JSON keys are refused with file, line and key", "[inputs]")
     const std::string text = std::string("{") + kCamera +
                              R"(, "materials": {"W": {"type": "diffuse",
   "reflectance": [0.5, 0.5, 0.5],
-  "reflectance": [1, 0, 0]}}, "shapes": [)" + kLight + "]}";
+  "reflectance": [1, 0, 0]}}, "shapes": [)" +
+                             kLight + "]}";
     const std::string msg = ErrorOf([&] { ParseScene(text, "/tmp/lf/scene.json"); });
     CHECK_HAS(msg, "/tmp/lf/scene.json:4:");
     CHECK_HAS(msg, "duplicate key 'reflectance'");
     // The same key in different objects is fine.
-    CHECK_NOTHROW(ParseScene(SceneWithMaterial(R"({"type": "diffuse", "reflectance": [1,1,1]})"),
-                             "/tmp/lf/scene.json"));
+    CHECK_NOTHROW(
+        ParseScene(SceneWithMaterial(R"({"type": "diffuse", "reflectance": [1,1,1]})"),
+                   "/tmp/lf/scene.json"));
 }
 
 TEST_CASE("camera eye, target and up are bounded and named", "[inputs]") {
-    auto camera = [](const std::string& eye, const std::string& target, const std::string& up) {
+    auto camera = [](const std::string& eye, const std::string& target,
+                     const std::string& up) {
         return std::string(R"({"camera": {"type": "perspective", "eye": )") + eye +
                R"(, "target": )" + target + R"(, "up": )" + up +
                R"(, "fov": 40, "width": 16, "height": 12},
                "materials": {"W": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
-               "shapes": [)" + kLight + "]}";
+               "shapes": [)" +
+               kLight + "]}";
     };
-    std::string msg =
-        ErrorOf([&] { ParseScene(camera("[0, 0, 1e308]", "[0,0,0]", "[0,1,0]"), "s.json"); });
+    std::string msg = ErrorOf(
+        [&] { ParseScene(camera("[0, 0, 1e308]", "[0,0,0]", "[0,1,0]"), "s.json"); });
     CHECK_HAS(msg, "camera.eye: component 2 = 1e+308 outside [-1e+18, 1e+18]");
     CHECK_THAT(msg, !Catch::Contains("parallel"));
-    msg = ErrorOf([&] { ParseScene(camera("[0,0,5]", "[-2e19, 0, 0]", "[0,1,0]"), "s.json"); });
+    msg = ErrorOf(
+        [&] { ParseScene(camera("[0,0,5]", "[-2e19, 0, 0]", "[0,1,0]"), "s.json"); });
     CHECK_HAS(msg, "camera.target: component 0");
-    msg = ErrorOf([&] { ParseScene(camera("[0,0,5]", "[0,0,0]", "[0, 1e20, 0]"), "s.json"); });
+    msg = ErrorOf(
+        [&] { ParseScene(camera("[0,0,5]", "[0,0,0]", "[0, 1e20, 0]"), "s.json"); });
     CHECK_HAS(msg, "camera.up: component 1");
     msg = ErrorOf([&] { ParseScene(camera("[1,2,3]", "[1,2,3]", "[0,1,0]"), "s.json"); });
     CHECK_HAS(msg, "camera.target: equals eye");
     // Large but in range, and a huge up vector: the parallel test must not overflow.
-    CHECK_NOTHROW(ParseScene(camera("[0, 0, 1e18]", "[0, 0, -1e18]", "[0, 1e18, 0]"), "s.json"));
-    msg = ErrorOf([&] { ParseScene(camera("[0, 0, 1e18]", "[0, 0, -1e18]", "[0, 0, 1e18]"), "s.json"); });
+    CHECK_NOTHROW(
+        ParseScene(camera("[0, 0, 1e18]", "[0, 0, -1e18]", "[0, 1e18, 0]"), "s.json"));
+    msg = ErrorOf([&] {
+        ParseScene(camera("[0, 0, 1e18]", "[0, 0, -1e18]", "[0, 0, 1e18]"), "s.json");
+    });
     CHECK_HAS(msg, "camera.up: is zero or parallel");
 }
 
@@ -393,7 +427,8 @@ TEST_CASE("OBJ numbers outside the float range or non-finite name the line", "[i
         INFO(msg);
         CHECK_HAS(msg, dir / "nf.obj" + ":5: non-finite coordinate '" + tok + "'");
     }
-    // Tiny values underflow to zero, as strtof gives them; the float maximum itself is fine.
+    // Tiny values underflow to zero, as strtof gives them; the float maximum itself is
+    // fine.
     dir.Write("tiny.obj", "v 1e-50 0 0\nv 3.4e38 0 0\nv 0 1 0\nf 1 2 3\n");
     const OBJMesh mesh = LoadOBJ(dir / "tiny.obj");
     CHECK(mesh.mesh.positions[0].x == 0.0f);
@@ -427,23 +462,25 @@ TEST_CASE("image headers claiming huge sizes are refused before allocating", "[i
                                            Catch::Contains("268435456 in all"));
     // Through the scene loader: the typed error names the scene key.
     const std::string msg = ErrorOf([&] {
-        ParseScene(SceneWithMaterial(
-                       R"({"type": "diffuse", "reflectance": {"type": "bitmap", "file": "big.png"}})"),
-                   dir / "scene.json");
+        ParseScene(
+            SceneWithMaterial(
+                R"({"type": "diffuse", "reflectance": {"type": "bitmap", "file": "big.png"}})"),
+            dir / "scene.json");
     });
     CHECK_HAS(msg, "materials.W.reflectance.file");
     CHECK_HAS(msg, "30000x30000");
 
     // A JPEG header (SOI, SOF0 of 60000 x 60000, 3 components) with no data.
     std::string jpeg = "\xff\xd8";
-    jpeg += std::string("\xff\xc0\x00\x11\x08\xea\x60\xea\x60\x03"
-                        "\x01\x11\x00\x02\x11\x00\x03\x11\x00",
-                        19);
+    jpeg += std::string(
+        "\xff\xc0\x00\x11\x08\xea\x60\xea\x60\x03"
+        "\x01\x11\x00\x02\x11\x00\x03\x11\x00",
+        19);
     jpeg += std::string("\xff\xda\x00\x0c\x03\x01\x00\x02\x11\x03\x11\x00\x3f\x00", 14);
     jpeg += "\xff\xd9";
     path = dir.Write("big.jpg", jpeg);
-    CHECK_THROWS_WITH(ReadImage(path), Catch::Contains(path) &&
-                                           Catch::Contains("60000x60000 pixels"));
+    CHECK_THROWS_WITH(ReadImage(path),
+                      Catch::Contains(path) && Catch::Contains("60000x60000 pixels"));
     // And the regular-file check of ReadImage itself.
     CHECK_THROWS_AS(ReadImage(dir.path.string()), ImageError);
 }

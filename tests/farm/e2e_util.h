@@ -2,14 +2,13 @@
 // lumenfarm binary, child processes that are always reaped, and image comparisons.
 #pragma once
 
-#include <catch2/catch.hpp>
-
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -27,13 +26,15 @@ namespace lumenfarm::test {
 namespace fs = std::filesystem;
 
 inline std::string Tmp(const std::string& name) {
-    const fs::path dir = fs::temp_directory_path() / ("lf_farm_" + std::to_string(getpid()));
+    const fs::path dir =
+        fs::temp_directory_path() / ("lf_farm_" + std::to_string(getpid()));
     fs::create_directories(dir);
     return (dir / name).string();
 }
 
 inline int Run(const std::string& args, const std::string& log) {
-    const std::string cmd = std::string(LUMENFARM_BIN) + " " + args + " > " + log + " 2>&1";
+    const std::string cmd =
+        std::string(LUMENFARM_BIN) + " " + args + " > " + log + " 2>&1";
     const int status = std::system(cmd.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
@@ -47,7 +48,7 @@ inline std::string Slurp(const std::string& path) {
 
 // A child process of the lumenfarm binary, killed if still running at the end.
 class Proc {
-public:
+  public:
     Proc(std::vector<std::string> args, const std::string& log) {
         args.insert(args.begin(), LUMENFARM_BIN);
         pid_ = fork();
@@ -85,7 +86,7 @@ public:
         return -1;
     }
 
-private:
+  private:
     pid_t pid_ = -1;
     bool exited_ = false;
 };

@@ -1,14 +1,13 @@
 // The farm end to end with real processes on loopback: layouts give the same image, a worker
 // killed or stopped mid-job changes neither the count nor the image, and a rogue client
 // sending garbage changes nothing. Every wait is bounded.
-#include <catch2/catch.hpp>
-
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -19,10 +18,10 @@
 
 #include "coordinator/checkpoint.h"
 #include "core/image_io.h"
+#include "e2e_util.h"
 #include "proto/codec.h"
 #include "proto/fixed_film.h"
 #include "worker/dealer_transport.h"
-#include "e2e_util.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;

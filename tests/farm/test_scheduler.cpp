@@ -290,7 +290,8 @@ TEST_CASE("a job that every worker refuses fails after --refused-s; the next job
     f.sched.Submit(p, f.now);
     f.SubmitCount(4);  // queued behind it
     auto a = JoinAndRefuse(f, "A", msg::RefusalCode::kHashMismatch, "hash 0 differs");
-    auto b = JoinAndRefuse(f, "B", msg::RefusalCode::kCannotLoad, "mesh.obj: no such file");
+    auto b =
+        JoinAndRefuse(f, "B", msg::RefusalCode::kCannotLoad, "mesh.obj: no such file");
     f.Advance(4, {&a, &b});
     CHECK(f.sched.HasJob());  // within --refused-s, another worker may still come
     CHECK_FALSE(f.sched.TakeOutcome());
@@ -336,8 +337,8 @@ TEST_CASE("a worker that lacks the job's assets sits it out while another render
     f.SubmitCount(6);
     auto b = f.Join("B");
     f.RenderAndFlush(b, 1);
-    // A arrives later and cannot load the scene (a mesh missing on its machine): a refusal
-    // of a BAD_JOB or CANNOT_LOAD kind no longer fails a job that B is rendering.
+    // A arrives later and cannot load the scene (a mesh missing on its machine): a
+    // refusal of a BAD_JOB or CANNOT_LOAD kind no longer fails a job that B is rendering.
     auto a = JoinAndRefuse(f, "A", msg::RefusalCode::kBadJob, "chair.obj: no such file");
     CHECK(f.sched.HasJob());
     for (int round = 0; round < 20 && f.sched.HasJob(); ++round) f.RenderAndFlush(b, 2);
@@ -356,9 +357,11 @@ TEST_CASE("the embedded farm's job fails at once when each of its workers refuse
     cfg.expected_workers = 2;
     Farm f(cfg);
     f.SubmitCount(3);
-    auto a = JoinAndRefuse(f, "A", msg::RefusalCode::kBadJob, "scene.json:3: unknown key");
+    auto a =
+        JoinAndRefuse(f, "A", msg::RefusalCode::kBadJob, "scene.json:3: unknown key");
     CHECK(f.sched.HasJob());
-    auto b = JoinAndRefuse(f, "B", msg::RefusalCode::kBadJob, "scene.json:3: unknown key");
+    auto b =
+        JoinAndRefuse(f, "B", msg::RefusalCode::kBadJob, "scene.json:3: unknown key");
     const auto o = f.sched.TakeOutcome();
     REQUIRE(o);
     CHECK(o->error.find("scene.json:3: unknown key") != std::string::npos);
@@ -392,8 +395,9 @@ TEST_CASE("a job larger than the coordinator's memory budget is refused at Submi
     CheckExact(*o, 2);
 }
 
-TEST_CASE("a second worker with a live worker's name is refused; its own process comes back",
-          "[scheduler][identity]") {
+TEST_CASE(
+    "a second worker with a live worker's name is refused; its own process comes back",
+    "[scheduler][identity]") {
     Farm f;
     f.SubmitCount(4);
     Farm::Worker a{std::string("A#1")};
@@ -426,8 +430,9 @@ TEST_CASE("a second worker with a live worker's name is refused; its own process
     CHECK(f.sched.sessions() == 1);
 }
 
-TEST_CASE("an iteration queued behind another gets its full lease once that one is rendered",
-          "[scheduler][timers]") {
+TEST_CASE(
+    "an iteration queued behind another gets its full lease once that one is rendered",
+    "[scheduler][timers]") {
     SchedulerConfig cfg = Farm::Config();
     cfg.lease_s = 4;
     Farm f(cfg);
@@ -470,8 +475,9 @@ TEST_CASE("clients hear from the coordinator every second whatever the heartbeat
     CHECK(client.Count(8) >= 4);  // Heartbeat (index 8 in msg::Body) in 5 s
 }
 
-TEST_CASE("shutdown: the running job keeps its sums, queued clients hear they were not run",
-          "[scheduler][signal]") {
+TEST_CASE(
+    "shutdown: the running job keeps its sums, queued clients hear they were not run",
+    "[scheduler][signal]") {
     Farm f;
     Farm::Worker c1{std::string("c1")}, c2{std::string("c2")};
     for (auto* c : {&c1, &c2}) {
@@ -527,5 +533,6 @@ TEST_CASE("a job stopped before any iteration finished tells its client so",
     const msg::Result* r = ResultIn(c);
     REQUIRE(r);
     CHECK(r->iterations == 0);
-    CHECK(r->error == "the job was stopped before any iteration finished: nothing to write");
+    CHECK(r->error ==
+          "the job was stopped before any iteration finished: nothing to write");
 }

@@ -1,12 +1,10 @@
-// Real jobs survive (end to end, real processes on an ipc socket): jobs that outlast every
-// timeout, a job no worker can take, a worker without the job's assets or memory, a job too
-// large for the coordinator, signals with queued jobs, clients told what they wait for, and
-// worker names that cannot be taken over. Every timeout is shrunk so that each test takes
-// seconds; every wait is bounded.
+// Real jobs survive (end to end, real processes on an ipc socket): jobs that outlast
+// every timeout, a job no worker can take, a worker without the job's assets or memory, a
+// job too large for the coordinator, signals with queued jobs, clients told what they
+// wait for, and worker names that cannot be taken over. Every timeout is shrunk so that
+// each test takes seconds; every wait is bounded.
 #include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
-
 #include <optional>
 
 #include "core/image_io.h"
@@ -24,19 +22,30 @@ const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
 
 // Every timeout of the farm well under the jobs' length (each about 3-5 s).
 const std::vector<std::string> kShortTimeouts = {
-    "--heartbeat-ms", "100", "--lease-ms", "800", "--flush-ms", "100",
+    "--heartbeat-ms", "100", "--lease-ms",  "800", "--flush-ms", "100",
     "--drain-s",      "0.5", "--refused-s", "0.5"};
 constexpr int kLongIterations = 3000;
 
-std::vector<std::string> Concat(std::vector<std::string> a, const std::vector<std::string>& b) {
+std::vector<std::string> Concat(std::vector<std::string> a,
+                                const std::vector<std::string>& b) {
     a.insert(a.end(), b.begin(), b.end());
     return a;
 }
 
 std::vector<std::string> JobFlags(const std::string& scene, int iterations,
                                   const std::string& out) {
-    return {scene,  "--width", "64", "--height", "48", "--seed", "5", "--iterations",
-            std::to_string(iterations), "--no-progress", "--out", out};
+    return {scene,
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--seed",
+            "5",
+            "--iterations",
+            std::to_string(iterations),
+            "--no-progress",
+            "--out",
+            out};
 }
 
 // A coordinator on a fresh ipc socket with the short timeouts, and its workers.
@@ -55,19 +64,23 @@ struct Farm {
     Proc& AddWorker(const std::string& name, std::vector<std::string> extra = {}) {
         const std::vector<int> cores = Cores();
         const std::string core = std::to_string(cores[workers.size() % cores.size()]);
-        workers.push_back(std::make_unique<Proc>(
-            Concat({"worker", "--connect", addr, "--name", name, "--threads", "1", "--cores",
-                    core},
-                   extra),
-            Tmp(tag + "_" + name + ".log")));
+        workers.push_back(
+            std::make_unique<Proc>(Concat({"worker", "--connect", addr, "--name", name,
+                                           "--threads", "1", "--cores", core},
+                                          extra),
+                                   Tmp(tag + "_" + name + ".log")));
         return *workers.back();
     }
-    std::unique_ptr<Proc> Submit(const std::string& name, std::vector<std::string> flags) {
+    std::unique_ptr<Proc> Submit(const std::string& name,
+                                 std::vector<std::string> flags) {
         return std::make_unique<Proc>(
-            Concat(Concat({"submit", "--coordinator", addr, "--wait-s", "20"}, flags), {}),
+            Concat(Concat({"submit", "--coordinator", addr, "--wait-s", "20"}, flags),
+                   {}),
             Tmp(tag + "_" + name + ".log"));
     }
-    std::string Log(const std::string& name) { return Slurp(Tmp(tag + "_" + name + ".log")); }
+    std::string Log(const std::string& name) {
+        return Slurp(Tmp(tag + "_" + name + ".log"));
+    }
     ~Farm() {
         coordinator->Signal(SIGINT);
         coordinator->Wait(5);
@@ -98,12 +111,14 @@ std::string SceneCopy(const std::string& name) {
 
 }  // namespace
 
-TEST_CASE("the embedded farm finishes a job that outlasts its readiness timeout many times",
-          "[e2e][survive][timers]") {
+TEST_CASE(
+    "the embedded farm finishes a job that outlasts its readiness timeout many times",
+    "[e2e][survive][timers]") {
     const std::string out = Tmp("long_embedded.exr");
-    std::vector<std::string> args = Concat({"render"}, JobFlags(kMixed, kLongIterations, out));
-    args = Concat(Concat(args, kShortTimeouts), {"--ready-s", "0.5", "--workers", "2",
-                                                 "--threads", "1"});
+    std::vector<std::string> args =
+        Concat({"render"}, JobFlags(kMixed, kLongIterations, out));
+    args = Concat(Concat(args, kShortTimeouts),
+                  {"--ready-s", "0.5", "--workers", "2", "--threads", "1"});
     Proc render(args, Tmp("long_embedded.log"));
     const int code = render.Wait(120);
     INFO(Slurp(Tmp("long_embedded.log")));
@@ -138,8 +153,9 @@ TEST_CASE("coordinator, two workers and submit finish a job longer than every ti
     CHECK(ReadEXR(out).rgb == ReadEXR(emb).rgb);
 }
 
-TEST_CASE("a job whose scene changed before any worker loaded it fails; the next one runs",
-          "[e2e][survive][refusal]") {
+TEST_CASE(
+    "a job whose scene changed before any worker loaded it fails; the next one runs",
+    "[e2e][survive][refusal]") {
     Farm farm("wedge");
     const std::string scene = SceneCopy("wedge");
     auto first = farm.Submit("first", JobFlags(scene, 20, Tmp("wedge1.exr")));
@@ -169,7 +185,8 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     const std::string assets = Tmp("assets_root");
     fs::create_directories(dir);
     fs::create_directories(assets);
-    std::ofstream(assets + "/lf_tri_only_here.obj") << "v -1 0 -1\nv 1 0 -1\nv 0 0 1\nf 1 2 3\n";
+    std::ofstream(assets + "/lf_tri_only_here.obj")
+        << "v -1 0 -1\nv 1 0 -1\nv 0 0 1\nf 1 2 3\n";
     json scene = json::parse(std::ifstream(kMixed));
     scene["shapes"].push_back(
         {{"type", "obj"}, {"file", "lf_tri_only_here.obj"}, {"material", "White"}});
@@ -201,8 +218,9 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
           std::string::npos);
 }
 
-TEST_CASE("a job too large for the coordinator is refused up front; the coordinator goes on",
-          "[e2e][survive][memory]") {
+TEST_CASE(
+    "a job too large for the coordinator is refused up front; the coordinator goes on",
+    "[e2e][survive][memory]") {
     Farm farm("huge");
     farm.AddWorker("w0");
     auto huge = farm.Submit("huge", {kMixed, "--width", "32768", "--height", "32768",
@@ -219,9 +237,10 @@ TEST_CASE("a job too large for the coordinator is refused up front; the coordina
     CHECK(ok->Wait(30) == 0);
 }
 
-TEST_CASE("one SIGINT to a coordinator with queued jobs: the running job keeps its sums, the "
-          "queued one is told, exit 130",
-          "[e2e][survive][signal]") {
+TEST_CASE(
+    "one SIGINT to a coordinator with queued jobs: the running job keeps its sums, the "
+    "queued one is told, exit 130",
+    "[e2e][survive][signal]") {
     Farm farm("sigint");
     farm.AddWorker("w0");
     auto running = farm.Submit("running", JobFlags(kMixed, 200000, Tmp("sigint1.exr")));
@@ -243,13 +262,15 @@ TEST_CASE("one SIGINT to a coordinator with queued jobs: the running job keeps i
     CHECK(rep["interrupted"] == true);
     CHECK(rep["iterations"].get<uint64_t>() > 0);
     CHECK(c2 == 1);
-    CHECK(farm.Log("queued").find("job 2 was not run: the coordinator was stopped by SIGINT") !=
+    CHECK(farm.Log("queued").find(
+              "job 2 was not run: the coordinator was stopped by SIGINT") !=
           std::string::npos);
     CHECK_FALSE(fs::exists(Tmp("sigint2.exr")));
 }
 
-TEST_CASE("SIGTERM: a render exits 143 with what is summed, a checkpointing coordinator 143",
-          "[e2e][survive][signal]") {
+TEST_CASE(
+    "SIGTERM: a render exits 143 with what is summed, a checkpointing coordinator 143",
+    "[e2e][survive][signal]") {
     const std::string out = Tmp("sigterm.exr");
     Proc render(Concat({"render"}, JobFlags(kMixed, 1000000, out)), Tmp("sigterm.log"));
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));
@@ -308,7 +329,8 @@ std::optional<msg::Result> SubmitRaw(const std::string& addr, const msg::Submit&
                                      double seconds) {
     DealerTransport client(addr, "raw-client-" + std::to_string(getpid()));
     client.Send(Packet{"", codec::Encode(msg::Message{0, sub}), "", false});
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    const auto until =
+        std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     while (std::chrono::steady_clock::now() < until) {
         auto p = client.Receive(0.1);
         if (!p) continue;
@@ -348,8 +370,8 @@ TEST_CASE("a worker opens only regular files under the folders it serves",
     CHECK(r->error.find("outside the folders this process serves") != std::string::npos);
     CHECK(r->error.find(fs::canonical(served).string()) != std::string::npos);
     // And the client's own side refuses a device before hashing it.
-    const int code = Run("submit --coordinator " + farm.addr + " /dev/zero --iterations 1 --out " +
-                             Tmp("files.exr"),
+    const int code = Run("submit --coordinator " + farm.addr +
+                             " /dev/zero --iterations 1 --out " + Tmp("files.exr"),
                          Tmp("files_submit.log"));
     CHECK(code == 1);
     CHECK(Slurp(Tmp("files_submit.log")).find("/dev/zero: not a regular file") !=
