@@ -279,9 +279,15 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
     };
     bool stopping = false;
     while (true) {
-        if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
         const double now = Now();
-        sched.Tick(now);
+        // No single message may end the coordinator: the scheduler turns the allocation
+        // failures it can foresee into refusals and dropped flushes; this is the last line.
+        try {
+            if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
+            sched.Tick(Now());
+        } catch (const std::bad_alloc&) {
+            spdlog::error("out of memory handling a message; it was dropped");
+        }
         while (auto o = sched.TakeOutcome())
             if (store) store->Forget(o->plan.job.job_id);
         if (store && sched.version() != saved_version && now - last_save >= opt.checkpoint_s)

@@ -374,9 +374,16 @@ void Scheduler::Finish(double now, const std::string& error) {
         if (o.error.empty()) {
             r.report_json = JobReport(o).dump();
             if (r.report_json.size() > codec::kMaxReportBytes) r.report_json = "{}";
-            std::string fr = o.film.Frame();
+            std::string fr;
+            try {
+                fr = o.film.Frame();
+            } catch (const std::bad_alloc&) {
+                r.error = "the coordinator ran out of memory building the result's frame";
+                r.report_json.clear();
+            }
             if (archive_) archive_->Keep(o.plan.client, r, fr);
-            SendTo(o.plan.client, std::move(r), now, std::move(fr), true);
+            const bool has_frame = r.error.empty();
+            SendTo(o.plan.client, std::move(r), now, std::move(fr), has_frame);
         } else {
             if (archive_) archive_->Keep(o.plan.client, r, {});
             SendTo(o.plan.client, std::move(r), now);
@@ -618,7 +625,20 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
     } else {
         if (!f.iterations.empty()) {
-            j.film.AddFrame(p.frame_bytes(), f.iterations.size());
+            try {
+                j.film.AddFrame(p.frame_bytes(), f.iterations.size());
+            } catch (const std::bad_alloc&) {
+                // Nothing was added (AddFrame allocates first): the flush is dropped whole
+                // and its iterations are rendered again.
+                spdlog::error("out of memory summing a flush from worker {}: dropped",
+                              s.hello.worker_name);
+                ++j.flushes_dropped;
+                ++w.flushes_dropped;
+                for (const uint64_t i : f.iterations) Release(s, i, true);
+                SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
+                Fill(s, now);
+                return;
+            }
             j.receive_seconds += std::chrono::duration<double>(
                                      std::chrono::steady_clock::now() - t_receive)
                                      .count();

@@ -276,6 +276,14 @@ void FixedFilm::AddFrame(std::string_view frame, uint64_t iterations) {
     assert(frame.size() >= table);
     const auto* t = reinterpret_cast<const unsigned char*>(frame.data());
     const char* p = frame.data() + table;
+    // The staging sums are allocated before any sum changes, so that an allocation failure
+    // leaves the film as it was (the caller drops the frame whole).
+    if (stage_.empty())
+        for (size_t k = 0; k < nb; ++k)
+            if (t[k] != 16) {
+                stage_.assign(n, 0);
+                break;
+            }
     for (size_t k = 0; k < nb; ++k) {
         const size_t b = BlockBegin(k), e = BlockEnd(k, n);
         if (t[k] == 16) {
@@ -285,7 +293,6 @@ void FixedFilm::AddFrame(std::string_view frame, uint64_t iterations) {
                 sum_[i] += x;
             }
         } else {
-            if (stage_.empty()) stage_.assign(n, 0);
             staged_ = true;
             if (!AddStaged(stage_.data() + b, p, e - b)) {
                 // A staged sum would overflow: this block's staged sums go to the wide
