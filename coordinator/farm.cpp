@@ -160,6 +160,10 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
             args.push_back("--threads");
             args.push_back(std::to_string(job.threads));
         }
+        if (cfg.memory_budget_bytes > 0) {  // the user's budget holds for every process
+            args.push_back("--memory-budget-mib");
+            args.push_back(std::to_string(cfg.memory_budget_bytes >> 20));
+        }
         pids.push_back(SpawnWorker(self, args));
     }
     spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
@@ -240,6 +244,11 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
                  outcome->film.iterations(), outcome->seconds,
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
                  outcome->workers.size(), JoinPaths(written));
+    // Ended early without a signal (every worker refused the rest): written, but an error.
+    if (!outcome->stopped_because.empty())
+        throw std::runtime_error(outcome->stopped_because + " (the " +
+                                 std::to_string(outcome->film.iterations()) +
+                                 " iteration(s) summed before were written)");
     return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
 }
 
@@ -409,6 +418,10 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         const std::vector<std::string> written = WriteJobOutputs(film, report, outputs);
         spdlog::info("job {}: {} iterations; wrote {}", r->job_id, r->iterations,
                      JoinPaths(written));
+        if (report.contains("stopped_because") && report["stopped_because"].is_string())
+            throw std::runtime_error(report["stopped_because"].get<std::string>() + " (the " +
+                                     std::to_string(r->iterations) +
+                                     " iteration(s) summed before were written)");
         return r->interrupted ? 130 : 0;
     }
 }

@@ -183,8 +183,16 @@ void WriteAll(const std::string& tmp, const std::string& text, const std::string
 }
 
 // The image writers do not report a failed final flush (core/image_io.cpp), so read the
-// file back: a short file fails to decode.
+// file back: a short file fails to decode. Only up to 2^24 pixels (16 Mpixel, 200 MB of
+// floats to decode), so the check stays small beside the job's own buffers and within the
+// readers' limits; a larger image is checked for being there and not empty.
 void CheckImage(const std::string& tmp, const ImageRGB& image, const std::string& path) {
+    if (uint64_t(image.width) * uint64_t(image.height) > (uint64_t(1) << 24)) {
+        std::error_code ec;
+        const auto size = std::filesystem::file_size(tmp, ec);
+        if (ec || size == 0) throw OutputWriteError(path + ": the written file is empty");
+        return;
+    }
     const Image back = ReadImage(tmp);
     if (back.width != image.width || back.height != image.height)
         throw OutputWriteError(path + ": the written file reads back as " +

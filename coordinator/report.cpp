@@ -33,6 +33,7 @@ nlohmann::json JobReport(const JobOutcome& o) {
     r["mode"] = "farm";
     r["iterations"] = o.film.iterations();
     r["interrupted"] = o.interrupted;
+    if (!o.stopped_because.empty()) r["stopped_because"] = o.stopped_because;
     r["load_seconds"] = load;
     r["wall_seconds"] = o.seconds;
     r["iterations_per_second"] = double(o.film.iterations()) / secs;

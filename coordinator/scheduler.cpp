@@ -42,6 +42,7 @@ struct Scheduler::ActiveJob {
     bool started = false, stopping = false, interrupted = false;
     double t_start = 0, drain_deadline = 0;
     double refused_since = -1;          // every worker there is has refused it since then
+    std::string stopped_because;        // see JobOutcome
     double elapsed_before = 0;          // of the time budget, before a restart
     uint64_t from_checkpoint = 0;       // iterations summed before a restart
     double receive_seconds = 0;
@@ -320,10 +321,16 @@ void Scheduler::MaybeFinish(double now) {
         return;
     }
     if (job_->stopping) {
-        bool waiting = false;
-        for (const auto& [id, s] : sessions_)
-            if (s.state == SessionState::kDraining) waiting = true;
-        if (!waiting || now >= job_->drain_deadline) Finish(now, "");
+        // Past the drain deadline a draining worker is still waited for while it renders
+        // the iteration in hand: that lease's deadline bounds it (Tick ends the session).
+        bool waiting = false, in_hand = false;
+        for (const auto& [id, s] : sessions_) {
+            if (s.state != SessionState::kDraining) continue;
+            waiting = true;
+            for (const uint64_t i : s.leases)
+                if (!job_->leases.at(i).rendered) in_hand = true;
+        }
+        if (!waiting || (now >= job_->drain_deadline && !in_hand)) Finish(now, "");
     }
 }
 
@@ -333,6 +340,7 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.film = std::move(job_->film);
     o.interrupted = job_->interrupted;
     o.error = error;
+    o.stopped_because = job_->stopped_because;
     if (o.error.empty() && o.film.iterations() == 0)
         o.error = std::string("the job was ") + (o.interrupted ? "stopped" : "ended") +
                   " before any iteration finished: nothing to write";
@@ -428,11 +436,12 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         if (const auto it = peer_session_.find(p.peer); it != peer_session_.end())
             EndSession(it->second, "said Hello again", false, now);
         // A worker's name is its identity in reports and logs: a second connection may
-        // not take over the name of a live session, unless it is the same process (host
-        // and pid) coming back on a new connection.
+        // not take over the name of a live session, unless it is the same process (host,
+        // pid and its random instance number) coming back on a new connection.
         for (const auto& [id, other] : sessions_) {
             if (other.hello.worker_name != h->worker_name) continue;
-            if (other.hello.pid == h->pid && other.hello.device.host == h->device.host) {
+            if (other.hello.instance == h->instance && other.hello.pid == h->pid &&
+                other.hello.device.host == h->device.host) {
                 EndSession(id, "came back on a new connection", false, now);
                 break;
             }
@@ -596,8 +605,8 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         return;
     }
     if (int(f.width) != st.width || int(f.height) != st.height) {
+        ++j.flushes_dropped;  // before EndSession, which may finish the job (and free j)
         EndSession(s.id, "sent a flush of the wrong size", true, now);
-        ++j.flushes_dropped;
         return;
     }
     const auto t_receive = std::chrono::steady_clock::now();
@@ -613,11 +622,27 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         const auto it = j.leases.find(i);
         if (j.IsDone(i) || it == j.leases.end() || it->second.session != s.id) valid = false;
     }
+    // Summed here, before anything else changes: AddFrame allocates first, so when memory
+    // runs out nothing was added and the flush is dropped whole like a late one.
+    bool oom = false;
+    if (valid && !f.iterations.empty()) {
+        try {
+            j.film.AddFrame(p.frame_bytes(), f.iterations.size());
+        } catch (const std::bad_alloc&) {
+            oom = true;
+            valid = false;
+        }
+    }
     if (!valid) {
         ++j.flushes_dropped;
         ++w.flushes_dropped;
-        spdlog::warn("dropped a flush of {} iteration(s) from worker {}: late or duplicate",
-                     f.iterations.size(), s.hello.worker_name);
+        if (oom)
+            spdlog::error("out of memory summing a flush of {} iteration(s) from worker {}: "
+                          "dropped, its iterations are rendered again",
+                          f.iterations.size(), s.hello.worker_name);
+        else
+            spdlog::warn("dropped a flush of {} iteration(s) from worker {}: late or duplicate",
+                         f.iterations.size(), s.hello.worker_name);
         for (const uint64_t i : f.iterations) {
             const auto it = j.leases.find(i);
             if (it != j.leases.end() && it->second.session == s.id) Release(s, i, true);
@@ -625,20 +650,6 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
     } else {
         if (!f.iterations.empty()) {
-            try {
-                j.film.AddFrame(p.frame_bytes(), f.iterations.size());
-            } catch (const std::bad_alloc&) {
-                // Nothing was added (AddFrame allocates first): the flush is dropped whole
-                // and its iterations are rendered again.
-                spdlog::error("out of memory summing a flush from worker {}: dropped",
-                              s.hello.worker_name);
-                ++j.flushes_dropped;
-                ++w.flushes_dropped;
-                for (const uint64_t i : f.iterations) Release(s, i, true);
-                SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
-                Fill(s, now);
-                return;
-            }
             j.receive_seconds += std::chrono::duration<double>(
                                      std::chrono::steady_clock::now() - t_receive)
                                      .count();
@@ -744,6 +755,7 @@ void Scheduler::CheckRefused(double now) {
     if (job_->done_count > 0) {
         spdlog::error("{}", why);
         job_->interrupted = true;
+        job_->stopped_because = why;
         Finish(now, "");
     } else {
         Finish(now, why);

@@ -128,6 +128,8 @@ struct JobOutcome {
     FixedFilm film;
     bool interrupted = false;
     std::string error;                // non-empty: the job failed
+    std::string stopped_because;      // it ended early with what was summed, for this reason
+                                      // (every worker refused the rest); not a signal
     double seconds = 0;               // from the first ready worker to the end
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
     BidirStats bidir;

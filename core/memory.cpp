@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <limits>
@@ -28,10 +29,31 @@ uint64_t VirtualSize() {
     return 0;
 }
 
+// Room left under this process's cgroup (v2) memory limit, or max() if it has none.
+uint64_t CgroupRoom() {
+    std::ifstream cg("/proc/self/cgroup");
+    std::string line, path;
+    while (std::getline(cg, line))
+        if (line.rfind("0::", 0) == 0) path = line.substr(3);
+    if (path.empty()) return std::numeric_limits<uint64_t>::max();
+    const std::string dir = "/sys/fs/cgroup" + path;
+    std::ifstream max_in(dir + "/memory.max"), cur_in(dir + "/memory.current");
+    std::string max_s;
+    uint64_t cur = 0;
+    if (!(max_in >> max_s) || max_s == "max" || !(cur_in >> cur))
+        return std::numeric_limits<uint64_t>::max();
+    try {
+        const uint64_t max = std::stoull(max_s);
+        return max > cur ? max - cur : 0;
+    } catch (const std::exception&) {
+        return std::numeric_limits<uint64_t>::max();
+    }
+}
+
 }  // namespace
 
 uint64_t MemoryAvailableBytes() {
-    uint64_t avail = MemInfoAvailable();
+    uint64_t avail = std::min(MemInfoAvailable(), CgroupRoom());
     rlimit lim{};
     if (getrlimit(RLIMIT_AS, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY) {
         const uint64_t used = VirtualSize();

@@ -17,8 +17,8 @@ class MemoryBudgetError : public std::runtime_error {
 };
 
 // What this process may still allocate: the machine's MemAvailable (/proc/meminfo),
-// capped by the room left under the address-space limit (RLIMIT_AS, `ulimit -v`) if one
-// is set.
+// capped by the room left under its cgroup's memory.max (containers, Slurm, Kubernetes)
+// and under the address-space limit (RLIMIT_AS, `ulimit -v`) where these are set.
 uint64_t MemoryAvailableBytes();
 
 // `configured` (a --memory-budget-mib setting) when non-zero, else

@@ -156,6 +156,7 @@ std::string Encode(const msg::Message& m) {
                 d->set_host(h.device.host);
                 o->set_max_credits(h.max_credits);
                 o->set_pid(h.pid);
+                o->set_instance(h.instance);
             },
             [&](const msg::Welcome& v) {
                 auto* o = e.mutable_welcome();
@@ -281,6 +282,7 @@ msg::Message Decode(std::string_view bytes) {
             if (h.max_credits() < 1 || h.max_credits() > 64) Fail("hello.max_credits out of range");
             r.max_credits = h.max_credits();
             r.pid = h.pid();
+            r.instance = h.instance();
             m.body = r;
             break;
         }

@@ -36,6 +36,7 @@ struct Hello {
     Device device;
     uint32_t max_credits = 2;
     uint32_t pid = 0;
+    uint64_t instance = 0;  // random per process (two containers may share host and pid)
 };
 struct Welcome {
     uint64_t session = 0;

@@ -117,6 +117,10 @@ private:
         ctx_.reset();
         scene_.reset();
         held_.clear();
+        // The previous job's buffers go before the next job is loaded and budgeted.
+        sum_.reset();
+        scratch_ = Film();
+        frame_.reset();
     }
 
     void Post(std::unique_lock<std::mutex>&, msg::Body body,
@@ -132,8 +136,9 @@ private:
         const auto t0 = Clock::now();
         std::optional<msg::Refusal> refusal;
         try {
-            // Only files under the folders this worker serves, regular and of bounded
-            // size: a client cannot make it read /dev/zero or /etc.
+            // Only regular files of bounded size under the folders this worker serves: a
+            // client cannot make it read /dev/zero, nor (with --serve) files elsewhere; by
+            // default the scene's own folder is served, so any scene file may be named.
             FileAccess access = SceneAndAssetsAccess(job.scene_path, opt_.assets);
             if (!opt_.serve.empty()) access.roots = opt_.serve;
             CheckInputFile(job.scene_path, InputKind::kScene, access);
@@ -178,6 +183,7 @@ private:
         if (refusal) {
             spdlog::error("refusing job {}: {}", job.job_id, refusal->reason);
             Post(lock, *refusal);
+            sh_.final_sent = true;  // sitting the job out: nothing to flush on a stop
             integrator_.reset();
             sum_.reset();
             scratch_ = Film();
@@ -240,6 +246,7 @@ private:
             integrator_.reset();
             held_.clear();
             drained_ = true;
+            sh_.final_sent = true;
             return;
         }
         if (!finite) {
@@ -357,6 +364,7 @@ int RunWorker(const WorkerOptions& opt) {
     hello.device.host = HostName();
     hello.max_credits = opt.credits;
     hello.pid = uint32_t(getpid());
+    hello.instance = (uint64_t(std::random_device{}()) << 32) | std::random_device{}();
     spdlog::info("worker {}: cores {}, {} thread(s), NUMA node {}, coordinator {}", name,
                  FormatCoreList(opt.device.cores), threads, opt.device.numa_node, opt.connect);
 

@@ -367,6 +367,16 @@ TEST_CASE("CURVE keys: authorised workers and clients are served, others are not
     CHECK(Run("submit --coordinator " + addr + " " + kMixed + kSize +
                   "--iterations 40 --curve-keys " + ok + " --out " + out,
               Tmp("curve_submit.log")) == 0);
+    // A client without keys is not left in silence: it is told what to check.
+    CHECK(Run("submit --coordinator " + addr + " " + kMixed + kSize +
+                  "--iterations 1 --hint-s 0.3 --wait-s 1 --out " + Tmp("curve_nokeys.exr"),
+              Tmp("curve_nokeys.log")) == 1);
+    const std::string nokeys = Slurp(Tmp("curve_nokeys.log"));
+    INFO(nokeys);
+    CHECK(nokeys.find("no answer from a coordinator at " + addr + " after 0.3 s") !=
+          std::string::npos);
+    CHECK(nokeys.find("whether it uses CURVE (then give --curve-keys DIR)") !=
+          std::string::npos);
     const std::string log = Slurp(Tmp("curve_coord.log"));
     INFO(log);
     CHECK(log.find("not authorised") != std::string::npos);

@@ -20,10 +20,12 @@ namespace {
 
 const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
 
-// Every timeout of the farm well under the jobs' length (each about 3-5 s).
+// Every timeout of the farm well under the jobs' length (each about 3-5 s here), and none
+// so short that a loaded 2-core machine trips it (a peer is dead after 3 x 300 ms).
 const std::vector<std::string> kShortTimeouts = {
-    "--heartbeat-ms", "100", "--lease-ms",  "800", "--flush-ms", "100",
+    "--heartbeat-ms", "300", "--lease-ms", "1500", "--flush-ms", "100",
     "--drain-s",      "0.5", "--refused-s", "0.5"};
+constexpr double kLongestTimeout = 1.5;  // --lease-ms
 constexpr int kLongIterations = 3000;
 
 std::vector<std::string> Concat(std::vector<std::string> a,
@@ -100,6 +102,20 @@ const ImageRGB& InProcessReference() {
     return ref;
 }
 
+// Waits up to 20 s until the file holds `needle` at least `count` times.
+bool WaitForLog(const std::string& path, const std::string& needle, size_t count = 1) {
+    for (int k = 0; k < 1000; ++k) {
+        const std::string text = Slurp(path);
+        size_t n = 0;
+        for (size_t at = text.find(needle); at != std::string::npos;
+             at = text.find(needle, at + 1))
+            ++n;
+        if (n >= count) return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return false;
+}
+
 // A copy of the test scene in a folder of its own, so that a test may change it.
 std::string SceneCopy(const std::string& name) {
     const std::string dir = Tmp(name + "_dir");
@@ -118,14 +134,14 @@ TEST_CASE(
     std::vector<std::string> args =
         Concat({"render"}, JobFlags(kMixed, kLongIterations, out));
     args = Concat(Concat(args, kShortTimeouts),
-                  {"--ready-s", "0.5", "--workers", "2", "--threads", "1"});
+                  {"--ready-s", "1", "--workers", "2", "--threads", "1"});
     Proc render(args, Tmp("long_embedded.log"));
     const int code = render.Wait(120);
     INFO(Slurp(Tmp("long_embedded.log")));
     REQUIRE(code == 0);
     const json rep = json::parse(std::ifstream(Tmp("long_embedded.json")));
     CHECK(rep["iterations"] == kLongIterations);
-    CHECK(rep["wall_seconds"].get<double>() > 4 * 0.5);  // past --ready-s, --drain-s ...
+        CHECK(rep["wall_seconds"].get<double>() > kLongestTimeout);  // past --ready-s and all
     CHECK(MaxRelDiff(ReadEXR(out), InProcessReference()) <= 1e-6);
 }
 
@@ -143,7 +159,7 @@ TEST_CASE("coordinator, two workers and submit finish a job longer than every ti
     REQUIRE(code == 0);
     const json rep = json::parse(std::ifstream(Tmp("long_farm.json")));
     CHECK(rep["iterations"] == kLongIterations);
-    CHECK(rep["wall_seconds"].get<double>() > 4 * 0.8);  // past the lease and the others
+        CHECK(rep["wall_seconds"].get<double>() > kLongestTimeout);  // past every timeout
     CHECK(MaxRelDiff(ReadEXR(out), InProcessReference()) <= 1e-6);
     // And bit-identical to the embedded farm (exact sums: the layout does not matter).
     const std::string emb = Tmp("long_embedded2.exr");
@@ -158,10 +174,11 @@ TEST_CASE(
     "[e2e][survive][refusal]") {
     Farm farm("wedge");
     const std::string scene = SceneCopy("wedge");
+        const std::string coord_log = Tmp("wedge_coord.log");
     auto first = farm.Submit("first", JobFlags(scene, 20, Tmp("wedge1.exr")));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    REQUIRE(WaitForLog(coord_log, "job submitted by a client"));  // hashed and sent
     auto second = farm.Submit("second", JobFlags(kMixed, 20, Tmp("wedge2.exr")));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    REQUIRE(WaitForLog(coord_log, "job submitted by a client", 2));
     std::ofstream(scene, std::ios::app) << "\n";  // its content hash no longer matches
     farm.AddWorker("w0");
     const int code1 = first->Wait(30);
@@ -196,7 +213,8 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     Farm farm("assets");
     farm.AddWorker("lacks", {"--assets", Tmp("assets_empty")});
     farm.AddWorker("small", {"--assets", assets, "--memory-budget-mib", "1"});
-    farm.AddWorker("has", {"--assets", assets});
+        farm.AddWorker("has", {"--assets", assets});
+    REQUIRE(WaitForLog(Tmp("assets_coord.log"), "joined as session", 3));
     const std::string out = Tmp("assets.exr");
     // 160x120: the job's buffers need 2.6 MiB at a worker, more than "small" may use.
     std::vector<std::string> flags = JobFlags(path, 200, out);
@@ -221,7 +239,7 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
 TEST_CASE(
     "a job too large for the coordinator is refused up front; the coordinator goes on",
     "[e2e][survive][memory]") {
-    Farm farm("huge");
+        Farm farm("huge", {"--memory-budget-mib", "8192"});  // the same on any machine
     farm.AddWorker("w0");
     auto huge = farm.Submit("huge", {kMixed, "--width", "32768", "--height", "32768",
                                      "--iterations", "1", "--out", Tmp("huge.exr")});
@@ -232,7 +250,7 @@ TEST_CASE(
     CHECK(code == 1);
     CHECK(log.find("32768x32768") != std::string::npos);
     CHECK(log.find("128849018880 bytes") != std::string::npos);  // 32768^2 * 120
-    CHECK(log.find("memory budget") != std::string::npos);
+        CHECK(log.find("the memory budget is 8589934592 bytes") != std::string::npos);
     auto ok = farm.Submit("ok", JobFlags(kMixed, 10, Tmp("huge_ok.exr")));
     CHECK(ok->Wait(30) == 0);
 }
@@ -244,12 +262,11 @@ TEST_CASE(
     Farm farm("sigint");
     farm.AddWorker("w0");
     auto running = farm.Submit("running", JobFlags(kMixed, 200000, Tmp("sigint1.exr")));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "job submitted by a client"));
     auto queued = farm.Submit("queued", JobFlags(kMixed, 10, Tmp("sigint2.exr")));
-    // Wait until the running job has summed something.
-    for (int k = 0; k < 200 && farm.Log("coord").find("joined") == std::string::npos; ++k)
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+    REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "job submitted by a client", 2));
+    REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "joined as session"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // something is summed
     farm.coordinator->Signal(SIGINT);
     const int coord = farm.coordinator->Wait(20);
     const int c1 = running->Wait(20), c2 = queued->Wait(20);
@@ -273,15 +290,16 @@ TEST_CASE(
     "[e2e][survive][signal]") {
     const std::string out = Tmp("sigterm.exr");
     Proc render(Concat({"render"}, JobFlags(kMixed, 1000000, out)), Tmp("sigterm.log"));
-    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+        REQUIRE(WaitForLog(Tmp("sigterm.log"), "joined as session"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // something is summed
     render.Signal(SIGTERM);
     const int code = render.Wait(30);
     INFO(Slurp(Tmp("sigterm.log")));
     CHECK(code == 143);
     CHECK(fs::exists(out));
 
-    Farm farm("sigterm", {"--checkpoint", Tmp("sigterm_ckpt")});
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        Farm farm("sigterm", {"--checkpoint", Tmp("sigterm_ckpt")});
+    REQUIRE(WaitForLog(Tmp("sigterm_coord.log"), "coordinator listening"));
     farm.coordinator->Signal(SIGTERM);
     CHECK(farm.coordinator->Wait(10) == 143);
 }
@@ -306,9 +324,10 @@ TEST_CASE("submit says what it waits for when nothing answers, then gives up",
 TEST_CASE("a second worker with a live worker's name does not take its place",
           "[e2e][survive][identity]") {
     Farm farm("names");
+        farm.AddWorker("same");
+    REQUIRE(WaitForLog(Tmp("names_coord.log"), "joined as session"));
     farm.AddWorker("same");
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    farm.AddWorker("same");
+    REQUIRE(WaitForLog(Tmp("names_coord.log"), "refused a second worker named same"));
     const std::string out = Tmp("names.exr");
     auto submit = farm.Submit("submit", JobFlags(kMixed, 300, out));
     const int code = submit->Wait(60);
@@ -356,7 +375,8 @@ TEST_CASE("a worker opens only regular files under the folders it serves",
     const std::string served = Tmp("served");
     fs::create_directories(served);
     Farm farm("files");
-    farm.AddWorker("w0", {"--serve", served});
+        farm.AddWorker("w0", {"--serve", served});
+    REQUIRE(WaitForLog(Tmp("files_coord.log"), "joined as session"));
     // A Submit naming /dev/zero: the worker refuses without reading it, the job fails.
     auto r = SubmitRaw(farm.addr, RawJob("/dev/zero"), 20);
     INFO(farm.Log("coord"));
