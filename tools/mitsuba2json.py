@@ -947,9 +947,34 @@ class Converter:
             shape["transform"] = [v for row in m for v in row]
             if face_normals:
                 shape["face_normals"] = True
+        elif stype in ("ply", "serialized"):
+            # FORMAT.md's ply and serialized shapes read the file as Mitsuba does (PLY and
+            # serialized uvs are taken as stored, with no flip), so the reference is kept.
+            filename = p.string("filename", None)
+            if filename is None:
+                self.error(node, '%s shape needs a "filename" string' % stype)
+            m = p.transform("to_world")
+            face_normals = p.boolean("face_normals", False)
+            flip = p.boolean("flip_normals", False)
+            shape_index = p.integer("shape_index", 0) if stype == "serialized" else None
+            if shape_index is not None and shape_index < 0:
+                p.error_prop("shape_index", "shape_index must be >= 0")
+            if m[3] != [0.0, 0.0, 0.0, 1.0]:
+                p.error_prop("to_world", "projective to_world cannot be expressed")
+            if self.det3(m) <= 0.0:
+                p.error_prop("to_world", "%s to_world with determinant <= 0 (mirrored): the "
+                                         "orientation of its face normals is ambiguous" % stype)
+            shape["file"] = self.resolve_asset(node, filename)
+            if shape_index is not None:
+                shape["shape_index"] = shape_index
+            shape["transform"] = [v for row in m for v in row]
+            if face_normals:
+                shape["face_normals"] = True
+            if flip:
+                shape["flip_normals"] = True
         else:
             self.error(node, 'unsupported shape type "%s" (supported: rectangle, cube, sphere, '
-                             "obj)" % stype)
+                             "obj, ply, serialized)" % stype)
 
         bsdf_nodes = [o for o in p.objects() if o.tag == "bsdf"]
         emitter_nodes = [o for o in p.objects() if o.tag == "emitter"]

@@ -231,7 +231,7 @@ def unsupported_things_are_errors():
     expect_error(scene_xml('<shape type="rectangle"><bsdf type="diffuse"><texture type="bitmap" '
                            'name="reflectance"><string name="filename" value="a.png"/>'
                            '</texture></bsdf></shape>'), 'file "a.png" not found')
-    expect_error(scene_xml('<shape type="ply"/>'), "unsupported shape type")
+    expect_error(scene_xml('<shape type="cylinder"/>'), "unsupported shape type")
     expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
                            'name="radiance" value="5"/></emitter></shape>'), "D65")
     expect_error(scene_xml('<emitter type="envmap"/>'), "envmap", "filename")
@@ -433,6 +433,56 @@ def obj_shapes():
                                   "</shape>"))
     expect_error(text, "flip_tex_coords=false cannot be expressed",
                  ":%d:" % line_of(text, "flip_tex_coords"))
+
+
+@test
+def ply_and_serialized_shapes():
+    os.makedirs(os.path.join(TMP, "assets", "meshes"), exist_ok=True)
+    for name in ("m.ply", "m.serialized"):
+        with open(os.path.join(TMP, "assets", "meshes", name), "wb") as f:
+            f.write(b"placeholder")   # the converter only checks that the file exists
+    tw = '<transform name="to_world"><translate x="1" y="2" z="3"/></transform>'
+    body = ('<shape type="ply"><string name="filename" value="assets/meshes/m.ply"/>'
+            '<boolean name="face_normals" value="true"/>'
+            '<boolean name="flip_normals" value="true"/>%s</shape>\n'
+            '<shape type="serialized"><string name="filename" value="assets/meshes/m.serialized"/>'
+            '<integer name="shape_index" value="7"/></shape>\n'
+            '<shape type="serialized"><string name="filename" value="assets/meshes/m.serialized"/>'
+            '</shape>\n' % tw)
+    xml = write("plyser.xml", scene_xml(body))
+    scene, _ = m2j.convert_file(xml, os.path.join(TMP, "out", "s.json"),
+                                assets_root=os.path.join(TMP, "assets"))
+    ply, ser, ser0 = scene["shapes"]
+    assert ply["type"] == "ply" and ply["file"] == "meshes/m.ply", ply
+    assert ply["face_normals"] is True and ply["flip_normals"] is True, ply
+    assert ply["transform"] == [1, 0, 0, 1, 0, 1, 0, 2, 0, 0, 1, 3, 0, 0, 0, 1], ply
+    assert "shape_index" not in ply, ply
+    assert list(ply) == ["type", "file", "transform", "face_normals", "flip_normals",
+                         "material"], ply
+    assert ser["type"] == "serialized" and ser["file"] == "meshes/m.serialized", ser
+    assert ser["shape_index"] == 7 and "face_normals" not in ser and "flip_normals" not in ser
+    assert list(ser) == ["type", "file", "shape_index", "transform", "material"], ser
+    assert ser0["shape_index"] == 0, ser0   # Mitsuba's default
+    # Mitsuba 0.6 spelling: shapeIndex, faceNormals, flipNormals, toWorld
+    old = (body.replace("shape_index", "shapeIndex").replace("face_normals", "faceNormals")
+           .replace("flip_normals", "flipNormals").replace("to_world", "toWorld"))
+    conv = convert(scene_xml(old, version="0.5.0", sensor=SENSOR.replace("to_world", "toWorld")))
+    assert conv["shapes"][1]["shape_index"] == 7, conv["shapes"]
+    assert conv["shapes"][0]["face_normals"] is True and conv["shapes"][0]["flip_normals"] is True
+    # refusals: no filename, missing file, negative index, mirrored and projective to_world,
+    # and parameters these shapes do not take
+    expect_error(scene_xml('<shape type="ply"/>'), 'ply shape needs a "filename" string')
+    expect_error(scene_xml(body.replace("m.ply", "missing.ply")), "not found")
+    text = scene_xml(body.replace('value="7"', 'value="-1"'))
+    expect_error(text, "shape_index must be >= 0", ":%d:" % line_of(text, 'value="-1"'))
+    expect_error(scene_xml(body.replace('<translate x="1" y="2" z="3"/>',
+                                        '<scale x="-1"/>')), "mirrored")
+    expect_error(scene_xml(body.replace('<translate x="1" y="2" z="3"/>',
+                                        '<matrix value="1 0 0 0 0 1 0 0 0 0 1 0 0 0 1 1"/>')),
+                 "projective")
+    expect_error(scene_xml(body.replace('<boolean name="face_normals" value="true"/>',
+                                        '<integer name="shape_index" value="1"/>')),
+                 "shape_index")
 
 
 # ------------------------------------------------------------------------------ new materials
@@ -932,7 +982,7 @@ def strict_normals_warning():
 def all_errors_option():
     body = ('<bsdf type="mask" id="M"><rgb name="opacity" value="0.1, 0.2, 0.3"/>'
             '<bsdf type="diffuse"/></bsdf>\n'
-            '<shape type="ply"/>\n'
+            '<shape type="cylinder"/>\n'
             '<shape type="obj"><string name="filename" value="x.obj"/>'
             '<bsdf type="roughplastic"><texture type="checkerboard" name="diffuse_reflectance"/>'
             '</bsdf></shape>\n')
