@@ -22,6 +22,7 @@ find_package(spdlog CONFIG REQUIRED)
 find_package(fmt CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)  # serialized meshes (core/serialized_loader.cpp)
 find_package(JPEG REQUIRED)  # libjpeg62-turbo-dev; FindJPEG gives JPEG::JPEG
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)

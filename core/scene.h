@@ -80,6 +80,17 @@ struct OBJMesh {
 // shading). The file must pass CheckInputFile as a mesh under `access`.
 OBJMesh LoadOBJ(const std::string& path, bool face_normals = false,
                 const FileAccess& access = {});
+// Reads a PLY file (ascii or binary, either byte order) as Mitsuba 3 does
+// (core/ply_loader.cpp): positions, normals, texture coordinates, polygons fan-triangulated.
+// `face_normals` drops shading normals. The file must pass CheckInputFile as a mesh.
+TriangleMesh LoadPLY(const std::string& path, bool face_normals = false,
+                     const FileAccess& access = {});
+// Reads shape `shape_index` of a Mitsuba 0.6 serialized file (core/serialized_loader.cpp).
+TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index,
+                            bool face_normals = false, const FileAccess& access = {});
+// The number of shapes a serialized file's table claims (only the header and the table's
+// count are checked).
+uint32_t SerializedShapeCount(const std::string& path, const FileAccess& access = {});
 // Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for a
 // mesh without normals.
 void ComputeVertexNormals(TriangleMesh& mesh);
