@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <initializer_list>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -687,7 +688,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         const std::string where = "shapes[" + std::to_string(i) + "]";
         const Reader r(shapes[i], origin, where,
                        {"type", "transform", "material", "emitter", "file", "center", "radius",
-                        "flip_normals", "face_normals", "material_map"});
+                        "flip_normals", "face_normals", "material_map",
+                        "shape_index"});
         Shape s;
         s.name = where;
         // An obj shape with a material_map becomes one shape per usemtl group.
@@ -695,11 +697,20 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         const std::string type = r.String("type");
         const std::initializer_list<const char*> obj_keys = {
             "type", "transform", "material", "emitter", "file", "face_normals", "material_map"};
-        if (type == "rectangle" || type == "cube" || type == "obj") {
+        const std::initializer_list<const char*> ply_keys = {
+            "type", "transform", "material", "emitter", "file", "face_normals", "flip_normals"};
+        const std::initializer_list<const char*> serialized_keys = {
+            "type",         "transform",    "material",   "emitter", "file",
+            "face_normals", "flip_normals", "shape_index"};
+        const bool file_mesh = type == "obj" || type == "ply" || type == "serialized";
+        if (type == "rectangle" || type == "cube" || file_mesh) {
             const Reader k(shapes[i], origin, where,
-                           type == "obj" ? obj_keys
-                                         : std::initializer_list<const char*>{
-                                               "type", "transform", "material", "emitter"});
+                           type == "obj"          ? obj_keys
+                           : type == "ply"        ? ply_keys
+                           : type == "serialized" ? serialized_keys
+                                                  : std::initializer_list<const char*>{
+                                                        "type", "transform", "material",
+                                                        "emitter"});
             const Transform t = k.Matrix("transform");
             if (type == "rectangle") s.mesh = MakeRectangle(t);
             else if (type == "cube") s.mesh = MakeCube(t);
@@ -708,11 +719,23 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                     ResolveAsset(k.String("file"), scene_dir, assets_path, k,
                                  InputKind::kMesh, access);
                 s.name += " (" + k.String("file") + ")";
+                const bool face_normals = k.Bool("face_normals", false);
                 OBJMesh obj;
                 try {
-                    obj = LoadOBJ(file, k.Bool("face_normals", false), access);
+                    // The loaders' messages name the scene, the shape and the line or offset.
+                    if (type == "obj") {
+                        obj = LoadOBJ(file, face_normals, access);
+                    } else if (type == "ply") {
+                        obj.mesh = LoadPLY(file, face_normals, access);
+                    } else {
+                        const int index =
+                            k.Has("shape_index")
+                                ? k.Integer("shape_index", 0, std::numeric_limits<int>::max())
+                                : 0;
+                        obj.mesh = LoadSerialized(file, uint64_t(index), face_normals, access);
+                    }
                 } catch (const SceneError& e) {
-                    k.Fail("file", e.what());  // names the scene, the shape and the OBJ line
+                    k.Fail("file", e.what());
                 }
                 s.mesh = std::move(obj.mesh);
                 for (Vec3& p : s.mesh.positions) p = t.Point(p);
@@ -723,9 +746,14 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                         k.Fail("transform", "maps a vertex normal to zero or infinity");
                     n = tn / len;
                 }
-                if (t.Determinant3() < 0)  // keep front faces front under a reflection
+                // Keep front faces front under a reflection; Mitsuba's flip_normals turns
+                // both the geometric normal (the winding) and the shading normals round.
+                const bool flip = type != "obj" && k.Bool("flip_normals", false);
+                if ((t.Determinant3() < 0) != flip)
                     for (size_t f = 0; f < s.mesh.indices.size(); f += 3)
                         std::swap(s.mesh.indices[f + 1], s.mesh.indices[f + 2]);
+                if (flip)
+                    for (Vec3& n : s.mesh.normals) n = -n;
                 if (k.Has("material_map")) {
                     if (k.Has("material"))
                         k.Fail("material_map", "give either material or material_map, not both");
@@ -743,7 +771,11 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             }
             const size_t before = degenerate.second;
             if (parts.empty()) {
-                degenerate.second += CleanMesh(s.mesh, Reader(shapes[i], origin, where, obj_keys));
+                degenerate.second += CleanMesh(
+                    s.mesh, Reader(shapes[i], origin, where,
+                                   type == "ply"          ? ply_keys
+                                   : type == "serialized" ? serialized_keys
+                                                          : obj_keys));
             } else {
                 for (auto& part : parts)
                     degenerate.second +=
@@ -760,7 +792,7 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             s.flip_normals = k.Bool("flip_normals", false);
         } else {
             r.Fail("type", "unknown shape type '" + type +
-                               "' (expected rectangle, cube, sphere or obj)");
+                               "' (expected rectangle, cube, sphere, obj, ply or serialized)");
         }
         auto find_material = [&](const std::string& mat, const Reader& at, const std::string& key) {
             auto mi = material_index.find(mat);
