@@ -404,3 +404,86 @@ TEST_CASE("sponza.serialized loads shape by shape", "[mesh][.shared]") {
     CHECK(count == 37);
     WARN(count << " shapes, " << triangles << " triangles, " << vertices << " vertices");
 }
+
+// Every truncation and many single-byte corruptions of each file either load or are refused
+// with a SceneError naming the file: never a crash, a hang or another exception.
+TEST_CASE("truncated and corrupted mesh files never crash the loaders", "[mesh]") {
+    TempDir dir;
+    struct Input {
+        std::string bytes;
+        bool serialized;
+    };
+    const std::vector<Input> inputs = {
+        {PlyText("ascii"), false},
+        {PlyText("binary_little_endian"), false},
+        {PlyText("binary_big_endian"), false},
+        {SerializedFile(3, {SerializedPayload(3, false), SerializedPayload(3, true)}), true},
+        {SerializedFile(4, {SerializedPayload(4, true), SerializedPayload(4, false)}), true},
+    };
+    const std::string file = (dir.path / "fuzz.bin").string();
+    int refused = 0, loaded = 0;
+    auto attempt = [&](const Input& in, const std::string& bytes) {
+        dir.Write("fuzz.bin", bytes);
+        try {
+            if (in.serialized) {
+                LoadSerialized(file, 0);
+                LoadSerialized(file, 1);
+            } else {
+                LoadPLY(file);
+            }
+            ++loaded;
+        } catch (const SceneError& e) {
+            ++refused;
+            if (std::string(e.what()).find(file) == std::string::npos) FAIL(e.what());
+        }
+    };
+    for (const Input& in : inputs) {
+        for (size_t n = 0; n < in.bytes.size(); ++n) attempt(in, in.bytes.substr(0, n));
+        for (size_t i = 0; i < in.bytes.size(); i += 3) {
+            std::string bad = in.bytes;
+            bad[i] = char(bad[i] ^ (1 << (i % 8)));
+            attempt(in, bad);
+        }
+    }
+    CHECK(refused > 0);
+    CHECK(loaded > 0);
+}
+
+TEST_CASE("ply and serialized files pass the same file checks as obj files", "[mesh]") {
+    TempDir dir;
+    fs::create_directories(dir.path / "served");
+    fs::create_directories(dir.path / "private");
+    fs::create_directories(dir.path / "served" / "folder.ply");
+    dir.Write("private/m.ply", PlyText("ascii"));
+    dir.Write("served/m.serialized", SerializedFile(3, {SerializedPayload(3, false)}));
+    FileAccess served;
+    served.roots = {(dir.path / "served").string()};
+    auto scene = [&](const std::string& shape) {
+        return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
+          "target": [0,0,0], "up": [0,1,0], "fov": 30, "width": 8, "height": 8},
+          "materials": {"W": {"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]}},
+          "shapes": [)") + shape + "]}";
+    };
+    const std::string origin = (dir.path / "served" / "scene.json").string();
+    CHECK_THAT(ErrorOf([&] {
+                   ParseScene(scene(R"({"type": "ply", "file": "../private/m.ply",
+                                        "material": "W"})"), origin, "", served);
+               }),
+               Catch::Contains("outside the folders this process serves"));
+    CHECK_THAT(ErrorOf([&] {
+                   ParseScene(scene(R"({"type": "ply", "file": "folder.ply", "material": "W"})"),
+                              origin, "", served);
+               }),
+               Catch::Contains("is a folder"));
+    FileAccess small = served;
+    small.max_asset_bytes = 16;
+    CHECK_THAT(ErrorOf([&] {
+                   ParseScene(scene(R"({"type": "serialized", "file": "m.serialized",
+                                        "material": "W"})"), origin, "", small);
+               }),
+               Catch::Contains("more than the limit"));
+    CHECK(ParseScene(scene(R"({"type": "serialized", "file": "m.serialized", "material": "W",
+                               "emitter": {"type": "area", "radiance": [1, 1, 1]}})"),
+                     origin, "", served)
+              .shapes.size() == 1);
+}
