@@ -12,23 +12,25 @@
 //   property list uchar int vertex_indices
 //   end_header
 // What we take from it:
-//   - vertex x y z (required), nx ny nz (shading normals, normalised at load), and the first
+//   - vertex x y z (required), nx ny nz (shading normals, normalised at load), and the
+//   first
 //     complete pair of u v, s t or texture_u texture_v as texture coordinates, stored as
-//     they are (Mitsuba 3's PLY loader does not flip v, unlike its OBJ loader); these must
-//     be float or double properties (Mitsuba would rescale integer ones; no file we know of
-//     has them);
+//     they are (Mitsuba 3's PLY loader does not flip v, unlike its OBJ loader); these
+//     must be float or double properties (Mitsuba would rescale integer ones; no file we
+//     know of has them);
 //   - face vertex_indices (or vertex_index), a list of at least 3 indices of any integer
 //     type; a polygon is fan-triangulated (0, i, i + 1) as Mitsuba does;
 //   - every other property and element (colours, edges, materials) is read past and
 //     ignored.
-// Shading normals: the file's unless `face_normals`; when the file has none, angle-weighted
-// vertex normals (ComputeVertexNormals), as Mitsuba 3 computes them.
+// Shading normals: the file's unless `face_normals`; when the file has none,
+// angle-weighted vertex normals (ComputeVertexNormals), as Mitsuba 3 computes them.
 //
-// Strictness: a wrong magic, an unknown header line or type, a truncated body, bytes after
-// the last element, a non-number, a non-finite or out-of-float-range coordinate and an
-// index out of range are SceneErrors naming the file and the element record (and, in a
-// binary file, the byte offset). Counts are checked against the bytes left before anything
-// is allocated, so a header that claims 2^60 vertices is refused, not a std::bad_alloc.
+// Strictness: a wrong magic, an unknown header line or type, a truncated body, bytes
+// after the last element, a non-number, a non-finite or out-of-float-range coordinate and
+// an index out of range are SceneErrors naming the file and the element record (and, in a
+// binary file, the byte offset). Counts are checked against the bytes left before
+// anything is allocated, so a header that claims 2^60 vertices is refused, not a
+// std::bad_alloc.
 #include <bit>
 #include <charconv>
 #include <cmath>
@@ -45,7 +47,16 @@ namespace lumenfarm {
 
 namespace {
 
-enum class PlyType { kInt8, kUInt8, kInt16, kUInt16, kInt32, kUInt32, kFloat32, kFloat64 };
+enum class PlyType {
+    kInt8,
+    kUInt8,
+    kInt16,
+    kUInt16,
+    kInt32,
+    kUInt32,
+    kFloat32,
+    kFloat64
+};
 
 bool ParseType(std::string_view s, PlyType& t) {
     struct Name {
@@ -53,11 +64,14 @@ bool ParseType(std::string_view s, PlyType& t) {
         const char* b;
         PlyType t;
     };
-    static const Name names[] = {
-        {"char", "int8", PlyType::kInt8},       {"uchar", "uint8", PlyType::kUInt8},
-        {"short", "int16", PlyType::kInt16},    {"ushort", "uint16", PlyType::kUInt16},
-        {"int", "int32", PlyType::kInt32},      {"uint", "uint32", PlyType::kUInt32},
-        {"float", "float32", PlyType::kFloat32}, {"double", "float64", PlyType::kFloat64}};
+    static const Name names[] = {{"char", "int8", PlyType::kInt8},
+                                 {"uchar", "uint8", PlyType::kUInt8},
+                                 {"short", "int16", PlyType::kInt16},
+                                 {"ushort", "uint16", PlyType::kUInt16},
+                                 {"int", "int32", PlyType::kInt32},
+                                 {"uint", "uint32", PlyType::kUInt32},
+                                 {"float", "float32", PlyType::kFloat32},
+                                 {"double", "float64", PlyType::kFloat64}};
     for (const Name& n : names)
         if (s == n.a || s == n.b) {
             t = n.t;
@@ -68,10 +82,18 @@ bool ParseType(std::string_view s, PlyType& t) {
 
 size_t TypeSize(PlyType t) {
     switch (t) {
-        case PlyType::kInt8: case PlyType::kUInt8: return 1;
-        case PlyType::kInt16: case PlyType::kUInt16: return 2;
-        case PlyType::kInt32: case PlyType::kUInt32: case PlyType::kFloat32: return 4;
-        case PlyType::kFloat64: return 8;
+        case PlyType::kInt8:
+        case PlyType::kUInt8:
+            return 1;
+        case PlyType::kInt16:
+        case PlyType::kUInt16:
+            return 2;
+        case PlyType::kInt32:
+        case PlyType::kUInt32:
+        case PlyType::kFloat32:
+            return 4;
+        case PlyType::kFloat64:
+            return 8;
     }
     return 1;
 }
@@ -101,9 +123,13 @@ enum class Encoding { kAscii, kLittle, kBig };
 // Reads the body's values one at a time, as text tokens or binary numbers.
 class BodyReader {
   public:
-    BodyReader(const std::string& path, const std::string& text, size_t start, Encoding enc)
-        : path_(path), p_(text.data() + start), begin_(text.data()),
-          end_(text.data() + text.size()), enc_(enc) {}
+    BodyReader(const std::string& path, const std::string& text, size_t start,
+               Encoding enc)
+        : path_(path),
+          p_(text.data() + start),
+          begin_(text.data()),
+          end_(text.data() + text.size()),
+          enc_(enc) {}
 
     // Where we are, for messages: set by the caller per record.
     void At(const std::string& element, uint64_t record) {
@@ -113,8 +139,10 @@ class BodyReader {
     size_t Remaining() const { return size_t(end_ - p_); }
 
     [[noreturn]] void Fail(const std::string& what) const {
-        std::string at = path_ + ": element '" + *element_ + "' " + std::to_string(record_);
-        if (enc_ != Encoding::kAscii) at += " (byte offset " + std::to_string(p_ - begin_) + ")";
+        std::string at =
+            path_ + ": element '" + *element_ + "' " + std::to_string(record_);
+        if (enc_ != Encoding::kAscii)
+            at += " (byte offset " + std::to_string(p_ - begin_) + ")";
         throw SceneError(at + ": " + what);
     }
 
@@ -126,18 +154,48 @@ class BodyReader {
         unsigned char b[8];
         std::memcpy(b, p_, n);
         p_ += n;
-        const bool swap = (enc_ == Encoding::kBig) != (std::endian::native == std::endian::big);
+        const bool swap =
+            (enc_ == Encoding::kBig) != (std::endian::native == std::endian::big);
         if (swap)
             for (size_t i = 0; i < n / 2; ++i) std::swap(b[i], b[n - 1 - i]);
         switch (t) {
-            case PlyType::kInt8: { int8_t v; std::memcpy(&v, b, 1); return v; }
-            case PlyType::kUInt8: return b[0];
-            case PlyType::kInt16: { int16_t v; std::memcpy(&v, b, 2); return v; }
-            case PlyType::kUInt16: { uint16_t v; std::memcpy(&v, b, 2); return v; }
-            case PlyType::kInt32: { int32_t v; std::memcpy(&v, b, 4); return v; }
-            case PlyType::kUInt32: { uint32_t v; std::memcpy(&v, b, 4); return v; }
-            case PlyType::kFloat32: { float v; std::memcpy(&v, b, 4); return v; }
-            case PlyType::kFloat64: { double v; std::memcpy(&v, b, 8); return v; }
+            case PlyType::kInt8: {
+                int8_t v;
+                std::memcpy(&v, b, 1);
+                return v;
+            }
+            case PlyType::kUInt8:
+                return b[0];
+            case PlyType::kInt16: {
+                int16_t v;
+                std::memcpy(&v, b, 2);
+                return v;
+            }
+            case PlyType::kUInt16: {
+                uint16_t v;
+                std::memcpy(&v, b, 2);
+                return v;
+            }
+            case PlyType::kInt32: {
+                int32_t v;
+                std::memcpy(&v, b, 4);
+                return v;
+            }
+            case PlyType::kUInt32: {
+                uint32_t v;
+                std::memcpy(&v, b, 4);
+                return v;
+            }
+            case PlyType::kFloat32: {
+                float v;
+                std::memcpy(&v, b, 4);
+                return v;
+            }
+            case PlyType::kFloat64: {
+                double v;
+                std::memcpy(&v, b, 8);
+                return v;
+            }
         }
         return 0;
     }
@@ -146,18 +204,21 @@ class BodyReader {
     void ExpectEnd() {
         if (enc_ == Encoding::kAscii) SkipSpace();
         if (p_ != end_)
-            throw SceneError(path_ + ": " + std::to_string(end_ - p_) +
-                             " bytes after the last element (the header's counts are wrong?)");
+            throw SceneError(
+                path_ + ": " + std::to_string(end_ - p_) +
+                " bytes after the last element (the header's counts are wrong?)");
     }
 
   private:
     void SkipSpace() {
-        while (p_ < end_ && (*p_ == ' ' || *p_ == '\t' || *p_ == '\n' || *p_ == '\r')) ++p_;
+        while (p_ < end_ && (*p_ == ' ' || *p_ == '\t' || *p_ == '\n' || *p_ == '\r'))
+            ++p_;
     }
     double TextValue(PlyType t) {
         SkipSpace();
         const char* b = p_;
-        while (p_ < end_ && !(*p_ == ' ' || *p_ == '\t' || *p_ == '\n' || *p_ == '\r')) ++p_;
+        while (p_ < end_ && !(*p_ == ' ' || *p_ == '\t' || *p_ == '\n' || *p_ == '\r'))
+            ++p_;
         if (b == p_) Fail("the file ends here (truncated)");
         const std::string_view tok(b, size_t(p_ - b));
         const char* s = b;
@@ -166,9 +227,11 @@ class BodyReader {
         if (IsFloatType(t)) {
             const auto [ptr, ec] = std::from_chars(s, p_, d);
             if (ec == std::errc::result_out_of_range && ptr == p_) {
-                // Beyond double's range: a tiny value is zero, a huge one is refused below.
+                // Beyond double's range: a tiny value is zero, a huge one is refused
+                // below.
                 const auto e = tok.find_first_of("eE");
-                if (e != std::string_view::npos && tok.substr(e + 1).find('-') != std::string_view::npos)
+                if (e != std::string_view::npos &&
+                    tok.substr(e + 1).find('-') != std::string_view::npos)
                     return 0.0;
                 d = std::numeric_limits<double>::infinity();
             } else if (ec != std::errc() || ptr != p_) {
@@ -177,7 +240,8 @@ class BodyReader {
         } else {
             long long v = 0;
             const auto [ptr, ec] = std::from_chars(s, p_, v);
-            if (ec != std::errc() || ptr != p_) Fail("not an integer: '" + std::string(tok) + "'");
+            if (ec != std::errc() || ptr != p_)
+                Fail("not an integer: '" + std::string(tok) + "'");
             d = double(v);
         }
         return d;
@@ -218,18 +282,24 @@ size_t ParseHeader(const std::string& path, const std::string& text, Encoding& e
         }
         if (line_no == 1) {
             if (tok.size() != 1 || tok[0] != "ply")
-                throw SceneError(path + ": not a PLY file (it does not start with 'ply')");
+                throw SceneError(path +
+                                 ": not a PLY file (it does not start with 'ply')");
             continue;
         }
         if (tok.empty() || tok[0] == "comment" || tok[0] == "obj_info") continue;
         if (tok[0] == "format") {
             if (have_format) fail("a second format line");
             if (tok.size() != 3) fail("expected 'format <encoding> 1.0'");
-            if (tok[1] == "ascii") enc = Encoding::kAscii;
-            else if (tok[1] == "binary_little_endian") enc = Encoding::kLittle;
-            else if (tok[1] == "binary_big_endian") enc = Encoding::kBig;
-            else fail("unknown PLY format '" + std::string(tok[1]) + "'");
-            if (tok[2] != "1.0") fail("unknown PLY version '" + std::string(tok[2]) + "'");
+            if (tok[1] == "ascii")
+                enc = Encoding::kAscii;
+            else if (tok[1] == "binary_little_endian")
+                enc = Encoding::kLittle;
+            else if (tok[1] == "binary_big_endian")
+                enc = Encoding::kBig;
+            else
+                fail("unknown PLY format '" + std::string(tok[1]) + "'");
+            if (tok[2] != "1.0")
+                fail("unknown PLY version '" + std::string(tok[2]) + "'");
             have_format = true;
         } else if (tok[0] == "element") {
             if (!have_format) fail("element before the format line");
@@ -250,14 +320,17 @@ size_t ParseHeader(const std::string& path, const std::string& text, Encoding& e
                 p.list = true;
                 if (!ParseType(tok[2], p.count_type) || !ParseType(tok[3], p.type))
                     fail("unknown property type in '" + std::string(line) + "'");
-                if (IsFloatType(p.count_type)) fail("a list count must have an integer type");
+                if (IsFloatType(p.count_type))
+                    fail("a list count must have an integer type");
                 p.name = tok[4];
             } else if (tok.size() == 3) {
                 if (!ParseType(tok[1], p.type))
                     fail("unknown property type '" + std::string(tok[1]) + "'");
                 p.name = tok[2];
             } else {
-                fail("expected 'property <type> <name>' or 'property list <type> <type> <name>'");
+                fail(
+                    "expected 'property <type> <name>' or 'property list <type> <type> "
+                    "<name>'");
             }
             if (elements.back().Find(p.name) >= 0)
                 fail("property '" + p.name + "' declared twice");
@@ -271,35 +344,40 @@ size_t ParseHeader(const std::string& path, const std::string& text, Encoding& e
     }
 }
 
-TriangleMesh ParsePLY(const std::string& path, const std::string& text, bool face_normals) {
+TriangleMesh ParsePLY(const std::string& path, const std::string& text,
+                      bool face_normals) {
     Encoding enc = Encoding::kAscii;
     std::vector<Element> elements;
     const size_t body = ParseHeader(path, text, enc, elements);
     BodyReader in(path, text, body, enc);
 
     TriangleMesh mesh;
-    bool have_vertices = false, have_faces = false, have_normals = false, have_uvs = false;
+    bool have_vertices = false, have_faces = false, have_normals = false,
+         have_uvs = false;
     uint64_t vertex_count = 0;
     for (const Element& e : elements) {
-        // The smallest a record can be: binary, the fixed sizes (a list at least its count);
-        // text, one character and a separator per value. More records than the bytes left
-        // allow cannot be there, so nothing is allocated for them.
+        // The smallest a record can be: binary, the fixed sizes (a list at least its
+        // count); text, one character and a separator per value. More records than the
+        // bytes left allow cannot be there, so nothing is allocated for them.
         size_t min_record = 0;
         for (const Property& p : e.props)
-            min_record += enc == Encoding::kAscii ? 2 : TypeSize(p.list ? p.count_type : p.type);
+            min_record +=
+                enc == Encoding::kAscii ? 2 : TypeSize(p.list ? p.count_type : p.type);
         if (min_record == 0 && e.count > 0)
             throw SceneError(path + ": element '" + e.name + "' has no properties");
         if (e.count > 0 && e.count > (in.Remaining() + 1) / min_record)
             throw SceneError(path + ": element '" + e.name + "' claims " +
                              std::to_string(e.count) + " records, more than the " +
-                             std::to_string(in.Remaining()) + " bytes left can hold (truncated?)");
+                             std::to_string(in.Remaining()) +
+                             " bytes left can hold (truncated?)");
         int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, u = -1, v = -1, idx = -1;
         if (e.name == "vertex") {
             have_vertices = true;
             vertex_count = e.count;
             x = e.Find("x"), y = e.Find("y"), z = e.Find("z");
             if (x < 0 || y < 0 || z < 0)
-                throw SceneError(path + ": the vertex element needs properties x, y and z");
+                throw SceneError(path +
+                                 ": the vertex element needs properties x, y and z");
             nx = e.Find("nx"), ny = e.Find("ny"), nz = e.Find("nz");
             have_normals = nx >= 0 && ny >= 0 && nz >= 0;
             if (!have_normals) nx = ny = nz = -1;
@@ -312,8 +390,10 @@ TriangleMesh ParsePLY(const std::string& path, const std::string& text, bool fac
             }
             have_uvs = u >= 0;
             for (int i : {x, y, z, nx, ny, nz, u, v})
-                if (i >= 0 && (e.props[size_t(i)].list || !IsFloatType(e.props[size_t(i)].type)))
-                    throw SceneError(path + ": vertex property '" + e.props[size_t(i)].name +
+                if (i >= 0 &&
+                    (e.props[size_t(i)].list || !IsFloatType(e.props[size_t(i)].type)))
+                    throw SceneError(path + ": vertex property '" +
+                                     e.props[size_t(i)].name +
                                      "' must be a float or double");
             if (vertex_count > 0xffffffffull)
                 throw SceneError(path + ": more than 2^32 - 1 vertices");
@@ -325,11 +405,13 @@ TriangleMesh ParsePLY(const std::string& path, const std::string& text, bool fac
             idx = e.Find("vertex_indices");
             if (idx < 0) idx = e.Find("vertex_index");
             if (idx < 0 || !e.props[size_t(idx)].list)
-                throw SceneError(path + ": the face element needs a list property vertex_indices");
+                throw SceneError(
+                    path + ": the face element needs a list property vertex_indices");
             if (IsFloatType(e.props[size_t(idx)].type))
                 throw SceneError(path + ": face indices must have an integer type");
             if (!have_vertices)
-                throw SceneError(path + ": the face element comes before the vertex element");
+                throw SceneError(path +
+                                 ": the face element comes before the vertex element");
             mesh.indices.reserve(size_t(e.count) * 3);
         }
         std::vector<uint32_t> face;
@@ -357,14 +439,23 @@ TriangleMesh ParsePLY(const std::string& path, const std::string& text, bool fac
                         face.push_back(uint32_t(vi));
                     }
                     for (size_t k = 1; k + 1 < face.size(); ++k)
-                        mesh.indices.insert(mesh.indices.end(), {face[0], face[k], face[k + 1]});
+                        mesh.indices.insert(mesh.indices.end(),
+                                            {face[0], face[k], face[k + 1]});
                     continue;
                 }
                 const double d = in.Value(p.type);
-                const int slot = i == x ? 0 : i == y ? 1 : i == z ? 2 : i == nx ? 3 : i == ny ? 4
-                               : i == nz ? 5 : i == u ? 6 : i == v ? 7 : -1;
+                const int slot = i == x    ? 0
+                                 : i == y  ? 1
+                                 : i == z  ? 2
+                                 : i == nx ? 3
+                                 : i == ny ? 4
+                                 : i == nz ? 5
+                                 : i == u  ? 6
+                                 : i == v  ? 7
+                                           : -1;
                 if (slot < 0) continue;
-                if (!std::isfinite(d) || std::fabs(d) > double(std::numeric_limits<float>::max()))
+                if (!std::isfinite(d) ||
+                    std::fabs(d) > double(std::numeric_limits<float>::max()))
                     in.Fail("property '" + p.name + "' is " + std::to_string(d) +
                             " (must be finite, within +-3.4e38)");
                 val[slot] = d;
@@ -394,7 +485,8 @@ TriangleMesh ParsePLY(const std::string& path, const std::string& text, bool fac
 
 }  // namespace
 
-TriangleMesh LoadPLY(const std::string& path, bool face_normals, const FileAccess& access) {
+TriangleMesh LoadPLY(const std::string& path, bool face_normals,
+                     const FileAccess& access) {
     const uint64_t size = CheckInputFile(path, InputKind::kMesh, access);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open PLY file");

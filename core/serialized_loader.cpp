@@ -1,22 +1,24 @@
-// Mitsuba 0.6's `serialized` mesh format (also read by Mitsuba 3), one file holding several
-// triangle meshes, each found through a table at the end of the file. All numbers are
-// little-endian.
+// Mitsuba 0.6's `serialized` mesh format (also read by Mitsuba 3), one file holding
+// several triangle meshes, each found through a table at the end of the file. All numbers
+// are little-endian.
 //   per shape, at its offset:
 //     uint16 0x041C (the format's magic), uint16 version (3, or 4 which adds a name)
 //     a zlib stream of:
 //       uint32 flags   0x0001 normals, 0x0002 texture coordinates, 0x0008 vertex colours,
-//                      0x0010 face normals, 0x1000 single precision, 0x2000 double precision
+//                      0x0010 face normals, 0x1000 single precision, 0x2000 double
+//                      precision
 //       (version 4)    the shape's name, a NUL-terminated UTF-8 string
 //       uint64 vertex count, uint64 triangle count
 //       positions      3 floats (or doubles) per vertex
 //       normals        3 per vertex, if flagged
-//       uvs            2 per vertex, if flagged; stored as they are (Mitsuba does not flip v)
-//       colours        3 per vertex, if flagged (read past, not used)
-//       indices        3 uint32 per triangle (uint64 beyond 2^32 vertices; refused here)
+//       uvs            2 per vertex, if flagged; stored as they are (Mitsuba does not
+//       flip v) colours        3 per vertex, if flagged (read past, not used) indices 3
+//       uint32 per triangle (uint64 beyond 2^32 vertices; refused here)
 //   at the end: the offset of each shape's header (uint32 in version 3, uint64 in version
 //   4), then the uint32 number of shapes.
 // Shading normals: the file's, unless the scene or the file's face-normals flag asks for
-// face normals; none in the file: angle-weighted vertex normals, as Mitsuba computes them.
+// face normals; none in the file: angle-weighted vertex normals, as Mitsuba computes
+// them.
 //
 // Strictness: a wrong magic or version, a table that does not fit the file, shape_index
 // out of range, a corrupt or truncated zlib stream, non-finite values and indices out of
@@ -64,7 +66,8 @@ T LoadLE(const unsigned char* p) {
 // Inflates one shape's zlib stream on demand.
 class Inflater {
   public:
-    Inflater(const std::string& where, const unsigned char* data, size_t size) : where_(where) {
+    Inflater(const std::string& where, const unsigned char* data, size_t size)
+        : where_(where) {
         zs_.next_in = const_cast<unsigned char*>(data);
         zs_.avail_in = uInt(std::min<size_t>(size, std::numeric_limits<uInt>::max()));
         rest_ = size - zs_.avail_in;
@@ -81,13 +84,15 @@ class Inflater {
         while (n > 0) {
             if (ended_)
                 throw SceneError(where_ + ": the compressed data ends inside the " +
-                                 std::string(what) + " (after " + std::to_string(produced_) +
-                                 " bytes; truncated)");
+                                 std::string(what) + " (after " +
+                                 std::to_string(produced_) + " bytes; truncated)");
             if (zs_.avail_in == 0 && rest_ > 0) {
-                zs_.avail_in = uInt(std::min<size_t>(rest_, std::numeric_limits<uInt>::max()));
+                zs_.avail_in =
+                    uInt(std::min<size_t>(rest_, std::numeric_limits<uInt>::max()));
                 rest_ -= zs_.avail_in;
             }
-            const uInt chunk = uInt(std::min<size_t>(n, std::numeric_limits<uInt>::max()));
+            const uInt chunk =
+                uInt(std::min<size_t>(n, std::numeric_limits<uInt>::max()));
             zs_.next_out = out;
             zs_.avail_out = chunk;
             const int rc = inflate(&zs_, Z_NO_FLUSH);
@@ -100,9 +105,10 @@ class Inflater {
             } else if (rc == Z_BUF_ERROR && zs_.avail_in == 0 && rest_ == 0) {
                 ended_ = true;  // input exhausted without the stream's end: truncated
             } else if (rc != Z_OK && rc != Z_BUF_ERROR) {
-                throw SceneError(where_ + ": corrupt zlib stream in the " + std::string(what) +
-                                 " (after " + std::to_string(produced_) + " bytes: " +
-                                 (zs_.msg ? zs_.msg : "error " + std::to_string(rc)) + ")");
+                throw SceneError(
+                    where_ + ": corrupt zlib stream in the " + std::string(what) +
+                    " (after " + std::to_string(produced_) + " bytes: " +
+                    (zs_.msg ? zs_.msg : "error " + std::to_string(rc)) + ")");
             }
         }
     }
@@ -111,21 +117,25 @@ class Inflater {
         unsigned char extra;
         while (!ended_) {
             if (zs_.avail_in == 0 && rest_ > 0) {
-                zs_.avail_in = uInt(std::min<size_t>(rest_, std::numeric_limits<uInt>::max()));
+                zs_.avail_in =
+                    uInt(std::min<size_t>(rest_, std::numeric_limits<uInt>::max()));
                 rest_ -= zs_.avail_in;
             }
             zs_.next_out = &extra;
             zs_.avail_out = 1;
             const int rc = inflate(&zs_, Z_NO_FLUSH);
             if (zs_.avail_out == 0)
-                throw SceneError(where_ + ": more data after the indices (corrupt counts?)");
+                throw SceneError(where_ +
+                                 ": more data after the indices (corrupt counts?)");
             if (rc == Z_STREAM_END) return;
             if (rc == Z_BUF_ERROR && zs_.avail_in == 0 && rest_ == 0)
-                throw SceneError(where_ + ": the compressed data ends before the stream's "
-                                          "checksum (truncated)");
+                throw SceneError(where_ +
+                                 ": the compressed data ends before the stream's "
+                                 "checksum (truncated)");
             if (rc != Z_OK && rc != Z_BUF_ERROR)
                 throw SceneError(where_ + ": corrupt zlib stream at its end (" +
-                                 (zs_.msg ? zs_.msg : "error " + std::to_string(rc)) + ")");
+                                 (zs_.msg ? zs_.msg : "error " + std::to_string(rc)) +
+                                 ")");
         }
     }
     template <typename T>
@@ -144,18 +154,20 @@ class Inflater {
 };
 
 // `count` vectors of `dim` floats or doubles, checked finite and within float range.
-std::vector<float> ReadReals(Inflater& z, uint64_t count, int dim, bool dbl, const char* what,
-                             const std::string& where) {
+std::vector<float> ReadReals(Inflater& z, uint64_t count, int dim, bool dbl,
+                             const char* what, const std::string& where) {
     const size_t n = size_t(count) * size_t(dim);
     const size_t width = dbl ? 8 : 4;
     std::vector<unsigned char> raw(n * width);
     z.Read(raw.data(), raw.size(), what);
     std::vector<float> out(n);
     for (size_t i = 0; i < n; ++i) {
-        const double d = dbl ? LoadLE<double>(&raw[i * 8]) : double(LoadLE<float>(&raw[i * 4]));
+        const double d =
+            dbl ? LoadLE<double>(&raw[i * 8]) : double(LoadLE<float>(&raw[i * 4]));
         if (!std::isfinite(d) || std::fabs(d) > double(std::numeric_limits<float>::max()))
-            throw SceneError(where + ": " + what + " of vertex " + std::to_string(i / size_t(dim)) +
-                             " is " + std::to_string(d) + " (must be finite, within +-3.4e38)");
+            throw SceneError(where + ": " + what + " of vertex " +
+                             std::to_string(i / size_t(dim)) + " is " +
+                             std::to_string(d) + " (must be finite, within +-3.4e38)");
         out[i] = float(d);
     }
     return out;
@@ -179,7 +191,8 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
                          std::to_string(size) + "-byte file (truncated?)");
     if (shape_index >= count)
         throw SceneError(path + ": shape_index " + std::to_string(shape_index) +
-                         " out of range (the file holds " + std::to_string(count) + " shapes)");
+                         " out of range (the file holds " + std::to_string(count) +
+                         " shapes)");
     const size_t table = size - 4 - size_t(count) * entry;
     auto offset_of = [&](uint64_t i) -> uint64_t {
         const unsigned char* p = data + table + size_t(i) * entry;
@@ -187,13 +200,15 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
     };
     const uint64_t begin = offset_of(shape_index);
     const uint64_t end = shape_index + 1 < count ? offset_of(shape_index + 1) : table;
-    const std::string where = path + ": shape " + std::to_string(shape_index) + " (at byte " +
-                              std::to_string(begin) + ")";
+    const std::string where = path + ": shape " + std::to_string(shape_index) +
+                              " (at byte " + std::to_string(begin) + ")";
     if (!(begin < end && end <= table && end - begin > 4))
-        throw SceneError(where + ": the shape table's offsets are out of order or past the data");
-    if (LoadLE<uint16_t>(data + begin) != kMagic || LoadLE<uint16_t>(data + begin + 2) != version)
-        throw SceneError(where + ": no 0x041C header of version " + std::to_string(version) +
-                         " at the shape's offset");
+        throw SceneError(where +
+                         ": the shape table's offsets are out of order or past the data");
+    if (LoadLE<uint16_t>(data + begin) != kMagic ||
+        LoadLE<uint16_t>(data + begin + 2) != version)
+        throw SceneError(where + ": no 0x041C header of version " +
+                         std::to_string(version) + " at the shape's offset");
 
     Inflater z(where, data + begin + 4, size_t(end - begin - 4));
     const uint32_t flags = z.Get<uint32_t>("flags");
@@ -202,7 +217,8 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
     const bool dbl = (flags & kDoublePrecision) != 0;
     if (version == 4) {  // the name: read past
         for (size_t n = 0;; ++n) {
-            if (n > 65536) throw SceneError(where + ": the shape's name is not terminated");
+            if (n > 65536)
+                throw SceneError(where + ": the shape's name is not terminated");
             if (z.Get<char>("name") == '\0') break;
         }
     }
@@ -213,15 +229,18 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
                          " vertices, more than 2^32 - 1");
     // What the counts need in decompressed bytes, against what the stream can hold.
     const uint64_t limit = 1032 * (end - begin) + 1024;
-    const uint64_t per_vertex = uint64_t(dbl ? 8 : 4) *
+    const uint64_t per_vertex =
+        uint64_t(dbl ? 8 : 4) *
         (3 + ((flags & kHasNormals) ? 3 : 0) + ((flags & kHasTexcoords) ? 2 : 0) +
          ((flags & kHasColors) ? 3 : 0));
     if (vertices > limit / per_vertex || triangles > limit / 12 ||
         vertices * per_vertex + triangles * 12 > limit)
         throw SceneError(where + ": " + std::to_string(vertices) + " vertices and " +
                          std::to_string(triangles) + " triangles cannot fit in its " +
-                         std::to_string(end - begin) + " compressed bytes (corrupt counts)");
-    if (vertices == 0 || triangles == 0) throw SceneError(where + ": the shape has no triangles");
+                         std::to_string(end - begin) +
+                         " compressed bytes (corrupt counts)");
+    if (vertices == 0 || triangles == 0)
+        throw SceneError(where + ": the shape has no triangles");
 
     TriangleMesh mesh;
     const std::vector<float> p = ReadReals(z, vertices, 3, dbl, "position", where);
@@ -237,15 +256,18 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
                 const Vec3 v(n[3 * i], n[3 * i + 1], n[3 * i + 2]);
                 const float len = Length(v);
                 if (!(len > 0))
-                    throw SceneError(where + ": zero-length normal of vertex " + std::to_string(i));
+                    throw SceneError(where + ": zero-length normal of vertex " +
+                                     std::to_string(i));
                 mesh.normals[i] = v / len;
             }
         }
     }
     if (flags & kHasTexcoords) {
-        const std::vector<float> t = ReadReals(z, vertices, 2, dbl, "texture coordinate", where);
+        const std::vector<float> t =
+            ReadReals(z, vertices, 2, dbl, "texture coordinate", where);
         mesh.uvs.resize(size_t(vertices));
-        for (size_t i = 0; i < mesh.uvs.size(); ++i) mesh.uvs[i] = Vec2(t[2 * i], t[2 * i + 1]);
+        for (size_t i = 0; i < mesh.uvs.size(); ++i)
+            mesh.uvs[i] = Vec2(t[2 * i], t[2 * i + 1]);
     }
     if (flags & kHasColors) ReadReals(z, vertices, 3, dbl, "colour", where);
     std::vector<unsigned char> raw(size_t(triangles) * 12);
@@ -255,9 +277,9 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
     for (size_t i = 0; i < mesh.indices.size(); ++i) {
         const uint32_t v = LoadLE<uint32_t>(&raw[4 * i]);
         if (v >= vertices)
-            throw SceneError(where + ": triangle " + std::to_string(i / 3) + " has vertex index " +
-                             std::to_string(v) + " out of range (" + std::to_string(vertices) +
-                             " vertices)");
+            throw SceneError(where + ": triangle " + std::to_string(i / 3) +
+                             " has vertex index " + std::to_string(v) +
+                             " out of range (" + std::to_string(vertices) + " vertices)");
         mesh.indices[i] = v;
     }
     if (!flat && mesh.normals.empty()) ComputeVertexNormals(mesh);
@@ -280,8 +302,8 @@ uint32_t SerializedShapeCount(const std::string& path, const FileAccess& access)
     return LoadLE<uint32_t>(tail);
 }
 
-TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index, bool face_normals,
-                            const FileAccess& access) {
+TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index,
+                            bool face_normals, const FileAccess& access) {
     const uint64_t size = CheckInputFile(path, InputKind::kMesh, access);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open serialized mesh file");
@@ -292,8 +314,8 @@ TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index, bool 
         return ParseSerialized(path, bytes, shape_index, face_normals);
     } catch (const std::bad_alloc&) {
         throw SceneError(path + ": cannot allocate memory for shape " +
-                         std::to_string(shape_index) + " of this " + std::to_string(size) +
-                         "-byte serialized file");
+                         std::to_string(shape_index) + " of this " +
+                         std::to_string(size) + "-byte serialized file");
     }
 }
 

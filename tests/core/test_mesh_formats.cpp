@@ -27,8 +27,9 @@ struct TempDir {
     fs::path path;
     TempDir() {
         static int counter = 0;
-        path = fs::temp_directory_path() / ("lumenfarm_meshfmt_" + std::to_string(::getpid()) +
-                                            "_" + std::to_string(++counter));
+        path = fs::temp_directory_path() /
+               ("lumenfarm_meshfmt_" + std::to_string(::getpid()) + "_" +
+                std::to_string(++counter));
         fs::remove_all(path);
         fs::create_directories(path);
     }
@@ -56,16 +57,22 @@ std::string ErrorOf(F&& f) {
 // The test mesh: 5 vertices, a quad (0 1 2 3) and a triangle (1 4 2); fan-triangulated:
 // (0 1 2) (0 2 3) (1 4 2).
 const float kP[5][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0.5f}, {2, 0.5f, 0.25f}};
-const float kN[5][3] = {{0, 0, 1}, {0, 0.6f, 0.8f}, {0.6f, 0, 0.8f}, {0, 0, 2}, {1, 1, 1}};
+const float kN[5][3] = {
+    {0, 0, 1}, {0, 0.6f, 0.8f}, {0.6f, 0, 0.8f}, {0, 0, 2}, {1, 1, 1}};
 const float kUV[5][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}, {0.25f, 0.75f}};
 const std::vector<uint32_t> kTriangles = {0, 1, 2, 0, 2, 3, 1, 4, 2};
 
 // The same mesh as an OBJ (vt holds 1 - v: the OBJ reader flips it, PLY keeps it).
 std::string ObjText() {
     std::string s;
-    for (auto& p : kP) s += "v " + test::Num(p[0]) + " " + test::Num(p[1]) + " " + test::Num(p[2]) + "\n";
-    for (auto& n : kN) s += "vn " + test::Num(n[0]) + " " + test::Num(n[1]) + " " + test::Num(n[2]) + "\n";
-    for (auto& t : kUV) s += "vt " + test::Num(t[0]) + " " + test::Num(1.0 - double(t[1])) + "\n";
+    for (auto& p : kP)
+        s +=
+            "v " + test::Num(p[0]) + " " + test::Num(p[1]) + " " + test::Num(p[2]) + "\n";
+    for (auto& n : kN)
+        s += "vn " + test::Num(n[0]) + " " + test::Num(n[1]) + " " + test::Num(n[2]) +
+             "\n";
+    for (auto& t : kUV)
+        s += "vt " + test::Num(t[0]) + " " + test::Num(1.0 - double(t[1])) + "\n";
     s += "f 1/1/1 2/2/2 3/3/3 4/4/4\nf 2/2/2 5/5/5 3/3/3\n";
     return s;
 }
@@ -83,20 +90,25 @@ void Put(std::string& out, T v, bool big) {
 std::string PlyText(const std::string& format, const char* uv_names = "u v") {
     const std::string un(uv_names, std::strchr(uv_names, ' '));
     const std::string vn(std::strchr(uv_names, ' ') + 1);
-    std::string s = "ply\nformat " + format + " 1.0\ncomment written by the test\n"
-                    "element vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
-                    "property uchar red\nproperty float nx\nproperty float ny\n"
-                    "property float nz\nproperty float " + un + "\nproperty double " + vn + "\n"
-                    "element face 2\nproperty list uchar int vertex_indices\n"
-                    "property uint flags\n"
-                    "element edge 1\nproperty int vertex1\nproperty list uint uint more\n"
-                    "end_header\n";
+    std::string s =
+        "ply\nformat " + format +
+        " 1.0\ncomment written by the test\n"
+        "element vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty float nx\nproperty float ny\n"
+        "property float nz\nproperty float " +
+        un + "\nproperty double " + vn +
+        "\n"
+        "element face 2\nproperty list uchar int vertex_indices\n"
+        "property uint flags\n"
+        "element edge 1\nproperty int vertex1\nproperty list uint uint more\n"
+        "end_header\n";
     if (format == "ascii") {
         for (int i = 0; i < 5; ++i) {
-            s += test::Num(kP[i][0]) + " " + test::Num(kP[i][1]) + " " + test::Num(kP[i][2]) +
-                 " 255 ";
-            s += test::Num(kN[i][0]) + " " + test::Num(kN[i][1]) + " " + test::Num(kN[i][2]) +
-                 " " + test::Num(kUV[i][0]) + " " + test::Num(kUV[i][1]) + "\n";
+            s += test::Num(kP[i][0]) + " " + test::Num(kP[i][1]) + " " +
+                 test::Num(kP[i][2]) + " 255 ";
+            s += test::Num(kN[i][0]) + " " + test::Num(kN[i][1]) + " " +
+                 test::Num(kN[i][2]) + " " + test::Num(kUV[i][0]) + " " +
+                 test::Num(kUV[i][1]) + "\n";
         }
         s += "4 0 1 2 3 7\n3 1 4 2 0\n";
         s += "0 2 5 6\n";
@@ -127,12 +139,14 @@ std::string Compress(const std::string& raw) {
     uLongf n = compressBound(uLong(raw.size()));
     std::string out(n, '\0');
     REQUIRE(compress(reinterpret_cast<Bytef*>(out.data()), &n,
-                     reinterpret_cast<const Bytef*>(raw.data()), uLong(raw.size())) == Z_OK);
+                     reinterpret_cast<const Bytef*>(raw.data()),
+                     uLong(raw.size())) == Z_OK);
     out.resize(n);
     return out;
 }
 
-// One shape's zlib payload. `vertices` / `triangles` override the counts (for corrupt files).
+// One shape's zlib payload. `vertices` / `triangles` override the counts (for corrupt
+// files).
 std::string SerializedPayload(int version, bool dbl, uint64_t vertices = 5,
                               uint64_t triangles = 3) {
     std::string raw;
@@ -141,7 +155,8 @@ std::string SerializedPayload(int version, bool dbl, uint64_t vertices = 5,
     Put<uint64_t>(raw, vertices, false);
     Put<uint64_t>(raw, triangles, false);
     auto reals = [&](const float* v, int n) {
-        for (int i = 0; i < n; ++i) dbl ? Put(raw, double(v[i]), false) : Put(raw, v[i], false);
+        for (int i = 0; i < n; ++i)
+            dbl ? Put(raw, double(v[i]), false) : Put(raw, v[i], false);
     };
     reals(&kP[0][0], 15);
     reals(&kN[0][0], 15);
@@ -175,7 +190,8 @@ void CheckSameMesh(const TriangleMesh& a, const TriangleMesh& b) {
     for (size_t i = 0; i < a.positions.size(); ++i)
         for (int k = 0; k < 3; ++k) CHECK(a.positions[i][k] == b.positions[i][k]);
     for (size_t i = 0; i < a.normals.size(); ++i)
-        for (int k = 0; k < 3; ++k) CHECK(a.normals[i][k] == Approx(b.normals[i][k]).margin(1e-6));
+        for (int k = 0; k < 3; ++k)
+            CHECK(a.normals[i][k] == Approx(b.normals[i][k]).margin(1e-6));
     for (size_t i = 0; i < a.uvs.size(); ++i) {
         CHECK(a.uvs[i].x == Approx(b.uvs[i].x).margin(1e-6));
         CHECK(a.uvs[i].y == Approx(b.uvs[i].y).margin(1e-6));
@@ -205,10 +221,11 @@ TEST_CASE("PLY in every encoding loads as the equivalent OBJ", "[mesh]") {
 
 TEST_CASE("PLY without normals gets Mitsuba's vertex normals", "[mesh]") {
     TempDir dir;
-    const std::string ply = "ply\r\nformat ascii 1.0\r\nelement vertex 3\r\nproperty float x\r\n"
-                            "property float y\r\nproperty float z\r\nelement face 1\r\n"
-                            "property list uchar uint vertex_index\r\nend_header\r\n"
-                            "0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n";
+    const std::string ply =
+        "ply\r\nformat ascii 1.0\r\nelement vertex 3\r\nproperty float x\r\n"
+        "property float y\r\nproperty float z\r\nelement face 1\r\n"
+        "property list uchar uint vertex_index\r\nend_header\r\n"
+        "0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n";
     const TriangleMesh m = LoadPLY(dir.Write("n.ply", ply));
     REQUIRE(m.normals.size() == 3);
     CHECK(m.normals[1].z == Approx(1.0f));
@@ -254,7 +271,8 @@ TEST_CASE("broken PLY files are refused naming the file", "[mesh]") {
     };
     for (size_t i = 0; i < cases.size(); ++i) {
         INFO("case " << i);
-        const std::string file = dir.Write("bad" + std::to_string(i) + ".ply", cases[i].bytes);
+        const std::string file =
+            dir.Write("bad" + std::to_string(i) + ".ply", cases[i].bytes);
         const std::string msg = ErrorOf([&] { LoadPLY(file); });
         CHECK_THAT(msg, Catch::Contains(file));
         CHECK_THAT(msg, Catch::Contains(cases[i].message));
@@ -269,7 +287,8 @@ TEST_CASE("serialized meshes (versions 3 and 4) load as the equivalent OBJ", "[m
             INFO("version " << version << " double " << dbl);
             const std::string other = SerializedPayload(version, !dbl);
             const std::string file = dir.Write(
-                "m.serialized", SerializedFile(version, {other, SerializedPayload(version, dbl)}));
+                "m.serialized",
+                SerializedFile(version, {other, SerializedPayload(version, dbl)}));
             CHECK(SerializedShapeCount(file) == 2);
             for (uint64_t index : {0, 1}) CheckSameMesh(LoadSerialized(file, index), obj);
             CHECK(LoadSerialized(file, 1, true).normals.empty());
@@ -282,7 +301,8 @@ TEST_CASE("broken serialized files are refused naming the file", "[mesh]") {
     const std::string good = SerializedFile(4, {SerializedPayload(4, false)});
     // The stream's adler32 (its last 4 bytes, before the 12-byte table), and its header.
     std::string corrupt = good, corrupt_header = good;
-    for (size_t i = good.size() - 16; i < good.size() - 12; ++i) corrupt[i] = char(corrupt[i] ^ 0x5a);
+    for (size_t i = good.size() - 16; i < good.size() - 12; ++i)
+        corrupt[i] = char(corrupt[i] ^ 0x5a);
     corrupt_header[5] = char(corrupt_header[5] ^ 0x01);
     std::string bad_index_payload = SerializedPayload(4, false);
     bad_index_payload[bad_index_payload.size() - 4] = 9;  // the last index: 9 of 5
@@ -312,7 +332,8 @@ TEST_CASE("broken serialized files are refused naming the file", "[mesh]") {
         {good.substr(0, good.size() - 5), 0, "shape table"},
         {short_stream, 0, "truncated"},
         {SerializedFile(3, {short_payload}), 0, "ends inside the indices"},
-        {SerializedFile(4, {bad_index_payload}), 0, "triangle 2 has vertex index 9 out of range"},
+        {SerializedFile(4, {bad_index_payload}), 0,
+         "triangle 2 has vertex index 9 out of range"},
         {SerializedFile(3, {nan_payload}), 0, "position of vertex 0 is nan"},
         {SerializedFile(4, {SerializedPayload(4, false, uint64_t(1) << 31)}), 0,
          "cannot fit in its"},
@@ -321,19 +342,21 @@ TEST_CASE("broken serialized files are refused naming the file", "[mesh]") {
     };
     for (size_t i = 0; i < cases.size(); ++i) {
         INFO("case " << i);
-        const std::string file = dir.Write("bad" + std::to_string(i) + ".serialized",
-                                           cases[i].bytes);
+        const std::string file =
+            dir.Write("bad" + std::to_string(i) + ".serialized", cases[i].bytes);
         const std::string msg = ErrorOf([&] { LoadSerialized(file, cases[i].index); });
         CHECK_THAT(msg, Catch::Contains(file));
         CHECK_THAT(msg, Catch::Contains(cases[i].message));
     }
 }
 
-TEST_CASE("a scene with ply and serialized shapes loads, intersects and renders", "[mesh]") {
+TEST_CASE("a scene with ply and serialized shapes loads, intersects and renders",
+          "[mesh]") {
     TempDir dir;
     dir.Write("m.ply", PlyText("binary_big_endian"));
     dir.Write("m.serialized", SerializedFile(3, {SerializedPayload(3, false)}));
-    // The quad (0 1 2) (0 2 3) of each mesh, one moved to z = -1, facing the camera at +z.
+    // The quad (0 1 2) (0 2 3) of each mesh, one moved to z = -1, facing the camera at
+    // +z.
     const std::string text = R"({
       "camera": {"type": "perspective", "eye": [0.5, 0.5, 5], "target": [0.5, 0.5, 0],
                  "up": [0, 1, 0], "fov": 30, "width": 8, "height": 8},
@@ -368,26 +391,29 @@ TEST_CASE("a scene with ply and serialized shapes loads, intersects and renders"
 
     // Keys the type does not take, and a shape_index the file does not have.
     const std::string bad_key = ErrorOf([&] {
-        ParseScene(R"({"camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
+        ParseScene(
+            R"({"camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
           "up": [0,1,0], "fov": 30, "width": 8, "height": 8},
           "materials": {"W": {"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]}},
           "shapes": [{"type": "ply", "file": "m.ply", "material": "W", "shape_index": 1}]})",
-                   (dir.path / "scene.json").string());
+            (dir.path / "scene.json").string());
     });
     CHECK_THAT(bad_key, Catch::Contains("shapes[0].shape_index: unknown key"));
     const std::string bad_index = ErrorOf([&] {
-        ParseScene(R"({"camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
+        ParseScene(
+            R"({"camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
           "up": [0,1,0], "fov": 30, "width": 8, "height": 8},
           "materials": {"W": {"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]}},
           "shapes": [{"type": "serialized", "file": "m.serialized", "material": "W",
                       "shape_index": 3}]})",
-                   (dir.path / "scene.json").string());
+            (dir.path / "scene.json").string());
     });
     CHECK_THAT(bad_index, Catch::Contains("shapes[0].file"));
     CHECK_THAT(bad_index, Catch::Contains("m.serialized: shape_index 3 out of range"));
 }
 
-// The real Sponza (if the shared scenes are there): every shape of sponza.serialized loads.
+// The real Sponza (if the shared scenes are there): every shape of sponza.serialized
+// loads.
 TEST_CASE("sponza.serialized loads shape by shape", "[mesh][.shared]") {
     const std::string file = "/work/shared/scenes/sponza-dabrovic/sponza.serialized";
     if (!fs::exists(file)) return;
@@ -400,13 +426,14 @@ TEST_CASE("sponza.serialized loads shape by shape", "[mesh][.shared]") {
         UNSCOPED_INFO("shape " << i << ": " << m.triangle_count() << " triangles, "
                                << m.positions.size() << " vertices, uvs " << m.has_uvs());
     }
-    UNSCOPED_INFO(count << " shapes, " << triangles << " triangles, " << vertices << " vertices");
+    UNSCOPED_INFO(count << " shapes, " << triangles << " triangles, " << vertices
+                        << " vertices");
     CHECK(count == 37);
     WARN(count << " shapes, " << triangles << " triangles, " << vertices << " vertices");
 }
 
-// Every truncation and many single-byte corruptions of each file either load or are refused
-// with a SceneError naming the file: never a crash, a hang or another exception.
+// Every truncation and many single-byte corruptions of each file either load or are
+// refused with a SceneError naming the file: never a crash, a hang or another exception.
 TEST_CASE("truncated and corrupted mesh files never crash the loaders", "[mesh]") {
     TempDir dir;
     struct Input {
@@ -417,8 +444,10 @@ TEST_CASE("truncated and corrupted mesh files never crash the loaders", "[mesh]"
         {PlyText("ascii"), false},
         {PlyText("binary_little_endian"), false},
         {PlyText("binary_big_endian"), false},
-        {SerializedFile(3, {SerializedPayload(3, false), SerializedPayload(3, true)}), true},
-        {SerializedFile(4, {SerializedPayload(4, true), SerializedPayload(4, false)}), true},
+        {SerializedFile(3, {SerializedPayload(3, false), SerializedPayload(3, true)}),
+         true},
+        {SerializedFile(4, {SerializedPayload(4, true), SerializedPayload(4, false)}),
+         true},
     };
     const std::string file = (dir.path / "fuzz.bin").string();
     int refused = 0, loaded = 0;
@@ -462,28 +491,33 @@ TEST_CASE("ply and serialized files pass the same file checks as obj files", "[m
         return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
           "target": [0,0,0], "up": [0,1,0], "fov": 30, "width": 8, "height": 8},
           "materials": {"W": {"type": "diffuse", "reflectance": [0.5, 0.5, 0.5]}},
-          "shapes": [)") + shape + "]}";
+          "shapes": [)") +
+               shape + "]}";
     };
     const std::string origin = (dir.path / "served" / "scene.json").string();
     CHECK_THAT(ErrorOf([&] {
                    ParseScene(scene(R"({"type": "ply", "file": "../private/m.ply",
-                                        "material": "W"})"), origin, "", served);
+                                        "material": "W"})"),
+                              origin, "", served);
                }),
                Catch::Contains("outside the folders this process serves"));
     CHECK_THAT(ErrorOf([&] {
-                   ParseScene(scene(R"({"type": "ply", "file": "folder.ply", "material": "W"})"),
-                              origin, "", served);
+                   ParseScene(
+                       scene(R"({"type": "ply", "file": "folder.ply", "material": "W"})"),
+                       origin, "", served);
                }),
                Catch::Contains("is a folder"));
     FileAccess small = served;
     small.max_asset_bytes = 16;
     CHECK_THAT(ErrorOf([&] {
                    ParseScene(scene(R"({"type": "serialized", "file": "m.serialized",
-                                        "material": "W"})"), origin, "", small);
+                                        "material": "W"})"),
+                              origin, "", small);
                }),
                Catch::Contains("more than the limit"));
-    CHECK(ParseScene(scene(R"({"type": "serialized", "file": "m.serialized", "material": "W",
+    CHECK(ParseScene(
+              scene(R"({"type": "serialized", "file": "m.serialized", "material": "W",
                                "emitter": {"type": "area", "radiance": [1, 1, 1]}})"),
-                     origin, "", served)
+              origin, "", served)
               .shapes.size() == 1);
 }
