@@ -190,9 +190,27 @@ class Converter:
     # ---------------------------------------------------------------- errors and notes
     def error(self, node, msg):
         if node is None:
-            raise ConversionError("%s: error: %s" % (self.xml_path, msg))
-        raise ConversionError("%s:%d:%d: error: %s: %s"
-                              % (self.xml_path, node.line, node.col + 1, node.describe(), msg))
+            e = ConversionError("%s: error: %s" % (self.xml_path, msg))
+        else:
+            e = ConversionError("%s:%d:%d: error: %s: %s"
+                                % (self.xml_path, node.line, node.col + 1, node.describe(), msg))
+            e.where = (node.line, node.col)
+        raise e
+
+    def soft_error(self, node, msg):
+        """An error after which the element's conversion can go on: in --all-errors mode it is
+        recorded and the element's further errors are found too; otherwise it is raised."""
+        try:
+            self.error(node, msg)
+        except ConversionError as e:
+            if not self.all_errors:
+                raise
+            self.record(e)
+
+    def record(self, e):
+        if all(str(e) != text for _, text in self.errors):
+            # sorted by position at the end: document order (errors without one come last)
+            self.errors.append((getattr(e, "where", (float("inf"), 0)), str(e)))
 
     def note(self, msg):
         self.notes.append(msg)
@@ -1070,23 +1088,23 @@ class Converter:
                                            "(give a filename)")
             self.error(node, 'envmap needs a "filename" string')
         if not filename.lower().endswith(".exr"):
-            p.error_prop("filename", "envmap file \"%s\" is not an OpenEXR (.exr) file: Mitsuba "
+            p.soft_error_prop("filename", "envmap file \"%s\" is not an OpenEXR (.exr) file: Mitsuba "
                                      "would convert an 8-bit/sRGB image, lumenfarm reads linear "
                                      "OpenEXR only" % filename)
         scale = p.float("scale", 1.0)
         if scale < 0.0:
-            p.error_prop("scale", "negative scale")
+            p.soft_error_prop("scale", "negative scale")
         m = p.transform("to_world")
         filt = p.string("filter_type", "ewa" if old else "bilinear")
         if old and filt in ("ewa", "trilinear"):
             filt = "bilinear"          # substituted (warned above)
         if old:
             if p.has("gamma"):
-                p.error_prop("gamma", "a 0.x envmap gamma override cannot be expressed")
+                p.soft_error_prop("gamma", "a 0.x envmap gamma override cannot be expressed")
             p.boolean("cache", False)
             p.float("max_anisotropy", 20.0)
         if filt != "bilinear":
-            p.error_prop("filter_type", 'envmap filter_type "%s" cannot be expressed (lumenfarm '
+            p.soft_error_prop("filter_type", 'envmap filter_type "%s" cannot be expressed (lumenfarm '
                                         "interpolates bilinearly, Mitsuba 3's default)" % filt)
         p.boolean("mis_compensation", False)   # changes the sampling density only
         p.float("sampling_weight", 1.0)
@@ -1126,20 +1144,28 @@ class Converter:
         if stype != "perspective":
             self.error(node, 'unsupported sensor type "%s" (supported: perspective)' % stype)
         p = self.props(node)
-        if not p.has("fov"):
-            self.error(node, 'perspective sensor needs "fov" (focal_length is not supported)')
-        fov = p.float("fov", None)
-        if not (0.0 < fov < 180.0):
-            p.error_prop("fov", "fov must be in (0, 180)")
-        axis = p.string("fov_axis", "x")
-        if axis not in ("x", "y", "diagonal", "smaller", "larger"):
-            p.error_prop("fov_axis", 'unknown fov_axis "%s"' % axis)
+        fov, axis = self.sensor_fov(node, p)
+        # Mitsuba 3's ProjectiveCamera: near_clip (default 1e-2) and far_clip (default 1e4),
+        # 0 < near < far; lumenfarm's camera keys of the same names and defaults clip camera
+        # rays and light tracing's connections to the camera as Mitsuba's perspective does.
+        near = p.float("near_clip", 1e-2)
+        far = p.float("far_clip", 1e4)
+        if not (math.isfinite(near) and near > 0.0):
+            p.soft_error_prop("near_clip", "near_clip must be greater than zero (and finite)")
+        elif not (math.isfinite(far) and near < far):
+            p.soft_error_prop("far_clip" if p.has("far_clip") else "near_clip",
+                              "near_clip (%r) must be smaller than far_clip (%r), both finite"
+                              % (near, far))
+        if p.has("focus_distance"):
+            p.float("focus_distance", far)
+            self.note("line %d: sensor focus_distance has no effect on a pinhole (perspective) "
+                      "camera" % self.prop_node(node, "focus_distance").line)
         m = p.transform("to_world")
         p.float("shutter_open", 0.0)
         p.float("shutter_close", 0.0)
         for name in ("principal_point_offset_x", "principal_point_offset_y"):
             if p.has(name) and p.float(name, 0.0) != 0.0:
-                p.error_prop(name, "a principal point offset cannot be expressed")
+                p.soft_error_prop(name, "a principal point offset cannot be expressed")
         film = sampler = None
         for o in p.objects():
             if o.tag == "film" and film is None:
@@ -1147,13 +1173,17 @@ class Converter:
             elif o.tag == "sampler" and sampler is None:
                 sampler = o
             else:
-                self.error(o, "unexpected <%s> in the sensor" % o.tag)
-        p.finish()   # near_clip, far_clip, focal_length, ... are errors here
+                self.soft_error(o, "unexpected <%s> in the sensor" % o.tag)
+        p.finish()   # every other parameter is an error here
 
         camera = {"type": "perspective"}
         camera.update(self.camera_frame(node, m))
         camera["fov"] = fov
         camera["fov_axis"] = axis
+        if p.has("near_clip"):
+            camera["near_clip"] = near     # the defaults are Mitsuba's and are not written
+        if p.has("far_clip"):
+            camera["far_clip"] = far
         width, height, filt = self.convert_film(film, node)
         camera["width"] = width
         camera["height"] = height
@@ -1164,6 +1194,45 @@ class Converter:
         else:
             self.note("no sampler: Mitsuba's default is independent with 4 spp")
         return camera
+
+    # 36 x 24 mm film: a focal length gives the fov along its diagonal (Mitsuba 3).
+    FILM_DIAGONAL_MM = math.sqrt(36.0 * 36.0 + 24.0 * 24.0)
+
+    def sensor_fov(self, node, p):
+        """(fov, fov_axis) as Mitsuba 3's parse_fov (src/render/sensor.cpp) reads them: "fov"
+        along "fov_axis", or else "focal_length" (default "50mm"; a trailing "mm" is dropped)
+        as fov = 2 atan(sqrt(36^2 + 24^2) / (2 f)) along the diagonal, "fov_axis" unread."""
+        if p.has("fov") and p.has("focal_length"):
+            self.soft_error(node, 'give either "focal_length" or "fov", not both (Mitsuba '
+                                  "refuses both)")
+        if p.has("fov"):
+            fov = p.float("fov", None)
+            if not (0.0 < fov < 180.0):
+                p.soft_error_prop("fov", "fov must be in (0, 180)")
+            axis = p.string("fov_axis", "x")
+            if axis.lower() not in ("x", "y", "diagonal", "smaller", "larger"):
+                p.soft_error_prop("fov_axis", 'unknown fov_axis "%s"' % axis)
+            return fov, axis.lower()
+        text = p.string("focal_length", "50mm")
+        if p.has("fov_axis"):
+            p.string("fov_axis", "x")
+            self.note("line %d: sensor fov_axis is ignored with a focal_length (Mitsuba 3 "
+                      "measures the focal length's fov along the 36x24 mm film's diagonal)"
+                      % self.prop_node(node, "fov_axis").line)
+        num = text[:-2] if text.endswith("mm") else text
+        try:
+            f = float(num)
+        except ValueError:
+            f = None
+        if f is None or not math.isfinite(f) or f <= 0.0:
+            p.soft_error_prop("focal_length", 'could not parse the focal length "%s" (must be '
+                                              "<x>mm with x > 0)" % text)
+            return 45.0, "x"
+        fov = 2.0 * math.degrees(math.atan(self.FILM_DIAGONAL_MM / (2.0 * f)))
+        if not p.has("focal_length"):
+            self.note("sensor without fov or focal_length: Mitsuba's default focal_length "
+                      "50mm, fov %r along the diagonal" % fov)
+        return fov, "diagonal"
 
     def camera_frame(self, node, m):
         where = node
@@ -1397,7 +1466,8 @@ class Converter:
             self.collect(lambda: self.error(root, "the scene has no <sensor>: Mitsuba's automatic "
                                                   "default camera cannot be expressed"))
         if self.errors:
-            raise ConversionError("\n".join(self.errors) +
+            self.errors.sort(key=lambda e: e[0])    # stable: document order
+            raise ConversionError("\n".join(text for _, text in self.errors) +
                                   "\n%s: %d error(s)" % (self.xml_path, len(self.errors)))
         integrator_seen = state["integrator"]
         if not integrator_seen:
@@ -1413,8 +1483,7 @@ class Converter:
         except ConversionError as e:
             if not self.all_errors:
                 raise
-            if str(e) not in self.errors:
-                self.errors.append(str(e))
+            self.record(e)
 
     def check_object_attrs(self, node):
         self.check_attrs(node, {"type", "id", "name"}, required={"type"})
@@ -1495,6 +1564,10 @@ class Props:
 
     def error_prop(self, name, msg):
         self.conv.error(self.entries.get(name, self.node), msg)
+
+    def soft_error_prop(self, name, msg):
+        """error_prop where the conversion can go on (see Converter.soft_error)."""
+        self.conv.soft_error(self.entries.get(name, self.node), msg)
 
     def _take(self, name, tags):
         node = self.entries.get(name)
@@ -1618,7 +1691,7 @@ class Props:
     def finish(self):
         for name, node in self.entries.items():
             if name not in self.used:
-                self.conv.error(node, 'unknown or unsupported parameter "%s" for %s type "%s"'
+                self.conv.soft_error(node, 'unknown or unsupported parameter "%s" for %s type "%s"'
                                 % (name, self.node.tag, self.node.attrs.get("type")))
         if self.nested and "__objects__" not in self.used:
             self.conv.error(self.nested_src[0], "unexpected nested object in %s type \"%s\""
@@ -1667,7 +1740,7 @@ def convert_file(xml_path, out_path=None, assets_root=None, defines=None, rigid_
     """Returns (scene dict, notes); a note starting with "warning: " is an approximation that
     was asked for (allow_box_filter, bilinear_textures, luminance_opacity) or a 0.x setting
     that is ignored (strict_normals). Raises ConversionError (in all_errors mode its message
-    lists every element's first error, one per line)."""
+    lists every error found, one per line, in document order)."""
     conv = Converter(xml_path, out_path or xml_path, assets_root, defines, rigid_tol,
                      allow_box_filter, all_errors, bilinear_textures, luminance_opacity)
     scene = conv.convert()
@@ -1699,8 +1772,9 @@ def main(argv=None):
                          "channel) becomes Mitsuba 3's scalar opacity (its luminance), with a "
                          "warning")
     ap.add_argument("--all-errors", action="store_true",
-                    help="diagnostics: do not stop at the first error; report the first error "
-                         "of every top-level element (and of a failing shape's inline bsdfs)")
+                    help="diagnostics: do not stop at the first error; report every error "
+                         "of the file, several per element where its conversion can go on past "
+                         "one, in document order")
     args = ap.parse_args(argv)
     defines = {}
     for d in args.defines:

@@ -181,15 +181,58 @@ def nearly_rigid_camera_accepted():
 
 @test
 def camera_refusals():
+    for bad, needle in (('<float name="near_clip" value="0"/>', "greater than zero"),
+                        ('<float name="near_clip" value="-1"/>', "greater than zero"),
+                        ('<float name="near_clip" value="5"/><float name="far_clip" value="2"/>',
+                         "smaller than far_clip"),
+                        ('<float name="far_clip" value="0.001"/>', "smaller than far_clip"),
+                        ('<float name="far_clip" value="inf"/>', "far_clip"),
+                        ('<float name="focal_length" value="35"/>', "focal_length"),
+                        ('<string name="aperture_radius" value="1"/>', "aperture_radius")):
+        expect_error(scene_xml("", sensor=SENSOR.replace(
+            '<float name="fov" value="45"/>', '<float name="fov" value="45"/>' + bad)), needle)
     expect_error(scene_xml("", sensor=SENSOR.replace(
-        '<float name="fov" value="45"/>',
-        '<float name="fov" value="45"/><float name="near_clip" value="1"/>')),
-        "near_clip", "<float")
+        '<float name="fov" value="45"/>', '<string name="focal_length" value="0mm"/>')),
+        "focal length")
     expect_error(scene_xml("", sensor=SENSOR.replace('<rfilter type="box"/>',
                                                      '<rfilter type="gaussian"/>')), "gaussian")
     expect_error(scene_xml("", sensor=SENSOR.replace('<rfilter type="box"/>', "")), "rfilter")
     expect_error(scene_xml("", sensor=SENSOR.replace("perspective", "thinlens")), "thinlens")
     expect_error(scene_xml("", sensor=""), "no <sensor>")
+
+
+@test
+def sensor_clip_focus_and_focal_length():
+    fov = '<float name="fov" value="45"/>'
+    # near_clip / far_clip become camera keys; Mitsuba's defaults (1e-2, 1e4) are not written
+    cam = convert(scene_xml("", sensor=SENSOR.replace(fov, fov + (
+        '<float name="near_clip" value="0.5"/><float name="far_clip" value="250"/>'
+        '<float name="focus_distance" value="3"/>'))))["camera"]
+    assert cam["near_clip"] == 0.5 and cam["far_clip"] == 250.0, cam
+    cam = convert(scene_xml(""))["camera"]
+    assert "near_clip" not in cam and "far_clip" not in cam, cam
+    # focus_distance is accepted on the pinhole, with a note
+    path = write("focus.xml", scene_xml("", sensor=SENSOR.replace(
+        fov, fov + '<float name="focus_distance" value="3"/>')))
+    _, notes = m2j.convert_file(path)
+    assert any("focus_distance has no effect" in n for n in notes), notes
+    # focal_length: Mitsuba 3's parse_fov, 2 atan(sqrt(36^2 + 24^2) / (2 f)) on the diagonal
+    for text, f in (("50mm", 50.0), ("35", 35.0), ("12.5mm", 12.5)):
+        cam = convert(scene_xml("", sensor=SENSOR.replace(
+            fov, '<string name="focal_length" value="%s"/>' % text)))["camera"]
+        want = 2 * math.degrees(math.atan(math.sqrt(36 * 36 + 24 * 24) / (2 * f)))
+        assert cam["fov_axis"] == "diagonal" and close(cam["fov"], want), (text, cam)
+    assert close(want, 2 * math.degrees(math.atan(43.266615305567875 / 25.0)))
+    # neither: Mitsuba's default 50mm, noted; fov_axis is not read with a focal length
+    path = write("nofov.xml", scene_xml("", sensor=SENSOR.replace(
+        fov, '<string name="fov_axis" value="y"/>')))
+    scene, notes = m2j.convert_file(path)
+    assert scene["camera"]["fov_axis"] == "diagonal", scene["camera"]
+    assert close(scene["camera"]["fov"], 46.79300334396557, 1e-9), scene["camera"]
+    assert any("50mm" in n for n in notes) and any("fov_axis is ignored" in n for n in notes)
+    # both fov and focal_length: refused, as Mitsuba does
+    expect_error(scene_xml("", sensor=SENSOR.replace(
+        fov, fov + '<string name="focal_length" value="50mm"/>')), "not both")
 
 
 # ------------------------------------------------------------------------------ errors
@@ -945,6 +988,44 @@ def all_errors_option():
         assert needle in msg, (needle, msg)
     # without it only the first
     assert "\n" not in expect_error(text)
+
+
+@test
+def all_errors_lists_every_error_of_an_element_in_document_order():
+    sensor = SENSOR.replace('<float name="fov" value="45"/>', (
+        '<float name="fov" value="200"/>\n'
+        '    <float name="near_clip" value="-1"/>\n'
+        '    <float name="aperture_radius" value="0.1"/>\n'
+        '    <float name="principal_point_offset_x" value="0.2"/>\n'
+        '    <string name="lens" value="fisheye"/>'))
+    body = ('<emitter type="envmap"><string name="filename" value="sky.png"/>'
+            '<float name="scale" value="-1"/><float name="gain" value="2"/></emitter>\n'
+            '<integrator type="path"><integer name="max_depth" value="3"/>'
+            '<float name="foo" value="1"/><float name="bar" value="1"/></integrator>\n')
+    text = scene_xml(body, sensor=sensor)
+    msg = expect_error(text, all_errors=True)
+    lines = msg.splitlines()
+    assert lines[-1].endswith("10 error(s)"), msg
+    want = [("fov", "(0, 180)"), ("near_clip", "greater than zero"),
+            ("aperture_radius", "unknown or unsupported"),
+            ("principal_point_offset_x", "principal point"), ("lens", "unknown or unsupported"),
+            ("filename", "sky.png"), ("scale", "negative scale"),
+            ("gain", "unknown or unsupported"), ("foo", "unknown"), ("bar", "unknown")]
+    assert len(lines) == len(want) + 1, msg
+    positions = []
+    for line, (name, needle) in zip(lines, want):
+        assert 'name="%s"' % name in line and needle in line, (name, needle, line)
+        row, col = line.split(":")[1:3]
+        positions.append((int(row), int(col)))
+    assert positions == sorted(positions), positions
+    assert positions[0][0] == line_of(text, 'value="200"'), positions
+    # without --all-errors: the first one only, as before
+    assert "\n" not in expect_error(text) and "(0, 180)" in expect_error(text)
+    # the command line prints the same list
+    path = write("many.xml", text)
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json", "--all-errors"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and r.stderr.strip() == msg.replace("/t.xml", "/many.xml"), r.stderr
 
 
 # ------------------------------------------------------------------------------ the scenes
