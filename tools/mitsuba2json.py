@@ -2,6 +2,7 @@
 """Convert a Mitsuba scene (XML, versions 3.x/2.x and 0.5/0.6) into lumenfarm scene JSON.
 
 Usage: python3 tools/mitsuba2json.py IN.xml OUT.json [--assets-root DIR] [-D NAME=VALUE ...]
+       [--any-integrator] [--all-errors] ...
 
 The conversion is exact or it fails: every element, attribute and parameter of the input is
 either translated into the vocabulary of scenes/FORMAT.md with the same meaning it has in
@@ -167,8 +168,9 @@ class Node:
 class Converter:
     def __init__(self, xml_path, out_path, assets_root=None, defines=None, rigid_tol=RIGID_TOL,
                  allow_box_filter=False, all_errors=False, bilinear_textures=False,
-                 luminance_opacity=False):
+                 luminance_opacity=False, any_integrator=False):
         self.rigid_tol = rigid_tol
+        self.any_integrator = any_integrator
         self.xml_path = xml_path
         self.out_path = out_path
         self.assets_root = assets_root
@@ -1087,10 +1089,11 @@ class Converter:
                 self.error(p.objects()[0], "an envmap from a nested bitmap cannot be expressed "
                                            "(give a filename)")
             self.error(node, 'envmap needs a "filename" string')
-        if not filename.lower().endswith(".exr"):
-            p.soft_error_prop("filename", "envmap file \"%s\" is not an OpenEXR (.exr) file: Mitsuba "
-                                     "would convert an 8-bit/sRGB image, lumenfarm reads linear "
-                                     "OpenEXR only" % filename)
+        if not filename.lower().endswith((".exr", ".hdr")):
+            p.soft_error_prop("filename", "envmap file \"%s\" is not an OpenEXR (.exr) or RGBE "
+                                          "(.hdr) file: Mitsuba would convert an 8-bit/sRGB "
+                                          "image, lumenfarm reads linear OpenEXR and Radiance "
+                                          "RGBE only" % filename)
         scale = p.float("scale", 1.0)
         if scale < 0.0:
             p.soft_error_prop("scale", "negative scale")
@@ -1342,12 +1345,24 @@ class Converter:
         self.note("sampler %s sample_count=%d (not part of the scene file; use the command line)"
                   % (stype, spp))
 
+    # The integrators whose image lumenfarm reproduces, and the --algo that renders it: the
+    # integrator is a command-line choice, not part of the scene file. Mitsuba 3 has no bdpt;
+    # volpath without media is path.
+    INTEGRATOR_ALGO = {"path": "pt", "volpath": "pt"}
+    INTEGRATOR_ALGO_0X = {"path": "pt", "volpath": "pt", "bdpt": "bpt"}
+
     def convert_integrator(self, node):
         itype = node.attrs.get("type")
         old = self.version < (2, 0, 0)
-        if itype not in (("path", "volpath", "bdpt") if old else ("path", "volpath")):
-            self.error(node, 'integrator type "%s" cannot be expressed (its image differs from a '
-                             "path tracer's; supported: path, volpath, bdpt)" % itype)
+        table = self.INTEGRATOR_ALGO_0X if old else self.INTEGRATOR_ALGO
+        if itype not in table:
+            if not self.any_integrator:
+                self.error(node, 'integrator type "%s" cannot be expressed (its image differs '
+                                 "from a path tracer's; supported: %s); --any-integrator "
+                                 "converts the scene anyway and leaves the integrator to the "
+                                 "command line" % (itype, ", ".join(sorted(table))))
+            self.convert_other_integrator(node, itype)
+            return
         p = self.props(node)
         max_depth = p.integer("max_depth", -1)
         p.integer("rr_depth", 5)                 # Russian roulette: unbiased
@@ -1367,7 +1382,18 @@ class Converter:
         p.finish()
         self.max_depth = max_depth
         self.note("integrator %s max_depth=%d (path segments; -1 = unlimited). Not part of the "
-                  "scene file: pass it on the command line" % (itype, max_depth))
+                  "scene file: pass it on the command line (render with --algo %s%s)"
+                  % (itype, max_depth, table[itype],
+                     "" if max_depth < 0 else " --max-depth %d" % max_depth))
+
+    def convert_other_integrator(self, node, itype):
+        """--any-integrator: an integrator lumenfarm lacks (direct, sppm, ...) is left out of
+        the conversion with a note; its parameters are not read (the scene itself is still
+        converted exactly)."""
+        self.check_object_attrs(node)
+        self.note("line %d: integrator %s is not available in lumenfarm; render with --algo "
+                  "pt|bpt|vcm (--any-integrator: its parameters are not converted; the image "
+                  "is that of the chosen algorithm)" % (node.line, itype))
 
     # ---------------------------------------------------------------- top level
     def convert(self):
@@ -1471,7 +1497,8 @@ class Converter:
                                   "\n%s: %d error(s)" % (self.xml_path, len(self.errors)))
         integrator_seen = state["integrator"]
         if not integrator_seen:
-            self.note("no integrator: Mitsuba's default is path with max_depth=-1 (unlimited)")
+            self.note("no integrator: Mitsuba's default is path with max_depth=-1 (unlimited); "
+                      "render with --algo pt")
         return {"format": FORMAT_ID, "camera": camera, "materials": self.materials,
                 "shapes": shapes, "lights": lights}
 
@@ -1736,13 +1763,14 @@ def to_json(value, indent=0):
 
 def convert_file(xml_path, out_path=None, assets_root=None, defines=None, rigid_tol=RIGID_TOL,
                  allow_box_filter=False, all_errors=False, bilinear_textures=False,
-                 luminance_opacity=False):
+                 luminance_opacity=False, any_integrator=False):
     """Returns (scene dict, notes); a note starting with "warning: " is an approximation that
     was asked for (allow_box_filter, bilinear_textures, luminance_opacity) or a 0.x setting
     that is ignored (strict_normals). Raises ConversionError (in all_errors mode its message
     lists every error found, one per line, in document order)."""
     conv = Converter(xml_path, out_path or xml_path, assets_root, defines, rigid_tol,
-                     allow_box_filter, all_errors, bilinear_textures, luminance_opacity)
+                     allow_box_filter, all_errors, bilinear_textures, luminance_opacity,
+                     any_integrator)
     scene = conv.convert()
     return scene, conv.notes
 
@@ -1771,6 +1799,10 @@ def main(argv=None):
                     help="APPROXIMATION: a Mitsuba 0.x mask opacity texture (per colour "
                          "channel) becomes Mitsuba 3's scalar opacity (its luminance), with a "
                          "warning")
+    ap.add_argument("--any-integrator", action="store_true",
+                    help="convert a scene whose integrator lumenfarm lacks (direct, sppm, "
+                         "ptracer, ...) with a note: the integrator is a command-"
+                         "line choice (--algo pt|bpt|vcm); without it such a scene is refused")
     ap.add_argument("--all-errors", action="store_true",
                     help="diagnostics: do not stop at the first error; report every error "
                          "of the file, several per element where its conversion can go on past "
@@ -1785,7 +1817,8 @@ def main(argv=None):
     try:
         scene, notes = convert_file(args.input, args.output, args.assets_root, defines,
                                     args.camera_tol, args.allow_box_filter, args.all_errors,
-                                    args.bilinear_textures, args.luminance_opacity)
+                                    args.bilinear_textures, args.luminance_opacity,
+                                    args.any_integrator)
     except ConversionError as e:
         print(str(e), file=sys.stderr)
         return 1

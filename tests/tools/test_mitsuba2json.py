@@ -235,6 +235,46 @@ def sensor_clip_focus_and_focal_length():
         fov, fov + '<string name="focal_length" value="50mm"/>')), "not both")
 
 
+@test
+def integrator_is_a_command_line_choice():
+    # supported integrators: a note naming the --algo (and the max depth)
+    for version, itype, algo in (("3.0.0", "path", "pt"), ("3.0.0", "volpath", "pt"),
+                                 ("0.5.0", "bdpt", "bpt"), ("0.5.0", "path", "pt")):
+        sensor = SENSOR if version == "3.0.0" else SENSOR.replace("to_world", "toWorld")
+        depth = "maxDepth" if version == "0.5.0" else "max_depth"
+        text = scene_xml('<integrator type="%s"><integer name="%s" value="6"/></integrator>'
+                         % (itype, depth), version=version, sensor=sensor)
+        _, notes = m2j.convert_file(write("integ.xml", text))
+        assert any("integrator %s max_depth=6" % itype in n
+                   and "render with --algo %s --max-depth 6" % algo in n for n in notes), notes
+    _, notes = m2j.convert_file(write("nointeg.xml", scene_xml("")))
+    assert any("no integrator" in n and "--algo pt" in n for n in notes), notes
+    # integrators lumenfarm lacks: refused with the reason unless --any-integrator
+    for itype in ("direct", "sppm", "ptracer", "aov", "bdpt"):
+        body = ('<integrator type="%s"><integer name="max_depth" value="4"/>'
+                '<float name="initial_radius" value="0.1"/>'
+                '<integrator type="path"/></integrator>' % itype)
+        text = scene_xml(body)
+        expect_error(text, 'integrator type "%s" cannot be expressed' % itype,
+                     "supported: path, volpath", "--any-integrator")
+        scene, notes = m2j.convert_file(write("other.xml", text), any_integrator=True)
+        want = ("line %d: integrator %s is not available in lumenfarm; render with --algo "
+                "pt|bpt|vcm" % (line_of(text, "<integrator"), itype))
+        assert any(n.startswith(want) for n in notes), (want, notes)
+        assert scene["camera"]["fov"] == 45 and "integrator" not in scene, scene
+        # on the command line the note is printed and the scene written
+        path = write("other-cli.xml", text)
+        r = subprocess.run([sys.executable, TOOL, path, path + ".json", "--any-integrator"],
+                           capture_output=True, text=True)
+        assert r.returncode == 0 and "note: " + want in r.stderr, r.stderr
+        r = subprocess.run([sys.executable, TOOL, path, path + ".json"],
+                           capture_output=True, text=True)
+        assert r.returncode == 1 and "--any-integrator" in r.stderr, r.stderr
+    # --any-integrator changes nothing for a supported one: its parameters are still checked
+    expect_error(scene_xml('<integrator type="path"><boolean name="hide_emitters" '
+                           'value="true"/></integrator>'), "hide_emitters", any_integrator=True)
+
+
 # ------------------------------------------------------------------------------ errors
 
 @test
@@ -889,7 +929,12 @@ def envmap_mapping():
     expect_error(scene_xml(body.replace("</emitter>", '<string name="filter_type" '
                                         'value="nearest"/></emitter>')), "nearest")
     write("sky.png", "x")
-    expect_error(scene_xml(body.replace("sky.exr", "sky.png")), "OpenEXR")
+    expect_error(scene_xml(body.replace("sky.exr", "sky.png")), "OpenEXR", "RGBE")
+    # a Radiance RGBE envmap is accepted like an OpenEXR one (any case of the extension)
+    for name in ("sky.hdr", "Sky.HDR"):
+        write(name, "#?RADIANCE\n")
+        scene = convert(scene_xml(body.replace("sky.exr", name)))
+        assert scene["lights"][0]["file"] == name and scene["lights"][0]["scale"] == 2.5, scene
     expect_error(scene_xml(body + body), "more than one envmap")
     # Mitsuba 0.x's envmap is a different lookup; --bilinear-textures substitutes Mitsuba 3's
     text = scene_xml(body.replace("to_world", "toWorld"), version="0.5.0",
