@@ -8,8 +8,14 @@
 namespace lumenfarm {
 
 Camera::Camera(const CameraDesc& desc, int width, int height)
-    : filter_(desc.filter), eye_(desc.eye), width_(width), height_(height) {
+    : filter_(desc.filter),
+      eye_(desc.eye),
+      near_clip_(desc.near_clip),
+      far_clip_(desc.far_clip),
+      width_(width),
+      height_(height) {
     assert(width > 0 && height > 0);
+    assert(desc.near_clip > 0 && desc.near_clip < desc.far_clip);
     dir_ = Normalize(desc.target - desc.eye);
     right_ = Normalize(Cross(dir_, desc.up));
     up_ = Cross(right_, dir_);
@@ -41,7 +47,8 @@ Camera::Camera(const CameraDesc& desc, int width, int height)
 std::optional<std::pair<float, float>> Camera::WorldToRaster(const Vec3& p) const {
     const Vec3 v = p - eye_;
     const float z = Dot(v, dir_);
-    if (z <= 0) return std::nullopt;
+    // Mitsuba 3's sample_direction: near_clip <= z <= far_clip (also excludes z <= 0).
+    if (!(z >= near_clip_ && z <= far_clip_)) return std::nullopt;
     const float sx = Dot(v, right_) / z / tan_x_;
     const float sy = Dot(v, up_) / z / tan_y_;
     const float x = (sx + 1) * 0.5f * float(width_);

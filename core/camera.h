@@ -7,6 +7,12 @@
 // one axis (x, y, diagonal, smaller, larger) and the other follows from the aspect ratio, as in
 // Mitsuba's perspective sensor. Light tracing (issue 3) needs the inverse map and the sensor's
 // importance, so both are here too.
+//
+// Clipping planes, as Mitsuba 3's perspective sensor (src/sensors/perspective.cpp): a camera
+// ray with unit direction d, whose camera-space depth per unit length is d.z = dot(d, dir),
+// covers t in [near / d.z, far / d.z], i.e. exactly the points at depth [near, far] along the
+// view axis; and a point is seen by the camera (light tracing's t = 1 connection, Mitsuba's
+// sample_direction) only if its depth z lies in [near, far].
 #pragma once
 
 #include <optional>
@@ -38,6 +44,8 @@ struct CameraDesc {
     FovAxis fov_axis = FovAxis::kX;
     int width = 640, height = 480;
     PixelFilter filter = PixelFilter::kBox;
+    // Depths of the clipping planes along the view axis; Mitsuba 3's defaults.
+    float near_clip = 1e-2f, far_clip = 1e4f;
 };
 
 struct alignas(32) Ray {
@@ -64,10 +72,14 @@ public:
         Ray ray;
         ray.o = eye_;
         ray.d = Normalize(dir_ + right_ * sx + up_ * sy);
+        const float inv_z = 1.0f / Dot(ray.d, dir_);  // d.z > 0: the image is in front
+        ray.tmin = near_clip_ * inv_z;
+        ray.tmax = far_clip_ * inv_z;
         return ray;
     }
 
-    // Raster position of a world point, if it projects inside the image.
+    // Raster position of a world point, if it projects inside the image and its depth lies
+    // within [near_clip, far_clip] (else the camera does not see it).
     std::optional<std::pair<float, float>> WorldToRaster(const Vec3& p) const;
 
     // Area of the image plane at distance 1, A = 4 tanX tanY. The sensor's importance for a
@@ -77,11 +89,14 @@ public:
     float tan_x() const { return tan_x_; }
     float tan_y() const { return tan_y_; }
     PixelFilter filter() const { return filter_; }
+    float near_clip() const { return near_clip_; }
+    float far_clip() const { return far_clip_; }
 
 private:
     PixelFilter filter_;
     Vec3 eye_, dir_, right_, up_;
     float tan_x_, tan_y_;
+    float near_clip_, far_clip_;
     float raster_to_x_, raster_to_y_;  // image-plane units per pixel
     int width_, height_;
 };

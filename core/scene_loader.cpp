@@ -618,7 +618,7 @@ Scene ParseScene(const std::string& text, const std::string& origin,
     {
         const Reader c(top.Raw("camera"), origin, "camera",
                        {"type", "eye", "target", "up", "fov", "fov_axis", "width", "height",
-                        "filter"});
+                        "filter", "near_clip", "far_clip"});
         if (c.String("type") != "perspective")
             c.Fail("type", "unknown camera type '" + c.String("type") + "' (expected perspective)");
         CameraDesc& cam = scene.camera;
@@ -642,6 +642,14 @@ Scene ParseScene(const std::string& text, const std::string& origin,
             else if (f == "tent") cam.filter = PixelFilter::kTent;
             else c.Fail("filter", "unknown pixel filter '" + f + "' (expected box or tent)");
         }
+        // Mitsuba 3's clipping planes (ProjectiveCamera): 0 < near < far, finite.
+        if (c.Has("near_clip")) cam.near_clip = c.Number("near_clip", 0.0f, 3.4e38f);
+        if (c.Has("far_clip")) cam.far_clip = c.Number("far_clip", 0.0f, 3.4e38f);
+        if (!(cam.near_clip > 0))
+            c.Fail("near_clip", "must be > 0");
+        if (!(cam.near_clip < cam.far_clip))
+            c.Fail(c.Has("far_clip") ? "far_clip" : "near_clip",
+                   "near_clip must be smaller than far_clip");
         cam.width = c.Integer("width", 1, 1 << 15);
         cam.height = c.Integer("height", 1, 1 << 15);
         const Vec3 dir = cam.target - cam.eye;

@@ -1,8 +1,12 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <string>
 
 #include "core/camera.h"
+#include "core/film.h"
+#include "core/integrator.h"
+#include "core/scene.h"
 
 using namespace lumenfarm;
 
@@ -56,4 +60,105 @@ TEST_CASE("WorldToRaster inverts GenerateRay", "[camera]") {
             CHECK(px->second == Approx(y).margin(1e-3));
         }
     CHECK_FALSE(c.WorldToRaster(Vec3(0, 1, 10)));  // behind the camera
+}
+
+TEST_CASE("camera rays span the clipping planes' depths", "[camera][clip]") {
+    CameraDesc d = LookDownMinusZ(60, FovAxis::kX);
+    d.near_clip = 0.5f;
+    d.far_clip = 20;
+    const Camera c(d, 64, 48);
+    for (float x : {0.0f, 13.5f, 32.0f, 64.0f})
+        for (float y : {0.0f, 24.0f, 47.5f}) {
+            const Ray r = c.GenerateRay(x, y);
+            // Depth along the view axis (-z here) at tmin and tmax: Mitsuba 3's
+            // mint = near / d.z, maxt = far / d.z.
+            CHECK(Dot(r.d * r.tmin, c.direction()) == Approx(0.5).epsilon(1e-6));
+            CHECK(Dot(r.d * r.tmax, c.direction()) == Approx(20).epsilon(1e-6));
+        }
+    // Light tracing sees a point only between the planes (Mitsuba 3's sample_direction).
+    CHECK_FALSE(c.WorldToRaster(Vec3(0, 1, 6.8f - 0.4f)));
+    CHECK(c.WorldToRaster(Vec3(0, 1, 6.8f - 0.6f)));
+    CHECK(c.WorldToRaster(Vec3(0, 1, 6.8f - 19.9f)));
+    CHECK_FALSE(c.WorldToRaster(Vec3(0, 1, 6.8f - 20.1f)));
+    // The defaults are Mitsuba 3's.
+    CHECK(CameraDesc{}.near_clip == 1e-2f);
+    CHECK(CameraDesc{}.far_clip == 1e4f);
+}
+
+namespace {
+// A red-only reflector 0.5 in front of the camera covering the central pixels and a green-only
+// wall at depth 5 behind it filling the view, both lit by one point light in front of them
+// (just above the reflector and off the axis, so that most light paths reach it and its
+// shadow misses the wall; light tracing reaches
+// the camera from both: BPT's and VCM's t = 1 connections). Paths of at most 2 segments: red
+// comes only from the reflector, green only from the wall.
+std::string ClipScene(const std::string& clip_keys) {
+    return R"({"camera": {"type": "perspective", "eye": [0,0,0], "target": [0,0,-1],
+        "up": [0,1,0], "fov": 40, "width": 8, "height": 8)" + clip_keys + R"(},
+      "materials": {"Green": {"type": "diffuse", "reflectance": [0,1,0]},
+                    "Red": {"type": "diffuse", "reflectance": [1,0,0]}},
+      "lights": [{"type": "point", "position": [0.1,0,-0.45], "intensity": [1,1,1]}],
+      "shapes": [
+        {"type": "rectangle", "material": "Red",
+         "transform": [0.05,0,0,0, 0,0.05,0,0, 0,0,1,-0.5, 0,0,0,1]},
+        {"type": "rectangle", "material": "Green",
+         "transform": [3,0,0,0, 0,3,0,0, 0,0,1,-5, 0,0,0,1]}]})";
+}
+// Channel c of the 2 x 2 pixels from (x, y) summed over iterations.
+double PixelSum(const Scene& scene, Algorithm a, int x, int y, int c) {
+    RenderSettings s;
+    s.algorithm = a;
+    s.max_depth = 2;
+    s.seed = 3;
+    RenderContext ctx(scene, s);
+    auto integ = MakeIntegrator(ctx);
+    tbb::task_arena arena(2);
+    double sum = 0;
+    for (int i = 0; i < 16; ++i) {
+        Film f(ctx.settings.width, ctx.settings.height);
+        integ->RunIteration(uint64_t(i), f, arena);
+        for (int py = y; py < y + 2; ++py)
+            for (int px = x; px < x + 2; ++px)
+                sum += f.sums()[3 * size_t(py * f.width() + px) + size_t(c)];
+    }
+    return sum;
+}
+}  // namespace
+
+TEST_CASE("geometry before the near plane and beyond the far plane is not seen",
+          "[camera][clip][pt][bpt][vcm]") {
+    const Scene plain = ParseScene(ClipScene(""), "clip.json");
+    const Scene near = ParseScene(ClipScene(R"(, "near_clip": 1)"), "clip-near.json");
+    const Scene far = ParseScene(ClipScene(R"(, "near_clip": 0.01, "far_clip": 3)"),
+                                 "clip-far.json");
+    for (Algorithm a : {Algorithm::kPT, Algorithm::kBPT, Algorithm::kVCM}) {
+        INFO(AlgorithmName(a));
+        constexpr int R = 0, G = 1;
+        // Without clipping: the reflector in the centre, the wall around it.
+        CHECK(PixelSum(plain, a, 3, 3, R) > 0);
+        CHECK(PixelSum(plain, a, 3, 3, G) == 0);
+        CHECK(PixelSum(plain, a, 0, 0, G) > 0);
+        // near_clip 1: the reflector (depth 0.5) disappears, neither hit by camera rays nor
+        // connected to the camera by light tracing; the wall shows through.
+        CHECK(PixelSum(near, a, 3, 3, R) == 0);
+        CHECK(PixelSum(near, a, 3, 3, G) > 0);
+        CHECK(PixelSum(near, a, 0, 0, G) > 0);
+        // far_clip 3: the wall (depth 5) disappears, the reflector stays.
+        CHECK(PixelSum(far, a, 3, 3, R) > 0);
+        CHECK(PixelSum(far, a, 0, 0, G) == 0);
+        CHECK(PixelSum(far, a, 3, 3, G) == 0);
+    }
+}
+
+TEST_CASE("near_clip and far_clip are validated", "[camera][clip][loader]") {
+    for (const char* keys : {R"(, "near_clip": 0)", R"(, "near_clip": -1)",
+                             R"(, "near_clip": 2, "far_clip": 1)", R"(, "far_clip": 0.001)",
+                             R"(, "near_clip": 1, "far_clip": 1)", R"(, "far_clip": 1e39)",
+                             R"(, "near_clip": "1")"}) {
+        INFO(keys);
+        CHECK_THROWS_AS(ParseScene(ClipScene(keys), "bad.json"), SceneError);
+    }
+    const Scene s = ParseScene(ClipScene(R"(, "near_clip": 0.25, "far_clip": 7)"), "ok.json");
+    CHECK(s.camera.near_clip == 0.25f);
+    CHECK(s.camera.far_clip == 7.0f);
 }

@@ -14,13 +14,16 @@ using namespace lumenfarm::test;
 
 namespace {
 
+// (The scaled scenes scale the camera's clipping planes too: Mitsuba's defaults 1e-2 and 1e4
+// times the scene's size.)
 // A diffuse sphere of albedo 1/2 seen from inside, lit by a point light of intensity
 // pi r^2 at its centre: the direct irradiance is pi everywhere, so one bounce leaves radiance
 // a E / pi = 1/2, and the interreflections sum the series 1/2 + 1/4 + ... = a / (1 - a) = 1.
 std::string FurnacePoint(double r) {
     const double I = 3.14159265358979 * r * r;
     return R"({"camera": {"type": "perspective", "eye": [0,0,0], "target": [0,0,-1],
-        "up": [0,1,0], "fov": 70, "width": 12, "height": 8},
+        "up": [0,1,0], "fov": 70, "near_clip": )" + Num(1e-2 * r) +
+           R"(, "far_clip": )" + Num(1e4 * r) + R"(, "width": 12, "height": 8},
       "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
       "shapes": [{"type": "sphere", "center": [0,0,0], "radius": )" + Num(r) +
            R"(, "flip_normals": true, "material": "Half"}],
@@ -38,7 +41,8 @@ std::string EmissiveBox(double s) {
                R"(], "emitter": {"type": "area", "radiance": [1,1,1]}})";
     };
     return R"({"camera": {"type": "perspective", "eye": [0,0,0], "target": [0.3,0.2,-1],
-        "up": [0,1,0], "fov": 100, "width": 12, "height": 8},
+        "up": [0,1,0], "fov": 100, "near_clip": )" + Num(1e-2 * s) +
+           R"(, "far_clip": )" + Num(1e4 * s) + R"(, "width": 12, "height": 8},
       "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
       "shapes": [)" +
            rect(S + ",0,0,0, 0," + S + ",0,0, 0,0," + S + ",-" + S + ", 0,0,0,1") + "," +

@@ -20,7 +20,8 @@ const Algorithm kBidirectional[] = {Algorithm::kLT, Algorithm::kBPT, Algorithm::
 std::string FurnacePoint(double r, int w = 16, int h = 12) {
     const std::string I = Num(3.14159265358979 * r * r);
     return R"({"camera": {"type": "perspective", "eye": [0,0,0], "target": [0,0,-1],
-        "up": [0,1,0], "fov": 70, "width": )" + std::to_string(w) + R"(, "height": )" +
+        "up": [0,1,0], "fov": 70, "near_clip": )" + Num(1e-2 * r) +
+           R"(, "far_clip": )" + Num(1e4 * r) + R"(, "width": )" + std::to_string(w) + R"(, "height": )" +
            std::to_string(h) + R"(},
       "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
       "shapes": [{"type": "sphere", "center": [0,0,0], "radius": )" + Num(r) +
@@ -29,11 +30,13 @@ std::string FurnacePoint(double r, int w = 16, int h = 12) {
            "," + I + "]}]}";
 }
 
-// Emissive sphere enclosure (Le = 1, a = 1/2): L = 2 everywhere.
+// Emissive sphere enclosure (Le = 1, a = 1/2): L = 2 everywhere. Both scenes scale the
+// camera's clipping planes with r (Mitsuba's defaults 1e-2 and 1e4 times r).
 std::string EmissiveSphere(double r) {
     return R"({"camera": {"type": "perspective", "eye": [)" + Num(0.2 * r) + "," +
            Num(0.1 * r) + R"(,0], "target": [0,0,-1],
-        "up": [0,1,0], "fov": 70, "width": 16, "height": 12},
+        "up": [0,1,0], "fov": 70, "near_clip": )" + Num(1e-2 * r) +
+           R"(, "far_clip": )" + Num(1e4 * r) + R"(, "width": 16, "height": 12},
       "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
       "shapes": [{"type": "sphere", "center": [0,0,0], "radius": )" + Num(r) +
            R"(, "flip_normals": true, "material": "Half",
