@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <csetjmp>
@@ -466,7 +467,187 @@ Image ReadImageFile(const std::string& path) {
     throw ImageError(path + ": not a PNG, JPEG or OpenEXR file");
 }
 
+// ---- Radiance RGBE (.hdr) ----
+//
+// As Mitsuba 3's Bitmap::read_rgbe (src/core/bitmap.cpp, after Bruce Walter's rgbe code):
+// a first line starting with "#?" (#?RADIANCE, #?RGBE), header lines up to the resolution
+// line "-Y H +X W" (rows top to bottom, columns left to right), among them
+// FORMAT=32-bit_rle_rgbe; then the pixels, flat (4 bytes r, g, b, e each) when W < 8 or
+// W > 0x7fff or when the first scanline does not start with the new-style RLE marker
+// (2, 2, W >> 8, W & 255), else one RLE scanline after another: each of the four channels
+// of the row in turn as runs (count > 128: count - 128 copies of the next byte) and dumps
+// (count bytes as they are). A texel is rgb * 2^(e - 136), or 0 where e = 0 (rgbe_to_float;
+// stb_image's stbi__hdr_convert is the same), so it is never negative nor NaN. Stricter than
+// Mitsuba where it would read past the data: a truncated file, a bad run, a scanline of
+// another width or an old-style scanline after RLE ones is an error.
+
+// rgbe_to_float: the mantissas times 2^(e - (128 + 8)), exactly representable in float.
+inline void RgbeToFloat(const unsigned char rgbe[4], float* out) {
+    if (rgbe[3] == 0) {
+        out[0] = out[1] = out[2] = 0;
+        return;
+    }
+    const float f = std::ldexp(1.0f, int(rgbe[3]) - (128 + 8));
+    for (int c = 0; c < 3; ++c) out[c] = float(rgbe[c]) * f;
+}
+
+struct RgbeInput {
+    const std::string& path;
+    FILE* fp;
+    void Read(unsigned char* dst, size_t n) const {
+        if (std::fread(dst, 1, n, fp) != n)
+            throw ImageError(path + ": truncated RGBE (Radiance .hdr) file");
+    }
+    // One header line without its '\n'.
+    std::string Line() const {
+        std::string line;
+        for (;;) {
+            const int c = std::fgetc(fp);
+            if (c == EOF) throw ImageError(path + ": truncated RGBE (Radiance .hdr) header");
+            if (c == '\n') return line;
+            if (line.size() >= 4096)
+                throw ImageError(path + ": RGBE header line longer than 4096 bytes");
+            line.push_back(char(c));
+        }
+    }
+};
+
+std::vector<std::string> Tokens(const std::string& line) {
+    std::vector<std::string> out;
+    size_t i = 0;
+    while (i < line.size()) {
+        while (i < line.size() && std::isspace(static_cast<unsigned char>(line[i]))) ++i;
+        size_t j = i;
+        while (j < line.size() && !std::isspace(static_cast<unsigned char>(line[j]))) ++j;
+        if (j > i) out.push_back(line.substr(i, j - i));
+        i = j;
+    }
+    return out;
+}
+
+// A positive decimal integer of at most 9 digits, or -1.
+int64_t ParseDimension(const std::string& t) {
+    if (t.empty() || t.size() > 9) return -1;
+    int64_t v = 0;
+    for (char c : t) {
+        if (c < '0' || c > '9') return -1;
+        v = v * 10 + (c - '0');
+    }
+    return v;
+}
+
+ImageRGB ReadRGBEFile(const std::string& path) {
+    FilePtr fp = OpenForReading(path);
+    const RgbeInput in{path, fp.get()};
+    const std::string first = in.Line();
+    if (first.size() < 2 || first[0] != '#' || first[1] != '?')
+        throw ImageError(path + ": not an RGBE (Radiance .hdr) file (no #? header)");
+    bool rgbe_format = false;
+    int64_t width = -1, height = -1;
+    for (;;) {
+        const std::string line = in.Line();
+        if (line.rfind("FORMAT=32-bit_rle_rgbe", 0) == 0) {
+            rgbe_format = true;
+            continue;
+        }
+        if (line.rfind("FORMAT=32-bit_rle_xyze", 0) == 0)
+            throw ImageError(path + ": RGBE file in XYZE colours (only 32-bit_rle_rgbe)");
+        const auto t = Tokens(line);
+        if (t.size() == 4 && t[0] == "-Y" && t[2] == "+X") {
+            height = ParseDimension(t[1]);
+            width = ParseDimension(t[3]);
+            if (width < 0 || height < 0)
+                throw ImageError(path + ": bad RGBE resolution line '" + line + "'");
+            break;
+        }
+        if (t.size() == 4 && (t[0] == "+Y" || t[0] == "-X" || t[0] == "+X" ||
+                              (t[0] == "-Y" && t[2] != "+X")))
+            throw ImageError(path + ": RGBE orientation '" + line +
+                             "' is not supported (only -Y H +X W, as Mitsuba)");
+    }
+    if (!rgbe_format)
+        throw ImageError(path + ": RGBE header without FORMAT=32-bit_rle_rgbe");
+    char why[200];
+    if (!ImageSizeOK(width, height, why, sizeof(why))) throw ImageError(path + ": " + why);
+
+    ImageRGB img;
+    img.width = int(width);
+    img.height = int(height);
+    const size_t W = size_t(width), n = size_t(width) * size_t(height);
+    img.rgb.resize(3 * n);
+    unsigned char px[4];
+    auto read_flat = [&](size_t from) {
+        for (size_t i = from; i < n; ++i) {
+            in.Read(px, 4);
+            RgbeToFloat(px, &img.rgb[3 * i]);
+        }
+    };
+    if (W < 8 || W > 0x7fff) {
+        read_flat(0);
+        return img;
+    }
+    std::vector<unsigned char> row(4 * W);
+    for (size_t y = 0; y < size_t(height); ++y) {
+        in.Read(px, 4);
+        if (px[0] != 2 || px[1] != 2 || (px[2] & 0x80)) {
+            if (y > 0)
+                throw ImageError(path + ": RGBE scanline " + std::to_string(y) +
+                                 " is not run-length encoded but the ones before are");
+            RgbeToFloat(px, &img.rgb[0]);  // a flat file: this was its first pixel
+            read_flat(1);
+            return img;
+        }
+        if (((size_t(px[2]) << 8) | size_t(px[3])) != W)
+            throw ImageError(path + ": RGBE scanline " + std::to_string(y) +
+                             " has the wrong width");
+        for (size_t c = 0; c < 4; ++c) {
+            unsigned char* p = &row[c * W];
+            unsigned char* const end = p + W;
+            while (p < end) {
+                unsigned char b[2];
+                in.Read(b, 2);
+                const size_t count = b[0] > 128 ? size_t(b[0] - 128) : size_t(b[0]);
+                if (count == 0 || count > size_t(end - p))
+                    throw ImageError(path + ": bad RGBE run in scanline " +
+                                     std::to_string(y));
+                if (b[0] > 128) {
+                    std::memset(p, b[1], count);
+                } else {
+                    p[0] = b[1];
+                    if (count > 1) in.Read(p + 1, count - 1);
+                }
+                p += count;
+            }
+        }
+        for (size_t x = 0; x < W; ++x) {
+            const unsigned char v[4] = {row[x], row[W + x], row[2 * W + x], row[3 * W + x]};
+            RgbeToFloat(v, &img.rgb[3 * (y * W + x)]);
+        }
+    }
+    return img;
+}
+
+bool StartsWithRgbeMagic(const std::string& path) {
+    FilePtr fp = OpenForReading(path);
+    char magic[2] = {0, 0};
+    return std::fread(magic, 1, 2, fp.get()) == 2 && magic[0] == '#' && magic[1] == '?';
+}
+
 }  // namespace
+
+ImageRGB ReadRGBE(const std::string& path) {
+    CheckRegularFile(path);
+    try {
+        return ReadRGBEFile(path);
+    } catch (const std::bad_alloc&) {
+        throw ImageError("cannot allocate the memory to decode " + path);
+    }
+}
+
+ImageRGB ReadLinearRGB(const std::string& path) {
+    CheckRegularFile(path);
+    return StartsWithRgbeMagic(path) ? ReadRGBE(path) : ReadEXR(path);
+}
 
 Image ReadImage(const std::string& path) {
     CheckRegularFile(path);

@@ -1,5 +1,6 @@
 // Image files: linear-RGB OpenEXR (the product), a tone-mapped sRGB PNG (the preview),
-// and the texture files scenes use (PNG, JPEG, OpenEXR) read into one in-memory layout.
+// the texture files scenes use (PNG, JPEG, OpenEXR) read into one in-memory layout, and
+// Radiance RGBE (.hdr) environment maps.
 // The only file that includes OpenEXR, libpng and libjpeg (STYLE.md rule 7).
 //
 // ReadImage keeps what the file stores and decides nothing about colour: integer samples
@@ -49,7 +50,7 @@ struct Image {
     bool srgb = false;          // integer samples that are sRGB-encoded (PNG, JPEG)
 };
 
-// The largest image ReadImage and ReadEXR decode, checked against the file's header
+// The largest image ReadImage, ReadEXR and ReadRGBE decode, checked against the file's header
 // before any pixel memory is allocated: 32768 pixels per side and 2^28 pixels in all (1
 // GiB of 8-bit RGBA, 4 GiB as float RGBA).
 inline constexpr int64_t kMaxImageSide = 32768;
@@ -64,6 +65,13 @@ Image ReadImage(const std::string& path);
 void WriteEXR(const std::string& path, const ImageRGB& image);
 // Reads the R, G, B channels of an EXR's data window (missing channels are an error).
 ImageRGB ReadEXR(const std::string& path);
+// Reads a Radiance RGBE (.hdr) file as Mitsuba 3 does (image_io.cpp): header "#?...",
+// FORMAT=32-bit_rle_rgbe, resolution "-Y H +X W", flat or new-style RLE scanlines; texel =
+// mantissa * 2^(e - 136), 0 where e = 0. The size limits above apply. Throws ImageError
+// naming the file (missing, non-regular, truncated, corrupt, other formats).
+ImageRGB ReadRGBE(const std::string& path);
+// An environment map's file: RGBE if it starts with "#?", else OpenEXR (ReadEXR).
+ImageRGB ReadLinearRGB(const std::string& path);
 // 8-bit sRGB PNG of exposure-scaled, clamped linear values.
 void WritePNG(const std::string& path, const ImageRGB& image, float exposure = 1.0f);
 

@@ -854,7 +854,7 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                                  InputKind::kEnvMap, access);
                 ImageRGB img;
                 try {
-                    img = ReadEXR(file);
+                    img = ReadLinearRGB(file);  // OpenEXR or Radiance RGBE
                 } catch (const ImageError& e) {
                     r.Fail("file", e.what());
                 }

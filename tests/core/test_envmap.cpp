@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include "core/envmap.h"
 #include "core/image_io.h"
@@ -183,4 +184,33 @@ TEST_CASE("envmap scene errors name the field", "[envmap][scene]") {
     CHECK_THROWS_WITH(ParseScene(scene(R"({"type": "envmap", "file": ")" + sky + R"(", "gain": 2})"),
                                  "/tmp/s.json"),
                       Catch::Contains("lights[0].gain"));
+}
+
+TEST_CASE("an RGBE (.hdr) envmap loads; a truncated one is refused naming the file",
+          "[envmap][scene][rgbe]") {
+    // 4 x 3 flat texels (128, 128, 128, 129): radiance 1 everywhere.
+    const std::string hdr = (std::filesystem::temp_directory_path() / "lf_env.hdr").string();
+    const std::string header = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 3 +X 4\n";
+    {
+        std::ofstream out(hdr, std::ios::binary);
+        out << header;
+        for (int i = 0; i < 12; ++i) out << "\x80\x80\x80\x81";
+    }
+    const std::string text = R"({"camera": {"type": "perspective", "eye": [0,0,3],
+        "target": [0,0,0], "up": [0,1,0], "fov": 10, "width": 4, "height": 4},
+      "materials": {"M": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
+      "shapes": [{"type": "sphere", "center": [0,0,10], "radius": 0.1, "material": "M"}],
+      "lights": [{"type": "envmap", "file": ")" + hdr + R"("}]})";
+    const Scene scene = ParseScene(text, "/tmp/s.json");
+    RenderSettings s;
+    s.max_depth = 1;
+    CHECK(RenderMean(scene, s, 2).mean == Approx(1.0).epsilon(1e-6));
+    {
+        std::ofstream out(hdr, std::ios::binary);
+        out << header << "\x80\x80\x80\x81";
+    }
+    CHECK_THROWS_WITH(ParseScene(text, "/tmp/s.json"),
+                      Catch::Contains("lights[0].file") && Catch::Contains(hdr) &&
+                          Catch::Contains("truncated"));
+    std::filesystem::remove(hdr);
 }
