@@ -181,15 +181,98 @@ def nearly_rigid_camera_accepted():
 
 @test
 def camera_refusals():
+    for bad, needle in (('<float name="near_clip" value="0"/>', "greater than zero"),
+                        ('<float name="near_clip" value="-1"/>', "greater than zero"),
+                        ('<float name="near_clip" value="5"/><float name="far_clip" value="2"/>',
+                         "smaller than far_clip"),
+                        ('<float name="far_clip" value="0.001"/>', "smaller than far_clip"),
+                        ('<float name="far_clip" value="inf"/>', "far_clip"),
+                        ('<float name="focal_length" value="35"/>', "focal_length"),
+                        ('<string name="aperture_radius" value="1"/>', "aperture_radius")):
+        expect_error(scene_xml("", sensor=SENSOR.replace(
+            '<float name="fov" value="45"/>', '<float name="fov" value="45"/>' + bad)), needle)
     expect_error(scene_xml("", sensor=SENSOR.replace(
-        '<float name="fov" value="45"/>',
-        '<float name="fov" value="45"/><float name="near_clip" value="1"/>')),
-        "near_clip", "<float")
+        '<float name="fov" value="45"/>', '<string name="focal_length" value="0mm"/>')),
+        "focal length")
     expect_error(scene_xml("", sensor=SENSOR.replace('<rfilter type="box"/>',
                                                      '<rfilter type="gaussian"/>')), "gaussian")
     expect_error(scene_xml("", sensor=SENSOR.replace('<rfilter type="box"/>', "")), "rfilter")
     expect_error(scene_xml("", sensor=SENSOR.replace("perspective", "thinlens")), "thinlens")
     expect_error(scene_xml("", sensor=""), "no <sensor>")
+
+
+@test
+def sensor_clip_focus_and_focal_length():
+    fov = '<float name="fov" value="45"/>'
+    # near_clip / far_clip become camera keys; Mitsuba's defaults (1e-2, 1e4) are not written
+    cam = convert(scene_xml("", sensor=SENSOR.replace(fov, fov + (
+        '<float name="near_clip" value="0.5"/><float name="far_clip" value="250"/>'
+        '<float name="focus_distance" value="3"/>'))))["camera"]
+    assert cam["near_clip"] == 0.5 and cam["far_clip"] == 250.0, cam
+    cam = convert(scene_xml(""))["camera"]
+    assert "near_clip" not in cam and "far_clip" not in cam, cam
+    # focus_distance is accepted on the pinhole, with a note
+    path = write("focus.xml", scene_xml("", sensor=SENSOR.replace(
+        fov, fov + '<float name="focus_distance" value="3"/>')))
+    _, notes = m2j.convert_file(path)
+    assert any("focus_distance has no effect" in n for n in notes), notes
+    # focal_length: Mitsuba 3's parse_fov, 2 atan(sqrt(36^2 + 24^2) / (2 f)) on the diagonal
+    for text, f in (("50mm", 50.0), ("35", 35.0), ("12.5mm", 12.5)):
+        cam = convert(scene_xml("", sensor=SENSOR.replace(
+            fov, '<string name="focal_length" value="%s"/>' % text)))["camera"]
+        want = 2 * math.degrees(math.atan(math.sqrt(36 * 36 + 24 * 24) / (2 * f)))
+        assert cam["fov_axis"] == "diagonal" and close(cam["fov"], want), (text, cam)
+    assert close(want, 2 * math.degrees(math.atan(43.266615305567875 / 25.0)))
+    # neither: Mitsuba's default 50mm, noted; fov_axis is not read with a focal length
+    path = write("nofov.xml", scene_xml("", sensor=SENSOR.replace(
+        fov, '<string name="fov_axis" value="y"/>')))
+    scene, notes = m2j.convert_file(path)
+    assert scene["camera"]["fov_axis"] == "diagonal", scene["camera"]
+    assert close(scene["camera"]["fov"], 46.79300334396557, 1e-9), scene["camera"]
+    assert any("50mm" in n for n in notes) and any("fov_axis is ignored" in n for n in notes)
+    # both fov and focal_length: refused, as Mitsuba does
+    expect_error(scene_xml("", sensor=SENSOR.replace(
+        fov, fov + '<string name="focal_length" value="50mm"/>')), "not both")
+
+
+@test
+def integrator_is_a_command_line_choice():
+    # supported integrators: a note naming the --algo (and the max depth)
+    for version, itype, algo in (("3.0.0", "path", "pt"), ("3.0.0", "volpath", "pt"),
+                                 ("0.5.0", "bdpt", "bpt"), ("0.5.0", "path", "pt")):
+        sensor = SENSOR if version == "3.0.0" else SENSOR.replace("to_world", "toWorld")
+        depth = "maxDepth" if version == "0.5.0" else "max_depth"
+        text = scene_xml('<integrator type="%s"><integer name="%s" value="6"/></integrator>'
+                         % (itype, depth), version=version, sensor=sensor)
+        _, notes = m2j.convert_file(write("integ.xml", text))
+        assert any("integrator %s max_depth=6" % itype in n
+                   and "render with --algo %s --max-depth 6" % algo in n for n in notes), notes
+    _, notes = m2j.convert_file(write("nointeg.xml", scene_xml("")))
+    assert any("no integrator" in n and "--algo pt" in n for n in notes), notes
+    # integrators lumenfarm lacks: refused with the reason unless --any-integrator
+    for itype in ("direct", "sppm", "ptracer", "aov", "bdpt"):
+        body = ('<integrator type="%s"><integer name="max_depth" value="4"/>'
+                '<float name="initial_radius" value="0.1"/>'
+                '<integrator type="path"/></integrator>' % itype)
+        text = scene_xml(body)
+        expect_error(text, 'integrator type "%s" cannot be expressed' % itype,
+                     "supported: path, volpath", "--any-integrator")
+        scene, notes = m2j.convert_file(write("other.xml", text), any_integrator=True)
+        want = ("line %d: integrator %s is not available in lumenfarm; render with --algo "
+                "pt|bpt|vcm" % (line_of(text, "<integrator"), itype))
+        assert any(n.startswith(want) for n in notes), (want, notes)
+        assert scene["camera"]["fov"] == 45 and "integrator" not in scene, scene
+        # on the command line the note is printed and the scene written
+        path = write("other-cli.xml", text)
+        r = subprocess.run([sys.executable, TOOL, path, path + ".json", "--any-integrator"],
+                           capture_output=True, text=True)
+        assert r.returncode == 0 and "note: " + want in r.stderr, r.stderr
+        r = subprocess.run([sys.executable, TOOL, path, path + ".json"],
+                           capture_output=True, text=True)
+        assert r.returncode == 1 and "--any-integrator" in r.stderr, r.stderr
+    # --any-integrator changes nothing for a supported one: its parameters are still checked
+    expect_error(scene_xml('<integrator type="path"><boolean name="hide_emitters" '
+                           'value="true"/></integrator>'), "hide_emitters", any_integrator=True)
 
 
 # ------------------------------------------------------------------------------ errors
@@ -896,7 +979,12 @@ def envmap_mapping():
     expect_error(scene_xml(body.replace("</emitter>", '<string name="filter_type" '
                                         'value="nearest"/></emitter>')), "nearest")
     write("sky.png", "x")
-    expect_error(scene_xml(body.replace("sky.exr", "sky.png")), "OpenEXR")
+    expect_error(scene_xml(body.replace("sky.exr", "sky.png")), "OpenEXR", "RGBE")
+    # a Radiance RGBE envmap is accepted like an OpenEXR one (any case of the extension)
+    for name in ("sky.hdr", "Sky.HDR"):
+        write(name, "#?RADIANCE\n")
+        scene = convert(scene_xml(body.replace("sky.exr", name)))
+        assert scene["lights"][0]["file"] == name and scene["lights"][0]["scale"] == 2.5, scene
     expect_error(scene_xml(body + body), "more than one envmap")
     # Mitsuba 0.x's envmap is a different lookup; --bilinear-textures substitutes Mitsuba 3's
     text = scene_xml(body.replace("to_world", "toWorld"), version="0.5.0",
@@ -995,6 +1083,44 @@ def all_errors_option():
         assert needle in msg, (needle, msg)
     # without it only the first
     assert "\n" not in expect_error(text)
+
+
+@test
+def all_errors_lists_every_error_of_an_element_in_document_order():
+    sensor = SENSOR.replace('<float name="fov" value="45"/>', (
+        '<float name="fov" value="200"/>\n'
+        '    <float name="near_clip" value="-1"/>\n'
+        '    <float name="aperture_radius" value="0.1"/>\n'
+        '    <float name="principal_point_offset_x" value="0.2"/>\n'
+        '    <string name="lens" value="fisheye"/>'))
+    body = ('<emitter type="envmap"><string name="filename" value="sky.png"/>'
+            '<float name="scale" value="-1"/><float name="gain" value="2"/></emitter>\n'
+            '<integrator type="path"><integer name="max_depth" value="3"/>'
+            '<float name="foo" value="1"/><float name="bar" value="1"/></integrator>\n')
+    text = scene_xml(body, sensor=sensor)
+    msg = expect_error(text, all_errors=True)
+    lines = msg.splitlines()
+    assert lines[-1].endswith("10 error(s)"), msg
+    want = [("fov", "(0, 180)"), ("near_clip", "greater than zero"),
+            ("aperture_radius", "unknown or unsupported"),
+            ("principal_point_offset_x", "principal point"), ("lens", "unknown or unsupported"),
+            ("filename", "sky.png"), ("scale", "negative scale"),
+            ("gain", "unknown or unsupported"), ("foo", "unknown"), ("bar", "unknown")]
+    assert len(lines) == len(want) + 1, msg
+    positions = []
+    for line, (name, needle) in zip(lines, want):
+        assert 'name="%s"' % name in line and needle in line, (name, needle, line)
+        row, col = line.split(":")[1:3]
+        positions.append((int(row), int(col)))
+    assert positions == sorted(positions), positions
+    assert positions[0][0] == line_of(text, 'value="200"'), positions
+    # without --all-errors: the first one only, as before
+    assert "\n" not in expect_error(text) and "(0, 180)" in expect_error(text)
+    # the command line prints the same list
+    path = write("many.xml", text)
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json", "--all-errors"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and r.stderr.strip() == msg.replace("/t.xml", "/many.xml"), r.stderr
 
 
 # ------------------------------------------------------------------------------ the scenes
