@@ -17,35 +17,14 @@
 #include "core/file_access.h"
 #include "core/image_io.h"
 #include "core/scene.h"
+#include "temp_dir.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
+using TempDir = lumenfarm::test::TempDir;
 
 namespace {
 
-// A scratch folder for the files a test writes, removed at the end.
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static int counter = 0;
-        path = fs::temp_directory_path() /
-               ("lumenfarm_inputs_" + std::to_string(::getpid()) + "_" +
-                std::to_string(++counter));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    std::string Write(const std::string& name, const std::string& text) const {
-        std::ofstream(path / name, std::ios::binary) << text;
-        return (path / name).string();
-    }
-    std::string operator/(const std::string& name) const {
-        return (path / name).string();
-    }
-};
 
 const char* kCamera =
     R"("camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],

@@ -16,32 +16,15 @@
 
 #include "core/accel.h"
 #include "core/scene.h"
+#include "temp_dir.h"
 #include "render_test_util.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
+using TempDir = lumenfarm::test::TempDir;
 
 namespace {
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static int counter = 0;
-        path = fs::temp_directory_path() /
-               ("lumenfarm_meshfmt_" + std::to_string(::getpid()) + "_" +
-                std::to_string(++counter));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    std::string Write(const std::string& name, const std::string& bytes) const {
-        std::ofstream(path / name, std::ios::binary) << bytes;
-        return (path / name).string();
-    }
-};
 
 template <class F>
 std::string ErrorOf(F&& f) {
