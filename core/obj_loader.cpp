@@ -16,6 +16,7 @@
 //
 // The file is read whole and parsed with std::from_chars: the 415k-triangle living room
 // loads in well under a second.
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -138,6 +139,79 @@ void ComputeVertexNormals(TriangleMesh& mesh) {
         const float len = Length(n);
         n = len > 0 ? n / len : Vec3(1, 0, 0);  // an unused vertex keeps any unit vector
     }
+}
+
+void RebuildSmoothNormals(TriangleMesh& mesh, float max_angle_deg) {
+    // Mitsuba 0.6's TriMesh::rebuildTopology followed by computeNormals. The corners of all
+    // triangles are grouped by vertex key (position, then uv where the mesh has uvs, compared
+    // component by component with <, so -0 and +0 are one key). Within a key, corners are
+    // taken in triangle order; each corner not yet assigned seeds a new vertex, which every
+    // later unassigned corner of the key joins when its face normal equals the seed's or is
+    // within the angle of it (dot > cos). A joining triangle's corners at the key's position
+    // all take the new vertex. Normals are then angle-weighted face normals (as
+    // ComputeVertexNormals; degenerate triangles have a zero face normal and add nothing).
+    const size_t tris = mesh.triangle_count();
+    const bool uv = mesh.has_uvs();
+    const float threshold = std::cos(max_angle_deg * (float(kPi) / 180.0f));
+    std::vector<Vec3> face(tris);
+    for (size_t t = 0; t < tris; ++t) {
+        const uint32_t* i = &mesh.indices[3 * t];
+        const Vec3 c = Cross(mesh.positions[i[1]] - mesh.positions[i[0]],
+                             mesh.positions[i[2]] - mesh.positions[i[0]]);
+        const float len = Length(c);
+        // Mitsuba's RCPOVERFLOW_FLT bound (1 / FLT_MAX).
+        face[t] = len > 1.0f / std::numeric_limits<float>::max() ? c / len : Vec3(0.0f);
+    }
+    auto key_less = [&](uint32_t a, uint32_t b) {
+        const Vec3 &pa = mesh.positions[a], &pb = mesh.positions[b];
+        if (pa.x != pb.x) return pa.x < pb.x;
+        if (pa.y != pb.y) return pa.y < pb.y;
+        if (pa.z != pb.z) return pa.z < pb.z;
+        if (!uv) return false;
+        const Vec2 &ua = mesh.uvs[a], &ub = mesh.uvs[b];
+        if (ua.x != ub.x) return ua.x < ub.x;
+        return ua.y < ub.y;
+    };
+    // Corner c = 3 * triangle + k; a stable sort keeps triangle order within a key.
+    std::vector<uint32_t> corners(mesh.indices.size());
+    for (size_t c = 0; c < corners.size(); ++c) corners[c] = uint32_t(c);
+    std::stable_sort(corners.begin(), corners.end(), [&](uint32_t a, uint32_t b) {
+        return key_less(mesh.indices[a], mesh.indices[b]);
+    });
+    std::vector<Vec3> positions;
+    std::vector<Vec2> uvs;
+    std::vector<uint32_t> indices(mesh.indices.size(), kNone);
+    std::vector<char> clustered(corners.size(), 0);
+    for (size_t start = 0; start < corners.size();) {
+        size_t end = start + 1;
+        const uint32_t key = mesh.indices[corners[start]];
+        while (end < corners.size() && !key_less(key, mesh.indices[corners[end]])) ++end;
+        const Vec3 p = mesh.positions[key];
+        for (size_t a = start; a < end; ++a) {
+            if (clustered[a]) continue;
+            const Vec3 n1 = face[corners[a] / 3];
+            const uint32_t vertex = uint32_t(positions.size());
+            positions.push_back(p);
+            if (uv) uvs.push_back(mesh.uvs[key]);
+            for (size_t b = a; b < end; ++b) {
+                if (clustered[b]) continue;
+                const size_t t = corners[b] / 3;
+                const Vec3 n2 = face[t];
+                if ((n1.x == n2.x && n1.y == n2.y && n1.z == n2.z) || Dot(n1, n2) > threshold) {
+                    for (size_t k = 0; k < 3; ++k) {
+                        const Vec3& q = mesh.positions[mesh.indices[3 * t + k]];
+                        if (q.x == p.x && q.y == p.y && q.z == p.z) indices[3 * t + k] = vertex;
+                    }
+                    clustered[b] = 1;
+                }
+            }
+        }
+        start = end;
+    }
+    mesh.positions = std::move(positions);
+    mesh.uvs = std::move(uvs);
+    mesh.indices = std::move(indices);
+    ComputeVertexNormals(mesh);
 }
 
 namespace {

@@ -86,13 +86,24 @@ OBJMesh LoadOBJ(const std::string& path, bool face_normals = false,
 TriangleMesh LoadPLY(const std::string& path, bool face_normals = false,
                      const FileAccess& access = {});
 // Reads shape `shape_index` of a Mitsuba 0.6 serialized file (core/serialized_loader.cpp).
+// `info`, when given, receives the file's face-normals and vertex-colour flags of the shape.
+struct SerializedFlags {
+    bool face_normals = false;
+    bool colours = false;
+};
 TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index,
-                            bool face_normals = false, const FileAccess& access = {});
+                            bool face_normals = false, const FileAccess& access = {},
+                            SerializedFlags* info = nullptr);
 // The number of shapes a serialized file's table claims (only the header and the table's
 // count are checked).
 uint32_t SerializedShapeCount(const std::string& path, const FileAccess& access = {});
 // Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for a
 // mesh without normals.
 void ComputeVertexNormals(TriangleMesh& mesh);
+// Mitsuba 0.6's maxSmoothAngle: drops the mesh's normals, welds vertices with identical
+// position and uv, splits each welded vertex between faces whose normals are more than
+// `max_angle_deg` degrees from the first unassigned face there (Mitsuba's greedy clustering,
+// TriMesh::rebuildTopology), then computes angle-weighted vertex normals.
+void RebuildSmoothNormals(TriangleMesh& mesh, float max_angle_deg);
 
 }  // namespace lumenfarm

@@ -689,19 +689,21 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         const Reader r(shapes[i], origin, where,
                        {"type", "transform", "material", "emitter", "file", "center", "radius",
                         "flip_normals", "face_normals", "material_map",
-                        "shape_index"});
+                        "shape_index", "max_smooth_angle"});
         Shape s;
         s.name = where;
         // An obj shape with a material_map becomes one shape per usemtl group.
         std::vector<std::pair<TriangleMesh, std::string>> parts;
         const std::string type = r.String("type");
         const std::initializer_list<const char*> obj_keys = {
-            "type", "transform", "material", "emitter", "file", "face_normals", "material_map"};
+            "type",         "transform",   "material",        "emitter",
+            "file",         "face_normals", "material_map", "max_smooth_angle"};
         const std::initializer_list<const char*> ply_keys = {
-            "type", "transform", "material", "emitter", "file", "face_normals", "flip_normals"};
+            "type",         "transform",    "material",        "emitter",
+            "file",         "face_normals", "flip_normals",    "max_smooth_angle"};
         const std::initializer_list<const char*> serialized_keys = {
-            "type",         "transform",    "material",   "emitter", "file",
-            "face_normals", "flip_normals", "shape_index"};
+            "type",         "transform",    "material",    "emitter",         "file",
+            "face_normals", "flip_normals", "shape_index", "max_smooth_angle"};
         const bool file_mesh = type == "obj" || type == "ply" || type == "serialized";
         if (type == "rectangle" || type == "cube" || file_mesh) {
             const Reader k(shapes[i], origin, where,
@@ -720,6 +722,13 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                                  InputKind::kMesh, access);
                 s.name += " (" + k.String("file") + ")";
                 const bool face_normals = k.Bool("face_normals", false);
+                const bool smooth = k.Has("max_smooth_angle");
+                const float max_smooth_angle =
+                    smooth ? k.Number("max_smooth_angle", 0, 180) : 0.0f;
+                if (smooth && face_normals)
+                    k.Fail("max_smooth_angle", "give either face_normals or max_smooth_angle, "
+                                               "not both (as Mitsuba 0.6)");
+                SerializedFlags flags;
                 OBJMesh obj;
                 try {
                     // The loaders' messages name the scene, the shape and the line or offset.
@@ -732,7 +741,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                             k.Has("shape_index")
                                 ? k.Integer("shape_index", 0, std::numeric_limits<int>::max())
                                 : 0;
-                        obj.mesh = LoadSerialized(file, uint64_t(index), face_normals, access);
+                        obj.mesh = LoadSerialized(file, uint64_t(index), face_normals, access,
+                                                  &flags);
                     }
                 } catch (const SceneError& e) {
                     k.Fail("file", e.what());
@@ -754,6 +764,19 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                         std::swap(s.mesh.indices[f + 1], s.mesh.indices[f + 2]);
                 if (flip)
                     for (Vec3& n : s.mesh.normals) n = -n;
+                if (smooth) {
+                    // Mitsuba 0.6 rebuilds the topology in world space, after the winding
+                    // is set; normals follow the final winding, so a flip needs no more.
+                    if (flags.face_normals)
+                        k.Fail("max_smooth_angle", "the serialized shape has the file's "
+                                                   "face-normals flag; Mitsuba 0.6 refuses "
+                                                   "max_smooth_angle with face normals");
+                    if (flags.colours)
+                        k.Fail("max_smooth_angle", "the serialized shape has vertex colours, "
+                                                   "which Mitsuba 0.6 welds by and lumenfarm "
+                                                   "does not read");
+                    RebuildSmoothNormals(s.mesh, max_smooth_angle);
+                }
                 if (k.Has("material_map")) {
                     if (k.Has("material"))
                         k.Fail("material_map", "give either material or material_map, not both");

@@ -174,7 +174,7 @@ std::vector<float> ReadReals(Inflater& z, uint64_t count, int dim, bool dbl,
 }
 
 TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
-                             uint64_t shape_index, bool face_normals) {
+                             uint64_t shape_index, bool face_normals, SerializedFlags* info) {
     const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
     const size_t size = bytes.size();
     if (size < 8 || LoadLE<uint16_t>(data) != kMagic)
@@ -248,6 +248,10 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
     for (size_t i = 0; i < mesh.positions.size(); ++i)
         mesh.positions[i] = Vec3(p[3 * i], p[3 * i + 1], p[3 * i + 2]);
     const bool flat = face_normals || (flags & kFaceNormals);
+    if (info) {
+        info->face_normals = (flags & kFaceNormals) != 0;
+        info->colours = (flags & kHasColors) != 0;
+    }
     if (flags & kHasNormals) {
         const std::vector<float> n = ReadReals(z, vertices, 3, dbl, "normal", where);
         if (!flat) {
@@ -303,7 +307,8 @@ uint32_t SerializedShapeCount(const std::string& path, const FileAccess& access)
 }
 
 TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index,
-                            bool face_normals, const FileAccess& access) {
+                            bool face_normals, const FileAccess& access,
+                            SerializedFlags* info) {
     const uint64_t size = CheckInputFile(path, InputKind::kMesh, access);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open serialized mesh file");
@@ -311,7 +316,7 @@ TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index,
         std::string bytes(size_t(size), '\0');
         in.read(bytes.data(), std::streamsize(size));
         bytes.resize(size_t(in.gcount()));  // never more than was checked
-        return ParseSerialized(path, bytes, shape_index, face_normals);
+        return ParseSerialized(path, bytes, shape_index, face_normals, info);
     } catch (const std::bad_alloc&) {
         throw SceneError(path + ": cannot allocate memory for shape " +
                          std::to_string(shape_index) + " of this " +
