@@ -947,6 +947,11 @@ class Converter:
             shape["transform"] = [v for row in m for v in row]
             if face_normals:
                 shape["face_normals"] = True
+            if self.version < (2, 0, 0) and p.has("max_smooth_angle"):
+                p.error_prop("max_smooth_angle", "maxSmoothAngle on an obj shape is not "
+                                                 "converted (Mitsuba 0.6 rebuilds each OBJ "
+                                                 "group's mesh on its own; lumenfarm's "
+                                                 "max_smooth_angle rebuilds the whole file)")
         elif stype in ("ply", "serialized"):
             # FORMAT.md's ply and serialized shapes read the file as Mitsuba does (PLY and
             # serialized uvs are taken as stored, with no flip), so the reference is kept.
@@ -972,6 +977,21 @@ class Converter:
                 shape["face_normals"] = True
             if flip:
                 shape["flip_normals"] = True
+            if stype == "ply" and self.version < (2, 0, 0) and p.has("max_smooth_angle"):
+                p.error_prop("max_smooth_angle", "maxSmoothAngle on a ply shape is not "
+                                                 "converted (Mitsuba 0.6 also welds by vertex "
+                                                 "colour, which lumenfarm does not read)")
+            if stype == "serialized" and self.version < (2, 0, 0) and p.has("max_smooth_angle"):
+                # Mitsuba 0.6's maxSmoothAngle: the file's normals are rebuilt (weld by
+                # position and uv, split at creases), as FORMAT.md's max_smooth_angle does.
+                angle = p.float("max_smooth_angle", None)
+                if not (0.0 <= angle <= 180.0):
+                    p.error_prop("max_smooth_angle", "maxSmoothAngle %r outside [0, 180] "
+                                                     "cannot be expressed" % angle)
+                if face_normals:
+                    p.error_prop("max_smooth_angle", "maxSmoothAngle and faceNormals together "
+                                                     "(Mitsuba 0.6 refuses the shape)")
+                shape["max_smooth_angle"] = angle
         else:
             self.error(node, 'unsupported shape type "%s" (supported: rectangle, cube, sphere, '
                              "obj, ply, serialized)" % stype)
@@ -1598,8 +1618,12 @@ class Props:
         if node.tag == "spectrum" and emitter:
             # Mitsuba 3 (scalar_rgb) reads a constant <spectrum> inside an emitter as that
             # value times the D65 illuminant, i.e. not grey (5 -> 6.02, 4.74, 4.54).
+            # Mitsuba 0.x does the same: a single-valued <spectrum> whose parent is an
+            # emitter has intent "illuminant" (scenehandler.cpp), i.e. getD65() * value.
             self.conv.error(node, "a <spectrum> inside an emitter is the value times D65 in "
-                                  "Mitsuba 3, not grey: cannot be expressed exactly; use <rgb>")
+                                  "Mitsuba 3 (and in Mitsuba 0.x, whose single-valued "
+                                  "emitter spectra have intent \"illuminant\"), not grey: "
+                                  "cannot be expressed exactly; use <rgb>")
         if node.tag == "spectrum":
             self.conv.check_attrs(node, {"name", "value", "filename"})
             if "filename" in node.attrs or "value" not in node.attrs:

@@ -485,6 +485,42 @@ def ply_and_serialized_shapes():
                  "shape_index")
 
 
+@test
+def max_smooth_angle_on_0x_serialized():
+    os.makedirs(os.path.join(TMP, "assets", "meshes"), exist_ok=True)
+    for name in ("m.ply", "m.serialized", "m.obj"):
+        with open(os.path.join(TMP, "assets", "meshes", name), "wb") as f:
+            f.write(b"placeholder")
+    sensor = SENSOR.replace("to_world", "toWorld")
+    shape = ('<shape type="%s"><string name="filename" value="assets/meshes/m.%s"/>'
+             '<float name="maxSmoothAngle" value="%s"/>%s</shape>')
+    conv = convert(scene_xml(shape % ("serialized", "serialized", "40", ""), version="0.6.0",
+                             sensor=sensor))
+    ser = conv["shapes"][0]
+    assert ser["max_smooth_angle"] == 40.0, ser
+    assert list(ser) == ["type", "file", "shape_index", "transform", "max_smooth_angle",
+                         "material"], ser
+    text = scene_xml(shape % ("serialized", "serialized", "200", ""), version="0.6.0",
+                     sensor=sensor)
+    expect_error(text, "outside [0, 180]", ":%d:" % line_of(text, "maxSmoothAngle"))
+    expect_error(scene_xml(shape % ("serialized", "serialized", "40",
+                                    '<boolean name="faceNormals" value="true"/>'),
+                           version="0.6.0", sensor=sensor), "faceNormals together")
+    expect_error(scene_xml(shape % ("ply", "ply", "40", ""), version="0.6.0", sensor=sensor),
+                 "maxSmoothAngle on a ply shape is not converted")
+    expect_error(scene_xml(shape % ("obj", "obj", "40", ""), version="0.6.0", sensor=sensor),
+                 "maxSmoothAngle on an obj shape is not converted")
+    # Mitsuba 3 has no max_smooth_angle: unknown there.
+    expect_error(scene_xml(shape.replace("maxSmoothAngle", "max_smooth_angle")
+                           % ("serialized", "serialized", "40", "")),
+                 "unknown or unsupported parameter")
+    # A constant <spectrum> in a 0.6 emitter is D65 times the value there too (intent
+    # "illuminant" inside an emitter), so it stays refused.
+    expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
+                           'name="radiance" value="5"/></emitter></shape>', version="0.6.0",
+                           sensor=sensor), "D65", "Mitsuba 0.x")
+
+
 # ------------------------------------------------------------------------------ new materials
 
 def one_material(bsdf, version="3.0.0", name="m.xml"):
