@@ -142,14 +142,15 @@ void ComputeVertexNormals(TriangleMesh& mesh) {
 }
 
 void RebuildSmoothNormals(TriangleMesh& mesh, float max_angle_deg) {
-    // Mitsuba 0.6's TriMesh::rebuildTopology followed by computeNormals. The corners of all
-    // triangles are grouped by vertex key (position, then uv where the mesh has uvs, compared
-    // component by component with <, so -0 and +0 are one key). Within a key, corners are
-    // taken in triangle order; each corner not yet assigned seeds a new vertex, which every
-    // later unassigned corner of the key joins when its face normal equals the seed's or is
-    // within the angle of it (dot > cos). A joining triangle's corners at the key's position
-    // all take the new vertex. Normals are then angle-weighted face normals (as
-    // ComputeVertexNormals; degenerate triangles have a zero face normal and add nothing).
+    // Mitsuba 0.6's TriMesh::rebuildTopology followed by computeNormals. The corners of
+    // all triangles are grouped by vertex key (position, then uv where the mesh has uvs,
+    // compared component by component with <, so -0 and +0 are one key). Within a key,
+    // corners are taken in triangle order; each corner not yet assigned seeds a new
+    // vertex, which every later unassigned corner of the key joins when its face normal
+    // equals the seed's or is within the angle of it (dot > cos). A joining triangle's
+    // corners at the key's position all take the new vertex. Normals are then
+    // angle-weighted face normals (as ComputeVertexNormals; degenerate triangles have a
+    // zero face normal and add nothing).
     const size_t tris = mesh.triangle_count();
     const bool uv = mesh.has_uvs();
     const float threshold = std::cos(max_angle_deg * (float(kPi) / 180.0f));
@@ -197,10 +198,12 @@ void RebuildSmoothNormals(TriangleMesh& mesh, float max_angle_deg) {
                 if (clustered[b]) continue;
                 const size_t t = corners[b] / 3;
                 const Vec3 n2 = face[t];
-                if ((n1.x == n2.x && n1.y == n2.y && n1.z == n2.z) || Dot(n1, n2) > threshold) {
+                if ((n1.x == n2.x && n1.y == n2.y && n1.z == n2.z) ||
+                    Dot(n1, n2) > threshold) {
                     for (size_t k = 0; k < 3; ++k) {
                         const Vec3& q = mesh.positions[mesh.indices[3 * t + k]];
-                        if (q.x == p.x && q.y == p.y && q.z == p.z) indices[3 * t + k] = vertex;
+                        if (q.x == p.x && q.y == p.y && q.z == p.z)
+                            indices[3 * t + k] = vertex;
                     }
                     clustered[b] = 1;
                 }

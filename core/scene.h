@@ -85,8 +85,9 @@ OBJMesh LoadOBJ(const std::string& path, bool face_normals = false,
 // `face_normals` drops shading normals. The file must pass CheckInputFile as a mesh.
 TriangleMesh LoadPLY(const std::string& path, bool face_normals = false,
                      const FileAccess& access = {});
-// Reads shape `shape_index` of a Mitsuba 0.6 serialized file (core/serialized_loader.cpp).
-// `info`, when given, receives the file's face-normals and vertex-colour flags of the shape.
+// Reads shape `shape_index` of a Mitsuba 0.6 serialized file
+// (core/serialized_loader.cpp). `info`, when given, receives the file's face-normals and
+// vertex-colour flags of the shape.
 struct SerializedFlags {
     bool face_normals = false;
     bool colours = false;
@@ -102,8 +103,8 @@ uint32_t SerializedShapeCount(const std::string& path, const FileAccess& access 
 void ComputeVertexNormals(TriangleMesh& mesh);
 // Mitsuba 0.6's maxSmoothAngle: drops the mesh's normals, welds vertices with identical
 // position and uv, splits each welded vertex between faces whose normals are more than
-// `max_angle_deg` degrees from the first unassigned face there (Mitsuba's greedy clustering,
-// TriMesh::rebuildTopology), then computes angle-weighted vertex normals.
+// `max_angle_deg` degrees from the first unassigned face there (Mitsuba's greedy
+// clustering, TriMesh::rebuildTopology), then computes angle-weighted vertex normals.
 void RebuildSmoothNormals(TriangleMesh& mesh, float max_angle_deg);
 
 }  // namespace lumenfarm

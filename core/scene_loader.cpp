@@ -687,8 +687,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
     for (size_t i = 0; i < shapes.size(); ++i) {
         const std::string where = "shapes[" + std::to_string(i) + "]";
         const Reader r(shapes[i], origin, where,
-                       {"type", "transform", "material", "emitter", "file", "center", "radius",
-                        "flip_normals", "face_normals", "material_map",
+                       {"type", "transform", "material", "emitter", "file", "center",
+                        "radius", "flip_normals", "face_normals", "material_map",
                         "shape_index", "max_smooth_angle"});
         Shape s;
         s.name = where;
@@ -696,11 +696,11 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         std::vector<std::pair<TriangleMesh, std::string>> parts;
         const std::string type = r.String("type");
         const std::initializer_list<const char*> obj_keys = {
-            "type",         "transform",   "material",        "emitter",
-            "file",         "face_normals", "material_map", "max_smooth_angle"};
+            "type", "transform",    "material",     "emitter",
+            "file", "face_normals", "material_map", "max_smooth_angle"};
         const std::initializer_list<const char*> ply_keys = {
-            "type",         "transform",    "material",        "emitter",
-            "file",         "face_normals", "flip_normals",    "max_smooth_angle"};
+            "type", "transform",    "material",     "emitter",
+            "file", "face_normals", "flip_normals", "max_smooth_angle"};
         const std::initializer_list<const char*> serialized_keys = {
             "type",         "transform",    "material",    "emitter",         "file",
             "face_normals", "flip_normals", "shape_index", "max_smooth_angle"};
@@ -726,8 +726,9 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                 const float max_smooth_angle =
                     smooth ? k.Number("max_smooth_angle", 0, 180) : 0.0f;
                 if (smooth && face_normals)
-                    k.Fail("max_smooth_angle", "give either face_normals or max_smooth_angle, "
-                                               "not both (as Mitsuba 0.6)");
+                    k.Fail("max_smooth_angle",
+                           "give either face_normals or max_smooth_angle, "
+                           "not both (as Mitsuba 0.6)");
                 SerializedFlags flags;
                 OBJMesh obj;
                 try {
@@ -741,8 +742,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                             k.Has("shape_index")
                                 ? k.Integer("shape_index", 0, std::numeric_limits<int>::max())
                                 : 0;
-                        obj.mesh = LoadSerialized(file, uint64_t(index), face_normals, access,
-                                                  &flags);
+                        obj.mesh = LoadSerialized(file, uint64_t(index), face_normals,
+                                                  access, &flags);
                     }
                 } catch (const SceneError& e) {
                     k.Fail("file", e.what());
@@ -768,13 +769,15 @@ Scene ParseScene(const std::string& text, const std::string& origin,
                     // Mitsuba 0.6 rebuilds the topology in world space, after the winding
                     // is set; normals follow the final winding, so a flip needs no more.
                     if (flags.face_normals)
-                        k.Fail("max_smooth_angle", "the serialized shape has the file's "
-                                                   "face-normals flag; Mitsuba 0.6 refuses "
-                                                   "max_smooth_angle with face normals");
+                        k.Fail("max_smooth_angle",
+                               "the serialized shape has the file's "
+                               "face-normals flag; Mitsuba 0.6 refuses "
+                               "max_smooth_angle with face normals");
                     if (flags.colours)
-                        k.Fail("max_smooth_angle", "the serialized shape has vertex colours, "
-                                                   "which Mitsuba 0.6 welds by and lumenfarm "
-                                                   "does not read");
+                        k.Fail("max_smooth_angle",
+                               "the serialized shape has vertex colours, "
+                               "which Mitsuba 0.6 welds by and lumenfarm "
+                               "does not read");
                     RebuildSmoothNormals(s.mesh, max_smooth_angle);
                 }
                 if (k.Has("material_map")) {

@@ -174,7 +174,8 @@ std::vector<float> ReadReals(Inflater& z, uint64_t count, int dim, bool dbl,
 }
 
 TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
-                             uint64_t shape_index, bool face_normals, SerializedFlags* info) {
+                             uint64_t shape_index, bool face_normals,
+                             SerializedFlags* info) {
     const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
     const size_t size = bytes.size();
     if (size < 8 || LoadLE<uint16_t>(data) != kMagic)

@@ -1,5 +1,6 @@
-// max_smooth_angle (Mitsuba 0.6's maxSmoothAngle): vertices are welded by position and uv,
-// split where face normals differ by more than the angle, and given angle-weighted normals.
+// max_smooth_angle (Mitsuba 0.6's maxSmoothAngle): vertices are welded by position and
+// uv, split where face normals differ by more than the angle, and given angle-weighted
+// normals.
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
@@ -20,10 +21,12 @@ namespace {
 // counter-clockwise triangles per quad seen from outside.
 TriangleMesh UnweldedCube() {
     TriangleMesh m;
-    const int axes[6][3] = {{0, 1, 2}, {0, 1, 2}, {1, 2, 0}, {1, 2, 0}, {2, 0, 1}, {2, 0, 1}};
+    const int axes[6][3] = {{0, 1, 2}, {0, 1, 2}, {1, 2, 0},
+                            {1, 2, 0}, {2, 0, 1}, {2, 0, 1}};
     for (int f = 0; f < 6; ++f) {
         const int u = axes[f][0], v = axes[f][1], w = axes[f][2];
-        const bool hi = f % 2 == 1;  // the face at w = 1 (outward +w) or w = 0 (outward -w)
+        const bool hi =
+            f % 2 == 1;  // the face at w = 1 (outward +w) or w = 0 (outward -w)
         const float corner[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
         const uint32_t base = uint32_t(m.positions.size());
         for (int c = 0; c < 4; ++c) {
@@ -64,7 +67,8 @@ TEST_CASE("max_smooth_angle keeps a cube's creases below 90 degrees", "[mesh][sm
     }
 }
 
-TEST_CASE("max_smooth_angle above 90 degrees averages a cube's corners", "[mesh][smooth]") {
+TEST_CASE("max_smooth_angle above 90 degrees averages a cube's corners",
+          "[mesh][smooth]") {
     TriangleMesh cube = UnweldedCube();
     RebuildSmoothNormals(cube, 100);
     REQUIRE(cube.positions.size() == 8);
@@ -77,9 +81,10 @@ TEST_CASE("max_smooth_angle above 90 degrees averages a cube's corners", "[mesh]
     }
 }
 
-TEST_CASE("max_smooth_angle smooths a curved strip and keeps uv seams", "[mesh][smooth]") {
-    // A strip of quads round a cylinder's axis (z), 10 degrees each, every quad with its own
-    // 4 vertices: the faces meet at 10 degrees.
+TEST_CASE("max_smooth_angle smooths a curved strip and keeps uv seams",
+          "[mesh][smooth]") {
+    // A strip of quads round a cylinder's axis (z), 10 degrees each, every quad with its
+    // own 4 vertices: the faces meet at 10 degrees.
     const int segments = 9;
     TriangleMesh strip;
     auto at = [](int s, float z) {
@@ -94,7 +99,8 @@ TEST_CASE("max_smooth_angle smooths a curved strip and keeps uv seams", "[mesh][
         strip.positions.push_back(at(s, 1));
         // uv continuous along the strip except a seam at the middle quad's left edge.
         const float u0 = float(s) + (s == 4 ? 100.0f : 0.0f), u1 = float(s + 1);
-        strip.uvs.insert(strip.uvs.end(), {Vec2(u0, 0), Vec2(u1, 0), Vec2(u1, 1), Vec2(u0, 1)});
+        strip.uvs.insert(strip.uvs.end(),
+                         {Vec2(u0, 0), Vec2(u1, 0), Vec2(u1, 1), Vec2(u0, 1)});
         // Outward (away from the axis): counter-clockwise seen from outside.
         for (uint32_t k : {0u, 1u, 2u, 0u, 2u, 3u}) strip.indices.push_back(b + k);
     }
@@ -111,7 +117,8 @@ TEST_CASE("max_smooth_angle smooths a curved strip and keeps uv seams", "[mesh][
         const bool seam = std::fabs(a - 40.0f) < 1.0f;
         if (end || seam) {
             // One quad only: its face normal, 5 degrees off the radial direction.
-            CHECK(Dot(smooth.normals[i], radial) == Approx(std::cos(5.0f * float(kPi) / 180.0f)));
+            CHECK(Dot(smooth.normals[i], radial) ==
+                  Approx(std::cos(5.0f * float(kPi) / 180.0f)));
         } else {
             CHECK(Dot(smooth.normals[i], radial) == Approx(1.0f));
         }
@@ -124,8 +131,8 @@ TEST_CASE("max_smooth_angle smooths a curved strip and keeps uv seams", "[mesh][
 }
 
 TEST_CASE("max_smooth_angle in a scene: obj, range and face_normals", "[mesh][smooth]") {
-    const fs::path dir = fs::temp_directory_path() /
-                         ("lumenfarm_smooth_" + std::to_string(::getpid()));
+    const fs::path dir =
+        fs::temp_directory_path() / ("lumenfarm_smooth_" + std::to_string(::getpid()));
     fs::create_directories(dir);
     // Two triangles meeting at 90 degrees along the edge x = 0..1, y = z = 0.
     std::ofstream(dir / "hinge.obj") << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 1 0 1\n"
@@ -156,7 +163,8 @@ TEST_CASE("max_smooth_angle in a scene: obj, range and face_normals", "[mesh][sm
     };
     CHECK_THAT(error_of(R"(, "max_smooth_angle": 181)"),
                Catch::Contains("max_smooth_angle: value 181 outside [0, 180]"));
-    CHECK_THAT(error_of(R"(, "max_smooth_angle": -1)"), Catch::Contains("outside [0, 180]"));
+    CHECK_THAT(error_of(R"(, "max_smooth_angle": -1)"),
+               Catch::Contains("outside [0, 180]"));
     CHECK_THAT(error_of(R"(, "max_smooth_angle": 30, "face_normals": true)"),
                Catch::Contains("either face_normals or max_smooth_angle"));
     std::error_code ec;
@@ -164,9 +172,11 @@ TEST_CASE("max_smooth_angle in a scene: obj, range and face_normals", "[mesh][sm
 }
 
 // The real Sponza (if the shared scenes are there): shape 27 is the one scene.xml gives
-// maxSmoothAngle 40. Rebuilt, it keeps its triangles, has no flags Mitsuba would refuse, and
-// every vertex normal is unit length and within 90 degrees of its triangles' face normals.
-TEST_CASE("sponza.serialized shape 27 with max_smooth_angle 40", "[mesh][smooth][.shared]") {
+// maxSmoothAngle 40. Rebuilt, it keeps its triangles, has no flags Mitsuba would refuse,
+// and every vertex normal is unit length and within 90 degrees of its triangles' face
+// normals.
+TEST_CASE("sponza.serialized shape 27 with max_smooth_angle 40",
+          "[mesh][smooth][.shared]") {
     const std::string file = "/work/shared/scenes/sponza-dabrovic/sponza.serialized";
     if (!fs::exists(file)) return;
     SerializedFlags flags;
