@@ -10,9 +10,13 @@ if [ -z "${LUMENFARM_ASSETS:-}" ] && [ -d ../shared/scenes ]; then
 fi
 cmake --preset ci > /dev/null
 cmake --build --preset ci
+# Debian's python3 has the python3-numpy that install-deps.sh installs; a python3 earlier in
+# PATH (pyenv, a virtual environment) may lack it and would skip the numpy tests.
+py=python3
+if [ -x /usr/bin/python3 ]; then py=/usr/bin/python3; fi
 for t in tests/tools/test_*.py; do
   [ -e "$t" ] || continue
   echo "== $t"
-  python3 "$t"
+  "$py" "$t"
 done
 ctest --preset ci -j "$(nproc)"
