@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "proto/codec.h"
+#include "proto/content_hash.h"
 
 namespace lumenfarm {
 
@@ -23,17 +24,6 @@ namespace {
 
 constexpr char kMagic[8] = {'L', 'F', 'C', 'K', 'P', 'T', '0', '1'};
 constexpr int kFormat = 1;
-
-// FNV-1a 64, fed piece by piece (content_hash.h's, streaming).
-struct Fnv {
-    uint64_t h = 14695981039346656037ull;
-    void Add(std::string_view bytes) {
-        for (const char c : bytes) {
-            h ^= uint64_t(static_cast<unsigned char>(c));
-            h *= 1099511628211ull;
-        }
-    }
-};
 
 std::string Hex(std::string_view bytes) {
     static const char* const kDigits = "0123456789abcdef";
@@ -65,10 +55,10 @@ uint64_t WriteAtomically(const std::string& path, const std::string& header,
     const std::string tmp = path + ".tmp";
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0) throw CheckpointError(tmp + ": cannot create: " + std::strerror(errno));
-    Fnv fnv;
+    uint64_t fnv = kFnv1aBasis;  // the checksum, fed piece by piece
     uint64_t written = 0;
     const auto put = [&](std::string_view bytes) {
-        fnv.Add(bytes);
+        fnv = Fnv1a64(bytes, fnv);
         size_t off = 0;
         while (off < bytes.size()) {
             const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
@@ -96,7 +86,7 @@ uint64_t WriteAtomically(const std::string& path, const std::string& header,
         put_u64(b.size());
         put(b);
     }
-    const uint64_t sum = fnv.h;
+    const uint64_t sum = fnv;
     char b[8];
     std::memcpy(b, &sum, 8);
     put({b, 8});
@@ -145,9 +135,7 @@ Parsed ReadFile(const std::string& path) {
     pos = 8;
     uint64_t stored = 0;
     std::memcpy(&stored, data.data() + data.size() - 8, 8);
-    Fnv fnv;
-    fnv.Add(std::string_view(data.data(), data.size() - 8));
-    if (fnv.h != stored) throw CheckpointError(path + ": checksum mismatch");
+    if (Fnv1a64(std::string_view(data.data(), data.size() - 8)) != stored) throw CheckpointError(path + ": checksum mismatch");
     Parsed p;
     const uint64_t hn = take_u64();
     if (hn > codec::kMaxHeaderBytes * 4) throw CheckpointError(path + ": header too large");

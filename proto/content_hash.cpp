@@ -7,8 +7,7 @@
 
 namespace lumenfarm {
 
-uint64_t Fnv1a64(std::string_view bytes) {
-    uint64_t h = 14695981039346656037ull;
+uint64_t Fnv1a64(std::string_view bytes, uint64_t h) {
     for (const char c : bytes) {
         h ^= uint64_t(static_cast<unsigned char>(c));
         h *= 1099511628211ull;

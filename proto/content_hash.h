@@ -10,7 +10,10 @@
 
 namespace lumenfarm {
 
-uint64_t Fnv1a64(std::string_view bytes);
+constexpr uint64_t kFnv1aBasis = 14695981039346656037ull;
+// The hash of `bytes`; given the hash `h` of what came before, the hash of the whole, so a
+// long input can be hashed piece by piece.
+uint64_t Fnv1a64(std::string_view bytes, uint64_t h = kFnv1aBasis);
 // Reads `path` and hashes it; throws std::runtime_error naming the file if it cannot be read.
 uint64_t HashFile(const std::string& path);
 std::string HashHex(uint64_t hash);
