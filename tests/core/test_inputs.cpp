@@ -17,10 +17,11 @@
 #include "core/file_access.h"
 #include "core/image_io.h"
 #include "core/scene.h"
-#include "temp_dir.h"
+#include "test_files.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
+using lumenfarm::test::ErrorOf;
 using TempDir = lumenfarm::test::TempDir;
 
 namespace {
@@ -44,18 +45,6 @@ std::string SceneWithShapes(const std::string& shapes) {
            R"( "shapes": [)" + shapes + "]}";
 }
 
-// The message of the SceneError that `f` throws (fails the test if none, or another
-// type).
-template <class F>
-std::string ErrorOf(F&& f) {
-    try {
-        f();
-    } catch (const SceneError& e) {
-        return e.what();
-    }
-    FAIL("no SceneError");
-    return "";
-}
 #define CHECK_HAS(msg, fragment) CHECK_THAT(msg, Catch::Contains(fragment))
 
 // A 4x4 RGB float EXR, 0.5 everywhere except texel (x, y) channel c = v.

@@ -16,26 +16,17 @@
 
 #include "core/accel.h"
 #include "core/scene.h"
-#include "temp_dir.h"
+#include "test_files.h"
 #include "render_test_util.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
+using lumenfarm::test::ErrorOf;
 using TempDir = lumenfarm::test::TempDir;
 
 namespace {
 
 
-template <class F>
-std::string ErrorOf(F&& f) {
-    try {
-        f();
-    } catch (const SceneError& e) {
-        return e.what();
-    }
-    FAIL("no SceneError");
-    return "";
-}
 
 // The test mesh: 5 vertices, a quad (0 1 2 3) and a triangle (1 4 2); fan-triangulated:
 // (0 1 2) (0 2 3) (1 4 2).

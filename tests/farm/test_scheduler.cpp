@@ -267,6 +267,18 @@ Farm::Worker JoinAndRefuse(Farm& f, const std::string& name, msg::RefusalCode co
     return w;
 }
 
+// A client's Submit of `iterations` at w x h, handed to the scheduler, and its answers
+// pumped into the client's inbox.
+void SubmitAs(Farm& f, Farm::Worker& client, uint64_t iterations, int w = kW, int h = kH) {
+    msg::Submit sub;
+    sub.job.scene_path = "/s.json";
+    sub.job.settings.width = w;
+    sub.job.settings.height = h;
+    sub.iterations = iterations;
+    f.sched.OnPacket(MakePacket(client.peer, 0, sub), f.now);
+    f.Pump(client);
+}
+
 const msg::Result* ResultIn(const Farm::Worker& w) {
     for (const auto& b : w.inbox)
         if (const auto* r = std::get_if<msg::Result>(&b)) return r;
@@ -373,13 +385,7 @@ TEST_CASE("a job larger than the coordinator's memory budget is refused at Submi
     cfg.memory_budget_bytes = uint64_t(1) << 20;
     Farm f(cfg);
     Farm::Worker client{std::string("client")};
-    msg::Submit sub;
-    sub.job.scene_path = "/s.json";
-    sub.job.settings.width = 1024;
-    sub.job.settings.height = 768;  // 1024 x 768 x 120 B > 1 MiB
-    sub.iterations = 4;
-    f.sched.OnPacket(MakePacket(client.peer, 0, sub), f.now);
-    f.Pump(client);
+    SubmitAs(f, client, 4, 1024, 768);  // 1024 x 768 x 120 B > 1 MiB
     CHECK_FALSE(f.sched.HasJob());
     REQUIRE(client.HasRefusal(msg::RefusalCode::kBadJob));
     const auto& r = std::get<msg::Refusal>(client.inbox.front());
@@ -459,13 +465,7 @@ TEST_CASE("clients hear from the coordinator every second whatever the heartbeat
     cfg.heartbeat_s = 120;  // workers' interval: longer than submit's --wait-s
     Farm f(cfg);
     Farm::Worker client{std::string("client")};
-    msg::Submit sub;
-    sub.job.scene_path = "/s.json";
-    sub.job.settings.width = kW;
-    sub.job.settings.height = kH;
-    sub.iterations = 4;
-    f.sched.OnPacket(MakePacket(client.peer, 0, sub), f.now);
-    f.Pump(client);
+    SubmitAs(f, client, 4);
     client.inbox.clear();
     for (int k = 0; k < 10; ++k) {
         f.now += 0.5;
@@ -481,13 +481,7 @@ TEST_CASE(
     Farm f;
     Farm::Worker c1{std::string("c1")}, c2{std::string("c2")};
     for (auto* c : {&c1, &c2}) {
-        msg::Submit sub;
-        sub.job.scene_path = "/s.json";
-        sub.job.settings.width = kW;
-        sub.job.settings.height = kH;
-        sub.iterations = 100;
-        f.sched.OnPacket(MakePacket(c->peer, 0, sub), f.now);
-        f.Pump(*c);
+        SubmitAs(f, *c, 100);
     }
     auto a = f.Join("A");
     f.RenderAndFlush(a, 2);
@@ -508,13 +502,7 @@ TEST_CASE(
     CHECK(r1->iterations == 2);
     // A new Submit is refused while shutting down.
     Farm::Worker c3{std::string("c3")};
-    msg::Submit sub;
-    sub.job.scene_path = "/s.json";
-    sub.job.settings.width = kW;
-    sub.job.settings.height = kH;
-    sub.iterations = 1;
-    f.sched.OnPacket(MakePacket(c3.peer, 0, sub), f.now);
-    f.Pump(c3);
+    SubmitAs(f, c3, 1);
     CHECK(c3.HasRefusal(msg::RefusalCode::kBadJob));
 }
 
@@ -522,12 +510,7 @@ TEST_CASE("a job stopped before any iteration finished tells its client so",
           "[scheduler][signal]") {
     Farm f;
     Farm::Worker c{std::string("c")};
-    msg::Submit sub;
-    sub.job.scene_path = "/s.json";
-    sub.job.settings.width = kW;
-    sub.job.settings.height = kH;
-    sub.iterations = 10;
-    f.sched.OnPacket(MakePacket(c.peer, 0, sub), f.now);
+    SubmitAs(f, c, 10);
     f.sched.RequestStop(f.now);
     f.Pump(c);
     const msg::Result* r = ResultIn(c);

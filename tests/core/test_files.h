@@ -1,5 +1,8 @@
-// A scratch folder for the files a test writes, removed at the end.
+// What the loader tests share: a scratch folder for the files a test writes, removed at
+// the end, and the message of the SceneError a load throws.
 #pragma once
+
+#include <catch2/catch.hpp>
 
 #include <unistd.h>
 
@@ -7,6 +10,8 @@
 #include <fstream>
 #include <string>
 #include <system_error>
+
+#include "core/file_access.h"
 
 namespace lumenfarm::test {
 
@@ -32,5 +37,17 @@ struct TempDir {
     }
     std::string operator/(const std::string& name) const { return (path / name).string(); }
 };
+
+// The message of the SceneError that `f` throws (fails the test if none, or another type).
+template <class F>
+std::string ErrorOf(F&& f) {
+    try {
+        f();
+    } catch (const SceneError& e) {
+        return e.what();
+    }
+    FAIL("no SceneError");
+    return "";
+}
 
 }  // namespace lumenfarm::test
