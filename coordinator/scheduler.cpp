@@ -799,13 +799,6 @@ void Scheduler::Shutdown(double now, const std::string& why) {
 
 bool Scheduler::job_started() const { return job_ && job_->started; }
 
-size_t Scheduler::ready_sessions() const {
-    size_t n = 0;
-    for (const auto& [id, s] : sessions_)
-        if (s.state == SessionState::kReady || s.state == SessionState::kDraining) ++n;
-    return n;
-}
-
 uint64_t Scheduler::done_count() const { return job_ ? job_->done_count : 0; }
 
 std::string Scheduler::StatusJson(double now) const {

@@ -172,7 +172,6 @@ public:
     std::optional<JobOutcome> TakeOutcome();
 
     std::string StatusJson(double now) const;
-    size_t ready_sessions() const;
     size_t sessions() const { return sessions_.size(); }
     uint64_t done_count() const;
 

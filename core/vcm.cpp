@@ -3,13 +3,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <limits>
 #include <new>
 #include <stdexcept>
 #include <string>
 
 #include "core/bsdf.h"
+#include "core/memory.h"
 #include "core/rng.h"
 
 namespace lumenfarm {
@@ -135,16 +135,6 @@ namespace {
 // instead of overflowing to infinity (whose product with a zero pdf would be NaN).
 inline float StoreMis(double v) { return float(std::min(v, 1e30)); }
 inline mis::State LightState(const LightVertex& v) { return {v.dVCM, v.dVC, v.dVM}; }
-
-uint64_t AvailableMemoryBytes() {
-    std::ifstream in("/proc/meminfo");
-    std::string key;
-    uint64_t kb = 0;
-    std::string unit;
-    while (in >> key >> kb >> unit)
-        if (key == "MemAvailable:") return kb * 1024;
-    return std::numeric_limits<uint64_t>::max();
-}
 
 }  // namespace
 
@@ -523,7 +513,7 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
 
     // Refuse an iteration that would not fit, judged by the last one's size.
     const uint64_t expected = uint64_t(vertices_.size()) * sizeof(LightVertex) * 2;
-    const uint64_t available = AvailableMemoryBytes();
+    const uint64_t available = MemoryAvailableBytes();
     if (expected > available)
         throw std::runtime_error("the light vertices of one iteration need about " +
                                  std::to_string(expected >> 20) + " MiB but only " +
@@ -566,7 +556,7 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
         const size_t total = offset[n_chunks];
         if (total >= std::numeric_limits<uint32_t>::max())
             throw std::runtime_error("more than 2^32 light vertices in one iteration");
-        if (total * sizeof(LightVertex) > AvailableMemoryBytes())
+        if (total * sizeof(LightVertex) > MemoryAvailableBytes())
             throw std::runtime_error("the light vertices of one iteration need " +
                                      std::to_string((total * sizeof(LightVertex)) >> 20) +
                                      " MiB, more than is available");
