@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The real scenes, one process each (issue 5): load time, BVH build time and memory, then
+# The real scenes, one process each: load time, BVH build time and memory, then
 # iterations/s of PT, BPT and VCM at 1024x768 with 2 threads, with a NaN/Inf check of every
 # film; with --agree, also PT/BPT/VCM region means at a low resolution (worst difference in
 # combined standard errors, each iteration one sample).

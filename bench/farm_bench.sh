@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Farm overhead: iterations completed in a fixed wall time by the in-process renderer with 2
 # threads, one farm worker with 2 threads, and two farm workers with 1 thread each, on
-# scenes/cornell-box.json (path tracing) at 1024x768 (issue 4). Goal: both farm layouts
+# scenes/cornell-box.json (path tracing) at 1024x768. Goal: both farm layouts
 # reach >= 97% of the in-process iterations/s.
 #
 #   bench/farm_bench.sh [LUMENFARM_BIN] [SECONDS] [REPEATS] [WIDTH HEIGHT]

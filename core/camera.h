@@ -5,7 +5,7 @@
 //   d = dir + (2 (px / W) - 1) tanX * right + (1 - 2 (py / H)) tanY * up,
 // where tanX, tanY are the half-extents of the image plane. The field of view is given along
 // one axis (x, y, diagonal, smaller, larger) and the other follows from the aspect ratio, as in
-// Mitsuba's perspective sensor. Light tracing (issue 3) needs the inverse map and the sensor's
+// Mitsuba's perspective sensor. Light tracing (core/vcm.h) needs the inverse map and the sensor's
 // importance, so both are here too.
 //
 // Clipping planes, as Mitsuba 3's perspective sensor (src/sensors/perspective.cpp): a camera

@@ -12,7 +12,7 @@
 //
 // Parameters (RenderSettings): max_depth (default 64), rr_depth (default 5), tile_size (16).
 // Use it as the reference for diffuse scenes; caustics seen through specular surfaces from a
-// point light have no estimator here (that needs merging, issue 3).
+// point light have no estimator here (that needs merging: VCM, core/vcm.h).
 #pragma once
 
 #include "core/integrator.h"
