@@ -125,6 +125,11 @@ CONDUCTOR_RGB = {
     "W": ((4.3708167, 3.3002465, 2.9984074), (3.5006406, 2.604874, 2.2732332)),
 }
 
+# A constant <spectrum value="1"/> inside an emitter in Mitsuba 3's RGB variants: D65 in RGB,
+# mitsuba 3.9.1 scalar_rgb, load_dict({'type': 'constant', 'radiance': {'type': 'spectrum',
+# 'value': 1.0}}).eval(SurfaceInteraction3f()), the float32 values.
+D65_RGB = (1.2047939, 0.948291, 0.90891606)
+
 RIGID_TOL = 1e-5          # camera to_world: orthonormality / det / scale tolerance
 SIMILARITY_TOL = 1e-6     # sphere to_world: relative tolerance for "uniform scale + rotation"
 
@@ -1715,15 +1720,6 @@ class Props:
             return self.conv.convert_texture(node)
         if node.tag in ("srgb", "blackbody"):
             self.conv.error(node, "<%s> colours are not supported (use <rgb>)" % node.tag)
-        if node.tag == "spectrum" and emitter:
-            # Mitsuba 3 (scalar_rgb) reads a constant <spectrum> inside an emitter as that
-            # value times the D65 illuminant, i.e. not grey (5 -> 6.02, 4.74, 4.54).
-            # Mitsuba 0.x does the same: a single-valued <spectrum> whose parent is an
-            # emitter has intent "illuminant" (scenehandler.cpp), i.e. getD65() * value.
-            self.conv.error(node, "a <spectrum> inside an emitter is the value times D65 in "
-                                  "Mitsuba 3 (and in Mitsuba 0.x, whose single-valued "
-                                  "emitter spectra have intent \"illuminant\"), not grey: "
-                                  "cannot be expressed exactly; use <rgb>")
         if node.tag == "spectrum":
             self.conv.check_attrs(node, {"name", "value", "filename"})
             if "filename" in node.attrs or "value" not in node.attrs:
@@ -1735,6 +1731,15 @@ class Props:
                                       "expressed; only a constant spectrum")
             v = self.conv.parse_float(node, toks[0])
             rgb = [v, v, v]
+            if emitter:
+                # Mitsuba 3's RGB variants read a constant <spectrum> inside an emitter as the
+                # value times the D65 illuminant, not grey (checked with mitsuba 3.9.1).
+                rgb = [v * c for c in D65_RGB]
+                self.conv.note("line %d: constant <spectrum> %s %s read as %s x D65 = (%s), "
+                               "as Mitsuba 3's RGB variants do (Mitsuba 0.6's RGB builds "
+                               "normalise it differently); write <rgb> to choose the colour"
+                               % (node.line, name, fmt_number(v), fmt_number(v),
+                                  ", ".join(fmt_number(c) for c in rgb)))
         elif node.tag == "rgb":
             self.conv.check_attrs(node, {"name", "value"}, required={"name", "value"})
             if node.attrs["value"].strip().startswith("#"):

@@ -315,8 +315,6 @@ def unsupported_things_are_errors():
                            'name="reflectance"><string name="filename" value="a.png"/>'
                            '</texture></bsdf></shape>'), 'file "a.png" not found')
     expect_error(scene_xml('<shape type="cylinder"/>'), "unsupported shape type")
-    expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
-                           'name="radiance" value="5"/></emitter></shape>'), "D65")
     expect_error(scene_xml('<emitter type="envmap"/>'), "envmap", "filename")
     expect_error(scene_xml('<shape type="rectangle"><ref id="nope"/></shape>'), "unknown id")
     expect_error(scene_xml('<bsdf type="conductor" id="C"><string name="material" '
@@ -597,11 +595,36 @@ def max_smooth_angle_on_0x_serialized():
     expect_error(scene_xml(shape.replace("maxSmoothAngle", "max_smooth_angle")
                            % ("serialized", "serialized", "40", "")),
                  "unknown or unsupported parameter")
-    # A constant <spectrum> in a 0.6 emitter is D65 times the value there too (intent
-    # "illuminant" inside an emitter), so it stays refused.
+
+
+@test
+def emitter_constant_spectrum_is_value_times_d65():
+    # Mitsuba 3.9.1 scalar_rgb: a constant <spectrum value="5"/> as an area light's radiance
+    # evaluates to (6.02397, 4.74146, 4.54458), i.e. 5 x D65 in RGB; the same for 0.6 input.
+    d65 = (1.2047939, 0.948291, 0.90891606)
+    for version, sensor in (("3.0.0", SENSOR), ("0.6.0", SENSOR.replace("to_world", "toWorld"))):
+        text = scene_xml('<shape type="rectangle">\n<emitter type="area"><spectrum '
+                         'name="radiance" value="5"/></emitter></shape>\n', version=version,
+                         sensor=sensor)
+        scene, notes = m2j.convert_file(write("d65.xml", text))
+        rgb = scene["shapes"][0]["emitter"]["radiance"]
+        assert rgb == [5 * c for c in d65], rgb
+        assert close(rgb, [6.02397, 4.74146, 4.54458], 1e-5), rgb
+        want = ("line %d: constant <spectrum> radiance 5 read as 5 x D65 = (%s), as Mitsuba "
+                "3's RGB variants do (Mitsuba 0.6's RGB builds normalise it differently); "
+                "write <rgb> to choose the colour"
+                % (line_of(text, "<spectrum"), ", ".join(repr(5 * c) for c in d65)))
+        assert want in notes, (want, notes)
+        assert not any(n.startswith("warning") for n in notes), notes
+    # the command line prints it as a note
+    path = write("d65.xml", text)
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and "%s: note: %s\n" % (path, want) in r.stderr, r.stderr
+    # spectral data in an emitter stays refused
     expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
-                           'name="radiance" value="5"/></emitter></shape>', version="0.6.0",
-                           sensor=sensor), "D65", "Mitsuba 0.x")
+                           'name="radiance" value="400:1, 700:2"/></emitter></shape>'),
+                 "spectral data")
 
 
 # ------------------------------------------------------------------------------ new materials
