@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: install the packages, build with the ci preset (optimised, asserts
-# on, warnings are errors), run every Catch2 test through CTest and the Python tool tests.
+# on, warnings are errors), run every test through CTest: the Catch2 tests and the Python tool
+# tests (tests/tools/test_*.py, one CTest test each, with the python3 that tests/tools/CMakeLists.txt
+# chooses: Debian's, which has python3-numpy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/install-deps.sh
@@ -10,13 +12,4 @@ if [ -z "${LUMENFARM_ASSETS:-}" ] && [ -d ../shared/scenes ]; then
 fi
 cmake --preset ci > /dev/null
 cmake --build --preset ci
-# Debian's python3 has the python3-numpy that install-deps.sh installs; a python3 earlier in
-# PATH (pyenv, a virtual environment) may lack it and would skip the numpy tests.
-py=python3
-if [ -x /usr/bin/python3 ]; then py=/usr/bin/python3; fi
-for t in tests/tools/test_*.py; do
-  [ -e "$t" ] || continue
-  echo "== $t"
-  "$py" "$t"
-done
 ctest --preset ci -j "$(nproc)"

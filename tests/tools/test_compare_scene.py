@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
-"""Tests for tools/compare_scene.py's grid and standard-error estimator. Plain Python; needs
-numpy (a dev dependency of the compare tools), and reports a skip without it.
+"""Tests for tools/compare_scene.py's grid and standard-error estimator (stdlib unittest). They
+need numpy (a dev dependency of the compare tools) and are skipped without it.
 
-Run: python3 tests/tools/test_compare_scene.py
+Run: python3 tests/tools/test_compare_scene.py   (or through CTest: ctest -R tools.)
 """
 
 import math
 import os
 import sys
+import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
@@ -17,21 +18,26 @@ sys.path.insert(0, os.path.join(REPO, "tools"))
 try:
     import numpy as np
 except ImportError:
-    print("skipped: numpy is not installed")
-    sys.exit(0)
-
-import compare_scene as cs  # noqa: E402
-
-FAILED = []
+    np = None
+else:
+    import compare_scene as cs  # noqa: E402
 
 
-def check(cond, msg):
-    print(("ok   " if cond else "FAIL ") + msg)
-    if not cond:
-        FAILED.append(msg)
+@unittest.skipIf(np is None, "numpy is not installed")
+class CompareScene(unittest.TestCase):
+    def test_grid_cells(self):
+        grid_cells(self.check)
+
+    def test_se_estimator(self):
+        se_estimator(self.check)
+
+    def check(self, cond, msg):
+        # every check is reported (a failing one does not stop the test)
+        with self.subTest(msg):
+            self.assertTrue(cond, msg)
 
 
-def grid_cells():
+def grid_cells(check):
     cells = cs.cells(128, 72, 4, 3)
     check(len(cells) == 13 and cells[-1] == ("image", 0, 128, 0, 72), "12 cells and the image")
     check(cells[0] == ("r0c0", 0, 32, 0, 24) and cells[11] == ("r2c3", 96, 128, 48, 72),
@@ -41,7 +47,7 @@ def grid_cells():
     check(covered == 70, "cells tile an image whose size the grid does not divide")
 
 
-def se_estimator():
+def se_estimator(check):
     # Two halves with per-pixel noise of known sigma: the mean image's region mean has
     # SE = sigma / sqrt(2 N). Averaged over many trials the estimate must match (its own
     # relative spread is about 1/sqrt(2 * tiles) per trial).
@@ -85,7 +91,4 @@ def se_estimator():
 
 
 if __name__ == "__main__":
-    grid_cells()
-    se_estimator()
-    print("%d failed" % len(FAILED))
-    sys.exit(1 if FAILED else 0)
+    unittest.main(verbosity=2)

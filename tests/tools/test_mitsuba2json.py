@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Tests for tools/mitsuba2json.py. Plain Python (no pytest): exits non-zero on any failure.
+"""Tests for tools/mitsuba2json.py (stdlib unittest; each @test function is one test method).
 
-Run: python3 tests/tools/test_mitsuba2json.py
+Run: python3 tests/tools/test_mitsuba2json.py   (or through CTest: ctest -R tools.)
 """
 
 import json
@@ -10,7 +10,7 @@ import os
 import subprocess
 import sys
 import tempfile
-import traceback
+import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
@@ -29,7 +29,6 @@ def shared_dir():
 
 
 TMP = tempfile.mkdtemp(prefix="m2j-test-")
-RESULTS = {"passed": 0, "failed": 0}
 
 SENSOR = """  <sensor type="perspective">
     <float name="fov" value="45"/>
@@ -80,16 +79,14 @@ def close(a, b, tol=1e-12):
     return abs(a - b) <= tol * max(1.0, abs(b))
 
 
+class MitsubaToJson(unittest.TestCase):
+    """test_NN_NAME runs the NN-th @test function below, NAME: they run in the order of this file
+    (some read files that an earlier one wrote)."""
+
+
 def test(fn):
-    try:
-        fn()
-    except Exception:
-        RESULTS["failed"] += 1
-        print("FAIL %s" % fn.__name__)
-        traceback.print_exc()
-    else:
-        RESULTS["passed"] += 1
-        print("ok   %s" % fn.__name__)
+    count = sum(1 for k in vars(MitsubaToJson) if k.startswith("test_"))
+    setattr(MitsubaToJson, "test_%02d_%s" % (count + 1, fn.__name__), lambda self: fn())
     return fn
 
 
@@ -1220,11 +1217,5 @@ def checked_in_scenes_are_fresh_conversions():
         assert r.returncode == 1 and drop in r.stderr, (drop, r.stderr)
 
 
-def main():
-    total = RESULTS["passed"] + RESULTS["failed"]
-    print("%d passed, %d failed" % (RESULTS["passed"], RESULTS["failed"]))
-    return 0 if RESULTS["failed"] == 0 and total > 0 else 1
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    unittest.main(verbosity=2)
