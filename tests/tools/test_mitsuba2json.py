@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Tests for tools/mitsuba2json.py. Plain Python (no pytest): exits non-zero on any failure.
+"""Tests for tools/mitsuba2json.py (stdlib unittest; each @test function is one test method).
 
-Run: python3 tests/tools/test_mitsuba2json.py
+Run: python3 tests/tools/test_mitsuba2json.py   (or through CTest: ctest -R tools.)
 """
 
 import json
@@ -10,7 +10,7 @@ import os
 import subprocess
 import sys
 import tempfile
-import traceback
+import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
@@ -29,7 +29,6 @@ def shared_dir():
 
 
 TMP = tempfile.mkdtemp(prefix="m2j-test-")
-RESULTS = {"passed": 0, "failed": 0}
 
 SENSOR = """  <sensor type="perspective">
     <float name="fov" value="45"/>
@@ -80,16 +79,14 @@ def close(a, b, tol=1e-12):
     return abs(a - b) <= tol * max(1.0, abs(b))
 
 
+class MitsubaToJson(unittest.TestCase):
+    """test_NN_NAME runs the NN-th @test function below, NAME: they run in the order of this file
+    (some read files that an earlier one wrote)."""
+
+
 def test(fn):
-    try:
-        fn()
-    except Exception:
-        RESULTS["failed"] += 1
-        print("FAIL %s" % fn.__name__)
-        traceback.print_exc()
-    else:
-        RESULTS["passed"] += 1
-        print("ok   %s" % fn.__name__)
+    count = sum(1 for k in vars(MitsubaToJson) if k.startswith("test_"))
+    setattr(MitsubaToJson, "test_%02d_%s" % (count + 1, fn.__name__), lambda self: fn())
     return fn
 
 
@@ -315,8 +312,6 @@ def unsupported_things_are_errors():
                            'name="reflectance"><string name="filename" value="a.png"/>'
                            '</texture></bsdf></shape>'), 'file "a.png" not found')
     expect_error(scene_xml('<shape type="cylinder"/>'), "unsupported shape type")
-    expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
-                           'name="radiance" value="5"/></emitter></shape>'), "D65")
     expect_error(scene_xml('<emitter type="envmap"/>'), "envmap", "filename")
     expect_error(scene_xml('<shape type="rectangle"><ref id="nope"/></shape>'), "unknown id")
     expect_error(scene_xml('<bsdf type="conductor" id="C"><string name="material" '
@@ -597,11 +592,36 @@ def max_smooth_angle_on_0x_serialized():
     expect_error(scene_xml(shape.replace("maxSmoothAngle", "max_smooth_angle")
                            % ("serialized", "serialized", "40", "")),
                  "unknown or unsupported parameter")
-    # A constant <spectrum> in a 0.6 emitter is D65 times the value there too (intent
-    # "illuminant" inside an emitter), so it stays refused.
+
+
+@test
+def emitter_constant_spectrum_is_value_times_d65():
+    # Mitsuba 3.9.1 scalar_rgb: a constant <spectrum value="5"/> as an area light's radiance
+    # evaluates to (6.02397, 4.74146, 4.54458), i.e. 5 x D65 in RGB; the same for 0.6 input.
+    d65 = (1.2047939, 0.948291, 0.90891606)
+    for version, sensor in (("3.0.0", SENSOR), ("0.6.0", SENSOR.replace("to_world", "toWorld"))):
+        text = scene_xml('<shape type="rectangle">\n<emitter type="area"><spectrum '
+                         'name="radiance" value="5"/></emitter></shape>\n', version=version,
+                         sensor=sensor)
+        scene, notes = m2j.convert_file(write("d65.xml", text))
+        rgb = scene["shapes"][0]["emitter"]["radiance"]
+        assert rgb == [5 * c for c in d65], rgb
+        assert close(rgb, [6.02397, 4.74146, 4.54458], 1e-5), rgb
+        want = ("line %d: constant <spectrum> radiance 5 read as 5 x D65 = (%s), as Mitsuba "
+                "3's RGB variants do (Mitsuba 0.6's RGB builds normalise it differently); "
+                "write <rgb> to choose the colour"
+                % (line_of(text, "<spectrum"), ", ".join(repr(5 * c) for c in d65)))
+        assert want in notes, (want, notes)
+        assert not any(n.startswith("warning") for n in notes), notes
+    # the command line prints it as a note
+    path = write("d65.xml", text)
+    r = subprocess.run([sys.executable, TOOL, path, path + ".json"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and "%s: note: %s\n" % (path, want) in r.stderr, r.stderr
+    # spectral data in an emitter stays refused
     expect_error(scene_xml('<shape type="rectangle"><emitter type="area"><spectrum '
-                           'name="radiance" value="5"/></emitter></shape>', version="0.6.0",
-                           sensor=sensor), "D65", "Mitsuba 0.x")
+                           'name="radiance" value="400:1, 700:2"/></emitter></shape>'),
+                 "spectral data")
 
 
 # ------------------------------------------------------------------------------ new materials
@@ -1197,11 +1217,5 @@ def checked_in_scenes_are_fresh_conversions():
         assert r.returncode == 1 and drop in r.stderr, (drop, r.stderr)
 
 
-def main():
-    total = RESULTS["passed"] + RESULTS["failed"]
-    print("%d passed, %d failed" % (RESULTS["passed"], RESULTS["failed"]))
-    return 0 if RESULTS["failed"] == 0 and total > 0 else 1
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    unittest.main(verbosity=2)
