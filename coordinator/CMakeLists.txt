@@ -1,13 +1,15 @@
-# lumenfarm::local — the in-process render loop and the output files (planned, written).
-add_library(lumenfarm_local local_render.cpp outputs.cpp)
+# lumenfarm::local — the in-process render loop, the report (its common part) and the
+# output files (planned, written).
+add_library(lumenfarm_local local_render.cpp outputs.cpp report.cpp)
 add_library(lumenfarm::local ALIAS lumenfarm_local)
+target_compile_definitions(lumenfarm_local PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(lumenfarm_local
   PUBLIC lumenfarm::core
   PUBLIC nlohmann_json::nlohmann_json
-  PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
+  PRIVATE lumenfarm::proto spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 # lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
-add_library(lumenfarm_scheduler scheduler.cpp report.cpp checkpoint.cpp)
+add_library(lumenfarm_scheduler scheduler.cpp job_report.cpp checkpoint.cpp)
 add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
 target_link_libraries(lumenfarm_scheduler
   PUBLIC lumenfarm::proto lumenfarm::local nlohmann_json::nlohmann_json

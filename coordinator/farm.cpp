@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "coordinator/checkpoint.h"
+#include "coordinator/outputs.h"
 #include "coordinator/report.h"
 #include "coordinator/router_transport.h"
 #include "core/scene.h"
@@ -239,7 +240,7 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
                      outcome->film.iterations());
     nlohmann::json report = JobReport(*outcome);
     const std::vector<std::string> written =
-        WriteJobOutputs(outcome->film, report, outputs);
+        WriteOutputs(outputs, outcome->film.ToFilm(), report);
     spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}",
                  outcome->film.iterations(), outcome->seconds,
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
@@ -415,7 +416,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         nlohmann::json report = nlohmann::json::parse(r->report_json, nullptr, false);
         if (report.is_discarded()) report = nlohmann::json::object();
         report["scene"] = job.scene_path;
-        const std::vector<std::string> written = WriteJobOutputs(film, report, outputs);
+        const std::vector<std::string> written =
+            WriteOutputs(outputs, film.ToFilm(), report);
         spdlog::info("job {}: {} iterations; wrote {}", r->job_id, r->iterations,
                      JoinPaths(written));
         if (report.contains("stopped_because") && report["stopped_because"].is_string())

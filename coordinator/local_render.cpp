@@ -10,8 +10,9 @@
 #include <nlohmann/json.hpp>
 
 #include "coordinator/outputs.h"
-#include "core/image_io.h"
+#include "coordinator/report.h"
 #include "core/memory.h"
+#include "proto/content_hash.h"
 
 namespace lumenfarm {
 
@@ -33,7 +34,30 @@ int AllowedCPUCount() {
 
 namespace {
 
+#ifndef LUMENFARM_VERSION
+#define LUMENFARM_VERSION "unknown"
+#endif
+
 using Clock = std::chrono::steady_clock;
+
+std::string HostName() {
+    char buf[256] = {};
+    gethostname(buf, sizeof(buf) - 1);
+    return buf;
+}
+
+// The CPUs this process may run on, as AllowedCPUCount counts them.
+std::vector<uint32_t> AllowedCPUs() {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    std::vector<uint32_t> cpus;
+    if (sched_getaffinity(0, sizeof(set), &set) == 0)
+        for (int c = 0; c < CPU_SETSIZE; ++c)
+            if (CPU_ISSET(c, &set)) cpus.push_back(uint32_t(c));
+    if (cpus.empty())
+        for (int c = 0; c < AllowedCPUCount(); ++c) cpus.push_back(uint32_t(c));
+    return cpus;
+}
 
 class Progress {
 public:
@@ -95,6 +119,7 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
 
     const auto t_load = Clock::now();
     const Scene scene = LoadScene(job.scene_path);
+    const uint64_t scene_hash = HashFile(job.scene_path);
     const RenderContext ctx(scene, job.settings);
     if (job.settings.width <= 0)
         CheckMemoryBudget(
@@ -118,6 +143,7 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations, job.time_budget);
 
     RenderOutcome out;
+    double render_seconds = 0;  // in RunIteration, summed
     const auto t0 = Clock::now();
     for (uint64_t it = 0;; ++it) {
         if (job.iterations && it >= job.iterations) break;
@@ -127,7 +153,9 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
             out.interrupted = true;
             break;
         }
+        const auto t_it = Clock::now();
         integrator->RunIteration(it, film, arena);
+        render_seconds += std::chrono::duration<double>(Clock::now() - t_it).count();
         out.iterations = it + 1;
         progress.Update(out.iterations);
     }
@@ -147,39 +175,43 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     if (st.invalid_samples)
         spdlog::error("{} non-finite sample(s) were dropped (this is a bug)",
                       st.invalid_samples.load());
-    ImageRGB image{film.width(), film.height(), film.MeanRGB()};
-
-    nlohmann::json r;
-    r["scene"] = job.scene_path;
-    r["settings"] = {{"algorithm", AlgorithmName(ctx.settings.algorithm)},
-                     {"width", ctx.settings.width},
-                     {"height", ctx.settings.height},
-                     {"seed", ctx.settings.seed},
-                     {"max_depth", ctx.settings.max_depth},
-                     {"rr_depth", ctx.settings.rr_depth},
-                     {"radius", ctx.settings.radius},
-                     {"alpha", ctx.settings.alpha},
-                     {"threads", threads},
-                     {"iterations_requested", job.iterations},
-                     {"time_budget_s", job.time_budget}};
-    r["iterations"] = out.iterations;
-    r["interrupted"] = out.interrupted;
-    r["load_seconds"] = load_seconds;
-    r["wall_seconds"] = out.seconds;
-    r["iterations_per_second"] = double(out.iterations) / out.seconds;
-    r["rays"] = st.rays.load();
-    r["rays_per_second"] = double(st.rays.load()) / out.seconds;
-    r["samples"] = st.samples.load();
-    r["invalid_samples"] = st.invalid_samples.load();
-    r["peak_rss_bytes"] = PeakRSSBytes();
-    if (ctx.settings.algorithm != Algorithm::kPT) {
-        r["light_vertices"] = st.light_vertices.load();
-        r["merges"] = st.merges.load();
-        r["photon_map_bytes"] = st.photon_map_bytes.load();
-        r["light_pass_seconds"] = double(st.light_pass_ns.load()) * 1e-9;
-        r["grid_build_seconds"] = double(st.grid_build_ns.load()) * 1e-9;
-    }
-    const std::vector<std::string> written = WriteOutputs(plan, image, std::move(r));
+    RenderFacts facts;
+    facts.scene = job.scene_path;
+    facts.scene_hash = scene_hash;
+    facts.mode = "in-process";
+    facts.settings = ctx.settings;
+    facts.threads = uint32_t(threads);
+    facts.devices = 1;
+    facts.iterations_requested = job.iterations;
+    facts.time_budget_s = job.time_budget;
+    facts.iterations = out.iterations;
+    facts.interrupted = out.interrupted;
+    facts.load_seconds = load_seconds;
+    facts.wall_seconds = out.seconds;
+    facts.rays = st.rays.load();
+    facts.samples = st.samples.load();
+    facts.invalid_samples = st.invalid_samples.load();
+    facts.light_vertices = st.light_vertices.load();
+    facts.merges = st.merges.load();
+    facts.photon_map_bytes = st.photon_map_bytes.load();
+    facts.light_pass_ns = st.light_pass_ns.load();
+    facts.grid_build_ns = st.grid_build_ns.load();
+    facts.peak_rss_bytes = PeakRSSBytes();
+    nlohmann::json r = RenderReport(facts);
+    const DeviceFacts device{.name = "in-process",
+                             .pid = uint32_t(getpid()),
+                             .build_version = LUMENFARM_VERSION,
+                             .host = HostName(),
+                             .cores = AllowedCPUs(),
+                             .numa_node = -1,
+                             .threads = uint32_t(threads),
+                             .iterations_done = out.iterations,
+                             .rays = facts.rays,
+                             .render_seconds = render_seconds,
+                             .load_seconds = load_seconds,
+                             .peak_rss_bytes = facts.peak_rss_bytes};
+    r["device"] = DeviceReport(device, out.seconds);
+    const std::vector<std::string> written = WriteOutputs(plan, film, std::move(r));
     spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s, {:.2f} Mrays/s); wrote {}",
                  out.iterations, out.seconds, double(out.iterations) / out.seconds,
                  double(st.rays.load()) / out.seconds * 1e-6, JoinPaths(written));

@@ -14,6 +14,7 @@
 
 #include "coordinator/local_render.h"
 #include "coordinator/options.h"
+#include "core/image_io.h"
 
 namespace lumenfarm {
 
@@ -257,8 +258,9 @@ OutputPlan PlanOutputs(const RenderJob& job) {
     return PlanOutputs(job.out, job.report, job.scene_path);
 }
 
-std::vector<std::string> WriteOutputs(const OutputPlan& plan, const ImageRGB& image,
+std::vector<std::string> WriteOutputs(const OutputPlan& plan, const Film& film,
                                       nlohmann::json report) {
+    const ImageRGB image{film.width(), film.height(), film.MeanRGB()};
     std::vector<std::string> written;
     std::string failure;
     const auto attempt = [&](const std::string& path, const FileWriter& write_tmp) {

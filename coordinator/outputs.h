@@ -28,7 +28,7 @@
 #include <string>
 #include <vector>
 
-#include "core/image_io.h"
+#include "core/film.h"
 
 namespace lumenfarm {
 
@@ -57,10 +57,12 @@ class OutputWriteError : public std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
-// Writes the planned images of `image` and then the report (with "outputs" set to the
-// files actually written, the report included). Returns the files written, in order.
-// Throws OutputWriteError after writing what it could if any file failed.
-std::vector<std::string> WriteOutputs(const OutputPlan& plan, const ImageRGB& image,
+// The one writer of a render's files, in-process and farm alike (the farm converts its
+// exact sums with FixedFilm::ToFilm first): writes the planned images of the mean of
+// `film` and then the report (report.h, with "outputs" set to the files actually
+// written, the report included). Returns the files written, in order. Throws
+// OutputWriteError after writing what it could if any file failed.
+std::vector<std::string> WriteOutputs(const OutputPlan& plan, const Film& film,
                                       nlohmann::json report);
 
 // "a.exr, a.png, a.json" for the log line.

@@ -1,108 +1,72 @@
 #include "coordinator/report.h"
 
-#include "coordinator/local_render.h"
-#include "core/image_io.h"
+#include <algorithm>
+
 #include "proto/content_hash.h"
 
 namespace lumenfarm {
 
-nlohmann::json JobReport(const JobOutcome& o) {
-    const RenderSettings& st = o.plan.job.settings;
+namespace {
+
+// A rate over a run that may have taken no measurable time.
+double PerSecond(double count, double seconds) { return count / std::max(seconds, 1e-9); }
+
+}  // namespace
+
+nlohmann::json RenderReport(const RenderFacts& f) {
+    const RenderSettings& st = f.settings;
     nlohmann::json r;
-    r["scene"] = o.plan.job.scene_path;
-    r["scene_hash"] = HashHex(o.plan.job.scene_hash);
-    uint32_t threads = 0;
-    for (const WorkerStats& w : o.workers) threads += w.device.threads;
+    r["scene"] = f.scene;
+    r["scene_hash"] = HashHex(f.scene_hash);
+    r["mode"] = f.mode;
     r["settings"] = {{"algorithm", AlgorithmName(st.algorithm)},
                      {"width", st.width},
                      {"height", st.height},
                      {"seed", st.seed},
                      {"max_depth", st.max_depth},
                      {"rr_depth", st.rr_depth},
-                     {"threads", threads},
-                     {"workers", o.workers.size()},
-                     {"iterations_requested", o.plan.iterations},
-                     {"time_budget_s", o.plan.time_budget_s}};
-    const double secs = o.seconds > 0 ? o.seconds : 1e-9;
-    double load = 0;
-    uint64_t rss = PeakRSSBytes();
-    for (const WorkerStats& w : o.workers) {
-        load = std::max(load, w.load_seconds);
-        rss = std::max(rss, w.peak_rss_bytes);
-    }
-    r["mode"] = "farm";
-    r["iterations"] = o.film.iterations();
-    r["interrupted"] = o.interrupted;
-    if (!o.stopped_because.empty()) r["stopped_because"] = o.stopped_because;
-    r["load_seconds"] = load;
-    r["wall_seconds"] = o.seconds;
-    r["iterations_per_second"] = double(o.film.iterations()) / secs;
-    r["rays"] = o.rays;
-    r["rays_per_second"] = double(o.rays) / secs;
-    r["samples"] = o.samples;
-    r["invalid_samples"] = o.invalid_samples;
+                     {"tile_size", st.tile_size},
+                     {"radius", st.radius},
+                     {"alpha", st.alpha},
+                     {"threads", f.threads},
+                     {"workers", f.devices},
+                     {"iterations_requested", f.iterations_requested},
+                     {"time_budget_s", f.time_budget_s}};
+    r["iterations"] = f.iterations;
+    r["interrupted"] = f.interrupted;
+    if (!f.stopped_because.empty()) r["stopped_because"] = f.stopped_because;
+    r["load_seconds"] = f.load_seconds;
+    r["wall_seconds"] = f.wall_seconds;
+    r["iterations_per_second"] = PerSecond(double(f.iterations), f.wall_seconds);
+    r["rays"] = f.rays;
+    r["rays_per_second"] = PerSecond(double(f.rays), f.wall_seconds);
+    r["samples"] = f.samples;
+    r["invalid_samples"] = f.invalid_samples;
     if (st.algorithm != Algorithm::kPT) {
-        r["light_vertices"] = o.bidir.light_vertices;
-        r["merges"] = o.bidir.merges;
-        r["photon_map_bytes"] = o.bidir.photon_map_bytes;
-        r["light_pass_seconds"] = double(o.bidir.light_pass_ns) * 1e-9;
-        r["grid_build_seconds"] = double(o.bidir.grid_build_ns) * 1e-9;
+        r["light_vertices"] = f.light_vertices;
+        r["merges"] = f.merges;
+        r["photon_map_bytes"] = f.photon_map_bytes;
+        r["light_pass_seconds"] = double(f.light_pass_ns) * 1e-9;
+        r["grid_build_seconds"] = double(f.grid_build_ns) * 1e-9;
     }
-    r["peak_rss_bytes"] = rss;
-    r["coordinator_peak_rss_bytes"] = PeakRSSBytes();
-    r["flushes_dropped"] = o.flushes_dropped;
-    r["messages_dropped"] = o.messages_dropped;
-    r["iterations_requeued"] = o.iterations_requeued;
-    r["iterations_from_checkpoint"] = o.iterations_from_checkpoint;
-    // The coordinator's cost per accepted flush: validating the frame and summing it.
-    r["coordinator_frames_summed"] = o.frames_summed;
-    r["coordinator_receive_seconds"] = o.receive_seconds;
-    r["coordinator_receive_ms_per_flush"] =
-        o.frames_summed ? 1000 * o.receive_seconds / double(o.frames_summed) : 0.0;
-    nlohmann::json ws = nlohmann::json::array();
-    for (const WorkerStats& w : o.workers) {
-        ws.push_back(
-            {{"name", w.name},
-             {"pid", w.pid},
-             {"build_version", w.build_version},
-             {"host", w.device.host},
-             {"device_cores", w.device.cores},
-             {"numa_node", w.device.numa_node},
-             {"threads", w.device.threads},
-             {"iterations_done", w.iterations_done},
-             {"iterations_per_second", double(w.iterations_done) / secs},
-             {"iterations_lost_and_redone", w.iterations_lost},
-             {"bytes_sent", w.bytes_received},
-             {"bytes_per_second", double(w.bytes_received) / secs},
-             {"flushes_accepted", w.flushes_accepted},
-             {"flushes_dropped", w.flushes_dropped},
-             {"rays", w.rays},
-             {"render_seconds", w.render_seconds},
-             {"convert_seconds", w.convert_seconds},
-             {"pack_seconds", w.pack_seconds},
-             {"pack_ms_per_flush",
-              w.flushes_accepted ? 1000 * w.pack_seconds / double(w.flushes_accepted)
-                                 : 0.0},
-             {"wait_seconds", w.wait_seconds},
-             {"load_seconds", w.load_seconds},
-             {"peak_rss_bytes", w.peak_rss_bytes},
-             {"refusal", w.refusal}});
-    }
-    r["workers"] = ws;
+    r["peak_rss_bytes"] = f.peak_rss_bytes;
     return r;
 }
 
-std::vector<std::string> WriteJobOutputs(const FixedFilm& film, nlohmann::json r,
-                                         const OutputPlan& plan) {
-    const Film f = film.ToFilm();
-    return WriteOutputs(plan, ImageRGB{f.width(), f.height(), f.MeanRGB()}, std::move(r));
-}
-
-std::string WriteJobOutputs(const FixedFilm& film, nlohmann::json r, const std::string& out,
-                            const std::string& report) {
-    const OutputPlan plan = PlanOutputNames(out, report);
-    WriteJobOutputs(film, std::move(r), plan);
-    return plan.report;
+nlohmann::json DeviceReport(const DeviceFacts& d, double wall_seconds) {
+    return {{"name", d.name},
+            {"pid", d.pid},
+            {"build_version", d.build_version},
+            {"host", d.host},
+            {"device_cores", d.cores},
+            {"numa_node", d.numa_node},
+            {"threads", d.threads},
+            {"iterations_done", d.iterations_done},
+            {"iterations_per_second", PerSecond(double(d.iterations_done), wall_seconds)},
+            {"rays", d.rays},
+            {"render_seconds", d.render_seconds},
+            {"load_seconds", d.load_seconds},
+            {"peak_rss_bytes", d.peak_rss_bytes}};
 }
 
 }  // namespace lumenfarm
