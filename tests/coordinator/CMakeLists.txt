@@ -1,8 +1,9 @@
 add_executable(test_coordinator main.cpp test_local_render.cpp test_outputs.cpp
-  test_cli_messages.cpp)
+  test_cli_messages.cpp test_report.cpp)
 target_link_libraries(test_coordinator PRIVATE lumenfarm::local Catch2::Catch2
   lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_coordinator PRIVATE
   LUMENFARM_TEST_SCENES="${PROJECT_SOURCE_DIR}/tests/scenes"
   LUMENFARM_BIN="$<TARGET_FILE:lumenfarm>")
+add_dependencies(test_coordinator lumenfarm)
 catch_discover_tests(test_coordinator PROPERTIES TIMEOUT 300)
