@@ -44,6 +44,7 @@ if(LUMENFARM_SANITIZE)
 endif()
 add_library(lumenfarm::sanitizers ALIAS lumenfarm_sanitizers)
 
+add_subdirectory(util)
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(worker)

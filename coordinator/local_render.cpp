@@ -1,8 +1,6 @@
 #include "coordinator/local_render.h"
 
-#include <sched.h>
 #include <spdlog/spdlog.h>
-#include <sys/resource.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -11,25 +9,13 @@
 
 #include "coordinator/outputs.h"
 #include "core/image_io.h"
-#include "core/memory.h"
+#include "util/memory.h"
+#include "util/process.h"
 
 namespace lumenfarm {
 
 std::atomic<bool> g_stop_requested{false};
 std::atomic<int> g_stop_signal{0};
-
-uint64_t PeakRSSBytes() {
-    rusage ru{};
-    getrusage(RUSAGE_SELF, &ru);
-    return uint64_t(ru.ru_maxrss) * 1024;
-}
-
-int AllowedCPUCount() {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    if (sched_getaffinity(0, sizeof(set), &set) == 0) return std::max(1, CPU_COUNT(&set));
-    return int(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
-}
 
 namespace {
 

@@ -39,9 +39,4 @@ extern std::atomic<int> g_stop_signal;
 
 RenderOutcome RunLocalRender(const RenderJob& job);
 
-// Peak resident memory of this process in bytes.
-uint64_t PeakRSSBytes();
-// CPUs this process may run on (its affinity mask: respects taskset, cgroups, Slurm).
-int AllowedCPUCount();
-
 }  // namespace lumenfarm

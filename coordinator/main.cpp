@@ -13,6 +13,7 @@
 #include "coordinator/options.h"
 #include "coordinator/outputs.h"
 #include "coordinator/router_transport.h"
+#include "util/process.h"
 #include "worker/device.h"
 #include "worker/worker.h"
 

@@ -1,5 +1,5 @@
 // Command-line parsing for `lumenfarm`: strict (an unknown flag or a malformed number is an
-// error naming the flag), no dependency beyond the standard library.
+// error naming the flag), no dependency beyond the standard library and the usage error.
 #pragma once
 
 #include <cstdint>
@@ -8,12 +8,9 @@
 #include <string>
 #include <vector>
 
-namespace lumenfarm {
+#include "util/usage_error.h"
 
-class UsageError : public std::runtime_error {
-public:
-    using std::runtime_error::runtime_error;
-};
+namespace lumenfarm {
 
 class ArgList {
 public:

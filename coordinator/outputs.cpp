@@ -13,7 +13,7 @@
 #include <optional>
 
 #include "coordinator/local_render.h"
-#include "coordinator/options.h"
+#include "util/usage_error.h"
 
 namespace lumenfarm {
 

@@ -43,8 +43,8 @@ struct OutputPlan {
 };
 
 // Decides and checks the outputs of `job` (its out, report and scene_path). Throws
-// UsageError (options.h) naming the flag and file. Cheap: call it before loading the
-// scene.
+// UsageError (util/usage_error.h) naming the flag and file. Cheap: call it before loading
+// the scene.
 OutputPlan PlanOutputs(const RenderJob& job);
 // The same from the names alone (`scene_path` "": no scene to protect).
 OutputPlan PlanOutputs(const std::string& out, const std::string& report,

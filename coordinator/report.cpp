@@ -3,6 +3,7 @@
 #include "coordinator/local_render.h"
 #include "core/image_io.h"
 #include "proto/content_hash.h"
+#include "util/process.h"
 
 namespace lumenfarm {
 

@@ -13,8 +13,8 @@
 #include <vector>
 #include <zmq.hpp>
 
-#include "coordinator/options.h"
 #include "proto/zmq_parts.h"
+#include "util/usage_error.h"
 
 namespace lumenfarm {
 

@@ -44,7 +44,7 @@ void GenerateCurveKeys(const std::string& dir, const std::string& name);
 // into a random port and reads a bind host name as a network interface): tcp://HOST:PORT
 // with PORT 1-65535 (or * when binding), ipc://PATH, inproc://NAME. HOST localhost
 // becomes 127.0.0.1; a bind HOST must be an IP address, [IPv6], * or an interface name.
-// Returns the endpoint to use; throws UsageError (options.h) naming the flag and the
+// Returns the endpoint to use; throws UsageError (util/usage_error.h) naming the flag and the
 // accepted forms.
 std::string CheckEndpoint(const std::string& flag, const std::string& endpoint,
                           bool bind);

@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include "coordinator/report.h"
-#include "core/memory.h"
 #include "proto/codec.h"
+#include "util/memory.h"
 
 namespace lumenfarm {
 

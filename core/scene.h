@@ -13,10 +13,10 @@
 #include "core/bsdf.h"
 #include "core/camera.h"
 #include "core/envmap.h"
-#include "core/file_access.h"  // SceneError, FileAccess
 #include "core/lights.h"
 #include "core/shape.h"
 #include "core/texture.h"
+#include "util/file_access.h"  // SceneError, FileAccess
 
 namespace lumenfarm {
 
@@ -59,7 +59,7 @@ struct Scene {
 
 // Loads a scene file. Mesh paths resolve against the scene's folder, then the folders of
 // `assets_path` (colon-separated; LUMENFARM_ASSETS when empty). The scene and every file
-// it names pass CheckInputFile (core/file_access.h) under `access` before they are read.
+// it names pass CheckInputFile (util/file_access.h) under `access` before they are read.
 Scene LoadScene(const std::string& path, const std::string& assets_path = "",
                 const FileAccess& access = {});
 // Parses scene JSON text; `origin` names it in messages and is the folder meshes resolve

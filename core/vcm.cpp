@@ -9,8 +9,8 @@
 #include <string>
 
 #include "core/bsdf.h"
-#include "core/memory.h"
 #include "core/rng.h"
+#include "util/memory.h"
 
 namespace lumenfarm {
 

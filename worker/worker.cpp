@@ -13,13 +13,13 @@
 #include <random>
 #include <thread>
 
-#include "coordinator/local_render.h"
 #include "core/integrator.h"
-#include "core/memory.h"
 #include "core/scene.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
 #include "proto/fixed_film.h"
+#include "util/memory.h"
+#include "util/process.h"
 #include "worker/dealer_transport.h"
 
 #ifndef LUMENFARM_VERSION

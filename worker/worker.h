@@ -34,7 +34,7 @@ struct WorkerOptions {
     std::vector<std::string> serve;
     std::string curve_keys;           // CURVE key folder (dealer_transport.h); "" : none
     uint64_t memory_budget_bytes = 0;  // a job whose buffers need more is refused; 0: all
-                                       // the machine has (core/memory.h)
+                                       // the machine has (util/memory.h)
     double stop_timeout_s = 10;        // on SIGINT/SIGTERM, how long to wait for the
                                        // iteration in hand and the final flush
 };

@@ -6,6 +6,7 @@
 
 #include "coordinator/local_render.h"
 #include "tests/coordinator/cli.h"
+#include "util/process.h"
 
 using namespace lumenfarm;
 using namespace lumenfarm::test;

@@ -11,7 +11,7 @@
 #include <string>
 #include <system_error>
 
-#include "core/file_access.h"
+#include "util/file_access.h"
 
 namespace lumenfarm::test {
 

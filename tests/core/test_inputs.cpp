@@ -14,10 +14,10 @@
 #include <string>
 #include <vector>
 
-#include "core/file_access.h"
 #include "core/image_io.h"
 #include "core/scene.h"
 #include "test_files.h"
+#include "util/file_access.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;

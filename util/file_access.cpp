@@ -1,4 +1,4 @@
-#include "core/file_access.h"
+#include "util/file_access.h"
 
 #include <cstdlib>
 #include <filesystem>
