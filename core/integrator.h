@@ -20,28 +20,9 @@
 #include "core/film.h"
 #include "core/lights.h"
 #include "core/scene.h"
+#include "core/settings.h"
 
 namespace lumenfarm {
-
-// The user-facing algorithms, plus the pure modes of the VCM integrator that exist for testing:
-// light tracing (lt) and bidirectional photon mapping (bpm, merging only).
-enum class Algorithm { kPT, kBPT, kVCM, kLT, kBPM };
-Algorithm ParseAlgorithm(const std::string& name);  // throws std::invalid_argument
-const char* AlgorithmName(Algorithm a);
-
-struct RenderSettings {
-    Algorithm algorithm = Algorithm::kPT;
-    int width = 0, height = 0;   // 0: the scene camera's resolution
-    uint64_t seed = 0;
-    int max_depth = 64;          // maximum number of path segments (1: emitters seen directly)
-    int rr_depth = 5;            // Russian roulette from this many segments on
-    int tile_size = 16;
-    // Vertex merging (VCM, BPM): the radius of iteration i (1-based) is
-    // r_i = radius * scene_radius * i^((alpha - 1) / 2), scene_radius being half the
-    // diagonal of the scene's bounds.
-    float radius = 0.003f;
-    float alpha = 0.75f;
-};
 
 // Counters an integrator accumulates over its iterations (thread-safe).
 struct RenderStats {
@@ -79,8 +60,6 @@ protected:
     RenderStats stats_;
 };
 
-// Validates settings against the scene (throws std::invalid_argument with a reason).
-void ValidateSettings(const RenderSettings& settings);
 std::unique_ptr<Integrator> MakeIntegrator(const RenderContext& ctx);
 
 // Runs `tile_fn(FilmTile& tile)` over the film's tiles, handed to the arena's threads on

@@ -1,4 +1,5 @@
-# lumenfarm::proto — the wire messages, their codec, the pixel frame and the content hash.
+# lumenfarm::proto — the wire messages, their codec, the pixel frame, the content hash and
+# the abstract Transport. On the settings and the film only: no renderer, no ZeroMQ.
 # The generated protobuf code is its own library so that our warnings never apply to it.
 add_library(lumenfarm_proto_gen STATIC)
 protobuf_generate(TARGET lumenfarm_proto_gen LANGUAGE cpp
@@ -12,5 +13,5 @@ set_target_properties(lumenfarm_proto_gen PROPERTIES POSITION_INDEPENDENT_CODE O
 add_library(lumenfarm_proto codec.cpp fixed_film.cpp content_hash.cpp)
 add_library(lumenfarm::proto ALIAS lumenfarm_proto)
 target_link_libraries(lumenfarm_proto
-  PUBLIC lumenfarm::core
+  PUBLIC lumenfarm::settings lumenfarm::film lumenfarm::util TBB::tbb
   PRIVATE lumenfarm_proto_gen lumenfarm::warnings lumenfarm::sanitizers)

@@ -8,7 +8,7 @@
 #include <variant>
 #include <vector>
 
-#include "core/integrator.h"
+#include "core/settings.h"
 
 namespace lumenfarm::msg {
 
