@@ -47,6 +47,7 @@ add_library(lumenfarm::sanitizers ALIAS lumenfarm_sanitizers)
 add_subdirectory(util)
 add_subdirectory(core)
 add_subdirectory(proto)
+add_subdirectory(net)
 add_subdirectory(worker)
 add_subdirectory(coordinator)
 

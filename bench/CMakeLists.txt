@@ -9,7 +9,7 @@ target_compile_definitions(bench_vcm PRIVATE LUMENFARM_SCENES="${PROJECT_SOURCE_
 
 # The coordinator's peak RSS with N fake workers flushing full frames (PROTOCOL.md, Memory).
 add_executable(bench_farm_memory farm_memory.cpp)
-target_link_libraries(bench_farm_memory PRIVATE lumenfarm::worker lumenfarm::proto
+target_link_libraries(bench_farm_memory PRIVATE lumenfarm::net lumenfarm::proto
   lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(bench_farm_memory PRIVATE
   LUMENFARM_SCENES="${PROJECT_SOURCE_DIR}/scenes" LUMENFARM_BIN="$<TARGET_FILE:lumenfarm>")

@@ -26,10 +26,10 @@
 #include <thread>
 #include <vector>
 
+#include "net/dealer_transport.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
 #include "proto/fixed_film.h"
-#include "worker/dealer_transport.h"
 
 using namespace lumenfarm;
 

@@ -13,17 +13,11 @@ target_link_libraries(lumenfarm_scheduler
   PUBLIC lumenfarm::proto lumenfarm::local nlohmann_json::nlohmann_json
   PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
-# lumenfarm::router — the coordinator's ZeroMQ ROUTER transport (the only zmq.hpp here).
-add_library(lumenfarm_router router_transport.cpp)
-add_library(lumenfarm::router ALIAS lumenfarm_router)
-target_link_libraries(lumenfarm_router PUBLIC lumenfarm::proto
-  PRIVATE cppzmq spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
-
 # The farm's commands (embedded render, coordinator, submit, status) and the binary.
 add_library(lumenfarm_farm farm.cpp)
 add_library(lumenfarm::farm ALIAS lumenfarm_farm)
 target_link_libraries(lumenfarm_farm
-  PUBLIC lumenfarm::scheduler lumenfarm::router lumenfarm::worker
+  PUBLIC lumenfarm::scheduler lumenfarm::net lumenfarm::worker
   PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 add_executable(lumenfarm main.cpp)

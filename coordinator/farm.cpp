@@ -18,11 +18,11 @@
 
 #include "coordinator/checkpoint.h"
 #include "coordinator/report.h"
-#include "coordinator/router_transport.h"
 #include "core/scene.h"
+#include "net/dealer_transport.h"
+#include "net/router_transport.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
-#include "worker/dealer_transport.h"
 #include "worker/device.h"
 
 namespace lumenfarm {

@@ -12,7 +12,7 @@
 #include "coordinator/local_render.h"
 #include "coordinator/options.h"
 #include "coordinator/outputs.h"
-#include "coordinator/router_transport.h"
+#include "net/router_transport.h"
 #include "util/process.h"
 #include "worker/device.h"
 #include "worker/worker.h"

@@ -1,6 +1,6 @@
 // The transport seen by the logic: whole messages (a header frame and an optional pixel
-// frame) to and from named peers. ZeroMQ lives behind it (coordinator/router_transport,
-// worker/dealer_transport); tests use an in-memory fake. Nothing here includes zmq.hpp.
+// frame) to and from named peers. ZeroMQ lives behind it (net/router_transport,
+// net/dealer_transport); tests use an in-memory fake. Nothing here includes zmq.hpp.
 #pragma once
 
 #include <memory>

@@ -15,12 +15,12 @@
 
 #include "core/integrator.h"
 #include "core/scene.h"
+#include "net/dealer_transport.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
 #include "proto/fixed_film.h"
 #include "util/memory.h"
 #include "util/process.h"
-#include "worker/dealer_transport.h"
 
 #ifndef LUMENFARM_VERSION
 #define LUMENFARM_VERSION "unknown"

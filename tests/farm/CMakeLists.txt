@@ -1,6 +1,7 @@
 add_executable(test_farm main.cpp test_codec.cpp test_scheduler.cpp test_checkpoint.cpp
   test_e2e.cpp test_survive.cpp)
-target_link_libraries(test_farm PRIVATE lumenfarm::scheduler lumenfarm::worker lumenfarm::proto
+target_link_libraries(test_farm PRIVATE lumenfarm::scheduler lumenfarm::worker lumenfarm::net
+  lumenfarm::proto
   lumenfarm_proto_gen
   Catch2::Catch2 lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_farm PRIVATE

@@ -19,9 +19,9 @@
 #include "coordinator/checkpoint.h"
 #include "core/image_io.h"
 #include "e2e_util.h"
+#include "net/dealer_transport.h"
 #include "proto/codec.h"
 #include "proto/fixed_film.h"
-#include "worker/dealer_transport.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;

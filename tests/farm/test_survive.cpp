@@ -9,8 +9,8 @@
 
 #include "core/image_io.h"
 #include "e2e_util.h"
+#include "net/dealer_transport.h"
 #include "proto/codec.h"
-#include "worker/dealer_transport.h"
 
 using namespace lumenfarm;
 using namespace lumenfarm::test;

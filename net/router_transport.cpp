@@ -1,4 +1,4 @@
-#include "coordinator/router_transport.h"
+#include "net/router_transport.h"
 
 #include <arpa/inet.h>
 #include <net/if.h>
@@ -13,7 +13,7 @@
 #include <vector>
 #include <zmq.hpp>
 
-#include "proto/zmq_parts.h"
+#include "net/zmq_parts.h"
 #include "util/usage_error.h"
 
 namespace lumenfarm {

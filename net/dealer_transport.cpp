@@ -1,4 +1,4 @@
-#include "worker/dealer_transport.h"
+#include "net/dealer_transport.h"
 
 #include <spdlog/spdlog.h>
 #include <sys/eventfd.h>
@@ -9,7 +9,7 @@
 #include <vector>
 #include <zmq.hpp>
 
-#include "proto/zmq_parts.h"
+#include "net/zmq_parts.h"
 
 namespace lumenfarm {
 
