@@ -50,6 +50,7 @@ add_subdirectory(proto)
 add_subdirectory(net)
 add_subdirectory(worker)
 add_subdirectory(coordinator)
+add_subdirectory(app)
 
 if(LUMENFARM_BUILD_TESTS)
   enable_testing()

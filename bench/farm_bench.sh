@@ -5,7 +5,7 @@
 # reach >= 97% of the in-process iterations/s.
 #
 #   bench/farm_bench.sh [LUMENFARM_BIN] [SECONDS] [REPEATS] [WIDTH HEIGHT]
-#                       (defaults: build/release/coordinator/lumenfarm, 10, 5, 1024 768)
+#                       (defaults: build/release/app/lumenfarm, 10, 5, 1024 768)
 #
 # The three layouts run in turn, REPEATS rounds of them (interleaved, so a change in the
 # machine's load hits all three alike). One CSV line per run, then per layout the medians,
@@ -28,7 +28,7 @@
 # FARM_FLAGS adds flags to the two farm layouts (e.g. FARM_FLAGS="--flush-ms 2000").
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
-bin="${1:-$here/build/release/coordinator/lumenfarm}"
+bin="${1:-$here/build/release/app/lumenfarm}"
 secs="${2:-10}"
 repeats="${3:-5}"
 width="${4:-1024}"

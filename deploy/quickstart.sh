@@ -6,5 +6,5 @@ cd "$(dirname "$0")/.."
 bash deploy/install-deps.sh
 cmake --preset release > /dev/null
 cmake --build --preset release
-./build/release/coordinator/lumenfarm render scenes/cornell-box.json \
+./build/release/app/lumenfarm render scenes/cornell-box.json \
   --width 512 --height 384 --iterations 256 --out out.exr "$@"

@@ -22,7 +22,7 @@ import unittest
 import zlib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BIN = os.environ.get("LUMENFARM_BIN", os.path.join(ROOT, "build", "ci", "coordinator", "lumenfarm"))
+BIN = os.environ.get("LUMENFARM_BIN", os.path.join(ROOT, "build", "ci", "app", "lumenfarm"))
 MIXED = os.path.join(ROOT, "tests", "scenes", "mixed.json")
 SHOW = "--show" in sys.argv
 

@@ -6,13 +6,13 @@
 # and compared on a 4x4 grid (2 % tolerance, standard errors from the halves) and on a
 # 16x12 grid. Needs Mitsuba 3 from PyPI in MI_PYTHON's environment
 # (python3 -m venv V && V/bin/pip install mitsuba numpy); never run by the tests.
-# usage: MI_PYTHON=V/bin/python LUMENFARM_BIN=build/release/coordinator/lumenfarm \
+# usage: MI_PYTHON=V/bin/python LUMENFARM_BIN=build/release/app/lumenfarm \
 #        bash tools/feature_checks/run.sh [CHECK_DIR]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 P="${MI_PYTHON:?set MI_PYTHON to a python with mitsuba installed}"
-B="${LUMENFARM_BIN:-$root/build/release/coordinator/lumenfarm}"
+B="${LUMENFARM_BIN:-$root/build/release/app/lumenfarm}"
 export CHECK_DIR="$(mkdir -p "${1:-feature_check}" && cd "${1:-feature_check}" && pwd)"
 "$P" "$here/gen_meshes.py"
 "$P" "$here/gen_sensor_envmap.py"

@@ -8,9 +8,9 @@
 #include <malloc.h>
 #include <iostream>
 
-#include "coordinator/farm.h"
+#include "app/farm.h"
+#include "app/options.h"
 #include "coordinator/local_render.h"
-#include "coordinator/options.h"
 #include "coordinator/outputs.h"
 #include "net/router_transport.h"
 #include "util/process.h"

@@ -1,4 +1,4 @@
-#include "coordinator/farm.h"
+#include "app/farm.h"
 
 #include <signal.h>
 #include <spdlog/spdlog.h>

@@ -1,0 +1,14 @@
+# lumenfarm::app — the farm's commands (embedded render, coordinator, submit, status): the
+# one library that wires the worker, the coordinator and the transports together.
+add_library(lumenfarm_app farm.cpp)
+add_library(lumenfarm::app ALIAS lumenfarm_app)
+target_link_libraries(lumenfarm_app
+  PUBLIC lumenfarm::scheduler lumenfarm::local
+  PRIVATE lumenfarm::worker lumenfarm::net lumenfarm::core lumenfarm::proto spdlog::spdlog
+          lumenfarm::warnings lumenfarm::sanitizers)
+
+# The `lumenfarm` binary: parses the command line and runs a command.
+add_executable(lumenfarm main.cpp)
+target_compile_definitions(lumenfarm PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
+target_link_libraries(lumenfarm PRIVATE lumenfarm::app lumenfarm::worker lumenfarm::net
+  lumenfarm::local spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
