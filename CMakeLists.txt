@@ -44,6 +44,24 @@ if(LUMENFARM_SANITIZE)
 endif()
 add_library(lumenfarm::sanitizers ALIAS lumenfarm_sanitizers)
 
+# Layers (README.md, "Layout"): a folder includes only its own headers and those of the
+# folders below it. A library sees the repository's headers through a folder of its own in
+# the build tree, layers/VIEW, of links to the folders (DIRS) or single headers (FILES) it
+# owns; linking a library puts its view on the include path. A header of a library that a
+# target does not link is then not found, and its #include fails to compile.
+# tools/check_layers.py checks the same order on the sources and on the link lines.
+function(lumenfarm_headers target view)
+  cmake_parse_arguments(PARSE_ARGV 2 arg "" "" "DIRS;FILES")
+  set(root ${PROJECT_BINARY_DIR}/layers/${view})
+  foreach(path IN LISTS arg_DIRS arg_FILES)
+    get_filename_component(parent ${root}/${path} DIRECTORY)
+    file(MAKE_DIRECTORY ${parent})
+    file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${path} ${root}/${path} SYMBOLIC)
+  endforeach()
+  target_include_directories(${target} PUBLIC ${root})
+endfunction()
+
+# Bottom to top; a folder links only the ones above it in this list.
 add_subdirectory(util)
 add_subdirectory(core)
 add_subdirectory(proto)

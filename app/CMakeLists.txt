@@ -2,6 +2,7 @@
 # one library that wires the worker, the coordinator and the transports together.
 add_library(lumenfarm_app farm.cpp)
 add_library(lumenfarm::app ALIAS lumenfarm_app)
+lumenfarm_headers(lumenfarm_app app DIRS app)
 target_link_libraries(lumenfarm_app
   PUBLIC lumenfarm::scheduler lumenfarm::local
   PRIVATE lumenfarm::worker lumenfarm::net lumenfarm::core lumenfarm::proto spdlog::spdlog

@@ -1,6 +1,7 @@
 # lumenfarm::local — the in-process render loop and the output files (planned, written).
 add_library(lumenfarm_local local_render.cpp outputs.cpp)
 add_library(lumenfarm::local ALIAS lumenfarm_local)
+lumenfarm_headers(lumenfarm_local coordinator DIRS coordinator)
 target_link_libraries(lumenfarm_local
   PUBLIC lumenfarm::core lumenfarm::util
   PUBLIC nlohmann_json::nlohmann_json
@@ -9,6 +10,7 @@ target_link_libraries(lumenfarm_local
 # lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
 add_library(lumenfarm_scheduler scheduler.cpp report.cpp checkpoint.cpp)
 add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
+lumenfarm_headers(lumenfarm_scheduler coordinator DIRS coordinator)
 target_link_libraries(lumenfarm_scheduler
   PUBLIC lumenfarm::proto lumenfarm::local lumenfarm::util nlohmann_json::nlohmann_json
   PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)

@@ -12,6 +12,7 @@ set_target_properties(lumenfarm_proto_gen PROPERTIES POSITION_INDEPENDENT_CODE O
 
 add_library(lumenfarm_proto codec.cpp fixed_film.cpp content_hash.cpp)
 add_library(lumenfarm::proto ALIAS lumenfarm_proto)
+lumenfarm_headers(lumenfarm_proto proto DIRS proto)
 target_link_libraries(lumenfarm_proto
   PUBLIC lumenfarm::settings lumenfarm::film lumenfarm::util TBB::tbb
   PRIVATE lumenfarm_proto_gen lumenfarm::warnings lumenfarm::sanitizers)

@@ -2,5 +2,5 @@
 # checks and the usage error. The bottom layer: the standard library only.
 add_library(lumenfarm_util memory.cpp file_access.cpp process.cpp)
 add_library(lumenfarm::util ALIAS lumenfarm_util)
-target_include_directories(lumenfarm_util PUBLIC ${PROJECT_SOURCE_DIR})
+lumenfarm_headers(lumenfarm_util util DIRS util)
 target_link_libraries(lumenfarm_util PRIVATE lumenfarm::warnings lumenfarm::sanitizers)

@@ -1,5 +1,6 @@
 add_executable(test_coordinator main.cpp test_local_render.cpp test_outputs.cpp
   test_cli_messages.cpp)
+target_include_directories(test_coordinator PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_coordinator PRIVATE lumenfarm::local Catch2::Catch2
   lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_coordinator PRIVATE

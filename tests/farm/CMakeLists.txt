@@ -1,5 +1,6 @@
 add_executable(test_farm main.cpp test_codec.cpp test_scheduler.cpp test_checkpoint.cpp
   test_e2e.cpp test_survive.cpp)
+target_include_directories(test_farm PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_farm PRIVATE lumenfarm::scheduler lumenfarm::worker lumenfarm::net
   lumenfarm::proto
   lumenfarm_proto_gen
