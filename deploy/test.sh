@@ -8,6 +8,8 @@ bash deploy/install-deps.sh
 if [ -z "${LUMENFARM_ASSETS:-}" ] && [ -d ../shared/scenes ]; then
   export LUMENFARM_ASSETS="$(cd ../shared/scenes && pwd)"
 fi
+# Dependencies run one way (README.md, "Layout"); checked before anything is compiled.
+python3 tools/check_layers.py
 cmake --preset ci > /dev/null
 cmake --build --preset ci
 # Debian's python3 has the python3-numpy that install-deps.sh installs; a python3 earlier in

@@ -4,3 +4,8 @@ add_subdirectory(core)
 add_subdirectory(coordinator)
 add_subdirectory(farm)
 
+# Dependencies run one way (README.md, "Layout"): the includes and the link lines.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME layers
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/check_layers.py
+                 --root ${PROJECT_SOURCE_DIR})
