@@ -3,32 +3,16 @@
 add_library(lumenfarm_local local_render.cpp outputs.cpp report.cpp)
 add_library(lumenfarm::local ALIAS lumenfarm_local)
 target_compile_definitions(lumenfarm_local PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
+lumenfarm_headers(lumenfarm_local coordinator DIRS coordinator)
 target_link_libraries(lumenfarm_local
-  PUBLIC lumenfarm::core
+  PUBLIC lumenfarm::core lumenfarm::util
   PUBLIC nlohmann_json::nlohmann_json
   PRIVATE lumenfarm::proto spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 # lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
 add_library(lumenfarm_scheduler scheduler.cpp job_report.cpp checkpoint.cpp)
 add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
+lumenfarm_headers(lumenfarm_scheduler coordinator DIRS coordinator)
 target_link_libraries(lumenfarm_scheduler
-  PUBLIC lumenfarm::proto lumenfarm::local nlohmann_json::nlohmann_json
+  PUBLIC lumenfarm::proto lumenfarm::local lumenfarm::util nlohmann_json::nlohmann_json
   PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
-
-# lumenfarm::router — the coordinator's ZeroMQ ROUTER transport (the only zmq.hpp here).
-add_library(lumenfarm_router router_transport.cpp)
-add_library(lumenfarm::router ALIAS lumenfarm_router)
-target_link_libraries(lumenfarm_router PUBLIC lumenfarm::proto
-  PRIVATE cppzmq spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
-
-# The farm's commands (embedded render, coordinator, submit, status) and the binary.
-add_library(lumenfarm_farm farm.cpp)
-add_library(lumenfarm::farm ALIAS lumenfarm_farm)
-target_link_libraries(lumenfarm_farm
-  PUBLIC lumenfarm::scheduler lumenfarm::router lumenfarm::worker
-  PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
-
-add_executable(lumenfarm main.cpp)
-target_compile_definitions(lumenfarm PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
-target_link_libraries(lumenfarm PRIVATE lumenfarm::farm lumenfarm::local spdlog::spdlog
-  lumenfarm::warnings lumenfarm::sanitizers)

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "coordinator/local_render.h"
+#include "util/process.h"
 #include "coordinator/report.h"
 #include "coordinator/scheduler.h"
 

@@ -13,8 +13,8 @@
 #include <optional>
 
 #include "coordinator/local_render.h"
-#include "coordinator/options.h"
 #include "core/image_io.h"
+#include "util/usage_error.h"
 
 namespace lumenfarm {
 

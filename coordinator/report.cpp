@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "proto/content_hash.h"
+#include "util/process.h"
 
 namespace lumenfarm {
 

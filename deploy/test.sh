@@ -10,6 +10,8 @@ bash deploy/install-deps.sh
 if [ -z "${LUMENFARM_ASSETS:-}" ] && [ -d ../shared/scenes ]; then
   export LUMENFARM_ASSETS="$(cd ../shared/scenes && pwd)"
 fi
+# Dependencies run one way (README.md, "Layout"); checked before anything is compiled.
+python3 tools/check_layers.py
 cmake --preset ci > /dev/null
 cmake --build --preset ci
 ctest --preset ci -j "$(nproc)"

@@ -1,5 +1,12 @@
-# One Catch2 executable per source folder, discovered by CTest (STYLE.md rule 9).
+# One Catch2 executable per source folder, discovered by CTest (STYLE.md rule 9). Tests may
+# include any folder: each adds the repository root to its own include path.
 add_subdirectory(core)
 add_subdirectory(coordinator)
 add_subdirectory(farm)
 add_subdirectory(tools)
+
+# Dependencies run one way (README.md, "Layout"): the includes and the link lines.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME layers
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/check_layers.py
+                 --root ${PROJECT_SOURCE_DIR})

@@ -8,11 +8,12 @@
 #include <malloc.h>
 #include <iostream>
 
-#include "coordinator/farm.h"
+#include "app/farm.h"
+#include "app/options.h"
 #include "coordinator/local_render.h"
-#include "coordinator/options.h"
 #include "coordinator/outputs.h"
-#include "coordinator/router_transport.h"
+#include "net/router_transport.h"
+#include "util/process.h"
 #include "worker/device.h"
 #include "worker/worker.h"
 

@@ -1,4 +1,4 @@
-#include "coordinator/farm.h"
+#include "app/farm.h"
 
 #include <signal.h>
 #include <spdlog/spdlog.h>
@@ -19,11 +19,11 @@
 #include "coordinator/checkpoint.h"
 #include "coordinator/outputs.h"
 #include "coordinator/report.h"
-#include "coordinator/router_transport.h"
 #include "core/scene.h"
+#include "net/dealer_transport.h"
+#include "net/router_transport.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
-#include "worker/dealer_transport.h"
 #include "worker/device.h"
 
 namespace lumenfarm {
