@@ -2,3 +2,4 @@
 add_subdirectory(core)
 add_subdirectory(coordinator)
 add_subdirectory(farm)
+add_subdirectory(worker)

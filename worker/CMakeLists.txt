@@ -1,8 +1,17 @@
-# lumenfarm::worker — device binding (hwloc), the DEALER transport, the iteration loop.
+# lumenfarm::worker_session — the worker's protocol state machine (session.h): proto only,
+# no ZeroMQ, no renderer, no clock.
+add_library(lumenfarm_worker_session session.cpp)
+add_library(lumenfarm::worker_session ALIAS lumenfarm_worker_session)
+target_link_libraries(lumenfarm_worker_session
+  PUBLIC lumenfarm::proto
+  PRIVATE spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
+
+# lumenfarm::worker — device binding (hwloc), the DEALER transport, the CPU device loop and
+# RunWorker.
 add_library(lumenfarm_worker device.cpp dealer_transport.cpp worker.cpp)
 add_library(lumenfarm::worker ALIAS lumenfarm_worker)
 target_compile_definitions(lumenfarm_worker PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(lumenfarm_worker
   PUBLIC lumenfarm::proto
-  PRIVATE lumenfarm::local cppzmq PkgConfig::HWLOC spdlog::spdlog Threads::Threads
-          lumenfarm::warnings lumenfarm::sanitizers)
+  PRIVATE lumenfarm::worker_session lumenfarm::local cppzmq PkgConfig::HWLOC spdlog::spdlog
+          Threads::Threads lumenfarm::warnings lumenfarm::sanitizers)

@@ -1,16 +1,18 @@
 // A worker process: one device, one job at a time, one iteration at a time.
 //
-// Two threads. The I/O thread owns the socket: it says Hello, answers the coordinator,
-// sends heartbeats every interval even while an iteration renders, notices a silent
-// coordinator (liveness missed heartbeats) and reconnects with exponential back-off
-// (1 s doubling to 32 s, zguide's Paranoid Pirate). The render thread loads the scene once
-// per job (checking its FNV-1a hash against the job's), renders assigned iterations in a
-// oneTBB arena of the device's threads, rounds each into the local exact sum (FlushFilm) and
-// flushes it about once per flush interval, whenever it runs out of assignments, and on
-// Drain (final). It holds at most one unacknowledged flush (the flush credit).
+// Two threads. The I/O thread owns the socket and runs the protocol (worker/session.h:
+// the Hello, heartbeats both ways even while an iteration renders, a silent coordinator
+// noticed after `liveness` missed heartbeats and a reconnect with exponential back-off, 1
+// s doubling to 32 s, zguide's Paranoid Pirate; credits, flushes, Drain). Its loop waits
+// on the socket until the session's next deadline, then hands the session what came:
+// packets, the device's answers, the time. The device thread (the CPU device loop) does
+// what the session asks, one request at a time: it loads the scene once per job (checking
+// its FNV-1a hash against the job's), renders iterations in a oneTBB arena of the
+// device's threads, rounds each into the local exact sum (FlushFilm) and packs that sum
+// into flush frames.
 //
-// Anything that ends the session (Refusal, JobEnd, a reconnect) bumps a generation number;
-// work of an older generation is thrown away, never sent.
+// Anything that ends the session's work (Refusal, JobEnd, a reconnect) bumps a generation
+// number; a device answer of an older generation is thrown away, never sent.
 #pragma once
 
 #include <atomic>

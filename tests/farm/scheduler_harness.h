@@ -2,14 +2,13 @@
 // (shared by test_scheduler.cpp and test_checkpoint.cpp).
 #pragma once
 
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <string>
 #include <vector>
 
 #include "coordinator/scheduler.h"
-#include "fake_transport.h"
+#include "tests/common/fake_transport.h"
 
 namespace lumenfarm::test {
 

@@ -2,19 +2,19 @@
 // reason, the pixel frame sums exactly in any grouping, and the content hash is FNV-1a 64.
 #include <tbb/task_arena.h>
 
-#include <catch2/catch.hpp>
 #include <atomic>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <random>
 
 #include "core/integrator.h"
-#include "fake_transport.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
 #include "proto/fixed_film.h"
 #include "proto/lumenfarm.pb.h"
+#include "tests/common/fake_transport.h"
 
 using namespace lumenfarm;
 

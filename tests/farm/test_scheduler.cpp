@@ -3,12 +3,11 @@
 // Hello again from the same identity, credits, rogue messages, and stop rules. In every case
 // each iteration is counted exactly once and the sum is bit-identical to the clean one.
 #include <catch2/catch.hpp>
-
 #include <random>
 
 #include "coordinator/scheduler.h"
-#include "fake_transport.h"
 #include "scheduler_harness.h"
+#include "tests/common/fake_transport.h"
 
 using namespace lumenfarm;
 using test::MakePacket;

@@ -1,6 +1,7 @@
-// An in-memory transport for the scheduler's unit tests: what the scheduler sends is kept per
-// peer; the test plays the workers by handing packets to Scheduler::OnPacket, with a fake
-// clock. Deterministic and instant.
+// An in-memory transport for the unit tests of the scheduler (tests/farm) and of the worker
+// session (tests/worker): what the logic sends is kept per peer ("" for a worker's DEALER);
+// the test plays the other side by handing packets to OnPacket, with a fake clock.
+// Deterministic and instant.
 #pragma once
 
 #include <deque>
