@@ -91,17 +91,6 @@ struct Farm {
     }
 };
 
-const ImageRGB& InProcessReference() {
-    static const ImageRGB ref = [] {
-        const std::string out = Tmp("survive_ref.exr");
-        std::string args = "render";
-        for (const auto& a : JobFlags(kMixed, kLongIterations, out)) args += " " + a;
-        REQUIRE(Run(args + " --in-process --threads 1", Tmp("survive_ref.log")) == 0);
-        return ReadEXR(out);
-    }();
-    return ref;
-}
-
 // Waits up to 20 s until the file holds `needle` at least `count` times.
 bool WaitForLog(const std::string& path, const std::string& needle, size_t count = 1) {
     for (int k = 0; k < 1000; ++k) {
@@ -127,26 +116,26 @@ std::string SceneCopy(const std::string& name) {
 
 }  // namespace
 
+// The workers' side of a long job (heartbeats while iterations render, flushes on time, no
+// reconnect while the coordinator answers) is tests/worker/test_session.cpp's; here the real
+// processes, with every timeout shrunk, in both shapes of farm.
 TEST_CASE(
-    "the embedded farm finishes a job that outlasts its readiness timeout many times",
+    "the embedded farm (past its readiness timeout many times) and a coordinator with two "
+    "workers and submit finish a job longer than every timeout, with one image",
     "[e2e][survive][timers]") {
-    const std::string out = Tmp("long_embedded.exr");
+    const std::string emb = Tmp("long_embedded.exr");
     std::vector<std::string> args =
-        Concat({"render"}, JobFlags(kMixed, kLongIterations, out));
+        Concat({"render"}, JobFlags(kMixed, kLongIterations, emb));
     args = Concat(Concat(args, kShortTimeouts),
                   {"--ready-s", "1", "--workers", "2", "--threads", "1"});
     Proc render(args, Tmp("long_embedded.log"));
-    const int code = render.Wait(120);
+    const int render_code = render.Wait(120);
     INFO(Slurp(Tmp("long_embedded.log")));
-    REQUIRE(code == 0);
-    const json rep = json::parse(std::ifstream(Tmp("long_embedded.json")));
-    CHECK(rep["iterations"] == kLongIterations);
-        CHECK(rep["wall_seconds"].get<double>() > kLongestTimeout);  // past --ready-s and all
-    CHECK(MaxRelDiff(ReadEXR(out), InProcessReference()) <= 1e-6);
-}
+    REQUIRE(render_code == 0);
+    const json emb_rep = json::parse(std::ifstream(Tmp("long_embedded.json")));
+    CHECK(emb_rep["iterations"] == kLongIterations);
+    CHECK(emb_rep["wall_seconds"].get<double>() > kLongestTimeout);  // past --ready-s and all
 
-TEST_CASE("coordinator, two workers and submit finish a job longer than every timeout",
-          "[e2e][survive][timers]") {
     Farm farm("long");
     farm.AddWorker("w0");
     farm.AddWorker("w1");
@@ -159,13 +148,9 @@ TEST_CASE("coordinator, two workers and submit finish a job longer than every ti
     REQUIRE(code == 0);
     const json rep = json::parse(std::ifstream(Tmp("long_farm.json")));
     CHECK(rep["iterations"] == kLongIterations);
-        CHECK(rep["wall_seconds"].get<double>() > kLongestTimeout);  // past every timeout
-    CHECK(MaxRelDiff(ReadEXR(out), InProcessReference()) <= 1e-6);
-    // And bit-identical to the embedded farm (exact sums: the layout does not matter).
-    const std::string emb = Tmp("long_embedded2.exr");
-    std::string args = "render";
-    for (const auto& a : JobFlags(kMixed, kLongIterations, emb)) args += " " + a;
-    REQUIRE(Run(args + " --workers 1 --threads 2", Tmp("long_embedded2.log")) == 0);
+    CHECK(rep["wall_seconds"].get<double>() > kLongestTimeout);  // past every timeout
+    // Bit-identical (exact sums: the layout does not matter); that a farm's image is the
+    // in-process one is test_e2e.cpp's first test.
     CHECK(ReadEXR(out).rgb == ReadEXR(emb).rgb);
 }
 
