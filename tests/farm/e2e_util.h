@@ -72,14 +72,19 @@ class Proc {
         }
     }
     pid_t pid() const { return pid_; }
-    void Signal(int sig) { kill(pid_, sig); }
-    // Waits up to `seconds`; the exit code, or -1 on timeout or a signal.
+    void Signal(int sig) {
+        if (!exited_) kill(pid_, sig);  // a reaped pid may be another process now
+    }
+    // Waits up to `seconds`; the exit code, or -1 on timeout or a signal. Once it has
+    // exited, at once (a farm's destructor waits again for a coordinator a test has reaped).
     int Wait(double seconds) {
+        if (exited_) return code_;
         int status = 0;
         for (double t = 0; t < seconds; t += 0.02) {
             if (waitpid(pid_, &status, WNOHANG) == pid_) {
                 exited_ = true;
-                return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+                code_ = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+                return code_;
             }
             std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
@@ -89,6 +94,7 @@ class Proc {
   private:
     pid_t pid_ = -1;
     bool exited_ = false;
+    int code_ = -1;
 };
 
 inline double MaxRelDiff(const ImageRGB& a, const ImageRGB& b) {
