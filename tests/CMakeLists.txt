@@ -3,6 +3,7 @@
 add_subdirectory(core)
 add_subdirectory(coordinator)
 add_subdirectory(farm)
+add_subdirectory(worker)
 add_subdirectory(tools)
 
 # Dependencies run one way (README.md, "Layout"): the includes and the link lines.
