@@ -1,6 +1,6 @@
-// The environment map: its lookup and sampling agree, and every integrator reproduces the
-// light it casts on diffuse surfaces (a white-furnace sphere and the irradiance of a plane
-// under a non-uniform, rotated sky).
+// The environment map: its lookup and sampling agree, and the integrators reproduce the
+// irradiance it casts on a plane under a non-uniform, rotated sky (the spheres under a
+// constant sky are analytic scenes of test_integrators.cpp).
 #include <catch2/catch.hpp>
 
 #include <cstdio>
@@ -52,9 +52,6 @@ Transform RotationTransform() {
     return t;
 }
 
-const Algorithm kAll[] = {Algorithm::kPT, Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM,
-                          Algorithm::kVCM};
-
 }  // namespace
 
 TEST_CASE("envmap sampling matches its pdf and its lookup", "[envmap]") {
@@ -93,30 +90,6 @@ TEST_CASE("envmap sampling matches its pdf and its lookup", "[envmap]") {
     const double se = std::sqrt((ratio_sum2 / n - mean * mean) / n);
     INFO("MC " << mean << " +- " << se << " quadrature " << integral);
     CHECK(std::fabs(mean - integral) < 5 * se + 1e-3 * integral);
-}
-
-TEST_CASE("a diffuse sphere under a constant sky has radiance a L in every algorithm",
-          "[envmap][analytic]") {
-    const ImageRGB flat{8, 4, std::vector<float>(8 * 4 * 3, 0.7f)};
-    const std::string sky = WriteSky(flat, "lf_flat_sky.exr");
-    const std::string text = R"({"camera": {"type": "perspective", "eye": [0,0,3], "target": [0,0,0],
-        "up": [0,1,0], "fov": 10, "width": 64, "height": 48},
-      "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
-      "shapes": [{"type": "sphere", "center": [0,0,0], "radius": 1, "material": "Half"}],
-      "lights": [{"type": "envmap", "file": ")" + sky + R"(", "transform": )" + kRotation + "}]}";
-    const Scene scene = ParseScene(text, "sky.json");
-    for (Algorithm a : kAll) {
-        RenderSettings s;
-        s.algorithm = a;
-        s.seed = 3;
-        s.radius = 0.02f;
-        // Light tracing and merging reach the small visible part of the sphere rarely.
-        const bool sparse = a == Algorithm::kLT || a == Algorithm::kBPM;
-        const Estimate e = RenderMean(scene, s, sparse ? 240 : 60);
-        INFO(AlgorithmName(a) << ": " << e.mean << " +- " << e.stderr_);
-        CHECK(Agrees(e, 0.35));
-        CHECK(e.stderr_ < 0.012);
-    }
 }
 
 TEST_CASE("a plane under a rotated, non-uniform sky gets its irradiance", "[envmap]") {

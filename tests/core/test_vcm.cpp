@@ -1,5 +1,6 @@
-// VCM and its modes (BPT, light tracing, merging only) against closed forms, against each
-// other, and at the extremes of their settings.
+// VCM and its modes (BPT, light tracing, merging only) against closed forms of their own
+// (merging's disk, the mirrored caustic), against each other, and at the extremes of
+// their settings. The analytic scenes every algorithm solves are in test_integrators.cpp.
 #include <catch2/catch.hpp>
 
 #include <cstdio>
@@ -14,34 +15,6 @@ namespace {
 
 const Algorithm kBidirectional[] = {Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM,
                                     Algorithm::kVCM};
-
-// Furnace: a point light of intensity pi r^2 at the centre of a diffuse sphere (a = 1/2),
-// radiance a / (1 - a) = 1 everywhere inside (see test_path_tracer.cpp).
-std::string FurnacePoint(double r, int w = 16, int h = 12) {
-    const std::string I = Num(3.14159265358979 * r * r);
-    return R"({"camera": {"type": "perspective", "eye": [0,0,0], "target": [0,0,-1],
-        "up": [0,1,0], "fov": 70, "near_clip": )" + Num(1e-2 * r) +
-           R"(, "far_clip": )" + Num(1e4 * r) + R"(, "width": )" + std::to_string(w) + R"(, "height": )" +
-           std::to_string(h) + R"(},
-      "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
-      "shapes": [{"type": "sphere", "center": [0,0,0], "radius": )" + Num(r) +
-           R"(, "flip_normals": true, "material": "Half"}],
-      "lights": [{"type": "point", "position": [0,0,0], "intensity": [)" + I + "," + I +
-           "," + I + "]}]}";
-}
-
-// Emissive sphere enclosure (Le = 1, a = 1/2): L = 2 everywhere. Both scenes scale the
-// camera's clipping planes with r (Mitsuba's defaults 1e-2 and 1e4 times r).
-std::string EmissiveSphere(double r) {
-    return R"({"camera": {"type": "perspective", "eye": [)" + Num(0.2 * r) + "," +
-           Num(0.1 * r) + R"(,0], "target": [0,0,-1],
-        "up": [0,1,0], "fov": 70, "near_clip": )" + Num(1e-2 * r) +
-           R"(, "far_clip": )" + Num(1e4 * r) + R"(, "width": 16, "height": 12},
-      "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
-      "shapes": [{"type": "sphere", "center": [0,0,0], "radius": )" + Num(r) +
-           R"(, "flip_normals": true, "material": "Half",
-        "emitter": {"type": "area", "radiance": [1,1,1]}}]})";
-}
 
 RenderSettings Settings(Algorithm a, int max_depth = 1000) {
     RenderSettings s;
@@ -63,28 +36,6 @@ TEST_CASE("octahedral directions round-trip within 1e-4 rad", "[vcm]") {
         }
     CHECK(Dot(DecodeOct(EncodeOct(Vec3(0, 0, -1))), Vec3(0, 0, -1)) > 0.99999f);
     CHECK(Length(Cross(DecodeOct(EncodeOct(Vec3(0.6f, 0, -0.8f))), Vec3(0.6f, 0, -0.8f))) > 0);
-}
-
-TEST_CASE("every bidirectional mode solves the furnaces", "[vcm][analytic]") {
-    const Scene point = ParseScene(FurnacePoint(1), "furnace.json");
-    const Scene emissive = ParseScene(EmissiveSphere(1), "sphere.json");
-    for (Algorithm a : kBidirectional) {
-        INFO(AlgorithmName(a));
-        const Estimate p = RenderMean(point, Settings(a), 300);
-        INFO("point furnace " << p.mean << " +- " << p.stderr_);
-        CHECK(Agrees(p, 1.0));
-        CHECK(p.stderr_ < 0.012);
-        if (a == Algorithm::kLT) continue;  // light tracing never reaches area emitters' Le
-        const Estimate e = RenderMean(emissive, Settings(a), 200);
-        INFO("emissive enclosure " << e.mean << " +- " << e.stderr_);
-        CHECK(Agrees(e, 2.0));
-        CHECK(e.stderr_ < 0.02);
-    }
-    // With at most 3 segments the point furnace gives 1/2 + 1/4 in every mode.
-    for (Algorithm a : kBidirectional) {
-        INFO(AlgorithmName(a));
-        CHECK(Agrees(RenderMean(point, Settings(a, 3), 200), 0.75));
-    }
 }
 
 TEST_CASE("merging estimates the irradiance of a disk exactly at a fixed radius",
@@ -214,20 +165,6 @@ TEST_CASE("numerically stable at the extremes", "[vcm][extremes]") {
             INFO(AlgorithmName(a));
             finite_run(mixed, Settings(a, 1), 2);
             finite_run(mixed, Settings(a, 1000), 2);
-        }
-    }
-    SECTION("scenes scaled by 1e-3 and 1e4") {
-        for (double r : {1e-3, 1e4}) {
-            const Scene scene = ParseScene(EmissiveSphere(r), "s.json");
-            for (Algorithm a : {Algorithm::kBPT, Algorithm::kVCM, Algorithm::kBPM}) {
-                INFO(AlgorithmName(a) << " scale " << r);
-                const Estimate e = RenderMean(scene, Settings(a), 100);
-                INFO(e.mean << " +- " << e.stderr_);
-                CHECK(Agrees(e, 2.0));
-            }
-            const Scene point = ParseScene(FurnacePoint(r), "p.json");
-            const Estimate e = RenderMean(point, Settings(Algorithm::kVCM), 100);
-            CHECK(Agrees(e, 1.0));
         }
     }
     SECTION("grazing camera") {
