@@ -3,7 +3,7 @@ add_executable(test_core
   test_accel.cpp test_bsdf.cpp test_bsdf_models.cpp test_path_tracer.cpp test_vcm.cpp test_vcm_mis.cpp test_envmap.cpp
   test_shading.cpp test_sky.cpp test_texture.cpp test_scenes.cpp test_inputs.cpp
   test_mesh_formats.cpp test_smooth_normals.cpp test_integrators.cpp
-  test_lights.cpp)
+  test_lights.cpp test_hash_grid.cpp)
 target_link_libraries(test_core PRIVATE lumenfarm::core Catch2::Catch2 ZLIB::ZLIB
   lumenfarm::warnings lumenfarm::sanitizers)
 target_compile_definitions(test_core PRIVATE
