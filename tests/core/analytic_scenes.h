@@ -143,7 +143,8 @@ inline std::string CausticText() {
         "up": [0,0,-1], "fov": )" +
            Num(kCausticFov) + R"(, "width": 32, "height": 24},
       "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]},
-                    "Mirror": {"type": "conductor", "specular_reflectance": [0.8,0.8,0.8]}},
+                    "Mirror": {"type": "conductor",
+                               "specular_reflectance": [0.8,0.8,0.8]}},
       "shapes": [
         {"type": "rectangle", "material": "Half",
          "transform": [10,0,0,0, 0,0,10,0, 0,-10,0,0, 0,0,0,1]},
