@@ -11,3 +11,5 @@ target_compile_definitions(test_core PRIVATE
   LUMENFARM_SCENES="${PROJECT_SOURCE_DIR}/scenes"
   LUMENFARM_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/core/data")
 catch_discover_tests(test_core PROPERTIES TIMEOUT 300)
+# Every algorithm on the analytic scenes, and the light set and hash grid on their own.
+target_sources(test_core PRIVATE test_integrators.cpp test_lights.cpp test_hash_grid.cpp)
