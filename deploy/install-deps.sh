@@ -8,7 +8,7 @@ PACKAGES=(
   libembree-dev libtbb-dev libopenexr-dev libpng-dev libjpeg62-turbo-dev
   libzmq3-dev cppzmq-dev libprotobuf-dev protobuf-compiler libhwloc-dev
   libspdlog-dev libfmt-dev nlohmann-json3-dev catch2
-  python3 python3-numpy
+  python3 python3-numpy clang-format
 )
 missing=()
 for p in "${PACKAGES[@]}"; do
