@@ -4,6 +4,11 @@ add_library(lumenfarm_core
   file_access.cpp memory.cpp obj_loader.cpp ply_loader.cpp serialized_loader.cpp path_tracer.cpp scene_loader.cpp shape.cpp texture.cpp
   vcm.cpp)
 add_library(lumenfarm::core ALIAS lumenfarm_core)
+# The scattering models, one per file (core/bsdf.h).
+target_sources(lumenfarm_core PRIVATE
+  bsdfs/common.cpp bsdfs/dielectric.cpp bsdfs/phong.cpp bsdfs/plastic.cpp
+  bsdfs/roughconductor.cpp bsdfs/roughdielectric.cpp bsdfs/roughdiffuse.cpp
+  bsdfs/roughplastic.cpp bsdfs/thindielectric.cpp)
 target_include_directories(lumenfarm_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lumenfarm_core
   PUBLIC TBB::tbb

@@ -36,4 +36,13 @@ struct MicrofacetDistribution {
     float Pdf(const Vec3& w, const Vec3& m) const;
 };
 
+// The "visibility ratio" of a sampled microfacet normal m for the fixed direction wo:
+// G(wo, wi, m) |wo.m| D(m) / (|cos wo| pdf(m)). Times the Fresnel factor it is the sample
+// weight of a reflection (and of a refraction, up to the radiance scale), since the
+// Jacobians of eq. 14 / 17 cancel between f and the pdf [Walter (38)-(41)].
+inline float VisibleRatio(const MicrofacetDistribution& d, const Vec3& wo, const Vec3& wi,
+                          const Vec3& m, float pdf_m) {
+    return d.G(wo, wi, m) * std::fabs(Dot(wo, m)) * d.D(m) / (std::fabs(wo.z) * pdf_m);
+}
+
 }  // namespace lumenfarm

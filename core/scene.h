@@ -38,11 +38,9 @@ struct Scene {
         const Material& m = materials[size_t(index)];
         if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
         scratch = m;
-        if (m.reflectance_texture >= 0) {
-            const Color c = textures[size_t(m.reflectance_texture)]->Eval(uv);
-            scratch.reflectance = c;
-            scratch.diffuse_reflectance = c;
-        }
+        if (m.reflectance_texture >= 0)
+            *scratch.TexturedReflectance() =
+                textures[size_t(m.reflectance_texture)]->Eval(uv);
         if (m.opacity_texture >= 0)
             scratch.opacity =
                 std::clamp(textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);

@@ -217,42 +217,53 @@ struct TextureLoader {
     }
 };
 
-Material ParseMaterial(const json& j, const std::string& origin, const std::string& where,
-                       TextureLoader& textures) {
-    Material m;
-    const Reader probe(j, origin, where,
-                       {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance",
-                        "int_ior", "ext_ior", "distribution", "alpha",
-                        "specular_transmittance", "diffuse_reflectance", "nonlinear",
-                        "exponent", "opacity"});
-    const std::string type = probe.String("type");
-    // The keys shared by several models, each with Mitsuba's name, default and range.
-    auto complex_ior = [&](const Reader& r) {
+// ---- Materials: one parse function per model (core/bsdfs/), each reading exactly the
+// keys FORMAT.md lists for it, with Mitsuba's names and defaults (the model struct's).
+
+// One material's JSON object, and the readers of the keys several models share.
+struct MaterialSource {
+    const json& j;
+    const std::string& origin;
+    const std::string& where;
+    TextureLoader& textures;
+
+    // The object read with the model's keys (`type`, the adapters' keys and its own).
+    Reader Keys(std::initializer_list<const char*> allowed) const {
+        return Reader(j, origin, where, allowed);
+    }
+    // A conductor's complex IOR: both of eta and k, or neither (left as they are).
+    static void ComplexIOR(const Reader& r, Color& eta, Color& k) {
         if (r.Has("eta") != r.Has("k")) r.Fail("conductor needs both eta and k, or neither");
         if (r.Has("eta")) {
             // Fresnel depends on eta^2 only; fitted RGB data may carry a slightly negative eta.
-            m.eta = r.RGB("eta", -100, 100);
-            m.k = r.RGB("k", 0, 100);
+            eta = r.RGB("eta", -100, 100);
+            k = r.RGB("k", 0, 100);
         }
-    };
-    auto interface_ior = [&](const Reader& r, float int_default) {
-        m.int_ior = r.Number("int_ior", 1e-3f, 100, int_default);
-        m.ext_ior = r.Number("ext_ior", 1e-3f, 100, 1.000277f);
-        if (m.int_ior == m.ext_ior) r.Fail("int_ior equals ext_ior: the interface is invisible");
-    };
-    auto microfacet = [&](const Reader& r) {
-        const std::string d = r.Has("distribution") ? r.String("distribution") : "beckmann";
-        if (d == "beckmann") m.distribution.type = MicrofacetType::kBeckmann;
-        else if (d == "ggx") m.distribution.type = MicrofacetType::kGGX;
-        else r.Fail("distribution", "expected beckmann or ggx, got '" + d + "'");
-        m.distribution.alpha = r.Number("alpha", 1e-4f, 1, 0.1f);
-    };
-    auto rgb = [&](const Reader& r, const char* key, Color& out) {
+    }
+    // A dielectric interface; the fields' values are the defaults.
+    static void InterfaceIOR(const Reader& r, float& int_ior, float& ext_ior) {
+        int_ior = r.Number("int_ior", 1e-3f, 100, int_ior);
+        ext_ior = r.Number("ext_ior", 1e-3f, 100, ext_ior);
+        if (int_ior == ext_ior)
+            r.Fail("int_ior equals ext_ior: the interface is invisible");
+    }
+    static void Microfacet(const Reader& r, MicrofacetDistribution& d) {
+        const std::string name =
+            r.Has("distribution") ? r.String("distribution") : "beckmann";
+        if (name == "beckmann")
+            d.type = MicrofacetType::kBeckmann;
+        else if (name == "ggx")
+            d.type = MicrofacetType::kGGX;
+        else
+            r.Fail("distribution", "expected beckmann or ggx, got '" + name + "'");
+        d.alpha = r.Number("alpha", 1e-4f, 1, 0.1f);
+    }
+    static void OptionalRGB(const Reader& r, const char* key, Color& out) {
         if (r.Has(key)) out = r.RGB(key, 0, 1);
-    };
+    }
     // A reflectance that may be a texture: the material keeps the texture's maximum (which
     // fixes its continuation probability, core/bsdf.h) and the texture's index.
-    auto texturable = [&](const Reader& r, const char* key, Color& out) {
+    void Texturable(const Reader& r, const char* key, Color& out, Material& m) const {
         if (!r.Has(key)) return;
         if (r.Raw(key).is_object()) {
             m.reflectance_texture = textures.Load(r.Raw(key), origin, r.Path(key), false, out);
@@ -260,98 +271,154 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         } else {
             out = r.RGB(key, 0, 1);
         }
+    }
+};
+
+void ParseDiffuse(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "reflectance", "twosided", "opacity"});
+    Diffuse model;
+    if (!r.Has("reflectance")) r.Fail("reflectance", "missing");
+    src.Texturable(r, "reflectance", model.reflectance, m);
+    m.twosided = r.Bool("twosided", false);
+    m.model = model;
+}
+
+void ParseRoughDiffuse(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "reflectance", "alpha", "twosided", "opacity"});
+    RoughDiffuse model;
+    src.Texturable(r, "reflectance", model.reflectance, m);
+    model.alpha = r.Number("alpha", 0, 1, model.alpha);
+    m.twosided = r.Bool("twosided", false);
+    m.model = model;
+}
+
+void ParseConductor(const MaterialSource& src, Material& m) {
+    const Reader r =
+        src.Keys({"type", "eta", "k", "specular_reflectance", "twosided", "opacity"});
+    Conductor model;
+    MaterialSource::ComplexIOR(r, model.eta, model.k);
+    MaterialSource::OptionalRGB(r, "specular_reflectance", model.specular_reflectance);
+    m.twosided = r.Bool("twosided", false);
+    m.model = model;
+}
+
+void ParseRoughConductor(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "distribution", "alpha", "eta", "k",
+                               "specular_reflectance", "twosided", "opacity"});
+    RoughConductor model;
+    MaterialSource::Microfacet(r, model.distribution);
+    MaterialSource::ComplexIOR(r, model.eta, model.k);
+    MaterialSource::OptionalRGB(r, "specular_reflectance", model.specular_reflectance);
+    m.twosided = r.Bool("twosided", false);
+    m.model = model;
+}
+
+// dielectric, thindielectric and roughdielectric share their interface keys.
+template <class M>
+void ParseInterface(const Reader& r, M& model) {
+    MaterialSource::InterfaceIOR(r, model.int_ior, model.ext_ior);
+    MaterialSource::OptionalRGB(r, "specular_reflectance", model.specular_reflectance);
+    MaterialSource::OptionalRGB(r, "specular_transmittance",
+                                model.specular_transmittance);
+}
+
+void ParseDielectric(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "int_ior", "ext_ior", "specular_reflectance",
+                               "specular_transmittance", "opacity"});
+    Dielectric model;
+    ParseInterface(r, model);
+    m.model = model;
+}
+
+void ParseThinDielectric(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "int_ior", "ext_ior", "specular_reflectance",
+                               "specular_transmittance", "opacity"});
+    ThinDielectric model;
+    ParseInterface(r, model);
+    m.model = model;
+}
+
+void ParseRoughDielectric(const MaterialSource& src, Material& m) {
+    const Reader r =
+        src.Keys({"type", "distribution", "alpha", "int_ior", "ext_ior",
+                  "specular_reflectance", "specular_transmittance", "opacity"});
+    RoughDielectric model;
+    MaterialSource::Microfacet(r, model.distribution);
+    ParseInterface(r, model);
+    m.model = model;
+}
+
+// plastic and roughplastic share the coat's and the base's keys.
+template <class M>
+void ParseCoated(const MaterialSource& src, const Reader& r, M& model, Material& m) {
+    MaterialSource::InterfaceIOR(r, model.int_ior, model.ext_ior);
+    src.Texturable(r, "diffuse_reflectance", model.diffuse_reflectance, m);
+    MaterialSource::OptionalRGB(r, "specular_reflectance", model.specular_reflectance);
+    model.nonlinear = r.Bool("nonlinear", false);
+    m.twosided = r.Bool("twosided", false);
+}
+
+void ParsePlastic(const MaterialSource& src, Material& m) {
+    const Reader r =
+        src.Keys({"type", "int_ior", "ext_ior", "diffuse_reflectance",
+                  "specular_reflectance", "nonlinear", "twosided", "opacity"});
+    Plastic model;
+    ParseCoated(src, r, model, m);
+    m.model = model;
+}
+
+void ParseRoughPlastic(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "distribution", "alpha", "int_ior", "ext_ior",
+                               "diffuse_reflectance", "specular_reflectance", "nonlinear",
+                               "twosided", "opacity"});
+    RoughPlastic model;
+    MaterialSource::Microfacet(r, model.distribution);
+    ParseCoated(src, r, model, m);
+    m.model = model;
+}
+
+void ParsePhong(const MaterialSource& src, Material& m) {
+    const Reader r = src.Keys({"type", "diffuse_reflectance", "specular_reflectance",
+                               "exponent", "twosided", "opacity"});
+    Phong model;  // Mitsuba 0.6's defaults: 0.5, 0.2, 30
+    src.Texturable(r, "diffuse_reflectance", model.diffuse_reflectance, m);
+    MaterialSource::OptionalRGB(r, "specular_reflectance", model.specular_reflectance);
+    model.exponent = r.Number("exponent", 0, 1e5f, model.exponent);
+    m.twosided = r.Bool("twosided", false);
+    m.model = model;
+}
+
+Material ParseMaterial(const json& j, const std::string& origin, const std::string& where,
+                       TextureLoader& textures) {
+    Material m;
+    const Reader probe(
+        j, origin, where,
+        {"type", "reflectance", "twosided", "eta", "k", "specular_reflectance", "int_ior",
+         "ext_ior", "distribution", "alpha", "specular_transmittance",
+         "diffuse_reflectance", "nonlinear", "exponent", "opacity"});
+    const std::string type = probe.String("type");
+    using Parse = void (*)(const MaterialSource&, Material&);
+    static constexpr std::pair<const char*, Parse> kModels[] = {
+        {"diffuse", ParseDiffuse},
+        {"conductor", ParseConductor},
+        {"dielectric", ParseDielectric},
+        {"roughconductor", ParseRoughConductor},
+        {"roughdielectric", ParseRoughDielectric},
+        {"thindielectric", ParseThinDielectric},
+        {"plastic", ParsePlastic},
+        {"roughplastic", ParseRoughPlastic},
+        {"roughdiffuse", ParseRoughDiffuse},
+        {"phong", ParsePhong},
     };
-    constexpr float kPolypropylene = 1.49f;
-    if (type == "diffuse") {
-        const Reader r(j, origin, where, {"type", "reflectance", "twosided", "opacity"});
-        m.type = Material::Type::kDiffuse;
-        if (!r.Has("reflectance")) r.Fail("reflectance", "missing");
-        texturable(r, "reflectance", m.reflectance);
-        m.twosided = r.Bool("twosided", false);
-    } else if (type == "conductor") {
-        const Reader r(j, origin, where,
-                       {"type", "eta", "k", "specular_reflectance", "twosided", "opacity"});
-        m.type = Material::Type::kConductor;
-        complex_ior(r);
-        rgb(r, "specular_reflectance", m.specular_reflectance);
-        m.twosided = r.Bool("twosided", false);
-    } else if (type == "dielectric") {
-        const Reader r(j, origin, where,
-                       {"type", "int_ior", "ext_ior", "specular_reflectance",
-                        "specular_transmittance", "opacity"});
-        m.type = Material::Type::kDielectric;
-        interface_ior(r, m.int_ior);
-        rgb(r, "specular_reflectance", m.specular_reflectance);
-        rgb(r, "specular_transmittance", m.specular_transmittance);
-    } else if (type == "roughconductor") {
-        const Reader r(j, origin, where, {"type", "distribution", "alpha", "eta", "k",
-                                          "specular_reflectance", "twosided", "opacity"});
-        m.type = Material::Type::kRoughConductor;
-        microfacet(r);
-        complex_ior(r);
-        rgb(r, "specular_reflectance", m.specular_reflectance);
-        m.twosided = r.Bool("twosided", false);
-    } else if (type == "roughdielectric" || type == "thindielectric") {
-        const bool rough = type == "roughdielectric";
-        const Reader r(j, origin, where,
-                       rough ? std::initializer_list<const char*>{"type", "distribution", "alpha",
-                                                                  "int_ior", "ext_ior",
-                                                                  "specular_reflectance",
-                                                                  "specular_transmittance",
-                                                                  "opacity"}
-                             : std::initializer_list<const char*>{"type", "int_ior", "ext_ior",
-                                                                  "specular_reflectance",
-                                                                  "specular_transmittance",
-                                                                  "opacity"});
-        m.type = rough ? Material::Type::kRoughDielectric : Material::Type::kThinDielectric;
-        if (rough) microfacet(r);
-        interface_ior(r, m.int_ior);
-        rgb(r, "specular_reflectance", m.specular_reflectance);
-        rgb(r, "specular_transmittance", m.specular_transmittance);
-    } else if (type == "plastic" || type == "roughplastic") {
-        const bool rough = type == "roughplastic";
-        const Reader r(j, origin, where,
-                       rough ? std::initializer_list<const char*>{"type", "distribution", "alpha",
-                                                                  "int_ior", "ext_ior",
-                                                                  "diffuse_reflectance",
-                                                                  "specular_reflectance",
-                                                                  "nonlinear", "twosided",
-                                                                  "opacity"}
-                             : std::initializer_list<const char*>{"type", "int_ior", "ext_ior",
-                                                                  "diffuse_reflectance",
-                                                                  "specular_reflectance",
-                                                                  "nonlinear", "twosided",
-                                                                  "opacity"});
-        m.type = rough ? Material::Type::kRoughPlastic : Material::Type::kPlastic;
-        if (rough) microfacet(r);
-        interface_ior(r, kPolypropylene);
-        texturable(r, "diffuse_reflectance", m.diffuse_reflectance);
-        rgb(r, "specular_reflectance", m.specular_reflectance);
-        m.nonlinear = r.Bool("nonlinear", false);
-        m.twosided = r.Bool("twosided", false);
-    } else if (type == "roughdiffuse") {
-        const Reader r(j, origin, where,
-                       {"type", "reflectance", "alpha", "twosided", "opacity"});
-        m.type = Material::Type::kRoughDiffuse;
-        texturable(r, "reflectance", m.reflectance);
-        m.alpha = r.Number("alpha", 0, 1, 0.2f);
-        m.twosided = r.Bool("twosided", false);
-    } else if (type == "phong") {
-        const Reader r(j, origin, where,
-                       {"type", "diffuse_reflectance", "specular_reflectance", "exponent",
-                        "twosided", "opacity"});
-        m.type = Material::Type::kPhong;
-        m.specular_reflectance = Color(0.2f);  // Mitsuba 0.6's defaults: 0.5, 0.2, 30
-        texturable(r, "diffuse_reflectance", m.diffuse_reflectance);
-        rgb(r, "specular_reflectance", m.specular_reflectance);
-        m.exponent = r.Number("exponent", 0, 1e5f, 30);
-        m.twosided = r.Bool("twosided", false);
-    } else {
+    const auto model =
+        std::find_if(std::begin(kModels), std::end(kModels),
+                     [&](const auto& entry) { return type == entry.first; });
+    if (model == std::end(kModels))
         probe.Fail("type", "unknown material type '" + type +
                                "' (expected diffuse, conductor, dielectric, roughconductor, "
                                "roughdielectric, thindielectric, plastic, roughplastic, "
                                "roughdiffuse or phong)");
-    }
+    model->second(MaterialSource{j, origin, where, textures}, m);
     // Mitsuba's `mask` adapter, on any type (core/bsdf.h): a number or a texture (its
     // eval_1: luminance for a colour file, whose alpha Mitsuba drops).
     if (probe.Has("opacity") && probe.Raw("opacity").is_object()) {
@@ -363,10 +430,12 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         m.opacity = probe.Number("opacity", 0, 1, 1.0f);
     }
     PrepareMaterial(m);
-    if (m.type == Material::Type::kPhong && m.energy_scale < 1)
-        spdlog::warn("{}: {}: diffuse_reflectance + specular_reflectance exceeds 1; both are "
-                     "scaled by {} (Mitsuba 0.6's ensureEnergyConservation)",
-                     origin, where, m.energy_scale);
+    if (const Phong* phong = std::get_if<Phong>(&m.model);
+        phong && phong->energy_scale < 1)
+        spdlog::warn(
+            "{}: {}: diffuse_reflectance + specular_reflectance exceeds 1; both are "
+            "scaled by {} (Mitsuba 0.6's ensureEnergyConservation)",
+            origin, where, phong->energy_scale);
     return m;
 }
 

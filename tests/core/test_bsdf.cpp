@@ -16,7 +16,7 @@ Vec3 Dir(float theta_deg, float phi_deg) {
 
 TEST_CASE("diffuse: the sample weight is f cos / pdf and the pdf integrates to one", "[bsdf]") {
     Material m;
-    m.reflectance = {0.2f, 0.5f, 0.8f};
+    std::get<Diffuse>(m.model).reflectance = {0.2f, 0.5f, 0.8f};
     const Vec3 wo = Dir(30, 10);
     // Monte Carlo integral of pdf over the sphere with uniform directions: mean 4 pi pdf = 1,
     // standard error sqrt(Var / n) with Var <= E[(4 pi pdf)^2] = 4/3 * ... bounded by 4.
@@ -57,9 +57,9 @@ TEST_CASE("dielectric Fresnel: normal incidence and total internal reflection an
     // Sampling both lobes: the expected importance weight (no radiance scaling) is one, and
     // the refracted direction obeys Snell's law.
     Material glass;
-    glass.type = Material::Type::kDielectric;
-    glass.int_ior = 1.5f;
-    glass.ext_ior = 1.0f;
+    Dielectric& model = glass.model.emplace<Dielectric>();
+    model.int_ior = 1.5f;
+    model.ext_ior = 1.0f;
     const Vec3 wo = Dir(60, 0);
     const BSDFSample t = SampleBSDF(glass, wo, 0.999f, 0, 0, TransportMode::kImportance);
     REQUIRE(t.delta);
@@ -84,7 +84,7 @@ TEST_CASE("conductor Fresnel: k = 0 matches the dielectric formula and a mirror 
     // Reflectance of a conductor tends to one at grazing incidence.
     CHECK(FresnelConductor(1e-4f, Color(0.2f), Color(3.9f)).x == Approx(1).margin(1e-2));
     Material mirror;
-    mirror.type = Material::Type::kConductor;
+    mirror.model = Conductor{};
     const BSDFSample bs = SampleBSDF(mirror, Dir(40, 20), 0.5f, 0.5f, 0.5f,
                                      TransportMode::kRadiance);
     CHECK(bs.weight.x == 1);

@@ -21,6 +21,8 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "core/bsdf.h"
@@ -36,102 +38,115 @@ struct Model {
     Material m;
 };
 
-Material Make(Material::Type type) {
+template <class M>
+Material Make(const M& model = {}) {
     Material m;
-    m.type = type;
+    m.model = model;
     return m;
+}
+// The parameters of the model a material holds.
+template <class M>
+M& As(Material& m) {
+    return std::get<M>(m.model);
+}
+template <class M>
+const M& As(const Material& m) {
+    return std::get<M>(m.model);
 }
 
 // Sponza's vault (sponza-dabrovic/scene.xml, sp_00_svod).
 Material SponzaPhong() {
-    Material m = Make(Material::Type::kPhong);
-    m.diffuse_reflectance = {0.941177f, 0.866667f, 0.737255f};
-    m.specular_reflectance = {0.034039f, 0.032314f, 0.029333f};
-    m.exponent = 1.07177f;
+    Material m = Make<Phong>();
+    As<Phong>(m).diffuse_reflectance = {0.941177f, 0.866667f, 0.737255f};
+    As<Phong>(m).specular_reflectance = {0.034039f, 0.032314f, 0.029333f};
+    As<Phong>(m).exponent = 1.07177f;
     PrepareMaterial(m);
     return m;
 }
 
-Material Rough(Material::Type type, MicrofacetType d, float alpha) {
-    Material m = Make(type);
-    m.distribution.type = d;
-    m.distribution.alpha = alpha;
-    m.int_ior = 1.5f;
-    m.ext_ior = 1.0f;
-    return m;
+template <class M>
+Material Rough(MicrofacetType d, float alpha) {
+    M model;
+    model.distribution.type = d;
+    model.distribution.alpha = alpha;
+    if constexpr (requires { model.int_ior; }) {
+        model.int_ior = 1.5f;
+        model.ext_ior = 1.0f;
+    }
+    return Make(model);
 }
 
 // Every model with representative (coloured, not white) parameters.
 std::vector<Model> AllModels() {
-    using T = Material::Type;
     using D = MicrofacetType;
     std::vector<Model> out;
     auto add = [&](std::string name, Material m) {
         PrepareMaterial(m);
         out.push_back({std::move(name), m});
     };
-    Material diffuse = Make(T::kDiffuse);
-    diffuse.reflectance = {0.2f, 0.5f, 0.8f};
+    Material diffuse = Make<Diffuse>();
+    As<Diffuse>(diffuse).reflectance = {0.2f, 0.5f, 0.8f};
     add("diffuse", diffuse);
-    Material conductor = Make(T::kConductor);
-    conductor.eta = {0.2f, 0.9f, 1.1f};
-    conductor.k = {3.9f, 2.4f, 2.2f};
+    Material conductor = Make<Conductor>();
+    As<Conductor>(conductor).eta = {0.2f, 0.9f, 1.1f};
+    As<Conductor>(conductor).k = {3.9f, 2.4f, 2.2f};
     add("conductor", conductor);
-    Material glass = Make(T::kDielectric);
-    glass.int_ior = 1.5f;
-    glass.ext_ior = 1.0f;
+    Material glass = Make<Dielectric>();
+    As<Dielectric>(glass).int_ior = 1.5f;
+    As<Dielectric>(glass).ext_ior = 1.0f;
     add("dielectric", glass);
     for (D d : {D::kBeckmann, D::kGGX})
         for (float a : {0.15f, 0.5f}) {
             const std::string tag = std::string(d == D::kGGX ? "ggx" : "beckmann") + " a=" +
                                     std::to_string(a).substr(0, 4);
-            Material rc = Rough(T::kRoughConductor, d, a);
-            rc.eta = {0.2f, 0.9f, 1.1f};
-            rc.k = {3.9f, 2.4f, 2.2f};
-            rc.specular_reflectance = {0.9f, 0.8f, 0.7f};
+            Material rc = Rough<RoughConductor>(d, a);
+            As<RoughConductor>(rc).eta = {0.2f, 0.9f, 1.1f};
+            As<RoughConductor>(rc).k = {3.9f, 2.4f, 2.2f};
+            As<RoughConductor>(rc).specular_reflectance = {0.9f, 0.8f, 0.7f};
             add("roughconductor " + tag, rc);
-            add("roughdielectric " + tag, Rough(T::kRoughDielectric, d, a));
-            Material rp = Rough(T::kRoughPlastic, d, a);
-            rp.diffuse_reflectance = {0.3f, 0.6f, 0.1f};
+            add("roughdielectric " + tag, Rough<RoughDielectric>(d, a));
+            Material rp = Rough<RoughPlastic>(d, a);
+            As<RoughPlastic>(rp).diffuse_reflectance = {0.3f, 0.6f, 0.1f};
             add("roughplastic " + tag, rp);
         }
-    Material opaque = Rough(T::kRoughDielectric, D::kGGX, 0.3f);
-    opaque.specular_transmittance = Color(0.0f);  // the scenes' "zero-transmittance" glass
+    Material opaque = Rough<RoughDielectric>(D::kGGX, 0.3f);
+    // the scenes' "zero-transmittance" glass
+    As<RoughDielectric>(opaque).specular_transmittance = Color(0.0f);
     add("roughdielectric no transmission", opaque);
-    Material thin = Make(T::kThinDielectric);
-    thin.int_ior = 1.5f;
-    thin.ext_ior = 1.0f;
+    Material thin = Make<ThinDielectric>();
+    As<ThinDielectric>(thin).int_ior = 1.5f;
+    As<ThinDielectric>(thin).ext_ior = 1.0f;
     add("thindielectric", thin);
-    Material plastic = Make(T::kPlastic);
-    plastic.diffuse_reflectance = {0.3f, 0.6f, 0.1f};
-    plastic.int_ior = 1.49f;
+    Material plastic = Make<Plastic>();
+    As<Plastic>(plastic).diffuse_reflectance = {0.3f, 0.6f, 0.1f};
+    As<Plastic>(plastic).int_ior = 1.49f;
     add("plastic", plastic);
-    plastic.nonlinear = true;
+    As<Plastic>(plastic).nonlinear = true;
     add("plastic nonlinear", plastic);
     for (float a : {0.2f, 0.8f}) {
-        Material on = Make(T::kRoughDiffuse);
-        on.reflectance = {0.2f, 0.5f, 0.8f};
-        on.alpha = a;
+        Material on = Make<RoughDiffuse>();
+        As<RoughDiffuse>(on).reflectance = {0.2f, 0.5f, 0.8f};
+        As<RoughDiffuse>(on).alpha = a;
         add("roughdiffuse a=" + std::to_string(a).substr(0, 3), on);
     }
     // Smooth glass with one lobe switched off (living-room-2's black specular_transmittance)
     // and with coloured lobe scales.
     Material mirror_glass = glass;
-    mirror_glass.specular_transmittance = Color(0.0f);
+    As<Dielectric>(mirror_glass).specular_transmittance = Color(0.0f);
     add("dielectric no transmission", mirror_glass);
     Material refractor = glass;
-    refractor.specular_reflectance = Color(0.0f);
+    As<Dielectric>(refractor).specular_reflectance = Color(0.0f);
     add("dielectric no reflection", refractor);
     Material tinted = glass;
-    tinted.specular_reflectance = {0.9f, 0.7f, 0.5f};
-    tinted.specular_transmittance = {0.3f, 0.6f, 0.9f};
+    As<Dielectric>(tinted).specular_reflectance = {0.9f, 0.7f, 0.5f};
+    As<Dielectric>(tinted).specular_transmittance = {0.3f, 0.6f, 0.9f};
     add("dielectric tinted", tinted);
     add("phong sponza vault", SponzaPhong());
-    Material phong = Make(T::kPhong);
-    phong.diffuse_reflectance = {0.3f, 0.4f, 0.2f};
-    phong.specular_reflectance = {0.5f, 0.4f, 0.6f};
+    Material phong = Make<Phong>();
+    As<Phong>(phong).diffuse_reflectance = {0.3f, 0.4f, 0.2f};
+    As<Phong>(phong).specular_reflectance = {0.5f, 0.4f, 0.6f};
     for (float n : {0.0f, 30.0f, 120.0f}) {
-        phong.exponent = n;
+        As<Phong>(phong).exponent = n;
         add("phong n=" + std::to_string(int(n)), phong);
     }
     // Masks over a one-sided and a two-sided non-delta model, a mixed one and delta ones.
@@ -141,15 +156,15 @@ std::vector<Model> AllModels() {
         m.opacity = o;
         add("masked diffuse" + tag, m);
         m = phong;
-        m.exponent = 30;
+        As<Phong>(m).exponent = 30;
         m.twosided = true;
         m.opacity = o;
         add("masked twosided phong" + tag, m);
         m = plastic;
-        m.nonlinear = false;
+        As<Plastic>(m).nonlinear = false;
         m.opacity = o;
         add("masked plastic" + tag, m);
-        m = Rough(T::kRoughDielectric, D::kGGX, 0.3f);
+        m = Rough<RoughDielectric>(D::kGGX, 0.3f);
         m.opacity = o;
         add("masked roughdielectric" + tag, m);
         m = glass;
@@ -165,14 +180,25 @@ std::vector<Model> WhiteModels() {
     std::vector<Model> out = AllModels();
     for (Model& md : out) {
         Material& m = md.m;
-        m.reflectance = m.diffuse_reflectance = Color(1.0f);
-        // A dielectric's switched-off lobe stays off.
-        const bool glass = m.type == Material::Type::kRoughDielectric ||
-                           m.type == Material::Type::kDielectric;
-        if (!glass || !IsBlack(m.specular_reflectance)) m.specular_reflectance = Color(1.0f);
-        if (!glass || !IsBlack(m.specular_transmittance))
-            m.specular_transmittance = Color(1.0f);
-        m.eta = m.k = Color(0.0f);
+        std::visit(
+            [](auto& model) {
+                using M = std::decay_t<decltype(model)>;
+                if constexpr (requires { model.reflectance; })
+                    model.reflectance = Color(1.0f);
+                if constexpr (requires { model.diffuse_reflectance; })
+                    model.diffuse_reflectance = Color(1.0f);
+                // A dielectric's switched-off lobe stays off.
+                constexpr bool glass =
+                    std::is_same_v<M, RoughDielectric> || std::is_same_v<M, Dielectric>;
+                if constexpr (requires { model.specular_reflectance; })
+                    if (!glass || !IsBlack(model.specular_reflectance))
+                        model.specular_reflectance = Color(1.0f);
+                if constexpr (requires { model.specular_transmittance; })
+                    if (!glass || !IsBlack(model.specular_transmittance))
+                        model.specular_transmittance = Color(1.0f);
+                if constexpr (requires { model.k; }) model.eta = model.k = Color(0.0f);
+            },
+            m.model);
         PrepareMaterial(m);
     }
     return out;
@@ -347,9 +373,12 @@ TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[
             ++nonzero;
             // Generalised reciprocity: f(wo, wi) / eta_wo^2 = f(wi, wo) / eta_wi^2.
             // (Refraction only: a mask's null lobe does not change the medium.)
-            const bool refracts = m.type == Material::Type::kRoughDielectric;
+            const bool refracts = m.Is<RoughDielectric>();
+            const float eta =
+                refracts ? As<RoughDielectric>(m).int_ior / As<RoughDielectric>(m).ext_ior
+                         : 1.0f;
             const auto eta_of = [&](const Vec3& w) {
-                return refracts && w.z < 0 ? m.int_ior / m.ext_ior : 1.0f;
+                return refracts && w.z < 0 ? eta : 1.0f;
             };
             const float e_o = eta_of(wo), e_i = eta_of(wi);
             for (int c = 0; c < 3; ++c) {
@@ -364,7 +393,6 @@ TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[
 
 TEST_CASE("white furnace: no model creates energy and the lossless ones conserve it",
           "[bsdf][models]") {
-    using T = Material::Type;
     const int n = 20000;
     uint64_t config = 0;
     for (const Model& md : WhiteModels()) {
@@ -375,15 +403,15 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
         // interreflection term C4 lifts the albedo to 1.021 at cos theta = 0.05 for
         // alpha = 0.2 (an independent quadrature gives the same), so it gets that margin.
         double model_tolerance = 0;
-        if (m.type == T::kPlastic || m.type == T::kRoughPlastic) model_tolerance = 3e-3;
-        if (m.type == T::kRoughDiffuse) model_tolerance = 0.025;
+        if (m.Is<Plastic>() || m.Is<RoughPlastic>()) model_tolerance = 3e-3;
+        if (m.Is<RoughDiffuse>()) model_tolerance = 0.025;
         // (Masked models: their own test below, since a one-sided one loses o from the back.)
-        const bool both_lobes =
-            !IsBlack(m.specular_reflectance) && !IsBlack(m.specular_transmittance);
-        const bool lossless = !m.IsMasked() &&
-                              ((m.type == T::kDielectric && both_lobes) ||
-                               m.type == T::kThinDielectric || m.type == T::kConductor ||
-                               m.type == T::kDiffuse);
+        const bool both_lobes = m.Is<Dielectric>() &&
+                                !IsBlack(As<Dielectric>(m).specular_reflectance) &&
+                                !IsBlack(As<Dielectric>(m).specular_transmittance);
+        const bool lossless = !m.IsMasked() && ((m.Is<Dielectric>() && both_lobes) ||
+                                                m.Is<ThinDielectric>() ||
+                                                m.Is<Conductor>() || m.Is<Diffuse>());
         std::vector<Vec3> dirs;
         for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f}) dirs.push_back(Dir(c, 0.7f));
         if (m.IsTransmissive())
@@ -438,7 +466,7 @@ TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF", "
                 }
                 // A masked model acts in a fraction `opacity` of the samples, and a one-sided
                 // one not at all from the back (only its null lobe does).
-                const bool refl_only = m.type != Material::Type::kRoughDielectric;
+                const bool refl_only = !m.Is<RoughDielectric>();
                 const bool acts = !(refl_only && !m.twosided && wo.z < 0);
                 INFO(md.name << " wo.z = " << wo.z);
                 if (!m.IsDelta() && acts) CHECK(checked > 500 * m.opacity);
@@ -458,7 +486,7 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
             CHECK(IsBlack(EvalBSDF(m, wo, mirror)));
             CHECK(PdfBSDF(m, wo, mirror) == 0);
         }
-        if (m.type == Material::Type::kPlastic) {
+        if (m.Is<Plastic>()) {
             // Coat sample: delta, pdfW the lobe probability, reverse probability the same.
             const BSDFSample c = SampleBSDF(m, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
             REQUIRE(c.delta);
@@ -472,8 +500,8 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
         }
     }
     // The zero-transmittance glass never transmits.
-    Material opaque = Rough(Material::Type::kRoughDielectric, MicrofacetType::kGGX, 0.3f);
-    opaque.specular_transmittance = Color(0.0f);
+    Material opaque = Rough<RoughDielectric>(MicrofacetType::kGGX, 0.3f);
+    As<RoughDielectric>(opaque).specular_transmittance = Color(0.0f);
     PrepareMaterial(opaque);
     Sampler s(StreamKey(19, 0, StreamPurpose::kTest, 0));
     for (int k = 0; k < 1000; ++k) {
@@ -482,9 +510,9 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
         if (bs.valid()) CHECK(bs.wi.z > 0);
     }
     // Thin dielectric: R' = 2R / (1 + R) at normal incidence, R = 0.04.
-    Material thin = Make(Material::Type::kThinDielectric);
-    thin.int_ior = 1.5f;
-    thin.ext_ior = 1.0f;
+    Material thin = Make<ThinDielectric>();
+    As<ThinDielectric>(thin).int_ior = 1.5f;
+    As<ThinDielectric>(thin).ext_ior = 1.0f;
     const BSDFSample t = SampleBSDF(thin, Vec3(0, 0, 1), 0.0f, 0, 0, TransportMode::kRadiance);
     CHECK(t.pdfW == Approx(2 * 0.04 / 1.04).epsilon(1e-4));
     const BSDFSample through = SampleBSDF(thin, Vec3(0, 0.6f, 0.8f), 0.999f, 0, 0,
@@ -516,18 +544,20 @@ Albedo EstimateAlbedo(const Material& m, const Vec3& wo, int c, uint64_t key, in
 TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
           "[bsdf][models]") {
     const Material m = SponzaPhong();
-    const Color d = m.diffuse_reflectance, sp = m.specular_reflectance;
+    const Color d = As<Phong>(m).diffuse_reflectance,
+                sp = As<Phong>(m).specular_reflectance;
     // Lobe choice by the luminance of the averages (Mitsuba 0.6 configure()).
     const auto lum = [](const Color& c) {
         return 0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z;
     };
-    CHECK(m.specular_sampling_weight == Approx(lum(sp) / (lum(d) + lum(sp))).epsilon(1e-6));
-    CHECK(m.energy_scale == 1);  // 0.941 + 0.034 < 1
+    CHECK(As<Phong>(m).specular_sampling_weight ==
+          Approx(lum(sp) / (lum(d) + lum(sp))).epsilon(1e-6));
+    CHECK(As<Phong>(m).energy_scale == 1);  // 0.941 + 0.034 < 1
     CHECK_FALSE(m.IsDelta());
     CHECK_FALSE(m.IsTransmissive());
     // f = d / pi + s (n + 2) / (2 pi) cos^n alpha, alpha measured from the mirror direction.
     const Vec3 wo = Dir(0.8f, 0.3f), mirror(-wo.x, -wo.y, wo.z), wi = Dir(0.5f, 2.0f);
-    const double n = m.exponent, ca = Dot(mirror, wi);
+    const double n = As<Phong>(m).exponent, ca = Dot(mirror, wi);
     REQUIRE(ca > 0);
     const Color f = EvalBSDF(m, wo, wi);
     for (int c = 0; c < 3; ++c)
@@ -545,9 +575,9 @@ TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
     // lobe weights, 200k samples, within 4 standard errors.
     for (const float exponent : {1.07177f, 30.0f}) {
         Material p = m;
-        p.diffuse_reflectance = {0.3f, 0.3f, 0.3f};
-        p.specular_reflectance = {0.6f, 0.6f, 0.6f};
-        p.exponent = exponent;
+        As<Phong>(p).diffuse_reflectance = {0.3f, 0.3f, 0.3f};
+        As<Phong>(p).specular_reflectance = {0.6f, 0.6f, 0.6f};
+        As<Phong>(p).exponent = exponent;
         PrepareMaterial(p);
         const Albedo a =
             EstimateAlbedo(p, Vec3(0, 0, 1), 1, uint64_t(exponent * 100), 200000);
@@ -555,11 +585,11 @@ TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
         CHECK(a.mean == Approx(0.9).margin(4 * a.se));
     }
     // d + s > 1 somewhere: both scaled by 0.99 / max(d + s) (ensureEnergyConservation).
-    Material hot = Make(Material::Type::kPhong);
-    hot.diffuse_reflectance = {0.9f, 0.5f, 0.2f};
-    hot.specular_reflectance = {0.6f, 0.2f, 0.2f};
+    Material hot = Make<Phong>();
+    As<Phong>(hot).diffuse_reflectance = {0.9f, 0.5f, 0.2f};
+    As<Phong>(hot).specular_reflectance = {0.6f, 0.2f, 0.2f};
     PrepareMaterial(hot);
-    CHECK(hot.energy_scale == Approx(0.99 / 1.5));
+    CHECK(As<Phong>(hot).energy_scale == Approx(0.99 / 1.5));
     CHECK(EvalBSDF(hot, Vec3(0, 0, 1), Dir(0.3f, 1)).x ==
           Approx(0.99 / 1.5 * (0.9 / M_PI + 0.6 * 32 / (2 * M_PI) * std::pow(0.3, 30)))
               .epsilon(1e-5));
@@ -572,9 +602,9 @@ TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
     // Mitsuba 3 weighs reflection F R_s and transmission (1 - F) T_s (eta_t / eta_i)^-2 for
     // radiance; we choose a lobe with probability P_r (F, or 1 / 0 when a scale is black),
     // so P_r weight_r and (1 - P_r) weight_t must be exactly those.
-    Material glass = Make(Material::Type::kDielectric);
-    glass.int_ior = 1.5f;
-    glass.ext_ior = 1.0f;
+    Material glass = Make<Dielectric>();
+    As<Dielectric>(glass).int_ior = 1.5f;
+    As<Dielectric>(glass).ext_ior = 1.0f;
     const Color R_s(0.9f, 0.7f, 0.5f), T_s(0.3f, 0.6f, 0.9f), black(0.0f);
     struct Case {
         const char* name;
@@ -584,8 +614,8 @@ TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
                            Case{"no reflection", black, T_s},
                            Case{"neither", black, black}}) {
         Material m = glass;
-        m.specular_reflectance = cs.R;
-        m.specular_transmittance = cs.T;
+        As<Dielectric>(m).specular_reflectance = cs.R;
+        As<Dielectric>(m).specular_transmittance = cs.T;
         PrepareMaterial(m);
         CHECK(m.IsDelta());
         CHECK(ContinuationProbability(m) ==
@@ -631,9 +661,8 @@ TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
 
 TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
           "[bsdf][models]") {
-    using T = Material::Type;
-    Material diffuse = Make(T::kDiffuse);
-    diffuse.reflectance = {0.2f, 0.5f, 0.8f};
+    Material diffuse = Make<Diffuse>();
+    As<Diffuse>(diffuse).reflectance = {0.2f, 0.5f, 0.8f};
     Material masked = diffuse;
     masked.opacity = 0.3f;
     const Vec3 wo = Dir(0.6f, 0.2f), wi = Dir(0.8f, 2.5f);
@@ -682,11 +711,13 @@ TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
     // Delta-ness: a masked non-delta model is mixed, a masked delta one stays delta, and
     // opacity 0 leaves only the null lobe.
     CHECK_FALSE(masked.IsDelta());
-    Material glass = Make(T::kDielectric);
+    Material glass = Make<Dielectric>();
     glass.opacity = 0.5f;
     CHECK(glass.IsDelta());
     float cos_t, eta_it;
-    const float F = FresnelDielectric(wo.z, glass.int_ior / glass.ext_ior, cos_t, eta_it);
+    const float F = FresnelDielectric(
+        wo.z, As<Dielectric>(glass).int_ior / As<Dielectric>(glass).ext_ior, cos_t,
+        eta_it);
     const BSDFSample g = SampleBSDF(glass, wo, 0.0f, 0, 0, TransportMode::kRadiance);
     CHECK(g.delta);
     CHECK(g.wi.z == Approx(wo.z));  // u_lobe / o = 0 < F: the mirror
@@ -701,8 +732,8 @@ TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
     CHECK(c.pdfW == 1);
     // Russian roulette: masked materials always survive (the null lobe's weight is one),
     // whatever the opacity, and so do materials whose opacity comes from a texture.
-    Material black = Make(T::kDiffuse);
-    black.reflectance = Color(0.0f);
+    Material black = Make<Diffuse>();
+    As<Diffuse>(black).reflectance = Color(0.0f);
     CHECK(ContinuationProbability(black) == 0);
     black.opacity = 0.5f;
     CHECK(ContinuationProbability(black) == 1);
@@ -715,18 +746,19 @@ TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
     Material leaf = diffuse;
     leaf.opacity_texture = 3;
     leaf.reflectance_texture = 4;
-    leaf.reflectance = Color(0.9f);  // the texture's maximum, as the loader would put it
+    As<Diffuse>(leaf).reflectance =
+        Color(0.9f);  // the texture's maximum, as the loader would put it
     PrepareMaterial(leaf);
     Material hit = leaf;
     hit.opacity = 1;
-    hit.reflectance = Color(0.05f);
+    As<Diffuse>(hit).reflectance = Color(0.05f);
     CHECK(ContinuationProbability(hit) == ContinuationProbability(leaf));
     Material paper = diffuse;
     paper.reflectance_texture = 4;
-    paper.reflectance = Color(0.9f);
+    As<Diffuse>(paper).reflectance = Color(0.9f);
     PrepareMaterial(paper);
     Material paper_hit = paper;
-    paper_hit.reflectance = Color(0.05f);
+    As<Diffuse>(paper_hit).reflectance = Color(0.05f);
     CHECK(ContinuationProbability(paper_hit) == Approx(0.9f));
 }
 
@@ -771,12 +803,13 @@ TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are
         "alpha": 0.25, "int_ior": 1.5, "ext_ior": 1, "diffuse_reflectance": [0.5, 0.4, 0.3],
         "specular_reflectance": [1, 1, 1], "nonlinear": true, "twosided": true})"), origin);
     const Material& m = s.materials[0];
-    CHECK(m.type == Material::Type::kRoughPlastic);
-    CHECK(m.distribution.type == MicrofacetType::kGGX);
-    CHECK(m.distribution.alpha == Approx(0.25f));
-    CHECK(m.nonlinear);
+    CHECK(m.Is<RoughPlastic>());
+    CHECK(As<RoughPlastic>(m).distribution.type == MicrofacetType::kGGX);
+    CHECK(As<RoughPlastic>(m).distribution.alpha == Approx(0.25f));
+    CHECK(As<RoughPlastic>(m).nonlinear);
     CHECK(m.prepared);
-    CHECK(m.internal_reflectance > 0.4f);  // a rough coat traps light inside
+    CHECK(As<RoughPlastic>(m).internal_reflectance >
+          0.4f);  // a rough coat traps light inside
     for (const char* text :
          {R"({"type": "roughconductor", "distribution": "beckmann", "alpha": 0.1,
               "eta": [-0.05, 4.1, 4.7], "k": [0.03, 0.09, 1.3], "specular_reflectance": [1,1,1]})",
@@ -838,14 +871,16 @@ TEST_CASE("scene JSON: dielectric specular_reflectance and specular_transmittanc
     // living-room-2's glass.
     const Material mirror_glass = LoadMaterial(R"({"type": "dielectric", "int_ior": 1.5,
         "ext_ior": 1, "specular_transmittance": [0, 0, 0]})");
-    CHECK(mirror_glass.type == Material::Type::kDielectric);
-    CHECK(IsBlack(mirror_glass.specular_transmittance));
-    CHECK(mirror_glass.specular_reflectance.x == 1);
-    CHECK(LoadMaterial(R"({"type": "dielectric", "specular_reflectance": [0.5, 0.5, 0.5]})")
+    CHECK(mirror_glass.Is<Dielectric>());
+    CHECK(IsBlack(As<Dielectric>(mirror_glass).specular_transmittance));
+    CHECK(As<Dielectric>(mirror_glass).specular_reflectance.x == 1);
+    CHECK(As<Dielectric>(
+              LoadMaterial(
+                  R"({"type": "dielectric", "specular_reflectance": [0.5, 0.5, 0.5]})"))
               .specular_reflectance.z == Approx(0.5f));
     const Material def = LoadMaterial(R"({"type": "dielectric"})");
-    CHECK(def.specular_reflectance.y == 1);
-    CHECK(def.specular_transmittance.y == 1);
+    CHECK(As<Dielectric>(def).specular_reflectance.y == 1);
+    CHECK(As<Dielectric>(def).specular_transmittance.y == 1);
     ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": [0, 0, -0.1]})",
                         "materials.M.specular_transmittance");
     ExpectMaterialError(R"({"type": "dielectric", "specular_reflectance": [1, 2, 1]})",
@@ -859,17 +894,18 @@ TEST_CASE("scene JSON: dielectric specular_reflectance and specular_transmittanc
 TEST_CASE("scene JSON: phong keys, defaults and bad values", "[bsdf][models][scene]") {
     // Mitsuba 0.6's defaults (0.5, 0.2, 30), and Sponza's vault.
     const Material def = LoadMaterial(R"({"type": "phong"})");
-    CHECK(def.type == Material::Type::kPhong);
-    CHECK(def.diffuse_reflectance.y == Approx(0.5f));
-    CHECK(def.specular_reflectance.y == Approx(0.2f));
-    CHECK(def.exponent == 30);
+    CHECK(def.Is<Phong>());
+    CHECK(As<Phong>(def).diffuse_reflectance.y == Approx(0.5f));
+    CHECK(As<Phong>(def).specular_reflectance.y == Approx(0.2f));
+    CHECK(As<Phong>(def).exponent == 30);
     CHECK_FALSE(def.twosided);
     CHECK(def.prepared);
     const Material vault = LoadMaterial(R"({"type": "phong",
         "diffuse_reflectance": [0.941177, 0.866667, 0.737255],
         "specular_reflectance": [0.034039, 0.032314, 0.029333], "exponent": 1.07177})");
-    CHECK(vault.exponent == Approx(1.07177f));
-    CHECK(vault.specular_sampling_weight == Approx(SponzaPhong().specular_sampling_weight));
+    CHECK(As<Phong>(vault).exponent == Approx(1.07177f));
+    CHECK(As<Phong>(vault).specular_sampling_weight ==
+          Approx(As<Phong>(SponzaPhong()).specular_sampling_weight));
     CHECK(LoadMaterial(R"({"type": "phong", "twosided": true})").twosided);
     ExpectMaterialError(R"({"type": "phong", "alpha": 0.1})",
                         "materials.M.alpha: unknown key");
@@ -928,13 +964,13 @@ TEST_CASE("roughplastic's coat transmittance is Mitsuba 3's eval_transmittance",
     // samplers the material uses. (Checked against mitsuba 3.9.1's roughplastic eval: GGX
     // 0.15 / 0.4 and Beckmann 0.15, nonlinear or not, within 0.3%.)
     for (MicrofacetType type : {MicrofacetType::kGGX, MicrofacetType::kBeckmann}) {
-        Material m;
-        m.type = Material::Type::kRoughPlastic;
+        Material material = Make<RoughPlastic>();
+        RoughPlastic& m = As<RoughPlastic>(material);
         m.distribution.type = type;
         m.distribution.alpha = 0.15f;
         m.int_ior = 1.5f;
         m.ext_ior = 1.0f;
-        PrepareMaterial(m);
+        PrepareMaterial(material);
         for (int i : {3, 10, 32, 63}) {
             const float mu = std::max(1e-6f, float(i) / float(kRoughTransmittanceRes - 1));
             const Vec3 w(std::sqrt(1 - mu * mu), 0, mu);

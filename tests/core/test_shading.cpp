@@ -328,10 +328,12 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreeme
     // The material keeps the texture's maximum (it fixes the survival probability); a hit
     // gets the texel's value.
     const int checker_index = scene.shapes[1].material;
-    CHECK(scene.materials[size_t(checker_index)].reflectance.x == Approx(0.9f));
+    CHECK(std::get<Diffuse>(scene.materials[size_t(checker_index)].model).reflectance.x ==
+          Approx(0.9f));
     Material scratch;
-    CHECK(scene.ShadingMaterial(checker_index, Vec2(0.375f, 0.125f), scratch).reflectance.x ==
-          Approx(0.1f));
+    CHECK(std::get<Diffuse>(
+              scene.ShadingMaterial(checker_index, Vec2(0.375f, 0.125f), scratch).model)
+              .reflectance.x == Approx(0.1f));
     CHECK(scene.ShadingMaterial(scene.shapes[2].material, Vec2(0.5f, 1.0f / 16), scratch).opacity ==
           Approx(1.0f));
     const int W = 48, H = 36, iterations = 160;

@@ -1,0 +1,55 @@
+// What every scattering model of core/bsdfs/ shares: the transport mode, the sample
+// record, the Fresnel terms of a dielectric and a conductor interface, and the direction
+// samplers and small vector helpers the models build on. The conventions (directions, pdf
+// measures, delta lobes) are core/bsdf.h's.
+#pragma once
+
+#include "core/math.h"
+
+namespace lumenfarm {
+
+enum class TransportMode { kRadiance, kImportance };
+
+struct BSDFSample {
+    Vec3 wi;
+    Color weight;    // f |cos| / pdf
+    float pdfW = 0;  // solid-angle pdf, or the lobe probability for a delta lobe
+    bool delta = false;
+    bool valid() const { return pdfW > 0; }
+};
+
+// Unpolarised Fresnel reflectance of a dielectric interface. cos_i is the cosine on the
+// side of the incident direction (positive = from the exterior); eta = int_ior / ext_ior.
+// Returns the reflectance and sets cos_t (its sign opposite to cos_i's) and the relative
+// eta seen from the incident side.
+float FresnelDielectric(float cos_i, float eta, float& cos_t, float& eta_it);
+// Fresnel reflectance of a conductor with complex IOR eta + i k, per channel.
+Color FresnelConductor(float cos_i, const Color& eta, const Color& k);
+// Mitsuba's fit of the hemispherical-average Fresnel reflectance Fdr(eta) of a dielectric
+// interface with relative IOR eta (fresnel_diffuse_reflectance; d'Eon & Irving 2011).
+float FresnelDiffuseReflectance(float eta);
+
+// Cosine-weighted hemisphere direction (+z), pdf cos / pi.
+Vec3 SampleCosineHemisphere(float u1, float u2);
+// Uniform sphere direction, pdf 1 / (4 pi).
+Vec3 SampleUniformSphere(float u1, float u2);
+
+// FresnelDielectric's reflectance alone.
+inline float Fresnel(float cos_i, float eta) {
+    float cos_t, eta_it;
+    return FresnelDielectric(cos_i, eta, cos_t, eta_it);
+}
+inline Vec3 Reflect(const Vec3& w, const Vec3& m) { return m * (2 * Dot(w, m)) - w; }
+inline float Mean(const Color& c) { return (c.x + c.y + c.z) / 3; }
+
+// The probability of choosing reflection at an interface of Fresnel reflectance F whose
+// reflected and transmitted parts are scaled by R_s and T_s: F when both are non-black,
+// else the non-black lobe with probability 1 (a lobe that carries nothing is never
+// chosen: the scenes' "zero-transmittance" glass reflects only).
+inline float ReflectProbability(const Color& R_s, const Color& T_s, float F) {
+    const bool has_r = !IsBlack(R_s), has_t = !IsBlack(T_s);
+    if (has_r && has_t) return F;
+    return has_r ? 1.0f : 0.0f;
+}
+
+}  // namespace lumenfarm
