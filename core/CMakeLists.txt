@@ -17,6 +17,11 @@ add_library(lumenfarm_core
   vcm.cpp)
 add_library(lumenfarm::core ALIAS lumenfarm_core)
 lumenfarm_headers(lumenfarm_core core DIRS core)
+# The scattering models, one per file (core/bsdf.h).
+target_sources(lumenfarm_core PRIVATE
+  bsdfs/common.cpp bsdfs/dielectric.cpp bsdfs/phong.cpp bsdfs/plastic.cpp
+  bsdfs/roughconductor.cpp bsdfs/roughdielectric.cpp bsdfs/roughdiffuse.cpp
+  bsdfs/roughplastic.cpp bsdfs/thindielectric.cpp)
 target_link_libraries(lumenfarm_core
   PUBLIC lumenfarm::settings lumenfarm::film lumenfarm::util TBB::tbb
   PRIVATE embree OpenEXR::OpenEXR PNG::PNG ZLIB::ZLIB JPEG::JPEG nlohmann_json::nlohmann_json spdlog::spdlog
