@@ -1,4 +1,4 @@
-// An in-memory transport for the unit tests of the scheduler (tests/farm) and of the worker
+// An in-memory transport for the unit tests of the scheduler (tests/coordinator) and of the worker
 // session (tests/worker): what the logic sends is kept per peer ("" for a worker's DEALER);
 // the test plays the other side by handing packets to OnPacket, with a fake clock.
 // Deterministic and instant.
