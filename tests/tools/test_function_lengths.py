@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""Tests for tools/function_lengths.py's scanner on a small C++ file that holds the cases
+it must get right: literals and comments with braces, member initialisers, operators,
+a namespace-scope lambda, an out-of-class template method, extern "C".
+
+Run: python3 tests/tools/test_function_lengths.py
+"""
+
+import os
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+sys.dont_write_bytecode = True
+sys.path.insert(0, os.path.join(REPO, "tools"))
+
+import function_lengths as fl  # noqa: E402
+
+FAILED = []
+
+SOURCE = r'''#include <x>
+#define BRACE {
+namespace a {
+namespace {
+const auto kF = [](int x) {
+    return x;
+};
+constexpr int kT[] = {1, 2, 3};
+struct S : B<int> {
+    S(int x) : a_{x}, b_(2) {
+        f();
+    }
+    int size() const { return 1'000; }
+  public:
+    bool operator==(const S& o) const {
+        return "}" != '}';
+    }
+    auto operator()(int) -> int {
+        return R"x(})x"[0];
+    }
+    ~S() {}
+    int a_{0};
+    std::function<void(int)> g{[](int) {}};
+};
+}  // namespace
+template <class T>
+std::vector<T> Foo<T>::Bar(std::function<bool(int)> f = {}) noexcept {
+    auto l = [&] { return 1; };
+    // }
+    /* } */
+    return {};
+}
+S::S() : x{1} {}
+extern "C" {
+int c_fn(void) {
+    return 0;
+}
+}
+}  // namespace a
+'''
+
+EXPECTED = [
+    (3, 5, "kF (lambda)"),
+    (3, 10, "S::S"),
+    (1, 13, "S::size"),
+    (3, 15, "S::operator=="),
+    (3, 18, "S::operator()"),
+    (1, 21, "S::~S"),
+    (7, 26, "Foo<T>::Bar"),
+    (1, 33, "S::S"),
+    (3, 35, "c_fn"),
+]
+
+
+def check(cond, msg):
+    print(("ok   " if cond else "FAIL ") + msg)
+    if not cond:
+        FAILED.append(msg)
+
+
+def scanner():
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "sample.cpp")
+        with open(path, "w") as f:
+            f.write(SOURCE)
+        found = fl.find_functions(path)
+    for want in EXPECTED:
+        check(want in found, "finds %s: %d lines from line %d" % (want[2], want[0], want[1]))
+    check(len(found) == len(EXPECTED),
+          "nothing else (found %d, expected %d)" % (len(found), len(EXPECTED)))
+
+
+if __name__ == "__main__":
+    scanner()
+    print("%d failed" % len(FAILED))
+    sys.exit(1 if FAILED else 0)
