@@ -208,6 +208,100 @@ void VertexCM::Splat(Chunk& chunk, int px, int py, const Color& c) const {
     }
 }
 
+// ---------------------------------------------------------------------------------------
+// Light sub-paths
+// ---------------------------------------------------------------------------------------
+
+inline VertexCM::PathState VertexCM::StartLightPath(const EmissionSample& es,
+                                                    const Constants& k) const {
+    PathState ps;
+    ps.beta = es.Le_cos / es.emission_pdfW;
+    ps.mis =
+        mis::LightStart(es.direct_pdfA, es.emission_pdfW, es.cos_light, es.delta, k.mis);
+    ps.ray.o =
+        es.delta || es.infinite ? es.p : OffsetRayOrigin(es.p, es.p_error, es.n, es.w);
+    ps.ray.d = es.w;
+    return ps;
+}
+
+inline LightVertex VertexCM::MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
+                                             int material, const PathState& ps) {
+    LightVertex v;
+    v.p = hit.p;
+    v.p_error = MaxComponent(hit.p_error);
+    v.beta = ps.beta;
+    v.n_oct = EncodeOct(hit.ng);
+    v.ns_oct = EncodeOct(hit.ns);
+    v.wo_oct = EncodeOct(wo);
+    v.uv = hit.uv;
+    v.material = uint16_t(material);
+    v.length = uint16_t(ps.length);
+    v.dVCM = StoreMis(ps.mis.dVCM);
+    v.dVC = StoreMis(ps.mis.dVC);
+    v.dVM = StoreMis(ps.mis.dVM);
+    return v;
+}
+
+// Light tracing: connects a light vertex to the camera (t = 1) and splats the result on
+// every pixel whose filter covers the vertex's image [VCM (46)-(47)].
+inline void VertexCM::ConnectToCamera(const SurfaceHit& hit, const VertexBSDF& bsdf,
+                                      const PathState& ps, const Constants& k,
+                                      Chunk& chunk) const {
+    const Camera& cam = ctx_.camera;
+    const auto raster = cam.WorldToRaster(hit.p);
+    if (!raster) return;
+    Vec3 to_cam = cam.position() - hit.p;
+    const float dist2 = LengthSquared(to_cam);
+    const float d = std::sqrt(dist2);
+    to_cam /= d;
+    float cos_sh, cos_geo, pdf_dir, pdf_rev;
+    const Color f = bsdf.Evaluate(to_cam, cos_sh, cos_geo, pdf_dir, pdf_rev);
+    if (IsBlack(f)) return;
+    // Image plane area (pixel area 1) to surface area at the vertex: with the geometric
+    // cosine for the pdf, the throughput's for the value.
+    const double n_light = k.light_paths;
+    const double cos_at_cam = Dot(cam.direction(), -to_cam);
+    const double img_dist = image_plane_dist_ / cos_at_cam;
+    const double img_to_solid = img_dist * img_dist / cos_at_cam;
+    const double img_to_surface = img_to_solid * cos_geo / dist2;
+    const double value_factor =
+        img_to_solid * bsdf.ThroughputCos(to_cam, cos_sh) / dist2 / n_light;
+    bool visible = false, tested = false;
+    // Every pixel whose filter covers the point (camera.h), with its weight.
+    const PixelFilter pf = cam.filter();
+    const float rad = FilterRadius(pf);
+    const float rx = raster->first, ry = raster->second;
+    const int x0 = std::max(0, int(std::floor(rx - 0.5f - rad)) + 1);
+    const int x1 = std::min(cam.width() - 1, int(std::floor(rx - 0.5f + rad)));
+    const int y0 = std::max(0, int(std::floor(ry - 0.5f - rad)) + 1);
+    const int y1 = std::min(cam.height() - 1, int(std::floor(ry - 0.5f + rad)));
+    for (int py = y0; py <= y1; ++py) {
+        const float wy = FilterPdf(pf, py, cam.height(), ry);
+        if (!(wy > 0)) continue;
+        for (int px = x0; px <= x1; ++px) {
+            const float wx = FilterPdf(pf, px, cam.width(), rx);
+            if (!(wx > 0)) continue;
+            const double fw = double(wx) * wy;
+            const double mis =
+                mode_ == Mode::kLightTrace
+                    ? 1.0
+                    : mis::WeightToCamera(ps.mis, img_to_surface * fw, pdf_rev, k.mis);
+            const Color c = ps.beta * f * float(mis * value_factor * fw);
+            if (IsBlack(c)) continue;
+            if (!tested) {
+                ++chunk.rays;
+                const Ray shadow = SpawnRayTo(hit.p, hit.p_error, hit.ng, cam.position(),
+                                              Vec3(0.0f), Vec3(0.0f));
+                visible = !ctx_.accel.Occluded(shadow);
+                tested = true;
+            }
+            if (!visible) break;
+            Splat(chunk, px, py, c);
+        }
+        if (tested && !visible) break;
+    }
+}
+
 void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
                               Chunk& chunk) const {
     const RenderSettings& st = ctx_.settings;
@@ -218,14 +312,7 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
     if (!es.valid()) return;
 
     Material scratch;  // a textured material's values at the current vertex
-    PathState ps;
-    ps.beta = es.Le_cos / es.emission_pdfW;
-    ps.mis = mis::LightStart(es.direct_pdfA, es.emission_pdfW, es.cos_light, es.delta, k.mis);
-    ps.ray.o = es.delta || es.infinite ? es.p : OffsetRayOrigin(es.p, es.p_error, es.n, es.w);
-    ps.ray.d = es.w;
-
-    const Camera& cam = ctx_.camera;
-    const double n_light = k.light_paths;
+    PathState ps = StartLightPath(es, k);
     for (;; ++ps.length) {
         const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
         ++chunk.rays;
@@ -244,80 +331,10 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         mis::AfterSegment(ps.mis, from_infinity ? 1.0 : dist * dist, bsdf.cos_wo_geo);
 
         if (!bsdf.delta()) {
-            if (use_vc_ || use_vm_) {
-                LightVertex v;
-                v.p = hit.p;
-                v.p_error = MaxComponent(hit.p_error);
-                v.beta = ps.beta;
-                v.n_oct = EncodeOct(hit.ng);
-                v.ns_oct = EncodeOct(hit.ns);
-                v.wo_oct = EncodeOct(wo);
-                v.uv = hit.uv;
-                v.material = uint16_t(shape.material);
-                v.length = uint16_t(ps.length);
-                v.dVCM = StoreMis(ps.mis.dVCM);
-                v.dVC = StoreMis(ps.mis.dVC);
-                v.dVM = StoreMis(ps.mis.dVM);
-                chunk.vertices.push_back(v);
-            }
-            // Light tracing: connect to the camera (t = 1) and splat.
-            if ((use_vc_ || mode_ == Mode::kLightTrace) && ps.length + 1 <= st.max_depth) {
-                const auto raster = cam.WorldToRaster(hit.p);
-                if (raster) {
-                    Vec3 to_cam = cam.position() - hit.p;
-                    const float dist2 = LengthSquared(to_cam);
-                    const float d = std::sqrt(dist2);
-                    to_cam /= d;
-                    float cos_sh, cos_geo, pdf_dir, pdf_rev;
-                    const Color f = bsdf.Evaluate(to_cam, cos_sh, cos_geo, pdf_dir, pdf_rev);
-                    if (!IsBlack(f)) {
-                        // Image plane area (pixel area 1) to surface area at the vertex: with
-                        // the geometric cosine for the pdf, the throughput's for the value.
-                        const double cos_at_cam = Dot(cam.direction(), -to_cam);
-                        const double img_dist = image_plane_dist_ / cos_at_cam;
-                        const double img_to_solid = img_dist * img_dist / cos_at_cam;
-                        const double img_to_surface = img_to_solid * cos_geo / dist2;
-                        const double value_factor =
-                            img_to_solid * bsdf.ThroughputCos(to_cam, cos_sh) / dist2 / n_light;
-                        bool visible = false, tested = false;
-                        // Every pixel whose filter covers the point (camera.h), with its weight.
-                        const PixelFilter pf = cam.filter();
-                        const float rad = FilterRadius(pf);
-                        const float rx = raster->first, ry = raster->second;
-                        const int x0 = std::max(0, int(std::floor(rx - 0.5f - rad)) + 1);
-                        const int x1 = std::min(cam.width() - 1, int(std::floor(rx - 0.5f + rad)));
-                        const int y0 = std::max(0, int(std::floor(ry - 0.5f - rad)) + 1);
-                        const int y1 = std::min(cam.height() - 1, int(std::floor(ry - 0.5f + rad)));
-                        for (int py = y0; py <= y1; ++py) {
-                            const float wy = FilterPdf(pf, py, cam.height(), ry);
-                            if (!(wy > 0)) continue;
-                            for (int px = x0; px <= x1; ++px) {
-                                const float wx = FilterPdf(pf, px, cam.width(), rx);
-                                if (!(wx > 0)) continue;
-                                const double fw = double(wx) * wy;
-                                const double mis =
-                                    mode_ == Mode::kLightTrace
-                                        ? 1.0
-                                        : mis::WeightToCamera(ps.mis, img_to_surface * fw,
-                                                              pdf_rev, k.mis);
-                                const Color c = ps.beta * f * float(mis * value_factor * fw);
-                                if (IsBlack(c)) continue;
-                                if (!tested) {
-                                    ++chunk.rays;
-                                    const Ray shadow = SpawnRayTo(hit.p, hit.p_error, hit.ng,
-                                                                  cam.position(), Vec3(0.0f),
-                                                                  Vec3(0.0f));
-                                    visible = !ctx_.accel.Occluded(shadow);
-                                    tested = true;
-                                }
-                                if (!visible) break;
-                                Splat(chunk, px, py, c);
-                            }
-                            if (tested && !visible) break;
-                        }
-                    }
-                }
-            }
+            if (use_vc_ || use_vm_)
+                chunk.vertices.push_back(MakeLightVertex(hit, wo, shape.material, ps));
+            if ((use_vc_ || mode_ == Mode::kLightTrace) && ps.length + 1 <= st.max_depth)
+                ConnectToCamera(hit, bsdf, ps, k, chunk);
         }
         // Stop if one more segment would make the path longer than allowed.
         if (ps.length + 2 > st.max_depth) break;
@@ -327,29 +344,148 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
     }
 }
 
-Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
-                                uint64_t& rays, uint64_t& merges) const {
-    const RenderSettings& st = ctx_.settings;
-    const Camera& cam = ctx_.camera;
-    const uint64_t pixel = uint64_t(y) * uint64_t(cam.width()) + uint64_t(x);
-    Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
-    const float jx = s.Get1D(), jy = s.Get1D();
+// ---------------------------------------------------------------------------------------
+// Camera sub-paths
+// ---------------------------------------------------------------------------------------
 
-    Material scratch, light_scratch;  // textured materials at the camera / light vertex
+// The primary ray through raster position (x + jx, y + jy) after the pixel filter, and
+// the MIS quantities of its solid-angle pdf: the filter's density on the image plane,
+// whose pixels have area one.
+inline VertexCM::PathState VertexCM::StartCameraPath(int x, int y, float jx, float jy,
+                                                     const Constants& k) const {
+    const Camera& cam = ctx_.camera;
     PathState ps;
     float filter_x, filter_y;  // the pixel filter's density at the chosen raster position
     ps.ray = cam.GenerateRay(SampleFilter(cam.filter(), x, cam.width(), jx, filter_x),
                              SampleFilter(cam.filter(), y, cam.height(), jy, filter_y));
-    {
-        // Solid-angle pdf of the primary ray: the filter's density on the image plane, whose
-        // pixels have area one.
-        const double cos_at_cam = Dot(cam.direction(), ps.ray.d);
-        const double img_dist = image_plane_dist_ / cos_at_cam;
-        const double camera_pdfW =
-            img_dist * img_dist / cos_at_cam * double(filter_x) * double(filter_y);
-        ps.mis = mis::CameraStart(camera_pdfW, k.mis);
+    const double cos_at_cam = Dot(cam.direction(), ps.ray.d);
+    const double img_dist = image_plane_dist_ / cos_at_cam;
+    const double camera_pdfW =
+        img_dist * img_dist / cos_at_cam * double(filter_x) * double(filter_y);
+    ps.mis = mis::CameraStart(camera_pdfW, k.mis);
+    return ps;
+}
+
+// Emission Le found by the camera path (s = 0) [VCM (42)-(43)]. mis_weight() gives the
+// balance weight against the other strategies; it is asked only where one could make the
+// path.
+template <class MisWeight>
+inline void VertexCM::AddEmitterHit(const PathState& ps, const Color& Le,
+                                    MisWeight mis_weight, Color& L) const {
+    if (ps.length == 1) {
+        L += ps.beta * Le;  // seen directly: no other strategy makes it
+    } else if (use_vm_ && !use_vc_) {
+        if (ps.specular_path) L += ps.beta * Le;  // merging cannot make these
+    } else if (use_vc_) {
+        L += ps.beta * Le * float(mis_weight());
     }
-    const bool vm_only = use_vm_ && !use_vc_;
+}
+
+// Next-event estimation (s = 1) [VCM (44)-(45)].
+inline void VertexCM::ConnectToLight(const SurfaceHit& hit, const VertexBSDF& bsdf,
+                                     const PathState& ps, float u_sel, float u1, float u2,
+                                     const Constants& k, uint64_t& rays, Color& L) const {
+    const LightSample ls = ctx_.lights.Sample(hit.p, u_sel, u1, u2);
+    if (!ls.valid()) return;
+    float cos_sh, cos_geo, pdf_dir, pdf_rev;
+    const Color f = bsdf.Evaluate(ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
+    if (IsBlack(f)) return;
+    if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
+    const double mis =
+        mis::WeightLightSample(ps.mis, pdf_dir, pdf_rev, ls.pdfW, ls.emission_pdfW,
+                               cos_geo, ls.cos_light, k.mis);
+    const Color c = ls.Le * f * float(mis * cos_sh / ls.pdfW);
+    if (IsBlack(c)) return;
+    ++rays;
+    const Ray shadow =
+        ls.infinite ? SpawnRay(hit, ls.wi)
+                    : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
+    if (!ctx_.accel.Occluded(shadow)) L += ps.beta * c;
+}
+
+// Connections to the vertices of this pixel's light path (s, t >= 2) [VCM (40)-(41)].
+// light_scratch holds a textured material's values at the light vertex.
+inline void VertexCM::ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
+                                         const VertexBSDF& bsdf, const PathState& ps,
+                                         const Constants& k, Material& light_scratch,
+                                         uint64_t& rays, Color& L) const {
+    const int max_depth = ctx_.settings.max_depth;
+    const uint32_t begin = pixel == 0 ? 0 : path_ends_[pixel - 1];
+    const uint32_t end = path_ends_[pixel];
+    for (uint32_t i = begin; i < end; ++i) {
+        const LightVertex& v = vertices_[use_vm_ ? slot_of_[i] : i];
+        if (v.length + 1 + ps.length > max_depth) break;  // stored by length
+        Vec3 dir = v.p - hit.p;
+        const float dist2 = LengthSquared(dir);
+        if (!(dist2 > 0)) continue;
+        const float d = std::sqrt(dist2);
+        dir /= d;
+        float cos_cam, cos_cam_geo, cam_dir, cam_rev;
+        const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
+        if (IsBlack(f_cam)) continue;
+        const Material& lm =
+            ctx_.scene.ShadingMaterial(int(v.material), v.uv, light_scratch);
+        const Vec3 ln = DecodeOct(v.n_oct);
+        const VertexBSDF lbsdf(lm, ln, DecodeOct(v.ns_oct), DecodeOct(v.wo_oct),
+                               TransportMode::kImportance);
+        if (!lbsdf.valid) continue;
+        float cos_light, cos_light_geo, l_dir, l_rev;
+        const Color f_light =
+            lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
+        if (IsBlack(f_light)) continue;
+        const double G = double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
+        const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;
+        const double l_dirA = double(l_dir) * cos_cam_geo / dist2;
+        const double mis = mis::WeightConnect(LightState(v), ps.mis, cam_dirA, cam_rev,
+                                              l_dirA, l_rev, k.mis);
+        const Color c = f_cam * f_light * v.beta * float(mis * G);
+        if (IsBlack(c)) continue;
+        ++rays;
+        if (!ctx_.accel.Occluded(
+                SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, Vec3(v.p_error), ln)))
+            L += ps.beta * c;
+    }
+}
+
+// Merging with the light vertices within r [VCM (37)-(39)].
+inline void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf,
+                            const PathState& ps, const Constants& k, uint64_t& merges,
+                            Color& L) const {
+    const int max_depth = ctx_.settings.max_depth;
+    Color sum(0.0f);
+    uint64_t found = 0;
+    const float inv_cont = 1 / bsdf.cont;
+    grid_.Query(
+        hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
+        [&](uint32_t slot) {
+            const LightVertex& v = vertices_[slot];
+            if (v.length + ps.length > max_depth) return;
+            ++found;
+            float cos_cam, cos_geo, cam_dir, cam_rev;
+            const Vec3 wl = DecodeOct(v.wo_oct);
+            const Color f = bsdf.Evaluate(wl, cos_cam, cos_geo, cam_dir, cam_rev);
+            if (IsBlack(f) || !(cos_geo > 0)) return;
+            // The reverse pdf belongs to the light vertex's survival probability: it
+            // would govern the light path's continuation.
+            cam_rev = cam_rev * inv_cont * cont_of_material_[v.material];
+            const double mis =
+                mis::WeightMerge(LightState(v), ps.mis, cam_dir, cam_rev, k.mis);
+            // Irradiance on the geometric surface, seen through the shading normal.
+            sum += f * v.beta * float(mis * cos_cam / cos_geo);
+        });
+    merges += found;
+    L += ps.beta * sum * float(k.vm_normalization);
+}
+
+Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
+                                uint64_t& rays, uint64_t& merges) const {
+    const RenderSettings& st = ctx_.settings;
+    const uint64_t pixel = uint64_t(y) * uint64_t(ctx_.camera.width()) + uint64_t(x);
+    Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
+    const float jx = s.Get1D(), jy = s.Get1D();
+
+    Material scratch, light_scratch;  // textured materials at the camera / light vertex
+    PathState ps = StartCameraPath(x, y, jx, jy, k);
     Color L(0.0f);
     for (;; ++ps.length) {
         const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
@@ -359,15 +495,11 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
             // before this segment, which has no end point [VCM section 5.1].
             if (ctx_.lights.env()) {
                 const Vec3 d = Normalize(ps.ray.d);
-                const Color Le = ctx_.lights.EnvRadiance(d);
-                if (ps.length == 1) L += ps.beta * Le;
-                else if (vm_only) {
-                    if (ps.specular_path) L += ps.beta * Le;
-                } else if (use_vc_) {
-                    L += ps.beta * Le *
-                         float(mis::WeightEmitterHit(ps.mis, ctx_.lights.EnvPdfW(d),
-                                                     ctx_.lights.EnvEmissionPdfW(d)));
-                }
+                const auto mis_weight = [&] {
+                    return mis::WeightEmitterHit(ps.mis, ctx_.lights.EnvPdfW(d),
+                                                 ctx_.lights.EnvEmissionPdfW(d));
+                };
+                AddEmitterHit(ps, ctx_.lights.EnvRadiance(d), mis_weight, L);
             }
             break;
         }
@@ -379,20 +511,15 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         const double dist = hit.t;
         mis::AfterSegment(ps.mis, dist * dist, std::max(1e-12, double(bsdf.cos_wo_geo)));
 
-        // Emission found by the camera path (s = 0) [VCM (42)-(43)].
         if (shape.emissive()) {
             const Color Le = EmittedRadiance(shape, hit.ng, wo);
             if (!IsBlack(Le)) {
-                if (ps.length == 1) {
-                    L += ps.beta * Le;  // seen directly: no other strategy makes it
-                } else if (vm_only) {
-                    if (ps.specular_path) L += ps.beta * Le;  // merging cannot make these
-                } else if (use_vc_) {
+                const auto mis_weight = [&] {
                     const EmitterPdfs pdfs = ctx_.lights.Pdfs(hit.shape, hit.prim, hit.ng, wo);
-                    L += ps.beta * Le *
-                         float(mis::WeightEmitterHit(ps.mis, pdfs.direct_pdfA,
-                                                     pdfs.emission_pdfW));
-                }
+                    return mis::WeightEmitterHit(ps.mis, pdfs.direct_pdfA,
+                                                 pdfs.emission_pdfW);
+                };
+                AddEmitterHit(ps, Le, mis_weight, L);
             }
         }
         if (mode_ == Mode::kLightTrace) break;  // light tracing adds only t = 1 paths here
@@ -401,92 +528,10 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         const float u_sel = s.Get1D(), ul1 = s.Get1D(), ul2 = s.Get1D();
         if (!bsdf.delta()) {
             if (use_vc_) {
-                // Next-event estimation (s = 1) [VCM (44)-(45)].
-                const LightSample ls = ctx_.lights.Sample(hit.p, u_sel, ul1, ul2);
-                if (ls.valid()) {
-                    float cos_sh, cos_geo, pdf_dir, pdf_rev;
-                    const Color f = bsdf.Evaluate(ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
-                    if (!IsBlack(f)) {
-                        if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
-                        const double mis =
-                            mis::WeightLightSample(ps.mis, pdf_dir, pdf_rev, ls.pdfW,
-                                                   ls.emission_pdfW, cos_geo, ls.cos_light, k.mis);
-                        const Color c = ls.Le * f * float(mis * cos_sh / ls.pdfW);
-                        if (!IsBlack(c)) {
-                            ++rays;
-                            const Ray shadow =
-                                ls.infinite ? SpawnRay(hit, ls.wi)
-                                            : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p,
-                                                         ls.p_error, ls.n);
-                            if (!ctx_.accel.Occluded(shadow))
-                                L += ps.beta * c;
-                        }
-                    }
-                }
-                // Connections to the vertices of this pixel's light path [VCM (40)-(41)].
-                const uint32_t begin = pixel == 0 ? 0 : path_ends_[pixel - 1];
-                const uint32_t end = path_ends_[pixel];
-                for (uint32_t i = begin; i < end; ++i) {
-                    const LightVertex& v = vertices_[use_vm_ ? slot_of_[i] : i];
-                    if (v.length + 1 + ps.length > st.max_depth) break;  // stored by length
-                    Vec3 dir = v.p - hit.p;
-                    const float dist2 = LengthSquared(dir);
-                    if (!(dist2 > 0)) continue;
-                    const float d = std::sqrt(dist2);
-                    dir /= d;
-                    float cos_cam, cos_cam_geo, cam_dir, cam_rev;
-                    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
-                    if (IsBlack(f_cam)) continue;
-                    const Material& lm =
-                        ctx_.scene.ShadingMaterial(int(v.material), v.uv, light_scratch);
-                    const Vec3 ln = DecodeOct(v.n_oct);
-                    const VertexBSDF lbsdf(lm, ln, DecodeOct(v.ns_oct), DecodeOct(v.wo_oct),
-                                           TransportMode::kImportance);
-                    if (!lbsdf.valid) continue;
-                    float cos_light, cos_light_geo, l_dir, l_rev;
-                    const Color f_light =
-                        lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
-                    if (IsBlack(f_light)) continue;
-                    const double G =
-                        double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
-                    const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;
-                    const double l_dirA = double(l_dir) * cos_cam_geo / dist2;
-                    const double mis = mis::WeightConnect(LightState(v), ps.mis, cam_dirA,
-                                                          cam_rev, l_dirA, l_rev, k.mis);
-                    const Color c = f_cam * f_light * v.beta * float(mis * G);
-                    if (IsBlack(c)) continue;
-                    ++rays;
-                    if (!ctx_.accel.Occluded(SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p,
-                                                        Vec3(v.p_error), ln)))
-                        L += ps.beta * c;
-                }
+                ConnectToLight(hit, bsdf, ps, u_sel, ul1, ul2, k, rays, L);
+                ConnectToLightPath(pixel, hit, bsdf, ps, k, light_scratch, rays, L);
             }
-            if (use_vm_ && bsdf.cont > 0) {
-                // Merging with the light vertices within r [VCM (37)-(39)].
-                Color sum(0.0f);
-                uint64_t found = 0;
-                const float inv_cont = 1 / bsdf.cont;
-                grid_.Query(
-                    hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
-                    [&](uint32_t slot) {
-                        const LightVertex& v = vertices_[slot];
-                        if (v.length + ps.length > st.max_depth) return;
-                        ++found;
-                        float cos_cam, cos_geo, cam_dir, cam_rev;
-                        const Vec3 wl = DecodeOct(v.wo_oct);
-                        const Color f = bsdf.Evaluate(wl, cos_cam, cos_geo, cam_dir, cam_rev);
-                        if (IsBlack(f) || !(cos_geo > 0)) return;
-                        // The reverse pdf belongs to the light vertex's survival
-                        // probability: it would govern the light path's continuation.
-                        cam_rev = cam_rev * inv_cont * cont_of_material_[v.material];
-                        const double mis =
-                            mis::WeightMerge(LightState(v), ps.mis, cam_dir, cam_rev, k.mis);
-                        // Irradiance on the geometric surface, seen through the shading normal.
-                        sum += f * v.beta * float(mis * cos_cam / cos_geo);
-                    });
-                merges += found;
-                L += ps.beta * sum * float(k.vm_normalization);
-            }
+            if (use_vm_ && bsdf.cont > 0) Merge(hit, bsdf, ps, k, merges, L);
         }
         ps.at = hit;
         const float ulb = s.Get1D(), ub1 = s.Get1D(), ub2 = s.Get1D(), urr = s.Get1D();
@@ -495,9 +540,11 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
     return L;
 }
 
-void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) {
-    using Clock = std::chrono::steady_clock;
-    const RenderSettings& st = ctx_.settings;
+// ---------------------------------------------------------------------------------------
+// One iteration: light pass, photon map, splats, camera pass
+// ---------------------------------------------------------------------------------------
+
+VertexCM::Constants VertexCM::MakeConstants(uint64_t iteration) const {
     const int W = ctx_.camera.width(), H = ctx_.camera.height();
     Constants k;
     k.iteration = iteration;
@@ -510,8 +557,11 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
     k.mis.vc_weight = use_vc_ ? 1.0 / eta_vcm : 0.0;
     k.vm_normalization = 1.0 / eta_vcm;
     k.bands = (H + band_rows_ - 1) / band_rows_;
+    return k;
+}
 
-    // Refuse an iteration that would not fit, judged by the last one's size.
+// Refuses an iteration that would not fit, judged by the last one's size.
+void VertexCM::CheckLightVertexMemory() const {
     const uint64_t expected = uint64_t(vertices_.size()) * sizeof(LightVertex) * 2;
     const uint64_t available = MemoryAvailableBytes();
     if (expected > available)
@@ -519,110 +569,119 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
                                  std::to_string(expected >> 20) + " MiB but only " +
                                  std::to_string(available >> 20) +
                                  " MiB are available: lower the resolution or --max-depth");
+}
 
-    // Light sub-paths, in fixed chunks of path indices.
-    const auto t_light = Clock::now();
-    film_ = &film;
-    const uint64_t n_paths = uint64_t(W) * uint64_t(H);
+// Light sub-paths, in fixed chunks of path indices.
+void VertexCM::TraceLightPaths(uint64_t iteration, const Constants& k,
+                               tbb::task_arena& arena) {
+    const uint64_t n_paths =
+        uint64_t(ctx_.camera.width()) * uint64_t(ctx_.camera.height());
     const size_t n_chunks = size_t((n_paths + kChunkPaths - 1) / kChunkPaths);
     chunks_.resize(n_chunks);
-    try {
-        arena.execute([&] {
-            tbb::parallel_for(
-                tbb::blocked_range<size_t>(0, n_chunks, 1),
-                [&](const tbb::blocked_range<size_t>& r) {
-                    for (size_t c = r.begin(); c != r.end(); ++c) {
-                        Chunk& ch = chunks_[c];
-                        ch.vertices.clear();
-                        ch.path_ends.clear();
-                        ch.bands.resize(size_t(k.bands));
-                        for (auto& b : ch.bands) b.clear();
-                        ch.rays = 0;
-                        const uint64_t first = uint64_t(c) * kChunkPaths;
-                        const uint64_t last = std::min(n_paths, first + kChunkPaths);
-                        for (uint64_t p = first; p < last; ++p) {
-                            TraceLightPath(iteration, p, k, ch);
-                            ch.path_ends.push_back(uint32_t(ch.vertices.size()));
-                        }
+    arena.execute([&] {
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, n_chunks, 1),
+            [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t c = r.begin(); c != r.end(); ++c) {
+                    Chunk& ch = chunks_[c];
+                    ch.vertices.clear();
+                    ch.path_ends.clear();
+                    ch.bands.resize(size_t(k.bands));
+                    for (auto& b : ch.bands) b.clear();
+                    ch.rays = 0;
+                    const uint64_t first = uint64_t(c) * kChunkPaths;
+                    const uint64_t last = std::min(n_paths, first + kChunkPaths);
+                    for (uint64_t p = first; p < last; ++p) {
+                        TraceLightPath(iteration, p, k, ch);
+                        ch.path_ends.push_back(uint32_t(ch.vertices.size()));
                     }
-                },
-                tbb::simple_partitioner());
-        });
+                }
+            },
+            tbb::simple_partitioner());
+    });
+}
 
-        // One array of all light vertices in path order, and each path's end.
-        std::vector<size_t> offset(n_chunks + 1, 0);
-        for (size_t c = 0; c < n_chunks; ++c)
-            offset[c + 1] = offset[c] + chunks_[c].vertices.size();
-        const size_t total = offset[n_chunks];
-        if (total >= std::numeric_limits<uint32_t>::max())
-            throw std::runtime_error("more than 2^32 light vertices in one iteration");
-        if (total * sizeof(LightVertex) > MemoryAvailableBytes())
-            throw std::runtime_error("the light vertices of one iteration need " +
-                                     std::to_string((total * sizeof(LightVertex)) >> 20) +
-                                     " MiB, more than is available");
-        path_ends_.resize(n_paths);
-        uint64_t rays = 0;
-        for (const Chunk& ch : chunks_) rays += ch.rays;
-        arena.execute([&] {
-            tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
-                const Chunk& ch = chunks_[c];
-                const uint64_t first = uint64_t(c) * kChunkPaths;
-                for (size_t i = 0; i < ch.path_ends.size(); ++i)
-                    path_ends_[first + i] = uint32_t(offset[c] + ch.path_ends[i]);
-            });
+// Each chunk's first vertex in one array of all light vertices in path order (the last
+// entry is the total), and each path's end in path_ends_.
+std::vector<size_t> VertexCM::IndexLightPaths(tbb::task_arena& arena) {
+    const size_t n_chunks = chunks_.size();
+    std::vector<size_t> offset(n_chunks + 1, 0);
+    for (size_t c = 0; c < n_chunks; ++c)
+        offset[c + 1] = offset[c] + chunks_[c].vertices.size();
+    const size_t total = offset[n_chunks];
+    if (total >= std::numeric_limits<uint32_t>::max())
+        throw std::runtime_error("more than 2^32 light vertices in one iteration");
+    if (total * sizeof(LightVertex) > MemoryAvailableBytes())
+        throw std::runtime_error("the light vertices of one iteration need " +
+                                 std::to_string((total * sizeof(LightVertex)) >> 20) +
+                                 " MiB, more than is available");
+    path_ends_.resize(uint64_t(ctx_.camera.width()) * uint64_t(ctx_.camera.height()));
+    uint64_t rays = 0;
+    for (const Chunk& ch : chunks_) rays += ch.rays;
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
+            const Chunk& ch = chunks_[c];
+            const uint64_t first = uint64_t(c) * kChunkPaths;
+            for (size_t i = 0; i < ch.path_ends.size(); ++i)
+                path_ends_[first + i] = uint32_t(offset[c] + ch.path_ends[i]);
         });
-        stats_.rays += rays;
-        stats_.light_vertices += total;
-        stats_.light_pass_ns += uint64_t(
-            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t_light).count());
+    });
+    stats_.rays += rays;
+    stats_.light_vertices += total;
+    return offset;
+}
 
-        // One photon map for the device: with merging, the vertices are stored in the grid's
-        // slot order (a bucket's vertices contiguous) and paths find theirs through slot_of_;
-        // without it, in path order.
-        const auto t_grid = Clock::now();
-        if (use_vm_) {
-            // The grid reads positions many times: gather them once, contiguously.
-            std::vector<Vec3>& positions = positions_;
-            positions.resize(total);
-            arena.execute([&] {
-                tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
-                    const Chunk& ch = chunks_[c];
-                    for (size_t j = 0; j < ch.vertices.size(); ++j)
-                        positions[offset[c] + j] = ch.vertices[j].p;
-                });
-            });
-            grid_.Build(total, [&](size_t i) -> const Vec3& { return positions[i]; }, k.radius,
-                        arena, slot_of_);
-        }
-        vertices_.resize(total);
+// One photon map for the device: with merging, the vertices are stored in the grid's slot
+// order (a bucket's vertices contiguous) and paths find theirs through slot_of_; without
+// it, in path order. offset: IndexLightPaths's.
+void VertexCM::BuildPhotonMap(const std::vector<size_t>& offset, const Constants& k,
+                              tbb::task_arena& arena) {
+    const size_t n_chunks = chunks_.size();
+    const size_t total = offset[n_chunks];
+    if (use_vm_) {
+        // The grid reads positions many times: gather them once, contiguously.
+        std::vector<Vec3>& positions = positions_;
+        positions.resize(total);
         arena.execute([&] {
             tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
                 const Chunk& ch = chunks_[c];
                 for (size_t j = 0; j < ch.vertices.size(); ++j)
-                    vertices_[use_vm_ ? slot_of_[offset[c] + j] : offset[c] + j] = ch.vertices[j];
+                    positions[offset[c] + j] = ch.vertices[j].p;
             });
         });
-        if (use_vm_)
-            stats_.grid_build_ns += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                                 Clock::now() - t_grid)
-                                                 .count());
-        // The photon map: the vertices, their slots and the grid (its build scratch, 20 more
-        // bytes per vertex kept for speed, is reported apart).
-        const uint64_t bytes =
-            total * sizeof(LightVertex) +
-            (use_vm_ ? grid_.bytes() + slot_of_.capacity() * sizeof(uint32_t) : 0);
-        stats_.photon_map_scratch_bytes =
-            use_vm_ ? grid_.scratch_bytes() + positions_.capacity() * sizeof(Vec3) : 0;
-        uint64_t prev = stats_.photon_map_bytes.load();
-        while (bytes > prev && !stats_.photon_map_bytes.compare_exchange_weak(prev, bytes)) {
-        }
-    } catch (const std::bad_alloc&) {
-        throw std::runtime_error("out of memory storing the light vertices of iteration " +
-                                 std::to_string(iteration) +
-                                 ": lower the resolution or --max-depth");
+        grid_.Build(
+            total, [&](size_t i) -> const Vec3& { return positions[i]; }, k.radius, arena,
+            slot_of_);
     }
+    vertices_.resize(total);
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
+            const Chunk& ch = chunks_[c];
+            for (size_t j = 0; j < ch.vertices.size(); ++j)
+                vertices_[use_vm_ ? slot_of_[offset[c] + j] : offset[c] + j] =
+                    ch.vertices[j];
+        });
+    });
+}
 
-    // Splats, band by band (in parallel), each band in chunk order (deterministic).
+// The photon map: the vertices, their slots and the grid (its build scratch, 20 more
+// bytes per vertex kept for speed, is reported apart).
+void VertexCM::RecordPhotonMapBytes() {
+    const uint64_t bytes =
+        vertices_.size() * sizeof(LightVertex) +
+        (use_vm_ ? grid_.bytes() + slot_of_.capacity() * sizeof(uint32_t) : 0);
+    stats_.photon_map_scratch_bytes =
+        use_vm_ ? grid_.scratch_bytes() + positions_.capacity() * sizeof(Vec3) : 0;
+    uint64_t prev = stats_.photon_map_bytes.load();
+    while (bytes > prev && !stats_.photon_map_bytes.compare_exchange_weak(prev, bytes)) {
+    }
+}
+
+// Light tracing's splats, band by band (in parallel), each band in chunk order
+// (deterministic). Returns how many were not finite (and left out).
+uint64_t VertexCM::AddSplats(Film& film, const Constants& k,
+                             tbb::task_arena& arena) const {
+    const uint32_t W = uint32_t(ctx_.camera.width());
     std::atomic<uint64_t> invalid{0};
     arena.execute([&] {
         tbb::parallel_for(0, k.bands, [&](int b) {
@@ -634,27 +693,65 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
                         ++bad;
                         continue;
                     }
-                    film.Add(int(sp.pixel % uint32_t(W)), int(sp.pixel / uint32_t(W)), c);
+                    film.Add(int(sp.pixel % W), int(sp.pixel / W), c);
                 }
             if (bad) invalid += bad;
         });
     });
+    return invalid.load();
+}
 
-    // Camera sub-paths, by tiles.
-    ForEachTile(film, st.tile_size, arena, [&](FilmTile& tile) {
+// Camera sub-paths, by tiles. Returns how many samples were not finite (and left out).
+uint64_t VertexCM::TraceCameraPaths(uint64_t iteration, Film& film, const Constants& k,
+                                    tbb::task_arena& arena) {
+    std::atomic<uint64_t> invalid{0};
+    ForEachTile(film, ctx_.settings.tile_size, arena, [&](FilmTile& tile) {
         uint64_t rays = 0, merges = 0, bad = 0;
         for (int y = tile.y0(); y < tile.y1(); ++y)
             for (int x = tile.x0(); x < tile.x1(); ++x) {
                 const Color L = TraceCameraPath(iteration, x, y, k, rays, merges);
-                if (IsFinite(L)) tile.Add(x, y, L);
-                else ++bad;
+                if (IsFinite(L))
+                    tile.Add(x, y, L);
+                else
+                    ++bad;
             }
         stats_.rays += rays;
         stats_.merges += merges;
         stats_.samples += uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
         if (bad) invalid += bad;
     });
-    if (invalid) stats_.invalid_samples += invalid.load();
+    return invalid.load();
+}
+
+void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) {
+    using Clock = std::chrono::steady_clock;
+    const Constants k = MakeConstants(iteration);
+    CheckLightVertexMemory();
+    film_ = &film;
+    try {
+        const auto t_light = Clock::now();
+        TraceLightPaths(iteration, k, arena);
+        const std::vector<size_t> offset = IndexLightPaths(arena);
+        stats_.light_pass_ns += uint64_t(
+            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t_light)
+                .count());
+
+        const auto t_grid = Clock::now();
+        BuildPhotonMap(offset, k, arena);
+        if (use_vm_)
+            stats_.grid_build_ns +=
+                uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                             Clock::now() - t_grid)
+                             .count());
+        RecordPhotonMapBytes();
+    } catch (const std::bad_alloc&) {
+        throw std::runtime_error(
+            "out of memory storing the light vertices of iteration " +
+            std::to_string(iteration) + ": lower the resolution or --max-depth");
+    }
+    uint64_t invalid = AddSplats(film, k, arena);
+    invalid += TraceCameraPaths(iteration, film, k, arena);
+    if (invalid) stats_.invalid_samples += invalid;
     film.AddIterations(1);
 }
 

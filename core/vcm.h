@@ -179,9 +179,45 @@ private:
         uint64_t rays = 0;
     };
 
+    // One iteration, in its order: light pass, photon map, splats, camera pass.
+    Constants MakeConstants(uint64_t iteration) const;
+    void CheckLightVertexMemory() const;
+    void TraceLightPaths(uint64_t iteration, const Constants& k, tbb::task_arena& arena);
+    std::vector<size_t> IndexLightPaths(tbb::task_arena& arena);
+    void BuildPhotonMap(const std::vector<size_t>& offset, const Constants& k,
+                        tbb::task_arena& arena);
+    void RecordPhotonMapBytes();
+    uint64_t AddSplats(Film& film, const Constants& k, tbb::task_arena& arena) const;
+    uint64_t TraceCameraPaths(uint64_t iteration, Film& film, const Constants& k,
+                              tbb::task_arena& arena);
+
+    // A light sub-path: its vertices (stored for connections and merging) and its
+    // connections to the camera.
     void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k, Chunk& chunk) const;
+    PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
+    static LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
+                                       int material, const PathState& ps);
+    void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
+                         const PathState& ps, const Constants& k, Chunk& chunk) const;
+
+    // A camera sub-path and its strategies at each vertex: emission hit, connection to a
+    // light, to the pixel's light path, merging.
     Color TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
                           uint64_t& rays, uint64_t& merges) const;
+    PathState StartCameraPath(int x, int y, float jx, float jy, const Constants& k) const;
+    template <class MisWeight>
+    void AddEmitterHit(const PathState& ps, const Color& Le, MisWeight mis_weight,
+                       Color& L) const;
+    void ConnectToLight(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
+                        const PathState& ps, float u_sel, float u1, float u2,
+                        const Constants& k, uint64_t& rays, Color& L) const;
+    void ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
+                            const struct VertexBSDF& bsdf, const PathState& ps,
+                            const Constants& k, Material& light_scratch, uint64_t& rays,
+                            Color& L) const;
+    void Merge(const SurfaceHit& hit, const struct VertexBSDF& bsdf, const PathState& ps,
+               const Constants& k, uint64_t& merges, Color& L) const;
+
     bool SampleScattering(const struct VertexBSDF& bsdf, float u_lobe, float u1, float u2,
                           float u_rr, TransportMode mode, const Constants& k,
                           PathState& state) const;
