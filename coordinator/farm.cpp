@@ -11,7 +11,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
@@ -36,22 +35,6 @@ std::string FormatSeconds(double s) {
     char buf[32];
     std::snprintf(buf, sizeof(buf), "%g s", s);
     return buf;
-}
-
-// Resolution from the scene file's camera, without building anything; the strict loader
-// reports a malformed scene properly.
-void SceneResolution(const std::string& path, int& width, int& height) {
-    try {
-        std::ifstream in(path);
-        const nlohmann::json j = nlohmann::json::parse(in);
-        width = j.at("camera").at("width").get<int>();
-        height = j.at("camera").at("height").get<int>();
-        if (width >= 1 && height >= 1) return;
-    } catch (const std::exception&) {
-    }
-    const Scene scene = LoadScene(path);
-    width = scene.camera.width;
-    height = scene.camera.height;
 }
 
 // One child process running `lumenfarm worker`.
@@ -93,8 +76,11 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     CheckInputFile(job.scene_path, InputKind::kScene, FileAccess{});
     plan.job.scene_hash = HashFile(job.scene_path);
     plan.job.settings = job.settings;
-    if (job.settings.width <= 0)
-        SceneResolution(plan.job.scene_path, plan.job.settings.width, plan.job.settings.height);
+    if (job.settings.width <= 0) {
+        const CameraDesc camera = LoadSceneCamera(plan.job.scene_path);
+        plan.job.settings.width = camera.width;
+        plan.job.settings.height = camera.height;
+    }
     ValidateSettings(plan.job.settings);
     plan.iterations = job.iterations;
     plan.time_budget_s = job.time_budget;

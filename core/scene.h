@@ -66,6 +66,10 @@ Scene LoadScene(const std::string& path, const std::string& assets_path = "",
 // against. The files it names are checked against `access` (the text itself is not).
 Scene ParseScene(const std::string& text, const std::string& origin,
                  const std::string& assets_path = "", const FileAccess& access = {});
+// Only the camera of a scene file (its resolution, for a coordinator): the file is
+// checked, read and its top level and camera validated as LoadScene does, with the same
+// messages; the rest (materials, shapes, lights) is neither read nor checked.
+CameraDesc LoadSceneCamera(const std::string& path, const FileAccess& access = {});
 
 // A Wavefront OBJ file as a triangle mesh with its usemtl groups: `groups` names them in
 // order of first use ("" for faces before any usemtl) and `face_group` gives each triangle's.

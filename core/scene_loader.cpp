@@ -602,99 +602,294 @@ json ParseJSON(const std::string& text, const std::string& origin) {
     }
 }
 
-}  // namespace
-
-Scene ParseScene(const std::string& text, const std::string& origin,
-                 const std::string& assets_path, const FileAccess& access) {
-    const json root = ParseJSON(text, origin);
-    const Reader top(root, origin, "", {"format", "camera", "materials", "shapes", "lights"});
+// The top level of a scene file: its keys and its format.
+Reader ReadTop(const json& root, const std::string& origin) {
+    Reader top(root, origin, "", {"format", "camera", "materials", "shapes", "lights"});
     if (top.Has("format") && top.String("format") != "lumenfarm-scene-1")
         top.Fail("format", "unsupported format '" + top.String("format") +
                                "' (expected lumenfarm-scene-1)");
-    const fs::path scene_dir = fs::path(origin).parent_path();
-    Scene scene;
-    scene.path = origin;
+    return top;
+}
 
-    // Camera.
-    {
-        const Reader c(top.Raw("camera"), origin, "camera",
-                       {"type", "eye", "target", "up", "fov", "fov_axis", "width", "height",
-                        "filter", "near_clip", "far_clip"});
-        if (c.String("type") != "perspective")
-            c.Fail("type", "unknown camera type '" + c.String("type") + "' (expected perspective)");
-        CameraDesc& cam = scene.camera;
-        // Bounded so that target - eye and the frame's cross products stay in float
-        // range.
-        constexpr double kCameraBound = 1e18;
-        cam.eye = c.Vector("eye", kCameraBound);
-        cam.target = c.Vector("target", kCameraBound);
-        cam.up = c.Vector("up", kCameraBound);
-        cam.fov_degrees = c.Number("fov", 1e-3f, 179.999f);
-        if (c.Has("fov_axis")) {
-            try {
-                cam.fov_axis = ParseFovAxis(c.String("fov_axis"));
-            } catch (const std::invalid_argument& e) {
-                c.Fail("fov_axis", e.what());
-            }
-        }
-        if (c.Has("filter")) {
-            const std::string f = c.String("filter");
-            if (f == "box") cam.filter = PixelFilter::kBox;
-            else if (f == "tent") cam.filter = PixelFilter::kTent;
-            else c.Fail("filter", "unknown pixel filter '" + f + "' (expected box or tent)");
-        }
-        // Mitsuba 3's clipping planes (ProjectiveCamera): 0 < near < far, finite.
-        if (c.Has("near_clip")) cam.near_clip = c.Number("near_clip", 0.0f, 3.4e38f);
-        if (c.Has("far_clip")) cam.far_clip = c.Number("far_clip", 0.0f, 3.4e38f);
-        if (!(cam.near_clip > 0))
-            c.Fail("near_clip", "must be > 0");
-        if (!(cam.near_clip < cam.far_clip))
-            c.Fail(c.Has("far_clip") ? "far_clip" : "near_clip",
-                   "near_clip must be smaller than far_clip");
-        cam.width = c.Integer("width", 1, 1 << 15);
-        cam.height = c.Integer("height", 1, 1 << 15);
-        const Vec3 dir = cam.target - cam.eye;
-        if (!(Length(dir) > 0)) c.Fail("target", "equals eye: no view direction");
-        // In double: |dir| |up| may reach 2e36.
-        const double d[3] = {dir.x, dir.y, dir.z}, u[3] = {cam.up.x, cam.up.y, cam.up.z};
-        double cross2 = 0, dir2 = 0, up2 = 0;
-        for (int a = 0; a < 3; ++a) {
-            const double x =
-                d[(a + 1) % 3] * u[(a + 2) % 3] - d[(a + 2) % 3] * u[(a + 1) % 3];
-            cross2 += x * x;
-            dir2 += d[a] * d[a];
-            up2 += u[a] * u[a];
-        }
-        if (!(cross2 > 1e-12 * dir2 * up2))
-            c.Fail("up", "is zero or parallel to the view direction");
-    }
-
-    // Materials.
-    std::map<std::string, int> material_index;
-    TextureLoader texture_loader;
-    texture_loader.scene_dir = scene_dir;
-    texture_loader.assets_path = assets_path;
-    texture_loader.access = access;
-    texture_loader.textures = &scene.textures;
-    {
-        const json& mats = top.Raw("materials");
-        if (!mats.is_object()) top.Fail("materials", "expected an object of named materials");
-        for (auto it = mats.begin(); it != mats.end(); ++it) {
-            material_index[it.key()] = int(scene.materials.size());
-            scene.materials.push_back(ParseMaterial(it.value(), origin, "materials." + it.key(),
-                                                   texture_loader));
-            scene.material_names.push_back(it.key());
+// The camera: a perspective view whose frame and clipping planes are well defined.
+CameraDesc ParseCamera(const Reader& top) {
+    const Reader c(top.Raw("camera"), top.origin(), "camera",
+                   {"type", "eye", "target", "up", "fov", "fov_axis", "width", "height",
+                    "filter", "near_clip", "far_clip"});
+    if (c.String("type") != "perspective")
+        c.Fail("type",
+               "unknown camera type '" + c.String("type") + "' (expected perspective)");
+    CameraDesc cam;
+    // Bounded so that target - eye and the frame's cross products stay in float range.
+    constexpr double kCameraBound = 1e18;
+    cam.eye = c.Vector("eye", kCameraBound);
+    cam.target = c.Vector("target", kCameraBound);
+    cam.up = c.Vector("up", kCameraBound);
+    cam.fov_degrees = c.Number("fov", 1e-3f, 179.999f);
+    if (c.Has("fov_axis")) {
+        try {
+            cam.fov_axis = ParseFovAxis(c.String("fov_axis"));
+        } catch (const std::invalid_argument& e) {
+            c.Fail("fov_axis", e.what());
         }
     }
+    if (c.Has("filter")) {
+        const std::string f = c.String("filter");
+        if (f == "box")
+            cam.filter = PixelFilter::kBox;
+        else if (f == "tent")
+            cam.filter = PixelFilter::kTent;
+        else
+            c.Fail("filter", "unknown pixel filter '" + f + "' (expected box or tent)");
+    }
+    // Mitsuba 3's clipping planes (ProjectiveCamera): 0 < near < far, finite.
+    if (c.Has("near_clip")) cam.near_clip = c.Number("near_clip", 0.0f, 3.4e38f);
+    if (c.Has("far_clip")) cam.far_clip = c.Number("far_clip", 0.0f, 3.4e38f);
+    if (!(cam.near_clip > 0)) c.Fail("near_clip", "must be > 0");
+    if (!(cam.near_clip < cam.far_clip))
+        c.Fail(c.Has("far_clip") ? "far_clip" : "near_clip",
+               "near_clip must be smaller than far_clip");
+    cam.width = c.Integer("width", 1, 1 << 15);
+    cam.height = c.Integer("height", 1, 1 << 15);
+    const Vec3 dir = cam.target - cam.eye;
+    if (!(Length(dir) > 0)) c.Fail("target", "equals eye: no view direction");
+    // In double: |dir| |up| may reach 2e36.
+    const double d[3] = {dir.x, dir.y, dir.z}, u[3] = {cam.up.x, cam.up.y, cam.up.z};
+    double cross2 = 0, dir2 = 0, up2 = 0;
+    for (int a = 0; a < 3; ++a) {
+        const double x =
+            d[(a + 1) % 3] * u[(a + 2) % 3] - d[(a + 2) % 3] * u[(a + 1) % 3];
+        cross2 += x * x;
+        dir2 += d[a] * d[a];
+        up2 += u[a] * u[a];
+    }
+    if (!(cross2 > 1e-12 * dir2 * up2))
+        c.Fail("up", "is zero or parallel to the view direction");
+    return cam;
+}
 
-    // Shapes.
+// Where the files a scene names are looked for, and how they are checked.
+struct SceneFiles {
+    const std::string& origin;       // the scene file (messages start with it)
+    fs::path scene_dir;              // relative paths resolve here first,
+    const std::string& assets_path;  // then in these folders (see LoadScene)
+    const FileAccess& access;
+};
+
+// The keys each kind of shape may hold.
+constexpr std::initializer_list<const char*> kObjKeys = {
+    "type", "transform",    "material",     "emitter",
+    "file", "face_normals", "material_map", "max_smooth_angle"};
+constexpr std::initializer_list<const char*> kPlyKeys = {
+    "type", "transform",    "material",     "emitter",
+    "file", "face_normals", "flip_normals", "max_smooth_angle"};
+constexpr std::initializer_list<const char*> kSerializedKeys = {
+    "type",         "transform",    "material",    "emitter",         "file",
+    "face_normals", "flip_normals", "shape_index", "max_smooth_angle"};
+constexpr std::initializer_list<const char*> kBuiltInMeshKeys = {"type", "transform",
+                                                                 "material", "emitter"};
+
+// A mesh file's triangles (and, for an obj, its usemtl groups). The loaders' messages
+// name the scene, the shape and the line or offset.
+OBJMesh LoadMeshFile(const Reader& k, const std::string& type, const std::string& file,
+                     bool face_normals, const FileAccess& access,
+                     SerializedFlags& flags) {
+    OBJMesh obj;
+    try {
+        if (type == "obj") {
+            obj = LoadOBJ(file, face_normals, access);
+        } else if (type == "ply") {
+            obj.mesh = LoadPLY(file, face_normals, access);
+        } else {
+            const int index =
+                k.Has("shape_index")
+                    ? k.Integer("shape_index", 0, std::numeric_limits<int>::max())
+                    : 0;
+            obj.mesh =
+                LoadSerialized(file, uint64_t(index), face_normals, access, &flags);
+        }
+    } catch (const SceneError& e) {
+        k.Fail("file", e.what());
+    }
+    return obj;
+}
+
+// A mesh file's mesh in world space: positions and normals through t, front faces kept
+// front under a reflection. Mitsuba's flip_normals turns both the geometric normal (the
+// winding) and the shading normals round.
+void PlaceMesh(TriangleMesh& mesh, const Transform& t, const std::string& type,
+               const Reader& k) {
+    for (Vec3& p : mesh.positions) p = t.Point(p);
+    for (Vec3& n : mesh.normals) {
+        const Vec3 tn = t.Normal(n);
+        const float len = Length(tn);
+        if (!(len > 0) || !std::isfinite(len))
+            k.Fail("transform", "maps a vertex normal to zero or infinity");
+        n = tn / len;
+    }
+    const bool flip = type != "obj" && k.Bool("flip_normals", false);
+    if ((t.Determinant3() < 0) != flip)
+        for (size_t f = 0; f < mesh.indices.size(); f += 3)
+            std::swap(mesh.indices[f + 1], mesh.indices[f + 2]);
+    if (flip)
+        for (Vec3& n : mesh.normals) n = -n;
+}
+
+// max_smooth_angle: Mitsuba 0.6 rebuilds the topology in world space, after the winding
+// is set; normals follow the final winding, so a flip needs no more.
+void SmoothMesh(TriangleMesh& mesh, float max_smooth_angle, const SerializedFlags& flags,
+                const Reader& k) {
+    if (flags.face_normals)
+        k.Fail(
+            "max_smooth_angle",
+            "the serialized shape has the file's face-normals flag; Mitsuba 0.6 refuses "
+            "max_smooth_angle with face normals");
+    if (flags.colours)
+        k.Fail("max_smooth_angle",
+               "the serialized shape has vertex colours, which Mitsuba 0.6 welds by and "
+               "lumenfarm does not read");
+    RebuildSmoothNormals(mesh, max_smooth_angle);
+}
+
+// An obj shape's material_map: the mesh split into one part per usemtl group, each with
+// the name of its group.
+std::vector<std::pair<TriangleMesh, std::string>> SplitByMaterialMap(
+    const Reader& k, const OBJMesh& obj, const TriangleMesh& mesh,
+    const std::string& where) {
+    if (k.Has("material"))
+        k.Fail("material_map", "give either material or material_map, not both");
+    const Reader mm(k.Raw("material_map"), k.origin(), where + ".material_map",
+                    Reader::AnyKeys{});
+    const json& map = k.Raw("material_map");
+    if (!map.is_object() || map.empty())
+        k.Fail("material_map", "expected an object from usemtl names to materials");
+    for (auto it = map.begin(); it != map.end(); ++it)
+        if (std::find(obj.groups.begin(), obj.groups.end(), it.key()) == obj.groups.end())
+            mm.Fail(it.key(), "the OBJ file has no usemtl group '" + it.key() + "'");
+    return SplitByGroup(mesh, obj.groups, obj.face_group, map, mm);
+}
+
+// A mesh file's shape (obj, ply or serialized): loaded, placed, smoothed as asked, and
+// split into `parts` by usemtl group where a material_map is given.
+void LoadMeshShape(const Reader& k, const std::string& type, const Transform& t,
+                   const std::string& where, const SceneFiles& files, Shape& s,
+                   std::vector<std::pair<TriangleMesh, std::string>>& parts) {
+    const std::string file =
+        ResolveAsset(k.String("file"), files.scene_dir, files.assets_path, k,
+                     InputKind::kMesh, files.access);
+    s.name += " (" + k.String("file") + ")";
+    const bool face_normals = k.Bool("face_normals", false);
+    const bool smooth = k.Has("max_smooth_angle");
+    const float max_smooth_angle = smooth ? k.Number("max_smooth_angle", 0, 180) : 0.0f;
+    if (smooth && face_normals)
+        k.Fail("max_smooth_angle",
+               "give either face_normals or max_smooth_angle, not both (as Mitsuba 0.6)");
+    SerializedFlags flags;
+    OBJMesh obj = LoadMeshFile(k, type, file, face_normals, files.access, flags);
+    s.mesh = std::move(obj.mesh);
+    PlaceMesh(s.mesh, t, type, k);
+    if (smooth) SmoothMesh(s.mesh, max_smooth_angle, flags, k);
+    if (k.Has("material_map")) parts = SplitByMaterialMap(k, obj, s.mesh, where);
+}
+
+// A triangle-mesh shape (rectangle, cube or mesh file) into s, or into parts by usemtl
+// group. Returns how many zero-area triangles it dropped.
+size_t ParseMeshShape(const json& j, const std::string& type, const std::string& where,
+                      const SceneFiles& files, Shape& s,
+                      std::vector<std::pair<TriangleMesh, std::string>>& parts) {
+    const Reader k(j, files.origin, where,
+                   type == "obj"          ? kObjKeys
+                   : type == "ply"        ? kPlyKeys
+                   : type == "serialized" ? kSerializedKeys
+                                          : kBuiltInMeshKeys);
+    const Transform t = k.Matrix("transform");
+    if (type == "rectangle")
+        s.mesh = MakeRectangle(t);
+    else if (type == "cube")
+        s.mesh = MakeCube(t);
+    else
+        LoadMeshShape(k, type, t, where, files, s, parts);
+    size_t dropped = 0;
+    if (parts.empty()) {
+        dropped += CleanMesh(s.mesh, Reader(j, files.origin, where,
+                                            type == "ply"          ? kPlyKeys
+                                            : type == "serialized" ? kSerializedKeys
+                                                                   : kObjKeys));
+    } else {
+        for (auto& part : parts)
+            dropped += CleanMesh(part.first, Reader(j, files.origin, where, kObjKeys));
+    }
+    return dropped;
+}
+
+void ParseSphere(const json& j, const std::string& origin, const std::string& where,
+                 Shape& s) {
+    const Reader k(j, origin, where,
+                   {"type", "center", "radius", "flip_normals", "material", "emitter"});
+    s.kind = Shape::Kind::kSphere;
+    s.center = k.Vector("center");
+    s.radius = k.Number("radius", 0, kBig);
+    if (!(s.radius > 0)) k.Fail("radius", "must be positive");
+    s.flip_normals = k.Bool("flip_normals", false);
+}
+
+// A parsed shape's material (or each part's, from the material_map) and emitter; the
+// shape or its parts go into the scene.
+void AddShape(const Reader& r, Shape s,
+              std::vector<std::pair<TriangleMesh, std::string>>& parts,
+              const std::map<std::string, int>& material_index, const std::string& where,
+              Scene& scene) {
+    auto find_material = [&](const std::string& mat, const Reader& at,
+                             const std::string& key) {
+        auto mi = material_index.find(mat);
+        if (mi == material_index.end()) at.Fail(key, "no material named '" + mat + "'");
+        return mi->second;
+    };
+    if (parts.empty()) s.material = find_material(r.String("material"), r, "material");
+    if (r.Has("emitter")) {
+        const Reader e(r.Raw("emitter"), r.origin(), where + ".emitter",
+                       {"type", "radiance"});
+        if (e.String("type") != "area")
+            e.Fail("type",
+                   "unknown emitter type '" + e.String("type") + "' (expected area)");
+        s.radiance = e.RGB("radiance", 0, kBig);
+    }
+    // A texture needs texture coordinates (spheres and built-in shapes have none).
+    auto check_uvs = [&](const Shape& shape) {
+        if (scene.Textured(shape.material) &&
+            !(shape.kind == Shape::Kind::kMesh && shape.mesh.has_uvs()))
+            r.Fail("material",
+                   "material '" + scene.material_names[size_t(shape.material)] +
+                       "' is textured but " + shape.name + " has no texture coordinates");
+    };
+    if (parts.empty()) {
+        check_uvs(s);
+        scene.shapes.push_back(std::move(s));
+        return;
+    }
+    const Reader mm(r.Raw("material_map"), r.origin(), where + ".material_map",
+                    Reader::AnyKeys{});
+    for (auto& part : parts) {
+        Shape piece;
+        piece.name = s.name + " [usemtl " + part.second + "]";
+        piece.mesh = std::move(part.first);
+        piece.radiance = s.radiance;
+        piece.material = find_material(mm.String(part.second.c_str()), mm, part.second);
+        check_uvs(piece);
+        scene.shapes.push_back(std::move(piece));
+    }
+}
+
+// The shapes, against the materials already read (their indices by name).
+void ParseShapes(const Reader& top, const SceneFiles& files,
+                 const std::map<std::string, int>& material_index, Scene& scene) {
     const json& shapes = top.Raw("shapes");
     std::pair<size_t, size_t> degenerate{0, 0};  // shapes with zero-area triangles, triangles
     if (!shapes.is_array() || shapes.empty())
         top.Fail("shapes", "expected a non-empty array of shapes");
     for (size_t i = 0; i < shapes.size(); ++i) {
         const std::string where = "shapes[" + std::to_string(i) + "]";
-        const Reader r(shapes[i], origin, where,
+        const Reader r(shapes[i], files.origin, where,
                        {"type", "transform", "material", "emitter", "file", "center",
                         "radius", "flip_normals", "face_normals", "material_map",
                         "shape_index", "max_smooth_angle"});
@@ -703,328 +898,199 @@ Scene ParseScene(const std::string& text, const std::string& origin,
         // An obj shape with a material_map becomes one shape per usemtl group.
         std::vector<std::pair<TriangleMesh, std::string>> parts;
         const std::string type = r.String("type");
-        const std::initializer_list<const char*> obj_keys = {
-            "type", "transform",    "material",     "emitter",
-            "file", "face_normals", "material_map", "max_smooth_angle"};
-        const std::initializer_list<const char*> ply_keys = {
-            "type", "transform",    "material",     "emitter",
-            "file", "face_normals", "flip_normals", "max_smooth_angle"};
-        const std::initializer_list<const char*> serialized_keys = {
-            "type",         "transform",    "material",    "emitter",         "file",
-            "face_normals", "flip_normals", "shape_index", "max_smooth_angle"};
-        const bool file_mesh = type == "obj" || type == "ply" || type == "serialized";
-        if (type == "rectangle" || type == "cube" || file_mesh) {
-            const Reader k(shapes[i], origin, where,
-                           type == "obj"          ? obj_keys
-                           : type == "ply"        ? ply_keys
-                           : type == "serialized" ? serialized_keys
-                                                  : std::initializer_list<const char*>{
-                                                        "type", "transform", "material",
-                                                        "emitter"});
-            const Transform t = k.Matrix("transform");
-            if (type == "rectangle") s.mesh = MakeRectangle(t);
-            else if (type == "cube") s.mesh = MakeCube(t);
-            else {
-                const std::string file =
-                    ResolveAsset(k.String("file"), scene_dir, assets_path, k,
-                                 InputKind::kMesh, access);
-                s.name += " (" + k.String("file") + ")";
-                const bool face_normals = k.Bool("face_normals", false);
-                const bool smooth = k.Has("max_smooth_angle");
-                const float max_smooth_angle =
-                    smooth ? k.Number("max_smooth_angle", 0, 180) : 0.0f;
-                if (smooth && face_normals)
-                    k.Fail("max_smooth_angle",
-                           "give either face_normals or max_smooth_angle, "
-                           "not both (as Mitsuba 0.6)");
-                SerializedFlags flags;
-                OBJMesh obj;
-                try {
-                    // The loaders' messages name the scene, the shape and the line or offset.
-                    if (type == "obj") {
-                        obj = LoadOBJ(file, face_normals, access);
-                    } else if (type == "ply") {
-                        obj.mesh = LoadPLY(file, face_normals, access);
-                    } else {
-                        const int index =
-                            k.Has("shape_index")
-                                ? k.Integer("shape_index", 0, std::numeric_limits<int>::max())
-                                : 0;
-                        obj.mesh = LoadSerialized(file, uint64_t(index), face_normals,
-                                                  access, &flags);
-                    }
-                } catch (const SceneError& e) {
-                    k.Fail("file", e.what());
-                }
-                s.mesh = std::move(obj.mesh);
-                for (Vec3& p : s.mesh.positions) p = t.Point(p);
-                for (Vec3& n : s.mesh.normals) {
-                    const Vec3 tn = t.Normal(n);
-                    const float len = Length(tn);
-                    if (!(len > 0) || !std::isfinite(len))
-                        k.Fail("transform", "maps a vertex normal to zero or infinity");
-                    n = tn / len;
-                }
-                // Keep front faces front under a reflection; Mitsuba's flip_normals turns
-                // both the geometric normal (the winding) and the shading normals round.
-                const bool flip = type != "obj" && k.Bool("flip_normals", false);
-                if ((t.Determinant3() < 0) != flip)
-                    for (size_t f = 0; f < s.mesh.indices.size(); f += 3)
-                        std::swap(s.mesh.indices[f + 1], s.mesh.indices[f + 2]);
-                if (flip)
-                    for (Vec3& n : s.mesh.normals) n = -n;
-                if (smooth) {
-                    // Mitsuba 0.6 rebuilds the topology in world space, after the winding
-                    // is set; normals follow the final winding, so a flip needs no more.
-                    if (flags.face_normals)
-                        k.Fail("max_smooth_angle",
-                               "the serialized shape has the file's "
-                               "face-normals flag; Mitsuba 0.6 refuses "
-                               "max_smooth_angle with face normals");
-                    if (flags.colours)
-                        k.Fail("max_smooth_angle",
-                               "the serialized shape has vertex colours, "
-                               "which Mitsuba 0.6 welds by and lumenfarm "
-                               "does not read");
-                    RebuildSmoothNormals(s.mesh, max_smooth_angle);
-                }
-                if (k.Has("material_map")) {
-                    if (k.Has("material"))
-                        k.Fail("material_map", "give either material or material_map, not both");
-                    const Reader mm(k.Raw("material_map"), origin, where + ".material_map",
-                                   Reader::AnyKeys{});
-                    const json& map = k.Raw("material_map");
-                    if (!map.is_object() || map.empty())
-                        k.Fail("material_map", "expected an object from usemtl names to materials");
-                    for (auto it = map.begin(); it != map.end(); ++it)
-                        if (std::find(obj.groups.begin(), obj.groups.end(), it.key()) ==
-                            obj.groups.end())
-                            mm.Fail(it.key(), "the OBJ file has no usemtl group '" + it.key() + "'");
-                    parts = SplitByGroup(s.mesh, obj.groups, obj.face_group, map, mm);
-                }
-            }
-            const size_t before = degenerate.second;
-            if (parts.empty()) {
-                degenerate.second += CleanMesh(
-                    s.mesh, Reader(shapes[i], origin, where,
-                                   type == "ply"          ? ply_keys
-                                   : type == "serialized" ? serialized_keys
-                                                          : obj_keys));
-            } else {
-                for (auto& part : parts)
-                    degenerate.second +=
-                        CleanMesh(part.first, Reader(shapes[i], origin, where, obj_keys));
-            }
-            if (degenerate.second > before) ++degenerate.first;
+        if (type == "rectangle" || type == "cube" || type == "obj" || type == "ply" ||
+            type == "serialized") {
+            const size_t dropped =
+                ParseMeshShape(shapes[i], type, where, files, s, parts);
+            degenerate.second += dropped;
+            if (dropped > 0) ++degenerate.first;
         } else if (type == "sphere") {
-            const Reader k(shapes[i], origin, where,
-                           {"type", "center", "radius", "flip_normals", "material", "emitter"});
-            s.kind = Shape::Kind::kSphere;
-            s.center = k.Vector("center");
-            s.radius = k.Number("radius", 0, kBig);
-            if (!(s.radius > 0)) k.Fail("radius", "must be positive");
-            s.flip_normals = k.Bool("flip_normals", false);
+            ParseSphere(shapes[i], files.origin, where, s);
         } else {
             r.Fail("type", "unknown shape type '" + type +
                                "' (expected rectangle, cube, sphere, obj, ply or serialized)");
         }
-        auto find_material = [&](const std::string& mat, const Reader& at, const std::string& key) {
-            auto mi = material_index.find(mat);
-            if (mi == material_index.end()) at.Fail(key, "no material named '" + mat + "'");
-            return mi->second;
-        };
-        if (parts.empty()) s.material = find_material(r.String("material"), r, "material");
-        if (r.Has("emitter")) {
-            const Reader e(r.Raw("emitter"), origin, where + ".emitter", {"type", "radiance"});
-            if (e.String("type") != "area")
-                e.Fail("type", "unknown emitter type '" + e.String("type") + "' (expected area)");
-            s.radiance = e.RGB("radiance", 0, kBig);
-        }
-        // A texture needs texture coordinates (spheres and built-in shapes have none).
-        auto check_uvs = [&](const Shape& shape) {
-            if (scene.Textured(shape.material) &&
-                !(shape.kind == Shape::Kind::kMesh && shape.mesh.has_uvs()))
-                r.Fail("material", "material '" + scene.material_names[size_t(shape.material)] +
-                                       "' is textured but " + shape.name +
-                                       " has no texture coordinates");
-        };
-        if (parts.empty()) {
-            check_uvs(s);
-            scene.shapes.push_back(std::move(s));
-        } else {
-            const Reader mm(r.Raw("material_map"), origin, where + ".material_map",
-                            Reader::AnyKeys{});
-            for (auto& part : parts) {
-                Shape piece;
-                piece.name = s.name + " [usemtl " + part.second + "]";
-                piece.mesh = std::move(part.first);
-                piece.radiance = s.radiance;
-                piece.material =
-                    find_material(mm.String(part.second.c_str()), mm, part.second);
-                check_uvs(piece);
-                scene.shapes.push_back(std::move(piece));
-            }
-        }
+        AddShape(r, std::move(s), parts, material_index, where, scene);
     }
-
     if (degenerate.second)
-        spdlog::warn("{}: dropped {} zero-area triangle(s) in {} shape(s)", origin,
+        spdlog::warn("{}: dropped {} zero-area triangle(s) in {} shape(s)", files.origin,
                      degenerate.second, degenerate.first);
-
-    // Lights. The background (an envmap or a sky) and a sun become one EnvMap emitter
-    // (envmap.h), built after the loop since they may come in any order.
-    if (top.Has("lights")) {
-        const json& lights = top.Raw("lights");
-        if (!lights.is_array()) top.Fail("lights", "expected an array");
-        std::shared_ptr<EnvMap> background;
-        std::string background_where;
-        bool have_sky = false;
-        Vec3 sky_sun;
-        std::optional<size_t> sun_index;
-        for (size_t i = 0; i < lights.size(); ++i) {
-            const std::string where = "lights[" + std::to_string(i) + "]";
-            const Reader probe(lights[i], origin, where,
-                               {"type", "position", "intensity", "file", "transform", "scale",
-                                "model", "turbidity", "sun_direction", "resolution",
-                                "direction", "angular_radius", "radiance"});
-            const std::string type = probe.String("type");
-            if ((type == "envmap" || type == "sky") && background)
-                probe.Fail("type", "only one envmap or sky per scene (" + background_where +
-                                       " is one already)");
-            if (type == "point") {
-                const Reader r(lights[i], origin, where, {"type", "position", "intensity"});
-                scene.point_lights.push_back({r.Vector("position"), r.RGB("intensity", 0, kBig)});
-            } else if (type == "envmap") {
-                const Reader r(lights[i], origin, where, {"type", "file", "transform", "scale"});
-                const Transform t = r.Matrix("transform");
-                // A rotation: orthonormal with determinant +1 and no translation that matters.
-                for (int a = 0; a < 3; ++a)
-                    for (int b = 0; b < 3; ++b) {
-                        double dot = 0;
-                        for (int k = 0; k < 3; ++k) dot += t.m[k][a] * t.m[k][b];
-                        if (std::fabs(dot - (a == b ? 1.0 : 0.0)) > 1e-4)
-                            r.Fail("transform", "an envmap's transform must be a rotation");
-                    }
-                if (t.Determinant3() < 0)
-                    r.Fail("transform", "an envmap's transform must be a rotation (det < 0)");
-                const std::string file =
-                    ResolveAsset(r.String("file"), scene_dir, assets_path, r,
-                                 InputKind::kEnvMap, access);
-                ImageRGB img;
-                try {
-                    img = ReadLinearRGB(file);  // OpenEXR or Radiance RGBE
-                } catch (const ImageError& e) {
-                    r.Fail("file", e.what());
-                }
-                if (img.width < 2 || img.height < 3)
-                    r.Fail("file", "the environment map must be at least 2x3 pixels");
-                for (size_t k = 0; k < img.rgb.size(); ++k)
-                    if (!std::isfinite(img.rgb[k]) || img.rgb[k] < 0) {
-                        const size_t texel = k / 3, w = size_t(img.width);
-                        r.Fail("file",
-                               file + ": texel (" + std::to_string(texel % w) + ", " +
-                                   std::to_string(texel / w) + ") channel " +
-                                   std::to_string(k % 3) + " is " + Fmt(img.rgb[k]) +
-                                   ": an environment map's radiance must be finite "
-                                   "and >= 0");
-                    }
-                background = std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb),
-                                                      t, r.Number("scale", 0, kBig, 1.0f));
-                background_where = where;
-            } else if (type == "sky") {
-                const Reader r(lights[i], origin, where,
-                               {"type", "model", "turbidity", "sun_direction", "scale",
-                                "resolution"});
-                if (r.Has("model") && r.String("model") != "preetham")
-                    r.Fail("model", "unknown sky model '" + r.String("model") +
-                                        "' (expected preetham)");
-                // The range of turbidities the paper's fits were made for.
-                const float turbidity = r.Number("turbidity", 1.7f, 10.0f, 3.0f);
-                const Vec3 d = r.Vector("sun_direction");
-                if (!(Length(d) > 0)) r.Fail("sun_direction", "is zero");
-                sky_sun = Normalize(d);
-                if (sky_sun.y < 0)
-                    r.Fail("sun_direction", "points below the horizon (y < 0): the Preetham "
-                                            "model covers sun elevations from 0 to 90 degrees");
-                int res[2] = {512, 256};
-                if (r.Has("resolution")) {
-                    const json& v = r.Raw("resolution");
-                    if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() ||
-                        !v[1].is_number_integer())
-                        r.Fail("resolution", "expected [width, height] (two integers)");
-                    for (int k = 0; k < 2; ++k) {
-                        const long long n = v[size_t(k)].get<long long>();
-                        const int lo = k == 0 ? 2 : 3, hi = k == 0 ? 16384 : 8192;
-                        if (n < lo || n > hi)
-                            r.Fail("resolution", std::string(k == 0 ? "width " : "height ") +
-                                                     std::to_string(n) + " outside [" +
-                                                     std::to_string(lo) + ", " +
-                                                     std::to_string(hi) + "]");
-                        res[k] = int(n);
-                    }
-                }
-                const float scale = r.Number("scale", 0, kBig, 1.0f);
-                const PreethamSky sky(turbidity, sky_sun);
-                background = std::make_shared<EnvMap>(res[0], res[1],
-                                                      BakeSky(sky, res[0], res[1], scale),
-                                                      Transform(), 1.0f);
-                background_where = where;
-                have_sky = true;
-            } else if (type == "sun") {
-                const Reader r(lights[i], origin, where,
-                               {"type", "direction", "angular_radius", "radiance", "scale"});
-                if (sun_index) r.Fail("type", "only one sun per scene");
-                sun_index = i;
-            } else {
-                probe.Fail("type", "unknown light type '" + type +
-                                       "' (expected point, envmap, sky or sun)");
-            }
-        }
-        if (sun_index) {
-            const std::string where = "lights[" + std::to_string(*sun_index) + "]";
-            const Reader r(lights[*sun_index], origin, where,
-                           {"type", "direction", "angular_radius", "radiance", "scale"});
-            Vec3 d;
-            if (r.Has("direction")) {
-                d = r.Vector("direction");
-                if (!(Length(d) > 0)) r.Fail("direction", "is zero");
-                d = Normalize(d);
-            } else if (have_sky) {
-                d = sky_sun;  // the sky's sun_direction
-            } else {
-                r.Fail("direction", "missing (it may be left out only next to a sky)");
-            }
-            const double radius_deg = r.Number("angular_radius", 1e-3f, 45.0f, 0.2666f);
-            const double radius = radius_deg * 3.14159265358979323846 / 180;
-            if (r.Has("radiance") && r.Has("scale"))
-                r.Fail("scale", "give radiance or scale, not both");
-            Color L;
-            if (r.Has("radiance")) {
-                L = r.RGB("radiance", 0, kBig);
-            } else {
-                // The default: white, with 100 klx at normal incidence in the sky's units
-                // (1 = 1 kcd/m^2), i.e. L = 100 / (pi sin^2 r), times `scale`.
-                const double sr = std::sin(radius);
-                L = Color(float(100.0 / (3.14159265358979323846 * sr * sr) *
-                                r.Number("scale", 0, kBig, 1.0f)));
-            }
-            if (!background) background = std::make_shared<EnvMap>();
-            background->SetSun(d, radius, L);
-        }
-        scene.envmap = std::move(background);
-    }
-    bool any_light = !scene.point_lights.empty() || scene.envmap;
-    for (const Shape& s : scene.shapes) any_light |= s.emissive();
-    if (!any_light) top.Fail("the scene has no emitter (no emissive shape and no light)");
-    return scene;
 }
 
-Scene LoadScene(const std::string& path, const std::string& assets_path,
-                const FileAccess& access) {
+// An environment map: an image of finite radiance >= 0 under a rotation.
+std::shared_ptr<EnvMap> ParseEnvMap(const json& j, const std::string& where,
+                                    const SceneFiles& files) {
+    const Reader r(j, files.origin, where, {"type", "file", "transform", "scale"});
+    const Transform t = r.Matrix("transform");
+    // A rotation: orthonormal with determinant +1 and no translation that matters.
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+            double dot = 0;
+            for (int k = 0; k < 3; ++k) dot += t.m[k][a] * t.m[k][b];
+            if (std::fabs(dot - (a == b ? 1.0 : 0.0)) > 1e-4)
+                r.Fail("transform", "an envmap's transform must be a rotation");
+        }
+    if (t.Determinant3() < 0)
+        r.Fail("transform", "an envmap's transform must be a rotation (det < 0)");
+    const std::string file =
+        ResolveAsset(r.String("file"), files.scene_dir, files.assets_path, r,
+                     InputKind::kEnvMap, files.access);
+    ImageRGB img;
+    try {
+        img = ReadLinearRGB(file);  // OpenEXR or Radiance RGBE
+    } catch (const ImageError& e) {
+        r.Fail("file", e.what());
+    }
+    if (img.width < 2 || img.height < 3)
+        r.Fail("file", "the environment map must be at least 2x3 pixels");
+    for (size_t k = 0; k < img.rgb.size(); ++k)
+        if (!std::isfinite(img.rgb[k]) || img.rgb[k] < 0) {
+            const size_t texel = k / 3, w = size_t(img.width);
+            r.Fail("file", file + ": texel (" + std::to_string(texel % w) + ", " +
+                               std::to_string(texel / w) + ") channel " +
+                               std::to_string(k % 3) + " is " + Fmt(img.rgb[k]) +
+                               ": an environment map's radiance must be finite and >= 0");
+        }
+    return std::make_shared<EnvMap>(img.width, img.height, std::move(img.rgb), t,
+                                    r.Number("scale", 0, kBig, 1.0f));
+}
+
+// A sky's baked resolution: [width, height], 512 x 256 unless given.
+void ParseSkyResolution(const Reader& r, int res[2]) {
+    if (!r.Has("resolution")) return;
+    const json& v = r.Raw("resolution");
+    if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() ||
+        !v[1].is_number_integer())
+        r.Fail("resolution", "expected [width, height] (two integers)");
+    for (int k = 0; k < 2; ++k) {
+        const long long n = v[size_t(k)].get<long long>();
+        const int lo = k == 0 ? 2 : 3, hi = k == 0 ? 16384 : 8192;
+        if (n < lo || n > hi)
+            r.Fail("resolution", std::string(k == 0 ? "width " : "height ") +
+                                     std::to_string(n) + " outside [" +
+                                     std::to_string(lo) + ", " + std::to_string(hi) +
+                                     "]");
+        res[k] = int(n);
+    }
+}
+
+// A Preetham sky, baked into an environment map; sun_dir gets its (unit) sun direction.
+std::shared_ptr<EnvMap> ParseSky(const json& j, const std::string& origin,
+                                 const std::string& where, Vec3& sun_dir) {
+    const Reader r(
+        j, origin, where,
+        {"type", "model", "turbidity", "sun_direction", "scale", "resolution"});
+    if (r.Has("model") && r.String("model") != "preetham")
+        r.Fail("model",
+               "unknown sky model '" + r.String("model") + "' (expected preetham)");
+    // The range of turbidities the paper's fits were made for.
+    const float turbidity = r.Number("turbidity", 1.7f, 10.0f, 3.0f);
+    const Vec3 d = r.Vector("sun_direction");
+    if (!(Length(d) > 0)) r.Fail("sun_direction", "is zero");
+    sun_dir = Normalize(d);
+    if (sun_dir.y < 0)
+        r.Fail("sun_direction",
+               "points below the horizon (y < 0): the Preetham "
+               "model covers sun elevations from 0 to 90 degrees");
+    int res[2] = {512, 256};
+    ParseSkyResolution(r, res);
+    const float scale = r.Number("scale", 0, kBig, 1.0f);
+    const PreethamSky sky(turbidity, sun_dir);
+    return std::make_shared<EnvMap>(res[0], res[1], BakeSky(sky, res[0], res[1], scale),
+                                    Transform(), 1.0f);
+}
+
+constexpr std::initializer_list<const char*> kSunKeys = {
+    "type", "direction", "angular_radius", "radiance", "scale"};
+
+// The sun: a disc of uniform radiance added to the background (made if there is none).
+// sky_sun: the sky's sun direction, which it takes when it gives none; null without a
+// sky.
+void AddSun(const json& j, const std::string& origin, const std::string& where,
+            const Vec3* sky_sun, std::shared_ptr<EnvMap>& background) {
+    const Reader r(j, origin, where, kSunKeys);
+    Vec3 d;
+    if (r.Has("direction")) {
+        d = r.Vector("direction");
+        if (!(Length(d) > 0)) r.Fail("direction", "is zero");
+        d = Normalize(d);
+    } else if (sky_sun) {
+        d = *sky_sun;
+    } else {
+        r.Fail("direction", "missing (it may be left out only next to a sky)");
+    }
+    const double radius_deg = r.Number("angular_radius", 1e-3f, 45.0f, 0.2666f);
+    const double radius = radius_deg * 3.14159265358979323846 / 180;
+    if (r.Has("radiance") && r.Has("scale"))
+        r.Fail("scale", "give radiance or scale, not both");
+    Color L;
+    if (r.Has("radiance")) {
+        L = r.RGB("radiance", 0, kBig);
+    } else {
+        // The default: white, with 100 klx at normal incidence in the sky's units
+        // (1 = 1 kcd/m^2), i.e. L = 100 / (pi sin^2 r), times `scale`.
+        const double sr = std::sin(radius);
+        L = Color(float(100.0 / (3.14159265358979323846 * sr * sr) *
+                        r.Number("scale", 0, kBig, 1.0f)));
+    }
+    if (!background) background = std::make_shared<EnvMap>();
+    background->SetSun(d, radius, L);
+}
+
+// The lights. Point lights go to the scene; the background (an envmap or a sky) and a sun
+// become one EnvMap emitter (envmap.h), built after the loop since they may come in any
+// order.
+void ParseLights(const Reader& top, const SceneFiles& files, Scene& scene) {
+    const std::string& origin = files.origin;
+    const json& lights = top.Raw("lights");
+    if (!lights.is_array()) top.Fail("lights", "expected an array");
+    std::shared_ptr<EnvMap> background;
+    std::string background_where;
+    bool have_sky = false;
+    Vec3 sky_sun;
+    std::optional<size_t> sun_index;
+    for (size_t i = 0; i < lights.size(); ++i) {
+        const std::string where = "lights[" + std::to_string(i) + "]";
+        const Reader probe(lights[i], origin, where,
+                           {"type", "position", "intensity", "file", "transform", "scale",
+                            "model", "turbidity", "sun_direction", "resolution",
+                            "direction", "angular_radius", "radiance"});
+        const std::string type = probe.String("type");
+        if ((type == "envmap" || type == "sky") && background)
+            probe.Fail("type", "only one envmap or sky per scene (" + background_where +
+                                   " is one already)");
+        if (type == "point") {
+            const Reader r(lights[i], origin, where, {"type", "position", "intensity"});
+            scene.point_lights.push_back(
+                {r.Vector("position"), r.RGB("intensity", 0, kBig)});
+        } else if (type == "envmap") {
+            background = ParseEnvMap(lights[i], where, files);
+            background_where = where;
+        } else if (type == "sky") {
+            background = ParseSky(lights[i], origin, where, sky_sun);
+            background_where = where;
+            have_sky = true;
+        } else if (type == "sun") {
+            const Reader r(lights[i], origin, where, kSunKeys);
+            if (sun_index) r.Fail("type", "only one sun per scene");
+            sun_index = i;
+        } else {
+            probe.Fail("type", "unknown light type '" + type +
+                                   "' (expected point, envmap, sky or sun)");
+        }
+    }
+    if (sun_index)
+        AddSun(lights[*sun_index], origin, "lights[" + std::to_string(*sun_index) + "]",
+               have_sky ? &sky_sun : nullptr, background);
+    scene.envmap = std::move(background);
+}
+
+// A scene file's text: never more than the limit, even if the file grew since it was
+// checked.
+std::string ReadSceneText(const std::string& path, const FileAccess& access) {
     const uint64_t size = CheckInputFile(path, InputKind::kScene, access);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open scene file");
-    // Never more than the limit, even if the file grew since it was checked.
     std::string text;
     text.reserve(size_t(size));
     char chunk[1 << 16];
@@ -1035,7 +1101,60 @@ Scene LoadScene(const std::string& path, const std::string& assets_path,
                              std::to_string(access.max_scene_bytes) +
                              " bytes for a scene");
     }
-    return ParseScene(text, path, assets_path, access);
+    return text;
+}
+
+}  // namespace
+
+Scene ParseScene(const std::string& text, const std::string& origin,
+                 const std::string& assets_path, const FileAccess& access) {
+    const json root = ParseJSON(text, origin);
+    const Reader top = ReadTop(root, origin);
+    const fs::path scene_dir = fs::path(origin).parent_path();
+    Scene scene;
+    scene.path = origin;
+
+    // Camera.
+    scene.camera = ParseCamera(top);
+
+    // Materials.
+    std::map<std::string, int> material_index;
+    TextureLoader texture_loader;
+    texture_loader.scene_dir = scene_dir;
+    texture_loader.assets_path = assets_path;
+    texture_loader.access = access;
+    texture_loader.textures = &scene.textures;
+    {
+        const json& mats = top.Raw("materials");
+        if (!mats.is_object())
+            top.Fail("materials", "expected an object of named materials");
+        for (auto it = mats.begin(); it != mats.end(); ++it) {
+            material_index[it.key()] = int(scene.materials.size());
+            scene.materials.push_back(ParseMaterial(
+                it.value(), origin, "materials." + it.key(), texture_loader));
+            scene.material_names.push_back(it.key());
+        }
+    }
+
+    // Shapes, then lights.
+    const SceneFiles files{origin, scene_dir, assets_path, access};
+    ParseShapes(top, files, material_index, scene);
+    if (top.Has("lights")) ParseLights(top, files, scene);
+    bool any_light = !scene.point_lights.empty() || scene.envmap;
+    for (const Shape& s : scene.shapes) any_light |= s.emissive();
+    if (!any_light) top.Fail("the scene has no emitter (no emissive shape and no light)");
+    return scene;
+}
+
+Scene LoadScene(const std::string& path, const std::string& assets_path,
+                const FileAccess& access) {
+    return ParseScene(ReadSceneText(path, access), path, assets_path, access);
+}
+
+CameraDesc LoadSceneCamera(const std::string& path, const FileAccess& access) {
+    const std::string text = ReadSceneText(path, access);
+    const json root = ParseJSON(text, path);
+    return ParseCamera(ReadTop(root, path));
 }
 
 }  // namespace lumenfarm
