@@ -452,3 +452,39 @@ TEST_CASE("image headers claiming huge sizes are refused before allocating", "[i
     // And the regular-file check of ReadImage itself.
     CHECK_THROWS_AS(ReadImage(dir.path.string()), ImageError);
 }
+
+TEST_CASE("LoadSceneCamera reads the camera as LoadScene does, and only the camera",
+          "[inputs][scene]") {
+    const TempDir dir;
+    const std::string camera = R"("camera": {"type": "perspective", "eye": [0,0,5],
+        "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 40, "height": 30})";
+    // The shapes are broken: LoadScene refuses them, LoadSceneCamera does not look.
+    const std::string path =
+        dir.Write("scene.json",
+                  "{" + camera + R"(, "materials": {}, "shapes": [{"type": "teapot"}]})");
+    const CameraDesc cam = LoadSceneCamera(path);
+    CHECK(cam.width == 40);
+    CHECK(cam.height == 30);
+    CHECK_THROWS_AS(LoadScene(path), SceneError);
+
+    // A bad camera: the same message from both.
+    const std::string bad =
+        dir.Write("bad.json",
+                  R"({"camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
+        "up": [0,1,0], "fov": 40, "width": 0, "height": 30}, "materials": {},
+        "shapes": []})");
+    const std::string msg = ErrorOf([&] { LoadSceneCamera(bad); });
+    CHECK(msg == ErrorOf([&] { LoadScene(bad); }));
+    CHECK_HAS(msg, bad);
+    CHECK_HAS(msg, "camera.width");
+    // The top level is checked too: unknown keys, the format, the JSON itself.
+    CHECK_HAS(
+        ErrorOf([&] {
+            LoadSceneCamera(dir.Write("extra.json", "{" + camera + R"(, "lens": 1})"));
+        }),
+        "lens");
+    CHECK_HAS(
+        ErrorOf([&] { LoadSceneCamera(dir.Write("syntax.json", "{\"camera\": ,}")); }),
+        "invalid JSON");
+    CHECK_HAS(ErrorOf([&] { LoadSceneCamera(dir / "missing.json"); }), "missing.json");
+}
