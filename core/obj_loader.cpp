@@ -237,18 +237,178 @@ OBJMesh LoadOBJ(const std::string& path, bool face_normals, const FileAccess& ac
 }
 
 namespace {
-OBJMesh ParseOBJ(const std::string& path, const std::string& text, bool face_normals) {
-    std::vector<Vec3> v, vn;
-    std::vector<Vec2> vt;
-    OBJMesh out;
-    TriangleMesh& mesh = out.mesh;
-    std::unordered_map<CornerKey, uint32_t, CornerHash> corners;
-    std::unordered_map<std::string, uint16_t> group_index;
-    int current_group = -1;
-    bool faces_with_vt = false, faces_without_vt = false;
-    bool faces_with_vn = false, faces_without_vn = false;
-    std::vector<uint32_t> face;
 
+// The state of one OBJ file's parse: the file's v, vt and vn lists, the mesh built so far
+// (one vertex per distinct corner triple), its usemtl groups, and which faces had vt /
+// vn.
+class OBJParser {
+  public:
+    explicit OBJParser(const std::string& path) : path_(path) {}
+
+    // One line (its keyword already read, the cursor after it).
+    void Statement(std::string_view keyword, LineCursor& c, size_t line_no) {
+        line_no_ = line_no;
+        if (keyword == "v" || keyword == "vn")
+            Vector(keyword, c);
+        else if (keyword == "vt")
+            TexCoord(c);
+        else if (keyword == "f")
+            Face(c);
+        else if (keyword == "usemtl")
+            UseMtl(c);
+        else if (keyword == "o" || keyword == "g" || keyword == "s" ||
+                 keyword == "mtllib")
+            return;
+        else
+            Fail(path_, line_no_,
+                 "unsupported OBJ statement '" + std::string(keyword) + "'");
+    }
+
+    // The mesh, once every line is read: texture coordinates and normals from the
+    // corners.
+    OBJMesh Finish(bool face_normals);
+
+  private:
+    void Vector(std::string_view keyword, LineCursor& c) {
+        Vec3 q;
+        for (int i = 0; i < 3; ++i) {
+            if (c.AtEnd())
+                Fail(path_, line_no_, std::string(keyword) + " needs 3 coordinates");
+            q[i] = ParseFloat(c.Token(), path_, line_no_);
+        }
+        if (keyword == "v") {
+            v_.push_back(q);
+        } else {
+            const float len = Length(q);
+            if (!(len > 0)) Fail(path_, line_no_, "zero-length normal");
+            vn_.push_back(q / len);
+        }
+    }
+
+    void TexCoord(LineCursor& c) {
+        Vec2 q;
+        if (c.AtEnd()) Fail(path_, line_no_, "vt needs 2 coordinates");
+        q.x = ParseFloat(c.Token(), path_, line_no_);
+        if (c.AtEnd()) Fail(path_, line_no_, "vt needs 2 coordinates");
+        q.y = 1 - ParseFloat(c.Token(), path_, line_no_);
+        vt_.push_back(q);
+    }
+
+    // The mesh vertex of a face corner "v", "v/vt", "v//vn" or "v/vt/vn" (made on first
+    // use).
+    uint32_t Corner(std::string_view corner, bool& has_vt, bool& has_vn) {
+        // Split "v/vt/vn" into its (possibly empty) fields.
+        std::string_view field[3];
+        int nf = 0;
+        size_t start = 0;
+        for (size_t i = 0; i <= corner.size() && nf < 3; ++i)
+            if (i == corner.size() || corner[i] == '/') {
+                field[nf++] = corner.substr(start, i - start);
+                start = i + 1;
+            }
+        if (field[0].empty())
+            Fail(path_, line_no_, "bad face index '" + std::string(corner) + "'");
+        CornerKey key{uint32_t(ResolveIndex(field[0], long(v_.size()), "vertex", corner,
+                                            path_, line_no_)),
+                      kNone, kNone};
+        if (nf > 1 && !field[1].empty())
+            key.vt =
+                uint32_t(ResolveIndex(field[1], long(vt_.size()), "texture coordinate",
+                                      corner, path_, line_no_));
+        if (nf > 2 && !field[2].empty())
+            key.vn = uint32_t(ResolveIndex(field[2], long(vn_.size()), "normal", corner,
+                                           path_, line_no_));
+        has_vt |= key.vt != kNone;
+        has_vn |= key.vn != kNone;
+        TriangleMesh& mesh = out_.mesh;
+        auto [it, inserted] = corners_.try_emplace(key, uint32_t(mesh.positions.size()));
+        if (inserted) {
+            mesh.positions.push_back(v_[key.v]);
+            out_.corner_vt.push_back(key.vt);
+            out_.corner_vn.push_back(key.vn);
+        }
+        return it->second;
+    }
+
+    // A polygon, fan-triangulated, in the current usemtl group.
+    void Face(LineCursor& c) {
+        face_.clear();
+        bool has_vt = false, has_vn = false;
+        while (!c.AtEnd()) face_.push_back(Corner(c.Token(), has_vt, has_vn));
+        if (face_.size() < 3) Fail(path_, line_no_, "face needs at least 3 vertices");
+        if (current_group_ < 0) {  // faces before any usemtl: the unnamed group ""
+            auto [it, inserted] =
+                group_index_.try_emplace("", uint16_t(out_.groups.size()));
+            if (inserted) out_.groups.emplace_back("");
+            current_group_ = it->second;
+        }
+        (has_vt ? faces_with_vt_ : faces_without_vt_) = true;
+        (has_vn ? faces_with_vn_ : faces_without_vn_) = true;
+        TriangleMesh& mesh = out_.mesh;
+        for (size_t i = 1; i + 1 < face_.size(); ++i) {
+            mesh.indices.push_back(face_[0]);
+            mesh.indices.push_back(face_[i]);
+            mesh.indices.push_back(face_[i + 1]);
+            out_.face_group.push_back(uint16_t(current_group_));
+        }
+    }
+
+    void UseMtl(LineCursor& c) {
+        const std::string_view name = c.Token();
+        if (name.empty()) Fail(path_, line_no_, "usemtl needs a name");
+        auto [it, inserted] =
+            group_index_.try_emplace(std::string(name), uint16_t(out_.groups.size()));
+        if (inserted) {
+            if (out_.groups.size() >= 0xffff)
+                Fail(path_, line_no_, "too many usemtl groups");
+            out_.groups.emplace_back(name);
+        }
+        current_group_ = it->second;
+    }
+
+    const std::string& path_;
+    size_t line_no_ = 0;
+    std::vector<Vec3> v_, vn_;
+    std::vector<Vec2> vt_;
+    OBJMesh out_;
+    std::unordered_map<CornerKey, uint32_t, CornerHash> corners_;
+    std::unordered_map<std::string, uint16_t> group_index_;
+    int current_group_ = -1;
+    bool faces_with_vt_ = false, faces_without_vt_ = false;
+    bool faces_with_vn_ = false, faces_without_vn_ = false;
+    std::vector<uint32_t> face_;  // the corners of the face being read
+};
+
+OBJMesh OBJParser::Finish(bool face_normals) {
+    TriangleMesh& mesh = out_.mesh;
+    if (mesh.indices.empty()) throw SceneError(path_ + ": OBJ file has no faces");
+    if (faces_with_vt_ && faces_without_vt_)
+        throw SceneError(path_ + ": some faces have texture coordinates and some do not");
+    if (faces_with_vn_ && faces_without_vn_ && !face_normals)
+        throw SceneError(path_ + ": some faces have normals and some do not");
+    if (faces_with_vt_) {
+        mesh.uvs.resize(mesh.positions.size());
+        for (size_t i = 0; i < mesh.positions.size(); ++i)
+            mesh.uvs[i] = vt_[out_.corner_vt[i]];
+    }
+    if (!face_normals) {
+        if (faces_with_vn_) {
+            mesh.normals.resize(mesh.positions.size());
+            for (size_t i = 0; i < mesh.positions.size(); ++i)
+                mesh.normals[i] = vn_[out_.corner_vn[i]];
+        } else {
+            ComputeVertexNormals(mesh);
+        }
+    }
+    out_.corner_vt.clear();
+    out_.corner_vt.shrink_to_fit();
+    out_.corner_vn.clear();
+    out_.corner_vn.shrink_to_fit();
+    return std::move(out_);
+}
+
+OBJMesh ParseOBJ(const std::string& path, const std::string& text, bool face_normals) {
+    OBJParser parser(path);
     const char* p = text.data();
     const char* const end = p + text.size();
     size_t line_no = 0;
@@ -263,114 +423,9 @@ OBJMesh ParseOBJ(const std::string& path, const std::string& text, bool face_nor
         if (c.AtEnd()) continue;
         const std::string_view keyword = c.Token();
         if (keyword[0] == '#') continue;
-        if (keyword == "v" || keyword == "vn") {
-            Vec3 q;
-            for (int i = 0; i < 3; ++i) {
-                if (c.AtEnd())
-                    Fail(path, line_no, std::string(keyword) + " needs 3 coordinates");
-                q[i] = ParseFloat(c.Token(), path, line_no);
-            }
-            if (keyword == "v") {
-                v.push_back(q);
-            } else {
-                const float len = Length(q);
-                if (!(len > 0)) Fail(path, line_no, "zero-length normal");
-                vn.push_back(q / len);
-            }
-        } else if (keyword == "vt") {
-            Vec2 q;
-            if (c.AtEnd()) Fail(path, line_no, "vt needs 2 coordinates");
-            q.x = ParseFloat(c.Token(), path, line_no);
-            if (c.AtEnd()) Fail(path, line_no, "vt needs 2 coordinates");
-            q.y = 1 - ParseFloat(c.Token(), path, line_no);
-            vt.push_back(q);
-        } else if (keyword == "f") {
-            face.clear();
-            bool has_vt = false, has_vn = false;
-            while (!c.AtEnd()) {
-                const std::string_view corner = c.Token();
-                // Split "v/vt/vn" into its (possibly empty) fields.
-                std::string_view field[3];
-                int nf = 0;
-                size_t start = 0;
-                for (size_t i = 0; i <= corner.size() && nf < 3; ++i)
-                    if (i == corner.size() || corner[i] == '/') {
-                        field[nf++] = corner.substr(start, i - start);
-                        start = i + 1;
-                    }
-                if (field[0].empty()) Fail(path, line_no, "bad face index '" + std::string(corner) + "'");
-                CornerKey key{uint32_t(ResolveIndex(field[0], long(v.size()), "vertex", corner,
-                                                    path, line_no)),
-                              kNone, kNone};
-                if (nf > 1 && !field[1].empty())
-                    key.vt = uint32_t(ResolveIndex(field[1], long(vt.size()),
-                                                   "texture coordinate", corner, path, line_no));
-                if (nf > 2 && !field[2].empty())
-                    key.vn = uint32_t(
-                        ResolveIndex(field[2], long(vn.size()), "normal", corner, path, line_no));
-                has_vt |= key.vt != kNone;
-                has_vn |= key.vn != kNone;
-                auto [it, inserted] = corners.try_emplace(key, uint32_t(mesh.positions.size()));
-                if (inserted) {
-                    mesh.positions.push_back(v[key.v]);
-                    out.corner_vt.push_back(key.vt);
-                    out.corner_vn.push_back(key.vn);
-                }
-                face.push_back(it->second);
-            }
-            if (face.size() < 3) Fail(path, line_no, "face needs at least 3 vertices");
-            if (current_group < 0) {  // faces before any usemtl: the unnamed group ""
-                auto [it, inserted] = group_index.try_emplace("", uint16_t(out.groups.size()));
-                if (inserted) out.groups.emplace_back("");
-                current_group = it->second;
-            }
-            (has_vt ? faces_with_vt : faces_without_vt) = true;
-            (has_vn ? faces_with_vn : faces_without_vn) = true;
-            for (size_t i = 1; i + 1 < face.size(); ++i) {
-                mesh.indices.push_back(face[0]);
-                mesh.indices.push_back(face[i]);
-                mesh.indices.push_back(face[i + 1]);
-                out.face_group.push_back(uint16_t(current_group));
-            }
-        } else if (keyword == "usemtl") {
-            const std::string_view name = c.Token();
-            if (name.empty()) Fail(path, line_no, "usemtl needs a name");
-            auto [it, inserted] =
-                group_index.try_emplace(std::string(name), uint16_t(out.groups.size()));
-            if (inserted) {
-                if (out.groups.size() >= 0xffff) Fail(path, line_no, "too many usemtl groups");
-                out.groups.emplace_back(name);
-            }
-            current_group = it->second;
-        } else if (keyword == "o" || keyword == "g" || keyword == "s" || keyword == "mtllib") {
-            continue;
-        } else {
-            Fail(path, line_no, "unsupported OBJ statement '" + std::string(keyword) + "'");
-        }
+        parser.Statement(keyword, c, line_no);
     }
-    if (mesh.indices.empty()) throw SceneError(path + ": OBJ file has no faces");
-    if (faces_with_vt && faces_without_vt)
-        throw SceneError(path + ": some faces have texture coordinates and some do not");
-    if (faces_with_vn && faces_without_vn && !face_normals)
-        throw SceneError(path + ": some faces have normals and some do not");
-    if (faces_with_vt) {
-        mesh.uvs.resize(mesh.positions.size());
-        for (size_t i = 0; i < mesh.positions.size(); ++i) mesh.uvs[i] = vt[out.corner_vt[i]];
-    }
-    if (!face_normals) {
-        if (faces_with_vn) {
-            mesh.normals.resize(mesh.positions.size());
-            for (size_t i = 0; i < mesh.positions.size(); ++i)
-                mesh.normals[i] = vn[out.corner_vn[i]];
-        } else {
-            ComputeVertexNormals(mesh);
-        }
-    }
-    out.corner_vt.clear();
-    out.corner_vt.shrink_to_fit();
-    out.corner_vn.clear();
-    out.corner_vn.shrink_to_fit();
-    return out;
+    return parser.Finish(face_normals);
 }
 }  // namespace
 
