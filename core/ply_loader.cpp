@@ -256,30 +256,100 @@ class BodyReader {
     uint64_t record_ = 0;
 };
 
-// The header, up to and including the line "end_header". Returns the body's offset.
-size_t ParseHeader(const std::string& path, const std::string& text, Encoding& enc,
-                   std::vector<Element>& elements) {
-    size_t pos = 0, line_no = 0;
-    bool have_format = false;
-    auto fail = [&](const std::string& what) {
-        throw SceneError(path + ":" + std::to_string(line_no) + ": " + what);
-    };
-    while (true) {
-        if (pos >= text.size()) fail("the header has no end_header line (truncated?)");
-        size_t eol = text.find('\n', pos);
-        if (eol == std::string::npos) eol = text.size();
-        std::string_view line(text.data() + pos, eol - pos);
-        pos = eol + 1;
-        ++line_no;
-        if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-        // Split into whitespace-separated tokens.
-        std::vector<std::string_view> tok;
+// One header line, split into whitespace-separated tokens; failures name its line number.
+struct HeaderLine {
+    const std::string& path;
+    size_t line_no;
+    std::string_view line;
+    std::vector<std::string_view> tok;
+
+    HeaderLine(const std::string& file, size_t number, std::string_view text)
+        : path(file), line_no(number), line(text) {
         for (size_t i = 0; i < line.size();) {
             while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
             const size_t b = i;
             while (i < line.size() && line[i] != ' ' && line[i] != '\t') ++i;
             if (i > b) tok.push_back(line.substr(b, i - b));
         }
+    }
+    [[noreturn]] void Fail(const std::string& what) const {
+        throw SceneError(path + ":" + std::to_string(line_no) + ": " + what);
+    }
+};
+
+// format <encoding> 1.0
+Encoding ParseFormatLine(const HeaderLine& h) {
+    const auto& tok = h.tok;
+    if (tok.size() != 3) h.Fail("expected 'format <encoding> 1.0'");
+    Encoding enc = Encoding::kAscii;
+    if (tok[1] == "ascii")
+        enc = Encoding::kAscii;
+    else if (tok[1] == "binary_little_endian")
+        enc = Encoding::kLittle;
+    else if (tok[1] == "binary_big_endian")
+        enc = Encoding::kBig;
+    else
+        h.Fail("unknown PLY format '" + std::string(tok[1]) + "'");
+    if (tok[2] != "1.0") h.Fail("unknown PLY version '" + std::string(tok[2]) + "'");
+    return enc;
+}
+
+// element <name> <count>
+void ParseElementLine(const HeaderLine& h, std::vector<Element>& elements) {
+    const auto& tok = h.tok;
+    if (tok.size() != 3) h.Fail("expected 'element <name> <count>'");
+    Element e;
+    e.name = tok[1];
+    const auto [ptr, ec] =
+        std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), e.count);
+    if (ec != std::errc() || ptr != tok[2].data() + tok[2].size())
+        h.Fail("bad element count '" + std::string(tok[2]) + "'");
+    for (const Element& o : elements)
+        if (o.name == e.name) h.Fail("element '" + e.name + "' declared twice");
+    elements.push_back(std::move(e));
+}
+
+// property <type> <name>, or property list <count type> <type> <name>
+void ParsePropertyLine(const HeaderLine& h, std::vector<Element>& elements) {
+    const auto& tok = h.tok;
+    if (elements.empty()) h.Fail("property before any element");
+    Property p;
+    if (tok.size() == 5 && tok[1] == "list") {
+        p.list = true;
+        if (!ParseType(tok[2], p.count_type) || !ParseType(tok[3], p.type))
+            h.Fail("unknown property type in '" + std::string(h.line) + "'");
+        if (IsFloatType(p.count_type)) h.Fail("a list count must have an integer type");
+        p.name = tok[4];
+    } else if (tok.size() == 3) {
+        if (!ParseType(tok[1], p.type))
+            h.Fail("unknown property type '" + std::string(tok[1]) + "'");
+        p.name = tok[2];
+    } else {
+        h.Fail(
+            "expected 'property <type> <name>' or 'property list <type> <type> <name>'");
+    }
+    if (elements.back().Find(p.name) >= 0)
+        h.Fail("property '" + p.name + "' declared twice");
+    elements.back().props.push_back(std::move(p));
+}
+
+// The header, up to and including the line "end_header". Returns the body's offset.
+size_t ParseHeader(const std::string& path, const std::string& text, Encoding& enc,
+                   std::vector<Element>& elements) {
+    size_t pos = 0, line_no = 0;
+    bool have_format = false;
+    while (true) {
+        if (pos >= text.size())
+            HeaderLine(path, line_no, {})
+                .Fail("the header has no end_header line (truncated?)");
+        size_t eol = text.find('\n', pos);
+        if (eol == std::string::npos) eol = text.size();
+        std::string_view line(text.data() + pos, eol - pos);
+        pos = eol + 1;
+        ++line_no;
+        if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+        const HeaderLine h(path, line_no, line);
+        const auto& tok = h.tok;
         if (line_no == 1) {
             if (tok.size() != 1 || tok[0] != "ply")
                 throw SceneError(path +
@@ -288,59 +358,156 @@ size_t ParseHeader(const std::string& path, const std::string& text, Encoding& e
         }
         if (tok.empty() || tok[0] == "comment" || tok[0] == "obj_info") continue;
         if (tok[0] == "format") {
-            if (have_format) fail("a second format line");
-            if (tok.size() != 3) fail("expected 'format <encoding> 1.0'");
-            if (tok[1] == "ascii")
-                enc = Encoding::kAscii;
-            else if (tok[1] == "binary_little_endian")
-                enc = Encoding::kLittle;
-            else if (tok[1] == "binary_big_endian")
-                enc = Encoding::kBig;
-            else
-                fail("unknown PLY format '" + std::string(tok[1]) + "'");
-            if (tok[2] != "1.0")
-                fail("unknown PLY version '" + std::string(tok[2]) + "'");
+            if (have_format) h.Fail("a second format line");
+            enc = ParseFormatLine(h);
             have_format = true;
         } else if (tok[0] == "element") {
-            if (!have_format) fail("element before the format line");
-            if (tok.size() != 3) fail("expected 'element <name> <count>'");
-            Element e;
-            e.name = tok[1];
-            const auto [ptr, ec] =
-                std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), e.count);
-            if (ec != std::errc() || ptr != tok[2].data() + tok[2].size())
-                fail("bad element count '" + std::string(tok[2]) + "'");
-            for (const Element& o : elements)
-                if (o.name == e.name) fail("element '" + e.name + "' declared twice");
-            elements.push_back(std::move(e));
+            if (!have_format) h.Fail("element before the format line");
+            ParseElementLine(h, elements);
         } else if (tok[0] == "property") {
-            if (elements.empty()) fail("property before any element");
-            Property p;
-            if (tok.size() == 5 && tok[1] == "list") {
-                p.list = true;
-                if (!ParseType(tok[2], p.count_type) || !ParseType(tok[3], p.type))
-                    fail("unknown property type in '" + std::string(line) + "'");
-                if (IsFloatType(p.count_type))
-                    fail("a list count must have an integer type");
-                p.name = tok[4];
-            } else if (tok.size() == 3) {
-                if (!ParseType(tok[1], p.type))
-                    fail("unknown property type '" + std::string(tok[1]) + "'");
-                p.name = tok[2];
-            } else {
-                fail(
-                    "expected 'property <type> <name>' or 'property list <type> <type> "
-                    "<name>'");
-            }
-            if (elements.back().Find(p.name) >= 0)
-                fail("property '" + p.name + "' declared twice");
-            elements.back().props.push_back(std::move(p));
+            ParsePropertyLine(h, elements);
         } else if (tok[0] == "end_header") {
-            if (!have_format) fail("no format line before end_header");
+            if (!have_format) h.Fail("no format line before end_header");
             return pos > text.size() ? text.size() : pos;
         } else {
-            fail("unknown PLY header line '" + std::string(tok[0]) + "'");
+            h.Fail("unknown PLY header line '" + std::string(tok[0]) + "'");
         }
+    }
+}
+
+// Refuses an element that claims more records than the bytes left can hold, before
+// anything is allocated for them. The smallest a record can be: binary, the fixed sizes
+// (a list at least its count); text, one character and a separator per value.
+void CheckRecordCount(const std::string& path, const Element& e, Encoding enc,
+                      const BodyReader& in) {
+    size_t min_record = 0;
+    for (const Property& p : e.props)
+        min_record +=
+            enc == Encoding::kAscii ? 2 : TypeSize(p.list ? p.count_type : p.type);
+    if (min_record == 0 && e.count > 0)
+        throw SceneError(path + ": element '" + e.name + "' has no properties");
+    if (e.count > 0 && e.count > (in.Remaining() + 1) / min_record)
+        throw SceneError(path + ": element '" + e.name + "' claims " +
+                         std::to_string(e.count) + " records, more than the " +
+                         std::to_string(in.Remaining()) +
+                         " bytes left can hold (truncated?)");
+}
+
+// Which properties of an element ParsePLY keeps (-1: none): a vertex's x y z, nx ny nz
+// and u v; a face's vertex index list.
+struct Columns {
+    int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, u = -1, v = -1, idx = -1;
+    bool normals() const { return nx >= 0; }
+    bool uvs() const { return u >= 0; }
+    // The slot of property i in a record's values (x y z nx ny nz u v), -1 if unused.
+    int Slot(int i) const {
+        return i == x    ? 0
+               : i == y  ? 1
+               : i == z  ? 2
+               : i == nx ? 3
+               : i == ny ? 4
+               : i == nz ? 5
+               : i == u  ? 6
+               : i == v  ? 7
+                         : -1;
+    }
+};
+
+Columns VertexColumns(const std::string& path, const Element& e) {
+    Columns c;
+    c.x = e.Find("x"), c.y = e.Find("y"), c.z = e.Find("z");
+    if (c.x < 0 || c.y < 0 || c.z < 0)
+        throw SceneError(path + ": the vertex element needs properties x, y and z");
+    c.nx = e.Find("nx"), c.ny = e.Find("ny"), c.nz = e.Find("nz");
+    if (!(c.nx >= 0 && c.ny >= 0 && c.nz >= 0)) c.nx = c.ny = c.nz = -1;
+    static const char* const uv_names[][2] = {
+        {"u", "v"}, {"s", "t"}, {"texture_u", "texture_v"}};
+    for (const auto& names : uv_names) {
+        c.u = e.Find(names[0]), c.v = e.Find(names[1]);
+        if (c.u >= 0 && c.v >= 0) break;
+        c.u = c.v = -1;
+    }
+    for (int i : {c.x, c.y, c.z, c.nx, c.ny, c.nz, c.u, c.v})
+        if (i >= 0 && (e.props[size_t(i)].list || !IsFloatType(e.props[size_t(i)].type)))
+            throw SceneError(path + ": vertex property '" + e.props[size_t(i)].name +
+                             "' must be a float or double");
+    return c;
+}
+
+Columns FaceColumns(const std::string& path, const Element& e, bool have_vertices) {
+    Columns c;
+    c.idx = e.Find("vertex_indices");
+    if (c.idx < 0) c.idx = e.Find("vertex_index");
+    if (c.idx < 0 || !e.props[size_t(c.idx)].list)
+        throw SceneError(path +
+                         ": the face element needs a list property vertex_indices");
+    if (IsFloatType(e.props[size_t(c.idx)].type))
+        throw SceneError(path + ": face indices must have an integer type");
+    if (!have_vertices)
+        throw SceneError(path + ": the face element comes before the vertex element");
+    return c;
+}
+
+// A face's vertex index list (its count already read), fan-triangulated into the mesh.
+void ReadFace(BodyReader& in, const Property& p, double n, uint64_t vertex_count,
+              std::vector<uint32_t>& face, TriangleMesh& mesh) {
+    if (n < 3) in.Fail("a face needs at least 3 vertices");
+    face.clear();
+    for (double k = 0; k < n; ++k) {
+        const double vi = in.Value(p.type);
+        if (vi < 0 || vi >= double(vertex_count))
+            in.Fail("vertex index " + std::to_string(int64_t(vi)) + " out of range (" +
+                    std::to_string(vertex_count) + " vertices)");
+        face.push_back(uint32_t(vi));
+    }
+    for (size_t k = 1; k + 1 < face.size(); ++k)
+        mesh.indices.insert(mesh.indices.end(), {face[0], face[k], face[k + 1]});
+}
+
+// Record r of a vertex element, from its values (x y z nx ny nz u v).
+void StoreVertex(BodyReader& in, const double val[8], const Columns& c, uint64_t r,
+                 bool face_normals, TriangleMesh& mesh) {
+    mesh.positions[r] = Vec3(float(val[0]), float(val[1]), float(val[2]));
+    if (c.normals()) {
+        const Vec3 n = Vec3(float(val[3]), float(val[4]), float(val[5]));
+        const float len = Length(n);
+        if (!(len > 0) && !face_normals) in.Fail("zero-length normal");
+        mesh.normals[r] = len > 0 ? n / len : Vec3(0, 0, 1);
+    }
+    if (c.uvs()) mesh.uvs[r] = Vec2(float(val[6]), float(val[7]));
+}
+
+// The records of one element: a vertex's values, a face's triangles, anything else read
+// past.
+void ReadElement(BodyReader& in, const Element& e, const Columns& c,
+                 uint64_t vertex_count, bool face_normals, TriangleMesh& mesh) {
+    std::vector<uint32_t> face;
+    for (uint64_t r = 0; r < e.count; ++r) {
+        in.At(e.name, r);
+        double val[9] = {};  // x y z nx ny nz u v
+        for (size_t pi = 0; pi < e.props.size(); ++pi) {
+            const Property& p = e.props[pi];
+            const int i = int(pi);
+            if (p.list) {
+                const double n = in.Value(p.count_type);
+                if (n < 0) in.Fail("negative list length");
+                if (i != c.idx) {
+                    for (double k = 0; k < n; ++k) in.Value(p.type);
+                    continue;
+                }
+                ReadFace(in, p, n, vertex_count, face, mesh);
+                continue;
+            }
+            const double d = in.Value(p.type);
+            const int slot = c.Slot(i);
+            if (slot < 0) continue;
+            if (!std::isfinite(d) ||
+                std::fabs(d) > double(std::numeric_limits<float>::max()))
+                in.Fail("property '" + p.name + "' is " + std::to_string(d) +
+                        " (must be finite, within +-3.4e38)");
+            val[slot] = d;
+        }
+        if (e.name == "vertex") StoreVertex(in, val, c, r, face_normals, mesh);
     }
 }
 
@@ -352,125 +519,27 @@ TriangleMesh ParsePLY(const std::string& path, const std::string& text,
     BodyReader in(path, text, body, enc);
 
     TriangleMesh mesh;
-    bool have_vertices = false, have_faces = false, have_normals = false,
-         have_uvs = false;
+    bool have_vertices = false, have_faces = false, have_normals = false;
     uint64_t vertex_count = 0;
     for (const Element& e : elements) {
-        // The smallest a record can be: binary, the fixed sizes (a list at least its
-        // count); text, one character and a separator per value. More records than the
-        // bytes left allow cannot be there, so nothing is allocated for them.
-        size_t min_record = 0;
-        for (const Property& p : e.props)
-            min_record +=
-                enc == Encoding::kAscii ? 2 : TypeSize(p.list ? p.count_type : p.type);
-        if (min_record == 0 && e.count > 0)
-            throw SceneError(path + ": element '" + e.name + "' has no properties");
-        if (e.count > 0 && e.count > (in.Remaining() + 1) / min_record)
-            throw SceneError(path + ": element '" + e.name + "' claims " +
-                             std::to_string(e.count) + " records, more than the " +
-                             std::to_string(in.Remaining()) +
-                             " bytes left can hold (truncated?)");
-        int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, u = -1, v = -1, idx = -1;
+        CheckRecordCount(path, e, enc, in);
+        Columns c;
         if (e.name == "vertex") {
             have_vertices = true;
             vertex_count = e.count;
-            x = e.Find("x"), y = e.Find("y"), z = e.Find("z");
-            if (x < 0 || y < 0 || z < 0)
-                throw SceneError(path +
-                                 ": the vertex element needs properties x, y and z");
-            nx = e.Find("nx"), ny = e.Find("ny"), nz = e.Find("nz");
-            have_normals = nx >= 0 && ny >= 0 && nz >= 0;
-            if (!have_normals) nx = ny = nz = -1;
-            static const char* const uv_names[][2] = {
-                {"u", "v"}, {"s", "t"}, {"texture_u", "texture_v"}};
-            for (const auto& names : uv_names) {
-                u = e.Find(names[0]), v = e.Find(names[1]);
-                if (u >= 0 && v >= 0) break;
-                u = v = -1;
-            }
-            have_uvs = u >= 0;
-            for (int i : {x, y, z, nx, ny, nz, u, v})
-                if (i >= 0 &&
-                    (e.props[size_t(i)].list || !IsFloatType(e.props[size_t(i)].type)))
-                    throw SceneError(path + ": vertex property '" +
-                                     e.props[size_t(i)].name +
-                                     "' must be a float or double");
+            c = VertexColumns(path, e);
+            have_normals = c.normals();
             if (vertex_count > 0xffffffffull)
                 throw SceneError(path + ": more than 2^32 - 1 vertices");
             mesh.positions.resize(size_t(vertex_count));
-            if (have_normals) mesh.normals.resize(size_t(vertex_count));
-            if (have_uvs) mesh.uvs.resize(size_t(vertex_count));
+            if (c.normals()) mesh.normals.resize(size_t(vertex_count));
+            if (c.uvs()) mesh.uvs.resize(size_t(vertex_count));
         } else if (e.name == "face") {
             have_faces = true;
-            idx = e.Find("vertex_indices");
-            if (idx < 0) idx = e.Find("vertex_index");
-            if (idx < 0 || !e.props[size_t(idx)].list)
-                throw SceneError(
-                    path + ": the face element needs a list property vertex_indices");
-            if (IsFloatType(e.props[size_t(idx)].type))
-                throw SceneError(path + ": face indices must have an integer type");
-            if (!have_vertices)
-                throw SceneError(path +
-                                 ": the face element comes before the vertex element");
+            c = FaceColumns(path, e, have_vertices);
             mesh.indices.reserve(size_t(e.count) * 3);
         }
-        std::vector<uint32_t> face;
-        for (uint64_t r = 0; r < e.count; ++r) {
-            in.At(e.name, r);
-            double val[9] = {};  // x y z nx ny nz u v
-            for (size_t pi = 0; pi < e.props.size(); ++pi) {
-                const Property& p = e.props[pi];
-                const int i = int(pi);
-                if (p.list) {
-                    const double n = in.Value(p.count_type);
-                    if (n < 0) in.Fail("negative list length");
-                    if (i != idx) {
-                        for (double k = 0; k < n; ++k) in.Value(p.type);
-                        continue;
-                    }
-                    if (n < 3) in.Fail("a face needs at least 3 vertices");
-                    face.clear();
-                    for (double k = 0; k < n; ++k) {
-                        const double vi = in.Value(p.type);
-                        if (vi < 0 || vi >= double(vertex_count))
-                            in.Fail("vertex index " + std::to_string(int64_t(vi)) +
-                                    " out of range (" + std::to_string(vertex_count) +
-                                    " vertices)");
-                        face.push_back(uint32_t(vi));
-                    }
-                    for (size_t k = 1; k + 1 < face.size(); ++k)
-                        mesh.indices.insert(mesh.indices.end(),
-                                            {face[0], face[k], face[k + 1]});
-                    continue;
-                }
-                const double d = in.Value(p.type);
-                const int slot = i == x    ? 0
-                                 : i == y  ? 1
-                                 : i == z  ? 2
-                                 : i == nx ? 3
-                                 : i == ny ? 4
-                                 : i == nz ? 5
-                                 : i == u  ? 6
-                                 : i == v  ? 7
-                                           : -1;
-                if (slot < 0) continue;
-                if (!std::isfinite(d) ||
-                    std::fabs(d) > double(std::numeric_limits<float>::max()))
-                    in.Fail("property '" + p.name + "' is " + std::to_string(d) +
-                            " (must be finite, within +-3.4e38)");
-                val[slot] = d;
-            }
-            if (e.name == "vertex") {
-                mesh.positions[r] = Vec3(float(val[0]), float(val[1]), float(val[2]));
-                if (have_normals) {
-                    const Vec3 n = Vec3(float(val[3]), float(val[4]), float(val[5]));
-                    const float len = Length(n);
-                    if (!(len > 0) && !face_normals) in.Fail("zero-length normal");
-                    mesh.normals[r] = len > 0 ? n / len : Vec3(0, 0, 1);
-                }
-                if (have_uvs) mesh.uvs[r] = Vec2(float(val[6]), float(val[7]));
-            }
-        }
+        ReadElement(in, e, c, vertex_count, face_normals, mesh);
     }
     in.ExpectEnd();
     if (!have_vertices || !have_faces || mesh.indices.empty())
