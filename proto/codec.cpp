@@ -88,6 +88,51 @@ void ToWire(const msg::Job& j, w::Job* o) {
     o->set_lease_ms(j.lease_ms);
 }
 
+void ToWire(const msg::Hello& h, w::Hello* o) {
+    o->set_worker_name(h.worker_name);
+    o->set_build_version(h.build_version);
+    auto* d = o->mutable_device();
+    d->set_kind(h.device.kind);
+    for (const uint32_t c : h.device.cores) d->add_cores(c);
+    d->set_numa_node(h.device.numa_node);
+    d->set_threads(h.device.threads);
+    d->set_host(h.device.host);
+    o->set_max_credits(h.max_credits);
+    o->set_pid(h.pid);
+    o->set_instance(h.instance);
+}
+
+void ToWire(const msg::Flush& v, w::Flush* o) {
+    o->set_job_id(v.job_id);
+    for (const uint64_t i : v.iterations) o->add_iterations(i);
+    o->set_width(v.width);
+    o->set_height(v.height);
+    o->set_rays(v.rays);
+    o->set_samples(v.samples);
+    o->set_invalid_samples(v.invalid_samples);
+    o->set_render_seconds(v.render_seconds);
+    o->set_final(v.final);
+    o->set_peak_rss_bytes(v.peak_rss_bytes);
+    o->set_light_vertices(v.light_vertices);
+    o->set_merges(v.merges);
+    o->set_photon_map_bytes(v.photon_map_bytes);
+    o->set_light_pass_ns(v.light_pass_ns);
+    o->set_grid_build_ns(v.grid_build_ns);
+    o->set_convert_seconds(v.convert_seconds);
+    o->set_pack_seconds(v.pack_seconds);
+    o->set_wait_seconds(v.wait_seconds);
+}
+
+void ToWire(const msg::Result& v, w::Result* o) {
+    o->set_job_id(v.job_id);
+    o->set_iterations(v.iterations);
+    o->set_width(v.width);
+    o->set_height(v.height);
+    o->set_report_json(v.report_json);
+    o->set_interrupted(v.interrupted);
+    o->set_error(v.error.substr(0, kMaxStringBytes));
+}
+
 // --- wire -> domain ---------------------------------------------------------------------
 
 RenderSettings FromWire(const w::Settings& s) {
@@ -128,6 +173,143 @@ msg::Job FromWire(const w::Job& j) {
     return r;
 }
 
+msg::Hello FromWire(const w::Hello& h) {
+    msg::Hello r;
+    CheckString(h.worker_name(), "hello.worker_name", 256);
+    CheckString(h.build_version(), "hello.build_version", 256);
+    if (h.worker_name().empty()) Fail("hello.worker_name: empty");
+    r.worker_name = h.worker_name();
+    r.build_version = h.build_version();
+    const auto& d = h.device();
+    CheckString(d.kind(), "hello.device.kind", 64);
+    CheckString(d.host(), "hello.device.host", 256);
+    if (size_t(d.cores_size()) > kMaxCores) Fail("hello.device.cores: too many");
+    if (d.threads() < 1 || d.threads() > 4096) Fail("hello.device.threads out of range");
+    r.device.kind = d.kind();
+    r.device.cores.assign(d.cores().begin(), d.cores().end());
+    r.device.numa_node = d.numa_node();
+    r.device.threads = d.threads();
+    r.device.host = d.host();
+    if (h.max_credits() < 1 || h.max_credits() > 64)
+        Fail("hello.max_credits out of range");
+    r.max_credits = h.max_credits();
+    r.pid = h.pid();
+    r.instance = h.instance();
+    return r;
+}
+
+msg::Welcome FromWire(const w::Welcome& v) {
+    if (v.heartbeat_ms() < 10 || v.heartbeat_ms() > 600000 || v.liveness() < 1 ||
+        v.liveness() > 100)
+        Fail("welcome: heartbeat out of range");
+    return msg::Welcome{v.session(), v.heartbeat_ms(), v.liveness()};
+}
+
+msg::Flush FromWire(const w::Flush& f) {
+    msg::Flush r;
+    r.job_id = f.job_id();
+    r.iterations = Iterations(f.iterations(), "flush.iterations", true);
+    if (r.iterations.empty() && !f.final()) Fail("flush.iterations: empty");
+    CheckSize(f.width(), f.height());
+    r.width = f.width();
+    r.height = f.height();
+    r.rays = f.rays();
+    r.samples = f.samples();
+    r.invalid_samples = f.invalid_samples();
+    r.render_seconds = Seconds(f.render_seconds(), "flush.render_seconds");
+    r.convert_seconds = Seconds(f.convert_seconds(), "flush.convert_seconds");
+    r.pack_seconds = Seconds(f.pack_seconds(), "flush.pack_seconds");
+    r.wait_seconds = Seconds(f.wait_seconds(), "flush.wait_seconds");
+    r.final = f.final();
+    r.peak_rss_bytes = f.peak_rss_bytes();
+    r.light_vertices = f.light_vertices();
+    r.merges = f.merges();
+    r.photon_map_bytes = f.photon_map_bytes();
+    r.light_pass_ns = f.light_pass_ns();
+    r.grid_build_ns = f.grid_build_ns();
+    return r;
+}
+
+msg::Refusal FromWire(const w::Refusal& v) {
+    CheckString(v.reason(), "refusal.reason");
+    const int code = int(v.code());
+    if (code < 0 || code > int(msg::RefusalCode::kCannotLoad))
+        Fail("refusal.code unknown");
+    return msg::Refusal{msg::RefusalCode(code), v.reason(), v.job_id()};
+}
+
+msg::Submit FromWire(const w::Submit& v) {
+    if (!v.has_job()) Fail("submit.job: missing");
+    msg::Submit r;
+    r.job = FromWire(v.job());
+    r.iterations = v.iterations();
+    r.time_budget_s = v.time_budget_s();
+    if (r.iterations > FixedFilm::kMaxIterations) Fail("submit.iterations out of range");
+    if (!(r.time_budget_s >= 0 && r.time_budget_s <= 1e9))
+        Fail("submit.time_budget_s out of range");
+    if (r.iterations == 0 && r.time_budget_s == 0) Fail("submit: no stop rule");
+    return r;
+}
+
+msg::Result FromWire(const w::Result& v) {
+    CheckString(v.report_json(), "result.report_json", kMaxReportBytes);
+    CheckString(v.error(), "result.error");
+    if (v.error().empty()) CheckSize(v.width(), v.height());
+    return msg::Result{v.job_id(),      v.iterations(),  v.width(), v.height(),
+                       v.report_json(), v.interrupted(), v.error()};
+}
+
+// The envelope's body, checked field by field.
+msg::Body FromWire(const w::Envelope& e) {
+    switch (e.body_case()) {
+        case w::Envelope::kHello:
+            return FromWire(e.hello());
+        case w::Envelope::kWelcome:
+            return FromWire(e.welcome());
+        case w::Envelope::kJob:
+            return FromWire(e.job());
+        case w::Envelope::kJobReady:
+            return msg::JobReady{e.job_ready().job_id(), e.job_ready().load_seconds()};
+        case w::Envelope::kAssign:
+            return msg::Assign{
+                e.assign().job_id(),
+                Iterations(e.assign().iterations(), "assign.iterations", false)};
+        case w::Envelope::kRendered:
+            if (e.rendered().iteration() >= FixedFilm::kMaxIterations)
+                Fail("rendered.iteration out of range");
+            return msg::Rendered{e.rendered().job_id(), e.rendered().iteration(),
+                                 e.rendered().seconds()};
+        case w::Envelope::kFlush:
+            return FromWire(e.flush());
+        case w::Envelope::kFlushAck:
+            return msg::FlushAck{e.flush_ack().job_id(), e.flush_ack().accepted()};
+        case w::Envelope::kHeartbeat:
+            return msg::Heartbeat{};
+        case w::Envelope::kDrain:
+            return msg::Drain{e.drain().job_id()};
+        case w::Envelope::kJobEnd:
+            return msg::JobEnd{e.job_end().job_id(), e.job_end().shutdown()};
+        case w::Envelope::kRefusal:
+            return FromWire(e.refusal());
+        case w::Envelope::kBye:
+            return msg::Bye{};
+        case w::Envelope::kSubmit:
+            return FromWire(e.submit());
+        case w::Envelope::kResult:
+            return FromWire(e.result());
+        case w::Envelope::kStatusRequest:
+            return msg::StatusRequest{};
+        case w::Envelope::kStatusReply:
+            CheckString(e.status_reply().json(), "status_reply.json", kMaxReportBytes);
+            return msg::StatusReply{e.status_reply().json()};
+        case w::Envelope::kAccepted:
+            return msg::Accepted{e.accepted().job_id(), e.accepted().resumed()};
+        case w::Envelope::BODY_NOT_SET:
+            break;
+    }
+    Fail("envelope without a body");
+}
+
 }  // namespace
 
 void CheckSettings(const RenderSettings& s) {
@@ -142,106 +324,65 @@ std::string Encode(const msg::Message& m) {
     w::Envelope e;
     e.set_protocol(msg::kProtocolVersion);
     e.set_session(m.session);
-    std::visit(
-        msg::Overload{
-            [&](const msg::Hello& h) {
-                auto* o = e.mutable_hello();
-                o->set_worker_name(h.worker_name);
-                o->set_build_version(h.build_version);
-                auto* d = o->mutable_device();
-                d->set_kind(h.device.kind);
-                for (const uint32_t c : h.device.cores) d->add_cores(c);
-                d->set_numa_node(h.device.numa_node);
-                d->set_threads(h.device.threads);
-                d->set_host(h.device.host);
-                o->set_max_credits(h.max_credits);
-                o->set_pid(h.pid);
-                o->set_instance(h.instance);
-            },
-            [&](const msg::Welcome& v) {
-                auto* o = e.mutable_welcome();
-                o->set_session(v.session);
-                o->set_heartbeat_ms(v.heartbeat_ms);
-                o->set_liveness(v.liveness);
-            },
-            [&](const msg::Job& v) { ToWire(v, e.mutable_job()); },
-            [&](const msg::JobReady& v) {
-                e.mutable_job_ready()->set_job_id(v.job_id);
-                e.mutable_job_ready()->set_load_seconds(v.load_seconds);
-            },
-            [&](const msg::Assign& v) {
-                auto* o = e.mutable_assign();
-                o->set_job_id(v.job_id);
-                for (const uint64_t i : v.iterations) o->add_iterations(i);
-            },
-            [&](const msg::Rendered& v) {
-                auto* o = e.mutable_rendered();
-                o->set_job_id(v.job_id);
-                o->set_iteration(v.iteration);
-                o->set_seconds(v.seconds);
-            },
-            [&](const msg::Flush& v) {
-                auto* o = e.mutable_flush();
-                o->set_job_id(v.job_id);
-                for (const uint64_t i : v.iterations) o->add_iterations(i);
-                o->set_width(v.width);
-                o->set_height(v.height);
-                o->set_rays(v.rays);
-                o->set_samples(v.samples);
-                o->set_invalid_samples(v.invalid_samples);
-                o->set_render_seconds(v.render_seconds);
-                o->set_final(v.final);
-                o->set_peak_rss_bytes(v.peak_rss_bytes);
-                o->set_light_vertices(v.light_vertices);
-                o->set_merges(v.merges);
-                o->set_photon_map_bytes(v.photon_map_bytes);
-                o->set_light_pass_ns(v.light_pass_ns);
-                o->set_grid_build_ns(v.grid_build_ns);
-                o->set_convert_seconds(v.convert_seconds);
-                o->set_pack_seconds(v.pack_seconds);
-                o->set_wait_seconds(v.wait_seconds);
-            },
-            [&](const msg::FlushAck& v) {
-                e.mutable_flush_ack()->set_job_id(v.job_id);
-                e.mutable_flush_ack()->set_accepted(v.accepted);
-            },
-            [&](const msg::Heartbeat&) { e.mutable_heartbeat(); },
-            [&](const msg::Drain& v) { e.mutable_drain()->set_job_id(v.job_id); },
-            [&](const msg::JobEnd& v) {
-                e.mutable_job_end()->set_job_id(v.job_id);
-                e.mutable_job_end()->set_shutdown(v.shutdown);
-            },
-            [&](const msg::Refusal& v) {
-                auto* o = e.mutable_refusal();
-                o->set_code(w::Refusal::Code(int(v.code)));
-                o->set_reason(v.reason.substr(0, kMaxStringBytes));
-                o->set_job_id(v.job_id);
-            },
-            [&](const msg::Bye&) { e.mutable_bye(); },
-            [&](const msg::Submit& v) {
-                auto* o = e.mutable_submit();
-                ToWire(v.job, o->mutable_job());
-                o->set_iterations(v.iterations);
-                o->set_time_budget_s(v.time_budget_s);
-            },
-            [&](const msg::Result& v) {
-                auto* o = e.mutable_result();
-                o->set_job_id(v.job_id);
-                o->set_iterations(v.iterations);
-                o->set_width(v.width);
-                o->set_height(v.height);
-                o->set_report_json(v.report_json);
-                o->set_interrupted(v.interrupted);
-                o->set_error(v.error.substr(0, kMaxStringBytes));
-            },
-            [&](const msg::StatusRequest&) { e.mutable_status_request(); },
-            [&](const msg::StatusReply& v) { e.mutable_status_reply()->set_json(v.json); },
-            [&](const msg::Accepted& v) {
-                e.mutable_accepted()->set_job_id(v.job_id);
-                e.mutable_accepted()->set_resumed(v.resumed);
-            },
-        },
-        m.body);
+    std::visit(msg::Overload{
+                   [&](const msg::Hello& v) { ToWire(v, e.mutable_hello()); },
+                   [&](const msg::Welcome& v) {
+                       auto* o = e.mutable_welcome();
+                       o->set_session(v.session);
+                       o->set_heartbeat_ms(v.heartbeat_ms);
+                       o->set_liveness(v.liveness);
+                   },
+                   [&](const msg::Job& v) { ToWire(v, e.mutable_job()); },
+                   [&](const msg::JobReady& v) {
+                       e.mutable_job_ready()->set_job_id(v.job_id);
+                       e.mutable_job_ready()->set_load_seconds(v.load_seconds);
+                   },
+                   [&](const msg::Assign& v) {
+                       auto* o = e.mutable_assign();
+                       o->set_job_id(v.job_id);
+                       for (const uint64_t i : v.iterations) o->add_iterations(i);
+                   },
+                   [&](const msg::Rendered& v) {
+                       auto* o = e.mutable_rendered();
+                       o->set_job_id(v.job_id);
+                       o->set_iteration(v.iteration);
+                       o->set_seconds(v.seconds);
+                   },
+                   [&](const msg::Flush& v) { ToWire(v, e.mutable_flush()); },
+                   [&](const msg::FlushAck& v) {
+                       e.mutable_flush_ack()->set_job_id(v.job_id);
+                       e.mutable_flush_ack()->set_accepted(v.accepted);
+                   },
+                   [&](const msg::Heartbeat&) { e.mutable_heartbeat(); },
+                   [&](const msg::Drain& v) { e.mutable_drain()->set_job_id(v.job_id); },
+                   [&](const msg::JobEnd& v) {
+                       e.mutable_job_end()->set_job_id(v.job_id);
+                       e.mutable_job_end()->set_shutdown(v.shutdown);
+                   },
+                   [&](const msg::Refusal& v) {
+                       auto* o = e.mutable_refusal();
+                       o->set_code(w::Refusal::Code(int(v.code)));
+                       o->set_reason(v.reason.substr(0, kMaxStringBytes));
+                       o->set_job_id(v.job_id);
+                   },
+                   [&](const msg::Bye&) { e.mutable_bye(); },
+                   [&](const msg::Submit& v) {
+                       auto* o = e.mutable_submit();
+                       ToWire(v.job, o->mutable_job());
+                       o->set_iterations(v.iterations);
+                       o->set_time_budget_s(v.time_budget_s);
+                   },
+                   [&](const msg::Result& v) { ToWire(v, e.mutable_result()); },
+                   [&](const msg::StatusRequest&) { e.mutable_status_request(); },
+                   [&](const msg::StatusReply& v) {
+                       e.mutable_status_reply()->set_json(v.json);
+                   },
+                   [&](const msg::Accepted& v) {
+                       e.mutable_accepted()->set_job_id(v.job_id);
+                       e.mutable_accepted()->set_resumed(v.resumed);
+                   },
+               },
+               m.body);
     std::string out;
     if (!e.SerializeToString(&out)) throw std::logic_error("cannot serialize a message");
     if (out.size() > kMaxHeaderBytes)
@@ -260,131 +401,7 @@ msg::Message Decode(std::string_view bytes) {
              std::to_string(msg::kProtocolVersion));
     msg::Message m;
     m.session = e.session();
-    switch (e.body_case()) {
-        case w::Envelope::kHello: {
-            const auto& h = e.hello();
-            msg::Hello r;
-            CheckString(h.worker_name(), "hello.worker_name", 256);
-            CheckString(h.build_version(), "hello.build_version", 256);
-            if (h.worker_name().empty()) Fail("hello.worker_name: empty");
-            r.worker_name = h.worker_name();
-            r.build_version = h.build_version();
-            const auto& d = h.device();
-            CheckString(d.kind(), "hello.device.kind", 64);
-            CheckString(d.host(), "hello.device.host", 256);
-            if (size_t(d.cores_size()) > kMaxCores) Fail("hello.device.cores: too many");
-            if (d.threads() < 1 || d.threads() > 4096) Fail("hello.device.threads out of range");
-            r.device.kind = d.kind();
-            r.device.cores.assign(d.cores().begin(), d.cores().end());
-            r.device.numa_node = d.numa_node();
-            r.device.threads = d.threads();
-            r.device.host = d.host();
-            if (h.max_credits() < 1 || h.max_credits() > 64) Fail("hello.max_credits out of range");
-            r.max_credits = h.max_credits();
-            r.pid = h.pid();
-            r.instance = h.instance();
-            m.body = r;
-            break;
-        }
-        case w::Envelope::kWelcome: {
-            const auto& v = e.welcome();
-            if (v.heartbeat_ms() < 10 || v.heartbeat_ms() > 600000 || v.liveness() < 1 ||
-                v.liveness() > 100)
-                Fail("welcome: heartbeat out of range");
-            m.body = msg::Welcome{v.session(), v.heartbeat_ms(), v.liveness()};
-            break;
-        }
-        case w::Envelope::kJob: m.body = FromWire(e.job()); break;
-        case w::Envelope::kJobReady:
-            m.body = msg::JobReady{e.job_ready().job_id(), e.job_ready().load_seconds()};
-            break;
-        case w::Envelope::kAssign:
-            m.body = msg::Assign{e.assign().job_id(),
-                                 Iterations(e.assign().iterations(), "assign.iterations", false)};
-            break;
-        case w::Envelope::kRendered:
-            if (e.rendered().iteration() >= FixedFilm::kMaxIterations)
-                Fail("rendered.iteration out of range");
-            m.body = msg::Rendered{e.rendered().job_id(), e.rendered().iteration(),
-                                   e.rendered().seconds()};
-            break;
-        case w::Envelope::kFlush: {
-            const auto& f = e.flush();
-            msg::Flush r;
-            r.job_id = f.job_id();
-            r.iterations = Iterations(f.iterations(), "flush.iterations", true);
-            if (r.iterations.empty() && !f.final()) Fail("flush.iterations: empty");
-            CheckSize(f.width(), f.height());
-            r.width = f.width();
-            r.height = f.height();
-            r.rays = f.rays();
-            r.samples = f.samples();
-            r.invalid_samples = f.invalid_samples();
-            r.render_seconds = Seconds(f.render_seconds(), "flush.render_seconds");
-            r.convert_seconds = Seconds(f.convert_seconds(), "flush.convert_seconds");
-            r.pack_seconds = Seconds(f.pack_seconds(), "flush.pack_seconds");
-            r.wait_seconds = Seconds(f.wait_seconds(), "flush.wait_seconds");
-            r.final = f.final();
-            r.peak_rss_bytes = f.peak_rss_bytes();
-            r.light_vertices = f.light_vertices();
-            r.merges = f.merges();
-            r.photon_map_bytes = f.photon_map_bytes();
-            r.light_pass_ns = f.light_pass_ns();
-            r.grid_build_ns = f.grid_build_ns();
-            m.body = r;
-            break;
-        }
-        case w::Envelope::kFlushAck:
-            m.body = msg::FlushAck{e.flush_ack().job_id(), e.flush_ack().accepted()};
-            break;
-        case w::Envelope::kHeartbeat: m.body = msg::Heartbeat{}; break;
-        case w::Envelope::kDrain: m.body = msg::Drain{e.drain().job_id()}; break;
-        case w::Envelope::kJobEnd:
-            m.body = msg::JobEnd{e.job_end().job_id(), e.job_end().shutdown()};
-            break;
-        case w::Envelope::kRefusal: {
-            const auto& v = e.refusal();
-            CheckString(v.reason(), "refusal.reason");
-            const int code = int(v.code());
-            if (code < 0 || code > int(msg::RefusalCode::kCannotLoad))
-                Fail("refusal.code unknown");
-            m.body = msg::Refusal{msg::RefusalCode(code), v.reason(), v.job_id()};
-            break;
-        }
-        case w::Envelope::kBye: m.body = msg::Bye{}; break;
-        case w::Envelope::kSubmit: {
-            const auto& v = e.submit();
-            if (!v.has_job()) Fail("submit.job: missing");
-            msg::Submit r;
-            r.job = FromWire(v.job());
-            r.iterations = v.iterations();
-            r.time_budget_s = v.time_budget_s();
-            if (r.iterations > FixedFilm::kMaxIterations) Fail("submit.iterations out of range");
-            if (!(r.time_budget_s >= 0 && r.time_budget_s <= 1e9))
-                Fail("submit.time_budget_s out of range");
-            if (r.iterations == 0 && r.time_budget_s == 0) Fail("submit: no stop rule");
-            m.body = r;
-            break;
-        }
-        case w::Envelope::kResult: {
-            const auto& v = e.result();
-            CheckString(v.report_json(), "result.report_json", kMaxReportBytes);
-            CheckString(v.error(), "result.error");
-            if (v.error().empty()) CheckSize(v.width(), v.height());
-            m.body = msg::Result{v.job_id(),     v.iterations(),  v.width(), v.height(),
-                                 v.report_json(), v.interrupted(), v.error()};
-            break;
-        }
-        case w::Envelope::kStatusRequest: m.body = msg::StatusRequest{}; break;
-        case w::Envelope::kStatusReply:
-            CheckString(e.status_reply().json(), "status_reply.json", kMaxReportBytes);
-            m.body = msg::StatusReply{e.status_reply().json()};
-            break;
-        case w::Envelope::kAccepted:
-            m.body = msg::Accepted{e.accepted().job_id(), e.accepted().resumed()};
-            break;
-        case w::Envelope::BODY_NOT_SET: Fail("envelope without a body");
-    }
+    m.body = FromWire(e);
     return m;
 }
 
