@@ -173,11 +173,16 @@ std::vector<float> ReadReals(Inflater& z, uint64_t count, int dim, bool dbl,
     return out;
 }
 
-TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
-                             uint64_t shape_index, bool face_normals,
-                             SerializedFlags* info) {
-    const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
-    const size_t size = bytes.size();
+// Where shape `shape_index` lies in the file: its version's shape table, at the file's
+// end, gives the offset of each shape's compressed stream.
+struct ShapeSpan {
+    uint16_t version;
+    uint64_t begin, end;  // the shape's bytes, its 4-byte header included
+    std::string where;    // the file, shape and offset, for messages
+};
+
+ShapeSpan LocateShape(const std::string& path, const unsigned char* data, size_t size,
+                      uint64_t shape_index) {
     if (size < 8 || LoadLE<uint16_t>(data) != kMagic)
         throw SceneError(path + ": not a Mitsuba serialized mesh (no 0x041C header)");
     const uint16_t version = LoadLE<uint16_t>(data + 2);
@@ -210,51 +215,65 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
         LoadLE<uint16_t>(data + begin + 2) != version)
         throw SceneError(where + ": no 0x041C header of version " +
                          std::to_string(version) + " at the shape's offset");
+    return {version, begin, end, where};
+}
 
-    Inflater z(where, data + begin + 4, size_t(end - begin - 4));
-    const uint32_t flags = z.Get<uint32_t>("flags");
+// The start of a shape's stream: its flags, name (version 4) and counts, the counts
+// checked against what its compressed bytes can hold.
+struct ShapeHeader {
+    uint32_t flags;
+    bool dbl;  // double precision
+    uint64_t vertices, triangles;
+};
+
+ShapeHeader ReadShapeHeader(Inflater& z, const ShapeSpan& span) {
+    const std::string& where = span.where;
+    ShapeHeader h;
+    h.flags = z.Get<uint32_t>("flags");
+    const uint32_t flags = h.flags;
     if ((flags & kSinglePrecision) && (flags & kDoublePrecision))
         throw SceneError(where + ": flags give both single and double precision");
-    const bool dbl = (flags & kDoublePrecision) != 0;
-    if (version == 4) {  // the name: read past
+    h.dbl = (flags & kDoublePrecision) != 0;
+    if (span.version == 4) {  // the name: read past
         for (size_t n = 0;; ++n) {
             if (n > 65536)
                 throw SceneError(where + ": the shape's name is not terminated");
             if (z.Get<char>("name") == '\0') break;
         }
     }
-    const uint64_t vertices = z.Get<uint64_t>("vertex count");
-    const uint64_t triangles = z.Get<uint64_t>("triangle count");
+    const uint64_t vertices = h.vertices = z.Get<uint64_t>("vertex count");
+    const uint64_t triangles = h.triangles = z.Get<uint64_t>("triangle count");
     if (vertices > 0xffffffffull)
         throw SceneError(where + ": " + std::to_string(vertices) +
                          " vertices, more than 2^32 - 1");
     // What the counts need in decompressed bytes, against what the stream can hold.
-    const uint64_t limit = 1032 * (end - begin) + 1024;
+    const uint64_t limit = 1032 * (span.end - span.begin) + 1024;
     const uint64_t per_vertex =
-        uint64_t(dbl ? 8 : 4) *
+        uint64_t(h.dbl ? 8 : 4) *
         (3 + ((flags & kHasNormals) ? 3 : 0) + ((flags & kHasTexcoords) ? 2 : 0) +
          ((flags & kHasColors) ? 3 : 0));
     if (vertices > limit / per_vertex || triangles > limit / 12 ||
         vertices * per_vertex + triangles * 12 > limit)
         throw SceneError(where + ": " + std::to_string(vertices) + " vertices and " +
                          std::to_string(triangles) + " triangles cannot fit in its " +
-                         std::to_string(end - begin) +
+                         std::to_string(span.end - span.begin) +
                          " compressed bytes (corrupt counts)");
     if (vertices == 0 || triangles == 0)
         throw SceneError(where + ": the shape has no triangles");
+    return h;
+}
 
-    TriangleMesh mesh;
-    const std::vector<float> p = ReadReals(z, vertices, 3, dbl, "position", where);
+// The vertex arrays: positions, then normals (kept unless flat), texture coordinates and
+// colours (read past), as the flags say.
+void ReadVertices(Inflater& z, const ShapeHeader& h, bool flat, const std::string& where,
+                  TriangleMesh& mesh) {
+    const uint64_t vertices = h.vertices;
+    const std::vector<float> p = ReadReals(z, vertices, 3, h.dbl, "position", where);
     mesh.positions.resize(size_t(vertices));
     for (size_t i = 0; i < mesh.positions.size(); ++i)
         mesh.positions[i] = Vec3(p[3 * i], p[3 * i + 1], p[3 * i + 2]);
-    const bool flat = face_normals || (flags & kFaceNormals);
-    if (info) {
-        info->face_normals = (flags & kFaceNormals) != 0;
-        info->colours = (flags & kHasColors) != 0;
-    }
-    if (flags & kHasNormals) {
-        const std::vector<float> n = ReadReals(z, vertices, 3, dbl, "normal", where);
+    if (h.flags & kHasNormals) {
+        const std::vector<float> n = ReadReals(z, vertices, 3, h.dbl, "normal", where);
         if (!flat) {
             mesh.normals.resize(size_t(vertices));
             for (size_t i = 0; i < mesh.normals.size(); ++i) {
@@ -267,26 +286,51 @@ TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
             }
         }
     }
-    if (flags & kHasTexcoords) {
+    if (h.flags & kHasTexcoords) {
         const std::vector<float> t =
-            ReadReals(z, vertices, 2, dbl, "texture coordinate", where);
+            ReadReals(z, vertices, 2, h.dbl, "texture coordinate", where);
         mesh.uvs.resize(size_t(vertices));
         for (size_t i = 0; i < mesh.uvs.size(); ++i)
             mesh.uvs[i] = Vec2(t[2 * i], t[2 * i + 1]);
     }
-    if (flags & kHasColors) ReadReals(z, vertices, 3, dbl, "colour", where);
-    std::vector<unsigned char> raw(size_t(triangles) * 12);
+    if (h.flags & kHasColors) ReadReals(z, vertices, 3, h.dbl, "colour", where);
+}
+
+// The triangles' vertex indices, which end the stream, each checked against the vertex
+// count.
+void ReadIndices(Inflater& z, const ShapeHeader& h, const std::string& where,
+                 TriangleMesh& mesh) {
+    std::vector<unsigned char> raw(size_t(h.triangles) * 12);
     z.Read(raw.data(), raw.size(), "indices");
     z.Finish();
-    mesh.indices.resize(size_t(triangles) * 3);
+    mesh.indices.resize(size_t(h.triangles) * 3);
     for (size_t i = 0; i < mesh.indices.size(); ++i) {
         const uint32_t v = LoadLE<uint32_t>(&raw[4 * i]);
-        if (v >= vertices)
+        if (v >= h.vertices)
             throw SceneError(where + ": triangle " + std::to_string(i / 3) +
                              " has vertex index " + std::to_string(v) +
-                             " out of range (" + std::to_string(vertices) + " vertices)");
+                             " out of range (" + std::to_string(h.vertices) +
+                             " vertices)");
         mesh.indices[i] = v;
     }
+}
+
+TriangleMesh ParseSerialized(const std::string& path, const std::string& bytes,
+                             uint64_t shape_index, bool face_normals,
+                             SerializedFlags* info) {
+    const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
+    const ShapeSpan span = LocateShape(path, data, bytes.size(), shape_index);
+    Inflater z(span.where, data + span.begin + 4, size_t(span.end - span.begin - 4));
+    const ShapeHeader h = ReadShapeHeader(z, span);
+
+    TriangleMesh mesh;
+    const bool flat = face_normals || (h.flags & kFaceNormals);
+    if (info) {
+        info->face_normals = (h.flags & kFaceNormals) != 0;
+        info->colours = (h.flags & kHasColors) != 0;
+    }
+    ReadVertices(z, h, flat, span.where, mesh);
+    ReadIndices(z, h, span.where, mesh);
     if (!flat && mesh.normals.empty()) ComputeVertexNormals(mesh);
     return mesh;
 }
