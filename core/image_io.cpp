@@ -536,9 +536,10 @@ int64_t ParseDimension(const std::string& t) {
     return v;
 }
 
-ImageRGB ReadRGBEFile(const std::string& path) {
-    FilePtr fp = OpenForReading(path);
-    const RgbeInput in{path, fp.get()};
+// The header, up to its resolution line: 32-bit_rle_rgbe colours, "-Y height +X width"
+// (rows top to bottom, as Mitsuba reads them). Returns the width and height, checked.
+std::pair<int64_t, int64_t> ReadRgbeHeader(const RgbeInput& in) {
+    const std::string& path = in.path;
     const std::string first = in.Line();
     if (first.size() < 2 || first[0] != '#' || first[1] != '?')
         throw ImageError(path + ": not an RGBE (Radiance .hdr) file (no #? header)");
@@ -569,6 +570,38 @@ ImageRGB ReadRGBEFile(const std::string& path) {
         throw ImageError(path + ": RGBE header without FORMAT=32-bit_rle_rgbe");
     char why[200];
     if (!ImageSizeOK(width, height, why, sizeof(why))) throw ImageError(path + ": " + why);
+    return {width, height};
+}
+
+// Scanline y of a run-length encoded file (its 4-byte start already read): each of the
+// four channels as runs, into row (channel c at row[c * W]).
+void ReadRgbeRuns(const RgbeInput& in, size_t y, size_t W,
+                  std::vector<unsigned char>& row) {
+    for (size_t c = 0; c < 4; ++c) {
+        unsigned char* p = &row[c * W];
+        unsigned char* const end = p + W;
+        while (p < end) {
+            unsigned char b[2];
+            in.Read(b, 2);
+            const size_t count = b[0] > 128 ? size_t(b[0] - 128) : size_t(b[0]);
+            if (count == 0 || count > size_t(end - p))
+                throw ImageError(in.path + ": bad RGBE run in scanline " +
+                                 std::to_string(y));
+            if (b[0] > 128) {
+                std::memset(p, b[1], count);
+            } else {
+                p[0] = b[1];
+                if (count > 1) in.Read(p + 1, count - 1);
+            }
+            p += count;
+        }
+    }
+}
+
+ImageRGB ReadRGBEFile(const std::string& path) {
+    FilePtr fp = OpenForReading(path);
+    const RgbeInput in{path, fp.get()};
+    const auto [width, height] = ReadRgbeHeader(in);
 
     ImageRGB img;
     img.width = int(width);
@@ -600,25 +633,7 @@ ImageRGB ReadRGBEFile(const std::string& path) {
         if (((size_t(px[2]) << 8) | size_t(px[3])) != W)
             throw ImageError(path + ": RGBE scanline " + std::to_string(y) +
                              " has the wrong width");
-        for (size_t c = 0; c < 4; ++c) {
-            unsigned char* p = &row[c * W];
-            unsigned char* const end = p + W;
-            while (p < end) {
-                unsigned char b[2];
-                in.Read(b, 2);
-                const size_t count = b[0] > 128 ? size_t(b[0] - 128) : size_t(b[0]);
-                if (count == 0 || count > size_t(end - p))
-                    throw ImageError(path + ": bad RGBE run in scanline " +
-                                     std::to_string(y));
-                if (b[0] > 128) {
-                    std::memset(p, b[1], count);
-                } else {
-                    p[0] = b[1];
-                    if (count > 1) in.Read(p + 1, count - 1);
-                }
-                p += count;
-            }
-        }
+        ReadRgbeRuns(in, y, W, row);
         for (size_t x = 0; x < W; ++x) {
             const unsigned char v[4] = {row[x], row[W + x], row[2 * W + x], row[3 * W + x]};
             RgbeToFloat(v, &img.rgb[3 * (y * W + x)]);
