@@ -411,7 +411,9 @@ std::optional<JobOutcome> Scheduler::TakeOutcome() {
 
 // --- receiving --------------------------------------------------------------------------
 
-void Scheduler::OnPacket(const Packet& p, double now) {
+// The message of a packet, or none (counted and logged) when it is malformed or its pixel
+// frame is missing or unexpected.
+std::optional<msg::Message> Scheduler::DecodePacket(const Packet& p) {
     msg::Message m;
     try {
         m = codec::Decode(p.header);
@@ -419,7 +421,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         ++messages_dropped_;
         spdlog::warn("dropped a malformed message ({} bytes) from peer {}: {}", p.header.size(),
                      PeerName(p.peer), e.what());
-        return;
+        return std::nullopt;
     }
     const bool frame_expected =
         std::holds_alternative<msg::Flush>(m.body) &&
@@ -428,49 +430,105 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         ++messages_dropped_;
         spdlog::warn("dropped a {} with {} pixel frame", msg::BodyName(m.body),
                      p.has_frame ? "an unexpected" : "no");
+        return std::nullopt;
+    }
+    return m;
+}
+
+// A worker's Hello: a new session, unless its name is held by another live one.
+void Scheduler::OnHello(const std::string& peer, const msg::Hello& h, double now) {
+    if (const auto it = peer_session_.find(peer); it != peer_session_.end())
+        EndSession(it->second, "said Hello again", false, now);
+    // A worker's name is its identity in reports and logs: a second connection may not
+    // take over the name of a live session, unless it is the same process (host, pid and
+    // its random instance number) coming back on a new connection.
+    for (const auto& [id, other] : sessions_) {
+        if (other.hello.worker_name != h.worker_name) continue;
+        if (other.hello.instance == h.instance && other.hello.pid == h.pid &&
+            other.hello.device.host == h.device.host) {
+            EndSession(id, "came back on a new connection", false, now);
+            break;
+        }
+        ++messages_dropped_;
+        spdlog::warn(
+            "refused a second worker named {} (pid {} on {}): session {} holds "
+            "that name",
+            h.worker_name, h.pid, h.device.host, id);
+        Refuse(peer, msg::RefusalCode::kNameInUse,
+               "the worker name '" + h.worker_name + "' is held by a live session (pid " +
+                   std::to_string(other.hello.pid) + " on " + other.hello.device.host +
+                   "): give this worker another --name",
+               now, 0);
         return;
     }
+    Session s;
+    s.id = next_session_++;
+    s.peer = peer;
+    s.hello = h;
+    s.credits = std::min(cfg_.credits, h.max_credits);
+    s.last_heard = now;
+    const uint64_t id = s.id;
+    sessions_[id] = std::move(s);
+    peer_session_[peer] = id;
+    spdlog::info("worker {} (pid {}, {} thread(s), build {}) joined as session {}",
+                 h.worker_name, h.pid, h.device.threads, h.build_version, id);
+    SendTo(peer, msg::Welcome{id, uint32_t(cfg_.heartbeat_s * 1000), cfg_.liveness}, now);
+    OfferJob(sessions_[id], now);
+}
+
+// The session has loaded the running job's scene: it may take iterations.
+void Scheduler::OnJobReady(Session& s, const msg::JobReady& r, double now) {
+    if (s.state != SessionState::kLoading) return;
+    s.state = SessionState::kReady;
+    StatsOf(s).load_seconds = r.load_seconds;
+    if (!job_->started) {
+        job_->started = true;
+        job_->t_start = now - job_->elapsed_before;
+    }
+    Fill(s, now);
+}
+
+// The worker refused the running job.
+void Scheduler::OnRefusal(Session& s, const msg::Refusal& r, double now) {
+    StatsOf(s).refusal = r.reason;
+    spdlog::warn("worker {} refused job {}: {}", s.hello.worker_name, r.job_id, r.reason);
+    // The worker sits the job out, whatever its reason: another worker may have the
+    // assets, the memory or the same scene file. The job fails only when every worker
+    // there is has refused it (CheckRefused).
+    const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
+    for (const uint64_t i : held) Release(s, i, true);
+    s.state = SessionState::kOut;
+    s.refusal = r.reason.empty() ? "no reason given" : r.reason;
+    for (auto& [sid, other] : sessions_) Fill(other, now);
+    MaybeFinish(now);
+    CheckRefused(now);
+}
+
+// An iteration of the running job is in the worker's sum: its lease now waits for the
+// flush.
+void Scheduler::OnRendered(Session& s, const msg::Rendered& r, double now) {
+    const auto it = job_->leases.find(r.iteration);
+    if (it == job_->leases.end() || it->second.session != s.id) return;
+    it->second.rendered = true;
+    it->second.deadline = now + cfg_.lease_s;
+    // The session's next unrendered iteration starts now: its lease counts from here, not
+    // from when it was handed out behind this one.
+    for (const uint64_t i : s.leases) {
+        Lease& l = job_->leases.at(i);
+        if (!l.rendered) l.deadline = std::max(l.deadline, now + cfg_.lease_s);
+    }
+    if (job_->stopping) job_->drain_deadline = now + cfg_.drain_timeout_s;
+    Fill(s, now);
+}
+
+void Scheduler::OnPacket(const Packet& p, double now) {
+    const std::optional<msg::Message> decoded = DecodePacket(p);
+    if (!decoded) return;
+    const msg::Message& m = *decoded;
 
     // Messages that need no session.
     if (const auto* h = std::get_if<msg::Hello>(&m.body)) {
-        if (const auto it = peer_session_.find(p.peer); it != peer_session_.end())
-            EndSession(it->second, "said Hello again", false, now);
-        // A worker's name is its identity in reports and logs: a second connection may
-        // not take over the name of a live session, unless it is the same process (host,
-        // pid and its random instance number) coming back on a new connection.
-        for (const auto& [id, other] : sessions_) {
-            if (other.hello.worker_name != h->worker_name) continue;
-            if (other.hello.instance == h->instance && other.hello.pid == h->pid &&
-                other.hello.device.host == h->device.host) {
-                EndSession(id, "came back on a new connection", false, now);
-                break;
-            }
-            ++messages_dropped_;
-            spdlog::warn(
-                "refused a second worker named {} (pid {} on {}): session {} holds "
-                "that name",
-                h->worker_name, h->pid, h->device.host, id);
-            Refuse(p.peer, msg::RefusalCode::kNameInUse,
-                   "the worker name '" + h->worker_name +
-                       "' is held by a live session (pid " +
-                       std::to_string(other.hello.pid) + " on " +
-                       other.hello.device.host + "): give this worker another --name",
-                   now, 0);
-            return;
-        }
-        Session s;
-        s.id = next_session_++;
-        s.peer = p.peer;
-        s.hello = *h;
-        s.credits = std::min(cfg_.credits, h->max_credits);
-        s.last_heard = now;
-        const uint64_t id = s.id;
-        sessions_[id] = std::move(s);
-        peer_session_[p.peer] = id;
-        spdlog::info("worker {} (pid {}, {} thread(s), build {}) joined as session {}",
-                     h->worker_name, h->pid, h->device.threads, h->build_version, id);
-        SendTo(p.peer, msg::Welcome{id, uint32_t(cfg_.heartbeat_s * 1000), cfg_.liveness}, now);
-        OfferJob(sessions_[id], now);
+        OnHello(p.peer, *h, now);
         return;
     }
     if (auto* sub = std::get_if<msg::Submit>(&m.body)) {
@@ -504,47 +562,13 @@ void Scheduler::OnPacket(const Packet& p, double now) {
             [&](const msg::Heartbeat&) {},
             [&](const msg::Bye&) { EndSession(s->id, "said Bye", false, now); },
             [&](const msg::JobReady& r) {
-                if (!job_ || r.job_id != current_job || s->state != SessionState::kLoading)
-                    return;
-                s->state = SessionState::kReady;
-                StatsOf(*s).load_seconds = r.load_seconds;
-                if (!job_->started) {
-                    job_->started = true;
-                    job_->t_start = now - job_->elapsed_before;
-                }
-                Fill(*s, now);
+                if (job_ && r.job_id == current_job) OnJobReady(*s, r, now);
             },
             [&](const msg::Refusal& r) {
-                if (!job_ || r.job_id != current_job) return;
-                StatsOf(*s).refusal = r.reason;
-                spdlog::warn("worker {} refused job {}: {}", s->hello.worker_name, r.job_id,
-                             r.reason);
-                // The worker sits the job out, whatever its reason: another worker may
-                // have the assets, the memory or the same scene file. The job fails only
-                // when every worker there is has refused it (CheckRefused).
-                const std::vector<uint64_t> held(s->leases.begin(), s->leases.end());
-                for (const uint64_t i : held) Release(*s, i, true);
-                s->state = SessionState::kOut;
-                s->refusal = r.reason.empty() ? "no reason given" : r.reason;
-                for (auto& [sid, other] : sessions_) Fill(other, now);
-                MaybeFinish(now);
-                CheckRefused(now);
+                if (job_ && r.job_id == current_job) OnRefusal(*s, r, now);
             },
             [&](const msg::Rendered& r) {
-                if (!job_ || r.job_id != current_job) return;
-                const auto it = job_->leases.find(r.iteration);
-                if (it == job_->leases.end() || it->second.session != s->id) return;
-                it->second.rendered = true;
-                it->second.deadline = now + cfg_.lease_s;
-                // The session's next unrendered iteration starts now: its lease counts
-                // from here, not from when it was handed out behind this one.
-                for (const uint64_t i : s->leases) {
-                    Lease& l = job_->leases.at(i);
-                    if (!l.rendered)
-                        l.deadline = std::max(l.deadline, now + cfg_.lease_s);
-                }
-                if (job_->stopping) job_->drain_deadline = now + cfg_.drain_timeout_s;
-                Fill(*s, now);
+                if (job_ && r.job_id == current_job) OnRendered(*s, r, now);
             },
             [&](const msg::Flush& f) {
                 if (!job_ || f.job_id != current_job) {

@@ -197,6 +197,11 @@ private:
     void StartNext(double now);
     void OfferJob(Session& s, double now);
     void Fill(Session& s, double now);
+    std::optional<msg::Message> DecodePacket(const Packet& p);
+    void OnHello(const std::string& peer, const msg::Hello& h, double now);
+    void OnJobReady(Session& s, const msg::JobReady& r, double now);
+    void OnRefusal(Session& s, const msg::Refusal& r, double now);
+    void OnRendered(Session& s, const msg::Rendered& r, double now);
     void OnSubmit(const std::string& peer, const msg::Submit& sub, double now);
     void OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now);
     void EndSession(uint64_t id, const std::string& why, bool tell, double now);
