@@ -14,6 +14,38 @@ inline float PowerHeuristic(float a, float b) {
 }
 }  // namespace
 
+// Next-event estimation at a hit: one point on one light, a shadow ray to it, weighted
+// against the BSDF sampling that could have found the same light (power heuristic).
+inline void PathTracer::AddDirectLight(const SurfaceHit& hit, const Material& m,
+                                       const Frame& frame, const Vec3& wo_local,
+                                       float u_light, float u1, float u2,
+                                       const Color& beta, Color& L,
+                                       uint64_t& rays) const {
+    const LightSample ls = ctx_.lights.Sample(hit.p, u_light, u1, u2);
+    if (!ls.valid()) return;
+    const Vec3 wi_local = frame.ToLocal(ls.wi);
+    const Color f = EvalBSDF(m, wo_local, wi_local);
+    if (IsBlack(f)) return;
+    const Ray shadow =
+        ls.infinite ? SpawnRay(hit, ls.wi)
+                    : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
+    ++rays;
+    if (recorder_) recorder_(recorder_user_, shadow, true);
+    if (ctx_.accel.Occluded(shadow)) return;
+    const float w =
+        ls.delta ? 1 : PowerHeuristic(ls.pdfW, PdfBSDF(m, wo_local, wi_local));
+    L += beta * f * ls.Le * (std::fabs(wi_local.z) * w / ls.pdfW);
+}
+
+// The weight of emission at `hit`, found by a BSDF direction from prev_p (sampled with
+// solid-angle pdf prev_pdfW), against next-event estimation's sampling of the same point.
+inline float PathTracer::EmitterWeight(const SurfaceHit& hit, bool specular,
+                                       float prev_pdfW, const Vec3& prev_p) const {
+    if (specular) return 1;
+    const float pdf_light = ctx_.lights.PdfW(hit.shape, hit.prim, prev_p, hit.p, hit.ng);
+    return PowerHeuristic(prev_pdfW, pdf_light);
+}
+
 Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
     const RenderSettings& st = ctx_.settings;
     const uint64_t pixel = uint64_t(y) * uint64_t(st.width) + uint64_t(x);
@@ -53,15 +85,8 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         // Emission found by the BSDF direction, weighted against next-event estimation.
         if (shape.emissive()) {
             const Color Le = EmittedRadiance(shape, hit.ng, wo);
-            if (!IsBlack(Le)) {
-                float w = 1;
-                if (!specular) {
-                    const float pdf_light =
-                        ctx_.lights.PdfW(hit.shape, hit.prim, prev_p, hit.p, hit.ng);
-                    w = PowerHeuristic(prev_pdfW, pdf_light);
-                }
-                L += beta * Le * w;
-            }
+            if (!IsBlack(Le))
+                L += beta * Le * EmitterWeight(hit, specular, prev_pdfW, prev_p);
         }
         if (depth >= st.max_depth) break;
 
@@ -76,25 +101,8 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         const float u_rr = sampler.Get1D();
 
         // Next-event estimation: one point on one light, a shadow ray to it.
-        if (!m.IsDelta() && !ctx_.lights.empty()) {
-            const LightSample ls = ctx_.lights.Sample(hit.p, u_light, u_l1, u_l2);
-            if (ls.valid()) {
-                const Vec3 wi_local = frame.ToLocal(ls.wi);
-                const Color f = EvalBSDF(m, wo_local, wi_local);
-                if (!IsBlack(f)) {
-                    const Ray shadow =
-                        ls.infinite ? SpawnRay(hit, ls.wi)
-                                    : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
-                    ++rays;
-                    if (recorder_) recorder_(recorder_user_, shadow, true);
-                    if (!ctx_.accel.Occluded(shadow)) {
-                        const float w =
-                            ls.delta ? 1 : PowerHeuristic(ls.pdfW, PdfBSDF(m, wo_local, wi_local));
-                        L += beta * f * ls.Le * (std::fabs(wi_local.z) * w / ls.pdfW);
-                    }
-                }
-            }
-        }
+        if (!m.IsDelta() && !ctx_.lights.empty())
+            AddDirectLight(hit, m, frame, wo_local, u_light, u_l1, u_l2, beta, L, rays);
 
         // Continue the path in a BSDF-sampled direction.
         const BSDFSample bs =

@@ -33,6 +33,12 @@ public:
     void set_ray_recorder(RayRecorder fn, void* user) { recorder_ = fn; recorder_user_ = user; }
 
 private:
+    float EmitterWeight(const SurfaceHit& hit, bool specular, float prev_pdfW,
+                        const Vec3& prev_p) const;
+    void AddDirectLight(const SurfaceHit& hit, const Material& m, const Frame& frame,
+                        const Vec3& wo_local, float u_light, float u1, float u2,
+                        const Color& beta, Color& L, uint64_t& rays) const;
+
     const RenderContext& ctx_;
     RayRecorder recorder_ = nullptr;
     void* recorder_user_ = nullptr;
