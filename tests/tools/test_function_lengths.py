@@ -3,12 +3,13 @@
 it must get right: literals and comments with braces, member initialisers, operators,
 a namespace-scope lambda, an out-of-class template method, extern "C".
 
-Run: python3 tests/tools/test_function_lengths.py
+Run: python3 tests/tools/test_function_lengths.py (stdlib unittest; CTest runs it)
 """
 
 import os
 import sys
 import tempfile
+import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
@@ -17,7 +18,6 @@ sys.path.insert(0, os.path.join(REPO, "tools"))
 
 import function_lengths as fl  # noqa: E402
 
-FAILED = []
 
 SOURCE = r'''#include <x>
 #define BRACE {
@@ -73,25 +73,18 @@ EXPECTED = [
 ]
 
 
-def check(cond, msg):
-    print(("ok   " if cond else "FAIL ") + msg)
-    if not cond:
-        FAILED.append(msg)
-
-
-def scanner():
-    with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "sample.cpp")
-        with open(path, "w") as f:
-            f.write(SOURCE)
-        found = fl.find_functions(path)
-    for want in EXPECTED:
-        check(want in found, "finds %s: %d lines from line %d" % (want[2], want[0], want[1]))
-    check(len(found) == len(EXPECTED),
-          "nothing else (found %d, expected %d)" % (len(found), len(EXPECTED)))
+class FunctionLengthsTest(unittest.TestCase):
+    def test_scanner(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "sample.cpp")
+            with open(path, "w") as f:
+                f.write(SOURCE)
+            found = fl.find_functions(path)
+        for want in EXPECTED:
+            with self.subTest(function=want[2], line=want[1]):
+                self.assertIn(want, found, "finds %s: %d lines from line %d" % (want[2], want[0], want[1]))
+        self.assertEqual(len(found), len(EXPECTED), "nothing else: %r" % (found,))
 
 
 if __name__ == "__main__":
-    scanner()
-    print("%d failed" % len(FAILED))
-    sys.exit(1 if FAILED else 0)
+    unittest.main()
