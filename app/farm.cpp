@@ -30,7 +30,9 @@ namespace lumenfarm {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double Now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
+double Now() {
+    return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+}
 
 std::string FormatSeconds(double s) {
     char buf[32];
@@ -72,7 +74,8 @@ JobPlan MakeJobPlan(const RenderJob& job) {
         throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
     ValidateSettings(job.settings);
     JobPlan plan;
-    plan.job.scene_path = std::filesystem::absolute(job.scene_path).lexically_normal().string();
+    plan.job.scene_path =
+        std::filesystem::absolute(job.scene_path).lexically_normal().string();
     // A regular file under the scene size limit, before a byte of it is read.
     CheckInputFile(job.scene_path, InputKind::kScene, FileAccess{});
     plan.job.scene_hash = HashFile(job.scene_path);
@@ -92,10 +95,10 @@ JobPlan MakeJobPlan(const RenderJob& job) {
 // enter (mode 0700), removed when the render ends. Local by nature, and cheaper than TCP
 // on loopback for the frames; TCP on 127.0.0.1 where no such directory can be made.
 class PrivateSocketDir {
-public:
+  public:
     PrivateSocketDir() {
-        const char* const bases[] = {std::getenv("XDG_RUNTIME_DIR"), std::getenv("TMPDIR"),
-                                     "/tmp"};
+        const char* const bases[] = {std::getenv("XDG_RUNTIME_DIR"),
+                                     std::getenv("TMPDIR"), "/tmp"};
         for (const char* b : bases) {
             if (!b || !*b) continue;
             std::string t = std::string(b) + "/lumenfarm-XXXXXX";
@@ -116,12 +119,12 @@ public:
         return dir_.empty() ? "tcp://127.0.0.1:*" : "ipc://" + dir_ + "/farm";
     }
 
-private:
+  private:
     std::string dir_;
 };
 
-RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerConfig& config,
-                            const std::string& self) {
+RenderOutcome RunFarmRender(const RenderJob& job, int workers,
+                            const SchedulerConfig& config, const std::string& self) {
     const OutputPlan outputs = PlanOutputs(job);  // before any work
     JobPlan plan = MakeJobPlan(job);
     SchedulerConfig cfg = config;
@@ -140,9 +143,10 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
     }
     std::vector<pid_t> pids;
     for (size_t k = 0; k < devices.size(); ++k) {
-        std::vector<std::string> args = {"lumenfarm", "worker", "--connect", endpoint,
-                                         "--name", "local-" + std::to_string(k), "--cores",
-                                         FormatCoreList(devices[k].cores)};
+        std::vector<std::string> args = {"lumenfarm", "worker",
+                                         "--connect", endpoint,
+                                         "--name",    "local-" + std::to_string(k),
+                                         "--cores",   FormatCoreList(devices[k].cores)};
         if (job.threads > 0) {
             args.push_back("--threads");
             args.push_back(std::to_string(job.threads));
@@ -177,8 +181,9 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
             int status = 0;
             if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
                 spdlog::warn("worker process {} exited ({})", pid,
-                             WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
-                                                 : "code " + std::to_string(WEXITSTATUS(status)));
+                             WIFSIGNALED(status)
+                                 ? "signal " + std::to_string(WTERMSIG(status))
+                                 : "code " + std::to_string(WEXITSTATUS(status)));
                 pid = -1;
                 --alive;
             }
@@ -186,7 +191,8 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
         if (alive == 0 && sched.HasJob()) {
             Pump(net, sched, 0.1);
             if ((outcome = sched.TakeOutcome())) break;
-            throw std::runtime_error("every worker process exited before the job finished");
+            throw std::runtime_error(
+                "every worker process exited before the job finished");
         }
         // Start-up only: once a worker has been ready, a slow job is not a stuck one.
         if (sched.HasJob() && !sched.job_started() && now - t_start > cfg.ready_timeout_s)
@@ -205,8 +211,10 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
         int status = 0;
         bool gone = false;
         for (int i = 0; i < 100 && !gone; ++i) {
-            if (waitpid(pid, &status, WNOHANG) == pid) gone = true;
-            else std::this_thread::sleep_for(std::chrono::milliseconds(20));
+            if (waitpid(pid, &status, WNOHANG) == pid)
+                gone = true;
+            else
+                std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
         if (!gone) {
             kill(pid, SIGKILL);
@@ -231,12 +239,14 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerCo
                  outcome->film.iterations(), outcome->seconds,
                  double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
                  outcome->workers.size(), JoinPaths(written));
-    // Ended early without a signal (every worker refused the rest): written, but an error.
+    // Ended early without a signal (every worker refused the rest): written, but an
+    // error.
     if (!outcome->stopped_because.empty())
         throw std::runtime_error(outcome->stopped_because + " (the " +
                                  std::to_string(outcome->film.iterations()) +
                                  " iteration(s) summed before were written)");
-    return RenderOutcome{outcome->film.iterations(), outcome->seconds, outcome->interrupted};
+    return RenderOutcome{outcome->film.iterations(), outcome->seconds,
+                         outcome->interrupted};
 }
 
 std::atomic<bool> g_suspend_requested{false};
@@ -277,7 +287,8 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
     while (true) {
         const double now = Now();
         // No single message may end the coordinator: the scheduler turns the allocation
-        // failures it can foresee into refusals and dropped flushes; this is the last line.
+        // failures it can foresee into refusals and dropped flushes; this is the last
+        // line.
         try {
             if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
             sched.Tick(Now());
@@ -286,11 +297,13 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
         }
         while (auto o = sched.TakeOutcome())
             if (store) store->Forget(o->plan.job.job_id);
-        if (store && sched.version() != saved_version && now - last_save >= opt.checkpoint_s)
+        if (store && sched.version() != saved_version &&
+            now - last_save >= opt.checkpoint_s)
             save(now);
         if (store && g_suspend_requested.load()) {
             save(now);
-            spdlog::info("coordinator suspended: unfinished jobs are in {}", store->dir());
+            spdlog::info("coordinator suspended: unfinished jobs are in {}",
+                         store->dir());
             return 128 + SIGTERM;
         }
         if (g_stop_requested.load()) {
@@ -319,8 +332,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     const OutputPlan outputs = PlanOutputs(job);  // before the job is sent
     JobPlan plan = MakeJobPlan(job);
     std::random_device rd;
-    const std::string identity = "client-" + std::to_string(getpid()) + "-" +
-                                 std::to_string(rd());
+    const std::string identity =
+        "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
     DealerTransport net(coordinator, identity, curve_keys);
     msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
     const std::string submit = codec::Encode(msg::Message{0, sub});
@@ -366,7 +379,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
                                          coordinator + " for " + FormatSeconds(wait_s) +
                                          " (--wait-s)");
             // Silence: the coordinator may have restarted. The same Submit from the same
-            // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is safe.
+            // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is
+            // safe.
             if (now - last_heard > kResendS && now - last_sent > kResendS) {
                 net.Send(Packet{"", submit, "", false});
                 last_sent = now;
@@ -398,7 +412,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         FixedFilm film;
         if (!p->has_frame || !FixedFilm::FromFrame(p->frame_bytes(), int(r->width),
                                                    int(r->height), r->iterations, film))
-            throw std::runtime_error("the coordinator's result has a malformed pixel frame");
+            throw std::runtime_error(
+                "the coordinator's result has a malformed pixel frame");
         nlohmann::json report = nlohmann::json::parse(r->report_json, nullptr, false);
         if (report.is_discarded()) report = nlohmann::json::object();
         report["scene"] = job.scene_path;
@@ -407,8 +422,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         spdlog::info("job {}: {} iterations; wrote {}", r->job_id, r->iterations,
                      JoinPaths(written));
         if (report.contains("stopped_because") && report["stopped_because"].is_string())
-            throw std::runtime_error(report["stopped_because"].get<std::string>() + " (the " +
-                                     std::to_string(r->iterations) +
+            throw std::runtime_error(report["stopped_because"].get<std::string>() +
+                                     " (the " + std::to_string(r->iterations) +
                                      " iteration(s) summed before were written)");
         return r->interrupted ? 130 : 0;
     }

@@ -14,27 +14,30 @@ namespace lumenfarm {
 // The job plan of a render job: absolute scene path, its content hash, the resolution.
 JobPlan MakeJobPlan(const RenderJob& job);
 
-// Starts a coordinator on a free loopback port and `workers` child processes of this binary
-// (`lumenfarm worker`), each bound to its share of the allowed cores (workers <= 0: one per
-// NUMA node), renders, and writes the same outputs as RunLocalRender plus per-worker entries.
-// `threads` > 0 sets each worker's thread count. `self` is the binary to run.
-RenderOutcome RunFarmRender(const RenderJob& job, int workers, const SchedulerConfig& config,
+// Starts a coordinator on a free loopback port and `workers` child processes of this
+// binary
+// (`lumenfarm worker`), each bound to its share of the allowed cores (workers <= 0: one
+// per NUMA node), renders, and writes the same outputs as RunLocalRender plus per-worker
+// entries. `threads` > 0 sets each worker's thread count. `self` is the binary to run.
+RenderOutcome RunFarmRender(const RenderJob& job, int workers,
+                            const SchedulerConfig& config,
                             const std::string& self = "/proc/self/exe");
 
 struct CoordinatorOptions {
     std::string bind = "tcp://127.0.0.1:5555";
-    std::string checkpoint_dir;     // "" : no checkpoints
-    double checkpoint_s = 5;        // how often a changed job is written
-    std::string curve_keys;         // "" : no CURVE (see router_transport.h)
+    std::string checkpoint_dir;  // "" : no checkpoints
+    double checkpoint_s = 5;     // how often a changed job is written
+    std::string curve_keys;      // "" : no CURVE (see router_transport.h)
 };
 
 // Set from a signal handler (SIGTERM with --checkpoint): write the checkpoints and exit
-// without finishing the jobs; a coordinator started later with the same folder resumes them.
+// without finishing the jobs; a coordinator started later with the same folder resumes
+// them.
 extern std::atomic<bool> g_suspend_requested;
 
 // `lumenfarm coordinator`: serves jobs from `submit` clients until SIGINT/SIGTERM. With a
-// checkpoint folder it first resumes the unfinished jobs found there, writes the running and
-// queued jobs every `checkpoint_s` (when they changed) and keeps finished results.
+// checkpoint folder it first resumes the unfinished jobs found there, writes the running
+// and queued jobs every `checkpoint_s` (when they changed) and keeps finished results.
 int RunCoordinator(const CoordinatorOptions& options, const SchedulerConfig& config);
 
 // `lumenfarm submit`: sends the job, waits for its result and writes the outputs. Returns

@@ -1,11 +1,11 @@
 // `lumenfarm`: parses the command line and wires the parts together, nothing more.
+#include <malloc.h>
 #include <spdlog/spdlog.h>
 
 #include <csignal>
-#include <filesystem>
 #include <cstdio>
 #include <cstring>
-#include <malloc.h>
+#include <filesystem>
 #include <iostream>
 
 #include "app/farm.h"
@@ -102,20 +102,30 @@ uint64_t MemoryBudgetFlag(ArgList& args, const std::string& a) {
 
 // Flags of the farm's scheduler; true if `a` was one.
 bool FarmFlag(ArgList& args, const std::string& a, SchedulerConfig& cfg) {
-    if (a == "--heartbeat-ms") cfg.heartbeat_s = double(args.Int(a, 10, 600000)) / 1000;
-    else if (a == "--lease-ms") cfg.lease_s = double(args.Int(a, 10, 86400000)) / 1000;
-    else if (a == "--flush-ms") cfg.flush_interval_s = double(args.Int(a, 1, 3600000)) / 1000;
-    else if (a == "--credits") cfg.credits = uint32_t(args.Int(a, 1, 64));
-    else if (a == "--drain-s") cfg.drain_timeout_s = args.Real(a, 0, 86400);
-    else if (a == "--refused-s") cfg.refused_timeout_s = args.Real(a, 0, 86400);
-    else if (a == "--ready-s") cfg.ready_timeout_s = args.Real(a, 0.1, 86400);
-    else if (a == "--memory-budget-mib") cfg.memory_budget_bytes = MemoryBudgetFlag(args, a);
-    else return false;
+    if (a == "--heartbeat-ms")
+        cfg.heartbeat_s = double(args.Int(a, 10, 600000)) / 1000;
+    else if (a == "--lease-ms")
+        cfg.lease_s = double(args.Int(a, 10, 86400000)) / 1000;
+    else if (a == "--flush-ms")
+        cfg.flush_interval_s = double(args.Int(a, 1, 3600000)) / 1000;
+    else if (a == "--credits")
+        cfg.credits = uint32_t(args.Int(a, 1, 64));
+    else if (a == "--drain-s")
+        cfg.drain_timeout_s = args.Real(a, 0, 86400);
+    else if (a == "--refused-s")
+        cfg.refused_timeout_s = args.Real(a, 0, 86400);
+    else if (a == "--ready-s")
+        cfg.ready_timeout_s = args.Real(a, 0.1, 86400);
+    else if (a == "--memory-budget-mib")
+        cfg.memory_budget_bytes = MemoryBudgetFlag(args, a);
+    else
+        return false;
     return true;
 }
 
 // The flags `render` and `submit` share; true if `a` was one.
-bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job, bool& have_iterations) {
+bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job,
+                bool& have_iterations) {
     if (a == "--algo") {
         try {
             job.settings.algorithm = ParseAlgorithm(args.Value(a));
@@ -188,9 +198,12 @@ int Render(ArgList& args) {
     while (!args.Done()) {
         const std::string a = args.Next();
         if (RenderFlag(args, a, job, have_iterations) || FarmFlag(args, a, cfg)) continue;
-        if (a == "--workers") workers = int(args.Int(a, 0, 1024));
-        else if (a == "--in-process") in_process = true;
-        else TakeScene(a, job, have_scene);
+        if (a == "--workers")
+            workers = int(args.Int(a, 0, 1024));
+        else if (a == "--in-process")
+            in_process = true;
+        else
+            TakeScene(a, job, have_scene);
     }
     FinishRenderFlags(job, have_scene, have_iterations);
     job.memory_budget_bytes = cfg.memory_budget_bytes;
@@ -201,13 +214,15 @@ int Render(ArgList& args) {
                      "the cores of each of the " + std::to_string(workers) + " workers");
     } else {
         size_t cores = SIZE_MAX;
-        for (const DeviceBinding& d : NumaDevices()) cores = std::min(cores, d.cores.size());
+        for (const DeviceBinding& d : NumaDevices())
+            cores = std::min(cores, d.cores.size());
         CheckThreads(job.threads, int(cores), "the cores of each NUMA node's worker");
     }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const RenderOutcome out = (in_process || workers == 0) ? RunLocalRender(job)
-                                                           : RunFarmRender(job, workers, cfg);
+    const RenderOutcome out = (in_process || workers == 0)
+                                  ? RunLocalRender(job)
+                                  : RunFarmRender(job, workers, cfg);
     return out.interrupted ? StoppedExitCode() : 0;
 }
 
@@ -218,17 +233,24 @@ int Coordinator(ArgList& args) {
     while (!args.Done()) {
         const std::string a = args.Next();
         if (FarmFlag(args, a, cfg)) continue;
-        if (a == "--bind") opt.bind = CheckEndpoint(a, args.Value(a), true);
-        else if (a == "--public") allow_public = true;
-        else if (a == "--checkpoint") opt.checkpoint_dir = args.Value(a);
-        else if (a == "--checkpoint-s") opt.checkpoint_s = args.Real(a, 0, 86400);
-        else if (a == "--curve-keys") opt.curve_keys = args.Value(a);
-        else throw UsageError("unknown option '" + a + "'");
+        if (a == "--bind")
+            opt.bind = CheckEndpoint(a, args.Value(a), true);
+        else if (a == "--public")
+            allow_public = true;
+        else if (a == "--checkpoint")
+            opt.checkpoint_dir = args.Value(a);
+        else if (a == "--checkpoint-s")
+            opt.checkpoint_s = args.Real(a, 0, 86400);
+        else if (a == "--curve-keys")
+            opt.curve_keys = args.Value(a);
+        else
+            throw UsageError("unknown option '" + a + "'");
     }
     if (!opt.curve_keys.empty() && !CurveAvailable())
         throw UsageError("--curve-keys: this libzmq has no CURVE support");
     if (!allow_public && !IsLocalEndpoint(opt.bind))
-        throw UsageError("--bind " + opt.bind + " is not a loopback address; add --public to "
+        throw UsageError("--bind " + opt.bind +
+                         " is not a loopback address; add --public to "
                          "serve the network");
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, opt.checkpoint_dir.empty() ? OnSignal : OnSuspendSignal);
@@ -241,21 +263,30 @@ int Worker(ArgList& args) {
     int numa_node = -1;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--connect") opt.connect = CheckEndpoint(a, args.Value(a), false);
+        if (a == "--connect")
+            opt.connect = CheckEndpoint(a, args.Value(a), false);
         else if (a == "--cores") {
             try {
                 cores = ParseCoreList(args.Value(a));
             } catch (const std::invalid_argument& e) {
                 throw UsageError(std::string("--cores: ") + e.what());
             }
-        } else if (a == "--numa-node") numa_node = int(args.Int(a, 0, 4095));
-        else if (a == "--threads") opt.threads = int(args.Int(a, 1, 4096));
-        else if (a == "--name") opt.name = args.Value(a);
-        else if (a == "--credits") opt.credits = uint32_t(args.Int(a, 1, 64));
-        else if (a == "--assets") opt.assets = args.Value(a);
-        else if (a == "--curve-keys") opt.curve_keys = args.Value(a);
-        else if (a == "--memory-budget-mib") opt.memory_budget_bytes = MemoryBudgetFlag(args, a);
-        else if (a == "--stop-s") opt.stop_timeout_s = args.Real(a, 0, 86400);
+        } else if (a == "--numa-node")
+            numa_node = int(args.Int(a, 0, 4095));
+        else if (a == "--threads")
+            opt.threads = int(args.Int(a, 1, 4096));
+        else if (a == "--name")
+            opt.name = args.Value(a);
+        else if (a == "--credits")
+            opt.credits = uint32_t(args.Int(a, 1, 64));
+        else if (a == "--assets")
+            opt.assets = args.Value(a);
+        else if (a == "--curve-keys")
+            opt.curve_keys = args.Value(a);
+        else if (a == "--memory-budget-mib")
+            opt.memory_budget_bytes = MemoryBudgetFlag(args, a);
+        else if (a == "--stop-s")
+            opt.stop_timeout_s = args.Real(a, 0, 86400);
         else if (a == "--serve") {
             // Colon-separated folders; each must exist (a typo would refuse every job).
             const std::string v = args.Value(a);
@@ -272,14 +303,15 @@ int Worker(ArgList& args) {
                 start = end + 1;
             }
             if (opt.serve.empty()) throw UsageError("--serve: give at least one folder");
-        }
-        else throw UsageError("unknown option '" + a + "'");
+        } else
+            throw UsageError("unknown option '" + a + "'");
     }
     if (opt.connect.empty()) throw UsageError("worker needs --connect ADDR");
     if (!cores.empty() && numa_node >= 0) throw UsageError("give --cores or --numa-node");
     opt.device = ResolveDevice(cores, numa_node);
-    CheckThreads(opt.threads, int(opt.device.cores.size()),
-                 "the cores of this worker's device, " + FormatCoreList(opt.device.cores));
+    CheckThreads(
+        opt.threads, int(opt.device.cores.size()),
+        "the cores of this worker's device, " + FormatCoreList(opt.device.cores));
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     const int code = RunWorker(opt);
@@ -295,14 +327,20 @@ int Submit(ArgList& args) {
     while (!args.Done()) {
         const std::string a = args.Next();
         if (a == "--threads")
-            throw UsageError("--threads is not a submit flag: each worker's own --threads sets "
-                             "its threads");
+            throw UsageError(
+                "--threads is not a submit flag: each worker's own --threads sets "
+                "its threads");
         if (RenderFlag(args, a, job, have_iterations)) continue;
-        if (a == "--coordinator") coordinator = CheckEndpoint(a, args.Value(a), false);
-        else if (a == "--wait-s") wait_s = args.Real(a, 1, 86400);
-        else if (a == "--hint-s") hint_s = args.Real(a, 0.1, 86400);
-        else if (a == "--curve-keys") curve_keys = args.Value(a);
-        else TakeScene(a, job, have_scene);
+        if (a == "--coordinator")
+            coordinator = CheckEndpoint(a, args.Value(a), false);
+        else if (a == "--wait-s")
+            wait_s = args.Real(a, 1, 86400);
+        else if (a == "--hint-s")
+            hint_s = args.Real(a, 0.1, 86400);
+        else if (a == "--curve-keys")
+            curve_keys = args.Value(a);
+        else
+            TakeScene(a, job, have_scene);
     }
     if (coordinator.empty()) throw UsageError("submit needs --coordinator ADDR");
     FinishRenderFlags(job, have_scene, have_iterations);
@@ -316,10 +354,14 @@ int Status(ArgList& args) {
     double wait_s = 5;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--coordinator") coordinator = CheckEndpoint(a, args.Value(a), false);
-        else if (a == "--curve-keys") curve_keys = args.Value(a);
-        else if (a == "--wait-s") wait_s = args.Real(a, 0.1, 86400);
-        else throw UsageError("unknown option '" + a + "'");
+        if (a == "--coordinator")
+            coordinator = CheckEndpoint(a, args.Value(a), false);
+        else if (a == "--curve-keys")
+            curve_keys = args.Value(a);
+        else if (a == "--wait-s")
+            wait_s = args.Real(a, 0.1, 86400);
+        else
+            throw UsageError("unknown option '" + a + "'");
     }
     if (coordinator.empty()) throw UsageError("status needs --coordinator ADDR");
     std::signal(SIGINT, OnSignal);
@@ -331,9 +373,12 @@ int Keygen(ArgList& args) {
     std::string dir, name = "client";
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--name") name = args.Value(a);
-        else if (!a.empty() && a[0] != '-' && dir.empty()) dir = a;
-        else throw UsageError("unknown option '" + a + "'");
+        if (a == "--name")
+            name = args.Value(a);
+        else if (!a.empty() && a[0] != '-' && dir.empty())
+            dir = a;
+        else
+            throw UsageError("unknown option '" + a + "'");
     }
     if (dir.empty()) throw UsageError("keygen needs a folder");
     if (name.empty() || name.find('/') != std::string::npos)
@@ -372,7 +417,8 @@ int main(int argc, char** argv) {
         if (cmd == "keygen") return Keygen(args);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
-        std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n", e.what());
+        std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n",
+                     e.what());
         return 2;
     } catch (const std::bad_alloc&) {
         std::fprintf(stderr, "lumenfarm: out of memory (see --memory-budget-mib)\n");

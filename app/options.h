@@ -1,5 +1,6 @@
-// Command-line parsing for `lumenfarm`: strict (an unknown flag or a malformed number is an
-// error naming the flag), no dependency beyond the standard library and the usage error.
+// Command-line parsing for `lumenfarm`: strict (an unknown flag or a malformed number is
+// an error naming the flag), no dependency beyond the standard library and the usage
+// error.
 #pragma once
 
 #include <cstdint>
@@ -13,7 +14,7 @@
 namespace lumenfarm {
 
 class ArgList {
-public:
+  public:
     ArgList(int argc, char** argv, int first) {
         for (int i = first; i < argc; ++i) args_.emplace_back(argv[i]);
     }
@@ -36,8 +37,8 @@ public:
         if (used != v.size() || v.empty())
             throw UsageError(flag + ": '" + v + "' is not an integer");
         if (n < lo || n > hi)
-            throw UsageError(flag + ": " + v + " is outside [" + std::to_string(lo) + ", " +
-                             std::to_string(hi) + "]");
+            throw UsageError(flag + ": " + v + " is outside [" + std::to_string(lo) +
+                             ", " + std::to_string(hi) + "]");
         return n;
     }
     double Real(const std::string& flag, double lo, double hi) {
@@ -55,13 +56,13 @@ public:
         return d;
     }
 
-private:
-  // %g: a bound of 1e-07 prints as 1e-07, not as std::to_string's 0.000000.
-  static std::string Number(double d) {
-      char buf[32];
-      std::snprintf(buf, sizeof(buf), "%g", d);
-      return buf;
-  }
+  private:
+    // %g: a bound of 1e-07 prints as 1e-07, not as std::to_string's 0.000000.
+    static std::string Number(double d) {
+        char buf[32];
+        std::snprintf(buf, sizeof(buf), "%g", d);
+        return buf;
+    }
     std::vector<std::string> args_;
     size_t pos_ = 0;
 };

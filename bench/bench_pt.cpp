@@ -7,7 +7,8 @@
 //   (c) the machine's own scaling ceiling: a pure-ALU loop on 1 and T threads.
 // Each figure is the median of --repeats runs. Prints a CSV block and a summary.
 //
-//   bench_pt [--scene S] [--width W --height H] [--threads T] [--repeats R] [--iterations N]
+//   bench_pt [--scene S] [--width W --height H] [--threads T] [--repeats R] [--iterations
+//   N]
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -57,8 +58,10 @@ double ReplayRate(const Accel& accel, const std::vector<RecordedRay>& rays, int 
                               uint64_t hits = 0;
                               for (size_t i = r.begin(); i != r.end(); ++i) {
                                   const RecordedRay& rr = rays[i];
-                                  if (rr.shadow) hits += accel.Occluded(rr.ray);
-                                  else hits += accel.Intersect(rr.ray).valid();
+                                  if (rr.shadow)
+                                      hits += accel.Occluded(rr.ray);
+                                  else
+                                      hits += accel.Intersect(rr.ray).valid();
                               }
                               sink += hits;
                           });
@@ -85,13 +88,23 @@ int main(int argc, char** argv) {
     std::string scene_path = std::string(LUMENFARM_SCENES) + "/cornell-box.json";
     int width = 512, height = 384, threads = 2, repeats = 5, iterations = 8;
     for (int i = 1; i < argc; ++i) {
-        auto next = [&] { return i + 1 < argc ? argv[++i] : (std::fprintf(stderr, "missing value\n"), std::exit(2), nullptr); };
-        if (!std::strcmp(argv[i], "--scene")) scene_path = next();
-        else if (!std::strcmp(argv[i], "--width")) width = std::atoi(next());
-        else if (!std::strcmp(argv[i], "--height")) height = std::atoi(next());
-        else if (!std::strcmp(argv[i], "--threads")) threads = std::atoi(next());
-        else if (!std::strcmp(argv[i], "--repeats")) repeats = std::atoi(next());
-        else if (!std::strcmp(argv[i], "--iterations")) iterations = std::atoi(next());
+        auto next = [&] {
+            return i + 1 < argc
+                       ? argv[++i]
+                       : (std::fprintf(stderr, "missing value\n"), std::exit(2), nullptr);
+        };
+        if (!std::strcmp(argv[i], "--scene"))
+            scene_path = next();
+        else if (!std::strcmp(argv[i], "--width"))
+            width = std::atoi(next());
+        else if (!std::strcmp(argv[i], "--height"))
+            height = std::atoi(next());
+        else if (!std::strcmp(argv[i], "--threads"))
+            threads = std::atoi(next());
+        else if (!std::strcmp(argv[i], "--repeats"))
+            repeats = std::atoi(next());
+        else if (!std::strcmp(argv[i], "--iterations"))
+            iterations = std::atoi(next());
         else {
             std::fprintf(stderr, "unknown option %s\n", argv[i]);
             return 2;
@@ -126,9 +139,10 @@ int main(int argc, char** argv) {
         random_rays[i] = {Ray{o, SampleUniformSphere(s.Get1D(), s.Get1D())}, false};
     }
 
-    std::printf("# scene %s, %dx%d, %zu rays per PT iteration (%.0f%% shadow), %d repeats\n",
-                scene_path.c_str(), width, height, pt_rays.size(),
-                100.0 * double(shadow) / double(pt_rays.size()), repeats);
+    std::printf(
+        "# scene %s, %dx%d, %zu rays per PT iteration (%.0f%% shadow), %d repeats\n",
+        scene_path.c_str(), width, height, pt_rays.size(),
+        100.0 * double(shadow) / double(pt_rays.size()), repeats);
     std::printf("measure,threads,median,unit\n");
     struct Row {
         double random, replay, pt_rays, pt_its, spin;
@@ -162,11 +176,16 @@ int main(int argc, char** argv) {
     const Row& r1 = rows[0];
     const Row& rt = rows[1];
     std::printf("\nsummary (%d threads):\n", threads);
-    std::printf("  PT rays/s vs raw Embree on PT's own rays: %.1f%%\n", 100 * rt.pt_rays / rt.replay);
-    std::printf("  PT rays/s vs raw Embree on random rays:   %.1f%%\n", 100 * rt.pt_rays / rt.random);
-    std::printf("  PT iterations/s, %d vs 1 thread:          %.2fx\n", threads, rt.pt_its / r1.pt_its);
-    std::printf("  Embree replay, %d vs 1 thread:            %.2fx\n", threads, rt.replay / r1.replay);
-    std::printf("  ALU loop (machine ceiling), %d vs 1:      %.2fx\n", threads, rt.spin / r1.spin);
+    std::printf("  PT rays/s vs raw Embree on PT's own rays: %.1f%%\n",
+                100 * rt.pt_rays / rt.replay);
+    std::printf("  PT rays/s vs raw Embree on random rays:   %.1f%%\n",
+                100 * rt.pt_rays / rt.random);
+    std::printf("  PT iterations/s, %d vs 1 thread:          %.2fx\n", threads,
+                rt.pt_its / r1.pt_its);
+    std::printf("  Embree replay, %d vs 1 thread:            %.2fx\n", threads,
+                rt.replay / r1.replay);
+    std::printf("  ALU loop (machine ceiling), %d vs 1:      %.2fx\n", threads,
+                rt.spin / r1.spin);
     std::printf("  PT scaling relative to the ceiling:       %.1f%%\n",
                 100 * (rt.pt_its / r1.pt_its) / (rt.spin / r1.spin));
     return 0;

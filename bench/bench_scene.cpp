@@ -1,15 +1,15 @@
-// One scene, measured: load time (JSON, meshes, textures), BVH build time and memory, then
-// iterations/s of PT, BPT and VCM at a resolution and thread count, with a check that no
-// sample was NaN or infinite; optionally (--agree) the three algorithms' region means at a
-// low resolution with standard errors from per-iteration variance (each iteration one
-// sample), to show they converge to the same image.
+// One scene, measured: load time (JSON, meshes, textures), BVH build time and memory,
+// then iterations/s of PT, BPT and VCM at a resolution and thread count, with a check
+// that no sample was NaN or infinite; optionally (--agree) the three algorithms' region
+// means at a low resolution with standard errors from per-iteration variance (each
+// iteration one sample), to show they converge to the same image.
 //
 //   bench_scene SCENE.json [--width 1024 --height 768] [--threads 2] [--seconds 20]
 //               [--max-iterations 64] [--algos pt,bpt,vcm]
 //               [--agree W H ITERATIONS] [--max-depth D]
 //
-// Memory is the process's resident set (VmRSS / VmHWM from /proc/self/status): run one scene
-// per process (bench/bench_scenes.sh does).
+// Memory is the process's resident set (VmRSS / VmHWM from /proc/self/status): run one
+// scene per process (bench/bench_scenes.sh does).
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -81,13 +81,20 @@ int main(int argc, char** argv) {
             }
             return argv[++i];
         };
-        if (a == "--width") W = std::stoi(next());
-        else if (a == "--height") H = std::stoi(next());
-        else if (a == "--threads") threads = std::stoi(next());
-        else if (a == "--seconds") seconds = std::stod(next());
-        else if (a == "--max-iterations") max_iterations = std::stoi(next());
-        else if (a == "--max-depth") max_depth = std::stoi(next());
-        else if (a == "--algos") algos = Split(next());
+        if (a == "--width")
+            W = std::stoi(next());
+        else if (a == "--height")
+            H = std::stoi(next());
+        else if (a == "--threads")
+            threads = std::stoi(next());
+        else if (a == "--seconds")
+            seconds = std::stod(next());
+        else if (a == "--max-iterations")
+            max_iterations = std::stoi(next());
+        else if (a == "--max-depth")
+            max_depth = std::stoi(next());
+        else if (a == "--algos")
+            algos = Split(next());
         else if (a == "--agree") {
             agree_w = std::stoi(next());
             agree_h = std::stoi(next());
@@ -120,8 +127,10 @@ int main(int argc, char** argv) {
     const double bvh_s = Seconds(t0);
     std::printf("scene,%s\ntriangles,%zu\nshapes,%zu\nmaterials,%zu\n", path.c_str(),
                 scene.triangle_count(), scene.shapes.size(), scene.materials.size());
-    std::printf("load_s,%.3f\nbvh_build_s,%.3f\nrss_after_load_MiB,%.1f\nrss_after_bvh_MiB,%.1f\n",
-                load_s, bvh_s, rss_scene - rss0, StatusMiB("VmRSS:") - rss0);
+    std::printf(
+        "load_s,%.3f\nbvh_build_s,%.3f\nrss_after_load_MiB,%.1f\nrss_after_bvh_MiB,%."
+        "1f\n",
+        load_s, bvh_s, rss_scene - rss0, StatusMiB("VmRSS:") - rss0);
 
     bool all_finite = true;
     tbb::task_arena arena(threads);
@@ -147,11 +156,12 @@ int main(int argc, char** argv) {
         bool finite = true;
         for (double v : film.sums()) finite &= std::isfinite(v);
         all_finite &= finite && st.invalid_samples == 0;
-        std::printf("%s,%dx%d,threads,%d,iterations,%d,seconds,%.2f,it_per_s,%.4f,"
-                    "rays_per_s,%.3g,invalid_samples,%llu,film_finite,%s,peak_rss_MiB,%.1f\n",
-                    name.c_str(), W, H, threads, n, el, n / el, double(st.rays.load()) / el,
-                    (unsigned long long)st.invalid_samples.load(), finite ? "yes" : "NO",
-                    StatusMiB("VmHWM:"));
+        std::printf(
+            "%s,%dx%d,threads,%d,iterations,%d,seconds,%.2f,it_per_s,%.4f,"
+            "rays_per_s,%.3g,invalid_samples,%llu,film_finite,%s,peak_rss_MiB,%.1f\n",
+            name.c_str(), W, H, threads, n, el, n / el, double(st.rays.load()) / el,
+            (unsigned long long)st.invalid_samples.load(), finite ? "yes" : "NO",
+            StatusMiB("VmHWM:"));
         std::fflush(stdout);
     }
 
@@ -178,7 +188,8 @@ int main(int argc, char** argv) {
                     for (int x = 0; x < agree_w; ++x) {
                         const int r = (y * gy / agree_h) * gx + x * gx / agree_w;
                         for (int c = 0; c < 3; ++c) {
-                            const double v = f.sums()[3 * size_t(y * agree_w + x) + size_t(c)];
+                            const double v =
+                                f.sums()[3 * size_t(y * agree_w + x) + size_t(c)];
                             m[3 * size_t(r) + size_t(c)] += v;
                             m[3 * size_t(regions - 1) + size_t(c)] += v;
                         }
@@ -196,33 +207,38 @@ int main(int argc, char** argv) {
             Est e;
             for (size_t k = 0; k < sum.size(); ++k) {
                 const double mean = sum[k] / agree_n;
-                const double var = std::max(0.0, (sum2[k] - sum[k] * mean) / (agree_n - 1));
+                const double var =
+                    std::max(0.0, (sum2[k] - sum[k] * mean) / (agree_n - 1));
                 e.mean.push_back(mean);
                 e.se.push_back(std::sqrt(var / agree_n));
             }
             est.push_back(e);
         }
-        std::printf("agree,%dx%d,iterations,%d (region r = row * %d + column, %d = whole image)\n",
-                    agree_w, agree_h, agree_n, gx, regions - 1);
+        std::printf(
+            "agree,%dx%d,iterations,%d (region r = row * %d + column, %d = whole "
+            "image)\n",
+            agree_w, agree_h, agree_n, gx, regions - 1);
         for (size_t a = 1; a < algos.size(); ++a) {
             double worst = 0;
             size_t worst_k = 0;
             for (size_t k = 0; k < est[0].mean.size(); ++k) {
                 const double se = std::hypot(est[0].se[k], est[a].se[k]);
-                const double z = se > 0 ? std::fabs(est[a].mean[k] - est[0].mean[k]) / se : 0;
+                const double z =
+                    se > 0 ? std::fabs(est[a].mean[k] - est[0].mean[k]) / se : 0;
                 if (z > worst) {
                     worst = z;
                     worst_k = k;
                 }
             }
             const double whole = est[0].mean[3 * size_t(regions - 1) + 1];
-            std::printf("agree,%s_vs_%s,worst_z,%.2f,region,%zu,channel,%zu,%s,%.5g,%s,%.5g,"
-                        "whole_image_green_rel_diff,%.4f\n",
-                        algos[a].c_str(), algos[0].c_str(), worst, worst_k / 3, worst_k % 3,
-                        algos[0].c_str(), est[0].mean[worst_k], algos[a].c_str(),
-                        est[a].mean[worst_k],
-                        whole > 0 ? (est[a].mean[3 * size_t(regions - 1) + 1] - whole) / whole
-                                  : 0.0);
+            std::printf(
+                "agree,%s_vs_%s,worst_z,%.2f,region,%zu,channel,%zu,%s,%.5g,%s,%.5g,"
+                "whole_image_green_rel_diff,%.4f\n",
+                algos[a].c_str(), algos[0].c_str(), worst, worst_k / 3, worst_k % 3,
+                algos[0].c_str(), est[0].mean[worst_k], algos[a].c_str(),
+                est[a].mean[worst_k],
+                whole > 0 ? (est[a].mean[3 * size_t(regions - 1) + 1] - whole) / whole
+                          : 0.0);
         }
     }
     return all_finite ? 0 : 1;

@@ -1,9 +1,12 @@
 // Bidirectional throughput on one scene, in one run, as medians over repeats:
 //   - iterations/s of PT, BPT and VCM with 1 and T threads (scaling, and VCM's cost per
 //     iteration relative to BPT);
-//   - the light-tracing splat strategies (ordered per-chunk bands, the default and the only
-//     deterministic one; atomic adds; one spin lock), as BPT light-pass time with 1 and T;
-//   - light-vertex memory: bytes per stored vertex, vertices per light path, photon-map bytes
+//   - the light-tracing splat strategies (ordered per-chunk bands, the default and the
+//   only
+//     deterministic one; atomic adds; one spin lock), as BPT light-pass time with 1 and
+//     T;
+//   - light-vertex memory: bytes per stored vertex, vertices per light path, photon-map
+//   bytes
 //     per iteration, and the projection to 10 vertices per path at the same resolution.
 //
 //   bench_vcm [--scene S] [--width W --height H] [--threads T] [--repeats R]
@@ -34,7 +37,8 @@ struct Measure {
 Measure Run(const RenderContext& ctx, Algorithm a, int threads, uint64_t iteration,
             VertexCM::SplatMode splat) {
     std::unique_ptr<Integrator> integ;
-    if (a == Algorithm::kPT) integ = std::make_unique<PathTracer>(ctx);
+    if (a == Algorithm::kPT)
+        integ = std::make_unique<PathTracer>(ctx);
     else {
         auto v = std::make_unique<VertexCM>(
             ctx, a == Algorithm::kBPT ? VertexCM::Mode::kBPT : VertexCM::Mode::kVCM);
@@ -62,14 +66,20 @@ int main(int argc, char** argv) {
     int width = 1024, height = 768, threads = 2, repeats = 3;
     for (int i = 1; i < argc; ++i) {
         const bool has = i + 1 < argc;
-        if (!std::strcmp(argv[i], "--scene") && has) scene_path = argv[++i];
-        else if (!std::strcmp(argv[i], "--width") && has) width = std::atoi(argv[++i]);
-        else if (!std::strcmp(argv[i], "--height") && has) height = std::atoi(argv[++i]);
-        else if (!std::strcmp(argv[i], "--threads") && has) threads = std::atoi(argv[++i]);
-        else if (!std::strcmp(argv[i], "--repeats") && has) repeats = std::atoi(argv[++i]);
+        if (!std::strcmp(argv[i], "--scene") && has)
+            scene_path = argv[++i];
+        else if (!std::strcmp(argv[i], "--width") && has)
+            width = std::atoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--height") && has)
+            height = std::atoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--threads") && has)
+            threads = std::atoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--repeats") && has)
+            repeats = std::atoi(argv[++i]);
         else {
-            std::fprintf(stderr, "usage: bench_vcm [--scene S] [--width W --height H] "
-                                 "[--threads T] [--repeats R]\n");
+            std::fprintf(stderr,
+                         "usage: bench_vcm [--scene S] [--width W --height H] "
+                         "[--threads T] [--repeats R]\n");
             return 2;
         }
     }
@@ -79,8 +89,9 @@ int main(int argc, char** argv) {
     st.height = height;
     st.max_depth = 64;
     const RenderContext ctx(scene, st);
-    std::printf("# %s at %dx%d, %d repeats (medians), iteration = %d camera + %d light paths\n",
-                scene_path.c_str(), width, height, repeats, width * height, width * height);
+    std::printf(
+        "# %s at %dx%d, %d repeats (medians), iteration = %d camera + %d light paths\n",
+        scene_path.c_str(), width, height, repeats, width * height, width * height);
     std::printf("measure,algorithm,threads,median,unit\n");
 
     const Algorithm algos[] = {Algorithm::kPT, Algorithm::kBPT, Algorithm::kVCM};
@@ -91,7 +102,8 @@ int main(int argc, char** argv) {
             const int t = ti == 0 ? 1 : threads;
             std::vector<double> v;
             for (int r = 0; r < repeats; ++r) {
-                const Measure m = Run(ctx, algos[ai], t, uint64_t(r), VertexCM::SplatMode::kOrdered);
+                const Measure m =
+                    Run(ctx, algos[ai], t, uint64_t(r), VertexCM::SplatMode::kOrdered);
                 v.push_back(m.its_per_s);
                 if (algos[ai] == Algorithm::kVCM) vcm_mem = m;
             }
@@ -107,15 +119,17 @@ int main(int argc, char** argv) {
             const int t = ti == 0 ? 1 : threads;
             std::vector<double> v;
             for (int r = 0; r < repeats; ++r)
-                v.push_back(Run(ctx, Algorithm::kBPT, t, uint64_t(r),
-                                VertexCM::SplatMode(si)).light_pass_s);
+                v.push_back(
+                    Run(ctx, Algorithm::kBPT, t, uint64_t(r), VertexCM::SplatMode(si))
+                        .light_pass_s);
             splat[si][ti] = Median(v);
-            std::printf("bpt_light_pass_s,%s,%d,%.4g,s\n", splat_names[si], t, splat[si][ti]);
+            std::printf("bpt_light_pass_s,%s,%d,%.4g,s\n", splat_names[si], t,
+                        splat[si][ti]);
         }
 
     const double n_paths = double(width) * height;
-    // A stored vertex plus its slot index; the grid adds 4 bytes per bucket (a power of two
-    // at or above the vertex count).
+    // A stored vertex plus its slot index; the grid adds 4 bytes per bucket (a power of
+    // two at or above the vertex count).
     const double per_vertex = sizeof(LightVertex) + 4.0;
     auto pow2_at_least = [](double n) {
         double p = 1;
@@ -124,20 +138,26 @@ int main(int argc, char** argv) {
     };
     std::printf("\nsummary:\n");
     for (int ai = 0; ai < 3; ++ai)
-        std::printf("  %-4s %d vs 1 thread: %.2fx (%.3g -> %.3g it/s)\n", AlgorithmName(algos[ai]),
-                    threads, its[ai][1] / its[ai][0], its[ai][0], its[ai][1]);
+        std::printf("  %-4s %d vs 1 thread: %.2fx (%.3g -> %.3g it/s)\n",
+                    AlgorithmName(algos[ai]), threads, its[ai][1] / its[ai][0],
+                    its[ai][0], its[ai][1]);
     std::printf("  VCM / BPT time per iteration: %.2f (1 thread), %.2f (%d threads)\n",
                 its[1][0] / its[2][0], its[1][1] / its[2][1], threads);
     for (int si = 0; si < 3; ++si)
         std::printf("  splats %-8s light pass %.3f s (1 thread), %.3f s (%d threads)%s\n",
                     splat_names[si], splat[si][0], splat[si][1], threads,
                     si == 0 ? "  [deterministic, kept]" : "  [order-dependent sums]");
-    std::printf("  light vertex: %zu bytes stored + 4 (slot index) = %.0f bytes, plus 4 per grid bucket\n",
-                sizeof(LightVertex), per_vertex);
-    std::printf("  measured: %.2f stored vertices per light path, photon map %.1f MiB/iteration\n",
-                vcm_mem.vertices_per_path, vcm_mem.photon_bytes / (1 << 20));
-    std::printf("  projected at 10 vertices per path: %.0f MiB (+ %.1f MiB of grid buckets)\n",
-                n_paths * 10 * per_vertex / (1 << 20),
-                pow2_at_least(n_paths * 10) * 4.0 / (1 << 20));
+    std::printf(
+        "  light vertex: %zu bytes stored + 4 (slot index) = %.0f bytes, plus 4 per grid "
+        "bucket\n",
+        sizeof(LightVertex), per_vertex);
+    std::printf(
+        "  measured: %.2f stored vertices per light path, photon map %.1f "
+        "MiB/iteration\n",
+        vcm_mem.vertices_per_path, vcm_mem.photon_bytes / (1 << 20));
+    std::printf(
+        "  projected at 10 vertices per path: %.0f MiB (+ %.1f MiB of grid buckets)\n",
+        n_paths * 10 * per_vertex / (1 << 20),
+        pow2_at_least(n_paths * 10) * 4.0 / (1 << 20));
     return 0;
 }

@@ -50,13 +50,20 @@ int main(int argc, char** argv) {
             }
             return argv[++i];
         };
-        if (a == "--algo") st.algorithm = ParseAlgorithm(next());
-        else if (a == "--width") st.width = std::stoi(next());
-        else if (a == "--height") st.height = std::stoi(next());
-        else if (a == "--threads") threads = std::stoi(next());
-        else if (a == "--iterations") iterations = std::stoi(next());
-        else if (a == "--flush-every") flush_every = std::max(1, std::stoi(next()));
-        else if (a[0] != '-') scene_path = a;
+        if (a == "--algo")
+            st.algorithm = ParseAlgorithm(next());
+        else if (a == "--width")
+            st.width = std::stoi(next());
+        else if (a == "--height")
+            st.height = std::stoi(next());
+        else if (a == "--threads")
+            threads = std::stoi(next());
+        else if (a == "--iterations")
+            iterations = std::stoi(next());
+        else if (a == "--flush-every")
+            flush_every = std::max(1, std::stoi(next()));
+        else if (a[0] != '-')
+            scene_path = a;
         else {
             std::fprintf(stderr, "unknown option %s\n", a.c_str());
             return 2;
@@ -92,11 +99,13 @@ int main(int argc, char** argv) {
         }
     }
     const double a = Median(t_plain), b = Median(t_worker), p = Median(t_pack);
-    std::printf("scene %s, %s %dx%d, %d thread(s), %d iterations each\n", scene_path.c_str(),
-                AlgorithmName(st.algorithm), st.width, st.height, threads, iterations);
+    std::printf("scene %s, %s %dx%d, %d thread(s), %d iterations each\n",
+                scene_path.c_str(), AlgorithmName(st.algorithm), st.width, st.height,
+                threads, iterations);
     std::printf("median ms per iteration: in-process %.2f, worker %.2f (ratio %.4f)\n",
                 1e3 * a, 1e3 * b, a / b);
-    std::printf("pack ms per flush of %d: %.2f (%.2f per iteration); with it the ratio is %.4f\n",
-                flush_every, 1e3 * p, 1e3 * p / flush_every, a / (b + p / flush_every));
+    std::printf(
+        "pack ms per flush of %d: %.2f (%.2f per iteration); with it the ratio is %.4f\n",
+        flush_every, 1e3 * p, 1e3 * p / flush_every, a / (b + p / flush_every));
     return 0;
 }

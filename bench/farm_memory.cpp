@@ -60,10 +60,14 @@ int main(int argc, char** argv) {
     uint64_t flushes = 256;
     for (int i = 1; i + 1 < argc; i += 2) {
         const std::string a = argv[i];
-        if (a == "--workers") workers = std::stoi(argv[i + 1]);
-        else if (a == "--flushes") flushes = std::stoull(argv[i + 1]);
-        else if (a == "--width") width = std::stoi(argv[i + 1]);
-        else if (a == "--height") height = std::stoi(argv[i + 1]);
+        if (a == "--workers")
+            workers = std::stoi(argv[i + 1]);
+        else if (a == "--flushes")
+            flushes = std::stoull(argv[i + 1]);
+        else if (a == "--width")
+            width = std::stoi(argv[i + 1]);
+        else if (a == "--height")
+            height = std::stoi(argv[i + 1]);
         else {
             std::fprintf(stderr, "unknown option %s\n", a.c_str());
             return 2;
@@ -77,7 +81,8 @@ int main(int argc, char** argv) {
         dup2(fd, 1);
         dup2(fd, 2);
         execl(LUMENFARM_BIN, "lumenfarm", "coordinator", "--bind", addr.c_str(),
-              "--heartbeat-ms", "1000", "--lease-ms", "60000", static_cast<char*>(nullptr));
+              "--heartbeat-ms", "1000", "--lease-ms", "60000",
+              static_cast<char*>(nullptr));
         _exit(127);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
@@ -103,12 +108,12 @@ int main(int argc, char** argv) {
         fixed.AddIteration(f);
         return fixed.Frame();
     };
-    // Every value 1000.0: a valid frame of the largest kind (every block wide, 48 bytes per
-    // pixel: 1000 * 2^56 does not fit 64 bits).
+    // Every value 1000.0: a valid frame of the largest kind (every block wide, 48 bytes
+    // per pixel: 1000 * 2^56 does not fit 64 bits).
     const std::string frame = uniform_frame(1000.0);
     const double F = double(frame.size());
-    // The first flush is narrow (every value 1.0), so the coordinator's 64-bit staging sums
-    // exist for all the wide ones after it.
+    // The first flush is narrow (every value 1.0), so the coordinator's 64-bit staging
+    // sums exist for all the wide ones after it.
     const std::string narrow = uniform_frame(1.0);
 
     std::vector<FakeWorker> ws(static_cast<size_t>(workers));
@@ -130,11 +135,13 @@ int main(int argc, char** argv) {
             while (auto p = w.net->Receive(0)) {
                 busy = true;
                 const msg::Message m = codec::Decode(p->header);
-                if (const auto* wel = std::get_if<msg::Welcome>(&m.body)) w.session = wel->session;
+                if (const auto* wel = std::get_if<msg::Welcome>(&m.body))
+                    w.session = wel->session;
                 if (const auto* j = std::get_if<msg::Job>(&m.body)) {
                     w.job = j->job_id;
-                    w.net->Send(Packet{"", codec::Encode({w.session, msg::JobReady{w.job, 0}}),
-                                       "", false});
+                    w.net->Send(
+                        Packet{"", codec::Encode({w.session, msg::JobReady{w.job, 0}}),
+                               "", false});
                 }
                 if (const auto* a = std::get_if<msg::Assign>(&m.body))
                     w.assigned.insert(w.assigned.end(), a->iterations.begin(),
@@ -145,15 +152,16 @@ int main(int argc, char** argv) {
             if (w.session && !w.awaiting_ack && !w.assigned.empty()) {
                 const uint64_t i = w.assigned.front();
                 w.assigned.erase(w.assigned.begin());
-                w.net->Send(Packet{"", codec::Encode({w.session, msg::Rendered{w.job, i, 0}}),
+                w.net->Send(Packet{"",
+                                   codec::Encode({w.session, msg::Rendered{w.job, i, 0}}),
                                    "", false});
                 msg::Flush f;
                 f.job_id = w.job;
                 f.iterations = {i};
                 f.width = uint32_t(width);
                 f.height = uint32_t(height);
-                w.net->Send(
-                    Packet{"", codec::Encode({w.session, f}), sent == 0 ? narrow : frame, true});
+                w.net->Send(Packet{"", codec::Encode({w.session, f}),
+                                   sent == 0 ? narrow : frame, true});
                 w.awaiting_ack = true;
                 ++w.flushes;
                 ++sent;
@@ -177,9 +185,10 @@ int main(int argc, char** argv) {
 
     const double mib = 1024.0 * 1024.0;
     const double bound = 64 * mib + (workers + 4) * F;
-    std::printf("workers,width,height,flushes,seconds,frame_MiB,base_RSS_MiB,"
-                "peak_RSS_after_%d_flushes_MiB,peak_RSS_end_MiB,bound_MiB\n",
-                workers * 2);
+    std::printf(
+        "workers,width,height,flushes,seconds,frame_MiB,base_RSS_MiB,"
+        "peak_RSS_after_%d_flushes_MiB,peak_RSS_end_MiB,bound_MiB\n",
+        workers * 2);
     std::printf("%d,%d,%d,%llu,%.2f,%.1f,%.1f,%.1f,%.1f,%.1f\n", workers, width, height,
                 static_cast<unsigned long long>(sent), secs, F / mib, base_kib / 1024.0,
                 hwm_first / 1024.0, hwm_end / 1024.0, bound / mib);

@@ -96,7 +96,8 @@ uint64_t WriteAtomically(const std::string& path, const std::string& header,
     }
     if (::rename(tmp.c_str(), path.c_str()) != 0) {
         ::unlink(tmp.c_str());
-        throw CheckpointError(path + ": cannot rename into place: " + std::strerror(errno));
+        throw CheckpointError(path +
+                              ": cannot rename into place: " + std::strerror(errno));
     }
     // Make the rename itself durable.
     const int dfd = ::open(fs::path(path).parent_path().c_str(), O_RDONLY | O_DIRECTORY);
@@ -135,10 +136,12 @@ Parsed ReadFile(const std::string& path) {
     pos = 8;
     uint64_t stored = 0;
     std::memcpy(&stored, data.data() + data.size() - 8, 8);
-    if (Fnv1a64(std::string_view(data.data(), data.size() - 8)) != stored) throw CheckpointError(path + ": checksum mismatch");
+    if (Fnv1a64(std::string_view(data.data(), data.size() - 8)) != stored)
+        throw CheckpointError(path + ": checksum mismatch");
     Parsed p;
     const uint64_t hn = take_u64();
-    if (hn > codec::kMaxHeaderBytes * 4) throw CheckpointError(path + ": header too large");
+    if (hn > codec::kMaxHeaderBytes * 4)
+        throw CheckpointError(path + ": header too large");
     p.header = nlohmann::json::parse(take(hn), nullptr, false);
     if (p.header.is_discarded() || !p.header.is_object())
         throw CheckpointError(path + ": malformed header");
@@ -161,9 +164,11 @@ nlohmann::json ReadHeader(const std::string& path) {
         !in.read(reinterpret_cast<char*>(&n), 8) || n > codec::kMaxHeaderBytes * 4)
         throw CheckpointError(path + ": not a lumenfarm checkpoint");
     std::string h(n, '\0');
-    if (!in.read(h.data(), std::streamsize(n))) throw CheckpointError(path + ": truncated");
+    if (!in.read(h.data(), std::streamsize(n)))
+        throw CheckpointError(path + ": truncated");
     nlohmann::json j = nlohmann::json::parse(h, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) throw CheckpointError(path + ": malformed header");
+    if (j.is_discarded() || !j.is_object())
+        throw CheckpointError(path + ": malformed header");
     return j;
 }
 
@@ -181,9 +186,11 @@ uint64_t IdOf(const std::string& name, const std::string& prefix) {
     if (name.rfind(prefix, 0) != 0 || name.size() <= prefix.size() + 5 ||
         name.substr(name.size() - 5) != ".lfck")
         return 0;
-    const std::string digits = name.substr(prefix.size(), name.size() - prefix.size() - 5);
+    const std::string digits =
+        name.substr(prefix.size(), name.size() - prefix.size() - 5);
     if (digits.empty() || digits.size() > 19 ||
-        !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; }))
+        !std::all_of(digits.begin(), digits.end(),
+                     [](char c) { return c >= '0' && c <= '9'; }))
         return 0;
     return std::stoull(digits);
 }
@@ -212,7 +219,8 @@ void WriteJobCheckpoint(const std::string& path, const JobView& job) {
 JobState ReadJobCheckpoint(const std::string& path) {
     const Parsed p = ReadFile(path);
     const nlohmann::json& h = p.header;
-    if (Field<std::string>(h, "kind", path) != "job" || Field<int>(h, "format", path) != kFormat)
+    if (Field<std::string>(h, "kind", path) != "job" ||
+        Field<int>(h, "format", path) != kFormat)
         throw CheckpointError(path + ": not a job checkpoint of format " +
                               std::to_string(kFormat));
     JobState s;
@@ -234,7 +242,8 @@ JobState ReadJobCheckpoint(const std::string& path) {
     s.next_fresh = Field<uint64_t>(h, "next_fresh", path);
     s.elapsed_s = Field<double>(h, "elapsed_s", path);
     s.done_count = Field<uint64_t>(h, "done_count", path);
-    const uint64_t limit = s.plan.iterations ? s.plan.iterations : FixedFilm::kMaxIterations;
+    const uint64_t limit =
+        s.plan.iterations ? s.plan.iterations : FixedFilm::kMaxIterations;
     if (s.next_fresh > limit || !(s.elapsed_s >= 0 && s.elapsed_s < 1e12))
         throw CheckpointError(path + ": progress out of range");
     if (s.done_count == 0) {
@@ -254,7 +263,8 @@ JobState ReadJobCheckpoint(const std::string& path) {
             if ((s.done_bits[w] >> b) & 1 && w * 64 + uint64_t(b) >= s.next_fresh)
                 throw CheckpointError(path + ": done set beyond the handed-out range");
     }
-    if (count != s.done_count) throw CheckpointError(path + ": done set disagrees with count");
+    if (count != s.done_count)
+        throw CheckpointError(path + ": done set disagrees with count");
     const auto& st = s.plan.job.settings;
     if (!FixedFilm::FromDense(p.blobs[1], st.width, st.height, s.done_count, s.film))
         throw CheckpointError(path + ": film of the wrong size or out of range");
@@ -346,7 +356,8 @@ void CheckpointStore::Keep(const std::string& client, const msg::Result& result,
     // Keep the newest kKeptResults.
     std::vector<uint64_t> ids;
     for (const auto& e : fs::directory_iterator(dir_))
-        if (const uint64_t id = IdOf(e.path().filename().string(), "result-")) ids.push_back(id);
+        if (const uint64_t id = IdOf(e.path().filename().string(), "result-"))
+            ids.push_back(id);
     std::sort(ids.begin(), ids.end());
     for (size_t i = 0; i + kKeptResults < ids.size(); ++i) {
         std::error_code ec;
@@ -355,14 +366,17 @@ void CheckpointStore::Keep(const std::string& client, const msg::Result& result,
     }
 }
 
-bool CheckpointStore::Find(const std::string& client, msg::Result& result, std::string& frame) {
+bool CheckpointStore::Find(const std::string& client, msg::Result& result,
+                           std::string& frame) {
     const auto it = results_.find(client);
     if (it == results_.end()) return false;
     const std::string path = ResultPath(it->second);
     try {
         Parsed p = ReadFile(path);
-        if (Unhex(Field<std::string>(p.header, "client", path), path) != client) return false;
-        const msg::Message m = codec::Decode(Unhex(Field<std::string>(p.header, "result", path), path));
+        if (Unhex(Field<std::string>(p.header, "client", path), path) != client)
+            return false;
+        const msg::Message m =
+            codec::Decode(Unhex(Field<std::string>(p.header, "result", path), path));
         const auto* r = std::get_if<msg::Result>(&m.body);
         if (!r || p.blobs.size() != (r->error.empty() ? 1u : 0u))
             throw CheckpointError(path + ": not a result");

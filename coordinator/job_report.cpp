@@ -3,9 +3,9 @@
 #include <algorithm>
 
 #include "coordinator/local_render.h"
-#include "util/process.h"
 #include "coordinator/report.h"
 #include "coordinator/scheduler.h"
+#include "util/process.h"
 
 namespace lumenfarm {
 

@@ -46,9 +46,13 @@ std::vector<uint32_t> AllowedCPUs() {
 }
 
 class Progress {
-public:
+  public:
     Progress(bool tty, uint64_t total, double budget)
-        : tty_(tty), total_(total), budget_(budget), start_(Clock::now()), last_(start_) {}
+        : tty_(tty),
+          total_(total),
+          budget_(budget),
+          start_(Clock::now()),
+          last_(start_) {}
     void Update(uint64_t done) {
         const auto now = Clock::now();
         const double t = std::chrono::duration<double>(now - start_).count();
@@ -75,7 +79,7 @@ public:
         if (tty_) std::fprintf(stderr, "\n");
     }
 
-private:
+  private:
     bool tty_;
     uint64_t total_;
     double budget_;
@@ -117,16 +121,19 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
             MemoryBudgetBytes(job.memory_budget_bytes),
             "lower the resolution or raise --memory-budget-mib");
     auto integrator = MakeIntegrator(ctx);
-    const double load_seconds = std::chrono::duration<double>(Clock::now() - t_load).count();
-    spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s", job.scene_path,
-                 scene.shapes.size(), scene.triangle_count(), load_seconds);
+    const double load_seconds =
+        std::chrono::duration<double>(Clock::now() - t_load).count();
+    spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s",
+                 job.scene_path, scene.shapes.size(), scene.triangle_count(),
+                 load_seconds);
     spdlog::info("{} {}x{}, {} thread(s), max depth {}, seed {}",
                  AlgorithmName(ctx.settings.algorithm), ctx.settings.width,
                  ctx.settings.height, threads, ctx.settings.max_depth, ctx.settings.seed);
 
     tbb::task_arena arena(threads);
     Film film(ctx.settings.width, ctx.settings.height);
-    Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations, job.time_budget);
+    Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations,
+                      job.time_budget);
 
     RenderOutcome out;
     double render_seconds = 0;  // in RunIteration, summed

@@ -1,6 +1,7 @@
-// The in-process render loop behind `lumenfarm render`: load the scene, run iterations on one
-// device (a oneTBB arena of T threads) until the stop rule says so, and write the outputs.
-// The farm (coordinator and workers, issue 4) will take its place behind the same options.
+// The in-process render loop behind `lumenfarm render`: load the scene, run iterations on
+// one device (a oneTBB arena of T threads) until the stop rule says so, and write the
+// outputs. The farm (coordinator and workers, issue 4) will take its place behind the
+// same options.
 #pragma once
 
 #include <atomic>
@@ -14,12 +15,13 @@ namespace lumenfarm {
 struct RenderJob {
     std::string scene_path;
     RenderSettings settings;
-    uint64_t iterations = 0;   // stop after this many (0: no count limit)
-    double time_budget = 0;    // stop starting new iterations after this many seconds (0: none)
-    int threads = 0;           // 0: all cores this process may use
+    uint64_t iterations = 0;  // stop after this many (0: no count limit)
+    double time_budget =
+        0;            // stop starting new iterations after this many seconds (0: none)
+    int threads = 0;  // 0: all cores this process may use
     std::string out = "out.exr";
-    std::string report;        // JSON report path ("" : beside the EXR as .json)
-    bool progress = true;      // a progress bar when stderr is a terminal
+    std::string report;    // JSON report path ("" : beside the EXR as .json)
+    bool progress = true;  // a progress bar when stderr is a terminal
     uint64_t memory_budget_bytes =
         0;  // in-process: the job must fit (0: what the machine has)
 };

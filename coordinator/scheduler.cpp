@@ -14,7 +14,8 @@
 namespace lumenfarm {
 
 namespace {
-// A routing id for logs: printable as is, else in hex (ZeroMQ's generated ids are binary).
+// A routing id for logs: printable as is, else in hex (ZeroMQ's generated ids are
+// binary).
 std::string PeerName(const std::string& peer) {
     bool printable = !peer.empty() && peer.size() <= 64;
     for (const char c : peer) printable = printable && c >= 0x20 && c < 0x7f;
@@ -41,10 +42,10 @@ struct Scheduler::ActiveJob {
     uint64_t done_count = 0;
     bool started = false, stopping = false, interrupted = false;
     double t_start = 0, drain_deadline = 0;
-    double refused_since = -1;          // every worker there is has refused it since then
-    std::string stopped_because;        // see JobOutcome
-    double elapsed_before = 0;          // of the time budget, before a restart
-    uint64_t from_checkpoint = 0;       // iterations summed before a restart
+    double refused_since = -1;     // every worker there is has refused it since then
+    std::string stopped_because;   // see JobOutcome
+    double elapsed_before = 0;     // of the time budget, before a restart
+    uint64_t from_checkpoint = 0;  // iterations summed before a restart
     double receive_seconds = 0;
     uint64_t frames_summed = 0;
     uint64_t flushes_dropped = 0, requeued_count = 0;
@@ -74,13 +75,16 @@ struct Scheduler::ActiveJob {
 };
 
 Scheduler::Scheduler(SchedulerConfig config, Transport& out)
-    : cfg_(config), out_(out), next_session_(std::max<uint64_t>(1, config.first_session_id)) {}
+    : cfg_(config),
+      out_(out),
+      next_session_(std::max<uint64_t>(1, config.first_session_id)) {}
 Scheduler::~Scheduler() = default;
 
-// --- sending ----------------------------------------------------------------------------
+// --- sending
+// ----------------------------------------------------------------------------
 
-void Scheduler::SendTo(const std::string& peer, msg::Body body, double now, std::string frame,
-                       bool has_frame) {
+void Scheduler::SendTo(const std::string& peer, msg::Body body, double now,
+                       std::string frame, bool has_frame) {
     Packet p;
     p.peer = peer;
     p.header = codec::Encode(msg::Message{0, std::move(body)});
@@ -92,8 +96,8 @@ void Scheduler::SendTo(const std::string& peer, msg::Body body, double now, std:
     if (auto it = clients_.find(peer); it != clients_.end()) it->second = now;
 }
 
-void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code, const std::string& why,
-                       double now, uint64_t session) {
+void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code,
+                       const std::string& why, double now, uint64_t session) {
     Packet p;
     p.peer = peer;
     p.header = codec::Encode(
@@ -103,7 +107,8 @@ void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code, const std
         sessions_[it->second].last_sent = now;
 }
 
-// --- jobs -------------------------------------------------------------------------------
+// --- jobs
+// -------------------------------------------------------------------------------
 
 uint64_t Scheduler::Submit(JobPlan plan, double now) {
     if (plan.iterations > FixedFilm::kMaxIterations)
@@ -141,7 +146,8 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
 void Scheduler::Resume(JobState state, double now) {
     JobPlan& plan = state.plan;
     if (plan.iterations > FixedFilm::kMaxIterations || plan.job.job_id == 0)
-        throw std::invalid_argument("a resumed job needs an id and at most 2^39 iterations");
+        throw std::invalid_argument(
+            "a resumed job needs an id and at most 2^39 iterations");
     if (state.film.values() && state.film.iterations() != state.done_count)
         throw std::invalid_argument("a resumed job's film disagrees with its done set");
     next_job_ = std::max(next_job_, plan.job.job_id + 1);
@@ -158,17 +164,17 @@ void Scheduler::Resume(JobState state, double now) {
     if (!job_) StartNext(now);
 }
 
-void Scheduler::ForEachJob(double now, const std::function<void(const JobView&)>& f) const {
+void Scheduler::ForEachJob(double now,
+                           const std::function<void(const JobView&)>& f) const {
     if (job_) {
-        const double elapsed =
-            job_->started ? now - job_->t_start : job_->elapsed_before;
+        const double elapsed = job_->started ? now - job_->t_start : job_->elapsed_before;
         f(JobView{job_->plan, &job_->film, &job_->done_bits, job_->done_count,
                   job_->next_fresh, elapsed});
     }
     for (const JobState& q : queue_)
         f(JobView{q.plan, q.film.values() ? &q.film : nullptr,
-                  q.done_bits.empty() ? nullptr : &q.done_bits, q.done_count, q.next_fresh,
-                  q.elapsed_s});
+                  q.done_bits.empty() ? nullptr : &q.done_bits, q.done_count,
+                  q.next_fresh, q.elapsed_s});
 }
 
 void Scheduler::StartNext(double now) {
@@ -178,7 +184,8 @@ void Scheduler::StartNext(double now) {
     queue_.erase(queue_.begin());
     job_->plan = std::move(state.plan);
     const auto& st = job_->plan.job.settings;
-    job_->limit = job_->plan.iterations ? job_->plan.iterations : FixedFilm::kMaxIterations;
+    job_->limit =
+        job_->plan.iterations ? job_->plan.iterations : FixedFilm::kMaxIterations;
     if (state.film.values()) {
         // Resumed: every iteration below next_fresh that is not done is handed out again.
         job_->film = std::move(state.film);
@@ -200,11 +207,11 @@ void Scheduler::StartNext(double now) {
         job_->next_fresh = 0;
     }
     job_->elapsed_before = state.elapsed_s;
-    spdlog::info("job {}: {} ({}x{}, {}), {}", job_->plan.job.job_id,
-                 job_->plan.job.scene_path, st.width, st.height, AlgorithmName(st.algorithm),
-                 job_->plan.iterations
-                     ? std::to_string(job_->plan.iterations) + " iterations"
-                     : std::to_string(job_->plan.time_budget_s) + " s");
+    spdlog::info(
+        "job {}: {} ({}x{}, {}), {}", job_->plan.job.job_id, job_->plan.job.scene_path,
+        st.width, st.height, AlgorithmName(st.algorithm),
+        job_->plan.iterations ? std::to_string(job_->plan.iterations) + " iterations"
+                              : std::to_string(job_->plan.time_budget_s) + " s");
     for (auto& [id, s] : sessions_) OfferJob(s, now);
     MaybeFinish(now);  // a resumed job may have nothing left to do
 }
@@ -224,7 +231,8 @@ Scheduler::Session* Scheduler::SessionOf(const std::string& peer, uint64_t sessi
 }
 
 WorkerStats& Scheduler::StatsOf(const Session& s) {
-    auto [it, fresh] = job_->stats_by_name.try_emplace(s.hello.worker_name, job_->stats.size());
+    auto [it, fresh] =
+        job_->stats_by_name.try_emplace(s.hello.worker_name, job_->stats.size());
     if (fresh) {
         WorkerStats w;
         w.name = s.hello.worker_name;
@@ -358,8 +366,8 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.workers = job_->stats;
     const uint64_t job_id = job_->plan.job.job_id;
     if (error.empty())
-        spdlog::info("job {}: {} iteration(s) summed in {:.2f} s", job_id, o.film.iterations(),
-                     o.seconds);
+        spdlog::info("job {}: {} iteration(s) summed in {:.2f} s", job_id,
+                     o.film.iterations(), o.seconds);
     else
         spdlog::error("job {} failed: {}", job_id, error);
     for (auto& [id, s] : sessions_) {
@@ -409,7 +417,8 @@ std::optional<JobOutcome> Scheduler::TakeOutcome() {
     return o;
 }
 
-// --- receiving --------------------------------------------------------------------------
+// --- receiving
+// --------------------------------------------------------------------------
 
 // The message of a packet, or none (counted and logged) when it is malformed or its pixel
 // frame is missing or unexpected.
@@ -419,13 +428,12 @@ std::optional<msg::Message> Scheduler::DecodePacket(const Packet& p) {
         m = codec::Decode(p.header);
     } catch (const ProtocolError& e) {
         ++messages_dropped_;
-        spdlog::warn("dropped a malformed message ({} bytes) from peer {}: {}", p.header.size(),
-                     PeerName(p.peer), e.what());
+        spdlog::warn("dropped a malformed message ({} bytes) from peer {}: {}",
+                     p.header.size(), PeerName(p.peer), e.what());
         return std::nullopt;
     }
-    const bool frame_expected =
-        std::holds_alternative<msg::Flush>(m.body) &&
-        !std::get<msg::Flush>(m.body).iterations.empty();
+    const bool frame_expected = std::holds_alternative<msg::Flush>(m.body) &&
+                                !std::get<msg::Flush>(m.body).iterations.empty();
     if (p.has_frame != frame_expected) {
         ++messages_dropped_;
         spdlog::warn("dropped a {} with {} pixel frame", msg::BodyName(m.body),
@@ -549,55 +557,55 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         }
         if (!std::holds_alternative<msg::Bye>(m.body) &&
             !std::holds_alternative<msg::Refusal>(m.body))
-            Refuse(p.peer, msg::RefusalCode::kUnknownSession, "unknown session: say Hello",
-                   now, m.session);
+            Refuse(p.peer, msg::RefusalCode::kUnknownSession,
+                   "unknown session: say Hello", now, m.session);
         return;
     }
     s->last_heard = now;
     if (job_) StatsOf(*s).bytes_received += p.header.size() + p.frame_bytes().size();
     const uint64_t current_job = job_ ? job_->plan.job.job_id : 0;
 
-    std::visit(
-        msg::Overload{
-            [&](const msg::Heartbeat&) {},
-            [&](const msg::Bye&) { EndSession(s->id, "said Bye", false, now); },
-            [&](const msg::JobReady& r) {
-                if (job_ && r.job_id == current_job) OnJobReady(*s, r, now);
-            },
-            [&](const msg::Refusal& r) {
-                if (job_ && r.job_id == current_job) OnRefusal(*s, r, now);
-            },
-            [&](const msg::Rendered& r) {
-                if (job_ && r.job_id == current_job) OnRendered(*s, r, now);
-            },
-            [&](const msg::Flush& f) {
-                if (!job_ || f.job_id != current_job) {
-                    ++messages_dropped_;
-                    spdlog::warn("dropped a flush for job {} (running: {})", f.job_id,
-                                 current_job);
-                    SendTo(p.peer, msg::FlushAck{f.job_id, false}, now);
-                    return;
-                }
-                OnFlush(*s, f, p, now);
-            },
-            [&](const auto& other) {
-                ++messages_dropped_;
-                spdlog::warn("dropped an unexpected {} from worker {}", msg::BodyName(other),
-                             s->hello.worker_name);
-            },
-        },
-        m.body);
+    std::visit(msg::Overload{
+                   [&](const msg::Heartbeat&) {},
+                   [&](const msg::Bye&) { EndSession(s->id, "said Bye", false, now); },
+                   [&](const msg::JobReady& r) {
+                       if (job_ && r.job_id == current_job) OnJobReady(*s, r, now);
+                   },
+                   [&](const msg::Refusal& r) {
+                       if (job_ && r.job_id == current_job) OnRefusal(*s, r, now);
+                   },
+                   [&](const msg::Rendered& r) {
+                       if (job_ && r.job_id == current_job) OnRendered(*s, r, now);
+                   },
+                   [&](const msg::Flush& f) {
+                       if (!job_ || f.job_id != current_job) {
+                           ++messages_dropped_;
+                           spdlog::warn("dropped a flush for job {} (running: {})",
+                                        f.job_id, current_job);
+                           SendTo(p.peer, msg::FlushAck{f.job_id, false}, now);
+                           return;
+                       }
+                       OnFlush(*s, f, p, now);
+                   },
+                   [&](const auto& other) {
+                       ++messages_dropped_;
+                       spdlog::warn("dropped an unexpected {} from worker {}",
+                                    msg::BodyName(other), s->hello.worker_name);
+                   },
+               },
+               m.body);
 }
 
 // A client's Submit. The same client (routing id) sending it again, as `submit` does when
-// the coordinator has been silent (it may have restarted), is told the job it already has,
-// or sent that job's kept Result; it never starts a second job.
+// the coordinator has been silent (it may have restarted), is told the job it already
+// has, or sent that job's kept Result; it never starts a second job.
 void Scheduler::OnSubmit(const std::string& peer, const msg::Submit& sub, double now) {
     const auto answer = [&](const JobPlan& plan, uint64_t done_before) {
         clients_[peer] = now;
         SendTo(peer, msg::Accepted{plan.job.job_id, done_before > 0}, now);
     };
-    if (job_ && job_->plan.client == peer) return answer(job_->plan, job_->from_checkpoint);
+    if (job_ && job_->plan.client == peer)
+        return answer(job_->plan, job_->from_checkpoint);
     for (const JobState& q : queue_)
         if (q.plan.client == peer) return answer(q.plan, q.done_count);
     msg::Result r;
@@ -644,7 +652,8 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
     bool valid = true;
     for (const uint64_t i : f.iterations) {
         const auto it = j.leases.find(i);
-        if (j.IsDone(i) || it == j.leases.end() || it->second.session != s.id) valid = false;
+        if (j.IsDone(i) || it == j.leases.end() || it->second.session != s.id)
+            valid = false;
     }
     // Summed here, before anything else changes: AddFrame allocates first, so when memory
     // runs out nothing was added and the flush is dropped whole like a late one.
@@ -661,12 +670,14 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
         ++j.flushes_dropped;
         ++w.flushes_dropped;
         if (oom)
-            spdlog::error("out of memory summing a flush of {} iteration(s) from worker {}: "
-                          "dropped, its iterations are rendered again",
-                          f.iterations.size(), s.hello.worker_name);
+            spdlog::error(
+                "out of memory summing a flush of {} iteration(s) from worker {}: "
+                "dropped, its iterations are rendered again",
+                f.iterations.size(), s.hello.worker_name);
         else
-            spdlog::warn("dropped a flush of {} iteration(s) from worker {}: late or duplicate",
-                         f.iterations.size(), s.hello.worker_name);
+            spdlog::warn(
+                "dropped a flush of {} iteration(s) from worker {}: late or duplicate",
+                f.iterations.size(), s.hello.worker_name);
         for (const uint64_t i : f.iterations) {
             const auto it = j.leases.find(i);
             if (it != j.leases.end() && it->second.session == s.id) Release(s, i, true);
@@ -719,14 +730,15 @@ void Scheduler::Tick(double now) {
     std::vector<std::pair<uint64_t, std::string>> ending;
     for (auto& [id, s] : sessions_) {
         if (now - s.last_heard > dead_after) {
-            ending.emplace_back(id, "missed " + std::to_string(cfg_.liveness) + " heartbeats");
+            ending.emplace_back(
+                id, "missed " + std::to_string(cfg_.liveness) + " heartbeats");
             continue;
         }
         if (job_) {
             for (const uint64_t i : s.leases) {
                 if (job_->leases.at(i).deadline < now) {
-                    ending.emplace_back(id, "let the lease on iteration " + std::to_string(i) +
-                                                " expire");
+                    ending.emplace_back(id, "let the lease on iteration " +
+                                                std::to_string(i) + " expire");
                     break;
                 }
             }
@@ -830,13 +842,11 @@ std::string Scheduler::StatusJson(double now) const {
     nlohmann::json j;
     j["workers"] = nlohmann::json::array();
     for (const auto& [id, s] : sessions_) {
-        nlohmann::json w = {{"name", s.hello.worker_name},
-                            {"session", id},
-                            {"state", kState[int(s.state)]},
-                            {"threads", s.hello.device.threads},
-                            {"cores", s.hello.device.cores},
-                            {"leases", s.leases.size()},
-                            {"last_heard_s", now - s.last_heard}};
+        nlohmann::json w = {
+            {"name", s.hello.worker_name},       {"session", id},
+            {"state", kState[int(s.state)]},     {"threads", s.hello.device.threads},
+            {"cores", s.hello.device.cores},     {"leases", s.leases.size()},
+            {"last_heard_s", now - s.last_heard}};
         if (job_)
             if (const auto it = job_->stats_by_name.find(s.hello.worker_name);
                 it != job_->stats_by_name.end())

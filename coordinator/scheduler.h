@@ -5,15 +5,17 @@
 // leases (an iteration, its session, a deadline), at most `credits` not-yet-rendered
 // leases per session, and sums the films that come back in flushes exactly (FixedFilm).
 //
-// Every iteration is counted exactly once (DESIGN.md invariant 3): a flush is summed only if
-// every iteration in it is leased to the session that sent it and not yet done; otherwise it
-// is dropped whole and its sender's leases in it are handed out again. A session that misses
-// `liveness` heartbeats, lets a lease expire, sends a bad frame, says Bye or says Hello again
-// ends, and its leases go back to the queue (lowest index first). Since an iteration is a
-// pure function of its index, the redone iteration adds the same pixels.
+// Every iteration is counted exactly once (DESIGN.md invariant 3): a flush is summed only
+// if every iteration in it is leased to the session that sent it and not yet done;
+// otherwise it is dropped whole and its sender's leases in it are handed out again. A
+// session that misses `liveness` heartbeats, lets a lease expire, sends a bad frame, says
+// Bye or says Hello again ends, and its leases go back to the queue (lowest index first).
+// Since an iteration is a pure function of its index, the redone iteration adds the same
+// pixels.
 //
-// No ZeroMQ here: packets come in through OnPacket and go out through a Transport, and time
-// is a number the caller passes, so tests drive it with a fake transport and a fake clock.
+// No ZeroMQ here: packets come in through OnPacket and go out through a Transport, and
+// time is a number the caller passes, so tests drive it with a fake transport and a fake
+// clock.
 #pragma once
 
 #include <cstdint>
@@ -54,16 +56,16 @@ struct SchedulerConfig {
     // The embedded farm (`render --workers N`) fails when no worker process has become
     // ready for the job this long after it started them; once one has, never.
     double ready_timeout_s = 120;
-    // Session ids start here. A restarted coordinator starts them from the clock, so a late
-    // message of a session of the previous process never matches a new session.
+    // Session ids start here. A restarted coordinator starts them from the clock, so a
+    // late message of a session of the previous process never matches a new session.
     uint64_t first_session_id = 1;
 };
 
 struct JobPlan {
-    msg::Job job;                // job_id is set by the scheduler
-    uint64_t iterations = 0;     // 0: no count limit
-    double time_budget_s = 0;    // 0: none; counted from the first ready worker
-    std::string client;          // the peer that submitted it ("" : embedded, no answer)
+    msg::Job job;              // job_id is set by the scheduler
+    uint64_t iterations = 0;   // 0: no count limit
+    double time_budget_s = 0;  // 0: none; counted from the first ready worker
+    std::string client;        // the peer that submitted it ("" : embedded, no answer)
 };
 
 // A job as a checkpoint holds it (coordinator/checkpoint.h): enough to go on exactly.
@@ -72,8 +74,8 @@ struct JobState {
     FixedFilm film;                   // the sum of exactly the done iterations (or empty)
     std::vector<uint64_t> done_bits;  // bit i of word i/64: iteration i is in the film
     uint64_t done_count = 0;
-    uint64_t next_fresh = 0;          // no iteration at or above it was ever handed out
-    double elapsed_s = 0;             // of the time budget, spent before
+    uint64_t next_fresh = 0;  // no iteration at or above it was ever handed out
+    double elapsed_s = 0;     // of the time budget, spent before
 };
 
 // A read-only view of a running or queued job, for writing its checkpoint without a copy.
@@ -86,14 +88,15 @@ struct JobView {
     double elapsed_s;
 };
 
-// Where finished jobs' answers are kept for a client that asks again (after a restart of the
-// coordinator its Result may have been lost). CheckpointStore keeps them on disk.
+// Where finished jobs' answers are kept for a client that asks again (after a restart of
+// the coordinator its Result may have been lost). CheckpointStore keeps them on disk.
 class ResultArchive {
-public:
+  public:
     virtual ~ResultArchive() = default;
     virtual void Keep(const std::string& client, const msg::Result& result,
                       std::string_view frame) = 0;
-    virtual bool Find(const std::string& client, msg::Result& result, std::string& frame) = 0;
+    virtual bool Find(const std::string& client, msg::Result& result,
+                      std::string& frame) = 0;
 };
 
 // Per worker (by name, across its sessions).
@@ -103,17 +106,17 @@ struct WorkerStats {
     msg::Device device;
     uint32_t pid = 0;
     uint32_t sessions = 0;
-    uint64_t iterations_done = 0;     // summed into the job
-    uint64_t iterations_lost = 0;     // leased to it, then handed to someone else
+    uint64_t iterations_done = 0;  // summed into the job
+    uint64_t iterations_lost = 0;  // leased to it, then handed to someone else
     uint64_t flushes_accepted = 0, flushes_dropped = 0;
-    uint64_t bytes_received = 0;      // what it sent us (headers and frames)
+    uint64_t bytes_received = 0;  // what it sent us (headers and frames)
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
     double render_seconds = 0, load_seconds = 0;
     // From its flushes: rounding iterations into its sum (part of render_seconds),
     // packing frames, and waiting for an assignment with none in hand.
     double convert_seconds = 0, pack_seconds = 0, wait_seconds = 0;
     uint64_t peak_rss_bytes = 0;
-    std::string refusal;              // the last reason it refused a job
+    std::string refusal;  // the last reason it refused a job
 };
 
 // What the bidirectional integrators count, summed over flushes (photon-map bytes: the
@@ -127,21 +130,22 @@ struct JobOutcome {
     JobPlan plan;
     FixedFilm film;
     bool interrupted = false;
-    std::string error;                // non-empty: the job failed
-    std::string stopped_because;      // it ended early with what was summed, for this reason
-                                      // (every worker refused the rest); not a signal
-    double seconds = 0;               // from the first ready worker to the end
+    std::string error;            // non-empty: the job failed
+    std::string stopped_because;  // it ended early with what was summed, for this reason
+                                  // (every worker refused the rest); not a signal
+    double seconds = 0;           // from the first ready worker to the end
     uint64_t rays = 0, samples = 0, invalid_samples = 0;
     BidirStats bidir;
     uint64_t flushes_dropped = 0, messages_dropped = 0, iterations_requeued = 0;
-    uint64_t iterations_from_checkpoint = 0;  // summed before a restart of the coordinator
-    double receive_seconds = 0;               // decoding and summing accepted flush frames
+    uint64_t iterations_from_checkpoint =
+        0;                       // summed before a restart of the coordinator
+    double receive_seconds = 0;  // decoding and summing accepted flush frames
     uint64_t frames_summed = 0;
     std::vector<WorkerStats> workers;
 };
 
 class Scheduler {
-public:
+  public:
     Scheduler(SchedulerConfig config, Transport& out);
     ~Scheduler();
 
@@ -151,7 +155,8 @@ public:
     void Resume(JobState state, double now);
     // Calls `f` for the running job and each queued one.
     void ForEachJob(double now, const std::function<void(const JobView&)>& f) const;
-    // Changes whenever a checkpoint would: a job submitted, a flush summed, a job finished.
+    // Changes whenever a checkpoint would: a job submitted, a flush summed, a job
+    // finished.
     uint64_t version() const { return version_; }
     // Finished results go here too, and a client's repeated Submit is answered from it.
     void SetArchive(ResultArchive* archive) { archive_ = archive; }
@@ -175,7 +180,7 @@ public:
     size_t sessions() const { return sessions_.size(); }
     uint64_t done_count() const;
 
-private:
+  private:
     struct Lease {
         uint64_t session;
         double deadline;
@@ -213,10 +218,10 @@ private:
     void CheckRefused(double now);
     void FailQueued(const std::string& why, double now);
     void Finish(double now, const std::string& error);
-    void SendTo(const std::string& peer, msg::Body body, double now, std::string frame = {},
-                bool has_frame = false);
-    // A refusal names the session it refuses (0: none), so a worker can tell a refusal of its
-    // current session from a late one about its previous session.
+    void SendTo(const std::string& peer, msg::Body body, double now,
+                std::string frame = {}, bool has_frame = false);
+    // A refusal names the session it refuses (0: none), so a worker can tell a refusal of
+    // its current session from a late one about its previous session.
     void Refuse(const std::string& peer, msg::RefusalCode code, const std::string& why,
                 double now, uint64_t session);
     Session* SessionOf(const std::string& peer, uint64_t session_id);
@@ -225,9 +230,9 @@ private:
     SchedulerConfig cfg_;
     Transport& out_;
     uint64_t next_session_, next_job_ = 1;
-    std::map<uint64_t, Session> sessions_;                  // by session id
+    std::map<uint64_t, Session> sessions_;                    // by session id
     std::unordered_map<std::string, uint64_t> peer_session_;  // routing id -> session id
-    std::map<std::string, double> clients_;                 // waiting submitters, last sent
+    std::map<std::string, double> clients_;  // waiting submitters, last sent
     std::unique_ptr<ActiveJob> job_;
     std::vector<JobState> queue_;
     std::vector<JobOutcome> outcomes_;

@@ -12,7 +12,6 @@ namespace lumenfarm {
 
 namespace {
 
-
 void ThrowOnEmbreeError(RTCDevice device, const char* what) {
     const RTCError err = rtcGetDeviceError(device);
     if (err != RTC_ERROR_NONE)
@@ -20,8 +19,9 @@ void ThrowOnEmbreeError(RTCDevice device, const char* what) {
                                  std::to_string(int(err)));
 }
 
-// Exact spheres as Embree user geometry. Solved in double and refined by reprojection onto
-// the surface, so a ray starting on the sphere (inside or out) finds the far side reliably.
+// Exact spheres as Embree user geometry. Solved in double and refined by reprojection
+// onto the surface, so a ray starting on the sphere (inside or out) finds the far side
+// reliably.
 struct SphereData {
     Vec3 center;
     float radius;
@@ -53,9 +53,11 @@ bool SphereRoots(const SphereData& s, const float o[3], const float d[3], double
 void SphereBounds(const RTCBoundsFunctionArguments* args) {
     const SphereData& s = *static_cast<const SphereData*>(args->geometryUserPtr);
     RTCBounds* b = args->bounds_o;
-    b->lower_x = s.center.x - s.radius; b->lower_y = s.center.y - s.radius;
+    b->lower_x = s.center.x - s.radius;
+    b->lower_y = s.center.y - s.radius;
     b->lower_z = s.center.z - s.radius;
-    b->upper_x = s.center.x + s.radius; b->upper_y = s.center.y + s.radius;
+    b->upper_x = s.center.x + s.radius;
+    b->upper_y = s.center.y + s.radius;
     b->upper_z = s.center.z + s.radius;
 }
 
@@ -88,7 +90,8 @@ void SphereOccluded(const RTCOccludedFunctionNArguments* args) {
     if (!args->valid[0]) return;
     const SphereData& s = *static_cast<const SphereData*>(args->geometryUserPtr);
     RTCRay* r = reinterpret_cast<RTCRay*>(args->ray);
-    const float o[3] = {r->org_x, r->org_y, r->org_z}, d[3] = {r->dir_x, r->dir_y, r->dir_z};
+    const float o[3] = {r->org_x, r->org_y, r->org_z},
+                d[3] = {r->dir_x, r->dir_y, r->dir_z};
     double t0, t1;
     if (!SphereRoots(s, o, d, t0, t1)) return;
     if ((t0 > r->tnear && t0 < r->tfar) || (t1 > r->tnear && t1 < r->tfar))
@@ -110,7 +113,8 @@ struct Accel::Impl {
     std::vector<std::vector<TriangleInfo>> triangles;
 };
 
-Accel::Accel(const std::vector<Shape>& shapes) : impl_(std::make_unique<Impl>()), shapes_(shapes) {
+Accel::Accel(const std::vector<Shape>& shapes)
+    : impl_(std::make_unique<Impl>()), shapes_(shapes) {
     impl_->device = rtcNewDevice("verbose=0");
     if (!impl_->device) throw std::runtime_error("cannot create the Embree device");
     impl_->scene = rtcNewScene(impl_->device);
@@ -133,17 +137,20 @@ Accel::Accel(const std::vector<Shape>& shapes) : impl_(std::make_unique<Impl>())
                 info[t].error = TriangleError(p0, p1, p2).x;
             }
             g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
-            // Shared buffers: Embree reads our arrays in place (it needs 16 bytes of slack
-            // after the last vertex for SSE loads, which Vec3's vector padding cannot promise,
-            // so vertices are copied into an Embree-owned buffer instead).
-            auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
-                g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                s.mesh.positions.size()));
-            std::memcpy(v, s.mesh.positions.data(), s.mesh.positions.size() * sizeof(Vec3));
-            auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
-                g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
-                s.mesh.triangle_count()));
-            std::memcpy(idx, s.mesh.indices.data(), s.mesh.indices.size() * sizeof(uint32_t));
+            // Shared buffers: Embree reads our arrays in place (it needs 16 bytes of
+            // slack after the last vertex for SSE loads, which Vec3's vector padding
+            // cannot promise, so vertices are copied into an Embree-owned buffer
+            // instead).
+            auto* v = static_cast<float*>(
+                rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                        3 * sizeof(float), s.mesh.positions.size()));
+            std::memcpy(v, s.mesh.positions.data(),
+                        s.mesh.positions.size() * sizeof(Vec3));
+            auto* idx = static_cast<uint32_t*>(
+                rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                        3 * sizeof(uint32_t), s.mesh.triangle_count()));
+            std::memcpy(idx, s.mesh.indices.data(),
+                        s.mesh.indices.size() * sizeof(uint32_t));
         } else {
             impl_->spheres.push_back({s.center, s.radius});
             g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_USER);
@@ -171,8 +178,12 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRayHit rh;
-    rh.ray.org_x = ray.o.x; rh.ray.org_y = ray.o.y; rh.ray.org_z = ray.o.z;
-    rh.ray.dir_x = ray.d.x; rh.ray.dir_y = ray.d.y; rh.ray.dir_z = ray.d.z;
+    rh.ray.org_x = ray.o.x;
+    rh.ray.org_y = ray.o.y;
+    rh.ray.org_z = ray.o.z;
+    rh.ray.dir_x = ray.d.x;
+    rh.ray.dir_y = ray.d.y;
+    rh.ray.dir_z = ray.d.z;
     rh.ray.tnear = ray.tmin;
     rh.ray.tfar = ray.tmax;
     rh.ray.time = 0;
@@ -209,7 +220,8 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
             hit.ns = info.n;
         }
         if (s.mesh.has_uvs())
-            hit.uv = s.mesh.uvs[idx[0]] * b0 + s.mesh.uvs[idx[1]] * b1 + s.mesh.uvs[idx[2]] * b2;
+            hit.uv = s.mesh.uvs[idx[0]] * b0 + s.mesh.uvs[idx[1]] * b1 +
+                     s.mesh.uvs[idx[2]] * b2;
     } else {
         // Reproject onto the sphere; the remaining error is a few ulps of |p|.
         const Vec3 n = Normalize(Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
@@ -225,8 +237,12 @@ bool Accel::Occluded(const Ray& ray) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRay r;
-    r.org_x = ray.o.x; r.org_y = ray.o.y; r.org_z = ray.o.z;
-    r.dir_x = ray.d.x; r.dir_y = ray.d.y; r.dir_z = ray.d.z;
+    r.org_x = ray.o.x;
+    r.org_y = ray.o.y;
+    r.org_z = ray.o.z;
+    r.dir_x = ray.d.x;
+    r.dir_y = ray.d.y;
+    r.dir_z = ray.d.z;
     r.tnear = ray.tmin;
     r.tfar = ray.tmax;
     r.time = 0;

@@ -1,13 +1,13 @@
 // Ray queries against the scene's shapes, built on Embree 3. The only file that includes
 // Embree (STYLE.md rule 7).
 //
-// Robust self-intersection avoidance without a fixed epsilon: a hit point is reconstructed
-// from its barycentric coordinates, which bounds its floating-point error by
-// gamma(7) * sum |b_i p_i| (pbrt-v4, section 6.8); a ray leaving the surface starts at the
-// point pushed along the geometric normal just past that bound and rounded away from the
-// surface. The offset is relative to the coordinates involved, so it holds equally for a scene
-// a millimetre wide and one ten kilometres wide. Rectangles share edges with their neighbours,
-// so the BVH is built in Embree's robust (watertight) mode.
+// Robust self-intersection avoidance without a fixed epsilon: a hit point is
+// reconstructed from its barycentric coordinates, which bounds its floating-point error
+// by gamma(7) * sum |b_i p_i| (pbrt-v4, section 6.8); a ray leaving the surface starts at
+// the point pushed along the geometric normal just past that bound and rounded away from
+// the surface. The offset is relative to the coordinates involved, so it holds equally
+// for a scene a millimetre wide and one ten kilometres wide. Rectangles share edges with
+// their neighbours, so the BVH is built in Embree's robust (watertight) mode.
 #pragma once
 
 #include <cstdint>
@@ -36,11 +36,11 @@ constexpr float kMachineEpsilon = 0x1.0p-24f;
 // Bound on the relative error of n floating-point operations (pbrt-v4's gamma).
 constexpr float Gamma(int n) { return (n * kMachineEpsilon) / (1 - n * kMachineEpsilon); }
 
-// Error bounds of a point on a triangle or sphere. The bound is isotropic and relative to the
-// largest coordinate of the primitive rather than of the point: the barycentric bound
-// gamma(7) sum |b_i p_i| is exact for our reconstruction, but Embree's own intersection test
-// errs relative to the vertices, and a plane through the origin (all y = 0, say) would get a
-// zero bound along its normal and leave rays starting exactly on it.
+// Error bounds of a point on a triangle or sphere. The bound is isotropic and relative to
+// the largest coordinate of the primitive rather than of the point: the barycentric bound
+// gamma(7) sum |b_i p_i| is exact for our reconstruction, but Embree's own intersection
+// test errs relative to the vertices, and a plane through the origin (all y = 0, say)
+// would get a zero bound along its normal and leave rays starting exactly on it.
 inline Vec3 TriangleError(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
     const float m = MaxComponent(Max(Abs(p0), Max(Abs(p1), Abs(p2))));
     return Vec3(Gamma(7) * m);
@@ -61,15 +61,19 @@ inline float NextFloatUp(float v) {
 inline float NextFloatDown(float v) { return -NextFloatUp(-v); }
 
 // Offsets a point off a surface towards the side of direction w (pbrt-v4's
-// OffsetRayOrigin): along the normal by the error bound, then rounded away from the surface.
-inline Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& w) {
+// OffsetRayOrigin): along the normal by the error bound, then rounded away from the
+// surface.
+inline Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error, const Vec3& ng,
+                            const Vec3& w) {
     const float d = Dot(Abs(ng), p_error);
     Vec3 offset = ng * d;
     if (Dot(w, ng) < 0) offset = -offset;
     Vec3 po = p + offset;
     for (int i = 0; i < 3; ++i) {
-        if (offset[i] > 0) po[i] = NextFloatUp(po[i]);
-        else if (offset[i] < 0) po[i] = NextFloatDown(po[i]);
+        if (offset[i] > 0)
+            po[i] = NextFloatUp(po[i]);
+        else if (offset[i] < 0)
+            po[i] = NextFloatDown(po[i]);
     }
     return po;
 }
@@ -96,7 +100,7 @@ inline Ray SpawnRayTo(const Vec3& p, const Vec3& p_error, const Vec3& ng, const 
 }
 
 class Accel {
-public:
+  public:
     explicit Accel(const std::vector<Shape>& shapes);
     ~Accel();
     Accel(const Accel&) = delete;
@@ -110,7 +114,7 @@ public:
     // The bounds of the whole scene.
     const Bounds3& bounds() const { return bounds_; }
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
     const std::vector<Shape>& shapes_;

@@ -116,9 +116,9 @@ BSDFSample ModelSample(const Material& m, const Vec3& wo, float u_lobe, float u1
         m.model);
 }
 
-// ContinuationProbability from the parameters. A masked material survives always: its null
-// lobe passes with weight one, and a value that followed the per-hit opacity would differ
-// between a material and its per-hit copies (VCM compares the two when merging).
+// ContinuationProbability from the parameters. A masked material survives always: its
+// null lobe passes with weight one, and a value that followed the per-hit opacity would
+// differ between a material and its per-hit copies (VCM compares the two when merging).
 // Elsewhere: the largest weight the model's parameters allow.
 float ContinuationOf(const Material& m) {
     if (m.IsMasked()) return 1.0f;

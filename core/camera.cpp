@@ -28,15 +28,22 @@ Camera::Camera(const CameraDesc& desc, int width, int height)
     if (axis == FovAxis::kLarger) axis = width >= height ? FovAxis::kX : FovAxis::kY;
     double tx = 0, ty = 0;
     switch (axis) {
-        case FovAxis::kX: tx = t; ty = t / aspect; break;
-        case FovAxis::kY: ty = t; tx = t * aspect; break;
+        case FovAxis::kX:
+            tx = t;
+            ty = t / aspect;
+            break;
+        case FovAxis::kY:
+            ty = t;
+            tx = t * aspect;
+            break;
         case FovAxis::kDiagonal: {
             // t is the half-diagonal: tx^2 + ty^2 = t^2 with tx / ty = aspect.
             ty = t / std::sqrt(1 + aspect * aspect);
             tx = ty * aspect;
             break;
         }
-        default: break;
+        default:
+            break;
     }
     tan_x_ = float(tx);
     tan_y_ = float(ty);
@@ -53,13 +60,16 @@ std::optional<std::pair<float, float>> Camera::WorldToRaster(const Vec3& p) cons
     const float sy = Dot(v, up_) / z / tan_y_;
     const float x = (sx + 1) * 0.5f * float(width_);
     const float y = (1 - sy) * 0.5f * float(height_);
-    if (!(x >= 0 && x < float(width_) && y >= 0 && y < float(height_))) return std::nullopt;
+    if (!(x >= 0 && x < float(width_) && y >= 0 && y < float(height_)))
+        return std::nullopt;
     return std::make_pair(x, y);
 }
 
 namespace {
 // The unit tent's distribution function over offsets d in [-1, 1], and its inverse.
-inline float TentCdf(float d) { return d <= 0 ? 0.5f * (1 + d) * (1 + d) : 1 - 0.5f * (1 - d) * (1 - d); }
+inline float TentCdf(float d) {
+    return d <= 0 ? 0.5f * (1 + d) * (1 + d) : 1 - 0.5f * (1 - d) * (1 - d);
+}
 inline float TentInverseCdf(float u) {
     return u < 0.5f ? std::sqrt(2 * u) - 1 : 1 - std::sqrt(2 * (1 - u));
 }
@@ -94,7 +104,8 @@ FovAxis ParseFovAxis(const std::string& name) {
     if (name == "diagonal") return FovAxis::kDiagonal;
     if (name == "smaller") return FovAxis::kSmaller;
     if (name == "larger") return FovAxis::kLarger;
-    throw std::invalid_argument("fov_axis must be one of x, y, diagonal, smaller, larger");
+    throw std::invalid_argument(
+        "fov_axis must be one of x, y, diagonal, smaller, larger");
 }
 
 }  // namespace lumenfarm

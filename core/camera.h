@@ -3,16 +3,16 @@
 // The image plane sits at distance 1 along the view direction; a pixel (px, py) with
 // px in [0, W), py in [0, H) and (0, 0) at the top-left maps to
 //   d = dir + (2 (px / W) - 1) tanX * right + (1 - 2 (py / H)) tanY * up,
-// where tanX, tanY are the half-extents of the image plane. The field of view is given along
-// one axis (x, y, diagonal, smaller, larger) and the other follows from the aspect ratio, as in
-// Mitsuba's perspective sensor. Light tracing (core/vcm.h) needs the inverse map and the sensor's
-// importance, so both are here too.
+// where tanX, tanY are the half-extents of the image plane. The field of view is given
+// along one axis (x, y, diagonal, smaller, larger) and the other follows from the aspect
+// ratio, as in Mitsuba's perspective sensor. Light tracing (core/vcm.h) needs the inverse
+// map and the sensor's importance, so both are here too.
 //
-// Clipping planes, as Mitsuba 3's perspective sensor (src/sensors/perspective.cpp): a camera
-// ray with unit direction d, whose camera-space depth per unit length is d.z = dot(d, dir),
-// covers t in [near / d.z, far / d.z], i.e. exactly the points at depth [near, far] along the
-// view axis; and a point is seen by the camera (light tracing's t = 1 connection, Mitsuba's
-// sample_direction) only if its depth z lies in [near, far].
+// Clipping planes, as Mitsuba 3's perspective sensor (src/sensors/perspective.cpp): a
+// camera ray with unit direction d, whose camera-space depth per unit length is d.z =
+// dot(d, dir), covers t in [near / d.z, far / d.z], i.e. exactly the points at depth
+// [near, far] along the view axis; and a point is seen by the camera (light tracing's t =
+// 1 connection, Mitsuba's sample_direction) only if its depth z lies in [near, far].
 #pragma once
 
 #include <optional>
@@ -24,13 +24,14 @@ namespace lumenfarm {
 
 enum class FovAxis { kX, kY, kDiagonal, kSmaller, kLarger };
 
-// The pixel reconstruction filter, applied by filter importance sampling: a pixel's camera
-// ray goes through a raster position drawn from the filter centred on the pixel, separably in
-// x and y, so the pixel's estimate is the filter-weighted mean of the image. Box: radius 1/2
-// (the pixel itself). Tent: radius 1, Mitsuba's default `tent`. At the image's edge the
-// filter is restricted to the image and renormalised, which is what Mitsuba's weighted
-// splatting converges to there (it has no samples outside the image). Light tracing splats a
-// point at raster x into every pixel i with FilterPdf(i, x) > 0, weighted by it.
+// The pixel reconstruction filter, applied by filter importance sampling: a pixel's
+// camera ray goes through a raster position drawn from the filter centred on the pixel,
+// separably in x and y, so the pixel's estimate is the filter-weighted mean of the image.
+// Box: radius 1/2 (the pixel itself). Tent: radius 1, Mitsuba's default `tent`. At the
+// image's edge the filter is restricted to the image and renormalised, which is what
+// Mitsuba's weighted splatting converges to there (it has no samples outside the image).
+// Light tracing splats a point at raster x into every pixel i with FilterPdf(i, x) > 0,
+// weighted by it.
 enum class PixelFilter { kBox, kTent };
 inline float FilterRadius(PixelFilter f) { return f == PixelFilter::kBox ? 0.5f : 1.0f; }
 // One axis: pixel i of n. Returns the raster coordinate (in [0, n]) and sets its density.
@@ -54,7 +55,7 @@ struct alignas(32) Ray {
 };
 
 class Camera {
-public:
+  public:
     Camera(const CameraDesc& desc, int width, int height);
 
     int width() const { return width_; }
@@ -65,7 +66,8 @@ public:
     // The primary ray through raster position (x, y) (continuous, in pixels). Inline: it
     // runs once per camera path, and as a call its 32-byte result went through memory, a
     // store the following loads of the camera could stall on, by how the caller's stack
-    // happened to line up with the camera in the address space (up to 2% of an iteration).
+    // happened to line up with the camera in the address space (up to 2% of an
+    // iteration).
     Ray GenerateRay(float x, float y) const {
         const float sx = x * raster_to_x_ - tan_x_;
         const float sy = tan_y_ - y * raster_to_y_;
@@ -78,13 +80,13 @@ public:
         return ray;
     }
 
-    // Raster position of a world point, if it projects inside the image and its depth lies
-    // within [near_clip, far_clip] (else the camera does not see it).
+    // Raster position of a world point, if it projects inside the image and its depth
+    // lies within [near_clip, far_clip] (else the camera does not see it).
     std::optional<std::pair<float, float>> WorldToRaster(const Vec3& p) const;
 
-    // Area of the image plane at distance 1, A = 4 tanX tanY. The sensor's importance for a
-    // direction making angle theta with the view axis is W = 1 / (A cos^4 theta) per pixel
-    // normalised by the pixel count (used by light tracing).
+    // Area of the image plane at distance 1, A = 4 tanX tanY. The sensor's importance for
+    // a direction making angle theta with the view axis is W = 1 / (A cos^4 theta) per
+    // pixel normalised by the pixel count (used by light tracing).
     float image_plane_area() const { return 4 * tan_x_ * tan_y_; }
     float tan_x() const { return tan_x_; }
     float tan_y() const { return tan_y_; }
@@ -92,7 +94,7 @@ public:
     float near_clip() const { return near_clip_; }
     float far_clip() const { return far_clip_; }
 
-private:
+  private:
     PixelFilter filter_;
     Vec3 eye_, dir_, right_, up_;
     float tan_x_, tan_y_;

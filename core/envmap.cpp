@@ -41,14 +41,16 @@ EnvMap::EnvMap(int width, int height, std::vector<float> rgb, const Transform& t
         const double v = (double(j) + 0.5) / double(H);
         const double sin_theta = std::sin(v * kPiD);
         for (size_t i = 0; i < W; ++i) {
-            const double lum = std::max(0.0f, Luminance(EvalUV((float(i) + 0.5f) / float(W), float(v))));
+            const double lum =
+                std::max(0.0f, Luminance(EvalUV((float(i) + 0.5f) / float(W), float(v))));
             w[j * W + i] = lum * sin_theta;
             total += w[j * W + i];
             lum_sum += lum * sin_theta;
         }
     }
     // Mean radiance over the sphere: sum L sin(theta) dtheta dphi / 4 pi.
-    const double mean = lum_sum * (kPiD / double(H)) * (2 * kPiD / double(W)) / (4 * kPiD);
+    const double mean =
+        lum_sum * (kPiD / double(H)) * (2 * kPiD / double(W)) / (4 * kPiD);
     image_power_ = float(4 * kPiD * mean);
     const double floor = total > 0 ? 1e-3 * total / double(W * H) : 1.0;
     total = 0;
@@ -81,8 +83,8 @@ EnvMap::EnvMap(int width, int height, std::vector<float> rgb, const Transform& t
 }
 
 Color EnvMap::EvalUV(float u, float v) const {
-    // Mitsuba's lookup: shift by half a texel in u, wrap, scale to (W, H - 1) and blend the
-    // four neighbours (column W is column 0 again).
+    // Mitsuba's lookup: shift by half a texel in u, wrap, scale to (W, H - 1) and blend
+    // the four neighbours (column W is column 0 again).
     u -= 0.5f / float(width_);
     u -= std::floor(u);
     const float x = u * float(width_), y = v * float(height_ - 1);
@@ -112,7 +114,8 @@ void EnvMap::SetSun(const Vec3& direction, double angular_radius, const Color& r
         p_sun_ = 1;
     } else {
         const double total = double(sun_power_) + double(image_power_);
-        p_sun_ = float(std::clamp(total > 0 ? double(sun_power_) / total : 0.5, 0.1, 0.9));
+        p_sun_ =
+            float(std::clamp(total > 0 ? double(sun_power_) / total : 0.5, 0.1, 0.9));
     }
 }
 
@@ -126,19 +129,22 @@ Vec3 EnvMap::Sample(float u1, float u2, float& pdfW) const {
     Vec3 w;
     if (has_sun() && u1 < p_sun_) {
         // Uniform in the cone: 1 - cos(theta) = c uniform in [0, 1 - cos r], so
-        // sin^2(theta) = c (2 - c); w - s is formed first so that w keeps the small offset.
+        // sin^2(theta) = c (2 - c); w - s is formed first so that w keeps the small
+        // offset.
         const double c = double(std::min(u1 / p_sun_, 1.0f)) * sun_one_minus_cos_;
         const double sin_theta = std::sqrt(std::max(0.0, c * (2 - c)));
         const double phi = 2 * kPiD * double(u2);
         const Vec3 offset = sun_frame_.s * float(sin_theta * std::cos(phi)) +
-                            sun_frame_.t * float(sin_theta * std::sin(phi)) - sun_dir_ * float(c);
+                            sun_frame_.t * float(sin_theta * std::sin(phi)) -
+                            sun_dir_ * float(c);
         w = sun_dir_ + offset;
     } else {
         if (!has_image()) {
             pdfW = 0;
             return Vec3(0, 1, 0);
         }
-        const float u = has_sun() ? std::min((u1 - p_sun_) / (1 - p_sun_), 0.99999994f) : u1;
+        const float u =
+            has_sun() ? std::min((u1 - p_sun_) / (1 - p_sun_), 0.99999994f) : u1;
         bool ok;
         w = ImageSample(u, u2, ok);
         if (!ok) {
@@ -171,10 +177,16 @@ Vec3 EnvMap::ImageSample(float u1, float u2, bool& ok) const {
     const size_t W = size_t(width_), H = size_t(height_);
     const size_t j = FindInterval(row_cdf_.data(), H, u1);
     const float row_lo = row_cdf_[j], row_hi = row_cdf_[j + 1];
-    const float v = (float(j) + std::clamp((u1 - row_lo) / std::max(row_hi - row_lo, 1e-30f), 0.0f, 1.0f)) / float(H);
+    const float v =
+        (float(j) +
+         std::clamp((u1 - row_lo) / std::max(row_hi - row_lo, 1e-30f), 0.0f, 1.0f)) /
+        float(H);
     const float* cdf = &col_cdf_[j * (W + 1)];
     const size_t i = FindInterval(cdf, W, u2);
-    const float u = (float(i) + std::clamp((u2 - cdf[i]) / std::max(cdf[i + 1] - cdf[i], 1e-30f), 0.0f, 1.0f)) / float(W);
+    const float u =
+        (float(i) +
+         std::clamp((u2 - cdf[i]) / std::max(cdf[i + 1] - cdf[i], 1e-30f), 0.0f, 1.0f)) /
+        float(W);
     const double theta = double(v) * kPiD, phi = double(u) * 2 * kPiD;
     const double sin_theta = std::sin(theta);
     ok = sin_theta > 0;

@@ -4,8 +4,8 @@
 //   - a local direction d maps to u = atan2(d.x, -d.z) / 2 pi (wrapped to [0, 1)) and
 //     v = acos(d.y) / pi, so +y is the zenith (top row) and -z the centre of the image;
 //   - radiance is the bilinear interpolation of the texels, with texel columns centred at
-//     (i + 1/2) / W (periodic in u) and rows at j / (H - 1) (the first and last rows sit on
-//     the poles), times `scale`;
+//     (i + 1/2) / W (periodic in u) and rows at j / (H - 1) (the first and last rows sit
+//     on the poles), times `scale`;
 //   - `to_world` (a rotation) maps local directions to the world.
 // Sampling is by a piecewise-constant density over the W x H cells of uv space, each cell
 // weighted by its centre's luminance times sin(theta) (plus a small floor so that every
@@ -13,18 +13,18 @@
 // pdf_uv / (2 pi^2 sin theta).
 //
 // The same class is the scene's one background emitter, so that every integrator sees a
-// single element at infinity: besides (or instead of) the image it may hold a sun, a disk of
-// angular radius r around a unit direction s with uniform radiance L_sun inside the cone
-// {w : angle(w, s) <= r} (solid angle Omega = 2 pi (1 - cos r)). Then
+// single element at infinity: besides (or instead of) the image it may hold a sun, a disk
+// of angular radius r around a unit direction s with uniform radiance L_sun inside the
+// cone {w : angle(w, s) <= r} (solid angle Omega = 2 pi (1 - cos r)). Then
 //   Eval(w) = image(w) + L_sun [w in cone],
 //   PdfW(w) = (1 - p_sun) pdf_image(w) + p_sun [w in cone] / Omega,
-// a fixed one-sample mixture: Sample picks the sun with probability p_sun (the sun's share
-// of Power(), kept in [0.1, 0.9] when both parts exist so that neither part is starved) and
-// then a direction uniformly in the cone, else a direction from the image. "In the cone" is
-// decided by the chord |w - s|^2 <= 2 (1 - cos r) = 4 sin^2(r / 2), computed without the
-// cancellation of 1 - cos in float, so radii down to ~0.01 degree stay exact enough.
-// Because Sample, PdfW and Eval all describe the sum, the integrators (PT, BPT, VCM, light
-// tracing) need no sun-specific code.
+// a fixed one-sample mixture: Sample picks the sun with probability p_sun (the sun's
+// share of Power(), kept in [0.1, 0.9] when both parts exist so that neither part is
+// starved) and then a direction uniformly in the cone, else a direction from the image.
+// "In the cone" is decided by the chord |w - s|^2 <= 2 (1 - cos r) = 4 sin^2(r / 2),
+// computed without the cancellation of 1 - cos in float, so radii down to ~0.01 degree
+// stay exact enough. Because Sample, PdfW and Eval all describe the sum, the integrators
+// (PT, BPT, VCM, light tracing) need no sun-specific code.
 #pragma once
 
 #include <string>
@@ -35,13 +35,14 @@
 namespace lumenfarm {
 
 class EnvMap {
-public:
+  public:
     // `rgb` is W x H interleaved, top row first; to_world must be a rotation.
-    EnvMap(int width, int height, std::vector<float> rgb, const Transform& to_world, float scale);
+    EnvMap(int width, int height, std::vector<float> rgb, const Transform& to_world,
+           float scale);
     // No image (black everywhere): a background for a sun alone.
     EnvMap();
-    // Adds the sun: `direction` towards it (unit), angular radius in radians (0 < r < pi/2),
-    // radiance inside the cone. Call once, before the map is used.
+    // Adds the sun: `direction` towards it (unit), angular radius in radians (0 < r <
+    // pi/2), radiance inside the cone. Call once, before the map is used.
     void SetSun(const Vec3& direction, double angular_radius, const Color& radiance);
 
     // Radiance arriving from world direction w (unit), i.e. seen looking along w.
@@ -49,8 +50,8 @@ public:
     // A world direction with its solid-angle pdf; pdfW = 0 marks a failed sample.
     Vec3 Sample(float u1, float u2, float& pdfW) const;
     float PdfW(const Vec3& w) const;
-    // Mean luminance times 4 pi (the integral of luminance over the sphere, sun included): a
-    // power proxy for choosing among lights.
+    // Mean luminance times 4 pi (the integral of luminance over the sphere, sun
+    // included): a power proxy for choosing among lights.
     float Power() const { return image_power_ + sun_power_; }
 
     bool has_image() const { return width_ > 0; }
@@ -60,7 +61,7 @@ public:
     int width() const { return width_; }
     int height() const { return height_; }
 
-private:
+  private:
     Color ImageEval(const Vec3& w) const;
     Vec3 ImageSample(float u1, float u2, bool& ok) const;
     float ImagePdfW(const Vec3& w) const;

@@ -1,9 +1,10 @@
-// The frame buffer: a sum of radiance samples per pixel, in double (DESIGN.md invariant 5).
+// The frame buffer: a sum of radiance samples per pixel, in double (DESIGN.md invariant
+// 5).
 //
-// A film holds the sum over the iterations it has seen, and how many; the image is the sum
-// divided by the count. Films of the same size add, which is all a worker or a coordinator
-// ever does with them. Within one iteration each pixel is written by exactly one tile, so the
-// per-pixel sum happens in iteration order whatever the thread count.
+// A film holds the sum over the iterations it has seen, and how many; the image is the
+// sum divided by the count. Films of the same size add, which is all a worker or a
+// coordinator ever does with them. Within one iteration each pixel is written by exactly
+// one tile, so the per-pixel sum happens in iteration order whatever the thread count.
 #pragma once
 
 #include <algorithm>
@@ -16,13 +17,13 @@ namespace lumenfarm {
 
 class Film;
 
-// One tile's samples while it renders, in a small buffer of the thread that renders it (so
-// in its cache): an integrator adds its estimates for the tile's pixels here, and
+// One tile's samples while it renders, in a small buffer of the thread that renders it
+// (so in its cache): an integrator adds its estimates for the tile's pixels here, and
 // ForEachTile then hands the finished tile to the film (Film::AddTile) or to the film's
 // TileSink. Each value starts at zero, so a pixel's one estimate lands in the film as
 // film + estimate, the same bits as a direct Film::Add.
 class FilmTile {
-public:
+  public:
     int x0() const { return x0_; }
     int y0() const { return y0_; }
     int x1() const { return x1_; }
@@ -35,14 +36,16 @@ public:
     }
     // The 3 * (x1 - x0) values of row y (y0 <= y < y1).
     double* row(int y) { return &v_[3 * size_t(y - y0_) * size_t(x1_ - x0_)]; }
-    const double* row(int y) const { return &v_[3 * size_t(y - y0_) * size_t(x1_ - x0_)]; }
+    const double* row(int y) const {
+        return &v_[3 * size_t(y - y0_) * size_t(x1_ - x0_)];
+    }
     // Makes this the tile [x0, x1) x [y0, y1), every value zero.
     void Reset(int x0, int y0, int x1, int y1) {
         x0_ = x0, y0_ = y0, x1_ = x1, y1_ = y1;
         v_.assign(3 * size_t(x1 - x0) * size_t(y1 - y0), 0.0);
     }
 
-private:
+  private:
     int x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0;
     std::vector<double> v_;
 };
@@ -52,7 +55,7 @@ private:
 // film's (what was added there directly, in rows the film marks as touched) plus the
 // tile's. A worker uses it to round a tile into its exact sums while it is in the cache.
 class TileSink {
-public:
+  public:
     virtual ~TileSink() = default;
     // Before the tile renders (to prefetch what TileDone will touch).
     virtual void TileBegin(const Film&, const FilmTile&) {}
@@ -60,7 +63,7 @@ public:
 };
 
 class Film {
-public:
+  public:
     Film() = default;
     Film(int width, int height);
 
@@ -75,7 +78,8 @@ public:
         p[0] += c.x;
         p[1] += c.y;
         p[2] += c.z;
-        if (!touched_[size_t(y)]) touched_[size_t(y)] = 1;  // mostly a read: no line bouncing
+        if (!touched_[size_t(y)])
+            touched_[size_t(y)] = 1;  // mostly a read: no line bouncing
     }
     // Adds a finished tile's values (no row is marked touched).
     void AddTile(const FilmTile& tile);
@@ -96,7 +100,7 @@ public:
     TileSink* tile_sink() const { return tile_sink_; }
     void set_tile_sink(TileSink* sink) { tile_sink_ = sink; }
 
-private:
+  private:
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
     std::vector<double> sum_;

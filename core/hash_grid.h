@@ -1,18 +1,18 @@
 // A hash grid over points for fixed-radius queries (photon lookups in vertex merging).
 //
-// Cells are cubes of side 2r; a query at x visits the 2x2x2 cells nearest to it, which hold
-// every point within r. Cell coordinates hash into a table of buckets, the power of two at or
-// above the number of points.
-// The build sorts (bucket, point) keys with a parallel stable radix sort (11-bit digits, so
-// each pass writes 2048 sequential runs instead of scattering at random over the table): the
-// points enter in index order, so each bucket's points leave in index order and the layout
-// (and the order merges are summed in) does not depend on how threads interleaved: the grid
-// is the same for any thread count (DESIGN.md invariant 2).
+// Cells are cubes of side 2r; a query at x visits the 2x2x2 cells nearest to it, which
+// hold every point within r. Cell coordinates hash into a table of buckets, the power of
+// two at or above the number of points. The build sorts (bucket, point) keys with a
+// parallel stable radix sort (11-bit digits, so each pass writes 2048 sequential runs
+// instead of scattering at random over the table): the points enter in index order, so
+// each bucket's points leave in index order and the layout (and the order merges are
+// summed in) does not depend on how threads interleaved: the grid is the same for any
+// thread count (DESIGN.md invariant 2).
 //
-// The grid does not keep the points: Build returns each point's *slot*, and the caller stores
-// its points in slot order, so that a bucket's points are contiguous in memory and a query
-// costs two cache misses per bucket (its offset, its points). It holds 4 bytes per bucket.
-// One grid per device and iteration, whatever the number of cores.
+// The grid does not keep the points: Build returns each point's *slot*, and the caller
+// stores its points in slot order, so that a bucket's points are contiguous in memory and
+// a query costs two cache misses per bucket (its offset, its points). It holds 4 bytes
+// per bucket. One grid per device and iteration, whatever the number of cores.
 #pragma once
 
 #include <tbb/task_arena.h>
@@ -28,15 +28,15 @@
 namespace lumenfarm {
 
 class HashGrid {
-public:
-    // Builds over `count` points given by `position(i)` with query radius `radius`, and sets
-    // slot_of[i] to the slot where point i must be stored.
+  public:
+    // Builds over `count` points given by `position(i)` with query radius `radius`, and
+    // sets slot_of[i] to the slot where point i must be stored.
     template <class PositionFn>
     void Build(size_t count, PositionFn&& position, float radius, tbb::task_arena& arena,
                std::vector<uint32_t>& slot_of);
 
-    // Calls visit(slot) for every stored point within `radius` of x, `position(slot)` being
-    // the position of the point in that slot.
+    // Calls visit(slot) for every stored point within `radius` of x, `position(slot)`
+    // being the position of the point in that slot.
     template <class PositionFn, class Visit>
     void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
 
@@ -48,12 +48,12 @@ public:
     }
     float radius() const { return radius_; }
 
-private:
+  private:
     uint32_t Bucket(int x, int y, int z) const {
         // Large primes (Teschner et al. 2003) spread neighbouring cells; a multiplicative
         // (Fibonacci) step maps the hash onto the power-of-two table without a division.
-        const uint32_t h = uint32_t(x) * 73856093u ^ uint32_t(y) * 19349663u ^
-                           uint32_t(z) * 83492791u;
+        const uint32_t h =
+            uint32_t(x) * 73856093u ^ uint32_t(y) * 19349663u ^ uint32_t(z) * 83492791u;
         return uint32_t((uint64_t(h) * 0x9e3779b97f4a7c15ULL) >> shift_);
     }
     void CellOf(const Vec3& p, int c[3]) const {
@@ -63,10 +63,11 @@ private:
     Bounds3 bounds_;
     Vec3 lo_;
     float radius_ = 0, radius2_ = 0, inv_cell_ = 0;
-    int shift_ = 63;  // 64 - log2(bucket count)
+    int shift_ = 63;                // 64 - log2(bucket count)
     std::vector<uint32_t> starts_;  // bucket b holds slots [starts_[b], starts_[b+1])
-    // Build scratch, kept between iterations: fresh allocations each time would page-fault
-    // tens of megabytes per iteration under the kernel's mm lock, which serialises threads.
+    // Build scratch, kept between iterations: fresh allocations each time would
+    // page-fault tens of megabytes per iteration under the kernel's mm lock, which
+    // serialises threads.
     std::vector<uint64_t> keys_, tmp_;  // (bucket << 32 | point), sorted by bucket
     std::vector<uint32_t> hist_;        // radix-sort digit counts per block of points
 };

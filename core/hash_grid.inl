@@ -11,8 +11,8 @@
 namespace lumenfarm {
 
 template <class PositionFn>
-void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::task_arena& arena,
-                     std::vector<uint32_t>& slot_of) {
+void HashGrid::Build(size_t count, PositionFn&& position, float radius,
+                     tbb::task_arena& arena, std::vector<uint32_t>& slot_of) {
     radius_ = radius;
     radius2_ = radius * radius;
     inv_cell_ = 1.0f / (2 * radius);
@@ -37,11 +37,11 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
     });
     lo_ = bounds_.lo;
 
-    // Sort (bucket, point) keys by bucket with a stable least-significant-digit radix sort:
-    // points enter in index order, so each bucket's points come out in index order whatever
-    // the threads did (the result of a stable sort is unique). Each pass streams through the
-    // keys and writes to 2^kDigitBits sequential runs, instead of the random counter updates
-    // and scatter of a counting sort over the whole table.
+    // Sort (bucket, point) keys by bucket with a stable least-significant-digit radix
+    // sort: points enter in index order, so each bucket's points come out in index order
+    // whatever the threads did (the result of a stable sort is unique). Each pass streams
+    // through the keys and writes to 2^kDigitBits sequential runs, instead of the random
+    // counter updates and scatter of a counting sort over the whole table.
     const size_t buckets = starts_.size() - 1;
     keys_.resize(count);
     tmp_.resize(count);
@@ -60,8 +60,8 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
     constexpr int kDigitBits = 11;
     constexpr size_t kDigits = size_t(1) << kDigitBits;
     const int key_bits = 64 - shift_;
-    // Fixed blocks of points (their number does not depend on the thread count; the sort's
-    // result would not either).
+    // Fixed blocks of points (their number does not depend on the thread count; the
+    // sort's result would not either).
     const size_t block = std::max<size_t>(4096, (count + 63) / 64);
     const size_t n_blocks = (count + block - 1) / block;
     hist_.assign(n_blocks * kDigits, 0);
@@ -96,15 +96,16 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius, tbb::tas
     // Bucket b starts at the first key whose bucket is b or more; each bucket's start is
     // written by exactly one key (or by the end).
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, count + 1, 4096),
-                          [&](const tbb::blocked_range<size_t>& r) {
-                              for (size_t k = r.begin(); k != r.end(); ++k) {
-                                  const size_t lo = k == 0 ? 0 : size_t(keys[k - 1] >> 32) + 1;
-                                  const size_t hi = k == count ? buckets : size_t(keys[k] >> 32);
-                                  for (size_t b = lo; b <= hi; ++b) starts_[b] = uint32_t(k);
-                                  if (k < count) slot_of[uint32_t(keys[k])] = uint32_t(k);
-                              }
-                          });
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, count + 1, 4096),
+            [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t k = r.begin(); k != r.end(); ++k) {
+                    const size_t lo = k == 0 ? 0 : size_t(keys[k - 1] >> 32) + 1;
+                    const size_t hi = k == count ? buckets : size_t(keys[k] >> 32);
+                    for (size_t b = lo; b <= hi; ++b) starts_[b] = uint32_t(k);
+                    if (k < count) slot_of[uint32_t(keys[k])] = uint32_t(k);
+                }
+            });
     });
 }
 
@@ -117,7 +118,8 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
     // The 2x2x2 block of cells nearest to x: per axis, the cell of x and its neighbour on
     // the side of the nearer cell boundary.
     int c[3], step[3];
-    float gap2[3];  // squared distance from x to the boundary with the neighbour, per axis
+    float
+        gap2[3];  // squared distance from x to the boundary with the neighbour, per axis
     for (int a = 0; a < 3; ++a) {
         const float f = (x[a] - lo_[a]) * inv_cell_;
         c[a] = int(std::floor(f));
@@ -126,20 +128,20 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
         const float gap = (step[a] < 0 ? frac : 1 - frac) / inv_cell_;
         gap2[a] = gap * gap;
     }
-    // Resolve the (distinct) buckets first and prefetch their offsets and their first points,
-    // so that the cache misses of the lookups overlap instead of queueing. A neighbour cell
-    // farther from x than r (an edge or corner cell, about a third of the time) holds nothing
-    // in range and is skipped.
+    // Resolve the (distinct) buckets first and prefetch their offsets and their first
+    // points, so that the cache misses of the lookups overlap instead of queueing. A
+    // neighbour cell farther from x than r (an edge or corner cell, about a third of the
+    // time) holds nothing in range and is skipped.
     uint32_t bucket[8];
     int n = 0;
     for (int dz = 0; dz < 2; ++dz)
         for (int dy = 0; dy < 2; ++dy)
             for (int dx = 0; dx < 2; ++dx) {
-                const float d2 = (dx ? gap2[0] : 0.0f) + (dy ? gap2[1] : 0.0f) +
-                                 (dz ? gap2[2] : 0.0f);
+                const float d2 =
+                    (dx ? gap2[0] : 0.0f) + (dy ? gap2[1] : 0.0f) + (dz ? gap2[2] : 0.0f);
                 if (d2 > radius2_) continue;
-                const uint32_t b = Bucket(c[0] + dx * step[0], c[1] + dy * step[1],
-                                          c[2] + dz * step[2]);
+                const uint32_t b =
+                    Bucket(c[0] + dx * step[0], c[1] + dy * step[1], c[2] + dz * step[2]);
                 bool dup = false;  // two cells may hash to one bucket: visit it once
                 for (int k = 0; k < n; ++k) dup |= bucket[k] == b;
                 if (dup) continue;

@@ -35,9 +35,10 @@ void WriteEXR(const std::string& path, const ImageRGB& image) {
         const size_t xs = 3 * sizeof(float), ys = xs * size_t(image.width);
         for (int c = 0; c < 3; ++c) {
             header.channels().insert(names[c], Imf::Channel(Imf::FLOAT));
-            fb.insert(names[c], Imf::Slice(Imf::FLOAT,
-                                           (char*)(const_cast<float*>(image.rgb.data()) + c),
-                                           xs, ys));
+            fb.insert(
+                names[c],
+                Imf::Slice(Imf::FLOAT, (char*)(const_cast<float*>(image.rgb.data()) + c),
+                           xs, ys));
         }
         Imf::OutputFile file(path.c_str(), header);
         file.setFrameBuffer(fb);
@@ -72,8 +73,8 @@ void CheckRegularFile(const std::string& path) {
         throw ImageError(path + ": not a regular file");
 }
 
-// Reads the named channels of an open EXR file's data window as interleaved floats, top row
-// first (OpenEXR converts half data).
+// Reads the named channels of an open EXR file's data window as interleaved floats, top
+// row first (OpenEXR converts half data).
 void ReadEXRChannels(const std::string& path, Imf::InputFile& file,
                      const std::vector<std::string>& names, int& width, int& height,
                      std::vector<float>& out) {
@@ -127,14 +128,16 @@ namespace {
 unsigned char ToSRGB8(float v) {
     if (!(v > 0)) return 0;  // also maps NaN to black in the preview
     v = std::clamp(v, 0.0f, 1.0f);
-    const float s = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1 / 2.4f) - 0.055f;
+    const float s =
+        v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1 / 2.4f) - 0.055f;
     return (unsigned char)std::lround(s * 255.0f);
 }
 }  // namespace
 
 // libpng reports errors by longjmp, so this frame holds only plain data (no destructors).
 static bool WritePNGRows(FILE* fp, int width, int height, const unsigned char* pixels) {
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_structp png =
+        png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
     if (!png) return false;
     png_infop info = png_create_info_struct(png);
     if (!info || setjmp(png_jmpbuf(png))) {
@@ -142,8 +145,9 @@ static bool WritePNGRows(FILE* fp, int width, int height, const unsigned char* p
         return false;
     }
     png_init_io(png, fp);
-    png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, PNG_COLOR_TYPE_RGB,
-                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8,
+                 PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+                 PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
     for (int y = 0; y < height; ++y)
         png_write_row(png, pixels + 3 * size_t(y) * size_t(width));
@@ -154,8 +158,10 @@ static bool WritePNGRows(FILE* fp, int width, int height, const unsigned char* p
 
 void WritePNG(const std::string& path, const ImageRGB& image, float exposure) {
     std::vector<unsigned char> pixels(image.rgb.size());
-    for (size_t i = 0; i < pixels.size(); ++i) pixels[i] = ToSRGB8(image.rgb[i] * exposure);
-    std::unique_ptr<FILE, int (*)(FILE*)> fp(std::fopen(path.c_str(), "wb"), &std::fclose);
+    for (size_t i = 0; i < pixels.size(); ++i)
+        pixels[i] = ToSRGB8(image.rgb[i] * exposure);
+    std::unique_ptr<FILE, int (*)(FILE*)> fp(std::fopen(path.c_str(), "wb"),
+                                             &std::fclose);
     if (!fp) throw ImageError(path + ": cannot open for writing");
     if (!WritePNGRows(fp.get(), image.width, image.height, pixels.data()))
         throw ImageError(path + ": cannot write PNG");
@@ -476,10 +482,10 @@ Image ReadImageFile(const std::string& path) {
 // W > 0x7fff or when the first scanline does not start with the new-style RLE marker
 // (2, 2, W >> 8, W & 255), else one RLE scanline after another: each of the four channels
 // of the row in turn as runs (count > 128: count - 128 copies of the next byte) and dumps
-// (count bytes as they are). A texel is rgb * 2^(e - 136), or 0 where e = 0 (rgbe_to_float;
-// stb_image's stbi__hdr_convert is the same), so it is never negative nor NaN. Stricter than
-// Mitsuba where it would read past the data: a truncated file, a bad run, a scanline of
-// another width or an old-style scanline after RLE ones is an error.
+// (count bytes as they are). A texel is rgb * 2^(e - 136), or 0 where e = 0
+// (rgbe_to_float; stb_image's stbi__hdr_convert is the same), so it is never negative nor
+// NaN. Stricter than Mitsuba where it would read past the data: a truncated file, a bad
+// run, a scanline of another width or an old-style scanline after RLE ones is an error.
 
 // rgbe_to_float: the mantissas times 2^(e - (128 + 8)), exactly representable in float.
 inline void RgbeToFloat(const unsigned char rgbe[4], float* out) {
@@ -503,7 +509,8 @@ struct RgbeInput {
         std::string line;
         for (;;) {
             const int c = std::fgetc(fp);
-            if (c == EOF) throw ImageError(path + ": truncated RGBE (Radiance .hdr) header");
+            if (c == EOF)
+                throw ImageError(path + ": truncated RGBE (Radiance .hdr) header");
             if (c == '\n') return line;
             if (line.size() >= 4096)
                 throw ImageError(path + ": RGBE header line longer than 4096 bytes");
@@ -569,7 +576,8 @@ std::pair<int64_t, int64_t> ReadRgbeHeader(const RgbeInput& in) {
     if (!rgbe_format)
         throw ImageError(path + ": RGBE header without FORMAT=32-bit_rle_rgbe");
     char why[200];
-    if (!ImageSizeOK(width, height, why, sizeof(why))) throw ImageError(path + ": " + why);
+    if (!ImageSizeOK(width, height, why, sizeof(why)))
+        throw ImageError(path + ": " + why);
     return {width, height};
 }
 
@@ -635,7 +643,8 @@ ImageRGB ReadRGBEFile(const std::string& path) {
                              " has the wrong width");
         ReadRgbeRuns(in, y, W, row);
         for (size_t x = 0; x < W; ++x) {
-            const unsigned char v[4] = {row[x], row[W + x], row[2 * W + x], row[3 * W + x]};
+            const unsigned char v[4] = {row[x], row[W + x], row[2 * W + x],
+                                        row[3 * W + x]};
             RgbeToFloat(v, &img.rgb[3 * (y * W + x)]);
         }
     }

@@ -22,7 +22,6 @@
 #pragma once
 
 #include <cstdint>
-
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -35,7 +34,7 @@ struct ImageRGB {
 };
 
 class ImageError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
@@ -47,12 +46,12 @@ struct Image {
     int channels = 0;           // 1 gray, 2 gray+alpha, 3 RGB, 4 RGBA
     std::vector<float> pixels;  // interleaved, row-major, top row first
     SampleFormat format = SampleFormat::kFloat;
-    bool srgb = false;          // integer samples that are sRGB-encoded (PNG, JPEG)
+    bool srgb = false;  // integer samples that are sRGB-encoded (PNG, JPEG)
 };
 
-// The largest image ReadImage, ReadEXR and ReadRGBE decode, checked against the file's header
-// before any pixel memory is allocated: 32768 pixels per side and 2^28 pixels in all (1
-// GiB of 8-bit RGBA, 4 GiB as float RGBA).
+// The largest image ReadImage, ReadEXR and ReadRGBE decode, checked against the file's
+// header before any pixel memory is allocated: 32768 pixels per side and 2^28 pixels in
+// all (1 GiB of 8-bit RGBA, 4 GiB as float RGBA).
 inline constexpr int64_t kMaxImageSide = 32768;
 inline constexpr int64_t kMaxImagePixels = int64_t(1) << 28;
 
@@ -66,8 +65,8 @@ void WriteEXR(const std::string& path, const ImageRGB& image);
 // Reads the R, G, B channels of an EXR's data window (missing channels are an error).
 ImageRGB ReadEXR(const std::string& path);
 // Reads a Radiance RGBE (.hdr) file as Mitsuba 3 does (image_io.cpp): header "#?...",
-// FORMAT=32-bit_rle_rgbe, resolution "-Y H +X W", flat or new-style RLE scanlines; texel =
-// mantissa * 2^(e - 136), 0 where e = 0. The size limits above apply. Throws ImageError
+// FORMAT=32-bit_rle_rgbe, resolution "-Y H +X W", flat or new-style RLE scanlines; texel
+// = mantissa * 2^(e - 136), 0 where e = 0. The size limits above apply. Throws ImageError
 // naming the file (missing, non-regular, truncated, corrupt, other formats).
 ImageRGB ReadRGBE(const std::string& path);
 // An environment map's file: RGBE if it starts with "#?", else OpenEXR (ReadEXR).

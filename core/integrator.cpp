@@ -21,11 +21,16 @@ RenderContext::RenderContext(const Scene& s, const RenderSettings& st)
 std::unique_ptr<Integrator> MakeIntegrator(const RenderContext& ctx) {
     ValidateSettings(ctx.settings);
     switch (ctx.settings.algorithm) {
-        case Algorithm::kPT: return std::make_unique<PathTracer>(ctx);
-        case Algorithm::kBPT: return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kBPT);
-        case Algorithm::kVCM: return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kVCM);
-        case Algorithm::kLT: return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kLightTrace);
-        case Algorithm::kBPM: return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kBPM);
+        case Algorithm::kPT:
+            return std::make_unique<PathTracer>(ctx);
+        case Algorithm::kBPT:
+            return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kBPT);
+        case Algorithm::kVCM:
+            return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kVCM);
+        case Algorithm::kLT:
+            return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kLightTrace);
+        case Algorithm::kBPM:
+            return std::make_unique<VertexCM>(ctx, VertexCM::Mode::kBPM);
     }
     return nullptr;
 }

@@ -33,9 +33,9 @@ size_t Distribution1D::Sample(float u, float& prob) const {
     return i;
 }
 
-
-LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLight>& points,
-                   const EnvMap* env, const Bounds3& scene_bounds)
+LightSet::LightSet(const std::vector<Shape>& shapes,
+                   const std::vector<PointLight>& points, const EnvMap* env,
+                   const Bounds3& scene_bounds)
     : shapes_(shapes), points_(points), env_(env) {
     if (!scene_bounds.Empty()) {
         scene_center_ = (scene_bounds.lo + scene_bounds.hi) * 0.5f;
@@ -67,10 +67,12 @@ LightSet::LightSet(const std::vector<Shape>& shapes, const std::vector<PointLigh
     }
     for (size_t i = 0; i < points.size(); ++i) {
         elements_.push_back({-1, uint32_t(i), 0, {}, {}, {}, {}, {}});
-        weights.push_back(4 * kPi * std::max(1e-6, double(Luminance(points[i].intensity))));
+        weights.push_back(4 * kPi *
+                          std::max(1e-6, double(Luminance(points[i].intensity))));
     }
     if (env_) {
-        // Power through the scene's bounding disk: pi R^2 times the mean radiance times pi.
+        // Power through the scene's bounding disk: pi R^2 times the mean radiance times
+        // pi.
         env_element_ = elements_.size();
         elements_.push_back({-2, 0, 0, {}, {}, {}, {}, {}});
         weights.push_back(std::max(1e-6, double(env_->Power()) / 4 * double(kPi) *
@@ -111,8 +113,8 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
         ls.p = pl.position;
         ls.dist = std::sqrt(d2);
         ls.wi = d / ls.dist;
-        // The intensity arrives as irradiance I / r^2; folding 1 / r^2 into the pdf keeps the
-        // estimator f Le cos / pdfW the same as for area lights.
+        // The intensity arrives as irradiance I / r^2; folding 1 / r^2 into the pdf keeps
+        // the estimator f Le cos / pdfW the same as for area lights.
         ls.Le = pl.intensity;
         ls.pdfW = prob * d2;
         ls.emission_pdfW = prob * (0.25f * kInvPi);
@@ -127,7 +129,8 @@ LightSample LightSet::Sample(const Vec3& ref, float u_select, float u1, float u2
     ls.dist = std::sqrt(d2);
     ls.wi = d / ls.dist;
     const float cos_l = -Dot(ls.n, ls.wi);
-    if (cos_l <= 0) return ls;  // the back of an emitter: no light, pdf 0 marks it invalid
+    if (cos_l <= 0)
+        return ls;  // the back of an emitter: no light, pdf 0 marks it invalid
     ls.Le = s.radiance;
     ls.pdfW = prob / e.area * d2 / cos_l;
     ls.emission_pdfW = prob / e.area * cos_l * kInvPi;
@@ -140,7 +143,8 @@ void LightSet::SamplePoint(const Element& e, float u1, float u2, Vec3& p, Vec3& 
                            Vec3& n) const {
     const Shape& s = shapes_[size_t(e.shape)];
     if (s.kind == Shape::Kind::kMesh) {
-        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1), b2 = 1 - b0 - b1.
+        // Uniform point on the triangle: b0 = 1 - sqrt(u1), b1 = u2 sqrt(u1), b2 = 1 - b0
+        // - b1.
         const float su = std::sqrt(u1);
         const float b1 = u2 * su, b2 = su - b1;
         p = e.p0 + e.e1 * b1 + e.e2 * b2;
@@ -154,7 +158,8 @@ void LightSet::SamplePoint(const Element& e, float u1, float u2, Vec3& p, Vec3& 
     }
 }
 
-EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, float u4) const {
+EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3,
+                              float u4) const {
     EmissionSample es;
     if (empty()) return es;
     float prob;
@@ -167,8 +172,9 @@ EmissionSample LightSet::Emit(float u_select, float u1, float u2, float u3, floa
         if (!(pdf > 0)) return es;
         const float r = std::sqrt(u1), phi = 2 * kPi * u2;
         const Frame f(w);
-        es.p = scene_center_ + (w + f.s * (r * std::cos(phi)) + f.t * (r * std::sin(phi))) *
-                                   scene_radius_;
+        es.p =
+            scene_center_ +
+            (w + f.s * (r * std::cos(phi)) + f.t * (r * std::sin(phi))) * scene_radius_;
         es.w = -w;
         es.Le_cos = env_->Eval(w);
         es.direct_pdfA = prob * pdf;  // solid angle: the first segment has no distance
@@ -203,7 +209,8 @@ EmitterPdfs LightSet::Pdfs(int shape, uint32_t prim, const Vec3& n, const Vec3& 
     EmitterPdfs out;
     const Shape& s = shapes_[size_t(shape)];
     if (!s.emissive()) return out;
-    const size_t idx = first_element_[size_t(shape)] + (s.kind == Shape::Kind::kMesh ? prim : 0);
+    const size_t idx =
+        first_element_[size_t(shape)] + (s.kind == Shape::Kind::kMesh ? prim : 0);
     out.direct_pdfA = dist_.Probability(idx) / elements_[idx].area;
     out.emission_pdfW = out.direct_pdfA * std::max(0.0f, Dot(n, w)) * kInvPi;
     return out;
@@ -213,7 +220,8 @@ float LightSet::PdfW(int shape, uint32_t prim, const Vec3& ref, const Vec3& p,
                      const Vec3& n) const {
     const Shape& s = shapes_[size_t(shape)];
     if (!s.emissive()) return 0;
-    const size_t idx = first_element_[size_t(shape)] + (s.kind == Shape::Kind::kMesh ? prim : 0);
+    const size_t idx =
+        first_element_[size_t(shape)] + (s.kind == Shape::Kind::kMesh ? prim : 0);
     const Vec3 d = p - ref;
     const float d2 = LengthSquared(d);
     const float cos_l = std::fabs(Dot(n, d)) / std::sqrt(d2);

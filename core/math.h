@@ -1,5 +1,5 @@
-// Small vector algebra for the renderer: Vec3 (points, directions, normals and linear RGB),
-// an orthonormal Frame for shading, and a 4x4 affine Transform for scene placement.
+// Small vector algebra for the renderer: Vec3 (points, directions, normals and linear
+// RGB), an orthonormal Frame for shading, and a 4x4 affine Transform for scene placement.
 //
 // Floats everywhere on the hot path; the film accumulates in double (film.h).
 #pragma once
@@ -23,10 +23,30 @@ struct Vec3 {
     constexpr float operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
     float& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
     constexpr Vec3 operator-() const { return {-x, -y, -z}; }
-    Vec3& operator+=(const Vec3& b) { x += b.x; y += b.y; z += b.z; return *this; }
-    Vec3& operator-=(const Vec3& b) { x -= b.x; y -= b.y; z -= b.z; return *this; }
-    Vec3& operator*=(const Vec3& b) { x *= b.x; y *= b.y; z *= b.z; return *this; }
-    Vec3& operator*=(float s) { x *= s; y *= s; z *= s; return *this; }
+    Vec3& operator+=(const Vec3& b) {
+        x += b.x;
+        y += b.y;
+        z += b.z;
+        return *this;
+    }
+    Vec3& operator-=(const Vec3& b) {
+        x -= b.x;
+        y -= b.y;
+        z -= b.z;
+        return *this;
+    }
+    Vec3& operator*=(const Vec3& b) {
+        x *= b.x;
+        y *= b.y;
+        z *= b.z;
+        return *this;
+    }
+    Vec3& operator*=(float s) {
+        x *= s;
+        y *= s;
+        z *= s;
+        return *this;
+    }
     Vec3& operator/=(float s) { return *this *= 1.0f / s; }
 };
 
@@ -42,15 +62,25 @@ struct Vec2 {
 constexpr Vec2 operator+(Vec2 a, const Vec2& b) { return {a.x + b.x, a.y + b.y}; }
 constexpr Vec2 operator*(Vec2 a, float s) { return {a.x * s, a.y * s}; }
 
-constexpr Vec3 operator+(Vec3 a, const Vec3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-constexpr Vec3 operator-(Vec3 a, const Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-constexpr Vec3 operator*(Vec3 a, const Vec3& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
-constexpr Vec3 operator/(Vec3 a, const Vec3& b) { return {a.x / b.x, a.y / b.y, a.z / b.z}; }
+constexpr Vec3 operator+(Vec3 a, const Vec3& b) {
+    return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+constexpr Vec3 operator-(Vec3 a, const Vec3& b) {
+    return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+constexpr Vec3 operator*(Vec3 a, const Vec3& b) {
+    return {a.x * b.x, a.y * b.y, a.z * b.z};
+}
+constexpr Vec3 operator/(Vec3 a, const Vec3& b) {
+    return {a.x / b.x, a.y / b.y, a.z / b.z};
+}
 constexpr Vec3 operator*(Vec3 a, float s) { return {a.x * s, a.y * s, a.z * s}; }
 constexpr Vec3 operator*(float s, Vec3 a) { return {a.x * s, a.y * s, a.z * s}; }
 constexpr Vec3 operator/(Vec3 a, float s) { return {a.x / s, a.y / s, a.z / s}; }
 
-constexpr float Dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+constexpr float Dot(const Vec3& a, const Vec3& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 constexpr Vec3 Cross(const Vec3& a, const Vec3& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
@@ -58,7 +88,9 @@ inline float Length(const Vec3& a) { return std::sqrt(Dot(a, a)); }
 inline float LengthSquared(const Vec3& a) { return Dot(a, a); }
 inline Vec3 Normalize(const Vec3& a) { return a / Length(a); }
 inline float AbsDot(const Vec3& a, const Vec3& b) { return std::fabs(Dot(a, b)); }
-inline Vec3 Abs(const Vec3& a) { return {std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)}; }
+inline Vec3 Abs(const Vec3& a) {
+    return {std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)};
+}
 inline Vec3 Min(const Vec3& a, const Vec3& b) {
     return {std::min(a.x, b.x), std::min(a.y, b.y), std::min(a.z, b.z)};
 }
@@ -71,14 +103,17 @@ inline bool IsFinite(const Vec3& a) {
     return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
 }
 // Rec. 709 luminance, used to weigh emitters by power.
-inline float Luminance(const Color& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+inline float Luminance(const Color& c) {
+    return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z;
+}
 
 // An orthonormal basis (s, t, n); directions in local coordinates have n along +z.
 struct Frame {
     Vec3 s, t, n;
     Frame() : s(1, 0, 0), t(0, 1, 0), n(0, 0, 1) {}
-    // Builds a basis around a unit normal (Duff et al. 2017, "Building an orthonormal basis,
-    // revisited"), continuous everywhere but on one half-line and free of divisions by ~0.
+    // Builds a basis around a unit normal (Duff et al. 2017, "Building an orthonormal
+    // basis, revisited"), continuous everywhere but on one half-line and free of
+    // divisions by ~0.
     explicit Frame(const Vec3& normal) : n(normal) {
         const float sign = std::copysign(1.0f, n.z);
         const float a = -1.0f / (sign + n.z);
@@ -109,8 +144,8 @@ struct Transform {
                m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
                m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
     }
-    // Normals transform with the inverse transpose of the linear part; the cofactor matrix
-    // is that up to the (positive or negative) determinant, whose sign we keep.
+    // Normals transform with the inverse transpose of the linear part; the cofactor
+    // matrix is that up to the (positive or negative) determinant, whose sign we keep.
     Vec3 Normal(const Vec3& n) const {
         const double c[3][3] = {
             {m[1][1] * m[2][2] - m[1][2] * m[2][1], m[1][2] * m[2][0] - m[1][0] * m[2][2],

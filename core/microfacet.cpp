@@ -39,8 +39,8 @@ Vec3 MicrofacetDistribution::Sample(const Vec3& w, float u1, float u2) const {
         const float c = 1 / std::sqrt(1 + t2), s = std::sqrt(std::max(0.0f, 1 - c * c));
         return {s * std::cos(phi), s * std::sin(phi), c};
     }
-    // Heitz 2018, listing 1: stretch w to the hemisphere configuration, sample a projected
-    // disk whose upper half is warped by the visible fraction, unstretch.
+    // Heitz 2018, listing 1: stretch w to the hemisphere configuration, sample a
+    // projected disk whose upper half is warped by the visible fraction, unstretch.
     const Vec3 vh = Normalize(Vec3(alpha * w.x, alpha * w.y, w.z));
     const float len2 = vh.x * vh.x + vh.y * vh.y;
     const Vec3 t1 = len2 > 0 ? Vec3(-vh.y, vh.x, 0) / std::sqrt(len2) : Vec3(1, 0, 0);
@@ -50,7 +50,8 @@ Vec3 MicrofacetDistribution::Sample(const Vec3& w, float u1, float u2) const {
     float p2 = r * std::sin(phi);
     const float s = 0.5f * (1 + vh.z);
     p2 = (1 - s) * std::sqrt(std::max(0.0f, 1 - p1 * p1)) + s * p2;
-    const Vec3 nh = t1 * p1 + t2 * p2 + vh * std::sqrt(std::max(0.0f, 1 - p1 * p1 - p2 * p2));
+    const Vec3 nh =
+        t1 * p1 + t2 * p2 + vh * std::sqrt(std::max(0.0f, 1 - p1 * p1 - p2 * p2));
     return Normalize(Vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
 }
 

@@ -1,14 +1,16 @@
-// Microfacet normal distributions for the rough models (rough conductor, rough dielectric,
-// rough plastic), with Mitsuba 3's definitions (mitsuba/render/microfacet.h): isotropic
-// Beckmann and GGX (Trowbridge-Reitz) with roughness alpha, and Smith's separable
-// shadowing-masking G(wo, wi, m) = G1(wo, m) G1(wi, m) [Walter et al. 2007, eq. 23].
+// Microfacet normal distributions for the rough models (rough conductor, rough
+// dielectric, rough plastic), with Mitsuba 3's definitions (mitsuba/render/microfacet.h):
+// isotropic Beckmann and GGX (Trowbridge-Reitz) with roughness alpha, and Smith's
+// separable shadowing-masking G(wo, wi, m) = G1(wo, m) G1(wi, m) [Walter et al. 2007, eq.
+// 23].
 //
 // Directions are in the local frame (+z = the macro normal); m is a microfacet normal on
 // the +z side. The two distributions are sampled differently, each exactly:
 // - GGX: the distribution of normals visible from w, D_w(m) = G1(w, m) max(0, w.m) D(m) /
 //   cos w [Heitz 2018, "Sampling the GGX distribution of visible normals", eq. 1 and
 //   listing 1]. Its pdf is closed-form because G1 is the exact GGX Smith term.
-// - Beckmann: the full distribution D(m) cos(theta_m) [Walter et al. 2007, eq. 28]. (Mitsuba
+// - Beckmann: the full distribution D(m) cos(theta_m) [Walter et al. 2007, eq. 28].
+// (Mitsuba
 //   samples Beckmann's visible normals too; Mitsuba's Beckmann G1 is a rational fit, so a
 //   visible-normal pdf built on it would not match its sampler exactly. The BSDF value is
 //   the same either way; only the variance differs.)
@@ -29,9 +31,11 @@ struct MicrofacetDistribution {
     // Smith G1(v, m), zero when v sees the back of m [Walter (25)/(34)]. Beckmann uses
     // Mitsuba's (and Walter's eq. 27) rational approximation of the exact erf form.
     float G1(const Vec3& v, const Vec3& m) const;
-    float G(const Vec3& wo, const Vec3& wi, const Vec3& m) const { return G1(wo, m) * G1(wi, m); }
-    // A microfacet normal for the direction w (w.z > 0), and its density (per solid angle of
-    // m) under this sampler.
+    float G(const Vec3& wo, const Vec3& wi, const Vec3& m) const {
+        return G1(wo, m) * G1(wi, m);
+    }
+    // A microfacet normal for the direction w (w.z > 0), and its density (per solid angle
+    // of m) under this sampler.
     Vec3 Sample(const Vec3& w, float u1, float u2) const;
     float Pdf(const Vec3& w, const Vec3& m) const;
 };

@@ -1,15 +1,18 @@
-// Wavefront OBJ reader: the subset the scenes use, read as Mitsuba 3's OBJ loader reads it.
+// Wavefront OBJ reader: the subset the scenes use, read as Mitsuba 3's OBJ loader reads
+// it.
 //   v x y z            positions
-//   vt u v [w]         texture coordinates; stored as (u, 1 - v), Mitsuba's convention (its
+//   vt u v [w]         texture coordinates; stored as (u, 1 - v), Mitsuba's convention
+//   (its
 //                      bitmap lookup puts v = 0 on the image's top row)
 //   vn x y z           normals, normalised at load
-//   f a b c ...        faces in any of the v, v/vt, v//vn, v/vt/vn forms; negative indices
+//   f a b c ...        faces in any of the v, v/vt, v//vn, v/vt/vn forms; negative
+//   indices
 //                      count from the end; polygons are fan-triangulated
 //   usemtl name        starts a material group (the scene file maps groups to materials)
 //   o, g, s, mtllib    accepted and not used
 // Anything else is an error naming the line. Each distinct (v, vt, vn) triple becomes one
-// vertex, as in Mitsuba. Shading normals: the file's `vn` when every face gives them (unless
-// the scene asks for face normals); when none does, angle-weighted vertex normals
+// vertex, as in Mitsuba. Shading normals: the file's `vn` when every face gives them
+// (unless the scene asks for face normals); when none does, angle-weighted vertex normals
 // (Thürmer and Wüthrich 1998) computed over those vertices, which is what Mitsuba 3 does
 // (checked against mitsuba 3.9.1's vertex_normals_buffer() to 6e-8). Texture coordinates
 // likewise need every face or none.
@@ -93,14 +96,17 @@ long ResolveIndex(std::string_view s, long n, const char* what, std::string_view
         Fail(path, line, "bad face index '" + std::string(corner) + "'");
     const long resolved = idx > 0 ? idx - 1 : n + idx;
     if (resolved < 0 || resolved >= n)
-        Fail(path, line, std::string(what) + " index " + std::to_string(idx) +
-                             " out of range (" + std::to_string(n) + " so far)");
+        Fail(path, line,
+             std::string(what) + " index " + std::to_string(idx) + " out of range (" +
+                 std::to_string(n) + " so far)");
     return resolved;
 }
 
 struct CornerKey {
     uint32_t v, vt, vn;
-    bool operator==(const CornerKey& o) const { return v == o.v && vt == o.vt && vn == o.vn; }
+    bool operator==(const CornerKey& o) const {
+        return v == o.v && vt == o.vt && vn == o.vn;
+    }
 };
 struct CornerHash {
     size_t operator()(const CornerKey& k) const {
@@ -119,7 +125,8 @@ void ComputeVertexNormals(TriangleMesh& mesh) {
     mesh.normals.assign(mesh.positions.size(), Vec3(0.0f));
     for (size_t t = 0; t < mesh.triangle_count(); ++t) {
         const uint32_t* i = &mesh.indices[3 * t];
-        const Vec3 p[3] = {mesh.positions[i[0]], mesh.positions[i[1]], mesh.positions[i[2]]};
+        const Vec3 p[3] = {mesh.positions[i[0]], mesh.positions[i[1]],
+                           mesh.positions[i[2]]};
         const Vec3 c = Cross(p[1] - p[0], p[2] - p[0]);
         const float len = Length(c);
         if (!(len > 0)) continue;
@@ -130,8 +137,9 @@ void ComputeVertexNormals(TriangleMesh& mesh) {
             if (!(l0 > 0 && l1 > 0)) continue;
             // The corner's angle, computed stably (2 atan2 of the half-difference).
             const Vec3 u0 = d0 / l0, u1 = d1 / l1;
-            const float angle = Dot(u0, u1) < 0 ? kPi - 2 * std::asin(0.5f * Length(u0 + u1))
-                                                : 2 * std::asin(0.5f * Length(u1 - u0));
+            const float angle = Dot(u0, u1) < 0
+                                    ? kPi - 2 * std::asin(0.5f * Length(u0 + u1))
+                                    : 2 * std::asin(0.5f * Length(u1 - u0));
             mesh.normals[i[k]] += n * angle;
         }
     }

@@ -60,7 +60,8 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
 
     Color L(0.0f), beta(1.0f);
     Material scratch;  // a textured material's values at the current hit
-    bool specular = true;  // the camera "vertex" counts as delta: no MIS for seen emitters
+    bool specular =
+        true;  // the camera "vertex" counts as delta: no MIS for seen emitters
     float prev_pdfW = 0;
     Vec3 prev_p = ray.o;
 
@@ -69,7 +70,8 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         ++rays;
         if (recorder_) recorder_(recorder_user_, ray, false);
         if (!hit.valid()) {
-            // Escaped: the environment's radiance, weighted against next-event estimation.
+            // Escaped: the environment's radiance, weighted against next-event
+            // estimation.
             if (ctx_.lights.env()) {
                 const Vec3 d = Normalize(ray.d);
                 const Color Le = ctx_.lights.EnvRadiance(d);
@@ -96,8 +98,10 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         const Frame frame(hit.ns);
         const Vec3 wo_local = frame.ToLocal(wo);
         // A fixed number of dimensions per vertex keeps streams aligned across paths.
-        const float u_light = sampler.Get1D(), u_l1 = sampler.Get1D(), u_l2 = sampler.Get1D();
-        const float u_lobe = sampler.Get1D(), u_b1 = sampler.Get1D(), u_b2 = sampler.Get1D();
+        const float u_light = sampler.Get1D(), u_l1 = sampler.Get1D(),
+                    u_l2 = sampler.Get1D();
+        const float u_lobe = sampler.Get1D(), u_b1 = sampler.Get1D(),
+                    u_b2 = sampler.Get1D();
         const float u_rr = sampler.Get1D();
 
         // Next-event estimation: one point on one light, a shadow ray to it.
@@ -133,11 +137,14 @@ void PathTracer::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& a
             for (int x = tile.x0(); x < tile.x1(); ++x) {
                 const Color L = Li(iteration, x, y, rays);
                 // A non-finite estimate is a bug; it must never poison the sum.
-                if (IsFinite(L)) tile.Add(x, y, L);
-                else ++invalid;
+                if (IsFinite(L))
+                    tile.Add(x, y, L);
+                else
+                    ++invalid;
             }
         stats_.rays += rays;
-        stats_.samples += uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
+        stats_.samples +=
+            uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
         if (invalid) stats_.invalid_samples += invalid;
     });
     film.AddIterations(1);

@@ -1,22 +1,22 @@
 // Keyed random streams (DESIGN.md invariant 1).
 //
-// Every random number is a pure function of (job seed, iteration, stream index, dimension):
-// a sample is never drawn from a generator whose state depends on what ran before it on the
-// same thread. A stream is identified by a 64-bit key hashed from (seed, iteration, purpose,
-// index); its d-th value is a hash of (key, d). So an iteration gives the same numbers in any
-// order, on any worker, with any number of threads.
+// Every random number is a pure function of (job seed, iteration, stream index,
+// dimension): a sample is never drawn from a generator whose state depends on what ran
+// before it on the same thread. A stream is identified by a 64-bit key hashed from (seed,
+// iteration, purpose, index); its d-th value is a hash of (key, d). So an iteration gives
+// the same numbers in any order, on any worker, with any number of threads.
 //
-// The hash is a 64-bit finaliser in the style of SplitMix64 / Murmur3's fmix64, applied to a
-// Weyl sequence; it passes the avalanche property that keeps nearby keys (adjacent pixels,
-// consecutive iterations) uncorrelated.
+// The hash is a 64-bit finaliser in the style of SplitMix64 / Murmur3's fmix64, applied
+// to a Weyl sequence; it passes the avalanche property that keeps nearby keys (adjacent
+// pixels, consecutive iterations) uncorrelated.
 #pragma once
 
 #include <cstdint>
 
 namespace lumenfarm {
 
-// What a stream is used for, so that a pixel's camera path and a light path of the same index
-// never share numbers.
+// What a stream is used for, so that a pixel's camera path and a light path of the same
+// index never share numbers.
 enum class StreamPurpose : uint32_t { kCameraPath = 1, kLightPath = 2, kTest = 99 };
 
 inline uint64_t Mix64(uint64_t z) {
@@ -25,8 +25,8 @@ inline uint64_t Mix64(uint64_t z) {
     return z ^ (z >> 31);
 }
 
-// A stream key from its coordinates; each coordinate is folded through the hash in turn so
-// that (a, b) and (b, a) give different keys.
+// A stream key from its coordinates; each coordinate is folded through the hash in turn
+// so that (a, b) and (b, a) give different keys.
 inline uint64_t StreamKey(uint64_t seed, uint64_t iteration, StreamPurpose purpose,
                           uint64_t index) {
     uint64_t k = Mix64(seed + 0x9e3779b97f4a7c15ULL);
@@ -35,10 +35,10 @@ inline uint64_t StreamKey(uint64_t seed, uint64_t iteration, StreamPurpose purpo
     return Mix64(k ^ (index + 0xd1342543de82ef95ULL));
 }
 
-// The values of one stream, read dimension by dimension. Copyable and cheap; holds no state
-// beyond the key and the next dimension.
+// The values of one stream, read dimension by dimension. Copyable and cheap; holds no
+// state beyond the key and the next dimension.
 class Sampler {
-public:
+  public:
     explicit Sampler(uint64_t key) : key_(key) {}
 
     // The d-th value of the stream as 64 random bits.
@@ -51,7 +51,7 @@ public:
     uint64_t dimension() const { return dimension_; }
     uint64_t key() const { return key_; }
 
-private:
+  private:
     uint64_t key_;
     uint64_t dimension_ = 0;
 };

@@ -1,7 +1,7 @@
-// A scene in memory: camera, materials, shapes (in world space) and point lights, as loaded
-// from the JSON format of scenes/FORMAT.md by LoadScene. The loader is strict: any unknown key,
-// missing file, bad number or degenerate geometry throws SceneError naming the file and the
-// JSON path (or OBJ line) at fault.
+// A scene in memory: camera, materials, shapes (in world space) and point lights, as
+// loaded from the JSON format of scenes/FORMAT.md by LoadScene. The loader is strict: any
+// unknown key, missing file, bad number or degenerate geometry throws SceneError naming
+// the file and the JSON path (or OBJ line) at fault.
 #pragma once
 
 #include <algorithm>
@@ -31,8 +31,8 @@ struct Scene {
     // Textures the materials refer to (Material::reflectance_texture, opacity_texture).
     std::vector<std::shared_ptr<const Texture>> textures;
 
-    // The material of a hit with texture coordinates uv: `materials[index]` itself, or, for
-    // a textured one, a copy in `scratch` with the textures' values at uv substituted
+    // The material of a hit with texture coordinates uv: `materials[index]` itself, or,
+    // for a textured one, a copy in `scratch` with the textures' values at uv substituted
     // (core/bsdf.h, "Textures"). The result lives as long as `scratch` and the scene.
     const Material& ShadingMaterial(int index, Vec2 uv, Material& scratch) const {
         const Material& m = materials[size_t(index)];
@@ -42,8 +42,8 @@ struct Scene {
             *scratch.TexturedReflectance() =
                 textures[size_t(m.reflectance_texture)]->Eval(uv);
         if (m.opacity_texture >= 0)
-            scratch.opacity =
-                std::clamp(textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
+            scratch.opacity = std::clamp(
+                textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
         return scratch;
     }
     bool Textured(int index) const {
@@ -70,7 +70,8 @@ Scene ParseScene(const std::string& text, const std::string& origin,
 CameraDesc LoadSceneCamera(const std::string& path, const FileAccess& access = {});
 
 // A Wavefront OBJ file as a triangle mesh with its usemtl groups: `groups` names them in
-// order of first use ("" for faces before any usemtl) and `face_group` gives each triangle's.
+// order of first use ("" for faces before any usemtl) and `face_group` gives each
+// triangle's.
 struct OBJMesh {
     TriangleMesh mesh;
     std::vector<std::string> groups;
@@ -83,8 +84,9 @@ struct OBJMesh {
 OBJMesh LoadOBJ(const std::string& path, bool face_normals = false,
                 const FileAccess& access = {});
 // Reads a PLY file (ascii or binary, either byte order) as Mitsuba 3 does
-// (core/ply_loader.cpp): positions, normals, texture coordinates, polygons fan-triangulated.
-// `face_normals` drops shading normals. The file must pass CheckInputFile as a mesh.
+// (core/ply_loader.cpp): positions, normals, texture coordinates, polygons
+// fan-triangulated. `face_normals` drops shading normals. The file must pass
+// CheckInputFile as a mesh.
 TriangleMesh LoadPLY(const std::string& path, bool face_normals = false,
                      const FileAccess& access = {});
 // Reads shape `shape_index` of a Mitsuba 0.6 serialized file
@@ -100,8 +102,8 @@ TriangleMesh LoadSerialized(const std::string& path, uint64_t shape_index,
 // The number of shapes a serialized file's table claims (only the header and the table's
 // count are checked).
 uint32_t SerializedShapeCount(const std::string& path, const FileAccess& access = {});
-// Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for a
-// mesh without normals.
+// Angle-weighted vertex normals over the mesh's vertices, as Mitsuba 3 computes them for
+// a mesh without normals.
 void ComputeVertexNormals(TriangleMesh& mesh);
 // Mitsuba 0.6's maxSmoothAngle: drops the mesh's normals, welds vertices with identical
 // position and uv, splits each welded vertex between faces whose normals are more than

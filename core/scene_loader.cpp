@@ -1,7 +1,7 @@
-// The scene loader: scenes/FORMAT.md's JSON into a Scene, strictly. Each JSON object is read
-// through a Reader that knows its path ("shapes[2].emitter") and the keys it may hold; every
-// value is checked (type, range, finiteness) where it is read, so a message can always name
-// the file and the field.
+// The scene loader: scenes/FORMAT.md's JSON into a Scene, strictly. Each JSON object is
+// read through a Reader that knows its path ("shapes[2].emitter") and the keys it may
+// hold; every value is checked (type, range, finiteness) where it is read, so a message
+// can always name the file and the field.
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -36,7 +36,7 @@ std::string Fmt(double d) {
 }
 
 class Reader {
-public:
+  public:
     Reader(const json& j, std::string origin, std::string where,
            std::initializer_list<const char*> allowed)
         : j_(j), origin_(std::move(origin)), where_(std::move(where)) {
@@ -53,8 +53,8 @@ public:
     }
 
     [[noreturn]] void Fail(const std::string& what) const {
-        throw SceneError(origin_ + ": " + (where_.empty() ? "(top level)" : where_) + ": " +
-                         what);
+        throw SceneError(origin_ + ": " + (where_.empty() ? "(top level)" : where_) +
+                         ": " + what);
     }
     [[noreturn]] void Fail(const std::string& key, const std::string& what) const {
         throw SceneError(origin_ + ": " + Path(key) + ": " + what);
@@ -85,8 +85,8 @@ public:
         if (!v.is_number_integer()) Fail(key, "expected an integer");
         const long long d = v.get<long long>();
         if (d < lo || d > hi)
-            Fail(key, "value " + std::to_string(d) + " outside [" + std::to_string(lo) + ", " +
-                          std::to_string(hi) + "]");
+            Fail(key, "value " + std::to_string(d) + " outside [" + std::to_string(lo) +
+                          ", " + std::to_string(hi) + "]");
         return int(d);
     }
     bool Bool(const char* key, bool dflt) const {
@@ -104,9 +104,11 @@ public:
             Fail(key, "expected an array of " + std::to_string(n) + " numbers");
         std::vector<double> out;
         for (size_t i = 0; i < n; ++i) {
-            if (!v[i].is_number()) Fail(key, "element " + std::to_string(i) + " is not a number");
+            if (!v[i].is_number())
+                Fail(key, "element " + std::to_string(i) + " is not a number");
             const double d = v[i].get<double>();
-            if (!std::isfinite(d)) Fail(key, "element " + std::to_string(i) + " is not finite");
+            if (!std::isfinite(d))
+                Fail(key, "element " + std::to_string(i) + " is not finite");
             out.push_back(d);
         }
         return out;
@@ -129,8 +131,8 @@ public:
         const Vec3 c = Vector(key);
         for (int i = 0; i < 3; ++i)
             if (c[i] < lo || c[i] > hi)
-                Fail(key, "component " + std::to_string(i) + " = " + Fmt(c[i]) + " outside [" +
-                              Fmt(lo) + ", " + Fmt(hi) + "]");
+                Fail(key, "component " + std::to_string(i) + " = " + Fmt(c[i]) +
+                              " outside [" + Fmt(lo) + ", " + Fmt(hi) + "]");
         return c;
     }
     Transform Matrix(const char* key) const {
@@ -141,7 +143,8 @@ public:
             for (int c = 0; c < 4; ++c) t.m[r][c] = a[size_t(4 * r + c)];
         if (t.m[3][0] != 0 || t.m[3][1] != 0 || t.m[3][2] != 0 || t.m[3][3] != 1)
             Fail(key, "the last row must be 0 0 0 1 (affine transforms only)");
-        if (std::fabs(t.Determinant3()) < 1e-30) Fail(key, "singular (zero volume) transform");
+        if (std::fabs(t.Determinant3()) < 1e-30)
+            Fail(key, "singular (zero volume) transform");
         return t;
     }
     const std::string& origin() const { return origin_; }
@@ -165,18 +168,21 @@ struct TextureLoader {
     std::vector<std::shared_ptr<const Texture>>* textures;
     TextureCache cache;
 
-    // A `{"type": "bitmap", ...}` object (FORMAT.md, textures): its index in the scene's list
-    // and the largest value it can give (per channel for a colour; `scalar` for opacity,
-    // Mitsuba's eval_1).
-    int Load(const json& j, const std::string& origin, const std::string& where, bool scalar,
-             Color& max_value) {
+    // A `{"type": "bitmap", ...}` object (FORMAT.md, textures): its index in the scene's
+    // list and the largest value it can give (per channel for a colour; `scalar` for
+    // opacity, Mitsuba's eval_1).
+    int Load(const json& j, const std::string& origin, const std::string& where,
+             bool scalar, Color& max_value) {
         const Reader r(j, origin, where, {"type", "file", "raw", "filter"});
         if (r.String("type") != "bitmap")
-            r.Fail("type", "unknown texture type '" + r.String("type") + "' (expected bitmap)");
+            r.Fail("type",
+                   "unknown texture type '" + r.String("type") + "' (expected bitmap)");
         TextureFilter filter = TextureFilter::kBilinear;
         if (r.Has("filter")) {
             const auto f = TextureFilterFromName(r.String("filter"));
-            if (!f) r.Fail("filter", "expected bilinear or nearest, got '" + r.String("filter") + "'");
+            if (!f)
+                r.Fail("filter",
+                       "expected bilinear or nearest, got '" + r.String("filter") + "'");
             filter = *f;
         }
         const std::string file = ResolveAsset(r.String("file"), scene_dir, assets_path, r,
@@ -204,11 +210,14 @@ struct TextureLoader {
             for (int x = 0; x < tex->width(); ++x) {
                 const Vec2 uv((float(x) + 0.5f) / float(tex->width()),
                               (float(y) + 0.5f) / float(tex->height()));
-                if (scalar) hi = Max(hi, Color(std::clamp(tex->EvalScalar(uv), 0.0f, 1.0f)));
-                else hi = Max(hi, tex->Eval(uv));
+                if (scalar)
+                    hi = Max(hi, Color(std::clamp(tex->EvalScalar(uv), 0.0f, 1.0f)));
+                else
+                    hi = Max(hi, tex->Eval(uv));
             }
         if (!scalar && MaxComponent(hi) > 1)
-            r.Fail("file", "texel values above 1: a reflectance texture must stay in [0, 1]");
+            r.Fail("file",
+                   "texel values above 1: a reflectance texture must stay in [0, 1]");
         max_value = hi;
         for (size_t i = 0; i < textures->size(); ++i)
             if ((*textures)[i] == tex) return int(i);
@@ -233,9 +242,11 @@ struct MaterialSource {
     }
     // A conductor's complex IOR: both of eta and k, or neither (left as they are).
     static void ComplexIOR(const Reader& r, Color& eta, Color& k) {
-        if (r.Has("eta") != r.Has("k")) r.Fail("conductor needs both eta and k, or neither");
+        if (r.Has("eta") != r.Has("k"))
+            r.Fail("conductor needs both eta and k, or neither");
         if (r.Has("eta")) {
-            // Fresnel depends on eta^2 only; fitted RGB data may carry a slightly negative eta.
+            // Fresnel depends on eta^2 only; fitted RGB data may carry a slightly
+            // negative eta.
             eta = r.RGB("eta", -100, 100);
             k = r.RGB("k", 0, 100);
         }
@@ -261,12 +272,13 @@ struct MaterialSource {
     static void OptionalRGB(const Reader& r, const char* key, Color& out) {
         if (r.Has(key)) out = r.RGB(key, 0, 1);
     }
-    // A reflectance that may be a texture: the material keeps the texture's maximum (which
-    // fixes its continuation probability, core/bsdf.h) and the texture's index.
+    // A reflectance that may be a texture: the material keeps the texture's maximum
+    // (which fixes its continuation probability, core/bsdf.h) and the texture's index.
     void Texturable(const Reader& r, const char* key, Color& out, Material& m) const {
         if (!r.Has(key)) return;
         if (r.Raw(key).is_object()) {
-            m.reflectance_texture = textures.Load(r.Raw(key), origin, r.Path(key), false, out);
+            m.reflectance_texture =
+                textures.Load(r.Raw(key), origin, r.Path(key), false, out);
             if (IsBlack(out)) r.Fail(key, "the texture is black everywhere");
         } else {
             out = r.RGB(key, 0, 1);
@@ -414,10 +426,11 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
         std::find_if(std::begin(kModels), std::end(kModels),
                      [&](const auto& entry) { return type == entry.first; });
     if (model == std::end(kModels))
-        probe.Fail("type", "unknown material type '" + type +
-                               "' (expected diffuse, conductor, dielectric, roughconductor, "
-                               "roughdielectric, thindielectric, plastic, roughplastic, "
-                               "roughdiffuse or phong)");
+        probe.Fail("type",
+                   "unknown material type '" + type +
+                       "' (expected diffuse, conductor, dielectric, roughconductor, "
+                       "roughdielectric, thindielectric, plastic, roughplastic, "
+                       "roughdiffuse or phong)");
     model->second(MaterialSource{j, origin, where, textures}, m);
     // Mitsuba's `mask` adapter, on any type (core/bsdf.h): a number or a texture (its
     // eval_1: luminance for a colour file, whose alpha Mitsuba drops).
@@ -439,8 +452,8 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     return m;
 }
 
-// Appends a transformed unit primitive (Mitsuba's rectangle or cube) to a mesh, with winding
-// that makes the face normal equal the transformed local normal.
+// Appends a transformed unit primitive (Mitsuba's rectangle or cube) to a mesh, with
+// winding that makes the face normal equal the transformed local normal.
 void AddQuad(TriangleMesh& mesh, const Transform& t, const Vec3 corners[4]) {
     const uint32_t base = uint32_t(mesh.positions.size());
     for (int i = 0; i < 4; ++i) mesh.positions.push_back(t.Point(corners[i]));
@@ -455,7 +468,8 @@ void AddQuad(TriangleMesh& mesh, const Transform& t, const Vec3 corners[4]) {
 
 TriangleMesh MakeRectangle(const Transform& t) {
     TriangleMesh mesh;
-    const Vec3 c[4] = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};  // CCW seen from +z
+    const Vec3 c[4] = {
+        {-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};  // CCW seen from +z
     AddQuad(mesh, t, c);
     return mesh;
 }
@@ -509,8 +523,8 @@ std::string ResolveAsset(const std::string& file, const fs::path& scene_dir,
     r.Fail("file", msg + "; set LUMENFARM_ASSETS to the assets root)");
 }
 
-// Drops zero-area triangles (they cannot be hit and have no emission area) and checks that
-// something remains. Returns how many it dropped.
+// Drops zero-area triangles (they cannot be hit and have no emission area) and checks
+// that something remains. Returns how many it dropped.
 size_t CleanMesh(TriangleMesh& mesh, const Reader& r) {
     std::vector<uint32_t> kept;
     kept.reserve(mesh.indices.size());
@@ -575,7 +589,8 @@ Bounds3 Scene::bounds() const {
 
 size_t Scene::triangle_count() const {
     size_t n = 0;
-    for (const Shape& s : shapes) n += s.kind == Shape::Kind::kMesh ? s.mesh.triangle_count() : 0;
+    for (const Shape& s : shapes)
+        n += s.kind == Shape::Kind::kMesh ? s.mesh.triangle_count() : 0;
     return n;
 }
 
@@ -953,7 +968,8 @@ void AddShape(const Reader& r, Shape s,
 void ParseShapes(const Reader& top, const SceneFiles& files,
                  const std::map<std::string, int>& material_index, Scene& scene) {
     const json& shapes = top.Raw("shapes");
-    std::pair<size_t, size_t> degenerate{0, 0};  // shapes with zero-area triangles, triangles
+    std::pair<size_t, size_t> degenerate{
+        0, 0};  // shapes with zero-area triangles, triangles
     if (!shapes.is_array() || shapes.empty())
         top.Fail("shapes", "expected a non-empty array of shapes");
     for (size_t i = 0; i < shapes.size(); ++i) {
@@ -976,8 +992,9 @@ void ParseShapes(const Reader& top, const SceneFiles& files,
         } else if (type == "sphere") {
             ParseSphere(shapes[i], files.origin, where, s);
         } else {
-            r.Fail("type", "unknown shape type '" + type +
-                               "' (expected rectangle, cube, sphere, obj, ply or serialized)");
+            r.Fail("type",
+                   "unknown shape type '" + type +
+                       "' (expected rectangle, cube, sphere, obj, ply or serialized)");
         }
         AddShape(r, std::move(s), parts, material_index, where, scene);
     }

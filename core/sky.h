@@ -21,7 +21,8 @@
 // the sky is black (no ground albedo: scenes that need a ground model it as geometry),
 // and an RGB component that the XYZ -> sRGB matrix makes negative (chromaticities outside
 // the sRGB gamut) is clamped to 0; over T in [1.7, 10] and sun elevations 0..90 deg this
-// happens only for a sun on the horizon at T <= 2, in ~0.1% of the sky's directions. The sun's disk is not part of the model; a `sun` light adds it (envmap.h).
+// happens only for a sun on the horizon at T <= 2, in ~0.1% of the sky's directions. The
+// sun's disk is not part of the model; a `sun` light adds it (envmap.h).
 #pragma once
 
 #include <vector>

@@ -77,11 +77,11 @@ struct TexelGrid {
     int width = 0, height = 0;
     int channels = 0;  // 1 or 3
     Storage storage = Storage::kUInt8;
-    bool srgb = false;               // kUInt8 codes are sRGB-encoded
-    bool raw_dependent = false;      // values were decoded at load (16-bit sRGB data)
-    std::vector<uint8_t> u8;         // kUInt8: codes
-    std::vector<uint16_t> f16;       // kHalf: IEEE binary16 bit patterns
-    std::vector<float> f32;          // kFloat
+    bool srgb = false;           // kUInt8 codes are sRGB-encoded
+    bool raw_dependent = false;  // values were decoded at load (16-bit sRGB data)
+    std::vector<uint8_t> u8;     // kUInt8: codes
+    std::vector<uint16_t> f16;   // kHalf: IEEE binary16 bit patterns
+    std::vector<float> f32;      // kFloat
     size_t MemoryBytes() const {
         return u8.capacity() + 2 * f16.capacity() + 4 * f32.capacity() + sizeof(*this);
     }
@@ -98,7 +98,7 @@ struct TexelLocation {
 std::optional<TexelLocation> FirstTexelOutside(const TexelGrid& grid, float lo, float hi);
 
 class Texture {
-public:
+  public:
     // `name` (the file) appears in errors. Throws ImageError for images under 2x2 texels
     // or with an unsupported channel count.
     Texture(const Image& image, bool raw, TextureFilter filter, const std::string& name);
@@ -115,7 +115,7 @@ public:
     TextureFilter filter() const { return filter_; }
     const std::shared_ptr<const TexelGrid>& grid() const { return grid_; }
 
-private:
+  private:
     template <int C>
     void Lookup(Vec2 uv, float* out) const;
     template <int C, class Fetch>
@@ -130,7 +130,7 @@ private:
 // Loads each (file, raw, filter) once; textures of one file share its texels where the
 // stored values do not depend on `raw` (8-bit and EXR data). Thread-safe.
 class TextureCache {
-public:
+  public:
     // `resolved_path` is the file to read (resolving against scene folders is the
     // caller's job).
     // Throws ImageError naming the file.
@@ -140,7 +140,7 @@ public:
     size_t GridCount() const;
     size_t MemoryBytes() const;
 
-private:
+  private:
     mutable std::mutex mutex_;
     // (canonical path, raw) -> texels; (canonical path, raw, filter) -> texture.
     std::map<std::pair<std::string, bool>, std::shared_ptr<const TexelGrid>> grids_;

@@ -25,7 +25,9 @@ inline uint32_t QuantiseSnorm16(float v) {
     // Round half away from zero without a libm call.
     return uint32_t(uint16_t(int16_t(int(c * 32767.0f + (c >= 0 ? 0.5f : -0.5f)))));
 }
-inline float DequantiseSnorm16(uint32_t q) { return float(int16_t(uint16_t(q))) / 32767.0f; }
+inline float DequantiseSnorm16(uint32_t q) {
+    return float(int16_t(uint16_t(q))) / 32767.0f;
+}
 }  // namespace
 
 uint32_t EncodeOct(const Vec3& n) {
@@ -55,21 +57,22 @@ Vec3 DecodeOct(uint32_t code) {
 // ---------------------------------------------------------------------------------------
 
 // The BSDF at a path vertex, in the shading frame (Mitsuba's sh_frame: the interpolated
-// normal), with its fixed direction (towards the previous vertex) and its Russian roulette
-// survival probability.
+// normal), with its fixed direction (towards the previous vertex) and its Russian
+// roulette survival probability.
 //
-// Shading normals (Veach's thesis, section 5.3). Throughputs use shading cosines on camera
-// sub-paths; on light sub-paths the adjoint BSDF needs the correction
-// |wo.ns| |wi.ng| / (|wo.ng| |wi.ns|), so a light vertex's factor for an outgoing direction w
-// is f |w.ng| |wo.ns| / |wo.ng| (ThroughputCos). The MIS pdfs convert between solid angle
-// and area with GEOMETRIC cosines (the true densities, as pbrt's ConvertDensity), the same
-// on both sub-paths, so the weights still sum to one. Merging estimates the irradiance on the
-// geometric surface, so the merged estimate is scaled by |wl.ns| / |wl.ng| at the camera
-// vertex. Without shading normals (ns = ng) all of this reduces to the usual formulas.
+// Shading normals (Veach's thesis, section 5.3). Throughputs use shading cosines on
+// camera sub-paths; on light sub-paths the adjoint BSDF needs the correction |wo.ns|
+// |wi.ng| / (|wo.ng| |wi.ns|), so a light vertex's factor for an outgoing direction w is
+// f |w.ng| |wo.ns| / |wo.ng| (ThroughputCos). The MIS pdfs convert between solid angle
+// and area with GEOMETRIC cosines (the true densities, as pbrt's ConvertDensity), the
+// same on both sub-paths, so the weights still sum to one. Merging estimates the
+// irradiance on the geometric surface, so the merged estimate is scaled by |wl.ns| /
+// |wl.ng| at the camera vertex. Without shading normals (ns = ng) all of this reduces to
+// the usual formulas.
 struct VertexBSDF {
     const Material* m = nullptr;
     Frame frame;
-    Vec3 ng;               // geometric normal (world)
+    Vec3 ng;  // geometric normal (world)
     Vec3 wo_local;
     float cos_wo_geo = 0;  // |wo . ng|
     float wo_ratio = 1;    // |wo . ns| / |wo . ng| (importance only; 1 for radiance)
@@ -80,11 +83,16 @@ struct VertexBSDF {
 
     VertexBSDF(const Material& mat, const Vec3& ng_world, const Vec3& ns_world,
                const Vec3& wo_world, TransportMode tm)
-        : m(&mat), frame(ns_world), ng(ng_world), wo_local(frame.ToLocal(wo_world)),
-          cos_wo_geo(std::fabs(Dot(ng_world, wo_world))), cont(ContinuationProbability(mat)),
+        : m(&mat),
+          frame(ns_world),
+          ng(ng_world),
+          wo_local(frame.ToLocal(wo_world)),
+          cos_wo_geo(std::fabs(Dot(ng_world, wo_world))),
+          cont(ContinuationProbability(mat)),
           mode(tm) {
         // (A black material, cont = 0, scatters nothing: every strategy at it is zero.)
-        // A grazing or back-facing fixed direction on a one-sided surface scatters nothing.
+        // A grazing or back-facing fixed direction on a one-sided surface scatters
+        // nothing.
         valid = std::fabs(wo_local.z) > 1e-7f && cos_wo_geo > 1e-7f &&
                 !(!mat.IsTransmissive() && !mat.twosided && wo_local.z < 0);
         if (tm == TransportMode::kImportance && valid)
@@ -94,11 +102,12 @@ struct VertexBSDF {
     // The cosine factor of the throughput for an outgoing world direction w whose shading
     // cosine is cos_shading (see above).
     float ThroughputCos(const Vec3& w, float cos_shading) const {
-        return mode == TransportMode::kRadiance ? cos_shading : std::fabs(Dot(ng, w)) * wo_ratio;
+        return mode == TransportMode::kRadiance ? cos_shading
+                                                : std::fabs(Dot(ng, w)) * wo_ratio;
     }
-    // f(wo, w) without the cosine; cos_shading = |cos w| in the shading frame, cos_geo its
-    // geometric cosine; the pdfs of generating w from wo and wo from w, both times the
-    // survival probability.
+    // f(wo, w) without the cosine; cos_shading = |cos w| in the shading frame, cos_geo
+    // its geometric cosine; the pdfs of generating w from wo and wo from w, both times
+    // the survival probability.
     Color Evaluate(const Vec3& w, float& cos_shading, float& cos_geo, float& pdf_dir,
                    float& pdf_rev) const {
         const Vec3 wl = frame.ToLocal(w);
@@ -112,19 +121,19 @@ struct VertexBSDF {
 };
 
 struct VertexCM::PathState {
-    SurfaceHit at;           // the vertex the next ray leaves from (invalid: a light/camera)
+    SurfaceHit at;  // the vertex the next ray leaves from (invalid: a light/camera)
     Ray ray;
     Color beta{1.0f};
-    int length = 1;          // segments, including the one being traced
+    int length = 1;  // segments, including the one being traced
     bool specular_path = true;
     mis::State mis;
 };
 
 struct VertexCM::Constants {
     uint64_t iteration;
-    double light_paths;       // n_VM: light sub-paths per iteration (one per pixel)
+    double light_paths;  // n_VM: light sub-paths per iteration (one per pixel)
     float radius, radius2;
-    mis::Factors mis;         // eta_VCM = pi r^2 n_VM [VCM (20)] and its inverse, as enabled
+    mis::Factors mis;  // eta_VCM = pi r^2 n_VM [VCM (20)] and its inverse, as enabled
     double vm_normalization;  // 1 / (pi r^2 n_VM)
     int bands;
 };
@@ -194,7 +203,8 @@ void VertexCM::Splat(Chunk& chunk, int px, int py, const Color& c) const {
             return;
         case SplatMode::kAtomic: {
             if (!IsFinite(c)) return;
-            double* p = &film_->sums()[3 * (size_t(py) * size_t(film_->width()) + size_t(px))];
+            double* p =
+                &film_->sums()[3 * (size_t(py) * size_t(film_->width()) + size_t(px))];
             for (int i = 0; i < 3; ++i) std::atomic_ref<double>(p[i]).fetch_add(c[i]);
             return;
         }
@@ -323,9 +333,9 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kImportance);
         if (!bsdf.valid) break;
 
-        // Complete the quantities with the segment just traced [VCM (31)-(36)]. A path from
-        // the environment starts with a solid-angle pdf: no distance on its first segment
-        // [VCM section 5.1].
+        // Complete the quantities with the segment just traced [VCM (31)-(36)]. A path
+        // from the environment starts with a solid-angle pdf: no distance on its first
+        // segment [VCM section 5.1].
         const double dist = double(hit.t) * Length(ps.ray.d);
         const bool from_infinity = es.infinite && ps.length == 1;
         mis::AfterSegment(ps.mis, from_infinity ? 1.0 : dist * dist, bsdf.cos_wo_geo);
@@ -340,7 +350,8 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         if (ps.length + 2 > st.max_depth) break;
         ps.at = hit;
         const float ul = s.Get1D(), ub1 = s.Get1D(), ub2 = s.Get1D(), urr = s.Get1D();
-        if (!SampleScattering(bsdf, ul, ub1, ub2, urr, TransportMode::kImportance, k, ps)) break;
+        if (!SampleScattering(bsdf, ul, ub1, ub2, urr, TransportMode::kImportance, k, ps))
+            break;
     }
 }
 
@@ -491,8 +502,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
         ++rays;
         if (!hit.valid()) {
-            // Escaped to the environment (s = 0), weighed with the quantities as they were
-            // before this segment, which has no end point [VCM section 5.1].
+            // Escaped to the environment (s = 0), weighed with the quantities as they
+            // were before this segment, which has no end point [VCM section 5.1].
             if (ctx_.lights.env()) {
                 const Vec3 d = Normalize(ps.ray.d);
                 const auto mis_weight = [&] {
@@ -515,14 +526,16 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
             const Color Le = EmittedRadiance(shape, hit.ng, wo);
             if (!IsBlack(Le)) {
                 const auto mis_weight = [&] {
-                    const EmitterPdfs pdfs = ctx_.lights.Pdfs(hit.shape, hit.prim, hit.ng, wo);
+                    const EmitterPdfs pdfs =
+                        ctx_.lights.Pdfs(hit.shape, hit.prim, hit.ng, wo);
                     return mis::WeightEmitterHit(ps.mis, pdfs.direct_pdfA,
                                                  pdfs.emission_pdfW);
                 };
                 AddEmitterHit(ps, Le, mis_weight, L);
             }
         }
-        if (mode_ == Mode::kLightTrace) break;  // light tracing adds only t = 1 paths here
+        if (mode_ == Mode::kLightTrace)
+            break;  // light tracing adds only t = 1 paths here
         if (ps.length >= st.max_depth || !bsdf.valid) break;
 
         const float u_sel = s.Get1D(), ul1 = s.Get1D(), ul2 = s.Get1D();
@@ -535,7 +548,8 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         }
         ps.at = hit;
         const float ulb = s.Get1D(), ub1 = s.Get1D(), ub2 = s.Get1D(), urr = s.Get1D();
-        if (!SampleScattering(bsdf, ulb, ub1, ub2, urr, TransportMode::kRadiance, k, ps)) break;
+        if (!SampleScattering(bsdf, ulb, ub1, ub2, urr, TransportMode::kRadiance, k, ps))
+            break;
     }
     return L;
 }
@@ -565,10 +579,11 @@ void VertexCM::CheckLightVertexMemory() const {
     const uint64_t expected = uint64_t(vertices_.size()) * sizeof(LightVertex) * 2;
     const uint64_t available = MemoryAvailableBytes();
     if (expected > available)
-        throw std::runtime_error("the light vertices of one iteration need about " +
-                                 std::to_string(expected >> 20) + " MiB but only " +
-                                 std::to_string(available >> 20) +
-                                 " MiB are available: lower the resolution or --max-depth");
+        throw std::runtime_error(
+            "the light vertices of one iteration need about " +
+            std::to_string(expected >> 20) + " MiB but only " +
+            std::to_string(available >> 20) +
+            " MiB are available: lower the resolution or --max-depth");
 }
 
 // Light sub-paths, in fixed chunks of path indices.
@@ -717,7 +732,8 @@ uint64_t VertexCM::TraceCameraPaths(uint64_t iteration, Film& film, const Consta
             }
         stats_.rays += rays;
         stats_.merges += merges;
-        stats_.samples += uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
+        stats_.samples +=
+            uint64_t(tile.x1() - tile.x0()) * uint64_t(tile.y1() - tile.y0());
         if (bad) invalid += bad;
     });
     return invalid.load();

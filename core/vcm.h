@@ -1,29 +1,30 @@
 // Vertex connection and merging (Georgiev, Křivánek, Davidovič, Slusallek 2012), with
-// bidirectional path tracing, light tracing and bidirectional photon mapping as its modes.
+// bidirectional path tracing, light tracing and bidirectional photon mapping as its
+// modes.
 //
 // One iteration traces one light sub-path per pixel (spread over the device's threads in
-// fixed chunks of path indices), stores its non-delta vertices, splats their connections to
-// the camera (light tracing), builds one hash grid over them, and then traces one camera
-// sub-path per pixel (in tiles). At every non-delta camera vertex it
+// fixed chunks of path indices), stores its non-delta vertices, splats their connections
+// to the camera (light tracing), builds one hash grid over them, and then traces one
+// camera sub-path per pixel (in tiles). At every non-delta camera vertex it
 //   - connects to a point on a light (next-event estimation),
 //   - connects to every vertex of the light sub-path with the pixel's index (BPT), and
 //   - merges with all light vertices within the iteration's radius r_i (VCM, BPM),
 // and adds emission the camera path finds itself. All these strategies are weighed by the
-// balance heuristic, evaluated incrementally from the three quantities dVCM, dVC, dVM kept
-// along each sub-path; the comments cite the equations of Georgiev's tech. report
-// "Implementing Vertex Connection and Merging" (2012) as [VCM (n)]. BPT is VCM with merging
-// off (the merge weight factor is zero), so the MIS bookkeeping exists once.
+// balance heuristic, evaluated incrementally from the three quantities dVCM, dVC, dVM
+// kept along each sub-path; the comments cite the equations of Georgiev's tech. report
+// "Implementing Vertex Connection and Merging" (2012) as [VCM (n)]. BPT is VCM with
+// merging off (the merge weight factor is zero), so the MIS bookkeeping exists once.
 //
 // Randomness and determinism: light path k of iteration i draws from the stream
-// (seed, i, light, k) and camera path p from (seed, i, camera, p). Splats are recorded per
-// chunk of light paths, bucketed by image band, and added band by band in chunk order; the
-// grid sorts its buckets; so the film is bit-identical for any thread count.
+// (seed, i, light, k) and camera path p from (seed, i, camera, p). Splats are recorded
+// per chunk of light paths, bucketed by image band, and added band by band in chunk
+// order; the grid sorts its buckets; so the film is bit-identical for any thread count.
 //
-// Russian roulette uses a per-material survival probability (its albedo), which is the same
-// in both directions of a path and so keeps the MIS pdfs exact.
+// Russian roulette uses a per-material survival probability (its albedo), which is the
+// same in both directions of a path and so keeps the MIS pdfs exact.
 //
-// Parameters (RenderSettings): max_depth (segments), radius (fraction of the scene's bounding
-// radius, default 0.003), alpha (default 0.75), tile_size.
+// Parameters (RenderSettings): max_depth (segments), radius (fraction of the scene's
+// bounding radius, default 0.003), alpha (default 0.75), tile_size.
 #pragma once
 
 #include <atomic>
@@ -38,28 +39,28 @@ namespace lumenfarm {
 // 2 x 16 bits (angular error below 1e-4 rad); the MIS quantities are floats clamped to a
 // finite range.
 struct LightVertex {
-    Vec3 p;             // position
-    float p_error;      // bound on the position's rounding error (per axis)
-    Color beta;         // throughput from the light, emission included
-    uint32_t n_oct;     // geometric normal
-    uint32_t ns_oct;    // shading normal
-    uint32_t wo_oct;    // direction towards the previous vertex
+    Vec3 p;           // position
+    float p_error;    // bound on the position's rounding error (per axis)
+    Color beta;       // throughput from the light, emission included
+    uint32_t n_oct;   // geometric normal
+    uint32_t ns_oct;  // shading normal
+    uint32_t wo_oct;  // direction towards the previous vertex
     uint16_t material;
-    uint16_t length;    // segments from the light to this vertex
+    uint16_t length;  // segments from the light to this vertex
     float dVCM, dVC, dVM;
-    Vec2 uv;            // texture coordinates, for textured materials
+    Vec2 uv;  // texture coordinates, for textured materials
 };
 static_assert(sizeof(LightVertex) == 64, "keep light vertices compact");
 
 uint32_t EncodeOct(const Vec3& unit);
 Vec3 DecodeOct(uint32_t code);
 
-// The MIS bookkeeping of VCM, one function per step of a sub-path and one per strategy, with
-// the balance heuristic. Each returns or updates the quantities of Georgiev's report; the
-// integrator and the MIS test (which replays fixed paths against a brute-force evaluation of
-// every strategy's pdf) both call these, so the weights are tested as they are used.
-// Pdfs are solid angle (W) or area (A) as named; every BSDF pdf includes the vertex's
-// survival probability.
+// The MIS bookkeeping of VCM, one function per step of a sub-path and one per strategy,
+// with the balance heuristic. Each returns or updates the quantities of Georgiev's
+// report; the integrator and the MIS test (which replays fixed paths against a
+// brute-force evaluation of every strategy's pdf) both call these, so the weights are
+// tested as they are used. Pdfs are solid angle (W) or area (A) as named; every BSDF pdf
+// includes the vertex's survival probability.
 namespace mis {
 
 struct State {
@@ -73,8 +74,8 @@ struct Factors {
 };
 
 // Light sub-path start [VCM (31)-(33)], delta lights [VCM (48)-(50)].
-inline State LightStart(double direct_pdfA, double emission_pdfW, double cos_light, bool delta,
-                        const Factors& k) {
+inline State LightStart(double direct_pdfA, double emission_pdfW, double cos_light,
+                        bool delta, const Factors& k) {
     State s;
     s.dVCM = direct_pdfA / emission_pdfW;
     s.dVC = delta ? 0.0 : cos_light / emission_pdfW;
@@ -95,8 +96,8 @@ inline void AfterSegment(State& s, double dist2, double cos_fix) {
     s.dVM /= cos_fix;
 }
 // After sampling the next direction [VCM (34)-(36)]; delta lobes [VCM (53)-(55)].
-inline void AfterScatter(State& s, double cos_out, double pdf_dir, double pdf_rev, bool delta,
-                         const Factors& k) {
+inline void AfterScatter(State& s, double cos_out, double pdf_dir, double pdf_rev,
+                         bool delta, const Factors& k) {
     if (delta) {
         s.dVCM = 0;
         s.dVC *= cos_out / pdf_dir * pdf_rev;
@@ -109,12 +110,14 @@ inline void AfterScatter(State& s, double cos_out, double pdf_dir, double pdf_re
     s.dVCM = 1 / pdf_dir;
 }
 // A camera path hits an emitter (s = 0) [VCM (42)-(43)].
-inline double WeightEmitterHit(const State& cam, double direct_pdfA, double emission_pdfW) {
+inline double WeightEmitterHit(const State& cam, double direct_pdfA,
+                               double emission_pdfW) {
     return 1.0 / (1.0 + direct_pdfA * cam.dVCM + emission_pdfW * cam.dVC);
 }
 // Next-event estimation (s = 1) [VCM (44)-(45)]. bsdf_dir_pdfW is 0 for a delta light.
-inline double WeightLightSample(const State& cam, double bsdf_dir_pdfW, double bsdf_rev_pdfW,
-                                double light_pdfW, double emission_pdfW, double cos_to_light,
+inline double WeightLightSample(const State& cam, double bsdf_dir_pdfW,
+                                double bsdf_rev_pdfW, double light_pdfW,
+                                double emission_pdfW, double cos_to_light,
                                 double cos_light, const Factors& k) {
     const double w_light = bsdf_dir_pdfW / light_pdfW;
     const double w_camera = emission_pdfW * cos_to_light / (light_pdfW * cos_light) *
@@ -123,17 +126,19 @@ inline double WeightLightSample(const State& cam, double bsdf_dir_pdfW, double b
 }
 // Connection of a light vertex and a camera vertex (s, t >= 2) [VCM (40)-(41)].
 inline double WeightConnect(const State& light, const State& cam, double cam_dir_pdfA,
-                            double cam_rev_pdfW, double light_dir_pdfA, double light_rev_pdfW,
-                            const Factors& k) {
-    const double w_light = cam_dir_pdfA * (k.vm_weight + light.dVCM + light.dVC * light_rev_pdfW);
-    const double w_camera = light_dir_pdfA * (k.vm_weight + cam.dVCM + cam.dVC * cam_rev_pdfW);
+                            double cam_rev_pdfW, double light_dir_pdfA,
+                            double light_rev_pdfW, const Factors& k) {
+    const double w_light =
+        cam_dir_pdfA * (k.vm_weight + light.dVCM + light.dVC * light_rev_pdfW);
+    const double w_camera =
+        light_dir_pdfA * (k.vm_weight + cam.dVCM + cam.dVC * cam_rev_pdfW);
     return 1.0 / (w_light + 1.0 + w_camera);
 }
 // Connection of a light vertex to the camera (t = 1) [VCM (46)-(47)].
-inline double WeightToCamera(const State& light, double camera_pdfA, double light_rev_pdfW,
-                             const Factors& k) {
-    const double w_light =
-        camera_pdfA / k.light_paths * (k.vm_weight + light.dVCM + light.dVC * light_rev_pdfW);
+inline double WeightToCamera(const State& light, double camera_pdfA,
+                             double light_rev_pdfW, const Factors& k) {
+    const double w_light = camera_pdfA / k.light_paths *
+                           (k.vm_weight + light.dVCM + light.dVC * light_rev_pdfW);
     return 1.0 / (w_light + 1.0);
 }
 // Merging a light vertex at a camera vertex [VCM (37)-(39)]: cam_dir_pdfW generates the
@@ -149,7 +154,7 @@ inline double WeightMerge(const State& light, const State& cam, double cam_dir_p
 }  // namespace mis
 
 class VertexCM final : public Integrator {
-public:
+  public:
     enum class Mode { kLightTrace, kBPT, kBPM, kVCM };
     VertexCM(const RenderContext& ctx, Mode mode);
     void RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) override;
@@ -158,14 +163,15 @@ public:
     float RadiusOf(uint64_t iteration) const;
 
     // How light tracing's splats reach the film. kOrdered (the default) records them per
-    // chunk of light paths and band of image rows and adds them band by band in chunk order:
-    // deterministic. kAtomic (compare-and-swap adds of doubles) and kSpinLock (one lock for
-    // the film, as the paper did) add at once, in whatever order threads get there: the sums
-    // then vary in their last bits from run to run. The latter two exist for bench/ only.
+    // chunk of light paths and band of image rows and adds them band by band in chunk
+    // order: deterministic. kAtomic (compare-and-swap adds of doubles) and kSpinLock (one
+    // lock for the film, as the paper did) add at once, in whatever order threads get
+    // there: the sums then vary in their last bits from run to run. The latter two exist
+    // for bench/ only.
     enum class SplatMode { kOrdered, kAtomic, kSpinLock };
     void set_splat_mode(SplatMode m) { splat_mode_ = m; }
 
-private:
+  private:
     struct PathState;
     struct Constants;
     struct SplatRecord {
@@ -174,7 +180,7 @@ private:
     };
     struct Chunk {
         std::vector<LightVertex> vertices;
-        std::vector<uint32_t> path_ends;       // local end offset of each path of the chunk
+        std::vector<uint32_t> path_ends;  // local end offset of each path of the chunk
         std::vector<std::vector<SplatRecord>> bands;  // splats by image band
         uint64_t rays = 0;
     };
@@ -193,7 +199,8 @@ private:
 
     // A light sub-path: its vertices (stored for connections and merging) and its
     // connections to the camera.
-    void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k, Chunk& chunk) const;
+    void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
+                        Chunk& chunk) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     static LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                        int material, const PathState& ps);
@@ -233,11 +240,12 @@ private:
     float scene_radius_;
     float image_plane_dist_;  // distance of the image plane on which a pixel has area 1
     int band_rows_ = 32;
-    // Light paths per chunk. Chunks are consecutive and applied in order, so the size changes
-    // only the load balance, never the sums.
+    // Light paths per chunk. Chunks are consecutive and applied in order, so the size
+    // changes only the load balance, never the sums.
     static constexpr int kChunkPaths = 512;
     std::vector<Chunk> chunks_;
-    // All light vertices of the iteration: in grid slot order when merging, else path order.
+    // All light vertices of the iteration: in grid slot order when merging, else path
+    // order.
     std::vector<LightVertex> vertices_;
     std::vector<uint32_t> path_ends_;  // end of each light path's vertices, in path order
     std::vector<uint32_t> slot_of_;    // merging: path-order vertex index -> slot

@@ -12,6 +12,8 @@ if [ -z "${LUMENFARM_ASSETS:-}" ] && [ -d ../shared/scenes ]; then
 fi
 # Dependencies run one way (README.md, "Layout"); checked before anything is compiled.
 python3 tools/check_layers.py
+# Every C++ file as .clang-format says.
+bash tools/check_format.sh
 cmake --preset ci > /dev/null
 cmake --build --preset ci
 ctest --preset ci -j "$(nproc)"

@@ -26,7 +26,8 @@ DealerTransport::DealerTransport(const std::string& endpoint, const std::string&
                                  const std::string& curve_keys)
     : impl_(std::make_unique<Impl>()) {
     if (!curve_keys.empty()) {
-        // A CURVE client: the coordinator's public key and our own pair (router_transport.h).
+        // A CURVE client: the coordinator's public key and our own pair
+        // (router_transport.h).
         const auto key = [&](const char* file) {
             const std::string path = curve_keys + "/" + file;
             std::error_code ec;
@@ -42,7 +43,8 @@ DealerTransport::DealerTransport(const std::string& endpoint, const std::string&
                 throw std::runtime_error(path + ": not a CURVE key (40 Z85 characters)");
             return k;
         };
-        if (zmq_has("curve") != 1) throw std::runtime_error("this libzmq has no CURVE support");
+        if (zmq_has("curve") != 1)
+            throw std::runtime_error("this libzmq has no CURVE support");
         impl_->sock.set(zmq::sockopt::curve_serverkey, key("coordinator.pub"));
         impl_->sock.set(zmq::sockopt::curve_publickey, key("client.pub"));
         impl_->sock.set(zmq::sockopt::curve_secretkey, key("client.key"));
@@ -88,7 +90,8 @@ std::optional<Packet> DealerTransport::Receive(double timeout_s) {
         zmq::poll(items, impl_->wake_fd >= 0 ? 2 : 1,
                   std::chrono::milliseconds(long(timeout_s * 1000)));
     } catch (const zmq::error_t& e) {
-        if (e.num() == EINTR) return std::nullopt;  // a signal: the caller looks at its flags
+        if (e.num() == EINTR)
+            return std::nullopt;  // a signal: the caller looks at its flags
         throw;
     }
     if (items[1].revents & ZMQ_POLLIN) {

@@ -1,6 +1,6 @@
 // A worker's (or a client's) end of the wire: one ZeroMQ DEALER socket, connected, with a
-// fixed routing identity so that a reconnect is recognised. With router_transport the only
-// code that includes zmq.hpp.
+// fixed routing identity so that a reconnect is recognised. With router_transport the
+// only code that includes zmq.hpp.
 #pragma once
 
 #include <memory>
@@ -11,7 +11,7 @@
 namespace lumenfarm {
 
 class DealerTransport final : public Transport {
-public:
+  public:
     // `curve_keys`: a CURVE key folder (router_transport.h); "" for none.
     DealerTransport(const std::string& endpoint, const std::string& identity,
                     const std::string& curve_keys = "");
@@ -20,7 +20,7 @@ public:
     std::optional<Packet> Receive(double timeout_s) override;
     void Wake() override;
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };

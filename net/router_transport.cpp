@@ -89,18 +89,24 @@ struct RouterTransport::Impl {
                         if (!rep->recv(m, zmq::recv_flags::none)) break;
                         req.push_back(std::move(m));
                     } while (req.back().more());
-                    const std::string request_id = req.size() > 1 ? req[1].to_string() : "";
+                    const std::string request_id =
+                        req.size() > 1 ? req[1].to_string() : "";
                     bool ok = req.size() >= 7 && req[0].to_string() == "1.0" &&
                               req[5].to_string() == "CURVE" && req[6].size() == 32 &&
                               AuthorizedKeys(dir).count(req[6].to_string()) == 1;
                     if (!ok)
-                        spdlog::warn("refused a connection from {}: CURVE key not authorised",
-                                     req.size() > 3 ? req[3].to_string() : "?");
-                    const std::string reply[] = {"1.0", request_id, ok ? "200" : "400",
-                                                 ok ? "OK" : "not authorised", "", ""};
+                        spdlog::warn(
+                            "refused a connection from {}: CURVE key not authorised",
+                            req.size() > 3 ? req[3].to_string() : "?");
+                    const std::string reply[] = {"1.0",
+                                                 request_id,
+                                                 ok ? "200" : "400",
+                                                 ok ? "OK" : "not authorised",
+                                                 "",
+                                                 ""};
                     for (size_t i = 0; i < 6; ++i)
-                        rep->send(zmq::buffer(reply[i]),
-                                  i < 5 ? zmq::send_flags::sndmore : zmq::send_flags::none);
+                        rep->send(zmq::buffer(reply[i]), i < 5 ? zmq::send_flags::sndmore
+                                                               : zmq::send_flags::none);
                 } catch (const zmq::error_t& e) {
                     if (e.num() == ETERM) break;
                     if (e.num() != EINTR) spdlog::warn("ZAP handler: {}", e.what());
@@ -111,10 +117,12 @@ struct RouterTransport::Impl {
     }
 };
 
-RouterTransport::RouterTransport(const std::string& endpoint, const std::string& curve_keys)
+RouterTransport::RouterTransport(const std::string& endpoint,
+                                 const std::string& curve_keys)
     : impl_(std::make_unique<Impl>()) {
     if (!curve_keys.empty()) {
-        if (!CurveAvailable()) throw std::runtime_error("this libzmq has no CURVE support");
+        if (!CurveAvailable())
+            throw std::runtime_error("this libzmq has no CURVE support");
         const fs::path dir(curve_keys);
         impl_->StartZap(dir);
         impl_->sock.set(zmq::sockopt::curve_server, 1);
@@ -125,7 +133,7 @@ RouterTransport::RouterTransport(const std::string& endpoint, const std::string&
     }
     impl_->sock.set(zmq::sockopt::linger, 0);
     impl_->sock.set(zmq::sockopt::router_handover, 1);
-    impl_->sock.set(zmq::sockopt::sndhwm, 64);   // per peer; beyond it sends are dropped
+    impl_->sock.set(zmq::sockopt::sndhwm, 64);  // per peer; beyond it sends are dropped
     impl_->sock.set(zmq::sockopt::rcvhwm, 256);
     try {
         impl_->sock.bind(endpoint);
@@ -143,7 +151,8 @@ std::string RouterTransport::endpoint() const {
 void RouterTransport::Send(Packet p) {
     try {
         const auto flags = zmq::send_flags::dontwait;
-        if (!impl_->sock.send(zmq::buffer(p.peer), flags | zmq::send_flags::sndmore)) return;
+        if (!impl_->sock.send(zmq::buffer(p.peer), flags | zmq::send_flags::sndmore))
+            return;
         impl_->sock.send(zmq::buffer(p.header),
                          p.has_frame ? flags | zmq::send_flags::sndmore : flags);
         if (p.has_frame) {
@@ -160,7 +169,8 @@ std::optional<Packet> RouterTransport::Receive(double timeout_s) {
     try {
         zmq::poll(&item, 1, std::chrono::milliseconds(long(timeout_s * 1000)));
     } catch (const zmq::error_t& e) {
-        if (e.num() == EINTR) return std::nullopt;  // a signal: the caller looks at its flags
+        if (e.num() == EINTR)
+            return std::nullopt;  // a signal: the caller looks at its flags
         throw;
     }
     if (!(item.revents & ZMQ_POLLIN)) return std::nullopt;

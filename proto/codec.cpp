@@ -28,14 +28,17 @@ std::vector<uint64_t> Iterations(const google::protobuf::RepeatedField<uint64_t>
                                  const char* field, bool allow_empty) {
     if (in.size() == 0 && !allow_empty) Fail(std::string(field) + ": empty");
     if (size_t(in.size()) > kMaxIterationsPerMessage)
-        Fail(std::string(field) + ": more than " + std::to_string(kMaxIterationsPerMessage));
+        Fail(std::string(field) + ": more than " +
+             std::to_string(kMaxIterationsPerMessage));
     std::vector<uint64_t> out(in.begin(), in.end());
     std::unordered_set<uint64_t> seen;
     for (const uint64_t i : out) {
         if (i >= FixedFilm::kMaxIterations)
-            Fail(std::string(field) + ": iteration " + std::to_string(i) + " out of range");
+            Fail(std::string(field) + ": iteration " + std::to_string(i) +
+                 " out of range");
         if (!seen.insert(i).second)
-            Fail(std::string(field) + ": iteration " + std::to_string(i) + " listed twice");
+            Fail(std::string(field) + ": iteration " + std::to_string(i) +
+                 " listed twice");
     }
     return out;
 }
@@ -46,11 +49,14 @@ void CheckSize(uint32_t width, uint32_t height) {
              " out of range");
 }
 
-// The merge radius settings exist once the VCM integrator does; both builds speak the same
-// wire format (has_merging says whether they were sent).
+// The merge radius settings exist once the VCM integrator does; both builds speak the
+// same wire format (has_merging says whether they were sent).
 template <class S>
 void MergingToWire(const S& s, w::Settings* o) {
-    if constexpr (requires { s.radius; s.alpha; }) {
+    if constexpr (requires {
+                      s.radius;
+                      s.alpha;
+                  }) {
         o->set_radius(s.radius);
         o->set_alpha(s.alpha);
         o->set_has_merging(true);
@@ -58,7 +64,10 @@ void MergingToWire(const S& s, w::Settings* o) {
 }
 template <class S>
 void MergingFromWire(const w::Settings& in, S& s) {
-    if constexpr (requires { s.radius; s.alpha; }) {
+    if constexpr (requires {
+                      s.radius;
+                      s.alpha;
+                  }) {
         if (in.has_merging()) {
             s.radius = in.radius();
             s.alpha = in.alpha();
@@ -66,7 +75,8 @@ void MergingFromWire(const w::Settings& in, S& s) {
     }
 }
 
-// --- domain -> wire ---------------------------------------------------------------------
+// --- domain -> wire
+// ---------------------------------------------------------------------
 
 void ToWire(const RenderSettings& s, w::Settings* o) {
     o->set_algorithm(AlgorithmName(s.algorithm));
@@ -133,7 +143,8 @@ void ToWire(const msg::Result& v, w::Result* o) {
     o->set_error(v.error.substr(0, kMaxStringBytes));
 }
 
-// --- wire -> domain ---------------------------------------------------------------------
+// --- wire -> domain
+// ---------------------------------------------------------------------
 
 RenderSettings FromWire(const w::Settings& s) {
     RenderSettings r;
@@ -167,7 +178,8 @@ msg::Job FromWire(const w::Job& j) {
     r.settings = FromWire(j.settings());
     if (j.flush_interval_ms() < 1 || j.flush_interval_ms() > 3600 * 1000)
         Fail("job.flush_interval_ms out of range");
-    if (j.lease_ms() < 10 || j.lease_ms() > 24 * 3600 * 1000) Fail("job.lease_ms out of range");
+    if (j.lease_ms() < 10 || j.lease_ms() > 24 * 3600 * 1000)
+        Fail("job.lease_ms out of range");
     r.flush_interval_ms = j.flush_interval_ms();
     r.lease_ms = j.lease_ms();
     return r;
@@ -395,7 +407,8 @@ msg::Message Decode(std::string_view bytes) {
     if (bytes.size() > kMaxHeaderBytes)
         Fail("header of " + std::to_string(bytes.size()) + " bytes is over the limit");
     w::Envelope e;
-    if (!e.ParseFromArray(bytes.data(), int(bytes.size()))) Fail("not a protobuf Envelope");
+    if (!e.ParseFromArray(bytes.data(), int(bytes.size())))
+        Fail("not a protobuf Envelope");
     if (e.protocol() != msg::kProtocolVersion)
         Fail("protocol version " + std::to_string(e.protocol()) + ", expected " +
              std::to_string(msg::kProtocolVersion));
@@ -411,9 +424,9 @@ namespace lumenfarm::msg {
 
 const char* BodyName(const Body& body) {
     static const char* const kNames[] = {
-        "Hello",  "Welcome",   "Job",  "JobReady", "Assign",  "Rendered",
-        "Flush",  "FlushAck",  "Heartbeat", "Drain", "JobEnd", "Refusal",
-        "Bye",    "Submit",    "Result", "StatusRequest", "StatusReply", "Accepted"};
+        "Hello", "Welcome",  "Job",       "JobReady",      "Assign",      "Rendered",
+        "Flush", "FlushAck", "Heartbeat", "Drain",         "JobEnd",      "Refusal",
+        "Bye",   "Submit",   "Result",    "StatusRequest", "StatusReply", "Accepted"};
     static_assert(std::size(kNames) == std::variant_size_v<Body>);
     return kNames[body.index()];
 }

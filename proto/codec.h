@@ -1,7 +1,8 @@
 // The one place that turns wire bytes into messages and back (STYLE.md: transport ->
 // protocol -> logic). Decode validates everything a message claims — sizes, counts, index
 // ranges, settings — and throws ProtocolError with the reason; the caller logs and drops.
-// Checks that need state (is this iteration leased to this session?) belong to the scheduler.
+// Checks that need state (is this iteration leased to this session?) belong to the
+// scheduler.
 #pragma once
 
 #include <stdexcept>
@@ -13,13 +14,13 @@
 namespace lumenfarm {
 
 class ProtocolError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
 namespace codec {
 
-inline constexpr size_t kMaxHeaderBytes = 64 * 1024;     // an Envelope, never pixels
+inline constexpr size_t kMaxHeaderBytes = 64 * 1024;  // an Envelope, never pixels
 inline constexpr size_t kMaxIterationsPerMessage = 4096;
 inline constexpr size_t kMaxStringBytes = 4096;
 inline constexpr size_t kMaxReportBytes = 60 * 1024;

@@ -39,11 +39,11 @@ namespace {
 
 constexpr double kScale = 72057594037927936.0;  // 2^56 = 2^kFractionBits
 
-// Rounds y to the nearest integer (ties to even) and converts it exactly, without the libm
-// and libgcc calls (nearbyint, __fixdfti) that dominated a worker's per-iteration cost: for
-// |y| < 2^51 adding and subtracting 1.5 * 2^52 rounds in the FPU's default mode; from 2^52
-// on every double is an integer already; a double of 2^63 and more splits into two exact
-// 64-bit halves (it has at most 53 significant bits).
+// Rounds y to the nearest integer (ties to even) and converts it exactly, without the
+// libm and libgcc calls (nearbyint, __fixdfti) that dominated a worker's per-iteration
+// cost: for |y| < 2^51 adding and subtracting 1.5 * 2^52 rounds in the FPU's default
+// mode; from 2^52 on every double is an integer already; a double of 2^63 and more splits
+// into two exact 64-bit halves (it has at most 53 significant bits).
 inline Int128 RoundToInt128(double y) {
     const double a = std::fabs(y);
     double r;
@@ -157,7 +157,8 @@ bool AddStaged(int64_t* s, const char* frame, size_t count) {
         uint64_t d;
         std::memcpy(&d, frame + i * sizeof(d), sizeof(d));
         const uint64_t a = uint64_t(s[i]), sum = a + d;
-        overflow |= (a ^ sum) & (d ^ sum);  // the sign bit: a and d agreed, the sum did not
+        overflow |=
+            (a ^ sum) & (d ^ sum);  // the sign bit: a and d agreed, the sum did not
         s[i] = int64_t(sum);
     }
     if (!(overflow >> 63)) return true;
@@ -210,7 +211,8 @@ uint64_t FixedFilm::AddIteration(const Film& one) {
     uint64_t clamped = 0;
     for (size_t i = 0; i < v.size(); ++i) {
         double x = v[i];
-        if (!std::isfinite(x)) throw std::invalid_argument("film value is NaN or infinite");
+        if (!std::isfinite(x))
+            throw std::invalid_argument("film value is NaN or infinite");
         if (std::fabs(x) > kMaxValue) {
             x = std::copysign(kMaxValue, x);
             ++clamped;
@@ -276,8 +278,8 @@ void FixedFilm::AddFrame(std::string_view frame, uint64_t iterations) {
     assert(frame.size() >= table);
     const auto* t = reinterpret_cast<const unsigned char*>(frame.data());
     const char* p = frame.data() + table;
-    // The staging sums are allocated before any sum changes, so that an allocation failure
-    // leaves the film as it was (the caller drops the frame whole).
+    // The staging sums are allocated before any sum changes, so that an allocation
+    // failure leaves the film as it was (the caller drops the frame whole).
     if (stage_.empty())
         for (size_t k = 0; k < nb; ++k)
             if (t[k] != 16) {
@@ -335,8 +337,8 @@ void FixedFilm::Clear() {
     iterations_ = 0;
 }
 
-bool FixedFilm::FromFrame(std::string_view frame, int width, int height, uint64_t iterations,
-                          FixedFilm& out) {
+bool FixedFilm::FromFrame(std::string_view frame, int width, int height,
+                          uint64_t iterations, FixedFilm& out) {
     out = FixedFilm();
     if (width <= 0 || height <= 0 || iterations == 0 || iterations > kMaxIterations)
         return false;
@@ -389,10 +391,10 @@ size_t FlushFilm::wide_blocks() const {
         std::count_if(wide_.begin(), wide_.end(), [](const auto& b) { return !!b; }));
 }
 
-// Adds one range of values of block k, [i0, i0 + count), from x. A narrow block takes them
-// as 64-bit sums when they fit (and x is cleared); otherwise, if `may_widen`, the block is
-// widened first, else nothing changes and false is returned. A wide block takes them
-// (clamped, NaN and infinity counted and skipped) and x is cleared.
+// Adds one range of values of block k, [i0, i0 + count), from x. A narrow block takes
+// them as 64-bit sums when they fit (and x is cleared); otherwise, if `may_widen`, the
+// block is widened first, else nothing changes and false is returned. A wide block takes
+// them (clamped, NaN and infinity counted and skipped) and x is cleared.
 bool FlushFilm::AddRange(size_t k, size_t i0, size_t count, double* x, bool may_widen,
                          uint64_t& clamped, uint64_t& bad) {
     if (!wide_[k]) {
@@ -462,10 +464,11 @@ void FlushFilm::AddTile(Film& one, FilmTile& tile) {
 }
 
 void FlushFilm::PrefetchTile(const FilmTile& tile) const {
-    const size_t W = size_t(width_), bytes = 3 * size_t(tile.x1() - tile.x0()) * sizeof(int64_t);
+    const size_t W = size_t(width_),
+                 bytes = 3 * size_t(tile.x1() - tile.x0()) * sizeof(int64_t);
     for (int y = tile.y0(); y < tile.y1(); ++y) {
-        const char* p =
-            reinterpret_cast<const char*>(narrow_.data() + 3 * (size_t(y) * W + size_t(tile.x0())));
+        const char* p = reinterpret_cast<const char*>(
+            narrow_.data() + 3 * (size_t(y) * W + size_t(tile.x0())));
         for (size_t b = 0; b < bytes; b += 64) __builtin_prefetch(p + b, 1, 2);
         __builtin_prefetch(p + bytes - 1, 1, 2);
     }
@@ -491,8 +494,8 @@ uint64_t FlushFilm::EndIteration(Film& one, tbb::task_arena& arena) {
                                   uint64_t c = 0, b = 0;
                                   for (size_t k = r.begin(); k != r.end(); ++k) {
                                       const size_t i0 = BlockBegin(k);
-                                      AddRange(k, i0, BlockEnd(k, n) - i0, v + i0, true, c,
-                                               b);
+                                      AddRange(k, i0, BlockEnd(k, n) - i0, v + i0, true,
+                                               c, b);
                                   }
                                   if (c) c_all += c;
                                   if (b) b_all += b;

@@ -21,8 +21,8 @@
 
 #include <tbb/task_arena.h>
 
-#include <cstdint>
 #include <atomic>
+#include <cstdint>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -37,9 +37,9 @@ namespace lumenfarm {
 __extension__ typedef __int128 Int128;
 
 class FixedFilm {
-public:
+  public:
     static constexpr int kFractionBits = 56;
-    static constexpr double kMaxValue = 4294967296.0;   // 2^32 per value and iteration
+    static constexpr double kMaxValue = 4294967296.0;  // 2^32 per value and iteration
     static constexpr uint64_t kMaxIterations = uint64_t(1) << 39;
     static constexpr size_t kBytesPerValue = 16;  // in the dense layout
     static constexpr size_t kBlockValues = 4096;  // values per block of the wire frame
@@ -63,8 +63,9 @@ public:
         return FrameBytes(width, height, 16);
     }
 
-    // Adds one iteration rendered into `one` (a film holding that iteration only). Returns
-    // the number of values clamped; throws std::invalid_argument on NaN or infinity.
+    // Adds one iteration rendered into `one` (a film holding that iteration only).
+    // Returns the number of values clamped; throws std::invalid_argument on NaN or
+    // infinity.
     uint64_t AddIteration(const Film& one);
     // Adds another fixed film of the same size (its iteration count too).
     void Merge(const FixedFilm& other);
@@ -74,8 +75,8 @@ public:
     std::string Frame() const;
     // Parses a wire frame that claims to hold `iterations` iterations. Returns false (and
     // leaves `out` cleared) unless ValidFrame would accept it for a film of that size.
-    static bool FromFrame(std::string_view frame, int width, int height, uint64_t iterations,
-                          FixedFilm& out);
+    static bool FromFrame(std::string_view frame, int width, int height,
+                          uint64_t iterations, FixedFilm& out);
     // The wire frame is well formed for this film's size and `iterations` iterations: its
     // block table holds only 8 and 16, its padding is zero, its size is what the table
     // says, and no value exceeds what that many iterations can reach.
@@ -83,7 +84,8 @@ public:
     // Adds a frame that ValidFrame accepted, in place (no temporary film of its size).
     // A narrow block goes to 64-bit staging sums first, folded into the 128-bit ones a
     // block at a time when one would overflow and whenever the sums are read: so adding a
-    // frame reads and writes 8 bytes per value, not 16 (the coordinator's cost per flush).
+    // frame reads and writes 8 bytes per value, not 16 (the coordinator's cost per
+    // flush).
     void AddFrame(std::string_view frame, uint64_t iterations);
 
     // The dense layout (16 bytes per value, no table), for checkpoints.
@@ -104,7 +106,7 @@ public:
         return sum_;
     }
 
-private:
+  private:
     int width_ = 0, height_ = 0;
     uint64_t iterations_ = 0;
     // The sums are sum_ + stage_, value by value. Folding moves stage_ into sum_: it
@@ -143,18 +145,18 @@ class FlushFilm {
     uint64_t AddIterationAndClear(Film& one, tbb::task_arena& arena) {
         return EndIteration(one, arena);
     }
-    // The same, a tile at a time while the iteration renders (a worker's TileSink): rounds
-    // the finished tile's values (the film's in `one`, in its touched rows, plus the
-    // tile's) into the sums while they are in the cache, and clears them in `one`. Safe
-    // to call concurrently for disjoint tiles. Values that would widen a block are left
-    // in `one` for EndIteration.
+    // The same, a tile at a time while the iteration renders (a worker's TileSink):
+    // rounds the finished tile's values (the film's in `one`, in its touched rows, plus
+    // the tile's) into the sums while they are in the cache, and clears them in `one`.
+    // Safe to call concurrently for disjoint tiles. Values that would widen a block are
+    // left in `one` for EndIteration.
     void AddTile(Film& one, FilmTile& tile);
     // Asks the memory for the sums AddTile will read and write for `tile` (a hint: the
     // tile renders meanwhile, and the tile's rows of sums are too short for the hardware
     // to see them coming).
     void PrefetchTile(const FilmTile& tile) const;
-    // Ends the iteration rendered into `one`: rounds what the tiles left (or, unless every
-    // value was reported by AddTile, the whole film) and counts the iteration.
+    // Ends the iteration rendered into `one`: rounds what the tiles left (or, unless
+    // every value was reported by AddTile, the whole film) and counts the iteration.
     // Returns and throws as AddIterationAndClear; the sums are the same bits.
     uint64_t EndIteration(Film& one, tbb::task_arena& arena);
     // Writes the wire frame into `out` (its storage reused when large enough) and clears
@@ -189,7 +191,9 @@ class FlushTileSink : public TileSink {
   public:
     explicit FlushTileSink(FlushFilm* sum = nullptr) : sum_(sum) {}
     void set_sum(FlushFilm* sum) { sum_ = sum; }
-    void TileBegin(const Film&, const FilmTile& tile) override { sum_->PrefetchTile(tile); }
+    void TileBegin(const Film&, const FilmTile& tile) override {
+        sum_->PrefetchTile(tile);
+    }
     void TileDone(Film& film, FilmTile& tile) override { sum_->AddTile(film, tile); }
 
   private:

@@ -1,5 +1,5 @@
-// The farm's messages as plain C++ values (the domain side of the codec). The scheduler and
-// the worker only ever see these; protobuf stays inside codec.cpp, ZeroMQ inside the
+// The farm's messages as plain C++ values (the domain side of the codec). The scheduler
+// and the worker only ever see these; protobuf stays inside codec.cpp, ZeroMQ inside the
 // transports. PROTOCOL.md describes when each is sent.
 #pragma once
 
@@ -129,15 +129,16 @@ struct StatusRequest {};
 struct StatusReply {
     std::string json;
 };
-// The answer to a Submit, and to the same client's Submit sent again (PROTOCOL.md, restart).
+// The answer to a Submit, and to the same client's Submit sent again (PROTOCOL.md,
+// restart).
 struct Accepted {
     uint64_t job_id = 0;
     bool resumed = false;
 };
 
-using Body = std::variant<Hello, Welcome, Job, JobReady, Assign, Rendered, Flush, FlushAck,
-                          Heartbeat, Drain, JobEnd, Refusal, Bye, Submit, Result,
-                          StatusRequest, StatusReply, Accepted>;
+using Body = std::variant<Hello, Welcome, Job, JobReady, Assign, Rendered, Flush,
+                          FlushAck, Heartbeat, Drain, JobEnd, Refusal, Bye, Submit,
+                          Result, StatusRequest, StatusReply, Accepted>;
 
 struct Message {
     uint64_t session = 0;  // set by a worker on every message after Welcome

@@ -11,9 +11,9 @@
 namespace lumenfarm {
 
 struct Packet {
-    std::string peer;        // the sender or receiver (a ROUTER routing id); "" for a DEALER
-    std::string header;      // an encoded msg::Message
-    std::string frame;       // pixel data (Flush, Result); empty otherwise
+    std::string peer;    // the sender or receiver (a ROUTER routing id); "" for a DEALER
+    std::string header;  // an encoded msg::Message
+    std::string frame;   // pixel data (Flush, Result); empty otherwise
     bool has_frame = false;
     // Zero copy: when set, the pixel data are `frame_view`, kept alive by `frame_owner`
     // (a worker's reused flush buffer, a received ZeroMQ message), and `frame` is unused.
@@ -27,7 +27,7 @@ struct Packet {
 };
 
 class Transport {
-public:
+  public:
     virtual ~Transport() = default;
     // Queues a packet; never blocks for long (a full queue to a dead peer drops it).
     virtual void Send(Packet packet) = 0;

@@ -13,3 +13,12 @@ find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME layers
          COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/check_layers.py
                  --root ${PROJECT_SOURCE_DIR})
+
+# Every tracked C++ file as .clang-format says (tools/check_format.sh; clang-format 14 from
+# Debian). Skipped where clang-format is not installed (deploy/install-deps.sh installs it).
+find_program(CLANG_FORMAT clang-format)
+if(CLANG_FORMAT)
+  add_test(NAME format COMMAND bash ${PROJECT_SOURCE_DIR}/tools/check_format.sh ${PROJECT_SOURCE_DIR})
+else()
+  message(STATUS "clang-format not found: the format test is not registered")
+endif()

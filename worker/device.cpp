@@ -33,10 +33,12 @@ std::vector<int> ParseCoreList(const std::string& text) {
             ++pos;
             b = number(pos);
         }
-        if (b < a) throw std::invalid_argument("core list '" + text + "': range goes down");
+        if (b < a)
+            throw std::invalid_argument("core list '" + text + "': range goes down");
         for (int c = a; c <= b; ++c) out.insert(c);
         if (pos < text.size()) {
-            if (text[pos] != ',') throw std::invalid_argument("core list '" + text + "' is not like 0-3,6");
+            if (text[pos] != ',')
+                throw std::invalid_argument("core list '" + text + "' is not like 0-3,6");
             ++pos;
         }
     }
@@ -67,7 +69,7 @@ std::vector<int> AllowedCores() {
 
 namespace {
 class Topology {
-public:
+  public:
     Topology() {
         hwloc_topology_init(&topo_);
         ok_ = hwloc_topology_load(topo_) == 0;
@@ -76,7 +78,7 @@ public:
     hwloc_topology_t get() const { return topo_; }
     bool ok() const { return ok_; }
 
-private:
+  private:
     hwloc_topology_t topo_{};
     bool ok_ = false;
 };
@@ -90,7 +92,8 @@ std::vector<DeviceBinding> NumaDevices() {
     if (topo.ok()) {
         const int n = hwloc_get_nbobjs_by_type(topo.get(), HWLOC_OBJ_NUMANODE);
         for (int k = 0; k < n; ++k) {
-            hwloc_obj_t node = hwloc_get_obj_by_type(topo.get(), HWLOC_OBJ_NUMANODE, unsigned(k));
+            hwloc_obj_t node =
+                hwloc_get_obj_by_type(topo.get(), HWLOC_OBJ_NUMANODE, unsigned(k));
             DeviceBinding d;
             d.numa_node = int(node->os_index);
             unsigned id;
@@ -117,7 +120,8 @@ DeviceBinding ResolveDevice(const std::vector<int>& cores, int numa_node) {
         for (const DeviceBinding& n : NumaDevices()) {
             bool inside = true;
             for (const int c : cores)
-                if (!std::binary_search(n.cores.begin(), n.cores.end(), c)) inside = false;
+                if (!std::binary_search(n.cores.begin(), n.cores.end(), c))
+                    inside = false;
             if (inside) d.numa_node = n.numa_node;
         }
         return d;
@@ -136,14 +140,16 @@ void BindToDevice(const DeviceBinding& d) {
     for (const int c : d.cores) CPU_SET(c, &set);
     if (sched_setaffinity(0, sizeof(set), &set) != 0)
         throw std::runtime_error("cannot bind to cores " + FormatCoreList(d.cores));
-    if (d.numa_node < 0 || NumaDevices().size() < 2) return;  // one node: nothing to choose
+    if (d.numa_node < 0 || NumaDevices().size() < 2)
+        return;  // one node: nothing to choose
     Topology topo;
     if (!topo.ok()) return;
     hwloc_bitmap_t nodeset = hwloc_bitmap_alloc();
     hwloc_bitmap_only(nodeset, unsigned(d.numa_node));
     if (hwloc_set_membind(topo.get(), nodeset, HWLOC_MEMBIND_BIND,
                           HWLOC_MEMBIND_PROCESS | HWLOC_MEMBIND_BYNODESET) != 0)
-        spdlog::warn("cannot bind memory to NUMA node {} (continuing unbound)", d.numa_node);
+        spdlog::warn("cannot bind memory to NUMA node {} (continuing unbound)",
+                     d.numa_node);
     hwloc_bitmap_free(nodeset);
 }
 
@@ -153,7 +159,8 @@ std::vector<std::vector<int>> SplitCores(const std::vector<int>& cores, int n) {
         // Contiguous groups whose sizes differ by at most one.
         size_t pos = 0;
         for (size_t k = 0; k < out.size(); ++k) {
-            const size_t len = cores.size() / out.size() + (k < cores.size() % out.size());
+            const size_t len =
+                cores.size() / out.size() + (k < cores.size() % out.size());
             out[k].assign(cores.begin() + long(pos), cores.begin() + long(pos + len));
             pos += len;
         }

@@ -35,7 +35,9 @@ std::atomic<bool> g_worker_stop{false};
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double Now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
+double Now() {
+    return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+}
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
 // The routing identity of one connection: the worker's name and a random suffix, so that
@@ -191,8 +193,9 @@ class CpuDevice final : public RenderDevice {
         const auto t0 = Clock::now();
         try {
             // Only regular files of bounded size under the folders this worker serves: a
-            // client cannot make it read /dev/zero, nor (with --serve) files elsewhere; by
-            // default the scene's own folder is served, so any scene file may be named.
+            // client cannot make it read /dev/zero, nor (with --serve) files elsewhere;
+            // by default the scene's own folder is served, so any scene file may be
+            // named.
             FileAccess access = SceneAndAssetsAccess(job.scene_path, opt_.assets);
             if (!opt_.serve.empty()) access.roots = opt_.serve;
             CheckInputFile(job.scene_path, InputKind::kScene, access);
@@ -259,7 +262,8 @@ class CpuDevice final : public RenderDevice {
             return device::NotFinite{i};
         }
         const auto t2 = Clock::now();
-        if (clamped) spdlog::warn("iteration {}: {} value(s) clamped to 2^32", i, clamped);
+        if (clamped)
+            spdlog::warn("iteration {}: {} value(s) clamped to 2^32", i, clamped);
         const double secs = Seconds(t2 - t0);
         render_seconds_ += secs;
         convert_seconds_ += Seconds(t2 - t1);
@@ -358,7 +362,8 @@ int RunWorker(const WorkerOptions& opt) {
     hello.pid = uint32_t(getpid());
     hello.instance = (uint64_t(std::random_device{}()) << 32) | std::random_device{}();
     spdlog::info("worker {}: cores {}, {} thread(s), NUMA node {}, coordinator {}", name,
-                 FormatCoreList(opt.device.cores), threads, opt.device.numa_node, opt.connect);
+                 FormatCoreList(opt.device.cores), threads, opt.device.numa_node,
+                 opt.connect);
 
     CoordinatorLink link(opt.connect, name, opt.curve_keys);
     CpuDevice cpu(opt, threads, [&link] { link.Wake(); });

@@ -24,17 +24,17 @@
 namespace lumenfarm {
 
 struct WorkerOptions {
-    std::string connect;              // the coordinator's endpoint
-    std::string name;                 // routing identity; "" : host:pid
+    std::string connect;  // the coordinator's endpoint
+    std::string name;     // routing identity; "" : host:pid
     DeviceBinding device;
-    int threads = 0;                  // 0: one per device core
-    uint32_t credits = 2;             // assignments it is willing to hold
+    int threads = 0;       // 0: one per device core
+    uint32_t credits = 2;  // assignments it is willing to hold
     double backoff_initial_s = 1, backoff_max_s = 32;
-    std::string assets;               // LUMENFARM_ASSETS-style mesh search path
+    std::string assets;  // LUMENFARM_ASSETS-style mesh search path
     // The folders whose files it may open (the scene and every asset; symlinks resolved).
     // Empty: the job's scene folder and the folders of `assets` (or LUMENFARM_ASSETS).
     std::vector<std::string> serve;
-    std::string curve_keys;           // CURVE key folder (dealer_transport.h); "" : none
+    std::string curve_keys;            // CURVE key folder (dealer_transport.h); "" : none
     uint64_t memory_budget_bytes = 0;  // a job whose buffers need more is refused; 0: all
                                        // the machine has (util/memory.h)
     double stop_timeout_s = 10;        // on SIGINT/SIGTERM, how long to wait for the
@@ -44,8 +44,8 @@ struct WorkerOptions {
 // Set from a signal handler: finish the iteration in hand, flush, say Bye, return.
 extern std::atomic<bool> g_worker_stop;
 
-// Runs until the coordinator sends JobEnd with shutdown, or g_worker_stop. Returns the exit
-// code.
+// Runs until the coordinator sends JobEnd with shutdown, or g_worker_stop. Returns the
+// exit code.
 int RunWorker(const WorkerOptions& options);
 
 }  // namespace lumenfarm

@@ -1,7 +1,7 @@
-// An in-memory transport for the unit tests of the scheduler (tests/coordinator) and of the worker
-// session (tests/worker): what the logic sends is kept per peer ("" for a worker's DEALER);
-// the test plays the other side by handing packets to OnPacket, with a fake clock.
-// Deterministic and instant.
+// An in-memory transport for the unit tests of the scheduler (tests/coordinator) and of
+// the worker session (tests/worker): what the logic sends is kept per peer ("" for a
+// worker's DEALER); the test plays the other side by handing packets to OnPacket, with a
+// fake clock. Deterministic and instant.
 #pragma once
 
 #include <deque>
@@ -18,19 +18,20 @@
 namespace lumenfarm::test {
 
 class FakeTransport final : public Transport {
-public:
+  public:
     void Send(Packet p) override { sent_[p.peer].push_back(std::move(p)); }
     std::optional<Packet> Receive(double) override { return std::nullopt; }
 
     // Everything sent to `peer` since the last call, decoded.
     std::vector<std::pair<msg::Message, Packet>> Take(const std::string& peer) {
         std::vector<std::pair<msg::Message, Packet>> out;
-        for (Packet& p : sent_[peer]) out.emplace_back(codec::Decode(p.header), std::move(p));
+        for (Packet& p : sent_[peer])
+            out.emplace_back(codec::Decode(p.header), std::move(p));
         sent_[peer].clear();
         return out;
     }
 
-private:
+  private:
     std::map<std::string, std::deque<Packet>> sent_;
 };
 

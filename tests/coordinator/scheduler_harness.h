@@ -29,7 +29,8 @@ struct Farm {
         std::vector<msg::Body> inbox;    // everything else received
         bool HasRefusal(msg::RefusalCode c) const {
             for (const auto& b : inbox)
-                if (const auto* r = std::get_if<msg::Refusal>(&b); r && r->code == c) return true;
+                if (const auto* r = std::get_if<msg::Refusal>(&b); r && r->code == c)
+                    return true;
             return false;
         }
         size_t Count(size_t index) const {
@@ -61,7 +62,8 @@ struct Farm {
     void Pump(Worker& w) {
         for (auto& [m, p] : net.Take(w.peer)) {
             if (const auto* a = std::get_if<msg::Assign>(&m.body))
-                w.assigned.insert(w.assigned.end(), a->iterations.begin(), a->iterations.end());
+                w.assigned.insert(w.assigned.end(), a->iterations.begin(),
+                                  a->iterations.end());
             else if (const auto* wel = std::get_if<msg::Welcome>(&m.body))
                 w.session = wel->session;
             else
@@ -69,7 +71,9 @@ struct Farm {
             if (const auto* j = std::get_if<msg::Job>(&m.body)) job_id = j->job_id;
         }
     }
-    void Send(Worker& w, msg::Body b) { sched.OnPacket(MakePacket(w.peer, w.session, b), now); }
+    void Send(Worker& w, msg::Body b) {
+        sched.OnPacket(MakePacket(w.peer, w.session, b), now);
+    }
 
     Worker Join(const std::string& peer, uint32_t credits = 2) {
         Worker w{peer};

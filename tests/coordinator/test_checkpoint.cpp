@@ -1,11 +1,11 @@
-// Coordinator checkpoints on the fake transport: a job saved mid-run and resumed by a fresh
-// scheduler (a restarted coordinator) ends with exactly the requested iterations and the same
-// sums as a run never interrupted; damaged files are refused; a client's repeated Submit is
-// recognised, and after the job is finished answered from the kept result.
-#include <catch2/catch.hpp>
-
+// Coordinator checkpoints on the fake transport: a job saved mid-run and resumed by a
+// fresh scheduler (a restarted coordinator) ends with exactly the requested iterations
+// and the same sums as a run never interrupted; damaged files are refused; a client's
+// repeated Submit is recognised, and after the job is finished answered from the kept
+// result.
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
 
@@ -125,7 +125,8 @@ TEST_CASE("a damaged checkpoint is refused, never half-used", "[checkpoint]") {
     }
 }
 
-TEST_CASE("a client's repeated Submit finds its job, then its kept result", "[checkpoint]") {
+TEST_CASE("a client's repeated Submit finds its job, then its kept result",
+          "[checkpoint]") {
     const std::string dir = TmpDir("archive");
     CheckpointStore store(dir);
     Farm f;

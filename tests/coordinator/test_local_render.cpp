@@ -23,8 +23,10 @@ using namespace lumenfarm::test;
 
 TEST_CASE("render writes the EXR and the PNG and a complete report", "[cli]") {
     const std::string out = Tmp("lf_cli_a.exr");
-    const Result r = Run("render " + kMixed + " --iterations 3 --width 40 --height 30 "
-                         "--no-progress --out " + out);
+    const Result r = Run("render " + kMixed +
+                         " --iterations 3 --width 40 --height 30 "
+                         "--no-progress --out " +
+                         out);
     INFO(r.output);
     REQUIRE(r.code == 0);
     const ImageRGB img = ReadEXR(out);
@@ -43,13 +45,15 @@ TEST_CASE("render writes the EXR and the PNG and a complete report", "[cli]") {
 
 TEST_CASE("the whole image is bit-identical for --threads 1 and --threads 2", "[cli]") {
     const std::string a = Tmp("lf_cli_t1.exr"), b = Tmp("lf_cli_t2.exr");
-    const std::string common = "render " + kMixed + " --iterations 4 --seed 3 --no-progress ";
+    const std::string common =
+        "render " + kMixed + " --iterations 4 --seed 3 --no-progress ";
     REQUIRE(Run(common + "--threads 1 --out " + a).code == 0);
     REQUIRE(Run(common + "--threads 2 --out " + b).code == 0);
     const ImageRGB ia = ReadEXR(a), ib = ReadEXR(b);
     CHECK(ia.rgb == ib.rgb);
     // A different seed gives a different image, so the comparison is not vacuous.
-    REQUIRE(Run("render " + kMixed + " --iterations 4 --seed 4 --no-progress --out " + b).code == 0);
+    REQUIRE(Run("render " + kMixed + " --iterations 4 --seed 4 --no-progress --out " + b)
+                .code == 0);
     CHECK(ReadEXR(b).rgb != ia.rgb);
 }
 
@@ -86,8 +90,9 @@ TEST_CASE("SIGINT stops the render and keeps every finished iteration", "[cli][s
     const pid_t pid = fork();
     REQUIRE(pid >= 0);
     if (pid == 0) {
-        execl(LUMENFARM_BIN, LUMENFARM_BIN, "render", kMixed.c_str(), "--time", "60", "--width",
-              "64", "--height", "48", "--no-progress", "--out", out.c_str(), (char*)nullptr);
+        execl(LUMENFARM_BIN, LUMENFARM_BIN, "render", kMixed.c_str(), "--time", "60",
+              "--width", "64", "--height", "48", "--no-progress", "--out", out.c_str(),
+              (char*)nullptr);
         _exit(127);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));
@@ -96,8 +101,10 @@ TEST_CASE("SIGINT stops the render and keeps every finished iteration", "[cli][s
     // Bounded wait: the render must stop within a few seconds.
     bool exited = false;
     for (int i = 0; i < 200 && !exited; ++i) {
-        if (waitpid(pid, &status, WNOHANG) == pid) exited = true;
-        else std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        if (waitpid(pid, &status, WNOHANG) == pid)
+            exited = true;
+        else
+            std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     if (!exited) {
         kill(pid, SIGKILL);
@@ -117,8 +124,9 @@ TEST_CASE("the report of a VCM render counts light vertices and merges in both m
     for (const char* mode : {"--in-process", "--workers 1"}) {
         INFO(mode);
         const std::string out = Tmp("lf_cli_vcm.exr");
-        const Result r = Run("render " + kMixed + " --algo vcm --iterations 3 --radius 0.05 " +
-                             "--no-progress " + mode + " --out " + out);
+        const Result r =
+            Run("render " + kMixed + " --algo vcm --iterations 3 --radius 0.05 " +
+                "--no-progress " + mode + " --out " + out);
         INFO(r.output);
         REQUIRE(r.code == 0);
         const auto rep = nlohmann::json::parse(std::ifstream(Tmp("lf_cli_vcm.json")));

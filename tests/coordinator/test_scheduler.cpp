@@ -1,7 +1,8 @@
 // The scheduler's hard cases on the fake transport and a fake clock: a worker that dies
-// mid-lease, a late flush after its lease was reassigned, a duplicate flush, a worker saying
-// Hello again from the same identity, credits, rogue messages, and stop rules. In every case
-// each iteration is counted exactly once and the sum is bit-identical to the clean one.
+// mid-lease, a late flush after its lease was reassigned, a duplicate flush, a worker
+// saying Hello again from the same identity, credits, rogue messages, and stop rules. In
+// every case each iteration is counted exactly once and the sum is bit-identical to the
+// clean one.
 #include <catch2/catch.hpp>
 #include <random>
 
@@ -112,7 +113,8 @@ TEST_CASE("a duplicate flush is dropped whole", "[scheduler]") {
     CHECK(o->flushes_dropped == 1);
 }
 
-TEST_CASE("a worker reconnecting with the same identity starts a new session", "[scheduler]") {
+TEST_CASE("a worker reconnecting with the same identity starts a new session",
+          "[scheduler]") {
     Farm f;
     f.SubmitCount(5);
     auto a = f.Join("A");
@@ -121,7 +123,8 @@ TEST_CASE("a worker reconnecting with the same identity starts a new session", "
     a.assigned.clear();
     auto a2 = f.Join("A");  // same routing id, a fresh Hello
     CHECK(a2.session != old_session);
-    CHECK(a2.assigned == std::vector<uint64_t>{0, 1});  // the old leases, handed out again
+    CHECK(a2.assigned ==
+          std::vector<uint64_t>{0, 1});  // the old leases, handed out again
     f.sched.OnPacket(stale, f.now);
     CHECK(f.sched.done_count() == 0);
     for (int round = 0; round < 20 && f.sched.HasJob(); ++round) f.RenderAndFlush(a2, 1);
@@ -165,13 +168,15 @@ TEST_CASE("garbage, wrong-size films and forged flushes change nothing", "[sched
     Farm f;
     f.SubmitCount(6);
     auto a = f.Join("A");
-    // Garbage bytes from a stranger, a frame on a heartbeat, a flush from an unknown session.
+    // Garbage bytes from a stranger, a frame on a heartbeat, a flush from an unknown
+    // session.
     f.sched.OnPacket(Packet{"rogue", "\x01\x02garbage", "", false}, f.now);
     f.sched.OnPacket(MakePacket("rogue", 0, msg::Heartbeat{}, "xx", true), f.now);
     Farm::Worker rogue{"rogue"};
     rogue.session = a.session;  // a stolen session id from another identity
     f.sched.OnPacket(f.FlushPacket(rogue, {0, 1}), f.now);
-    // A rogue with its own session claiming A's iterations: dropped, A's leases untouched.
+    // A rogue with its own session claiming A's iterations: dropped, A's leases
+    // untouched.
     auto r = f.Join("rogue2", 1);
     f.sched.OnPacket(f.FlushPacket(r, a.assigned), f.now);
     CHECK(f.sched.done_count() == 0);
@@ -187,7 +192,8 @@ TEST_CASE("garbage, wrong-size films and forged flushes change nothing", "[sched
     CHECK(o->messages_dropped >= 3);
 }
 
-TEST_CASE("a stop request drains the workers and keeps every summed iteration", "[scheduler]") {
+TEST_CASE("a stop request drains the workers and keeps every summed iteration",
+          "[scheduler]") {
     Farm f;
     JobPlan p;
     p.job.scene_path = "/s.json";
@@ -268,7 +274,8 @@ Farm::Worker JoinAndRefuse(Farm& f, const std::string& name, msg::RefusalCode co
 
 // A client's Submit of `iterations` at w x h, handed to the scheduler, and its answers
 // pumped into the client's inbox.
-void SubmitAs(Farm& f, Farm::Worker& client, uint64_t iterations, int w = kW, int h = kH) {
+void SubmitAs(Farm& f, Farm::Worker& client, uint64_t iterations, int w = kW,
+              int h = kH) {
     msg::Submit sub;
     sub.job.scene_path = "/s.json";
     sub.job.settings.width = w;

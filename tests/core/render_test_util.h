@@ -1,5 +1,6 @@
-// Helpers for integrator tests: render a scene given as JSON text and collect per-iteration
-// statistics, treating each iteration as one sample (its image mean over a region).
+// Helpers for integrator tests: render a scene given as JSON text and collect
+// per-iteration statistics, treating each iteration as one sample (its image mean over a
+// region).
 #pragma once
 
 #include <cmath>
@@ -15,8 +16,8 @@
 namespace lumenfarm::test {
 
 struct Estimate {
-    double mean = 0;    // over iterations of the per-iteration region mean
-    double stderr_ = 0; // standard error of that mean
+    double mean = 0;     // over iterations of the per-iteration region mean
+    double stderr_ = 0;  // standard error of that mean
     int n = 0;
 };
 
@@ -58,12 +59,13 @@ inline Estimate RenderMean(const Scene& scene, RenderSettings settings, int iter
     return e;
 }
 
-// |estimate - expected| within k standard errors, plus a floor for float rounding when the
-// estimator happens to be (nearly) deterministic.
-inline bool Agrees(const Estimate& e, double expected, double k = 5, double rel_floor = 1e-4) {
-    return std::fabs(e.mean - expected) <= k * e.stderr_ + rel_floor * std::fabs(expected);
+// |estimate - expected| within k standard errors, plus a floor for float rounding when
+// the estimator happens to be (nearly) deterministic.
+inline bool Agrees(const Estimate& e, double expected, double k = 5,
+                   double rel_floor = 1e-4) {
+    return std::fabs(e.mean - expected) <=
+           k * e.stderr_ + rel_floor * std::fabs(expected);
 }
-
 
 // A rectangle of pixels [x0, x1) x [y0, y1).
 struct Region {
@@ -73,9 +75,9 @@ struct Region {
 
 // Per-region, per-channel means over iterations (each iteration one sample) and their
 // standard errors; entry 3 r + c is region r's channel c.
-inline std::vector<Estimate> RegionMeans(const Scene& scene, const RenderSettings& settings,
-                                         int iterations, const Region* regions,
-                                         size_t n_regions) {
+inline std::vector<Estimate> RegionMeans(const Scene& scene,
+                                         const RenderSettings& settings, int iterations,
+                                         const Region* regions, size_t n_regions) {
     RenderContext ctx(scene, settings);
     auto integ = MakeIntegrator(ctx);
     tbb::task_arena arena(2);
@@ -89,7 +91,8 @@ inline std::vector<Estimate> RegionMeans(const Scene& scene, const RenderSetting
             double m[3] = {0, 0, 0};
             for (int y = g.y0; y < g.y1; ++y)
                 for (int x = g.x0; x < g.x1; ++x)
-                    for (int c = 0; c < 3; ++c) m[c] += f.sums()[3 * size_t(y * W + x) + size_t(c)];
+                    for (int c = 0; c < 3; ++c)
+                        m[c] += f.sums()[3 * size_t(y * W + x) + size_t(c)];
             const double n = double(g.x1 - g.x0) * (g.y1 - g.y0);
             for (int c = 0; c < 3; ++c) {
                 sum[3 * r + size_t(c)] += m[c] / n;

@@ -1,5 +1,5 @@
-// Self-intersection avoidance at every scene scale: rays leaving a surface never hit it again,
-// and shadow rays between two points of a convex enclosure are never blocked.
+// Self-intersection avoidance at every scene scale: rays leaving a surface never hit it
+// again, and shadow rays between two points of a convex enclosure are never blocked.
 #include <catch2/catch.hpp>
 
 #include "core/accel.h"
@@ -9,8 +9,8 @@
 using namespace lumenfarm;
 
 namespace {
-// An inward-facing box of half-size `scale` made of rectangles, offset far from the origin
-// too, so that coordinates carry large exponents.
+// An inward-facing box of half-size `scale` made of rectangles, offset far from the
+// origin too, so that coordinates carry large exponents.
 std::vector<Shape> Box(float scale, Vec3 offset) {
     std::vector<Shape> shapes;
     for (int axis = 0; axis < 3; ++axis)
@@ -28,8 +28,10 @@ std::vector<Shape> Box(float scale, Vec3 offset) {
             }
             s.mesh.positions.assign(c, c + 4);
             // Winding so that the normal points into the box.
-            if (side < 0) s.mesh.indices = {0, 1, 2, 0, 2, 3};
-            else s.mesh.indices = {0, 2, 1, 0, 3, 2};
+            if (side < 0)
+                s.mesh.indices = {0, 1, 2, 0, 2, 3};
+            else
+                s.mesh.indices = {0, 2, 1, 0, 3, 2};
             s.material = 0;
             shapes.push_back(s);
         }
@@ -47,20 +49,22 @@ TEST_CASE("no self-intersections at scales 1e-3 to 1e4", "[accel]") {
             for (uint64_t k = 0; k < 4000; ++k) {
                 Sampler rng(StreamKey(3, 0, StreamPurpose::kTest, k));
                 // From the centre to a wall, then a bounce in a random inward direction.
-                Vec3 d = Normalize(Vec3(rng.Get1D() - 0.5f, rng.Get1D() - 0.5f,
-                                        rng.Get1D() - 0.5f));
+                Vec3 d = Normalize(
+                    Vec3(rng.Get1D() - 0.5f, rng.Get1D() - 0.5f, rng.Get1D() - 0.5f));
                 Ray r{offset, d};
                 const SurfaceHit h = accel.Intersect(r);
                 REQUIRE(h.valid());
-                Vec3 w = Normalize(Vec3(rng.Get1D() - 0.5f, rng.Get1D() - 0.5f,
-                                        rng.Get1D() - 0.5f));
+                Vec3 w = Normalize(
+                    Vec3(rng.Get1D() - 0.5f, rng.Get1D() - 0.5f, rng.Get1D() - 0.5f));
                 if (Dot(w, h.ng) < 0) w = -w;
                 const SurfaceHit h2 = accel.Intersect(SpawnRay(h, w));
-                // The next hit is a different wall, at least a tiny fraction of the box away.
-                if (!h2.valid() || h2.shape == h.shape || h2.t < 1e-4f * scale) ++bad_hits;
+                // The next hit is a different wall, at least a tiny fraction of the box
+                // away.
+                if (!h2.valid() || h2.shape == h.shape || h2.t < 1e-4f * scale)
+                    ++bad_hits;
                 // Two points on the walls of a convex room always see each other.
-                if (h2.valid() &&
-                    accel.Occluded(SpawnRayTo(h.p, h.p_error, h.ng, h2.p, h2.p_error, h2.ng)))
+                if (h2.valid() && accel.Occluded(SpawnRayTo(h.p, h.p_error, h.ng, h2.p,
+                                                            h2.p_error, h2.ng)))
                     ++blocked;
             }
             CHECK(bad_hits == 0);

@@ -1,24 +1,27 @@
 // Every scattering model of core/bsdf.h against the properties the integrators rely on,
 // one parameterised set of tests over all materials (the foundation's diffuse, conductor
 // and dielectric included):
-//  (a) chi-square goodness of fit of SampleBSDF's non-delta directions against PdfBSDF, on
+//  (a) chi-square goodness of fit of SampleBSDF's non-delta directions against PdfBSDF,
+//  on
 //      (cos theta, phi) cells whose expected counts are the pdf integrated numerically
-//      (pbrt-v3's and Mitsuba's BSDF tests), with one extra cell for the mass the pdf does
-//      not describe (delta samples, failed samples): so the pdf's total mass is tested too;
+//      (pbrt-v3's and Mitsuba's BSDF tests), with one extra cell for the mass the pdf
+//      does not describe (delta samples, failed samples): so the pdf's total mass is
+//      tested too;
 //  (b) reciprocity, f(wo, wi) = f(wi, wo) for reflection and f(wo, wi) / eta_wo^2 =
 //      f(wi, wo) / eta_wi^2 for refraction (Veach eq. 5.14), the adjoint f_importance(wo,
 //      wi) = f_radiance(wi, wo), and pdf_dir / pdf_rev equal to PdfBSDF in both orders;
-//  (c) white furnace: with white parameters no model reflects more than it receives, and the
-//      lossless ones (smooth and thin dielectric, mirror, white diffuse) return exactly one;
+//  (c) white furnace: with white parameters no model reflects more than it receives, and
+//  the
+//      lossless ones (smooth and thin dielectric, mirror, white diffuse) return exactly
+//      one;
 //  (d) each non-delta sample's weight is f |cos| / pdf and its pdfW is PdfBSDF.
-// The models include masked ones (an opacity below one): their null lobe's samples are delta
-// samples, so (a) counts them in the extra cell and (b)-(d) see the model scaled by the
-// opacity. Further cases test what is particular to phong, the dielectric's lobe scales and
-// the opacity mask, and the scene keys of each.
-// Significance: each chi-square test rejects at 1e-3 divided by the number of tests.
-#include <catch2/catch.hpp>
-
+// The models include masked ones (an opacity below one): their null lobe's samples are
+// delta samples, so (a) counts them in the extra cell and (b)-(d) see the model scaled by
+// the opacity. Further cases test what is particular to phong, the dielectric's lobe
+// scales and the opacity mask, and the scene keys of each. Significance: each chi-square
+// test rejects at 1e-3 divided by the number of tests.
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <string>
 #include <type_traits>
@@ -97,8 +100,8 @@ std::vector<Model> AllModels() {
     add("dielectric", glass);
     for (D d : {D::kBeckmann, D::kGGX})
         for (float a : {0.15f, 0.5f}) {
-            const std::string tag = std::string(d == D::kGGX ? "ggx" : "beckmann") + " a=" +
-                                    std::to_string(a).substr(0, 4);
+            const std::string tag = std::string(d == D::kGGX ? "ggx" : "beckmann") +
+                                    " a=" + std::to_string(a).substr(0, 4);
             Material rc = Rough<RoughConductor>(d, a);
             As<RoughConductor>(rc).eta = {0.2f, 0.9f, 1.1f};
             As<RoughConductor>(rc).k = {3.9f, 2.4f, 2.2f};
@@ -129,8 +132,8 @@ std::vector<Model> AllModels() {
         As<RoughDiffuse>(on).alpha = a;
         add("roughdiffuse a=" + std::to_string(a).substr(0, 3), on);
     }
-    // Smooth glass with one lobe switched off (living-room-2's black specular_transmittance)
-    // and with coloured lobe scales.
+    // Smooth glass with one lobe switched off (living-room-2's black
+    // specular_transmittance) and with coloured lobe scales.
     Material mirror_glass = glass;
     As<Dielectric>(mirror_glass).specular_transmittance = Color(0.0f);
     add("dielectric no transmission", mirror_glass);
@@ -218,8 +221,8 @@ std::vector<Vec3> IncidentDirections(const Material& m) {
     return out;
 }
 
-// Regularised upper incomplete gamma Q(a, x): series for x < a + 1, else Lentz's continued
-// fraction (Numerical Recipes, section 6.2).
+// Regularised upper incomplete gamma Q(a, x): series for x < a + 1, else Lentz's
+// continued fraction (Numerical Recipes, section 6.2).
 double GammaQ(double a, double x) {
     if (x <= 0) return 1;
     const double lg = std::lgamma(a);
@@ -280,7 +283,8 @@ int CellOf(const Vec3& w) {
 
 // The p-value of the chi-square statistic of observed against expected counts, pooling
 // cells expected to hold fewer than 5 samples into one (pbrt-v3's chi2test).
-double ChiSquarePValue(const std::vector<double>& observed, const std::vector<double>& expected) {
+double ChiSquarePValue(const std::vector<double>& observed,
+                       const std::vector<double>& expected) {
     std::vector<size_t> order(expected.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::sort(order.begin(), order.end(),
@@ -298,7 +302,8 @@ double ChiSquarePValue(const std::vector<double>& observed, const std::vector<do
         ++dof;
     }
     if (pooled_exp > 0 || pooled_obs > 0) {
-        // A pooled cell that the pdf says is (nearly) empty but samples land in is a failure.
+        // A pooled cell that the pdf says is (nearly) empty but samples land in is a
+        // failure.
         const double e = std::max(pooled_exp, 1e-3);
         chi2 += (pooled_obs - e) * (pooled_obs - e) / e;
         ++dof;
@@ -317,7 +322,8 @@ int CountChiSquareTests(const std::vector<Model>& models) {
 
 }  // namespace
 
-TEST_CASE("chi-square: sampled directions follow PdfBSDF for every model", "[bsdf][models]") {
+TEST_CASE("chi-square: sampled directions follow PdfBSDF for every model",
+          "[bsdf][models]") {
     const std::vector<Model> models = AllModels();
     const double alpha = 1e-3 / CountChiSquareTests(models);
     const int n = 40000;
@@ -339,18 +345,23 @@ TEST_CASE("chi-square: sampled directions follow PdfBSDF for every model", "[bsd
             Sampler s(StreamKey(7, config, StreamPurpose::kTest, 0));
             for (int k = 0; k < n; ++k) {
                 const float ul = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D();
-                const BSDFSample bs = SampleBSDF(md.m, wo, ul, u1, u2, TransportMode::kRadiance);
-                if (!bs.valid() || bs.delta) observed.back() += 1;
-                else observed[size_t(CellOf(bs.wi))] += 1;
+                const BSDFSample bs =
+                    SampleBSDF(md.m, wo, ul, u1, u2, TransportMode::kRadiance);
+                if (!bs.valid() || bs.delta)
+                    observed.back() += 1;
+                else
+                    observed[size_t(CellOf(bs.wi))] += 1;
             }
             const double p = ChiSquarePValue(observed, expected);
-            INFO(md.name << " wo.z = " << wo.z << " pdf mass " << pdf_mass << " p = " << p);
+            INFO(md.name << " wo.z = " << wo.z << " pdf mass " << pdf_mass
+                         << " p = " << p);
             CHECK(p > alpha);
         }
     }
 }
 
-TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[bsdf][models]") {
+TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders",
+          "[bsdf][models]") {
     Sampler s(StreamKey(11, 0, StreamPurpose::kTest, 0));
     for (const Model& md : AllModels()) {
         const Material& m = md.m;
@@ -363,8 +374,8 @@ TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[
             const Color f = EvalBSDF(m, wo, wi, pd, pr, TransportMode::kRadiance);
             const Color b = EvalBSDF(m, wi, wo, pd2, pr2, TransportMode::kRadiance);
             const Color f_imp = EvalBSDF(m, wo, wi, TransportMode::kImportance);
-            INFO(md.name << " wo " << wo.x << " " << wo.y << " " << wo.z << " wi " << wi.x << " "
-                         << wi.y << " " << wi.z);
+            INFO(md.name << " wo " << wo.x << " " << wo.y << " " << wo.z << " wi " << wi.x
+                         << " " << wi.y << " " << wi.z);
             CHECK(pd == PdfBSDF(m, wo, wi));
             CHECK(pr == PdfBSDF(m, wi, wo));
             CHECK(pd2 == pr);
@@ -382,7 +393,8 @@ TEST_CASE("reciprocity and the adjoint, with pdfs consistent in both orders", "[
             };
             const float e_o = eta_of(wo), e_i = eta_of(wi);
             for (int c = 0; c < 3; ++c) {
-                CHECK(f[c] / (e_o * e_o) == Approx(b[c] / (e_i * e_i)).epsilon(2e-3).margin(1e-4));
+                CHECK(f[c] / (e_o * e_o) ==
+                      Approx(b[c] / (e_i * e_i)).epsilon(2e-3).margin(1e-4));
                 CHECK(f_imp[c] == Approx(b[c]).epsilon(2e-3).margin(1e-4));
             }
         }
@@ -405,7 +417,8 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
         double model_tolerance = 0;
         if (m.Is<Plastic>() || m.Is<RoughPlastic>()) model_tolerance = 3e-3;
         if (m.Is<RoughDiffuse>()) model_tolerance = 0.025;
-        // (Masked models: their own test below, since a one-sided one loses o from the back.)
+        // (Masked models: their own test below, since a one-sided one loses o from the
+        // back.)
         const bool both_lobes = m.Is<Dielectric>() &&
                                 !IsBlack(As<Dielectric>(m).specular_reflectance) &&
                                 !IsBlack(As<Dielectric>(m).specular_transmittance);
@@ -413,7 +426,8 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
                                                 m.Is<ThinDielectric>() ||
                                                 m.Is<Conductor>() || m.Is<Diffuse>());
         std::vector<Vec3> dirs;
-        for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f}) dirs.push_back(Dir(c, 0.7f));
+        for (float c : {1.0f, 0.9f, 0.7f, 0.5f, 0.3f, 0.15f, 0.05f})
+            dirs.push_back(Dir(c, 0.7f));
         if (m.IsTransmissive())
             for (float c : {-0.95f, -0.8f, -0.6f, -0.3f}) dirs.push_back(Dir(c, 2.0f));
         for (const Vec3& wo : dirs) {
@@ -437,11 +451,13 @@ TEST_CASE("white furnace: no model creates energy and the lossless ones conserve
     }
 }
 
-TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF", "[bsdf][models]") {
+TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF",
+          "[bsdf][models]") {
     uint64_t config = 0;
     for (const Model& md : AllModels()) {
         const Material& m = md.m;
-        for (const TransportMode mode : {TransportMode::kRadiance, TransportMode::kImportance})
+        for (const TransportMode mode :
+             {TransportMode::kRadiance, TransportMode::kImportance})
             for (const Vec3& wo : IncidentDirections(m)) {
                 Sampler s(StreamKey(17, ++config, StreamPurpose::kTest, 0));
                 int checked = 0;
@@ -459,13 +475,15 @@ TEST_CASE("a non-delta sample's weight is f cos / pdf and its pdf is PdfBSDF", "
                     REQUIRE(!m.IsDelta());
                     const float pdf = PdfBSDF(m, wo, bs.wi);
                     CHECK(bs.pdfW == Approx(pdf).epsilon(2e-3));
-                    const Color expect = EvalBSDF(m, wo, bs.wi, mode) * (std::fabs(bs.wi.z) / pdf);
+                    const Color expect =
+                        EvalBSDF(m, wo, bs.wi, mode) * (std::fabs(bs.wi.z) / pdf);
                     for (int c = 0; c < 3; ++c)
-                        CHECK(bs.weight[c] == Approx(expect[c]).epsilon(2e-3).margin(1e-6));
+                        CHECK(bs.weight[c] ==
+                              Approx(expect[c]).epsilon(2e-3).margin(1e-6));
                     ++checked;
                 }
-                // A masked model acts in a fraction `opacity` of the samples, and a one-sided
-                // one not at all from the back (only its null lobe does).
+                // A masked model acts in a fraction `opacity` of the samples, and a
+                // one-sided one not at all from the back (only its null lobe does).
                 const bool refl_only = !m.Is<RoughDielectric>();
                 const bool acts = !(refl_only && !m.twosided && wo.z < 0);
                 INFO(md.name << " wo.z = " << wo.z);
@@ -487,15 +505,17 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
             CHECK(PdfBSDF(m, wo, mirror) == 0);
         }
         if (m.Is<Plastic>()) {
-            // Coat sample: delta, pdfW the lobe probability, reverse probability the same.
-            const BSDFSample c = SampleBSDF(m, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
+            // Coat sample: delta, pdfW the lobe probability, reverse probability the
+            // same.
+            const BSDFSample c =
+                SampleBSDF(m, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
             REQUIRE(c.delta);
             CHECK(c.wi.z == Approx(wo.z));
             const BSDFSample back =
                 SampleBSDF(m, c.wi, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
             CHECK(back.pdfW == Approx(c.pdfW));
-            // The diffuse pdf includes the probability of choosing it (o (1 - P_coat), and
-            // c.pdfW = o P_coat for a mask of opacity o).
+            // The diffuse pdf includes the probability of choosing it (o (1 - P_coat),
+            // and c.pdfW = o P_coat for a mask of opacity o).
             CHECK(PdfBSDF(m, wo, wo) == Approx((m.opacity - c.pdfW) * wo.z * kInvPi));
         }
     }
@@ -505,18 +525,19 @@ TEST_CASE("delta and mixed materials: the lobe contract of bsdf.h", "[bsdf][mode
     PrepareMaterial(opaque);
     Sampler s(StreamKey(19, 0, StreamPurpose::kTest, 0));
     for (int k = 0; k < 1000; ++k) {
-        const BSDFSample bs = SampleBSDF(opaque, Dir(0.6f, 0), s.Get1D(), s.Get1D(), s.Get1D(),
-                                         TransportMode::kRadiance);
+        const BSDFSample bs = SampleBSDF(opaque, Dir(0.6f, 0), s.Get1D(), s.Get1D(),
+                                         s.Get1D(), TransportMode::kRadiance);
         if (bs.valid()) CHECK(bs.wi.z > 0);
     }
     // Thin dielectric: R' = 2R / (1 + R) at normal incidence, R = 0.04.
     Material thin = Make<ThinDielectric>();
     As<ThinDielectric>(thin).int_ior = 1.5f;
     As<ThinDielectric>(thin).ext_ior = 1.0f;
-    const BSDFSample t = SampleBSDF(thin, Vec3(0, 0, 1), 0.0f, 0, 0, TransportMode::kRadiance);
+    const BSDFSample t =
+        SampleBSDF(thin, Vec3(0, 0, 1), 0.0f, 0, 0, TransportMode::kRadiance);
     CHECK(t.pdfW == Approx(2 * 0.04 / 1.04).epsilon(1e-4));
-    const BSDFSample through = SampleBSDF(thin, Vec3(0, 0.6f, 0.8f), 0.999f, 0, 0,
-                                          TransportMode::kRadiance);
+    const BSDFSample through =
+        SampleBSDF(thin, Vec3(0, 0.6f, 0.8f), 0.999f, 0, 0, TransportMode::kRadiance);
     CHECK(through.wi.z == Approx(-0.8f));
     CHECK(through.wi.y == Approx(-0.6f));
 }
@@ -555,7 +576,8 @@ TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
     CHECK(As<Phong>(m).energy_scale == 1);  // 0.941 + 0.034 < 1
     CHECK_FALSE(m.IsDelta());
     CHECK_FALSE(m.IsTransmissive());
-    // f = d / pi + s (n + 2) / (2 pi) cos^n alpha, alpha measured from the mirror direction.
+    // f = d / pi + s (n + 2) / (2 pi) cos^n alpha, alpha measured from the mirror
+    // direction.
     const Vec3 wo = Dir(0.8f, 0.3f), mirror(-wo.x, -wo.y, wo.z), wi = Dir(0.5f, 2.0f);
     const double n = As<Phong>(m).exponent, ca = Dot(mirror, wi);
     REQUIRE(ca > 0);
@@ -571,8 +593,8 @@ TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
     two.twosided = true;
     CHECK(EvalBSDF(two, Vec3(wo.x, wo.y, -wo.z), Vec3(wi.x, wi.y, -wi.z)).x ==
           Approx(f.x).epsilon(1e-6));
-    // At normal incidence the lobe reflects exactly s: the albedo is d + s. Sampled with the
-    // lobe weights, 200k samples, within 4 standard errors.
+    // At normal incidence the lobe reflects exactly s: the albedo is d + s. Sampled with
+    // the lobe weights, 200k samples, within 4 standard errors.
     for (const float exponent : {1.07177f, 30.0f}) {
         Material p = m;
         As<Phong>(p).diffuse_reflectance = {0.3f, 0.3f, 0.3f};
@@ -597,11 +619,13 @@ TEST_CASE("phong: Mitsuba 0.6's normalised lobe, lobe weights and energy scale",
     CHECK(ContinuationProbability(m) == Approx(0.941177f + 0.034039f));
 }
 
-TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
-          "Mitsuba 3's lobes", "[bsdf][models]") {
-    // Mitsuba 3 weighs reflection F R_s and transmission (1 - F) T_s (eta_t / eta_i)^-2 for
-    // radiance; we choose a lobe with probability P_r (F, or 1 / 0 when a scale is black),
-    // so P_r weight_r and (1 - P_r) weight_t must be exactly those.
+TEST_CASE(
+    "dielectric: specular_reflectance and specular_transmittance scale "
+    "Mitsuba 3's lobes",
+    "[bsdf][models]") {
+    // Mitsuba 3 weighs reflection F R_s and transmission (1 - F) T_s (eta_t / eta_i)^-2
+    // for radiance; we choose a lobe with probability P_r (F, or 1 / 0 when a scale is
+    // black), so P_r weight_r and (1 - P_r) weight_t must be exactly those.
     Material glass = Make<Dielectric>();
     As<Dielectric>(glass).int_ior = 1.5f;
     As<Dielectric>(glass).ext_ior = 1.0f;
@@ -610,9 +634,9 @@ TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
         const char* name;
         Color R, T;
     };
-    for (const Case& cs : {Case{"both", R_s, T_s}, Case{"no transmission", R_s, black},
-                           Case{"no reflection", black, T_s},
-                           Case{"neither", black, black}}) {
+    for (const Case& cs :
+         {Case{"both", R_s, T_s}, Case{"no transmission", R_s, black},
+          Case{"no reflection", black, T_s}, Case{"neither", black, black}}) {
         Material m = glass;
         As<Dielectric>(m).specular_reflectance = cs.R;
         As<Dielectric>(m).specular_transmittance = cs.T;
@@ -625,7 +649,8 @@ TEST_CASE("dielectric: specular_reflectance and specular_transmittance scale "
             float cos_t, eta_it;
             const float F = FresnelDielectric(cos_o, 1.5f, cos_t, eta_it);
             const BSDFSample r = SampleBSDF(m, wo, 0.0f, 0, 0, TransportMode::kRadiance);
-            const BSDFSample t = SampleBSDF(m, wo, 0.99999f, 0, 0, TransportMode::kRadiance);
+            const BSDFSample t =
+                SampleBSDF(m, wo, 0.99999f, 0, 0, TransportMode::kRadiance);
             INFO(cs.name << " cos wo = " << cos_o << " F = " << F);
             Color expect_r = cs.R * F, expect_t = cs.T * ((1 - F) / (eta_it * eta_it));
             Color got_r(0.0f), got_t(0.0f);
@@ -704,7 +729,8 @@ TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
     CHECK(in.weight.z == Approx(ref.weight.z));
     // One-sided, from the back: only the null lobe acts.
     CHECK(IsBlack(EvalBSDF(masked, -wo, -wi)));
-    CHECK_FALSE(SampleBSDF(masked, -wo, 0.1f, 0.5f, 0.5f, TransportMode::kRadiance).valid());
+    CHECK_FALSE(
+        SampleBSDF(masked, -wo, 0.1f, 0.5f, 0.5f, TransportMode::kRadiance).valid());
     // A masked surface responds on both sides (the integrators' "front-only" test).
     CHECK(masked.IsTransmissive());
     CHECK_FALSE(diffuse.IsTransmissive());
@@ -720,14 +746,15 @@ TEST_CASE("opacity: the null lobe, the scaled model and the delta bookkeeping",
         eta_it);
     const BSDFSample g = SampleBSDF(glass, wo, 0.0f, 0, 0, TransportMode::kRadiance);
     CHECK(g.delta);
-    CHECK(g.wi.z == Approx(wo.z));  // u_lobe / o = 0 < F: the mirror
+    CHECK(g.wi.z == Approx(wo.z));      // u_lobe / o = 0 < F: the mirror
     CHECK(g.pdfW == Approx(0.5f * F));  // o times the lobe probability
     CHECK(g.weight.x == Approx(1));
     Material clear = diffuse;
     clear.opacity = 0;
     CHECK(clear.IsDelta());
     CHECK(IsBlack(EvalBSDF(clear, wo, wi)));
-    const BSDFSample c = SampleBSDF(clear, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
+    const BSDFSample c =
+        SampleBSDF(clear, wo, 0.0f, 0.5f, 0.5f, TransportMode::kRadiance);
     CHECK(c.delta);
     CHECK(c.pdfW == 1);
     // Russian roulette: masked materials always survive (the null lobe's weight is one),
@@ -772,7 +799,8 @@ TEST_CASE("white furnace with opacity: total = opacity * albedo + (1 - opacity)"
         bare.opacity = 1;
         const float o = md.m.opacity;
         std::vector<Vec3> dirs = {Dir(0.9f, 0.4f), Dir(0.3f, 1.9f)};
-        dirs.push_back(Dir(-0.7f, 0.8f));  // the back: a one-sided model passes 1 - o only
+        dirs.push_back(
+            Dir(-0.7f, 0.8f));  // the back: a one-sided model passes 1 - o only
         for (const Vec3& wo : dirs)
             for (int c = 0; c < 3; c += 2) {
                 const Albedo masked = EstimateAlbedo(md.m, wo, c, ++key, n);
@@ -794,14 +822,16 @@ TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are
     const auto scene = [](const std::string& material) {
         return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
             "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 4, "height": 4},
-            "materials": {"M": )") + material +
+            "materials": {"M": )") +
+               material +
                R"(}, "shapes": [{"type": "rectangle", "material": "M", "emitter":
                {"type": "area", "radiance": [1,1,1]}}]})";
     };
     const std::string origin = "/tmp/lf_test/scene.json";
     const Scene s = ParseScene(scene(R"({"type": "roughplastic", "distribution": "ggx",
         "alpha": 0.25, "int_ior": 1.5, "ext_ior": 1, "diffuse_reflectance": [0.5, 0.4, 0.3],
-        "specular_reflectance": [1, 1, 1], "nonlinear": true, "twosided": true})"), origin);
+        "specular_reflectance": [1, 1, 1], "nonlinear": true, "twosided": true})"),
+                               origin);
     const Material& m = s.materials[0];
     CHECK(m.Is<RoughPlastic>());
     CHECK(As<RoughPlastic>(m).distribution.type == MicrofacetType::kGGX);
@@ -828,7 +858,8 @@ TEST_CASE("scene JSON: every model's keys parse, unknown keys and bad ranges are
             CHECK(std::string(e.what()).find(fragment) != std::string::npos);
         }
     };
-    expect_error(R"({"type": "roughconductor", "roughness": 0.1})", "materials.M.roughness");
+    expect_error(R"({"type": "roughconductor", "roughness": 0.1})",
+                 "materials.M.roughness");
     expect_error(R"({"type": "roughconductor", "alpha": 3})", "materials.M.alpha");
     expect_error(R"({"type": "roughdielectric", "distribution": "phong"})",
                  "materials.M.distribution");
@@ -846,7 +877,8 @@ const std::string kOrigin = "/tmp/lf_test/scene.json";
 std::string MaterialScene(const std::string& material) {
     return std::string(R"({"camera": {"type": "perspective", "eye": [0,0,5],
         "target": [0,0,0], "up": [0,1,0], "fov": 40, "width": 4, "height": 4},
-        "materials": {"M": )") + material +
+        "materials": {"M": )") +
+           material +
            R"(}, "shapes": [{"type": "rectangle", "material": "M", "emitter":
            {"type": "area", "radiance": [1,1,1]}}]})";
 }
@@ -881,8 +913,9 @@ TEST_CASE("scene JSON: dielectric specular_reflectance and specular_transmittanc
     const Material def = LoadMaterial(R"({"type": "dielectric"})");
     CHECK(As<Dielectric>(def).specular_reflectance.y == 1);
     CHECK(As<Dielectric>(def).specular_transmittance.y == 1);
-    ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": [0, 0, -0.1]})",
-                        "materials.M.specular_transmittance");
+    ExpectMaterialError(
+        R"({"type": "dielectric", "specular_transmittance": [0, 0, -0.1]})",
+        "materials.M.specular_transmittance");
     ExpectMaterialError(R"({"type": "dielectric", "specular_reflectance": [1, 2, 1]})",
                         "materials.M.specular_reflectance: component 1");
     ExpectMaterialError(R"({"type": "dielectric", "specular_transmittance": 0})",
@@ -917,13 +950,15 @@ TEST_CASE("scene JSON: phong keys, defaults and bad values", "[bsdf][models][sce
                         "materials.M.exponent: expected a number");
     ExpectMaterialError(R"({"type": "phong", "specular_reflectance": [0, 1.5, 0]})",
                         "materials.M.specular_reflectance");
-    ExpectMaterialError(R"({"type": "phong", "nonlinear": true})", "materials.M.nonlinear");
+    ExpectMaterialError(R"({"type": "phong", "nonlinear": true})",
+                        "materials.M.nonlinear");
 }
 
 TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]") {
     CHECK(LoadMaterial(R"({"type": "diffuse", "reflectance": [1, 1, 1]})").opacity == 1);
     // living-room-2's lampshade and blind, and every other type.
-    CHECK(LoadMaterial(R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 0.893289})")
+    CHECK(LoadMaterial(
+              R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 0.893289})")
               .opacity == Approx(0.893289f));
     for (const char* text :
          {R"({"type": "diffuse", "reflectance": [1, 1, 1], "twosided": true,
@@ -943,8 +978,9 @@ TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]")
         CHECK(m.IsMasked());
         CHECK(m.IsTransmissive());
     }
-    ExpectMaterialError(R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 1.5})",
-                        "materials.M.opacity: value 1.5 outside [0, 1]");
+    ExpectMaterialError(
+        R"({"type": "diffuse", "reflectance": [1, 1, 1], "opacity": 1.5})",
+        "materials.M.opacity: value 1.5 outside [0, 1]");
     ExpectMaterialError(R"({"type": "plastic", "opacity": -0.1})", "materials.M.opacity");
     ExpectMaterialError(R"({"type": "conductor", "opacity": [0.5, 0.5, 0.5]})",
                         "materials.M.opacity: expected a number");
@@ -959,10 +995,10 @@ TEST_CASE("scene JSON: opacity on every material type", "[bsdf][models][scene]")
 TEST_CASE("roughplastic's coat transmittance is Mitsuba 3's eval_transmittance",
           "[bsdf][models]") {
     // Mitsuba 3.9 tabulates t(mu) = E[(1 - F(w.m)) G1(w_t, m)] over the normals m visible
-    // from w (w_t refracted), not 1 - R(mu): the refracted ray's masking loses energy too.
-    // Recomputed here by quadrature over m in spherical coordinates, independently of the
-    // samplers the material uses. (Checked against mitsuba 3.9.1's roughplastic eval: GGX
-    // 0.15 / 0.4 and Beckmann 0.15, nonlinear or not, within 0.3%.)
+    // from w (w_t refracted), not 1 - R(mu): the refracted ray's masking loses energy
+    // too. Recomputed here by quadrature over m in spherical coordinates, independently
+    // of the samplers the material uses. (Checked against mitsuba 3.9.1's roughplastic
+    // eval: GGX 0.15 / 0.4 and Beckmann 0.15, nonlinear or not, within 0.3%.)
     for (MicrofacetType type : {MicrofacetType::kGGX, MicrofacetType::kBeckmann}) {
         Material material = Make<RoughPlastic>();
         RoughPlastic& m = As<RoughPlastic>(material);
@@ -972,7 +1008,8 @@ TEST_CASE("roughplastic's coat transmittance is Mitsuba 3's eval_transmittance",
         m.ext_ior = 1.0f;
         PrepareMaterial(material);
         for (int i : {3, 10, 32, 63}) {
-            const float mu = std::max(1e-6f, float(i) / float(kRoughTransmittanceRes - 1));
+            const float mu =
+                std::max(1e-6f, float(i) / float(kRoughTransmittanceRes - 1));
             const Vec3 w(std::sqrt(1 - mu * mu), 0, mu);
             double t = 0;
             const int nt = 1200, np = 240;
@@ -980,13 +1017,13 @@ TEST_CASE("roughplastic's coat transmittance is Mitsuba 3's eval_transmittance",
                 const double th = (a + 0.5) / nt * (kPi / 2);
                 for (int b = 0; b < np; ++b) {
                     const double ph = (b + 0.5) / np * 2 * kPi;
-                    const Vec3 h(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
-                                 float(std::cos(th)));
+                    const Vec3 h(float(std::sin(th) * std::cos(ph)),
+                                 float(std::sin(th) * std::sin(ph)), float(std::cos(th)));
                     const float dot_w = Dot(w, h);
                     if (dot_w <= 0) continue;
                     const double dw = std::sin(th) * (kPi / 2 / nt) * (2 * kPi / np);
-                    const double visible = m.distribution.G1(w, h) * dot_w *
-                                           m.distribution.D(h) / w.z;
+                    const double visible =
+                        m.distribution.G1(w, h) * dot_w * m.distribution.D(h) / w.z;
                     float cos_t, eta_it;
                     const float F = FresnelDielectric(dot_w, 1.5f, cos_t, eta_it);
                     if (F >= 1) continue;

@@ -1,5 +1,4 @@
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <string>
 
@@ -21,18 +20,23 @@ CameraDesc LookDownMinusZ(float fov, FovAxis axis) {
     return d;
 }
 float DegreesBetween(const Vec3& a, const Vec3& b) {
-    return std::acos(std::clamp(Dot(Normalize(a), Normalize(b)), -1.0f, 1.0f)) * 180 / kPi;
+    return std::acos(std::clamp(Dot(Normalize(a), Normalize(b)), -1.0f, 1.0f)) * 180 /
+           kPi;
 }
 }  // namespace
 
-TEST_CASE("the fov spans its axis at any resolution including non-square ones", "[camera]") {
+TEST_CASE("the fov spans its axis at any resolution including non-square ones",
+          "[camera]") {
     for (auto [w, h] : {std::pair{160, 120}, std::pair{1920, 1080}, std::pair{37, 91}}) {
         const Camera cx(LookDownMinusZ(45, FovAxis::kX), w, h);
-        // Left and right image edges through the vertical centre line are 45 degrees apart.
-        const Vec3 l = cx.GenerateRay(0, h / 2.0f).d, r = cx.GenerateRay(float(w), h / 2.0f).d;
+        // Left and right image edges through the vertical centre line are 45 degrees
+        // apart.
+        const Vec3 l = cx.GenerateRay(0, h / 2.0f).d,
+                   r = cx.GenerateRay(float(w), h / 2.0f).d;
         CHECK(DegreesBetween(l, r) == Approx(45).epsilon(1e-4));
         const Camera cy(LookDownMinusZ(30, FovAxis::kY), w, h);
-        const Vec3 t = cy.GenerateRay(w / 2.0f, 0).d, b = cy.GenerateRay(w / 2.0f, float(h)).d;
+        const Vec3 t = cy.GenerateRay(w / 2.0f, 0).d,
+                   b = cy.GenerateRay(w / 2.0f, float(h)).d;
         CHECK(DegreesBetween(t, b) == Approx(30).epsilon(1e-4));
         // Square pixels: the other axis follows the aspect ratio.
         CHECK(cx.tan_x() / cx.tan_y() == Approx(float(w) / float(h)).epsilon(1e-5));
@@ -86,15 +90,16 @@ TEST_CASE("camera rays span the clipping planes' depths", "[camera][clip]") {
 }
 
 namespace {
-// A red-only reflector 0.5 in front of the camera covering the central pixels and a green-only
-// wall at depth 5 behind it filling the view, both lit by one point light in front of them
-// (just above the reflector and off the axis, so that most light paths reach it and its
-// shadow misses the wall; light tracing reaches
-// the camera from both: BPT's and VCM's t = 1 connections). Paths of at most 2 segments: red
-// comes only from the reflector, green only from the wall.
+// A red-only reflector 0.5 in front of the camera covering the central pixels and a
+// green-only wall at depth 5 behind it filling the view, both lit by one point light in
+// front of them (just above the reflector and off the axis, so that most light paths
+// reach it and its shadow misses the wall; light tracing reaches the camera from both:
+// BPT's and VCM's t = 1 connections). Paths of at most 2 segments: red comes only from
+// the reflector, green only from the wall.
 std::string ClipScene(const std::string& clip_keys) {
     return R"({"camera": {"type": "perspective", "eye": [0,0,0], "target": [0,0,-1],
-        "up": [0,1,0], "fov": 40, "width": 8, "height": 8)" + clip_keys + R"(},
+        "up": [0,1,0], "fov": 40, "width": 8, "height": 8)" +
+           clip_keys + R"(},
       "materials": {"Green": {"type": "diffuse", "reflectance": [0,1,0]},
                     "Red": {"type": "diffuse", "reflectance": [1,0,0]}},
       "lights": [{"type": "point", "position": [0.1,0,-0.45], "intensity": [1,1,1]}],
@@ -129,8 +134,8 @@ TEST_CASE("geometry before the near plane and beyond the far plane is not seen",
           "[camera][clip][pt][bpt][vcm]") {
     const Scene plain = ParseScene(ClipScene(""), "clip.json");
     const Scene near = ParseScene(ClipScene(R"(, "near_clip": 1)"), "clip-near.json");
-    const Scene far = ParseScene(ClipScene(R"(, "near_clip": 0.01, "far_clip": 3)"),
-                                 "clip-far.json");
+    const Scene far =
+        ParseScene(ClipScene(R"(, "near_clip": 0.01, "far_clip": 3)"), "clip-far.json");
     for (Algorithm a : {Algorithm::kPT, Algorithm::kBPT, Algorithm::kVCM}) {
         INFO(AlgorithmName(a));
         constexpr int R = 0, G = 1;
@@ -138,8 +143,8 @@ TEST_CASE("geometry before the near plane and beyond the far plane is not seen",
         CHECK(PixelSum(plain, a, 3, 3, R) > 0);
         CHECK(PixelSum(plain, a, 3, 3, G) == 0);
         CHECK(PixelSum(plain, a, 0, 0, G) > 0);
-        // near_clip 1: the reflector (depth 0.5) disappears, neither hit by camera rays nor
-        // connected to the camera by light tracing; the wall shows through.
+        // near_clip 1: the reflector (depth 0.5) disappears, neither hit by camera rays
+        // nor connected to the camera by light tracing; the wall shows through.
         CHECK(PixelSum(near, a, 3, 3, R) == 0);
         CHECK(PixelSum(near, a, 3, 3, G) > 0);
         CHECK(PixelSum(near, a, 0, 0, G) > 0);
@@ -151,14 +156,16 @@ TEST_CASE("geometry before the near plane and beyond the far plane is not seen",
 }
 
 TEST_CASE("near_clip and far_clip are validated", "[camera][clip][loader]") {
-    for (const char* keys : {R"(, "near_clip": 0)", R"(, "near_clip": -1)",
-                             R"(, "near_clip": 2, "far_clip": 1)", R"(, "far_clip": 0.001)",
-                             R"(, "near_clip": 1, "far_clip": 1)", R"(, "far_clip": 1e39)",
-                             R"(, "near_clip": "1")"}) {
+    for (const char* keys :
+         {R"(, "near_clip": 0)", R"(, "near_clip": -1)",
+          R"(, "near_clip": 2, "far_clip": 1)", R"(, "far_clip": 0.001)",
+          R"(, "near_clip": 1, "far_clip": 1)", R"(, "far_clip": 1e39)",
+          R"(, "near_clip": "1")"}) {
         INFO(keys);
         CHECK_THROWS_AS(ParseScene(ClipScene(keys), "bad.json"), SceneError);
     }
-    const Scene s = ParseScene(ClipScene(R"(, "near_clip": 0.25, "far_clip": 7)"), "ok.json");
+    const Scene s =
+        ParseScene(ClipScene(R"(, "near_clip": 0.25, "far_clip": 7)"), "ok.json");
     CHECK(s.camera.near_clip == 0.25f);
     CHECK(s.camera.far_clip == 7.0f);
 }

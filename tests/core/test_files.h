@@ -2,10 +2,9 @@
 // the end, and the message of the SceneError a load throws.
 #pragma once
 
-#include <catch2/catch.hpp>
-
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -19,8 +18,9 @@ struct TempDir {
     std::filesystem::path path;
     explicit TempDir(const std::string& prefix = "lumenfarm_test") {
         static int counter = 0;
-        path = std::filesystem::temp_directory_path() /
-               (prefix + "_" + std::to_string(::getpid()) + "_" + std::to_string(++counter));
+        path =
+            std::filesystem::temp_directory_path() /
+            (prefix + "_" + std::to_string(::getpid()) + "_" + std::to_string(++counter));
         std::filesystem::remove_all(path);
         std::filesystem::create_directories(path);
     }
@@ -35,10 +35,13 @@ struct TempDir {
         std::ofstream(path / name, std::ios::binary) << bytes;
         return (path / name).string();
     }
-    std::string operator/(const std::string& name) const { return (path / name).string(); }
+    std::string operator/(const std::string& name) const {
+        return (path / name).string();
+    }
 };
 
-// The message of the SceneError that `f` throws (fails the test if none, or another type).
+// The message of the SceneError that `f` throws (fails the test if none, or another
+// type).
 template <class F>
 std::string ErrorOf(F&& f) {
     try {

@@ -1,5 +1,4 @@
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,9 +12,11 @@ using namespace lumenfarm;
 
 TEST_CASE("EXR round trip is exact for float RGB at a non-square size", "[image]") {
     ImageRGB img{7, 3, {}};
-    for (int i = 0; i < 7 * 3 * 3; ++i) img.rgb.push_back(float(i) * 0.37f - 1.5f + 1e-7f * i);
+    for (int i = 0; i < 7 * 3 * 3; ++i)
+        img.rgb.push_back(float(i) * 0.37f - 1.5f + 1e-7f * i);
     img.rgb[5] = 65504.0f * 8;  // beyond half range: stored as float, not half
-    const std::string path = (std::filesystem::temp_directory_path() / "lf_rt.exr").string();
+    const std::string path =
+        (std::filesystem::temp_directory_path() / "lf_rt.exr").string();
     WriteEXR(path, img);
     const ImageRGB back = ReadEXR(path);
     CHECK(back.width == 7);
@@ -25,8 +26,10 @@ TEST_CASE("EXR round trip is exact for float RGB at a non-square size", "[image]
 }
 
 TEST_CASE("image errors name the file", "[image]") {
-    CHECK_THROWS_WITH(ReadEXR("/nonexistent/x.exr"), Catch::Contains("/nonexistent/x.exr"));
-    const std::string bad = (std::filesystem::temp_directory_path() / "lf_bad.exr").string();
+    CHECK_THROWS_WITH(ReadEXR("/nonexistent/x.exr"),
+                      Catch::Contains("/nonexistent/x.exr"));
+    const std::string bad =
+        (std::filesystem::temp_directory_path() / "lf_bad.exr").string();
     std::ofstream(bad) << "not an exr";
     CHECK_THROWS_AS(ReadEXR(bad), ImageError);
     ImageRGB img{2, 2, std::vector<float>(12, 0.5f)};
@@ -37,7 +40,8 @@ TEST_CASE("image errors name the file", "[image]") {
 
 TEST_CASE("the PNG preview is an sRGB encoding of the clamped values", "[image]") {
     ImageRGB img{2, 1, {0.0f, 0.5f, 1.0f, 4.0f, -1.0f, 0.0031308f}};
-    const std::string path = (std::filesystem::temp_directory_path() / "lf_p.png").string();
+    const std::string path =
+        (std::filesystem::temp_directory_path() / "lf_p.png").string();
     WritePNG(path, img);
     std::ifstream in(path, std::ios::binary);
     char sig[8];
@@ -57,7 +61,9 @@ std::string WriteHdr(const char* name, const std::string& header,
     return path;
 }
 // Mitsuba 3's rgbe_to_float: mantissa * 2^(e - 136), 0 where e = 0.
-float Rgbe(int mantissa, int e) { return e == 0 ? 0.0f : float(mantissa) * std::ldexp(1.0f, e - 136); }
+float Rgbe(int mantissa, int e) {
+    return e == 0 ? 0.0f : float(mantissa) * std::ldexp(1.0f, e - 136);
+}
 }  // namespace
 
 TEST_CASE("flat RGBE (.hdr) files decode as Mitsuba 3 decodes them", "[image][rgbe]") {
@@ -66,10 +72,11 @@ TEST_CASE("flat RGBE (.hdr) files decode as Mitsuba 3 decodes them", "[image][rg
     const std::vector<unsigned char> px = {128, 64, 32, 129, 255, 255, 255, 0,
                                            1,   2,  3,  255, 200, 100, 7,   1,
                                            0,   0,  0,  128, 17,  0,   250, 136};
-    const std::string path = WriteHdr("lf_flat.hdr",
-                                      "#?RADIANCE\n# made by a test\nFORMAT=32-bit_rle_rgbe\n"
-                                      "EXPOSURE=1.0\n\n-Y 2 +X 3\n",
-                                      px);
+    const std::string path =
+        WriteHdr("lf_flat.hdr",
+                 "#?RADIANCE\n# made by a test\nFORMAT=32-bit_rle_rgbe\n"
+                 "EXPOSURE=1.0\n\n-Y 2 +X 3\n",
+                 px);
     const ImageRGB img = ReadRGBE(path);
     REQUIRE(img.width == 3);
     REQUIRE(img.height == 2);
@@ -86,28 +93,32 @@ TEST_CASE("flat RGBE (.hdr) files decode as Mitsuba 3 decodes them", "[image][rg
     for (float v : img.rgb) CHECK((v >= 0 && std::isfinite(v)));
     // Through the environment-map dispatch (by the first bytes) too.
     CHECK(ReadLinearRGB(path).rgb == want);
-    // A wide file whose first scanline has no RLE marker is flat as a whole (#?RGBE header).
+    // A wide file whose first scanline has no RLE marker is flat as a whole (#?RGBE
+    // header).
     std::vector<unsigned char> wide;
     for (int i = 0; i < 10 * 2; ++i)
-        for (int c = 0; c < 4; ++c) wide.push_back(static_cast<unsigned char>(130 + i + c));
-    const ImageRGB w = ReadRGBE(WriteHdr("lf_flatwide.hdr",
-                                         "#?RGBE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2 +X 10\n", wide));
+        for (int c = 0; c < 4; ++c)
+            wide.push_back(static_cast<unsigned char>(130 + i + c));
+    const ImageRGB w = ReadRGBE(WriteHdr(
+        "lf_flatwide.hdr", "#?RGBE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2 +X 10\n", wide));
     REQUIRE(w.rgb.size() == 60);
     for (size_t i = 0; i < 20; ++i)
-        for (size_t c = 0; c < 3; ++c) CHECK(w.rgb[3 * i + c] == Rgbe(wide[4 * i + c], wide[4 * i + 3]));
+        for (size_t c = 0; c < 3; ++c)
+            CHECK(w.rgb[3 * i + c] == Rgbe(wide[4 * i + c], wide[4 * i + 3]));
     std::filesystem::remove(path);
 }
 
 TEST_CASE("run-length encoded RGBE scanlines decode exactly", "[image][rgbe]") {
-    // 8 x 2 (the narrowest RLE width). Row y, column x: r = 10 + x (a dump of 8), g = 7 (a run
-    // of 8), b = 3 + y in a run of 5 and a dump of 3 (x, x, x), e = 128 + y (run).
+    // 8 x 2 (the narrowest RLE width). Row y, column x: r = 10 + x (a dump of 8), g = 7
+    // (a run of 8), b = 3 + y in a run of 5 and a dump of 3 (x, x, x), e = 128 + y (run).
     std::vector<unsigned char> data;
     for (int y = 0; y < 2; ++y) {
         for (int b : {2, 2, 0, 8}) data.push_back(static_cast<unsigned char>(b));
         data.push_back(8);
         for (int x = 0; x < 8; ++x) data.push_back(static_cast<unsigned char>(10 + x));
         for (int b : {128 + 8, 7}) data.push_back(static_cast<unsigned char>(b));
-        for (int b : {128 + 5, 3 + y, 3, 50, 60, 70}) data.push_back(static_cast<unsigned char>(b));
+        for (int b : {128 + 5, 3 + y, 3, 50, 60, 70})
+            data.push_back(static_cast<unsigned char>(b));
         for (int b : {128 + 8, 128 + y}) data.push_back(static_cast<unsigned char>(b));
     }
     const std::string header = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2 +X 8\n";
@@ -127,19 +138,25 @@ TEST_CASE("run-length encoded RGBE scanlines decode exactly", "[image][rgbe]") {
 
     // Truncated anywhere (in the pixels or in the header): refused, naming the file.
     for (size_t keep : {data.size() - 1, data.size() / 2, size_t(3)}) {
-        const std::string cut = WriteHdr(
-            "lf_cut.hdr", header, std::vector<unsigned char>(data.begin(), data.begin() + long(keep)));
-        CHECK_THROWS_WITH(ReadRGBE(cut), Catch::Contains(cut) && Catch::Contains("truncated"));
+        const std::string cut =
+            WriteHdr("lf_cut.hdr", header,
+                     std::vector<unsigned char>(data.begin(), data.begin() + long(keep)));
+        CHECK_THROWS_WITH(ReadRGBE(cut),
+                          Catch::Contains(cut) && Catch::Contains("truncated"));
     }
-    const std::string cut_header = WriteHdr("lf_cuthead.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2", {});
-    CHECK_THROWS_WITH(ReadRGBE(cut_header), Catch::Contains(cut_header) && Catch::Contains("truncated"));
+    const std::string cut_header =
+        WriteHdr("lf_cuthead.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2", {});
+    CHECK_THROWS_WITH(ReadRGBE(cut_header),
+                      Catch::Contains(cut_header) && Catch::Contains("truncated"));
     // A run past the scanline's end, a scanline of another width.
     std::vector<unsigned char> bad = data;
     bad[4] = 9;  // a dump of 9 in a row of 8
-    CHECK_THROWS_WITH(ReadRGBE(WriteHdr("lf_badrun.hdr", header, bad)), Catch::Contains("bad RGBE run"));
+    CHECK_THROWS_WITH(ReadRGBE(WriteHdr("lf_badrun.hdr", header, bad)),
+                      Catch::Contains("bad RGBE run"));
     bad = data;
     bad[3] = 9;
-    CHECK_THROWS_WITH(ReadRGBE(WriteHdr("lf_badw.hdr", header, bad)), Catch::Contains("wrong width"));
+    CHECK_THROWS_WITH(ReadRGBE(WriteHdr("lf_badw.hdr", header, bad)),
+                      Catch::Contains("wrong width"));
     std::filesystem::remove(path);
 }
 
@@ -158,9 +175,11 @@ TEST_CASE("RGBE headers are checked like other images", "[image][rgbe]") {
     fails("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 20000 +X 20000\n", "limit");
     fails("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 0 +X 4\n", "limit");
     // Not a regular file; missing.
-    const std::string dir = (std::filesystem::temp_directory_path() / "lf_dir.hdr").string();
+    const std::string dir =
+        (std::filesystem::temp_directory_path() / "lf_dir.hdr").string();
     std::filesystem::create_directories(dir);
     CHECK_THROWS_WITH(ReadRGBE(dir), Catch::Contains("not a regular file"));
     CHECK_THROWS_WITH(ReadLinearRGB(dir), Catch::Contains("not a regular file"));
-    CHECK_THROWS_WITH(ReadRGBE("/nonexistent/x.hdr"), Catch::Contains("/nonexistent/x.hdr"));
+    CHECK_THROWS_WITH(ReadRGBE("/nonexistent/x.hdr"),
+                      Catch::Contains("/nonexistent/x.hdr"));
 }

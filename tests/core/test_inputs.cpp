@@ -26,7 +26,6 @@ using TempDir = lumenfarm::test::TempDir;
 
 namespace {
 
-
 const char* kCamera =
     R"("camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
     "up": [0,1,0], "fov": 40, "width": 16, "height": 12})";

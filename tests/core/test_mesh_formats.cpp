@@ -16,8 +16,8 @@
 
 #include "core/accel.h"
 #include "core/scene.h"
-#include "test_files.h"
 #include "render_test_util.h"
+#include "test_files.h"
 
 using namespace lumenfarm;
 namespace fs = std::filesystem;
@@ -25,8 +25,6 @@ using lumenfarm::test::ErrorOf;
 using TempDir = lumenfarm::test::TempDir;
 
 namespace {
-
-
 
 // The test mesh: 5 vertices, a quad (0 1 2 3) and a triangle (1 4 2); fan-triangulated:
 // (0 1 2) (0 2 3) (1 4 2).

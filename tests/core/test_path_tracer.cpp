@@ -1,8 +1,7 @@
 // The path tracer's determinism and its settings (its closed-form answers are in
 // test_integrators.cpp, with every other algorithm's).
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cstdio>
 #include <numeric>
 #include <random>
@@ -51,7 +50,8 @@ TEST_CASE("an iteration is bit-identical with 1 and 2 threads and in any pixel o
     Film c(37, 23);
     uint64_t rays = 0;
     for (int it = 5; it >= 0; --it)
-        for (int p : order) c.Add(p % 37, p / 37, pt.Li(uint64_t(it), p % 37, p / 37, rays));
+        for (int p : order)
+            c.Add(p % 37, p / 37, pt.Li(uint64_t(it), p % 37, p / 37, rays));
     // Same values; the per-pixel sums differ only by the order of the six additions.
     for (size_t i = 0; i < a.sums().size(); ++i)
         CHECK(c.sums()[i] == Approx(a.sums()[i]).epsilon(1e-12).margin(1e-12));

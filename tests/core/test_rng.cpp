@@ -1,8 +1,7 @@
 // The random-stream contract (DESIGN.md invariant 1): values depend on the key and the
 // dimension only, never on the order of evaluation.
-#include <catch2/catch.hpp>
-
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <numeric>
 #include <random>
 #include <set>
@@ -38,10 +37,12 @@ TEST_CASE("streams of different coordinates differ", "[rng]") {
           StreamKey(0, 2, StreamPurpose::kCameraPath, 1));
 }
 
-TEST_CASE("floats are uniform on the unit interval and neighbouring streams are uncorrelated", "[rng]") {
-    // Mean and variance of U(0,1) over n samples: 1/2 and 1/12; the standard error of the mean
-    // is sqrt(1/12 / n). Adjacent pixels' first values are correlated only by chance: the
-    // sample correlation has standard deviation 1 / sqrt(n).
+TEST_CASE(
+    "floats are uniform on the unit interval and neighbouring streams are uncorrelated",
+    "[rng]") {
+    // Mean and variance of U(0,1) over n samples: 1/2 and 1/12; the standard error of the
+    // mean is sqrt(1/12 / n). Adjacent pixels' first values are correlated only by
+    // chance: the sample correlation has standard deviation 1 / sqrt(n).
     const int n = 200000;
     double sum = 0, sum2 = 0, cross = 0;
     float prev = 0;

@@ -1,6 +1,6 @@
-// The loader's contract: every broken input is a SceneError naming the file and the field.
+// The loader's contract: every broken input is a SceneError naming the file and the
+// field.
 #include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -12,15 +12,17 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* kCamera = R"("camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
+const char* kCamera =
+    R"("camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
     "up": [0,1,0], "fov": 40, "width": 16, "height": 12})";
-const char* kMaterials = R"("materials": {"W": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}})";
+const char* kMaterials =
+    R"("materials": {"W": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}})";
 const char* kLight = R"({"type": "rectangle", "material": "W", "emitter": {"type": "area",
     "radiance": [1,1,1]}})";
 
 std::string SceneWith(const std::string& shapes, const std::string& extra = "") {
-    return std::string("{") + kCamera + "," + kMaterials + ", \"shapes\": [" + shapes + "]" +
-           extra + "}";
+    return std::string("{") + kCamera + "," + kMaterials + ", \"shapes\": [" + shapes +
+           "]" + extra + "}";
 }
 
 // Asserts that parsing fails with a message containing every fragment.
@@ -52,14 +54,16 @@ TEST_CASE("JSON syntax errors give the line and column", "[scene]") {
 }
 
 TEST_CASE("unknown keys are errors and never ignored", "[scene]") {
-    ExpectError(SceneWith(kLight, R"(, "integrator": {})"), {"integrator", "unknown key"});
+    ExpectError(SceneWith(kLight, R"(, "integrator": {})"),
+                {"integrator", "unknown key"});
     ExpectError(SceneWith(R"({"type": "rectangle", "material": "W", "materal": "W"})"),
                 {"shapes[0].materal", "unknown key"});
     ExpectError(SceneWith(R"({"type": "sphere", "center": [0,0,0], "radius": 1,
         "material": "W", "emitter": {"type": "area", "radiance": [1,1,1], "scale": 2}})"),
                 {"shapes[0].emitter.scale", "unknown key"});
     ExpectError(SceneWith(R"({"type": "sphere", "center": [0,0,0], "radius": 1,
-        "material": "W", "file": "x.obj"})", R"(, "lights": [])"),
+        "material": "W", "file": "x.obj"})",
+                          R"(, "lights": [])"),
                 {"shapes[0]", "file", "unknown key"});
 }
 
@@ -74,11 +78,14 @@ TEST_CASE("bad numbers name their field", "[scene]") {
         "material": "W", "emitter": {"type": "area", "radiance": [1,-1,1]}})"),
                 {"shapes[0].emitter.radiance", "component 1"});
     // Reflectance above one would create energy.
-    ExpectError(std::string("{") + kCamera +
-                    R"(, "materials": {"W": {"type": "diffuse", "reflectance": [1.2,0.5,0.5]}},
-        "shapes": [)" + kLight + "]}",
-                {"materials.W.reflectance"});
-    ExpectError(SceneWith(kLight).replace(SceneWith(kLight).find("\"fov\": 40"), 9, "\"fov\": 200"),
+    ExpectError(
+        std::string("{") + kCamera +
+            R"(, "materials": {"W": {"type": "diffuse", "reflectance": [1.2,0.5,0.5]}},
+        "shapes": [)" +
+            kLight + "]}",
+        {"materials.W.reflectance"});
+    ExpectError(SceneWith(kLight).replace(SceneWith(kLight).find("\"fov\": 40"), 9,
+                                          "\"fov\": 200"),
                 {"camera.fov"});
 }
 
@@ -90,9 +97,10 @@ TEST_CASE("degenerate and inconsistent input is refused", "[scene]") {
     ExpectError(SceneWith(R"({"type": "rectangle", "material": "Nope"})"),
                 {"shapes[0].material", "Nope"});
     ExpectError(SceneWith(R"({"type": "rectangle", "material": "W"})"), {"no emitter"});
-    ExpectError(SceneWith(R"({"type": "torus", "material": "W"})"), {"shapes[0].type", "torus"});
-    ExpectError(SceneWith(kLight).replace(SceneWith(kLight).find("\"target\": [0,0,0]"), 17,
-                                          "\"target\": [0,0,5]"),
+    ExpectError(SceneWith(R"({"type": "torus", "material": "W"})"),
+                {"shapes[0].type", "torus"});
+    ExpectError(SceneWith(kLight).replace(SceneWith(kLight).find("\"target\": [0,0,0]"),
+                                          17, "\"target\": [0,0,5]"),
                 {"camera.target"});
 }
 
@@ -101,10 +109,12 @@ TEST_CASE("OBJ files: missing or malformed or degenerate", "[scene]") {
     fs::create_directories(dir);
     const std::string origin = (dir / "scene.json").string();
     auto obj_scene = [](const std::string& file) {
-        return SceneWith(std::string(kLight) + R"(, {"type": "obj", "material": "W", "file": ")" +
-                         file + "\"}");
+        return SceneWith(std::string(kLight) +
+                         R"(, {"type": "obj", "material": "W", "file": ")" + file +
+                         "\"}");
     };
-    ExpectError(obj_scene("missing.obj"), {"shapes[1].file", "missing.obj", "not found"}, origin);
+    ExpectError(obj_scene("missing.obj"), {"shapes[1].file", "missing.obj", "not found"},
+                origin);
 
     std::ofstream(dir / "bad.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n";
     ExpectError(obj_scene("bad.obj"), {"bad.obj:4", "out of range"}, origin);
@@ -118,8 +128,8 @@ TEST_CASE("OBJ files: missing or malformed or degenerate", "[scene]") {
     // A good quad with negative indices, found through the assets path.
     const fs::path assets = dir / "assets";
     fs::create_directories(assets);
-    std::ofstream(assets / "quad.obj")
-        << "o q\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf -4//1 -3//1 -2//1 -1//1\n";
+    std::ofstream(assets / "quad.obj") << "o q\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 "
+                                          "0 1\nf -4//1 -3//1 -2//1 -1//1\n";
     const Scene s = ParseScene(obj_scene("quad.obj"), origin, assets.string());
     REQUIRE(s.shapes.size() == 2);
     CHECK(s.shapes[1].mesh.triangle_count() == 2);

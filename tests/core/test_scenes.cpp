@@ -1,8 +1,8 @@
 // Every scene in scenes/ loads and renders finite images with every algorithm. The meshes
-// and textures live in the assets folder (LUMENFARM_ASSETS, which deploy/test.sh points at
+// and textures live in the assets folder (LUMENFARM_ASSETS, which deploy/test.sh points
+// at
 // ../shared/scenes); without it the scenes that need assets are reported and skipped.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -27,7 +27,8 @@ TEST_CASE("every scene in scenes/ loads and renders finite images with PT, BPT a
             scene = LoadScene(path);
         } catch (const SceneError& e) {
             // Only a missing asset is excusable, and only without an assets folder.
-            const bool missing = std::string(e.what()).find("not found") != std::string::npos;
+            const bool missing =
+                std::string(e.what()).find("not found") != std::string::npos;
             if (missing && !have_assets) {
                 WARN("skipped (set LUMENFARM_ASSETS): " << e.what());
                 continue;

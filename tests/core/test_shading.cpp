@@ -2,7 +2,6 @@
 // groups), the pixel filter, and the integrators' agreement where shading normals and the
 // tent filter make light tracing and merging need their corrections.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -48,8 +47,9 @@ std::string LowPolySphereOBJ(const Vec3& c, float r, int stacks, int slices) {
     for (int i = 1; i < stacks; ++i)
         for (int j = 0; j < slices; ++j) {
             const double th = kPi * i / stacks, ph = 2 * kPi * j / slices;
-            std::snprintf(buf, sizeof(buf), "v %.9g %.9g %.9g\n", c.x + r * std::sin(th) * std::cos(ph),
-                          c.y + r * std::cos(th), c.z + r * std::sin(th) * std::sin(ph));
+            std::snprintf(buf, sizeof(buf), "v %.9g %.9g %.9g\n",
+                          c.x + r * std::sin(th) * std::cos(ph), c.y + r * std::cos(th),
+                          c.z + r * std::sin(th) * std::sin(ph));
             s += buf;
         }
     std::snprintf(buf, sizeof(buf), "v %.9g %.9g %.9g\n", c.x, c.y - r, c.z);
@@ -57,12 +57,15 @@ std::string LowPolySphereOBJ(const Vec3& c, float r, int stacks, int slices) {
     auto ring = [&](int i, int j) { return 2 + (i - 1) * slices + (j % slices); };
     const int bottom = 2 + (stacks - 1) * slices;
     for (int j = 0; j < slices; ++j) {
-        s += "f 1 " + std::to_string(ring(1, j + 1)) + " " + std::to_string(ring(1, j)) + "\n";
+        s += "f 1 " + std::to_string(ring(1, j + 1)) + " " + std::to_string(ring(1, j)) +
+             "\n";
         for (int i = 1; i + 1 < stacks; ++i)
-            s += "f " + std::to_string(ring(i, j)) + " " + std::to_string(ring(i, j + 1)) + " " +
-                 std::to_string(ring(i + 1, j + 1)) + " " + std::to_string(ring(i + 1, j)) + "\n";
-        s += "f " + std::to_string(bottom) + " " + std::to_string(ring(stacks - 1, j)) + " " +
-             std::to_string(ring(stacks - 1, j + 1)) + "\n";
+            s += "f " + std::to_string(ring(i, j)) + " " +
+                 std::to_string(ring(i, j + 1)) + " " +
+                 std::to_string(ring(i + 1, j + 1)) + " " +
+                 std::to_string(ring(i + 1, j)) + "\n";
+        s += "f " + std::to_string(bottom) + " " + std::to_string(ring(stacks - 1, j)) +
+             " " + std::to_string(ring(stacks - 1, j + 1)) + "\n";
     }
     return s;
 }
@@ -80,9 +83,12 @@ RenderSettings ShadingSettings(Algorithm a, int W, int H) {
 
 }  // namespace
 
-TEST_CASE("OBJ texture coordinates and normals are read as Mitsuba 3 reads them", "[obj]") {
+TEST_CASE("OBJ texture coordinates and normals are read as Mitsuba 3 reads them",
+          "[obj]") {
     TempDir dir;
-    SECTION("vt becomes (u, 1 - v); vn is normalised; each (v, vt, vn) triple is one vertex") {
+    SECTION(
+        "vt becomes (u, 1 - v); vn is normalised; each (v, vt, vn) triple is one "
+        "vertex") {
         const std::string f = dir.Write("a.obj",
                                         "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
                                         "vt 0.1 0.2\nvt 0.3 0.4\nvt 0.5 0.6\n"
@@ -114,8 +120,9 @@ TEST_CASE("OBJ texture coordinates and normals are read as Mitsuba 3 reads them"
         CHECK(n0.x == Approx(1 / std::sqrt(3.0f)));
         CHECK(n0.y == Approx(1 / std::sqrt(3.0f)));
         CHECK(n0.z == Approx(1 / std::sqrt(3.0f)));
-        // Vertex 2 = (1, 0, 0): 45 degrees in faces with normals +z and +y, and the corner of
-        // the last face, whose edges (1, 1, 0.3) and (-1, 1, 0) meet at 90 degrees.
+        // Vertex 2 = (1, 0, 0): 45 degrees in faces with normals +z and +y, and the
+        // corner of the last face, whose edges (1, 1, 0.3) and (-1, 1, 0) meet at 90
+        // degrees.
         const Vec3 n4 = Unit(Cross(Vec3(1, 1, 0.3f), Vec3(-1, 1, 0)));
         const Vec3 expected =
             Unit(Vec3(0, 0, 1) * (kPi / 4) + Vec3(0, 1, 0) * (kPi / 4) + n4 * (kPi / 2));
@@ -135,30 +142,36 @@ TEST_CASE("OBJ texture coordinates and normals are read as Mitsuba 3 reads them"
                 CHECK(std::string(e.what()).find(what) != std::string::npos);
             }
         };
-        fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/2 2/1 3/1\n", "bad.obj:5: texture coordinate index 2");
-        fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\n", "bad.obj:4: zero-length normal");
+        fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/2 2/1 3/1\n",
+                   "bad.obj:5: texture coordinate index 2");
+        fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\n",
+                   "bad.obj:4: zero-length normal");
         fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\nf 1 2 3\n",
                    "some faces have texture coordinates and some do not");
-        fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "bad.obj:4: bad face index 'x'");
+        fails_with("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n",
+                   "bad.obj:4: bad face index 'x'");
     }
 }
 
 TEST_CASE("an obj material_map gives each usemtl group its material", "[obj][scene]") {
     TempDir dir;
-    dir.Write("two.obj",
-              "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
-              "usemtl red\nf 1 2 3\nusemtl blue\nf 1 3 4\nf 1 4 2\nusemtl red\nf 2 4 3\n");
+    dir.Write(
+        "two.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+        "usemtl red\nf 1 2 3\nusemtl blue\nf 1 3 4\nf 1 4 2\nusemtl red\nf 2 4 3\n");
     auto scene_with = [&](const std::string& shape) {
         return R"({"camera": {"type": "perspective", "eye": [0,0,5], "target": [0,0,0],
             "up": [0,1,0], "fov": 40, "width": 8, "height": 6},
           "materials": {"R": {"type": "diffuse", "reflectance": [0.5,0,0]},
                         "B": {"type": "diffuse", "reflectance": [0,0,0.5]}},
-          "shapes": [)" + shape + R"(],
+          "shapes": [)" +
+               shape + R"(],
           "lights": [{"type": "point", "position": [0,0,3], "intensity": [1,1,1]}]})";
     };
     const std::string origin = (dir.path / "s.json").string();
     const Scene s = ParseScene(
-        scene_with(R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R", "blue": "B"}})"),
+        scene_with(
+            R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R", "blue": "B"}})"),
         origin);
     REQUIRE(s.shapes.size() == 2);
     CHECK(s.material_names[size_t(s.shapes[0].material)] == "R");
@@ -178,15 +191,19 @@ TEST_CASE("an obj material_map gives each usemtl group its material", "[obj][sce
     };
     fails_with(R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R"}})",
                "usemtl group 'blue' of the OBJ file has no entry");
-    fails_with(R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R", "blue": "B", "green": "R"}})",
-               "shapes[0].material_map.green: the OBJ file has no usemtl group 'green'");
-    fails_with(R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R", "blue": "X"}})",
-               "shapes[0].material_map.blue: no material named 'X'");
-    fails_with(R"({"type": "obj", "file": "two.obj", "material": "R", "material_map": {"red": "R"}})",
-               "either material or material_map");
+    fails_with(
+        R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R", "blue": "B", "green": "R"}})",
+        "shapes[0].material_map.green: the OBJ file has no usemtl group 'green'");
+    fails_with(
+        R"({"type": "obj", "file": "two.obj", "material_map": {"red": "R", "blue": "X"}})",
+        "shapes[0].material_map.blue: no material named 'X'");
+    fails_with(
+        R"({"type": "obj", "file": "two.obj", "material": "R", "material_map": {"red": "R"}})",
+        "either material or material_map");
 }
 
-TEST_CASE("the pixel filters sample their own densities, restricted to the image", "[camera]") {
+TEST_CASE("the pixel filters sample their own densities, restricted to the image",
+          "[camera]") {
     for (PixelFilter f : {PixelFilter::kBox, PixelFilter::kTent}) {
         for (int n : {1, 2, 7}) {
             for (int i = 0; i < n; ++i) {
@@ -199,24 +216,28 @@ TEST_CASE("the pixel filters sample their own densities, restricted to the image
                 }
                 INFO("filter " << int(f) << " pixel " << i << " of " << n);
                 CHECK(integral == Approx(1.0).epsilon(1e-3));
-                // Stratified samples: their histogram matches the density, and the pdf they
-                // report is FilterPdf at the sample.
+                // Stratified samples: their histogram matches the density, and the pdf
+                // they report is FilterPdf at the sample.
                 const int bins = 8, samples = 40000;
                 const float lo = std::max(0.0f, float(i) + 0.5f - FilterRadius(f));
                 const float hi = std::min(float(n), float(i) + 0.5f + FilterRadius(f));
                 std::vector<double> hist(bins, 0);
                 for (int s = 0; s < samples; ++s) {
                     float pdf;
-                    const float x = SampleFilter(f, i, n, (float(s) + 0.5f) / samples, pdf);
+                    const float x =
+                        SampleFilter(f, i, n, (float(s) + 0.5f) / samples, pdf);
                     REQUIRE(x >= lo);
                     REQUIRE(x <= hi);
-                    if (s % 97 == 0) CHECK(pdf == Approx(FilterPdf(f, i, n, x)).margin(1e-4));
-                    hist[std::min(bins - 1, int((x - lo) / (hi - lo) * bins))] += 1.0 / samples;
+                    if (s % 97 == 0)
+                        CHECK(pdf == Approx(FilterPdf(f, i, n, x)).margin(1e-4));
+                    hist[std::min(bins - 1, int((x - lo) / (hi - lo) * bins))] +=
+                        1.0 / samples;
                 }
                 for (int b = 0; b < bins; ++b) {
                     double expected = 0;
                     for (int s = 0; s < 1000; ++s) {
-                        const float x = lo + (hi - lo) * (float(b) + (float(s) + 0.5f) / 1000) / bins;
+                        const float x =
+                            lo + (hi - lo) * (float(b) + (float(s) + 0.5f) / 1000) / bins;
                         expected += FilterPdf(f, i, n, x) * (hi - lo) / bins / 1000;
                     }
                     CHECK(hist[size_t(b)] == Approx(expected).margin(2e-3));
@@ -228,17 +249,19 @@ TEST_CASE("the pixel filters sample their own densities, restricted to the image
 
 TEST_CASE("with shading normals and the tent filter, PT, LT, BPT, BPM and VCM agree",
           "[vcm][agreement][shading]") {
-    // A closed box lit by a ceiling rectangle, with two coarse spheres (12 x 6 facets) shaded
-    // with interpolated normals, one diffuse, one a GGX conductor, on a floor plate whose
-    // shading normal leans 35 degrees. Shading and geometric normals differ that much, so without Veach's correction on light paths (and
-    // the irradiance correction when merging) LT, BPT and BPM would disagree with PT.
+    // A closed box lit by a ceiling rectangle, with two coarse spheres (12 x 6 facets)
+    // shaded with interpolated normals, one diffuse, one a GGX conductor, on a floor
+    // plate whose shading normal leans 35 degrees. Shading and geometric normals differ
+    // that much, so without Veach's correction on light paths (and the irradiance
+    // correction when merging) LT, BPT and BPM would disagree with PT.
     TempDir dir;
     dir.Write("ball.obj", LowPolySphereOBJ(Vec3(-0.45f, -0.55f, 0.1f), 0.42f, 6, 12));
     dir.Write("ball2.obj", LowPolySphereOBJ(Vec3(0.45f, -0.5f, -0.2f), 0.45f, 6, 12));
     // A floor plate whose normals all lean 35 degrees away from its geometric normal.
-    dir.Write("plate.obj",
-              "v -0.95 -0.97 -0.95\nv 0.95 -0.97 -0.95\nv 0.95 -0.97 0.9\nv -0.95 -0.97 0.9\n"
-              "vn 0.7 1 0.2\nf 1//1 4//1 3//1 2//1\n");
+    dir.Write(
+        "plate.obj",
+        "v -0.95 -0.97 -0.95\nv 0.95 -0.97 -0.95\nv 0.95 -0.97 0.9\nv -0.95 -0.97 0.9\n"
+        "vn 0.7 1 0.2\nf 1//1 4//1 3//1 2//1\n");
     const std::string text = R"({"camera": {"type": "perspective", "eye": [0,0,0.9],
         "target": [0,0,0], "up": [0,1,0], "fov": 60, "width": 48, "height": 36, "filter": "tent"},
       "materials": {"White": {"type": "diffuse", "reflectance": [0.7,0.7,0.7], "twosided": true},
@@ -262,29 +285,34 @@ TEST_CASE("with shading normals and the tent filter, PT, LT, BPT, BPM and VCM ag
                               {"upper half", 0, 0, W, H / 2},
                               {"whole image", 0, 0, W, H}};
     auto run = [&](Algorithm a) {
-        return RegionMeans(scene, ShadingSettings(a, W, H), iterations, regions, std::size(regions));
+        return RegionMeans(scene, ShadingSettings(a, W, H), iterations, regions,
+                           std::size(regions));
     };
     const auto pt = run(Algorithm::kPT);
-    for (Algorithm a : {Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM, Algorithm::kVCM}) {
+    for (Algorithm a :
+         {Algorithm::kLT, Algorithm::kBPT, Algorithm::kBPM, Algorithm::kVCM}) {
         const auto e = run(a);
         for (size_t i = 0; i < e.size(); ++i) {
-            const double se = std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
-            INFO(AlgorithmName(a) << " " << regions[i / 3].name << " channel " << i % 3 << ": "
-                                  << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
+            const double se =
+                std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
+            INFO(AlgorithmName(a)
+                 << " " << regions[i / 3].name << " channel " << i % 3 << ": "
+                 << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
             CHECK(std::fabs(e[i].mean - pt[i].mean) <= 5 * se);
             // The error bars are tight enough to see a 10% bias (dropping the corrections
-            // shifts BPT, BPM and VCM by 2-4%, 5 to 15 standard errors). Pure merging is the
-            // exception: its irradiance correction |wl.ns| / |wl.ng| is large for photons
-            // grazing the leaning plate, so BPM is checked for agreement only.
+            // shifts BPT, BPM and VCM by 2-4%, 5 to 15 standard errors). Pure merging is
+            // the exception: its irradiance correction |wl.ns| / |wl.ng| is large for
+            // photons grazing the leaning plate, so BPM is checked for agreement only.
             if (a != Algorithm::kBPM) CHECK(5 * se < 0.1 * pt[i].mean + 1e-6);
         }
     }
 }
 
-TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreement][texture]") {
-    // A closed box whose floor plate has a colour checker texture and in which a card with
-    // an opacity gradient (opaque at the top, clear at the bottom) hangs between the camera
-    // and the back wall. Light vertices must look the texture up at their own uv.
+TEST_CASE("textured and masked materials: PT, BPT and VCM agree",
+          "[vcm][agreement][texture]") {
+    // A closed box whose floor plate has a colour checker texture and in which a card
+    // with an opacity gradient (opaque at the top, clear at the bottom) hangs between the
+    // camera and the back wall. Light vertices must look the texture up at their own uv.
     TempDir dir;
     ImageRGB checker;
     checker.width = 4;
@@ -292,7 +320,8 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreeme
     for (int y = 0; y < 4; ++y)
         for (int x = 0; x < 4; ++x) {
             const bool on = (x + y) % 2 == 0;
-            checker.rgb.insert(checker.rgb.end(), {on ? 0.9f : 0.1f, 0.5f, on ? 0.1f : 0.8f});
+            checker.rgb.insert(checker.rgb.end(),
+                               {on ? 0.9f : 0.1f, 0.5f, on ? 0.1f : 0.8f});
         }
     WriteEXR((dir.path / "checker.exr").string(), checker);
     ImageRGB gradient;
@@ -302,9 +331,10 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreeme
         for (int x = 0; x < 2; ++x)
             gradient.rgb.insert(gradient.rgb.end(), 3, 1.0f - float(y) / 7.0f);
     WriteEXR((dir.path / "gradient.exr").string(), gradient);
-    dir.Write("plate.obj",
-              "v -0.95 -0.97 -0.95\nv 0.95 -0.97 -0.95\nv 0.95 -0.97 0.9\nv -0.95 -0.97 0.9\n"
-              "vt 0 0\nvt 3 0\nvt 3 3\nvt 0 3\nf 1/1 4/4 3/3 2/2\n");
+    dir.Write(
+        "plate.obj",
+        "v -0.95 -0.97 -0.95\nv 0.95 -0.97 -0.95\nv 0.95 -0.97 0.9\nv -0.95 -0.97 0.9\n"
+        "vt 0 0\nvt 3 0\nvt 3 3\nvt 0 3\nf 1/1 4/4 3/3 2/2\n");
     dir.Write("card.obj",
               "v -0.5 -0.6 -0.3\nv 0.5 -0.6 -0.3\nv 0.5 0.6 -0.3\nv -0.5 0.6 -0.3\n"
               "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n");
@@ -334,22 +364,24 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreeme
     CHECK(std::get<Diffuse>(
               scene.ShadingMaterial(checker_index, Vec2(0.375f, 0.125f), scratch).model)
               .reflectance.x == Approx(0.1f));
-    CHECK(scene.ShadingMaterial(scene.shapes[2].material, Vec2(0.5f, 1.0f / 16), scratch).opacity ==
-          Approx(1.0f));
+    CHECK(scene.ShadingMaterial(scene.shapes[2].material, Vec2(0.5f, 1.0f / 16), scratch)
+              .opacity == Approx(1.0f));
     const int W = 48, H = 36, iterations = 160;
     const Region regions[] = {{"floor", 0, 27, W, H},
                               {"card top", 18, 8, 30, 14},
                               {"card bottom", 18, 20, 30, 26},
                               {"whole image", 0, 0, W, H}};
-    const auto pt = RegionMeans(scene, ShadingSettings(Algorithm::kPT, W, H), iterations, regions,
-                                  std::size(regions));
+    const auto pt = RegionMeans(scene, ShadingSettings(Algorithm::kPT, W, H), iterations,
+                                regions, std::size(regions));
     for (Algorithm a : {Algorithm::kBPT, Algorithm::kVCM}) {
         const auto e = RegionMeans(scene, ShadingSettings(a, W, H), iterations, regions,
                                    std::size(regions));
         for (size_t i = 0; i < e.size(); ++i) {
-            const double se = std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
-            INFO(AlgorithmName(a) << " " << regions[i / 3].name << " channel " << i % 3 << ": "
-                                  << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
+            const double se =
+                std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
+            INFO(AlgorithmName(a)
+                 << " " << regions[i / 3].name << " channel " << i % 3 << ": "
+                 << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
             CHECK(std::fabs(e[i].mean - pt[i].mean) <= 5 * se);
             CHECK(5 * se < 0.1 * pt[i].mean + 1e-6);
         }
@@ -364,7 +396,8 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree", "[vcm][agreeme
         ParseScene(on_sphere, (dir.path / "t.json").string());
         FAIL("a textured sphere was accepted");
     } catch (const SceneError& e) {
-        CHECK(std::string(e.what()).find("is textured but shapes[0] has no texture coordinates") !=
+        CHECK(std::string(e.what()).find(
+                  "is textured but shapes[0] has no texture coordinates") !=
               std::string::npos);
     }
 }

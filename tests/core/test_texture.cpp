@@ -8,7 +8,6 @@
 // a 16x8 RGB image of (200, 100, 50); at quality 100 a flat image decodes back to its
 // codes exactly.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -74,8 +73,13 @@ std::vector<uint8_t> MakePNG(int w, int h, int bit_depth, int color_type,
     }
     // zlib header, then one final stored block: LEN, NLEN (little-endian), the bytes.
     const uint16_t len = uint16_t(raw.size()), nlen = uint16_t(~len);
-    std::vector<uint8_t> z = {0x78, 0x01, 0x01, uint8_t(len), uint8_t(len >> 8),
-                              uint8_t(nlen), uint8_t(nlen >> 8)};
+    std::vector<uint8_t> z = {0x78,
+                              0x01,
+                              0x01,
+                              uint8_t(len),
+                              uint8_t(len >> 8),
+                              uint8_t(nlen),
+                              uint8_t(nlen >> 8)};
     z.insert(z.end(), raw.begin(), raw.end());
     uint32_t a = 1, b = 0;  // Adler-32
     for (uint8_t v : raw) {

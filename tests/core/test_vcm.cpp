@@ -2,7 +2,6 @@
 // (merging's disk, the mirrored caustic), against each other, and at the extremes of
 // their settings. The analytic scenes every algorithm solves are in test_integrators.cpp.
 #include <catch2/catch.hpp>
-
 #include <cstdio>
 
 #include "core/vcm.h"
@@ -30,19 +29,22 @@ RenderSettings Settings(Algorithm a, int max_depth = 1000) {
 TEST_CASE("octahedral directions round-trip within 1e-4 rad", "[vcm]") {
     for (float t = 0.01f; t < 3.14f; t += 0.37f)
         for (float p = 0; p < 6.28f; p += 0.41f) {
-            const Vec3 d(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t));
+            const Vec3 d(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p),
+                         std::cos(t));
             // sin of the angle between them, which float resolves near zero.
             CHECK(Length(Cross(DecodeOct(EncodeOct(d)), d)) < 1e-4f);
         }
     CHECK(Dot(DecodeOct(EncodeOct(Vec3(0, 0, -1))), Vec3(0, 0, -1)) > 0.99999f);
-    CHECK(Length(Cross(DecodeOct(EncodeOct(Vec3(0.6f, 0, -0.8f))), Vec3(0.6f, 0, -0.8f))) > 0);
+    CHECK(Length(Cross(DecodeOct(EncodeOct(Vec3(0.6f, 0, -0.8f))),
+                       Vec3(0.6f, 0, -0.8f))) > 0);
 }
 
 TEST_CASE("merging estimates the irradiance of a disk exactly at a fixed radius",
           "[vcm][merging]") {
     // A point light (I = 1) at height h = 1 above a large diffuse plane (a = 1/2) seen
     // straight down through a very narrow camera: the merged estimate at the foot of the
-    // light is a / pi times the disk's mean irradiance 2 I (1 - h / sqrt(h^2 + r^2)) / r^2.
+    // light is a / pi times the disk's mean irradiance 2 I (1 - h / sqrt(h^2 + r^2)) /
+    // r^2.
     const char* scene_text = R"({"camera": {"type": "perspective", "eye": [0,2,0],
         "target": [0,0,0], "up": [0,0,-1], "fov": 0.01, "width": 64, "height": 64},
       "materials": {"Half": {"type": "diffuse", "reflectance": [0.5,0.5,0.5]}},
@@ -51,7 +53,8 @@ TEST_CASE("merging estimates the irradiance of a disk exactly at a fixed radius"
       "lights": [{"type": "point", "position": [0,1,0], "intensity": [1,1,1]}]})";
     const Scene scene = ParseScene(scene_text, "plane.json");
     const double scene_radius = 0.5 * std::sqrt(20.0 * 20.0 + 20.0 * 20.0);
-    // Photons in the disk per iteration grow as r^2: iterations keep the error bars alike.
+    // Photons in the disk per iteration grow as r^2: iterations keep the error bars
+    // alike.
     const struct {
         double r, E;
         int iterations;
@@ -62,7 +65,8 @@ TEST_CASE("merging estimates the irradiance of a disk exactly at a fixed radius"
         s.alpha = 1;  // the radius stays fixed
         const Estimate e = RenderMean(scene, s, iterations);
         const double expected = 0.5 / 3.14159265358979 * E;
-        INFO("r = " << r << ": " << e.mean << " +- " << e.stderr_ << " expected " << expected);
+        INFO("r = " << r << ": " << e.mean << " +- " << e.stderr_ << " expected "
+                    << expected);
         CHECK(Agrees(e, expected, 5, 1e-3));
         CHECK(e.stderr_ < 0.02 * expected);
         // Sensitive enough to tell the radii apart (their values differ by 15% and more).
@@ -71,9 +75,10 @@ TEST_CASE("merging estimates the irradiance of a disk exactly at a fixed radius"
 }
 
 TEST_CASE("only merging sees a caustic viewed in a mirror (SDS paths)", "[vcm][sds]") {
-    // A point light just under a small downward-facing mirror lights the floor directly and,
-    // through the mirror, as a virtual light at height 2.1. The camera sees the floor only in
-    // the mirror, so the reflected part (L S D S E) has no estimator in PT or BPT.
+    // A point light just under a small downward-facing mirror lights the floor directly
+    // and, through the mirror, as a virtual light at height 2.1. The camera sees the
+    // floor only in the mirror, so the reflected part (L S D S E) has no estimator in PT
+    // or BPT.
     const char* scene_text = R"({"camera": {"type": "perspective", "eye": [0,1,0],
         "target": [0,2,0], "up": [0,0,-1], "fov": 2, "width": 64, "height": 64},
       "materials": {"Floor": {"type": "diffuse", "reflectance": [0.2,0.2,0.2]},
@@ -95,8 +100,9 @@ TEST_CASE("only merging sees a caustic viewed in a mirror (SDS paths)", "[vcm][s
     s.radius = float(0.1 / (0.5 * std::sqrt(20.0 * 20.0 + 2.0 * 2.0 + 20.0 * 20.0)));
     s.alpha = 1;
     const Estimate vcm = RenderMean(scene, s, 400);
-    INFO("pt " << pt.mean << " bpt " << bpt.mean << " +- " << bpt.stderr_ << " vcm " << vcm.mean
-               << " +- " << vcm.stderr_ << "; direct " << direct << " caustic " << caustic);
+    INFO("pt " << pt.mean << " bpt " << bpt.mean << " +- " << bpt.stderr_ << " vcm "
+               << vcm.mean << " +- " << vcm.stderr_ << "; direct " << direct
+               << " caustic " << caustic);
     // PT and BPT agree and see the direct light only (plus interreflections, under 2%).
     CHECK(Agrees(bpt, pt.mean, 5, 1e-3));
     CHECK(pt.mean == Approx(direct).epsilon(0.02));
@@ -138,7 +144,8 @@ TEST_CASE("numerically stable at the extremes", "[vcm][extremes]") {
         auto integ = MakeIntegrator(ctx);
         tbb::task_arena arena(2);
         Film film(ctx.settings.width, ctx.settings.height);
-        for (int i = 0; i < iterations; ++i) integ->RunIteration(uint64_t(i), film, arena);
+        for (int i = 0; i < iterations; ++i)
+            integ->RunIteration(uint64_t(i), film, arena);
         CHECK(film.AllFinite());
         CHECK(integ->stats().invalid_samples == 0);
         return film;
@@ -175,14 +182,16 @@ TEST_CASE("numerically stable at the extremes", "[vcm][extremes]") {
         const size_t at = text.find(from);
         text = text.substr(0, at) + R"("eye": [0, 1e-4, 4], "target": [0, 0, -100])" +
                text.substr(at + from.size());
-        const Scene grazing = ParseScene(text, std::string(LUMENFARM_TEST_SCENES) + "/g.json");
+        const Scene grazing =
+            ParseScene(text, std::string(LUMENFARM_TEST_SCENES) + "/g.json");
         for (Algorithm a : kBidirectional) finite_run(grazing, Settings(a, 16), 2);
     }
 }
 
-TEST_CASE("PT, LT, BPT, VCM and merging-only VCM agree on the Cornell box", "[vcm][agreement]") {
-    // Region means per channel, each iteration one sample: every algorithm must agree with PT
-    // within 5 combined standard errors.
+TEST_CASE("PT, LT, BPT, VCM and merging-only VCM agree on the Cornell box",
+          "[vcm][agreement]") {
+    // Region means per channel, each iteration one sample: every algorithm must agree
+    // with PT within 5 combined standard errors.
     const Scene scene = LoadScene(std::string(LUMENFARM_SCENES) + "/cornell-box.json");
     struct Fraction {
         const char* name;
@@ -213,12 +222,14 @@ TEST_CASE("PT, LT, BPT, VCM and merging-only VCM agree on the Cornell box", "[vc
     for (Algorithm a : kBidirectional) {
         const auto e = run(a);
         for (size_t i = 0; i < e.size(); ++i) {
-            const double se = std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
-            INFO(AlgorithmName(a) << " " << regions[i / 3].name << " channel " << i % 3 << ": "
-                                  << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
+            const double se =
+                std::sqrt(e[i].stderr_ * e[i].stderr_ + pt[i].stderr_ * pt[i].stderr_);
+            INFO(AlgorithmName(a)
+                 << " " << regions[i / 3].name << " channel " << i % 3 << ": "
+                 << e[i].mean << " vs pt " << pt[i].mean << " (se " << se << ")");
             CHECK(std::fabs(e[i].mean - pt[i].mean) <= 5 * se);
-            // Informative error bars: a 10% bias would not hide in them (the red wall's blue
-            // and the ceiling and boxes are too dark or small to ask this of).
+            // Informative error bars: a 10% bias would not hide in them (the red wall's
+            // blue and the ceiling and boxes are too dark or small to ask this of).
             if (i / 3 < 3 && i % 3 == 0) CHECK(5 * se < 0.1 * pt[i].mean);
         }
     }

@@ -76,7 +76,8 @@ class Proc {
         if (!exited_) kill(pid_, sig);  // a reaped pid may be another process now
     }
     // Waits up to `seconds`; the exit code, or -1 on timeout or a signal. Once it has
-    // exited, at once (a farm's destructor waits again for a coordinator a test has reaped).
+    // exited, at once (a farm's destructor waits again for a coordinator a test has
+    // reaped).
     int Wait(double seconds) {
         if (exited_) return code_;
         int status = 0;

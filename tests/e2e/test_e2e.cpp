@@ -1,6 +1,6 @@
-// The farm end to end with real processes on loopback: layouts give the same image, a worker
-// killed or stopped mid-job changes neither the count nor the image, and a rogue client
-// sending garbage changes nothing. Every wait is bounded.
+// The farm end to end with real processes on loopback: layouts give the same image, a
+// worker killed or stopped mid-job changes neither the count nor the image, and a rogue
+// client sending garbage changes nothing. Every wait is bounded.
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
@@ -44,10 +44,10 @@ constexpr int kFarmIterations = 1500;
 const ImageRGB& Reference() {
     static const ImageRGB ref = [] {
         const std::string out = Tmp("ref.exr");
-        const int code = Run("render " + kMixed + kSize + "--iterations " +
-                                 std::to_string(kFarmIterations) +
-                                 " --workers 1 --out " + out,
-                             Tmp("ref.log"));
+        const int code =
+            Run("render " + kMixed + kSize + "--iterations " +
+                    std::to_string(kFarmIterations) + " --workers 1 --out " + out,
+                Tmp("ref.log"));
         REQUIRE(code == 0);
         return ReadEXR(out);
     }();
@@ -62,8 +62,8 @@ struct StandaloneFarm {
 
     explicit StandaloneFarm(int n_workers) {
         coordinator = std::make_unique<Proc>(
-            std::vector<std::string>{"coordinator", "--bind", addr, "--heartbeat-ms", "200",
-                                     "--lease-ms", "3000", "--flush-ms", "200"},
+            std::vector<std::string>{"coordinator", "--bind", addr, "--heartbeat-ms",
+                                     "200", "--lease-ms", "3000", "--flush-ms", "200"},
             Tmp("coord.log"));
         const std::vector<int> cores = Cores();
         for (int k = 0; k < n_workers; ++k) {
@@ -89,9 +89,10 @@ struct StandaloneFarm {
     }
     std::unique_ptr<Proc> Submit(const std::string& out) {
         return std::make_unique<Proc>(
-            std::vector<std::string>{"submit", "--coordinator", addr, kMixed, "--width", "64",
-                                     "--height", "48", "--seed", "5", "--iterations",
-                                     std::to_string(kFarmIterations), "--out", out},
+            std::vector<std::string>{"submit", "--coordinator", addr, kMixed, "--width",
+                                     "64", "--height", "48", "--seed", "5",
+                                     "--iterations", std::to_string(kFarmIterations),
+                                     "--out", out},
             Tmp("submit.log"));
     }
 };
@@ -100,10 +101,13 @@ struct StandaloneFarm {
 
 TEST_CASE("farm layouts give one image, equal to the in-process one", "[e2e]") {
     const std::string common = "render " + kMixed + kSize + "--iterations 40 ";
-    REQUIRE(Run(common + "--in-process --threads 2 --out " + Tmp("ip.exr"), Tmp("ip.log")) == 0);
-    REQUIRE(Run(common + "--workers 1 --threads 2 --out " + Tmp("w1.exr"), Tmp("w1.log")) == 0);
+    REQUIRE(Run(common + "--in-process --threads 2 --out " + Tmp("ip.exr"),
+                Tmp("ip.log")) == 0);
+    REQUIRE(Run(common + "--workers 1 --threads 2 --out " + Tmp("w1.exr"),
+                Tmp("w1.log")) == 0);
     INFO(Slurp(Tmp("w2.log")));
-    REQUIRE(Run(common + "--workers 2 --threads 1 --out " + Tmp("w2.exr"), Tmp("w2.log")) == 0);
+    REQUIRE(Run(common + "--workers 2 --threads 1 --out " + Tmp("w2.exr"),
+                Tmp("w2.log")) == 0);
     const ImageRGB ip = ReadEXR(Tmp("ip.exr")), w1 = ReadEXR(Tmp("w1.exr")),
                    w2 = ReadEXR(Tmp("w2.exr"));
     CHECK(w1.rgb == w2.rgb);  // bit-identical: exact fixed-point sums
@@ -137,8 +141,8 @@ TEST_CASE("a bidirectional integrator's splats reach the farm's sums as in-proce
         REQUIRE(Run(common + "--in-process --threads 2 --out " + Tmp("vip.exr"),
                     Tmp("vip.log")) == 0);
         INFO(Slurp(Tmp("vw2.log")));
-        REQUIRE(Run(common + "--workers 2 --threads 1 --out " + Tmp("vw2.exr"), Tmp("vw2.log")) ==
-                0);
+        REQUIRE(Run(common + "--workers 2 --threads 1 --out " + Tmp("vw2.exr"),
+                    Tmp("vw2.log")) == 0);
         const ImageRGB ip = ReadEXR(Tmp("vip.exr")), w2 = ReadEXR(Tmp("vw2.exr"));
         CHECK(MaxRelDiff(ip, w2) <= 1e-6);
         double total = 0;
@@ -174,7 +178,8 @@ TEST_CASE("SIGSTOP past the lease, then SIGCONT: late work dropped, count exact"
     auto submit = farm.Submit(out);
     std::this_thread::sleep_for(std::chrono::milliseconds(700));
     farm.workers[0]->Signal(SIGSTOP);
-    std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // > 3 heartbeats of 200 ms
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(1200));  // > 3 heartbeats of 200 ms
     farm.workers[0]->Signal(SIGCONT);
     const int code = submit->Wait(60);
     INFO(Slurp(Tmp("coord.log")));
@@ -191,7 +196,8 @@ TEST_CASE("SIGSTOP past the lease, then SIGCONT: late work dropped, count exact"
     CHECK(lost >= 1);
 }
 
-TEST_CASE("a rogue client's garbage and wrong-size films change nothing", "[e2e][security]") {
+TEST_CASE("a rogue client's garbage and wrong-size films change nothing",
+          "[e2e][security]") {
     const ImageRGB& ref = Reference();
     StandaloneFarm farm(1);
     const std::string out = Tmp("rogue.exr");
@@ -223,7 +229,8 @@ TEST_CASE("a rogue client's garbage and wrong-size films change nothing", "[e2e]
         f.iterations = {0, 1};
         f.width = 64;
         f.height = 48;
-        // A frame of the wrong size, one full of out-of-range values, and a forged job id.
+        // A frame of the wrong size, one full of out-of-range values, and a forged job
+        // id.
         send(codec::Encode({session, f}), std::string(100, '\0'), true);
         send(codec::Encode({0, h}), "", false);
         send(codec::Encode({session, f}),
@@ -245,15 +252,16 @@ TEST_CASE("a rogue client's garbage and wrong-size films change nothing", "[e2e]
     CHECK(Slurp(Tmp("status.log")).find("\"workers\"") != std::string::npos);
 }
 
-TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finishes it exactly",
-          "[e2e][signal][checkpoint]") {
+TEST_CASE(
+    "SIGKILL of the coordinator mid-job: a restart with --checkpoint finishes it exactly",
+    "[e2e][signal][checkpoint]") {
     const ImageRGB& ref = Reference();
     const std::string dir = Tmp("ckpt");
     fs::remove_all(dir);
     const std::string ckpt = dir + "/job-1.lfck";
-    const std::vector<std::string> flags = {"--checkpoint", dir, "--checkpoint-s", "0.2",
-                                            "--heartbeat-ms", "200", "--lease-ms", "3000",
-                                            "--flush-ms", "200"};
+    const std::vector<std::string> flags = {
+        "--checkpoint", dir,          "--checkpoint-s", "0.2",        "--heartbeat-ms",
+        "200",          "--lease-ms", "3000",           "--flush-ms", "200"};
     const auto start_coordinator = [&](const std::string& bind, const std::string& log) {
         std::vector<std::string> args = {"coordinator", "--bind", bind};
         args.insert(args.end(), flags.begin(), flags.end());
@@ -267,7 +275,8 @@ TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finis
         const size_t at = log.find("listening on ");
         if (at != std::string::npos && log.find('\n', at) != std::string::npos)
             addr = log.substr(at + 13, log.find('\n', at) - at - 13);
-        else std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        else
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     REQUIRE(addr.rfind("tcp://127.0.0.1:", 0) == 0);
     const std::vector<int> cores = Cores();
@@ -275,13 +284,15 @@ TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finis
     for (int k = 0; k < 2; ++k)
         workers.push_back(std::make_unique<Proc>(
             std::vector<std::string>{"worker", "--connect", addr, "--name",
-                                     "cw" + std::to_string(k), "--threads", "1", "--cores",
+                                     "cw" + std::to_string(k), "--threads", "1",
+                                     "--cores",
                                      std::to_string(cores[size_t(k) % cores.size()])},
             Tmp("ckpt_worker" + std::to_string(k) + ".log")));
     const std::string out = Tmp("ckpt.exr");
-    Proc submit({"submit", "--coordinator", addr, kMixed, "--width", "64", "--height", "48",
-                 "--seed", "5", "--iterations", std::to_string(kFarmIterations), "--out", out},
-                Tmp("ckpt_submit.log"));
+    Proc submit(
+        {"submit", "--coordinator", addr, kMixed, "--width", "64", "--height", "48",
+         "--seed", "5", "--iterations", std::to_string(kFarmIterations), "--out", out},
+        Tmp("ckpt_submit.log"));
     // Kill it once a checkpoint holds some, but not all, of the iterations.
     uint64_t saved = 0;
     for (int i = 0; i < 1000 && saved == 0; ++i) {
@@ -323,7 +334,8 @@ TEST_CASE("SIGKILL of the coordinator mid-job: a restart with --checkpoint finis
 
 TEST_CASE("CURVE keys: authorised workers and clients are served, others are not",
           "[e2e][security][curve]") {
-    const std::string server = Tmp("curve_server"), ok = Tmp("curve_ok"), bad = Tmp("curve_bad");
+    const std::string server = Tmp("curve_server"), ok = Tmp("curve_ok"),
+                      bad = Tmp("curve_bad");
     for (const auto& d : {server, ok, bad}) fs::remove_all(d);
     REQUIRE(Run("keygen " + server + " --name coordinator", Tmp("keygen1.log")) == 0);
     REQUIRE(Run("keygen " + ok, Tmp("keygen2.log")) == 0);
@@ -336,18 +348,19 @@ TEST_CASE("CURVE keys: authorised workers and clients are served, others are not
     fs::copy_file(ok + "/client.pub", server + "/authorized/ok.pub");
 
     const std::string addr = "ipc://" + Tmp("curve.sock");
-    Proc coordinator({"coordinator", "--bind", addr, "--curve-keys", server, "--heartbeat-ms",
-                      "200", "--flush-ms", "200"},
+    Proc coordinator({"coordinator", "--bind", addr, "--curve-keys", server,
+                      "--heartbeat-ms", "200", "--flush-ms", "200"},
                      Tmp("curve_coord.log"));
-    Proc worker({"worker", "--connect", addr, "--name", "cw", "--threads", "1", "--curve-keys",
-                 ok},
+    Proc worker({"worker", "--connect", addr, "--name", "cw", "--threads", "1",
+                 "--curve-keys", ok},
                 Tmp("curve_worker.log"));
     // Does a StatusRequest over this transport get an answer within `seconds`?
     const auto answered = [&](DealerTransport& t, double seconds) {
         t.Send(Packet{"", codec::Encode({0, msg::StatusRequest{}}), "", false});
         for (double waited = 0; waited < seconds; waited += 0.05)
             if (auto p = t.Receive(0.05))
-                if (std::holds_alternative<msg::StatusReply>(codec::Decode(p->header).body))
+                if (std::holds_alternative<msg::StatusReply>(
+                        codec::Decode(p->header).body))
                     return true;
         return false;
     };
@@ -369,7 +382,8 @@ TEST_CASE("CURVE keys: authorised workers and clients are served, others are not
               Tmp("curve_submit.log")) == 0);
     // A client without keys is not left in silence: it is told what to check.
     CHECK(Run("submit --coordinator " + addr + " " + kMixed + kSize +
-                  "--iterations 1 --hint-s 0.3 --wait-s 1 --out " + Tmp("curve_nokeys.exr"),
+                  "--iterations 1 --hint-s 0.3 --wait-s 1 --out " +
+                  Tmp("curve_nokeys.exr"),
               Tmp("curve_nokeys.log")) == 1);
     const std::string nokeys = Slurp(Tmp("curve_nokeys.log"));
     INFO(nokeys);
@@ -380,7 +394,8 @@ TEST_CASE("CURVE keys: authorised workers and clients are served, others are not
     const std::string log = Slurp(Tmp("curve_coord.log"));
     INFO(log);
     CHECK(log.find("not authorised") != std::string::npos);
-    CHECK(log.find("intruder") == std::string::npos);  // its Hello never reached the scheduler
+    CHECK(log.find("intruder") ==
+          std::string::npos);  // its Hello never reached the scheduler
     const json rep = json::parse(std::ifstream(Tmp("curve.json")));
     CHECK(rep["iterations"] == 40);
     REQUIRE(rep["workers"].size() == 1);

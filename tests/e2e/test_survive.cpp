@@ -23,7 +23,7 @@ const std::string kMixed = std::string(LUMENFARM_TEST_SCENES) + "/mixed.json";
 // Every timeout of the farm well under the jobs' length (each about 3-5 s here), and none
 // so short that a loaded 2-core machine trips it (a peer is dead after 3 x 300 ms).
 const std::vector<std::string> kShortTimeouts = {
-    "--heartbeat-ms", "300", "--lease-ms", "1500", "--flush-ms", "100",
+    "--heartbeat-ms", "300", "--lease-ms",  "1500", "--flush-ms", "100",
     "--drain-s",      "0.5", "--refused-s", "0.5"};
 constexpr double kLongestTimeout = 1.5;  // --lease-ms
 constexpr int kLongIterations = 3000;
@@ -116,11 +116,12 @@ std::string SceneCopy(const std::string& name) {
 
 }  // namespace
 
-// The workers' side of a long job (heartbeats while iterations render, flushes on time, no
-// reconnect while the coordinator answers) is tests/worker/test_session.cpp's; here the real
-// processes, with every timeout shrunk, in both shapes of farm.
+// The workers' side of a long job (heartbeats while iterations render, flushes on time,
+// no reconnect while the coordinator answers) is tests/worker/test_session.cpp's; here
+// the real processes, with every timeout shrunk, in both shapes of farm.
 TEST_CASE(
-    "the embedded farm (past its readiness timeout many times) and a coordinator with two "
+    "the embedded farm (past its readiness timeout many times) and a coordinator with "
+    "two "
     "workers and submit finish a job longer than every timeout, with one image",
     "[e2e][survive][timers]") {
     const std::string emb = Tmp("long_embedded.exr");
@@ -134,7 +135,8 @@ TEST_CASE(
     REQUIRE(render_code == 0);
     const json emb_rep = json::parse(std::ifstream(Tmp("long_embedded.json")));
     CHECK(emb_rep["iterations"] == kLongIterations);
-    CHECK(emb_rep["wall_seconds"].get<double>() > kLongestTimeout);  // past --ready-s and all
+    CHECK(emb_rep["wall_seconds"].get<double>() >
+          kLongestTimeout);  // past --ready-s and all
 
     Farm farm("long");
     farm.AddWorker("w0");
@@ -159,7 +161,7 @@ TEST_CASE(
     "[e2e][survive][refusal]") {
     Farm farm("wedge");
     const std::string scene = SceneCopy("wedge");
-        const std::string coord_log = Tmp("wedge_coord.log");
+    const std::string coord_log = Tmp("wedge_coord.log");
     auto first = farm.Submit("first", JobFlags(scene, 20, Tmp("wedge1.exr")));
     REQUIRE(WaitForLog(coord_log, "job submitted by a client"));  // hashed and sent
     auto second = farm.Submit("second", JobFlags(kMixed, 20, Tmp("wedge2.exr")));
@@ -198,7 +200,7 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     Farm farm("assets");
     farm.AddWorker("lacks", {"--assets", Tmp("assets_empty")});
     farm.AddWorker("small", {"--assets", assets, "--memory-budget-mib", "1"});
-        farm.AddWorker("has", {"--assets", assets});
+    farm.AddWorker("has", {"--assets", assets});
     REQUIRE(WaitForLog(Tmp("assets_coord.log"), "joined as session", 3));
     const std::string out = Tmp("assets.exr");
     // 160x120: the job's buffers need 2.6 MiB at a worker, more than "small" may use.
@@ -224,7 +226,7 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
 TEST_CASE(
     "a job too large for the coordinator is refused up front; the coordinator goes on",
     "[e2e][survive][memory]") {
-        Farm farm("huge", {"--memory-budget-mib", "8192"});  // the same on any machine
+    Farm farm("huge", {"--memory-budget-mib", "8192"});  // the same on any machine
     farm.AddWorker("w0");
     auto huge = farm.Submit("huge", {kMixed, "--width", "32768", "--height", "32768",
                                      "--iterations", "1", "--out", Tmp("huge.exr")});
@@ -235,7 +237,7 @@ TEST_CASE(
     CHECK(code == 1);
     CHECK(log.find("32768x32768") != std::string::npos);
     CHECK(log.find("128849018880 bytes") != std::string::npos);  // 32768^2 * 120
-        CHECK(log.find("the memory budget is 8589934592 bytes") != std::string::npos);
+    CHECK(log.find("the memory budget is 8589934592 bytes") != std::string::npos);
     auto ok = farm.Submit("ok", JobFlags(kMixed, 10, Tmp("huge_ok.exr")));
     CHECK(ok->Wait(30) == 0);
 }
@@ -247,7 +249,7 @@ TEST_CASE(
     Farm farm("sigint");
     farm.AddWorker("w0");
     auto running = farm.Submit("running", JobFlags(kMixed, 200000, Tmp("sigint1.exr")));
-        REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "job submitted by a client"));
+    REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "job submitted by a client"));
     auto queued = farm.Submit("queued", JobFlags(kMixed, 10, Tmp("sigint2.exr")));
     REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "job submitted by a client", 2));
     REQUIRE(WaitForLog(Tmp("sigint_coord.log"), "joined as session"));
@@ -275,7 +277,7 @@ TEST_CASE(
     "[e2e][survive][signal]") {
     const std::string out = Tmp("sigterm.exr");
     Proc render(Concat({"render"}, JobFlags(kMixed, 1000000, out)), Tmp("sigterm.log"));
-        REQUIRE(WaitForLog(Tmp("sigterm.log"), "joined as session"));
+    REQUIRE(WaitForLog(Tmp("sigterm.log"), "joined as session"));
     std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // something is summed
     render.Signal(SIGTERM);
     const int code = render.Wait(30);
@@ -283,7 +285,7 @@ TEST_CASE(
     CHECK(code == 143);
     CHECK(fs::exists(out));
 
-        Farm farm("sigterm", {"--checkpoint", Tmp("sigterm_ckpt")});
+    Farm farm("sigterm", {"--checkpoint", Tmp("sigterm_ckpt")});
     REQUIRE(WaitForLog(Tmp("sigterm_coord.log"), "coordinator listening"));
     farm.coordinator->Signal(SIGTERM);
     CHECK(farm.coordinator->Wait(10) == 143);
@@ -309,7 +311,7 @@ TEST_CASE("submit says what it waits for when nothing answers, then gives up",
 TEST_CASE("a second worker with a live worker's name does not take its place",
           "[e2e][survive][identity]") {
     Farm farm("names");
-        farm.AddWorker("same");
+    farm.AddWorker("same");
     REQUIRE(WaitForLog(Tmp("names_coord.log"), "joined as session"));
     farm.AddWorker("same");
     REQUIRE(WaitForLog(Tmp("names_coord.log"), "refused a second worker named same"));
@@ -360,7 +362,7 @@ TEST_CASE("a worker opens only regular files under the folders it serves",
     const std::string served = Tmp("served");
     fs::create_directories(served);
     Farm farm("files");
-        farm.AddWorker("w0", {"--serve", served});
+    farm.AddWorker("w0", {"--serve", served});
     REQUIRE(WaitForLog(Tmp("files_coord.log"), "joined as session"));
     // A Submit naming /dev/zero: the worker refuses without reading it, the job fails.
     auto r = SubmitRaw(farm.addr, RawJob("/dev/zero"), 20);

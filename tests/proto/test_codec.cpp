@@ -1,5 +1,6 @@
 // The protocol layer: every message survives a round trip, bad bytes are refused with a
-// reason, the pixel frame sums exactly in any grouping, and the content hash is FNV-1a 64.
+// reason, the pixel frame sums exactly in any grouping, and the content hash is
+// FNV-1a 64.
 #include <tbb/task_arena.h>
 
 #include <atomic>
@@ -74,31 +75,37 @@ TEST_CASE("every message survives a round trip through the codec", "[codec]") {
     CHECK(f2.wait_seconds == 2);
 
     const auto r2 = std::get<msg::Refusal>(
-        codec::Decode(codec::Encode({0, msg::Refusal{msg::RefusalCode::kHashMismatch, "x", 7}}))
+        codec::Decode(
+            codec::Encode({0, msg::Refusal{msg::RefusalCode::kHashMismatch, "x", 7}}))
             .body);
     CHECK(r2.code == msg::RefusalCode::kHashMismatch);
-    CHECK(std::get<msg::Assign>(codec::Decode(codec::Encode({0, msg::Assign{7, {1, 2}}})).body)
+    CHECK(std::get<msg::Assign>(
+              codec::Decode(codec::Encode({0, msg::Assign{7, {1, 2}}})).body)
               .iterations == std::vector<uint64_t>{1, 2});
 }
 
 TEST_CASE("malformed, oversized and out-of-range messages are refused", "[codec]") {
     CHECK_THROWS_AS(codec::Decode("\xff\xff\xff garbage"), ProtocolError);
-    CHECK_THROWS_AS(codec::Decode(std::string(codec::kMaxHeaderBytes + 1, 'a')), ProtocolError);
+    CHECK_THROWS_AS(codec::Decode(std::string(codec::kMaxHeaderBytes + 1, 'a')),
+                    ProtocolError);
     CHECK_THROWS_AS(codec::Decode(""), ProtocolError);  // no body
 
     wire::Envelope e;
     e.set_protocol(99);
     e.mutable_heartbeat();
-    CHECK_THROWS_WITH(codec::Decode(e.SerializeAsString()), Catch::Contains("protocol version"));
+    CHECK_THROWS_WITH(codec::Decode(e.SerializeAsString()),
+                      Catch::Contains("protocol version"));
 
     msg::Flush f;
     f.job_id = 1;
     f.width = 4;
     f.height = 4;
     f.iterations = {3, 3};
-    CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, f})), Catch::Contains("listed twice"));
+    CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, f})),
+                      Catch::Contains("listed twice"));
     f.iterations = {FixedFilm::kMaxIterations};
-    CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, f})), Catch::Contains("out of range"));
+    CHECK_THROWS_WITH(codec::Decode(codec::Encode({1, f})),
+                      Catch::Contains("out of range"));
     f.iterations = {};
     CHECK_THROWS_AS(codec::Decode(codec::Encode({1, f})), ProtocolError);
     f.iterations = {1};
@@ -139,7 +146,8 @@ TEST_CASE("fixed-point films sum bit-identically in any grouping and order", "[c
     const int w = 5, h = 3;
     FixedFilm forward(w, h), grouped(w, h), a(w, h), b(w, h);
     for (uint64_t i = 0; i < 40; ++i) forward.AddIteration(test::IterationFilm(i, w, h));
-    for (uint64_t i = 40; i-- > 0;) (i % 3 ? a : b).AddIteration(test::IterationFilm(i, w, h));
+    for (uint64_t i = 40; i-- > 0;)
+        (i % 3 ? a : b).AddIteration(test::IterationFilm(i, w, h));
     grouped.Merge(b);
     grouped.Merge(a);
     CHECK(grouped.iterations() == 40);
@@ -150,7 +158,8 @@ TEST_CASE("fixed-point films sum bit-identically in any grouping and order", "[c
     for (uint64_t i = 0; i < 40; ++i) dbl.Merge(test::IterationFilm(i, w, h));
     const Film back = forward.ToFilm();
     for (size_t k = 0; k < dbl.sums().size(); ++k)
-        CHECK(std::fabs(back.sums()[k] - dbl.sums()[k]) <= 1e-12 * std::fabs(dbl.sums()[k]));
+        CHECK(std::fabs(back.sums()[k] - dbl.sums()[k]) <=
+              1e-12 * std::fabs(dbl.sums()[k]));
 
     // The frame round-trips, and a wrong size or an impossible value is refused.
     FixedFilm parsed;
@@ -180,12 +189,14 @@ TEST_CASE("the content hash is FNV-1a 64 of the file's bytes", "[codec]") {
     CHECK(Fnv1a64("a") == 0xaf63dc4c8601ec8cull);
     CHECK(Fnv1a64("foobar") == 0x85944171f73967e8ull);
     CHECK(HashHex(0xaf63dc4c8601ec8cull) == "af63dc4c8601ec8c");
-    CHECK_THROWS_WITH(HashFile("/nonexistent/x.json"), Catch::Contains("/nonexistent/x.json"));
+    CHECK_THROWS_WITH(HashFile("/nonexistent/x.json"),
+                      Catch::Contains("/nonexistent/x.json"));
 }
 
 TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magnitude",
           "[codec]") {
-    // The fast conversion must equal the plain libm one: nearbyint(ldexp(x, 56)) as Int128.
+    // The fast conversion must equal the plain libm one: nearbyint(ldexp(x, 56)) as
+    // Int128.
     std::mt19937_64 rng(56);
     std::uniform_real_distribution<double> mant(-1, 1);
     std::uniform_int_distribution<int> expo(-70, 31);
@@ -193,8 +204,9 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
     std::vector<double> values;
     for (size_t i = 0; i < one.sums().size(); ++i) {
         double x = std::ldexp(mant(rng), expo(rng));
-        if (i % 97 == 0) x = std::ldexp(double(int64_t(rng() % 1000)) + 0.5, -56);  // exact ties
-        if (i % 101 == 0) x = std::ldexp(1.0, 31) * (i % 2 ? -1 : 1);              // huge
+        if (i % 97 == 0)
+            x = std::ldexp(double(int64_t(rng() % 1000)) + 0.5, -56);  // exact ties
+        if (i % 101 == 0) x = std::ldexp(1.0, 31) * (i % 2 ? -1 : 1);  // huge
         one.sums()[i] = x;
         values.push_back(x);
     }
@@ -212,8 +224,8 @@ TEST_CASE("fixed-point rounding is round-to-nearest-even of x 2^56 at every magn
     CHECK(scalar.ToFixed().sums() == flush.ToFixed().sums());
     const lumenfarm::FixedFilm fused = flush.ToFixed();
     for (size_t i = 0; i < values.size(); ++i) {
-        const lumenfarm::Int128 want =
-            lumenfarm::Int128(std::nearbyint(std::ldexp(values[i], lumenfarm::FixedFilm::kFractionBits)));
+        const lumenfarm::Int128 want = lumenfarm::Int128(
+            std::nearbyint(std::ldexp(values[i], lumenfarm::FixedFilm::kFractionBits)));
         INFO("value " << values[i]);
         CHECK((sum.sums()[i] == want));
         CHECK((fused.sums()[i] == want));
@@ -396,7 +408,10 @@ TEST_CASE("the coordinator's 64-bit staging sums fold into its exact sums", "[co
     ten.Merge(one);
     CHECK(img.sums() == ten.ToFilm().sums());
     sum.AddFrame(frame, 1);
-    CHECK(sum.Frame() == [&] { ten.Merge(one); return ten.Frame(); }());
+    CHECK(sum.Frame() == [&] {
+        ten.Merge(one);
+        return ten.Frame();
+    }());
     sum.Clear();
     for (const Int128 x : sum.sums()) CHECK((x == 0));
 }
@@ -414,11 +429,12 @@ struct TileRounder : FlushTileSink {
 
 TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sums",
           "[codec]") {
-    // 300x20: rows of 900 values, so rows cross the 4096-value blocks at odd places; 16x16
-    // tiles leave short tiles at the right and bottom edges, and a 4096 tile is rendered
-    // in strips. Values of 2^7 and more (widening a block mid-iteration), a clamp, sums
-    // that overflow 64 bits after a few iterations (widening at the iteration's end), and
-    // "splats" added to the film directly before the tiles, in some rows only.
+    // 300x20: rows of 900 values, so rows cross the 4096-value blocks at odd places;
+    // 16x16 tiles leave short tiles at the right and bottom edges, and a 4096 tile is
+    // rendered in strips. Values of 2^7 and more (widening a block mid-iteration), a
+    // clamp, sums that overflow 64 bits after a few iterations (widening at the
+    // iteration's end), and "splats" added to the film directly before the tiles, in some
+    // rows only.
     const int w = 300, h = 20;
     for (const int tile : {16, 4096}) {
         INFO("tile size " << tile);
@@ -433,7 +449,7 @@ TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sum
             std::vector<double> values(3 * size_t(w) * size_t(h));
             for (size_t k = 0; k < values.size(); ++k) {
                 double x = unit(rng) * 4;
-                if (k % 1777 == 5) x = 200 + 1000 * unit(rng);      // wide at once
+                if (k % 1777 == 5) x = 200 + 1000 * unit(rng);        // wide at once
                 if (k % 4001 == 11) x = 40 + it;                      // wide after 3 or 4
                 if (k % 2999 == 17) x = -std::ldexp(unit(rng), -60);  // tiny, negative
                 if (it == 2 && k == 12345) x = 1e12;                  // clamped
@@ -444,9 +460,10 @@ TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sum
             std::vector<Color> splats;
             for (int y = 0; y < h; ++y)
                 for (int x = 0; x < w; ++x)
-                    splats.push_back(y % 3 == 1 && x % 5 == it
-                                         ? Color(float(unit(rng)), 300.0f, float(unit(rng)))
-                                         : Color(0.0f));
+                    splats.push_back(
+                        y % 3 == 1 && x % 5 == it
+                            ? Color(float(unit(rng)), 300.0f, float(unit(rng)))
+                            : Color(0.0f));
             Film one(w, h), copy(w, h);
             one.set_tile_sink(&sink);
             sink.tiles = 0;
@@ -459,7 +476,8 @@ TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sum
                     }
             const auto pixel = [&](int x, int y) {
                 const size_t p = 3 * (size_t(y) * size_t(w) + size_t(x));
-                return Color(float(values[p]), float(values[p + 1]), float(values[p + 2]));
+                return Color(float(values[p]), float(values[p + 1]),
+                             float(values[p + 2]));
             };
             ForEachTile(one, tile, arena, [&](FilmTile& t) {
                 for (int y = t.y0(); y < t.y1(); ++y)
