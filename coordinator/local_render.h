@@ -1,7 +1,7 @@
-// The in-process render loop behind `lumenfarm render`: load the scene, run iterations on
-// one device (a oneTBB arena of T threads) until the stop rule says so, and write the
-// outputs. The farm (coordinator and workers, issue 4) will take its place behind the
-// same options.
+// The in-process render loop behind `lumenfarm render --in-process`: load the scene, run
+// iterations on one device (a oneTBB arena of T threads) until the stop rule says so, and
+// write the outputs. The default `render`, the embedded farm (app/farm.cpp), takes the
+// same options and writes the same outputs and report (coordinator/report.h).
 #pragma once
 
 #include <atomic>
