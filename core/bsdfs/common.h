@@ -4,6 +4,8 @@
 // measures, delta lobes) are core/bsdf.h's.
 #pragma once
 
+#include <algorithm>
+
 #include "core/math.h"
 
 namespace lumenfarm {
@@ -41,6 +43,11 @@ inline float Fresnel(float cos_i, float eta) {
 }
 inline Vec3 Reflect(const Vec3& w, const Vec3& m) { return m * (2 * Dot(w, m)) - w; }
 inline float Mean(const Color& c) { return (c.x + c.y + c.z) / 3; }
+// The Russian-roulette bound of a model with two lobes scaled by a and b: the larger of
+// their largest components, at most 1.
+inline float AlbedoBoundOf(const Color& a, const Color& b) {
+    return std::min(1.0f, std::max(MaxComponent(a), MaxComponent(b)));
+}
 
 // The probability of choosing reflection at an interface of Fresnel reflectance F whose
 // reflected and transmitted parts are scaled by R_s and T_s: F when both are non-black,

@@ -54,8 +54,7 @@ struct Plastic {
     BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode) const;
     float AlbedoBound() const {
-        return std::min(1.0f, std::max(MaxComponent(specular_reflectance),
-                                       MaxComponent(diffuse_reflectance)));
+        return AlbedoBoundOf(specular_reflectance, diffuse_reflectance);
     }
 };
 

@@ -33,8 +33,7 @@ struct RoughDielectric {
     BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode) const;
     float AlbedoBound() const {
-        return std::min(1.0f, std::max(MaxComponent(specular_reflectance),
-                                       MaxComponent(specular_transmittance)));
+        return AlbedoBoundOf(specular_reflectance, specular_transmittance);
     }
 
   private:

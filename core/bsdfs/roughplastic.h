@@ -49,8 +49,7 @@ struct RoughPlastic {
     BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode) const;
     float AlbedoBound() const {
-        return std::min(1.0f, std::max(MaxComponent(specular_reflectance),
-                                       MaxComponent(diffuse_reflectance)));
+        return AlbedoBoundOf(specular_reflectance, diffuse_reflectance);
     }
 
   private:
