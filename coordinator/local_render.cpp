@@ -86,57 +86,43 @@ class Progress {
     Clock::time_point start_, last_;
 };
 
-}  // namespace
+// Throws when a film of the settings' resolution, with the algorithm's per-pixel
+// buffers, would not fit in the memory budget.
+void CheckFilmFits(const std::string& what, const RenderSettings& st,
+                   uint64_t memory_budget_bytes) {
+    CheckMemoryBudget(what,
+                      uint64_t(st.width) * uint64_t(st.height) *
+                          (kLocalBytesPerPixel +
+                           (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
+                      MemoryBudgetBytes(memory_budget_bytes),
+                      "lower the resolution or raise --memory-budget-mib");
+}
 
-RenderOutcome RunLocalRender(const RenderJob& job) {
+// Validates the job and checks, where the resolution is already known, that the film
+// fits: all before the scene is read.
+OutputPlan PlanLocalRender(const RenderJob& job) {
     if (job.iterations == 0 && job.time_budget <= 0)
         throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
     ValidateSettings(job.settings);
     const OutputPlan plan = PlanOutputs(job);  // before the work, not after it
-    const int threads = job.threads > 0 ? job.threads : AllowedCPUCount();
     if (job.settings.width > 0) {
         // The resolution is known: the film must fit before the scene is even read.
         const auto& st = job.settings;
-        CheckMemoryBudget(
-            "a " + std::to_string(st.width) + "x" + std::to_string(st.height) + " " +
-                AlgorithmName(st.algorithm) + " render",
-            uint64_t(st.width) * uint64_t(st.height) *
-                (kLocalBytesPerPixel +
-                 (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
-            MemoryBudgetBytes(job.memory_budget_bytes),
-            "lower the resolution or raise --memory-budget-mib");
+        CheckFilmFits("a " + std::to_string(st.width) + "x" + std::to_string(st.height) +
+                          " " + AlgorithmName(st.algorithm) + " render",
+                      st, job.memory_budget_bytes);
     }
+    return plan;
+}
 
-    const auto t_load = Clock::now();
-    const Scene scene = LoadScene(job.scene_path);
-    const uint64_t scene_hash = HashFile(job.scene_path);
-    const RenderContext ctx(scene, job.settings);
-    if (job.settings.width <= 0)
-        CheckMemoryBudget(
-            "the scene's " + std::to_string(ctx.settings.width) + "x" +
-                std::to_string(ctx.settings.height) + " render",
-            uint64_t(ctx.settings.width) * uint64_t(ctx.settings.height) *
-                (kLocalBytesPerPixel +
-                 (ctx.settings.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
-            MemoryBudgetBytes(job.memory_budget_bytes),
-            "lower the resolution or raise --memory-budget-mib");
-    auto integrator = MakeIntegrator(ctx);
-    const double load_seconds =
-        std::chrono::duration<double>(Clock::now() - t_load).count();
-    spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s",
-                 job.scene_path, scene.shapes.size(), scene.triangle_count(),
-                 load_seconds);
-    spdlog::info("{} {}x{}, {} thread(s), max depth {}, seed {}",
-                 AlgorithmName(ctx.settings.algorithm), ctx.settings.width,
-                 ctx.settings.height, threads, ctx.settings.max_depth, ctx.settings.seed);
-
-    tbb::task_arena arena(threads);
-    Film film(ctx.settings.width, ctx.settings.height);
+// Runs iterations until the job's stop rule or a stop request, showing progress.
+// Fills out (iterations, seconds, interrupted) and returns the seconds spent in
+// RunIteration, summed.
+double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
+                     tbb::task_arena& arena, RenderOutcome& out) {
     Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations,
                       job.time_budget);
-
-    RenderOutcome out;
-    double render_seconds = 0;  // in RunIteration, summed
+    double render_seconds = 0;
     const auto t0 = Clock::now();
     for (uint64_t it = 0;; ++it) {
         if (job.iterations && it >= job.iterations) break;
@@ -147,32 +133,27 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
             break;
         }
         const auto t_it = Clock::now();
-        integrator->RunIteration(it, film, arena);
+        integrator.RunIteration(it, film, arena);
         render_seconds += std::chrono::duration<double>(Clock::now() - t_it).count();
         out.iterations = it + 1;
         progress.Update(out.iterations);
     }
     progress.Finish();
     out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-    if (out.interrupted)
-        spdlog::warn("interrupted: writing the {} finished iteration(s)", out.iterations);
-    if (out.iterations == 0) {
-        if (!out.interrupted)
-            throw std::runtime_error("no iteration finished: nothing to write");
-        spdlog::error("stopped before any iteration finished: nothing to write");
-        return out;
-    }
+    return render_seconds;
+}
 
-    // Outputs: linear EXR of the mean, a PNG preview beside it, and the report.
-    const RenderStats& st = integrator->stats();
-    if (st.invalid_samples)
-        spdlog::error("{} non-finite sample(s) were dropped (this is a bug)",
-                      st.invalid_samples.load());
+// What the report says about the run, from the job, the outcome and the
+// integrator's counters.
+RenderFacts LocalRenderFacts(const RenderJob& job, uint64_t scene_hash,
+                             const RenderSettings& settings, int threads,
+                             const RenderOutcome& out, double load_seconds,
+                             const RenderStats& st) {
     RenderFacts facts;
     facts.scene = job.scene_path;
     facts.scene_hash = scene_hash;
     facts.mode = "in-process";
-    facts.settings = ctx.settings;
+    facts.settings = settings;
     facts.threads = uint32_t(threads);
     facts.devices = 1;
     facts.iterations_requested = job.iterations;
@@ -190,6 +171,12 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     facts.light_pass_ns = st.light_pass_ns.load();
     facts.grid_build_ns = st.grid_build_ns.load();
     facts.peak_rss_bytes = PeakRSSBytes();
+    return facts;
+}
+
+// The report: the render's facts and this process as its one device.
+nlohmann::json LocalRenderReport(const RenderFacts& facts, int threads,
+                                 const RenderOutcome& out, double render_seconds) {
     nlohmann::json r = RenderReport(facts);
     const DeviceFacts device{.name = "in-process",
                              .pid = uint32_t(getpid()),
@@ -201,10 +188,58 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
                              .iterations_done = out.iterations,
                              .rays = facts.rays,
                              .render_seconds = render_seconds,
-                             .load_seconds = load_seconds,
+                             .load_seconds = facts.load_seconds,
                              .peak_rss_bytes = facts.peak_rss_bytes};
     r["device"] = DeviceReport(device, out.seconds);
-    const std::vector<std::string> written = WriteOutputs(plan, film, std::move(r));
+    return r;
+}
+
+}  // namespace
+
+RenderOutcome RunLocalRender(const RenderJob& job) {
+    const OutputPlan plan = PlanLocalRender(job);
+    const int threads = job.threads > 0 ? job.threads : AllowedCPUCount();
+
+    const auto t_load = Clock::now();
+    const Scene scene = LoadScene(job.scene_path);
+    const uint64_t scene_hash = HashFile(job.scene_path);
+    const RenderContext ctx(scene, job.settings);
+    if (job.settings.width <= 0)
+        CheckFilmFits("the scene's " + std::to_string(ctx.settings.width) + "x" +
+                          std::to_string(ctx.settings.height) + " render",
+                      ctx.settings, job.memory_budget_bytes);
+    auto integrator = MakeIntegrator(ctx);
+    const double load_seconds =
+        std::chrono::duration<double>(Clock::now() - t_load).count();
+    spdlog::info("{}: {} shapes, {} triangles, loaded and built in {:.2f} s",
+                 job.scene_path, scene.shapes.size(), scene.triangle_count(),
+                 load_seconds);
+    spdlog::info("{} {}x{}, {} thread(s), max depth {}, seed {}",
+                 AlgorithmName(ctx.settings.algorithm), ctx.settings.width,
+                 ctx.settings.height, threads, ctx.settings.max_depth, ctx.settings.seed);
+
+    tbb::task_arena arena(threads);
+    Film film(ctx.settings.width, ctx.settings.height);
+    RenderOutcome out;
+    const double render_seconds = RunIterations(job, *integrator, film, arena, out);
+    if (out.interrupted)
+        spdlog::warn("interrupted: writing the {} finished iteration(s)", out.iterations);
+    if (out.iterations == 0) {
+        if (!out.interrupted)
+            throw std::runtime_error("no iteration finished: nothing to write");
+        spdlog::error("stopped before any iteration finished: nothing to write");
+        return out;
+    }
+
+    // Outputs: linear EXR of the mean, a PNG preview beside it, and the report.
+    const RenderStats& st = integrator->stats();
+    if (st.invalid_samples)
+        spdlog::error("{} non-finite sample(s) were dropped (this is a bug)",
+                      st.invalid_samples.load());
+    const RenderFacts facts =
+        LocalRenderFacts(job, scene_hash, ctx.settings, threads, out, load_seconds, st);
+    const std::vector<std::string> written =
+        WriteOutputs(plan, film, LocalRenderReport(facts, threads, out, render_seconds));
     spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s, {:.2f} Mrays/s); wrote {}",
                  out.iterations, out.seconds, double(out.iterations) / out.seconds,
                  double(st.rays.load()) / out.seconds * 1e-6, JoinPaths(written));
