@@ -123,17 +123,10 @@ class PrivateSocketDir {
     std::string dir_;
 };
 
-RenderOutcome RunFarmRender(const RenderJob& job, int workers,
-                            const SchedulerConfig& config, const std::string& self) {
-    const OutputPlan outputs = PlanOutputs(job);  // before any work
-    JobPlan plan = MakeJobPlan(job);
-    SchedulerConfig cfg = config;
-    cfg.shutdown_workers = true;
-    const PrivateSocketDir socket_dir;
-    RouterTransport net(socket_dir.endpoint());
-    const std::string endpoint = net.endpoint();
+namespace {
 
-    // Devices: one per NUMA node by default, else the allowed cores split N ways.
+// Devices: one per NUMA node by default, else the allowed cores split N ways.
+std::vector<DeviceBinding> FarmDevices(int workers) {
     std::vector<DeviceBinding> devices;
     if (workers <= 0) {
         devices = NumaDevices();
@@ -141,27 +134,54 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
         for (auto& cores : SplitCores(AllowedCores(), workers))
             devices.push_back(DeviceBinding{cores, -1});
     }
+    return devices;
+}
+
+// One `lumenfarm worker` process per device, each connecting to endpoint.
+std::vector<pid_t> SpawnFarmWorkers(const std::string& self, const std::string& endpoint,
+                                    const std::vector<DeviceBinding>& devices,
+                                    int threads, uint64_t memory_budget_bytes) {
     std::vector<pid_t> pids;
     for (size_t k = 0; k < devices.size(); ++k) {
         std::vector<std::string> args = {"lumenfarm", "worker",
                                          "--connect", endpoint,
                                          "--name",    "local-" + std::to_string(k),
                                          "--cores",   FormatCoreList(devices[k].cores)};
-        if (job.threads > 0) {
+        if (threads > 0) {
             args.push_back("--threads");
-            args.push_back(std::to_string(job.threads));
+            args.push_back(std::to_string(threads));
         }
-        if (cfg.memory_budget_bytes > 0) {  // the user's budget holds for every process
+        if (memory_budget_bytes > 0) {  // the user's budget holds for every process
             args.push_back("--memory-budget-mib");
-            args.push_back(std::to_string(cfg.memory_budget_bytes >> 20));
+            args.push_back(std::to_string(memory_budget_bytes >> 20));
         }
         pids.push_back(SpawnWorker(self, args));
     }
-    spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
+    return pids;
+}
 
-    cfg.expected_workers = pids.size();  // no other worker will ever come
-    Scheduler sched(cfg, net);
-    sched.Submit(plan, Now());
+// Reaps the worker processes that have exited (their pid becomes -1) and returns how
+// many did.
+size_t ReapExitedWorkers(std::vector<pid_t>& pids) {
+    size_t exited = 0;
+    for (pid_t& pid : pids) {
+        int status = 0;
+        if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
+            spdlog::warn("worker process {} exited ({})", pid,
+                         WIFSIGNALED(status)
+                             ? "signal " + std::to_string(WTERMSIG(status))
+                             : "code " + std::to_string(WEXITSTATUS(status)));
+            pid = -1;
+            ++exited;
+        }
+    }
+    return exited;
+}
+
+// Runs the scheduler until the job has an outcome; throws when every worker has
+// exited first, or when none became ready in time.
+JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
+                            Transport& net, Scheduler& sched, std::vector<pid_t>& pids) {
     const double t_start = Now();
     double last_progress = Now();
     std::optional<JobOutcome> outcome;
@@ -177,17 +197,7 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
             g_stop_requested.store(false);
             sched.RequestStop(now);
         }
-        for (pid_t& pid : pids) {
-            int status = 0;
-            if (pid > 0 && waitpid(pid, &status, WNOHANG) == pid) {
-                spdlog::warn("worker process {} exited ({})", pid,
-                             WIFSIGNALED(status)
-                                 ? "signal " + std::to_string(WTERMSIG(status))
-                                 : "code " + std::to_string(WEXITSTATUS(status)));
-                pid = -1;
-                --alive;
-            }
-        }
+        alive -= ReapExitedWorkers(pids);
         if (alive == 0 && sched.HasJob()) {
             Pump(net, sched, 0.1);
             if ((outcome = sched.TakeOutcome())) break;
@@ -204,7 +214,11 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
             last_progress = now;
         }
     }
-    // The workers got JobEnd with shutdown; give them a moment, then make sure.
+    return std::move(*outcome);
+}
+
+// The workers got JobEnd with shutdown; give them a moment, then make sure.
+void StopFarmWorkers(Transport& net, Scheduler& sched, const std::vector<pid_t>& pids) {
     Pump(net, sched, 0.05);
     for (const pid_t pid : pids) {
         if (pid <= 0) continue;
@@ -221,32 +235,58 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
             waitpid(pid, &status, 0);
         }
     }
-    if (!outcome->error.empty()) {
+}
+
+// Writes what the job summed, or says why nothing was; throws on the job's errors.
+RenderOutcome FinishFarmRender(const OutputPlan& outputs, const JobOutcome& outcome) {
+    if (!outcome.error.empty()) {
         // Stopped by a signal before anything finished: say so, and exit as stopped.
-        if (outcome->interrupted && outcome->film.iterations() == 0) {
-            spdlog::error("{}", outcome->error);
-            return RenderOutcome{0, outcome->seconds, true};
+        if (outcome.interrupted && outcome.film.iterations() == 0) {
+            spdlog::error("{}", outcome.error);
+            return RenderOutcome{0, outcome.seconds, true};
         }
-        throw std::runtime_error(outcome->error);
+        throw std::runtime_error(outcome.error);
     }
-    if (outcome->interrupted)
+    if (outcome.interrupted)
         spdlog::warn("interrupted: writing the {} finished iteration(s)",
-                     outcome->film.iterations());
-    nlohmann::json report = JobReport(*outcome);
+                     outcome.film.iterations());
+    nlohmann::json report = JobReport(outcome);
     const std::vector<std::string> written =
-        WriteOutputs(outputs, outcome->film.ToFilm(), report);
+        WriteOutputs(outputs, outcome.film.ToFilm(), report);
     spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s) on {} worker(s); wrote {}",
-                 outcome->film.iterations(), outcome->seconds,
-                 double(outcome->film.iterations()) / std::max(1e-9, outcome->seconds),
-                 outcome->workers.size(), JoinPaths(written));
+                 outcome.film.iterations(), outcome.seconds,
+                 double(outcome.film.iterations()) / std::max(1e-9, outcome.seconds),
+                 outcome.workers.size(), JoinPaths(written));
     // Ended early without a signal (every worker refused the rest): written, but an
     // error.
-    if (!outcome->stopped_because.empty())
-        throw std::runtime_error(outcome->stopped_because + " (the " +
-                                 std::to_string(outcome->film.iterations()) +
+    if (!outcome.stopped_because.empty())
+        throw std::runtime_error(outcome.stopped_because + " (the " +
+                                 std::to_string(outcome.film.iterations()) +
                                  " iteration(s) summed before were written)");
-    return RenderOutcome{outcome->film.iterations(), outcome->seconds,
-                         outcome->interrupted};
+    return RenderOutcome{outcome.film.iterations(), outcome.seconds, outcome.interrupted};
+}
+
+}  // namespace
+
+RenderOutcome RunFarmRender(const RenderJob& job, int workers,
+                            const SchedulerConfig& config, const std::string& self) {
+    const OutputPlan outputs = PlanOutputs(job);  // before any work
+    JobPlan plan = MakeJobPlan(job);
+    SchedulerConfig cfg = config;
+    cfg.shutdown_workers = true;
+    const PrivateSocketDir socket_dir;
+    RouterTransport net(socket_dir.endpoint());
+    const std::string endpoint = net.endpoint();
+    std::vector<pid_t> pids = SpawnFarmWorkers(self, endpoint, FarmDevices(workers),
+                                               job.threads, cfg.memory_budget_bytes);
+    spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
+
+    cfg.expected_workers = pids.size();  // no other worker will ever come
+    Scheduler sched(cfg, net);
+    sched.Submit(plan, Now());
+    const JobOutcome outcome = AwaitFarmOutcome(job, cfg, net, sched, pids);
+    StopFarmWorkers(net, sched, pids);
+    return FinishFarmRender(outputs, outcome);
 }
 
 std::atomic<bool> g_suspend_requested{false};
@@ -327,6 +367,86 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
     return sig ? 128 + sig : 0;
 }
 
+namespace {
+
+// Where a submitted job is sent, and how long its client waits.
+struct SubmitTarget {
+    const std::string& coordinator;
+    const std::string& curve_keys;
+    double wait_s;  // give up after this much silence
+    double hint_s;  // say what we are waiting for after this much silence
+};
+
+// What the client has heard from the coordinator, and when it last sent the Submit.
+struct SubmitLink {
+    double last_heard = Now(), last_sent = Now();
+    bool heard = false, hinted = false;
+};
+
+// Say what we are waiting for, once, after a few seconds of silence.
+void HintSilence(const SubmitTarget& to, SubmitLink& link, double now) {
+    if (link.hinted || now - link.last_heard <= to.hint_s) return;
+    link.hinted = true;
+    if (!link.heard)
+        spdlog::warn(
+            "no answer from a coordinator at {} after {}: check the address, "
+            "that "
+            "a coordinator is running there and that it can be reached{}; "
+            "waiting up to --wait-s {}",
+            to.coordinator, FormatSeconds(to.hint_s),
+            to.curve_keys.empty()
+                ? ", and whether it uses CURVE (then give --curve-keys DIR)"
+                : ", and that this client's key in " + to.curve_keys +
+                      " is authorised there",
+            FormatSeconds(to.wait_s));
+    else
+        spdlog::warn(
+            "the coordinator at {} has been silent for {} (restarting?); "
+            "waiting up to --wait-s {}",
+            to.coordinator, FormatSeconds(to.hint_s), FormatSeconds(to.wait_s));
+}
+
+// A receive timed out: hint, give up after --wait-s, or send the Submit again.
+void OnSubmitSilence(const SubmitTarget& to, SubmitLink& link, DealerTransport& net,
+                     const std::string& submit) {
+    constexpr double kResendS = 2;
+    const double now = Now();
+    HintSilence(to, link, now);
+    if (now - link.last_heard > to.wait_s)
+        throw std::runtime_error("no word from the coordinator at " + to.coordinator +
+                                 " for " + FormatSeconds(to.wait_s) + " (--wait-s)");
+    // Silence: the coordinator may have restarted. The same Submit from the same
+    // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is
+    // safe.
+    if (now - link.last_heard > kResendS && now - link.last_sent > kResendS) {
+        net.Send(Packet{"", submit, "", false});
+        link.last_sent = now;
+    }
+}
+
+// Writes the job's result and returns the exit code; throws on a failed job.
+int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& outputs,
+                      const RenderJob& job) {
+    if (!r.error.empty()) throw std::runtime_error(r.error);
+    FixedFilm film;
+    if (!p.has_frame || !FixedFilm::FromFrame(p.frame_bytes(), int(r.width),
+                                              int(r.height), r.iterations, film))
+        throw std::runtime_error("the coordinator's result has a malformed pixel frame");
+    nlohmann::json report = nlohmann::json::parse(r.report_json, nullptr, false);
+    if (report.is_discarded()) report = nlohmann::json::object();
+    report["scene"] = job.scene_path;
+    const std::vector<std::string> written = WriteOutputs(outputs, film.ToFilm(), report);
+    spdlog::info("job {}: {} iterations; wrote {}", r.job_id, r.iterations,
+                 JoinPaths(written));
+    if (report.contains("stopped_because") && report["stopped_because"].is_string())
+        throw std::runtime_error(report["stopped_because"].get<std::string>() + " (the " +
+                                 std::to_string(r.iterations) +
+                                 " iteration(s) summed before were written)");
+    return r.interrupted ? 130 : 0;
+}
+
+}  // namespace
+
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s,
               const std::string& curve_keys, double hint_s) {
     const OutputPlan outputs = PlanOutputs(job);  // before the job is sent
@@ -338,9 +458,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
     const std::string submit = codec::Encode(msg::Message{0, sub});
     net.Send(Packet{"", submit, "", false});
-    double last_heard = Now(), last_sent = Now();
-    constexpr double kResendS = 2;
-    bool heard = false, hinted = false;
+    const SubmitTarget to{coordinator, curve_keys, wait_s, hint_s};
+    SubmitLink link;
     uint64_t job_id = 0;
     while (true) {
         if (g_stop_requested.load()) {
@@ -352,44 +471,12 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         }
         auto p = net.Receive(0.1);
         if (!p) {
-            const double now = Now();
-            // Say what we are waiting for, once, after a few seconds of silence.
-            if (!hinted && now - last_heard > hint_s) {
-                hinted = true;
-                if (!heard)
-                    spdlog::warn(
-                        "no answer from a coordinator at {} after {}: check the address, "
-                        "that "
-                        "a coordinator is running there and that it can be reached{}; "
-                        "waiting up to --wait-s {}",
-                        coordinator, FormatSeconds(hint_s),
-                        curve_keys.empty()
-                            ? ", and whether it uses CURVE (then give --curve-keys DIR)"
-                            : ", and that this client's key in " + curve_keys +
-                                  " is authorised there",
-                        FormatSeconds(wait_s));
-                else
-                    spdlog::warn(
-                        "the coordinator at {} has been silent for {} (restarting?); "
-                        "waiting up to --wait-s {}",
-                        coordinator, FormatSeconds(hint_s), FormatSeconds(wait_s));
-            }
-            if (now - last_heard > wait_s)
-                throw std::runtime_error("no word from the coordinator at " +
-                                         coordinator + " for " + FormatSeconds(wait_s) +
-                                         " (--wait-s)");
-            // Silence: the coordinator may have restarted. The same Submit from the same
-            // identity is recognised (PROTOCOL.md, "Restart"), so sending it again is
-            // safe.
-            if (now - last_heard > kResendS && now - last_sent > kResendS) {
-                net.Send(Packet{"", submit, "", false});
-                last_sent = now;
-            }
+            OnSubmitSilence(to, link, net, submit);
             continue;
         }
-        last_heard = Now();
-        heard = true;
-        hinted = false;
+        link.last_heard = Now();
+        link.heard = true;
+        link.hinted = false;
         msg::Message m;
         try {
             m = codec::Decode(p->header);
@@ -406,26 +493,8 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
             job_id = a->job_id;
             continue;
         }
-        const auto* r = std::get_if<msg::Result>(&m.body);
-        if (!r) continue;
-        if (!r->error.empty()) throw std::runtime_error(r->error);
-        FixedFilm film;
-        if (!p->has_frame || !FixedFilm::FromFrame(p->frame_bytes(), int(r->width),
-                                                   int(r->height), r->iterations, film))
-            throw std::runtime_error(
-                "the coordinator's result has a malformed pixel frame");
-        nlohmann::json report = nlohmann::json::parse(r->report_json, nullptr, false);
-        if (report.is_discarded()) report = nlohmann::json::object();
-        report["scene"] = job.scene_path;
-        const std::vector<std::string> written =
-            WriteOutputs(outputs, film.ToFilm(), report);
-        spdlog::info("job {}: {} iterations; wrote {}", r->job_id, r->iterations,
-                     JoinPaths(written));
-        if (report.contains("stopped_because") && report["stopped_because"].is_string())
-            throw std::runtime_error(report["stopped_because"].get<std::string>() +
-                                     " (the " + std::to_string(r->iterations) +
-                                     " iteration(s) summed before were written)");
-        return r->interrupted ? 130 : 0;
+        if (const auto* r = std::get_if<msg::Result>(&m.body))
+            return WriteSubmitResult(*r, *p, outputs, job);
     }
 }
 
