@@ -60,6 +60,17 @@ class HashGrid {
         for (int a = 0; a < 3; ++a) c[a] = int(std::floor((p[a] - lo_[a]) * inv_cell_));
     }
 
+    // Build's steps, in order: size the table for count points, bound the points, key
+    // each point by its bucket, sort the keys by bucket, and fill the buckets' starts.
+    void ResetTable(size_t count, float radius);
+    template <class PositionFn>
+    void ComputeBounds(size_t count, PositionFn& position, tbb::task_arena& arena);
+    template <class PositionFn>
+    void MakeKeys(size_t count, PositionFn& position, tbb::task_arena& arena);
+    const uint64_t* SortKeys(size_t count, tbb::task_arena& arena);
+    void FillStarts(const uint64_t* keys, size_t count, tbb::task_arena& arena,
+                    std::vector<uint32_t>& slot_of);
+
     Bounds3 bounds_;
     Vec3 lo_;
     float radius_ = 0, radius2_ = 0, inv_cell_ = 0;

@@ -10,9 +10,64 @@
 
 namespace lumenfarm {
 
-template <class PositionFn>
-void HashGrid::Build(size_t count, PositionFn&& position, float radius,
-                     tbb::task_arena& arena, std::vector<uint32_t>& slot_of) {
+namespace hash_grid_detail {
+
+// The radix sort's digits: kDigitBits of the bucket per pass.
+constexpr int kDigitBits = 11;
+constexpr size_t kDigits = size_t(1) << kDigitBits;
+
+// Fixed blocks of points (their number does not depend on the thread count; the sort's
+// result would not either).
+struct Blocks {
+    size_t count, block, n;
+};
+
+inline size_t Digit(uint64_t k, int pass_shift) {
+    return size_t(k >> pass_shift) & (kDigits - 1);
+}
+
+// Counts, per block, the keys of each digit: hist[b * kDigits + d].
+inline void CountDigits(const uint64_t* keys, const Blocks& blocks, int pass_shift,
+                        uint32_t* hist, tbb::task_arena& arena) {
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), blocks.n, [&](size_t b) {
+            uint32_t* h = hist + b * kDigits;
+            std::fill(h, h + kDigits, 0u);
+            for (size_t i = b * blocks.block;
+                 i < std::min(blocks.count, (b + 1) * blocks.block); ++i)
+                ++h[Digit(keys[i], pass_shift)];
+        });
+    });
+}
+
+// Turns the counts into the first slot of each (digit, block) run: digit-major,
+// block-minor.
+inline void PrefixSums(const Blocks& blocks, uint32_t* hist) {
+    uint32_t run = 0;
+    for (size_t d = 0; d < kDigits; ++d)
+        for (size_t b = 0; b < blocks.n; ++b) {
+            const uint32_t c = hist[b * kDigits + d];
+            hist[b * kDigits + d] = run;
+            run += c;
+        }
+}
+
+// Moves every key to its slot in tmp: blocks in parallel, each block's keys in order.
+inline void Scatter(const uint64_t* keys, uint64_t* tmp, const Blocks& blocks,
+                    int pass_shift, uint32_t* hist, tbb::task_arena& arena) {
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), blocks.n, [&](size_t b) {
+            uint32_t* h = hist + b * kDigits;
+            for (size_t i = b * blocks.block;
+                 i < std::min(blocks.count, (b + 1) * blocks.block); ++i)
+                tmp[h[Digit(keys[i], pass_shift)]++] = keys[i];
+        });
+    });
+}
+
+}  // namespace hash_grid_detail
+
+inline void HashGrid::ResetTable(size_t count, float radius) {
     radius_ = radius;
     radius2_ = radius * radius;
     inv_cell_ = 1.0f / (2 * radius);
@@ -21,8 +76,11 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
     while ((size_t(1) << log2_buckets) < count) ++log2_buckets;
     shift_ = 64 - std::max(1, log2_buckets);
     starts_.assign((size_t(1) << (64 - shift_)) + 1, 0);
-    slot_of.resize(count);
-    if (count == 0) return;
+}
+
+template <class PositionFn>
+inline void HashGrid::ComputeBounds(size_t count, PositionFn& position,
+                                    tbb::task_arena& arena) {
     arena.execute([&] {
         bounds_ = tbb::parallel_reduce(
             tbb::blocked_range<size_t>(0, count, 4096), Bounds3(),
@@ -36,17 +94,14 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
             });
     });
     lo_ = bounds_.lo;
+}
 
-    // Sort (bucket, point) keys by bucket with a stable least-significant-digit radix
-    // sort: points enter in index order, so each bucket's points come out in index order
-    // whatever the threads did (the result of a stable sort is unique). Each pass streams
-    // through the keys and writes to 2^kDigitBits sequential runs, instead of the random
-    // counter updates and scatter of a counting sort over the whole table.
-    const size_t buckets = starts_.size() - 1;
+template <class PositionFn>
+inline void HashGrid::MakeKeys(size_t count, PositionFn& position,
+                               tbb::task_arena& arena) {
     keys_.resize(count);
     tmp_.resize(count);
     uint64_t* keys = keys_.data();
-    uint64_t* tmp = tmp_.data();
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 4096),
                           [&](const tbb::blocked_range<size_t>& r) {
@@ -57,44 +112,37 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
                               }
                           });
     });
-    constexpr int kDigitBits = 11;
-    constexpr size_t kDigits = size_t(1) << kDigitBits;
+}
+
+// Sort (bucket, point) keys by bucket with a stable least-significant-digit radix sort:
+// points enter in index order, so each bucket's points come out in index order whatever
+// the threads did (the result of a stable sort is unique). Each pass streams through the
+// keys and writes to 2^kDigitBits sequential runs, instead of the random counter updates
+// and scatter of a counting sort over the whole table. Returns the sorted keys (in keys_
+// or tmp_).
+inline const uint64_t* HashGrid::SortKeys(size_t count, tbb::task_arena& arena) {
+    using namespace hash_grid_detail;
+    uint64_t* keys = keys_.data();
+    uint64_t* tmp = tmp_.data();
     const int key_bits = 64 - shift_;
-    // Fixed blocks of points (their number does not depend on the thread count; the
-    // sort's result would not either).
     const size_t block = std::max<size_t>(4096, (count + 63) / 64);
-    const size_t n_blocks = (count + block - 1) / block;
-    hist_.assign(n_blocks * kDigits, 0);
+    const Blocks blocks{count, block, (count + block - 1) / block};
+    hist_.assign(blocks.n * kDigits, 0);
     uint32_t* hist = hist_.data();
     for (int pass_shift = 32; pass_shift < 32 + key_bits; pass_shift += kDigitBits) {
-        auto digit = [&](uint64_t k) { return size_t(k >> pass_shift) & (kDigits - 1); };
-        arena.execute([&] {
-            tbb::parallel_for(size_t(0), n_blocks, [&](size_t b) {
-                uint32_t* h = hist + b * kDigits;
-                std::fill(h, h + kDigits, 0u);
-                for (size_t i = b * block; i < std::min(count, (b + 1) * block); ++i)
-                    ++h[digit(keys[i])];
-            });
-        });
-        // Offsets: digit-major, block-minor.
-        uint32_t run = 0;
-        for (size_t d = 0; d < kDigits; ++d)
-            for (size_t b = 0; b < n_blocks; ++b) {
-                const uint32_t c = hist[b * kDigits + d];
-                hist[b * kDigits + d] = run;
-                run += c;
-            }
-        arena.execute([&] {
-            tbb::parallel_for(size_t(0), n_blocks, [&](size_t b) {
-                uint32_t* h = hist + b * kDigits;
-                for (size_t i = b * block; i < std::min(count, (b + 1) * block); ++i)
-                    tmp[h[digit(keys[i])]++] = keys[i];
-            });
-        });
+        CountDigits(keys, blocks, pass_shift, hist, arena);
+        PrefixSums(blocks, hist);
+        Scatter(keys, tmp, blocks, pass_shift, hist, arena);
         std::swap(keys, tmp);
     }
-    // Bucket b starts at the first key whose bucket is b or more; each bucket's start is
-    // written by exactly one key (or by the end).
+    return keys;
+}
+
+// Bucket b starts at the first key whose bucket is b or more; each bucket's start is
+// written by exactly one key (or by the end).
+inline void HashGrid::FillStarts(const uint64_t* keys, size_t count,
+                                 tbb::task_arena& arena, std::vector<uint32_t>& slot_of) {
+    const size_t buckets = starts_.size() - 1;
     arena.execute([&] {
         tbb::parallel_for(
             tbb::blocked_range<size_t>(0, count + 1, 4096),
@@ -107,6 +155,17 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
                 }
             });
     });
+}
+
+template <class PositionFn>
+void HashGrid::Build(size_t count, PositionFn&& position, float radius,
+                     tbb::task_arena& arena, std::vector<uint32_t>& slot_of) {
+    ResetTable(count, radius);
+    slot_of.resize(count);
+    if (count == 0) return;
+    ComputeBounds(count, position, arena);
+    MakeKeys(count, position, arena);
+    FillStarts(SortKeys(count, arena), count, arena, slot_of);
 }
 
 template <class PositionFn, class Visit>
