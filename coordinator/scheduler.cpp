@@ -628,26 +628,35 @@ void Scheduler::OnSubmit(const std::string& peer, const msg::Submit& sub, double
     SendTo(peer, msg::Accepted{id, false}, now);
 }
 
-void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now) {
+// A flush from a session that may not send one is dropped; one of the wrong size or with
+// a malformed frame ends its session. t_receive: when the frame's check began, where the
+// receive timer starts.
+bool Scheduler::CheckFlush(Session& s, const msg::Flush& f, const Packet& p, double now,
+                           std::chrono::steady_clock::time_point& t_receive) {
     ActiveJob& j = *job_;
-    WorkerStats& w = StatsOf(s);
     const auto& st = j.plan.job.settings;
     if (s.state != SessionState::kReady && s.state != SessionState::kDraining) {
         ++messages_dropped_;
-        return;
+        return false;
     }
     if (int(f.width) != st.width || int(f.height) != st.height) {
         ++j.flushes_dropped;  // before EndSession, which may finish the job (and free j)
         EndSession(s.id, "sent a flush of the wrong size", true, now);
-        return;
+        return false;
     }
-    const auto t_receive = std::chrono::steady_clock::now();
+    t_receive = std::chrono::steady_clock::now();
     if (!f.iterations.empty() &&
         !j.film.ValidFrame(p.frame_bytes(), f.iterations.size())) {
         ++j.flushes_dropped;
         EndSession(s.id, "sent a malformed pixel frame", true, now);
-        return;
+        return false;
     }
+    return true;
+}
+
+bool Scheduler::SumFlush(const Session& s, const msg::Flush& f, const Packet& p,
+                         bool& oom) {
+    ActiveJob& j = *job_;
     // Summed only if every iteration is this session's and not done: else dropped whole.
     bool valid = true;
     for (const uint64_t i : f.iterations) {
@@ -657,7 +666,7 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
     }
     // Summed here, before anything else changes: AddFrame allocates first, so when memory
     // runs out nothing was added and the flush is dropped whole like a late one.
-    bool oom = false;
+    oom = false;
     if (valid && !f.iterations.empty()) {
         try {
             j.film.AddFrame(p.frame_bytes(), f.iterations.size());
@@ -666,59 +675,77 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
             valid = false;
         }
     }
-    if (!valid) {
-        ++j.flushes_dropped;
-        ++w.flushes_dropped;
-        if (oom)
-            spdlog::error(
-                "out of memory summing a flush of {} iteration(s) from worker {}: "
-                "dropped, its iterations are rendered again",
-                f.iterations.size(), s.hello.worker_name);
-        else
-            spdlog::warn(
-                "dropped a flush of {} iteration(s) from worker {}: late or duplicate",
-                f.iterations.size(), s.hello.worker_name);
-        for (const uint64_t i : f.iterations) {
-            const auto it = j.leases.find(i);
-            if (it != j.leases.end() && it->second.session == s.id) Release(s, i, true);
-        }
-        SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
-    } else {
-        if (!f.iterations.empty()) {
-            j.receive_seconds += std::chrono::duration<double>(
-                                     std::chrono::steady_clock::now() - t_receive)
-                                     .count();
-            ++j.frames_summed;
-            ++version_;
-        }
-        for (const uint64_t i : f.iterations) {
-            j.MarkDone(i);
-            s.leases.erase(i);
-            j.leases.erase(i);
-        }
-        w.iterations_done += f.iterations.size();
-        ++w.flushes_accepted;
-        w.rays += f.rays;
-        w.samples += f.samples;
-        w.invalid_samples += f.invalid_samples;
-        w.render_seconds += f.render_seconds;
-        w.convert_seconds += f.convert_seconds;
-        w.pack_seconds += f.pack_seconds;
-        w.wait_seconds += f.wait_seconds;
-        w.peak_rss_bytes = std::max(w.peak_rss_bytes, f.peak_rss_bytes);
-        j.rays += f.rays;
-        j.samples += f.samples;
-        j.invalid_samples += f.invalid_samples;
-        j.bidir.light_vertices += f.light_vertices;
-        j.bidir.merges += f.merges;
-        j.bidir.light_pass_ns += f.light_pass_ns;
-        j.bidir.grid_build_ns += f.grid_build_ns;
-        j.bidir.photon_map_bytes = std::max(j.bidir.photon_map_bytes, f.photon_map_bytes);
-        SendTo(s.peer, msg::FlushAck{f.job_id, true}, now);
+    return valid;
+}
+
+void Scheduler::DropFlush(Session& s, WorkerStats& w, const msg::Flush& f, bool oom,
+                          double now) {
+    ++job_->flushes_dropped;
+    ++w.flushes_dropped;
+    if (oom)
+        spdlog::error(
+            "out of memory summing a flush of {} iteration(s) from worker {}: "
+            "dropped, its iterations are rendered again",
+            f.iterations.size(), s.hello.worker_name);
+    else
+        spdlog::warn(
+            "dropped a flush of {} iteration(s) from worker {}: late or duplicate",
+            f.iterations.size(), s.hello.worker_name);
+    for (const uint64_t i : f.iterations) {
+        const auto it = job_->leases.find(i);
+        if (it != job_->leases.end() && it->second.session == s.id) Release(s, i, true);
     }
+    SendTo(s.peer, msg::FlushAck{f.job_id, false}, now);
+}
+
+void Scheduler::AcceptFlush(Session& s, WorkerStats& w, const msg::Flush& f,
+                            std::chrono::steady_clock::time_point t_receive, double now) {
+    ActiveJob& j = *job_;
+    if (!f.iterations.empty()) {
+        j.receive_seconds +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t_receive)
+                .count();
+        ++j.frames_summed;
+        ++version_;
+    }
+    for (const uint64_t i : f.iterations) {
+        j.MarkDone(i);
+        s.leases.erase(i);
+        j.leases.erase(i);
+    }
+    w.iterations_done += f.iterations.size();
+    ++w.flushes_accepted;
+    w.rays += f.rays;
+    w.samples += f.samples;
+    w.invalid_samples += f.invalid_samples;
+    w.render_seconds += f.render_seconds;
+    w.convert_seconds += f.convert_seconds;
+    w.pack_seconds += f.pack_seconds;
+    w.wait_seconds += f.wait_seconds;
+    w.peak_rss_bytes = std::max(w.peak_rss_bytes, f.peak_rss_bytes);
+    j.rays += f.rays;
+    j.samples += f.samples;
+    j.invalid_samples += f.invalid_samples;
+    j.bidir.light_vertices += f.light_vertices;
+    j.bidir.merges += f.merges;
+    j.bidir.light_pass_ns += f.light_pass_ns;
+    j.bidir.grid_build_ns += f.grid_build_ns;
+    j.bidir.photon_map_bytes = std::max(j.bidir.photon_map_bytes, f.photon_map_bytes);
+    SendTo(s.peer, msg::FlushAck{f.job_id, true}, now);
+}
+
+void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now) {
+    WorkerStats& w = StatsOf(s);
+    std::chrono::steady_clock::time_point t_receive;
+    if (!CheckFlush(s, f, p, now, t_receive)) return;
+    bool oom = false;
+    if (SumFlush(s, f, p, oom))
+        AcceptFlush(s, w, f, t_receive, now);
+    else
+        DropFlush(s, w, f, oom, now);
     if (f.final) {
         const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
-        for (const uint64_t i : held) Release(s, i, !j.stopping);
+        for (const uint64_t i : held) Release(s, i, !job_->stopping);
         s.state = SessionState::kOut;
     }
     Fill(s, now);

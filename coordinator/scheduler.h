@@ -18,6 +18,7 @@
 // clock.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -209,6 +210,14 @@ class Scheduler {
     void OnRendered(Session& s, const msg::Rendered& r, double now);
     void OnSubmit(const std::string& peer, const msg::Submit& sub, double now);
     void OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now);
+    // OnFlush's steps: check the flush, sum its frame, then acknowledge it (accepted,
+    // with its counters summed) or drop it (its iterations released).
+    bool CheckFlush(Session& s, const msg::Flush& f, const Packet& p, double now,
+                    std::chrono::steady_clock::time_point& t_receive);
+    bool SumFlush(const Session& s, const msg::Flush& f, const Packet& p, bool& oom);
+    void AcceptFlush(Session& s, WorkerStats& w, const msg::Flush& f,
+                     std::chrono::steady_clock::time_point t_receive, double now);
+    void DropFlush(Session& s, WorkerStats& w, const msg::Flush& f, bool oom, double now);
     void EndSession(uint64_t id, const std::string& why, bool tell, double now);
     void Release(Session& s, uint64_t iteration, bool requeue);
     void BeginStop(double now, bool interrupted);
