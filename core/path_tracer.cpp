@@ -70,8 +70,7 @@ Color PathTracer::Li(uint64_t iteration, int x, int y, uint64_t& rays) const {
         ++rays;
         if (recorder_) recorder_(recorder_user_, ray, false);
         if (!hit.valid()) {
-            // Escaped: the environment's radiance, weighted against next-event
-            // estimation.
+            // Escaped: environment radiance, weighted against next-event estimation.
             if (ctx_.lights.env()) {
                 const Vec3 d = Normalize(ray.d);
                 const Color Le = ctx_.lights.EnvRadiance(d);
