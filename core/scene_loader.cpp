@@ -334,18 +334,12 @@ void ParseInterface(const Reader& r, M& model) {
                                 model.specular_transmittance);
 }
 
-void ParseDielectric(const MaterialSource& src, Material& m) {
+// dielectric and thindielectric: the same keys (SmoothInterface).
+template <class M>
+void ParseSmoothInterface(const MaterialSource& src, Material& m) {
     const Reader r = src.Keys({"type", "int_ior", "ext_ior", "specular_reflectance",
                                "specular_transmittance", "opacity"});
-    Dielectric model;
-    ParseInterface(r, model);
-    m.model = model;
-}
-
-void ParseThinDielectric(const MaterialSource& src, Material& m) {
-    const Reader r = src.Keys({"type", "int_ior", "ext_ior", "specular_reflectance",
-                               "specular_transmittance", "opacity"});
-    ThinDielectric model;
+    M model;
     ParseInterface(r, model);
     m.model = model;
 }
@@ -413,10 +407,10 @@ Material ParseMaterial(const json& j, const std::string& origin, const std::stri
     static constexpr std::pair<const char*, Parse> kModels[] = {
         {"diffuse", ParseDiffuse},
         {"conductor", ParseConductor},
-        {"dielectric", ParseDielectric},
+        {"dielectric", ParseSmoothInterface<Dielectric>},
         {"roughconductor", ParseRoughConductor},
         {"roughdielectric", ParseRoughDielectric},
-        {"thindielectric", ParseThinDielectric},
+        {"thindielectric", ParseSmoothInterface<ThinDielectric>},
         {"plastic", ParsePlastic},
         {"roughplastic", ParseRoughPlastic},
         {"roughdiffuse", ParseRoughDiffuse},

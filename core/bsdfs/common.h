@@ -42,6 +42,21 @@ inline float Fresnel(float cos_i, float eta) {
     return FresnelDielectric(cos_i, eta, cos_t, eta_it);
 }
 inline Vec3 Reflect(const Vec3& w, const Vec3& m) { return m * (2 * Dot(w, m)) - w; }
+// The sample of a model without delta lobes from a direction wi one of its lobes drew:
+// weighted by f cos / pdf with the pdf of the whole mixture (any lobe could have drawn
+// wi); invalid below the horizon or where that pdf is 0.
+template <class Model>
+BSDFSample SampleOfDirection(const Model& model, const Vec3& wo, const Vec3& wi,
+                             TransportMode mode) {
+    BSDFSample bs;
+    if (wi.z <= 0) return bs;
+    const float pdf = model.Pdf(wo, wi);
+    if (!(pdf > 0)) return bs;
+    bs.wi = wi;
+    bs.pdfW = pdf;
+    bs.weight = model.Eval(wo, wi, mode) * (wi.z / pdf);
+    return bs;
+}
 inline float Mean(const Color& c) { return (c.x + c.y + c.z) / 3; }
 // The Russian-roulette bound of a model with two lobes scaled by a and b: the larger of
 // their largest components, at most 1.

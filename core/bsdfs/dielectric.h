@@ -29,19 +29,23 @@
 
 namespace lumenfarm {
 
-struct Dielectric {
-    static constexpr bool kDelta = true, kTransmissive = true;
-
+// The parameters dielectric and thindielectric share (above); each adds its Sample.
+struct SmoothInterface {
     float int_ior = 1.5046f, ext_ior = 1.000277f;
     Color specular_reflectance{1.0f};
     Color specular_transmittance{1.0f};
 
     float Eta() const { return int_ior / ext_ior; }
-    BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
-                      TransportMode mode) const;
     float AlbedoBound() const {
         return AlbedoBoundOf(specular_reflectance, specular_transmittance);
     }
+};
+
+struct Dielectric : SmoothInterface {
+    static constexpr bool kDelta = true, kTransmissive = true;
+
+    BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
+                      TransportMode mode) const;
 };
 
 }  // namespace lumenfarm

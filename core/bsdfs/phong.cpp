@@ -39,7 +39,6 @@ float Phong::Pdf(const Vec3& wo, const Vec3& wi) const {
 
 BSDFSample Phong::Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                          TransportMode mode) const {
-    BSDFSample bs;
     Vec3 wi;
     if (u_lobe < specular_sampling_weight) {
         // cos alpha = u^(1 / (n + 1)) inverts the lobe's cdf 1 - cos^(n+1) alpha; the
@@ -53,13 +52,7 @@ BSDFSample Phong::Sample(const Vec3& wo, float u_lobe, float u1, float u2,
     } else {
         wi = SampleCosineHemisphere(u1, u2);
     }
-    if (wi.z <= 0) return bs;
-    const float pdf = Pdf(wo, wi);
-    if (!(pdf > 0)) return bs;
-    bs.wi = wi;
-    bs.pdfW = pdf;
-    bs.weight = Eval(wo, wi, mode) * (wi.z / pdf);
-    return bs;
+    return SampleOfDirection(*this, wo, wi, mode);
 }
 
 }  // namespace lumenfarm

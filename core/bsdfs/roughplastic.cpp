@@ -100,19 +100,11 @@ float RoughPlastic::Pdf(const Vec3& wo, const Vec3& wi) const {
 
 BSDFSample RoughPlastic::Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                                 TransportMode mode) const {
-    BSDFSample bs;
     const float P_s =
         CoatProbability(1 - CoatTransmittance(wo.z), specular_sampling_weight);
     const Vec3 wi = u_lobe < P_s ? Reflect(wo, distribution.Sample(wo, u1, u2))
                                  : SampleCosineHemisphere(u1, u2);
-    if (wi.z <= 0) return bs;
-    // Either lobe could have produced wi: the pdf is the mixture's.
-    const float pdf = Pdf(wo, wi);
-    if (!(pdf > 0)) return bs;
-    bs.wi = wi;
-    bs.pdfW = pdf;
-    bs.weight = Eval(wo, wi, mode) * (wi.z / pdf);
-    return bs;
+    return SampleOfDirection(*this, wo, wi, mode);
 }
 
 }  // namespace lumenfarm

@@ -9,25 +9,16 @@
 // Transmissive: both sides. The lobe is chosen as dielectric's (ReflectProbability).
 #pragma once
 
-#include <algorithm>
-
-#include "core/bsdfs/common.h"
+#include "core/bsdfs/dielectric.h"
 
 namespace lumenfarm {
 
-struct ThinDielectric {
+// Its parameters are dielectric's (SmoothInterface).
+struct ThinDielectric : SmoothInterface {
     static constexpr bool kDelta = true, kTransmissive = true;
 
-    float int_ior = 1.5046f, ext_ior = 1.000277f;
-    Color specular_reflectance{1.0f};
-    Color specular_transmittance{1.0f};
-
-    float Eta() const { return int_ior / ext_ior; }
     BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode) const;
-    float AlbedoBound() const {
-        return AlbedoBoundOf(specular_reflectance, specular_transmittance);
-    }
 };
 
 }  // namespace lumenfarm
