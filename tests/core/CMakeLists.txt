@@ -2,7 +2,7 @@ add_executable(test_core
   main.cpp test_rng.cpp test_camera.cpp test_image_io.cpp test_scene_loader.cpp
   test_accel.cpp test_bsdf.cpp test_bsdf_models.cpp test_path_tracer.cpp test_vcm.cpp test_vcm_mis.cpp test_envmap.cpp
   test_shading.cpp test_sky.cpp test_texture.cpp test_scenes.cpp test_inputs.cpp
-  test_mesh_formats.cpp test_smooth_normals.cpp)
+  test_mesh_formats.cpp test_smooth_normals.cpp test_convergence.cpp)
 target_include_directories(test_core PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_core PRIVATE lumenfarm::core Catch2::Catch2 ZLIB::ZLIB
   lumenfarm::warnings lumenfarm::sanitizers)
