@@ -1,12 +1,15 @@
 # lumenfarm::app — the farm's commands (embedded render, coordinator, submit, status): the
 # one library that wires the worker, the coordinator and the transports together.
-add_library(lumenfarm_app farm.cpp)
+add_library(lumenfarm_app farm.cpp study.cpp study_plan.cpp)
 add_library(lumenfarm::app ALIAS lumenfarm_app)
 lumenfarm_headers(lumenfarm_app app DIRS app)
 target_link_libraries(lumenfarm_app
   PUBLIC lumenfarm::scheduler lumenfarm::local
   PRIVATE lumenfarm::worker lumenfarm::net lumenfarm::core lumenfarm::proto spdlog::spdlog
           lumenfarm::warnings lumenfarm::sanitizers)
+# `lumenfarm study` runs this script for its plots (LUMENFARM_PLOT_SCRIPT overrides it).
+target_compile_definitions(lumenfarm_app PRIVATE
+  LUMENFARM_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/tools/plot_study.py")
 
 # The `lumenfarm` binary: parses the command line and runs a command.
 add_executable(lumenfarm main.cpp)

@@ -268,8 +268,10 @@ RenderOutcome FinishFarmRender(const OutputPlan& outputs, const JobOutcome& outc
 
 }  // namespace
 
-RenderOutcome RunFarmRender(const RenderJob& job, int workers,
-                            const SchedulerConfig& config, const std::string& self) {
+namespace {
+
+RenderOutcome RunFarmOn(const RenderJob& job, const std::vector<DeviceBinding>& devices,
+                        const SchedulerConfig& config, const std::string& self) {
     const OutputPlan outputs = PlanOutputs(job);  // before any work
     JobPlan plan = MakeJobPlan(job);
     SchedulerConfig cfg = config;
@@ -277,8 +279,8 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
     const PrivateSocketDir socket_dir;
     RouterTransport net(socket_dir.endpoint());
     const std::string endpoint = net.endpoint();
-    std::vector<pid_t> pids = SpawnFarmWorkers(self, endpoint, FarmDevices(workers),
-                                               job.threads, cfg.memory_budget_bytes);
+    std::vector<pid_t> pids =
+        SpawnFarmWorkers(self, endpoint, devices, job.threads, cfg.memory_budget_bytes);
     spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
 
     cfg.expected_workers = pids.size();  // no other worker will ever come
@@ -287,6 +289,22 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
     const JobOutcome outcome = AwaitFarmOutcome(job, cfg, net, sched, pids);
     StopFarmWorkers(net, sched, pids);
     return FinishFarmRender(outputs, outcome);
+}
+
+}  // namespace
+
+RenderOutcome RunFarmRender(const RenderJob& job, int workers,
+                            const SchedulerConfig& config, const std::string& self) {
+    return RunFarmOn(job, FarmDevices(workers), config, self);
+}
+
+RenderOutcome RunFarmRenderOn(const RenderJob& job,
+                              const std::vector<std::vector<int>>& devices,
+                              const SchedulerConfig& config, const std::string& self) {
+    std::vector<DeviceBinding> bindings;
+    for (const std::vector<int>& cores : devices)
+        bindings.push_back(DeviceBinding{cores, -1});
+    return RunFarmOn(job, bindings, config, self);
 }
 
 std::atomic<bool> g_suspend_requested{false};

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <string>
+#include <vector>
 
 #include "coordinator/local_render.h"
 #include "coordinator/scheduler.h"
@@ -22,6 +23,12 @@ JobPlan MakeJobPlan(const RenderJob& job);
 RenderOutcome RunFarmRender(const RenderJob& job, int workers,
                             const SchedulerConfig& config,
                             const std::string& self = "/proc/self/exe");
+// The same with one worker per given device, each a list of OS cores (`render
+// --devices`): devices of unequal core counts are a layout like any other.
+RenderOutcome RunFarmRenderOn(const RenderJob& job,
+                              const std::vector<std::vector<int>>& devices,
+                              const SchedulerConfig& config,
+                              const std::string& self = "/proc/self/exe");
 
 struct CoordinatorOptions {
     std::string bind = "tcp://127.0.0.1:5555";

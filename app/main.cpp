@@ -2,6 +2,7 @@
 #include <malloc.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -10,6 +11,7 @@
 
 #include "app/farm.h"
 #include "app/options.h"
+#include "app/study.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
 #include "net/router_transport.h"
@@ -25,7 +27,8 @@ constexpr const char* kUsage = R"(usage:
   lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
-                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
+                   [--workers N | --devices LIST:LIST... | --in-process] [--threads T]
+                   [--out IMAGE.exr|.png]
                    [--report REPORT.json] [--no-progress] [farm flags]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
                    [--curve-keys DIR] [farm flags]
@@ -36,14 +39,16 @@ constexpr const char* kUsage = R"(usage:
                    [--wait-s S] [--curve-keys DIR]
   lumenfarm status --coordinator ADDR [--curve-keys DIR]
   lumenfarm keygen DIR [--name coordinator|client]
+  lumenfarm study PLAN.json --out DIR [--references DIR]
   lumenfarm --version
 
 render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
 PNG beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked
 before the render starts. Without a stop rule it renders 64 iterations. By default it
 starts a local coordinator and one worker process per NUMA node; --workers N splits the
-allowed cores into N devices (--threads T threads each); --workers 0 or --in-process renders
-in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
+allowed cores into N devices (--threads T threads each); --devices 0-2:3 runs one worker
+per colon-separated core list (devices of unequal size); --workers 0 or --in-process
+renders in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
 --algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
 --radius is the VCM merge radius of the first iteration as a fraction of the scene's
 bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
@@ -75,6 +80,9 @@ the job and sits it out.
 worker: --memory-budget-mib M (a job whose buffers need more is refused), --stop-s S (10,
 on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush).
 submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
+study: runs the experiment plan PLAN.json (docs/study.md): renders with this binary,
+writes DIR/runs.csv, DIR/errors.csv and the plots (tools/plot_study.py); references are
+cached in --references DIR (default: the plan's, else DIR/../references).
 Exit codes: 0 done; 1 error; 2 bad command line; 130 after SIGINT, 143 after SIGTERM (and
 `submit` 130 when its job was stopped with part of it summed).
 )";
@@ -190,16 +198,50 @@ void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {
     have_scene = true;
 }
 
+// `--devices 0-3:4-5`: one worker per colon-separated core list, each inside the allowed
+// CPUs and no core in two devices.
+std::vector<std::vector<int>> ParseDevices(const std::string& text) {
+    std::vector<std::vector<int>> devices;
+    const std::vector<int> allowed = AllowedCores();
+    std::vector<int> used;
+    size_t start = 0;
+    while (start <= text.size()) {
+        const size_t end = std::min(text.find(':', start), text.size());
+        std::vector<int> cores;
+        try {
+            cores = ParseCoreList(text.substr(start, end - start));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--devices: ") + e.what());
+        }
+        for (int c : cores) {
+            if (std::find(allowed.begin(), allowed.end(), c) == allowed.end())
+                throw UsageError("--devices: core " + std::to_string(c) +
+                                 " is not one this process may use (" +
+                                 FormatCoreList(allowed) + ")");
+            if (std::find(used.begin(), used.end(), c) != used.end())
+                throw UsageError("--devices: core " + std::to_string(c) +
+                                 " is in two devices");
+            used.push_back(c);
+        }
+        devices.push_back(cores);
+        start = end + 1;
+    }
+    return devices;
+}
+
 int Render(ArgList& args) {
     RenderJob job;
     SchedulerConfig cfg;
     bool have_scene = false, have_iterations = false, in_process = false;
-    int workers = -1;  // one per NUMA node
+    int workers = -1;                       // one per NUMA node
+    std::vector<std::vector<int>> devices;  // --devices: one worker per core list
     while (!args.Done()) {
         const std::string a = args.Next();
         if (RenderFlag(args, a, job, have_iterations) || FarmFlag(args, a, cfg)) continue;
         if (a == "--workers")
             workers = int(args.Int(a, 0, 1024));
+        else if (a == "--devices")
+            devices = ParseDevices(args.Value(a));
         else if (a == "--in-process")
             in_process = true;
         else
@@ -207,7 +249,13 @@ int Render(ArgList& args) {
     }
     FinishRenderFlags(job, have_scene, have_iterations);
     job.memory_budget_bytes = cfg.memory_budget_bytes;
-    if (in_process || workers == 0) {
+    if (!devices.empty() && (in_process || workers >= 0))
+        throw UsageError("give --devices, --workers or --in-process, one of them");
+    if (!devices.empty()) {
+        size_t cores = SIZE_MAX;
+        for (const auto& d : devices) cores = std::min(cores, d.size());
+        CheckThreads(job.threads, int(cores), "the cores of the smallest of --devices");
+    } else if (in_process || workers == 0) {
         CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
     } else if (workers > 0) {
         CheckThreads(job.threads, std::max(1, AllowedCPUCount() / workers),
@@ -220,7 +268,8 @@ int Render(ArgList& args) {
     }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const RenderOutcome out = (in_process || workers == 0)
+    const RenderOutcome out = !devices.empty() ? RunFarmRenderOn(job, devices, cfg)
+                              : (in_process || workers == 0)
                                   ? RunLocalRender(job)
                                   : RunFarmRender(job, workers, cfg);
     return out.interrupted ? StoppedExitCode() : 0;
@@ -389,6 +438,26 @@ int Keygen(ArgList& args) {
     return 0;
 }
 
+int Study(ArgList& args) {
+    std::string plan, out, references;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--out")
+            out = args.Value(a);
+        else if (a == "--references")
+            references = args.Value(a);
+        else if (!a.empty() && a[0] != '-' && plan.empty())
+            plan = a;
+        else
+            throw UsageError("unknown option '" + a + "'");
+    }
+    if (plan.empty()) throw UsageError("study needs a PLAN.json");
+    if (out.empty()) throw UsageError("study needs --out DIR");
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunStudy(plan, out, references);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -415,6 +484,7 @@ int main(int argc, char** argv) {
         if (cmd == "submit") return Submit(args);
         if (cmd == "status") return Status(args);
         if (cmd == "keygen") return Keygen(args);
+        if (cmd == "study") return Study(args);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n",

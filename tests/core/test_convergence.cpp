@@ -10,7 +10,7 @@
 // channel, as the study's; plain MSE is ruled by the few pixels that straddle the
 // lamp's edge, a Bernoulli sample too rare for 16 seeds) at N = 4, 8, ..., 256 is the
 // mean over those seeds, less
-// the reference's own noise (the squared difference of its even and odd halves over 4,
+// the reference's own noise (the squared difference of its two halves over 4,
 // which estimates its MSE; independent seeds make the two errors add). The slope is the
 // least-squares fit of log2 MSE on log2 N, with its standard error from the residuals.
 // VCM renders with a merge radius of 0.03 (ten times the default) so merging counts; on
