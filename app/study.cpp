@@ -140,7 +140,9 @@ std::vector<std::string> RenderArgs(const RunSpec& r, const std::string& exr,
         std::string devices;
         for (const std::vector<int>& d : r.layout.devices)
             devices += (devices.empty() ? "" : ":") + FormatCoreList(d);
-        a.insert(a.end(), {"--devices", devices});
+        // One iteration of a large scene may take minutes on a small machine: the run's
+        // own timeout bounds it, not the farm's lease (60 s by default).
+        a.insert(a.end(), {"--devices", devices, "--lease-ms", "86400000"});
     }
     if (r.layout.threads > 0)
         a.insert(a.end(), {"--threads", std::to_string(r.layout.threads)});
@@ -256,12 +258,13 @@ class Study {
     std::vector<std::string> Row(const RunSpec& r, const RunResult& res) const;
     void Flush() const;
     void MakeReference(const StudyScene& scene);
-    void RunThroughput();
-    void RunKBest(const RunSpec& base);
-    void RunScaling();
-    void RunLayouts(const std::string& experiment, const std::vector<StudyLayout>& ls);
-    void RunErrors();
-    void RunTrade();
+    void RunThroughput(const ThroughputPlan& t);
+    void RunKBest(const ThroughputPlan& t, const RunSpec& base);
+    void RunScaling(const ScalingPlan& c);
+    void RunLayouts(const ScalingPlan& c, const std::string& experiment,
+                    const std::vector<StudyLayout>& ls);
+    void RunErrors(const ErrorPlan& e);
+    void RunTrade(const TradePlan& t);
     void Plot() const;
 
     StudyPlan plan_;
@@ -462,8 +465,7 @@ void Study::MakeReference(const StudyScene& scene) {
 // The paper's K-best rule: repeat until the best k runs agree within `agree` (relative
 // to the fastest of them), at most max_runs runs. Every run is a row; the k agreeing
 // runs are marked selected; kbest says "runs taken/runs agreeing".
-void Study::RunKBest(const RunSpec& base) {
-    const ThroughputPlan& t = plan_.throughput;
+void Study::RunKBest(const ThroughputPlan& t, const RunSpec& base) {
     std::vector<std::vector<std::string>> rows;
     std::vector<double> rate;
     size_t first = 0, agreeing = 0;
@@ -508,8 +510,7 @@ void Study::RunKBest(const RunSpec& base) {
     Flush();
 }
 
-void Study::RunThroughput() {
-    const ThroughputPlan& t = plan_.throughput;
+void Study::RunThroughput(const ThroughputPlan& t) {
     for (const StudyScene* scene : Scenes(t.scenes))
         for (const std::string& algo : Algorithms(t.algorithms))
             for (const std::string& layout : t.layouts) {
@@ -517,13 +518,12 @@ void Study::RunThroughput() {
                 RunSpec r = Base(*scene, algo, "throughput");
                 r.layout = NamedLayout(layout);
                 r.budget_s = t.budget_s;
-                RunKBest(r);
+                RunKBest(t, r);
             }
 }
 
-void Study::RunLayouts(const std::string& experiment,
+void Study::RunLayouts(const ScalingPlan& c, const std::string& experiment,
                        const std::vector<StudyLayout>& ls) {
-    const ScalingPlan& c = plan_.scaling;
     for (const StudyScene* scene : Scenes(c.scenes))
         for (const std::string& algo : Algorithms(c.algorithms))
             for (const StudyLayout& l : ls) {
@@ -540,26 +540,24 @@ std::vector<StudyLayout> SocketLayouts() {
     return {NamedLayout("1p"), NamedLayout("2p")};
 }
 
-void Study::RunScaling() {
-    const ScalingPlan& c = plan_.scaling;
-    if (c.threads) RunLayouts("threads", ThreadLayouts());
-    if (c.sockets) RunLayouts("sockets", SocketLayouts());
-    if (c.devices) RunLayouts("devices", DeviceLayouts(c.max_devices));
+void Study::RunScaling(const ScalingPlan& c) {
+    if (c.threads) RunLayouts(c, "threads", ThreadLayouts());
+    if (c.sockets) RunLayouts(c, "sockets", SocketLayouts());
+    if (c.devices) RunLayouts(c, "devices", DeviceLayouts(c.max_devices));
     if (c.heterogeneous) {
         std::vector<StudyLayout> ls = HeterogeneousLayouts(notes_);
         if (!ls.empty()) {
             // Against the same cores as one device and as two equal ones.
             ls.insert(ls.begin(), NamedLayout("2p"));
             ls.insert(ls.begin(), NamedLayout("1p"));
-            RunLayouts("heterogeneous", ls);
+            RunLayouts(c, "heterogeneous", ls);
         }
     }
 }
 
 // Error over time: one render per point (--time or --iterations), each against the
 // scene's reference; a row in runs.csv and in errors.csv.
-void Study::RunErrors() {
-    const ErrorPlan& e = plan_.error;
+void Study::RunErrors(const ErrorPlan& e) {
     for (const StudyScene* scene : Scenes(e.scenes)) {
         MakeReference(*scene);
         if (Stopped()) return;
@@ -590,8 +588,7 @@ void Study::RunErrors() {
 
 // The trade of each setting: the base settings and each listed value of one setting at
 // a time, at a fixed budget, against the reference (made with the base settings).
-void Study::RunTrade() {
-    const TradePlan& t = plan_.trade;
+void Study::RunTrade(const TradePlan& t) {
     for (const StudyScene* scene : Scenes(t.scenes)) {
         MakeReference(*scene);
         for (const std::string& algo : Algorithms(t.algorithms)) {
@@ -635,8 +632,8 @@ std::vector<const StudyScene*> Study::ReferenceScenes() const {
         for (const StudyScene* s : Scenes(names))
             if (std::find(out.begin(), out.end(), s) == out.end()) out.push_back(s);
     };
-    if (plan_.error.enabled) take(plan_.error.scenes);
-    if (plan_.trade.enabled) take(plan_.trade.scenes);
+    for (const ErrorPlan& e : plan_.error) take(e.scenes);
+    for (const TradePlan& t : plan_.trade) take(t.scenes);
     return out;
 }
 
@@ -653,11 +650,9 @@ void Study::CountPlanned() {
                             const std::vector<std::string>& a) {
         return int(Scenes(s).size() * Algorithms(a).size());
     };
-    const ThroughputPlan& t = p.throughput;
-    if (t.enabled)
+    for (const ThroughputPlan& t : p.throughput)
         add(combos(t.scenes, t.algorithms) * int(t.layouts.size()) * t.k, t.budget_s);
-    const ScalingPlan& c = p.scaling;
-    if (c.enabled) {
+    for (const ScalingPlan& c : p.scaling) {
         std::vector<std::string> ignored;
         const size_t het = HeterogeneousLayouts(ignored).size();
         const int layouts = (c.threads ? int(ThreadLayouts().size()) : 0) +
@@ -666,16 +661,14 @@ void Study::CountPlanned() {
                             (c.heterogeneous && het ? int(het) + 2 : 0);
         add(combos(c.scenes, c.algorithms) * layouts, c.budget_s);
     }
-    const ErrorPlan& e = p.error;
-    if (e.enabled) {
+    for (const ErrorPlan& e : p.error) {
         double sum = 0;
         for (double s : e.seconds) sum += s;
         const int points =
             int(e.seconds.empty() ? e.iterations.size() : e.seconds.size());
         add(combos(e.scenes, e.algorithms) * points, sum / points);
     }
-    const TradePlan& tr = p.trade;
-    if (tr.enabled)
+    for (const TradePlan& tr : p.trade)
         for (const std::string& a : Algorithms(tr.algorithms)) {
             const bool merges = a == "vcm" || a == "bpm";
             const size_t v = 1 + tr.max_depth.size() + tr.rr_depth.size() +
@@ -729,10 +722,14 @@ int Study::Run() {
     // References first, so that every run of their scenes gets its error.
     for (const StudyScene* s : ReferenceScenes())
         if (!Stopped()) MakeReference(*s);
-    if (plan_.throughput.enabled && !Stopped()) RunThroughput();
-    if (plan_.scaling.enabled && !Stopped()) RunScaling();
-    if (plan_.error.enabled && !Stopped()) RunErrors();
-    if (plan_.trade.enabled && !Stopped()) RunTrade();
+    for (const ThroughputPlan& t : plan_.throughput)
+        if (!Stopped()) RunThroughput(t);
+    for (const ScalingPlan& c : plan_.scaling)
+        if (!Stopped()) RunScaling(c);
+    for (const ErrorPlan& e : plan_.error)
+        if (!Stopped()) RunErrors(e);
+    for (const TradePlan& t : plan_.trade)
+        if (!Stopped()) RunTrade(t);
     Flush();
     for (const std::string& n : notes_)
         std::fprintf(stderr, "study: note: %s\n", n.c_str());

@@ -140,8 +140,7 @@ void CheckLayoutName(Section& s, const std::string& key, const std::string& name
 
 void ParseThroughput(const json& j, const std::string& file, StudyPlan& plan) {
     Section s(file, "throughput.", j);
-    ThroughputPlan& t = plan.throughput;
-    t.enabled = true;
+    ThroughputPlan& t = plan.throughput.emplace_back();
     s.Number("budget_s", t.budget_s, 1e-3, 86400);
     s.Integer("k", t.k, 1, 100);
     s.Integer("max_runs", t.max_runs, 1, 100);
@@ -155,8 +154,7 @@ void ParseThroughput(const json& j, const std::string& file, StudyPlan& plan) {
 
 void ParseScaling(const json& j, const std::string& file, StudyPlan& plan) {
     Section s(file, "scaling.", j);
-    ScalingPlan& c = plan.scaling;
-    c.enabled = true;
+    ScalingPlan& c = plan.scaling.emplace_back();
     s.Number("budget_s", c.budget_s, 1e-3, 86400);
     s.Bool("threads", c.threads);
     s.Bool("sockets", c.sockets);
@@ -169,8 +167,7 @@ void ParseScaling(const json& j, const std::string& file, StudyPlan& plan) {
 
 void ParseError(const json& j, const std::string& file, StudyPlan& plan) {
     Section s(file, "error.", j);
-    ErrorPlan& e = plan.error;
-    e.enabled = true;
+    ErrorPlan& e = plan.error.emplace_back();
     s.Numbers("seconds", e.seconds, 1e-3, 86400);
     s.Numbers("iterations", e.iterations, 1, double(int64_t(1) << 39));
     if (e.seconds.empty() == e.iterations.empty())
@@ -184,8 +181,7 @@ void ParseError(const json& j, const std::string& file, StudyPlan& plan) {
 
 void ParseTrade(const json& j, const std::string& file, StudyPlan& plan) {
     Section s(file, "trade.", j);
-    TradePlan& t = plan.trade;
-    t.enabled = true;
+    TradePlan& t = plan.trade.emplace_back();
     s.Number("budget_s", t.budget_s, 1e-3, 86400);
     s.Numbers("max_depth", t.max_depth, 1, 65535);
     s.Numbers("rr_depth", t.rr_depth, 1, 65535);
@@ -269,8 +265,17 @@ StudyPlan ParseStudyPlan(const std::string& path) {
                                                        {"scaling", ParseScaling},
                                                        {"error", ParseError},
                                                        {"trade", ParseTrade}};
-    for (const auto& [key, parse] : sections)
-        if (const json* s = top.Object(key)) parse(*s, path, plan);
+    for (const auto& [key, parse] : sections) {
+        const json* s = top.Get(key);
+        if (!s) continue;
+        if (s->is_array()) {
+            if (s->empty())
+                top.Fail(key, "must be an object or a non-empty list of them");
+            for (const json& one : *s) parse(one, path, plan);
+        } else {
+            parse(*s, path, plan);
+        }
+    }
     top.Finish();
     return plan;
 }

@@ -35,7 +35,6 @@ struct StudyLayout {
 };
 
 struct ThroughputPlan {
-    bool enabled = false;
     double budget_s = 300;
     int k = 3, max_runs = 10;
     double agree = 0.03;
@@ -44,7 +43,6 @@ struct ThroughputPlan {
 };
 
 struct ScalingPlan {
-    bool enabled = false;
     double budget_s = 10;
     bool threads = true, sockets = true, devices = true, heterogeneous = true;
     int max_devices = 4;  // emulated devices on a one-node machine, at most
@@ -52,7 +50,6 @@ struct ScalingPlan {
 };
 
 struct ErrorPlan {
-    bool enabled = false;
     std::vector<double> seconds;       // render times of the curve's points
     std::vector<uint64_t> iterations;  // or iteration counts (one of the two)
     double target_rel_mse = 0.01;      // time to reach it is reported
@@ -67,7 +64,6 @@ struct ReferencePlan {
 };
 
 struct TradePlan {
-    bool enabled = false;
     double budget_s = 5;
     std::vector<int> max_depth, rr_depth;
     std::vector<double> radius, alpha;
@@ -85,10 +81,12 @@ struct StudyPlan {
     double run_timeout_s = 0;  // per run beyond its budget; 0: 120 + 2 x budget
     bool keep_images = false;
     ReferencePlan reference;
-    ThroughputPlan throughput;
-    ScalingPlan scaling;
-    ErrorPlan error;
-    TradePlan trade;
+    // Each section may be given as an object or as a list of them (run in order), so
+    // that, say, slow scenes get other algorithms or budgets than fast ones.
+    std::vector<ThroughputPlan> throughput;
+    std::vector<ScalingPlan> scaling;
+    std::vector<ErrorPlan> error;
+    std::vector<TradePlan> trade;
 };
 
 // Reads and checks PLAN.json; throws std::runtime_error naming the file and the key.
