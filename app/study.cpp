@@ -70,8 +70,9 @@ const std::vector<std::string> kRunColumns = {"experiment",       "scene",
                                               "selected",         "repeat",
                                               "machine"};
 const std::vector<std::string> kErrorColumns = {
-    "scene",   "algorithm", "seconds",           "iterations",     "rmse",
-    "rel_mse", "estimate",  "reference_rel_mse", "reference_rmse", "target_rel_mse"};
+    "scene",          "algorithm",      "seconds",  "iterations",
+    "rmse",           "rel_mse",        "estimate", "reference_rel_mse",
+    "reference_rmse", "target_rel_mse", "budget_s"};
 
 std::string Csv(const std::string& v) {
     if (v.find_first_of(",\"\n") == std::string::npos) return v;
@@ -579,7 +580,8 @@ void Study::RunErrors(const ErrorPlan& e) {
                     {scene->name, algo, Num(Get(res.report, "wall_seconds")),
                      Num(Get(res.report, "iterations")), Num(res.rmse), Num(res.rel_mse),
                      res.estimate >= 0 ? Num(res.estimate) : "", Num(ref.noise_rel_mse),
-                     Num(ref.noise_rmse), Num(e.target_rel_mse)});
+                     Num(ref.noise_rmse), Num(e.target_rel_mse),
+                     r.budget_s > 0 ? Num(r.budget_s) : std::to_string(r.iterations)});
                 Flush();
             }
         }
@@ -731,6 +733,8 @@ int Study::Run() {
     for (const TradePlan& t : plan_.trade)
         if (!Stopped()) RunTrade(t);
     Flush();
+    std::sort(notes_.begin(), notes_.end());
+    notes_.erase(std::unique(notes_.begin(), notes_.end()), notes_.end());
     for (const std::string& n : notes_)
         std::fprintf(stderr, "study: note: %s\n", n.c_str());
     if (Stopped()) {

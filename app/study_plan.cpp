@@ -138,8 +138,9 @@ void CheckLayoutName(Section& s, const std::string& key, const std::string& name
         s.Fail(key, "'" + name + "' is not a layout (in-process, 1p, 2p)");
 }
 
-void ParseThroughput(const json& j, const std::string& file, StudyPlan& plan) {
-    Section s(file, "throughput.", j);
+void ParseThroughput(const json& j, const std::string& file, const std::string& where,
+                     StudyPlan& plan) {
+    Section s(file, where, j);
     ThroughputPlan& t = plan.throughput.emplace_back();
     s.Number("budget_s", t.budget_s, 1e-3, 86400);
     s.Integer("k", t.k, 1, 100);
@@ -152,8 +153,9 @@ void ParseThroughput(const json& j, const std::string& file, StudyPlan& plan) {
     s.Finish();
 }
 
-void ParseScaling(const json& j, const std::string& file, StudyPlan& plan) {
-    Section s(file, "scaling.", j);
+void ParseScaling(const json& j, const std::string& file, const std::string& where,
+                  StudyPlan& plan) {
+    Section s(file, where, j);
     ScalingPlan& c = plan.scaling.emplace_back();
     s.Number("budget_s", c.budget_s, 1e-3, 86400);
     s.Bool("threads", c.threads);
@@ -165,8 +167,9 @@ void ParseScaling(const json& j, const std::string& file, StudyPlan& plan) {
     s.Finish();
 }
 
-void ParseError(const json& j, const std::string& file, StudyPlan& plan) {
-    Section s(file, "error.", j);
+void ParseError(const json& j, const std::string& file, const std::string& where,
+                StudyPlan& plan) {
+    Section s(file, where, j);
     ErrorPlan& e = plan.error.emplace_back();
     s.Numbers("seconds", e.seconds, 1e-3, 86400);
     s.Numbers("iterations", e.iterations, 1, double(int64_t(1) << 39));
@@ -179,8 +182,9 @@ void ParseError(const json& j, const std::string& file, StudyPlan& plan) {
     s.Finish();
 }
 
-void ParseTrade(const json& j, const std::string& file, StudyPlan& plan) {
-    Section s(file, "trade.", j);
+void ParseTrade(const json& j, const std::string& file, const std::string& where,
+                StudyPlan& plan) {
+    Section s(file, where, j);
     TradePlan& t = plan.trade.emplace_back();
     s.Number("budget_s", t.budget_s, 1e-3, 86400);
     s.Numbers("max_depth", t.max_depth, 1, 65535);
@@ -260,7 +264,8 @@ StudyPlan ParseStudyPlan(const std::string& path) {
     top.Bool("keep_images", plan.keep_images);
     ParseSettings(top, plan);
     ParseReference(top, plan, base);
-    using Parser = void (*)(const json&, const std::string&, StudyPlan&);
+    using Parser =
+        void (*)(const json&, const std::string&, const std::string&, StudyPlan&);
     const std::pair<const char*, Parser> sections[] = {{"throughput", ParseThroughput},
                                                        {"scaling", ParseScaling},
                                                        {"error", ParseError},
@@ -271,9 +276,11 @@ StudyPlan ParseStudyPlan(const std::string& path) {
         if (s->is_array()) {
             if (s->empty())
                 top.Fail(key, "must be an object or a non-empty list of them");
-            for (const json& one : *s) parse(one, path, plan);
+            for (size_t i = 0; i < s->size(); ++i)
+                parse((*s)[i], path, std::string(key) + "[" + std::to_string(i) + "].",
+                      plan);
         } else {
-            parse(*s, path, plan);
+            parse(*s, path, std::string(key) + ".", plan);
         }
     }
     top.Finish();

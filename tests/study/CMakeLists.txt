@@ -18,3 +18,10 @@ add_test(NAME render_devices_overlap
                  --devices 0:0 --out ${CMAKE_CURRENT_BINARY_DIR}/overlap.exr)
 set_tests_properties(render_devices_overlap PROPERTIES
   PASS_REGULAR_EXPRESSION "--devices: core 0 is in two devices" TIMEOUT 30)
+# A section given as a list: its second entry's mistake is named.
+add_test(NAME study_plan_bad_error
+         COMMAND $<TARGET_FILE:lumenfarm> study ${CMAKE_CURRENT_SOURCE_DIR}/bad_error.json
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/bad)
+set_tests_properties(study_plan_bad_error PROPERTIES
+  PASS_REGULAR_EXPRESSION "bad_error.json: error\\[1\\].seconds or iterations: give exactly one of the two"
+  TIMEOUT 30)

@@ -17,7 +17,8 @@ RUN_COLUMNS = [
     "seconds", "iterations_per_s", "rays_per_s", "peak_rss_bytes", "rmse", "rel_mse",
     "estimate_rel_mse", "emulated", "kbest", "selected", "repeat", "machine"]
 ERROR_COLUMNS = ["scene", "algorithm", "seconds", "iterations", "rmse", "rel_mse",
-                 "estimate", "reference_rel_mse", "reference_rmse", "target_rel_mse"]
+                 "estimate", "reference_rel_mse", "reference_rmse", "target_rel_mse",
+                 "budget_s"]
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
