@@ -101,9 +101,10 @@ struct RunSpec {
     StudySettings settings;
     int width = 0, height = 0;
     uint64_t seed = 1;
-    double budget_s = 0;      // --time; 0: --iterations
-    uint64_t iterations = 0;  // --iterations
-    std::string out_exr;      // "" : the study's runs/ folder
+    double budget_s = 0;             // --time; 0: --iterations
+    uint64_t iterations = 0;         // --iterations
+    std::string out_exr;             // "" : the study's runs/ folder
+    std::vector<std::string> extra;  // more render flags
 };
 
 // What a run's report says, and its error against the reference where one exists.
@@ -147,6 +148,7 @@ std::vector<std::string> RenderArgs(const RunSpec& r, const std::string& exr,
     }
     if (r.layout.threads > 0)
         a.insert(a.end(), {"--threads", std::to_string(r.layout.threads)});
+    a.insert(a.end(), r.extra.begin(), r.extra.end());
     a.insert(a.end(), {"--out", exr, "--report", report, "--no-progress"});
     return a;
 }
@@ -265,6 +267,8 @@ class Study {
     void RunLayouts(const ScalingPlan& c, const std::string& experiment,
                     const std::vector<StudyLayout>& ls);
     void RunErrors(const ErrorPlan& e);
+    void RunErrorSnapshots(const ErrorPlan& e, const StudyScene& scene,
+                           const std::string& algo, const Reference& ref);
     void RunTrade(const TradePlan& t);
     void Plot() const;
 
@@ -564,6 +568,10 @@ void Study::RunErrors(const ErrorPlan& e) {
         if (Stopped()) return;
         const Reference& ref = references_.at(scene->name);
         for (const std::string& algo : Algorithms(e.algorithms)) {
+            if (e.snapshots && !e.seconds.empty()) {
+                RunErrorSnapshots(e, *scene, algo, ref);
+                continue;
+            }
             const size_t points =
                 e.seconds.empty() ? e.iterations.size() : e.seconds.size();
             for (size_t p = 0; p < points && !Stopped(); ++p) {
@@ -586,6 +594,49 @@ void Study::RunErrors(const ErrorPlan& e) {
             }
         }
     }
+}
+
+// Error over time from one render: `--time` the last point, `--snapshot-at` every
+// point, each snapshot (snapshots.json) compared with the reference; the snapshot's own
+// error estimate is the `estimate` column.
+void Study::RunErrorSnapshots(const ErrorPlan& e, const StudyScene& scene,
+                              const std::string& algo, const Reference& ref) {
+    RunSpec r = Base(scene, algo, "error");
+    r.layout = NamedLayout(e.layout);
+    r.budget_s = e.seconds.back();
+    const std::string dir = out_ + "/runs/snapshots-" + std::to_string(done_ + 1) + "-" +
+                            scene.name + "-" + algo;
+    std::string at;
+    for (double s : e.seconds) at += (at.empty() ? "" : ",") + Num(s);
+    r.extra = {"--snapshot-at", at, "--snapshot-dir", dir};
+    const RunResult res = Execute(r);
+    if (Stopped()) return;
+    rows_.push_back(Row(r, res));
+    std::ifstream in(dir + "/snapshots.json");
+    const json snaps = json::parse(in, nullptr, false);
+    if (!snaps.is_array())
+        throw std::runtime_error(dir + "/snapshots.json: missing or not a JSON list");
+    for (size_t i = 0; i < snaps.size(); ++i) {
+        const json& s = snaps[i];
+        const std::string file = dir + "/" + s.value("file", std::string());
+        const ImageRGB img = ReadEXR(file);
+        const ImageErrors err = CompareImages(img.rgb, ref.rgb);
+        const json& est =
+            s.contains("error_estimate_rel_mse") ? s["error_estimate_rel_mse"] : json();
+        const size_t k = std::min(i, e.seconds.size() - 1);
+        errors_.push_back(
+            {scene.name, algo, Num(Get(s, "seconds")), Num(Get(s, "iterations")),
+             Num(err.rmse), Num(err.rel_mse),
+             est.is_number() ? Num(est.get<double>()) : "", Num(ref.noise_rel_mse),
+             Num(ref.noise_rmse), Num(e.target_rel_mse),
+             Num(s.contains("requested_seconds") ? Get(s, "requested_seconds")
+                                                 : e.seconds[k])});
+        if (!plan_.keep_images) {
+            std::error_code ec;
+            fs::remove(file, ec);
+        }
+    }
+    Flush();
 }
 
 // The trade of each setting: the base settings and each listed value of one setting at
@@ -668,7 +719,10 @@ void Study::CountPlanned() {
         for (double s : e.seconds) sum += s;
         const int points =
             int(e.seconds.empty() ? e.iterations.size() : e.seconds.size());
-        add(combos(e.scenes, e.algorithms) * points, sum / points);
+        if (e.snapshots)  // one render per curve
+            add(combos(e.scenes, e.algorithms), e.seconds.back());
+        else
+            add(combos(e.scenes, e.algorithms) * points, sum / points);
     }
     for (const TradePlan& tr : p.trade)
         for (const std::string& a : Algorithms(tr.algorithms)) {

@@ -176,6 +176,8 @@ void ParseError(const json& j, const std::string& file, const std::string& where
     if (e.seconds.empty() == e.iterations.empty())
         s.Fail("seconds", "or iterations: give exactly one of the two");
     s.Number("target_rel_mse", e.target_rel_mse, 1e-12, 1e6);
+    s.Bool("snapshots", e.snapshots);
+    if (e.snapshots && e.seconds.empty()) s.Fail("snapshots", "needs seconds");
     s.String("layout", e.layout);
     CheckLayoutName(s, "layout", e.layout);
     Subsets(s, plan, e.scenes, e.algorithms);

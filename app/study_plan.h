@@ -53,6 +53,9 @@ struct ErrorPlan {
     std::vector<double> seconds;       // render times of the curve's points
     std::vector<uint64_t> iterations;  // or iteration counts (one of the two)
     double target_rel_mse = 0.01;      // time to reach it is reported
+    // One render per curve with `render --snapshot-at` (the running image written at each
+    // time) instead of one render per point; `seconds` only.
+    bool snapshots = false;
     std::string layout = "1p";
     std::vector<std::string> scenes, algorithms;
 };
