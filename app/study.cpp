@@ -536,7 +536,9 @@ void Study::RunLayouts(const ScalingPlan& c, const std::string& experiment,
                 RunSpec r = Base(*scene, algo, experiment);
                 r.layout = l;
                 r.budget_s = c.budget_s;
-                rows_.push_back(Row(r, Execute(r)));
+                const RunResult res = Execute(r);
+                if (Stopped()) return;
+                rows_.push_back(Row(r, res));
                 Flush();
             }
 }
@@ -671,7 +673,9 @@ void Study::RunTrade(const TradePlan& t) {
                 r.varied = name;
                 r.settings = settings;
                 r.budget_s = t.budget_s;
-                rows_.push_back(Row(r, Execute(r)));
+                const RunResult res = Execute(r);
+                if (Stopped()) return;
+                rows_.push_back(Row(r, res));
                 Flush();
             }
         }
