@@ -39,7 +39,7 @@ constexpr const char* kUsage = R"(usage:
                    [--wait-s S] [--curve-keys DIR]
   lumenfarm status --coordinator ADDR [--curve-keys DIR]
   lumenfarm keygen DIR [--name coordinator|client]
-  lumenfarm study PLAN.json --out DIR [--references DIR]
+  lumenfarm study PLAN.json --out DIR [--references DIR] [--dry-run]
   lumenfarm --version
 
 render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
@@ -82,7 +82,8 @@ on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush
 submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
 study: runs the experiment plan PLAN.json (docs/study.md): renders with this binary,
 writes DIR/runs.csv, DIR/errors.csv and the plots (tools/plot_study.py); references are
-cached in --references DIR (default: the plan's, else DIR/../references).
+cached in --references DIR (default: the plan's, else DIR/../references). --dry-run prints
+the runs planned and their budgets and renders nothing.
 Exit codes: 0 done; 1 error; 2 bad command line; 130 after SIGINT, 143 after SIGTERM (and
 `submit` 130 when its job was stopped with part of it summed).
 )";
@@ -440,12 +441,15 @@ int Keygen(ArgList& args) {
 
 int Study(ArgList& args) {
     std::string plan, out, references;
+    bool dry_run = false;
     while (!args.Done()) {
         const std::string a = args.Next();
         if (a == "--out")
             out = args.Value(a);
         else if (a == "--references")
             references = args.Value(a);
+        else if (a == "--dry-run")
+            dry_run = true;
         else if (!a.empty() && a[0] != '-' && plan.empty())
             plan = a;
         else
@@ -455,7 +459,7 @@ int Study(ArgList& args) {
     if (out.empty()) throw UsageError("study needs --out DIR");
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    return RunStudy(plan, out, references);
+    return RunStudy(plan, out, references, dry_run);
 }
 
 }  // namespace

@@ -244,7 +244,7 @@ class Study {
           refs_(std::move(refs)),
           self_(std::move(self)),
           machine_(DescribeMachine()) {}
-    int Run();
+    int Run(bool dry_run);
 
   private:
     RunSpec Base(const StudyScene& scene, const std::string& algorithm,
@@ -771,13 +771,14 @@ void Study::Plot() const {
                                  std::to_string(WEXITSTATUS(status)) + ")");
 }
 
-int Study::Run() {
-    fs::create_directories(out_ + "/runs");
-    fs::create_directories(refs_);
+int Study::Run(bool dry_run) {
     CountPlanned();
     std::fprintf(stderr, "study: %s: %d run(s) planned, about %s of render budgets; %s\n",
                  plan_.path.c_str(), planned_, FormatDuration(planned_budget_).c_str(),
                  machine_.c_str());
+    if (dry_run) return 0;
+    fs::create_directories(out_ + "/runs");
+    fs::create_directories(refs_);
     Flush();
     // References first, so that every run of their scenes gets its error.
     for (const StudyScene* s : ReferenceScenes())
@@ -809,17 +810,16 @@ int Study::Run() {
 }  // namespace
 
 int RunStudy(const std::string& plan_path, const std::string& out_dir,
-             const std::string& references, const std::string& self) {
+             const std::string& references, bool dry_run, const std::string& self) {
     StudyPlan plan = ParseStudyPlan(plan_path);
     std::string refs = references;
     if (refs.empty()) refs = plan.reference.dir;
     if (refs.empty())
         refs = (fs::absolute(out_dir).lexically_normal().parent_path() / "references")
                    .string();
-    fs::create_directories(out_dir);
     Study study(std::move(plan), fs::absolute(out_dir).lexically_normal().string(), refs,
                 self);
-    return study.Run();
+    return study.Run(dry_run);
 }
 
 }  // namespace lumenfarm

@@ -19,8 +19,10 @@ namespace lumenfarm {
 // Returns the exit code. `references`: "" for the plan's folder or DIR/../references.
 // `self` is the binary to run; the plot script is $LUMENFARM_PLOT_SCRIPT or the source
 // tree's tools/plot_study.py ("none": no plots).
+// `dry_run`: print the runs planned and their budgets, render nothing.
 int RunStudy(const std::string& plan_path, const std::string& out_dir,
-             const std::string& references, const std::string& self = "/proc/self/exe");
+             const std::string& references, bool dry_run = false,
+             const std::string& self = "/proc/self/exe");
 
 // Error of an image against a reference of the same size: RMSE over every channel,
 // relative MSE (per channel (x - r)^2 / (r^2 + 0.01), averaged), the largest |x - r|.
