@@ -327,7 +327,8 @@ RunResult Study::Execute(const RunSpec& r) {
     std::ifstream in(report);
     res.report = json::parse(in, nullptr, false);
     if (res.report.is_discarded()) throw std::runtime_error(report + ": not JSON");
-    if (res.report.contains("error_estimate_rel_mse"))
+    if (res.report.contains("error_estimate_rel_mse") &&
+        res.report["error_estimate_rel_mse"].is_number())  // null: not estimable yet
         res.estimate = Get(res.report, "error_estimate_rel_mse");
     auto ref = references_.find(r.scene);
     if (ref != references_.end() && r.experiment != "reference") {
@@ -610,7 +611,12 @@ void Study::RunErrorSnapshots(const ErrorPlan& e, const StudyScene& scene,
                             scene.name + "-" + algo;
     std::string at;
     for (double s : e.seconds) at += (at.empty() ? "" : ",") + Num(s);
+    // The coordinator's image lags the workers by their flush interval (1 s by default):
+    // flush at least four times per first snapshot interval (at most every 50 ms).
+    const int flush_ms = std::clamp(int(e.seconds.front() * 250), 50, 1000);
     r.extra = {"--snapshot-at", at, "--snapshot-dir", dir};
+    if (!r.layout.devices.empty())
+        r.extra.insert(r.extra.end(), {"--flush-ms", std::to_string(flush_ms)});
     const RunResult res = Execute(r);
     if (Stopped()) return;
     rows_.push_back(Row(r, res));
