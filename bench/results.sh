@@ -51,9 +51,13 @@ cp "$out/study/runs.csv" "$out/study/errors.csv" "$images/"
 py=/usr/bin/python3
 [ -x "$py" ] || py=python3
 cmdline="LUMENFARM_ASSETS=$LUMENFARM_ASSETS bash bench/results.sh"
-[ "$plan" = "$root/bench/results-short.json" ] && cmdline="$cmdline --short"
+note=""
+if [ "$plan" = "$root/bench/results-short.json" ]; then
+  cmdline="$cmdline --short"
+  note="A short run checks the pipeline: budgets of about a second on a 2-core machine shared with other jobs give noisy timings, so the verdicts below (computed from these numbers) may flip on a quiet run of bench/results.json."
+fi
 "$py" "$root/bench/results_md.py" --study "$out/study" --plan "$plan" --images "$images" \
-  --command "$cmdline" \
+  --command "$cmdline" --note "$note" \
   --run-line "Produced by $label, run on $(date -u +%Y-%m-%d) at git $rev in about $minutes minute(s) (\`$cmdline\`)." \
   > "$root/docs/results.md"
 echo "results.sh: wrote docs/results.md and $(wc -l < "$out/study/plots.txt") figure(s) in docs/results/"
