@@ -21,12 +21,26 @@
 
 #include "app/study_plan.h"
 #include "coordinator/local_render.h"
+#if __has_include("core/error_metrics.h")
+#include "core/error_metrics.h"
+#endif
 #include "core/image_io.h"
 #include "proto/content_hash.h"
 #include "worker/device.h"
 
 namespace lumenfarm {
 
+#if __has_include("core/error_metrics.h")
+// The live error estimate's metrics (`lumenfarm compare`) are the one implementation.
+ImageErrors CompareImages(const std::vector<float>& image,
+                          const std::vector<float>& ref) {
+    if (image.size() != ref.size() || image.empty())
+        throw std::runtime_error("the image and the reference differ in size");
+    const ImageDifference d = CompareImages(image.data(), ref.data(), image.size());
+    return ImageErrors{d.rmse, d.rel_mse, d.max_abs_diff};
+}
+#else
+// Until core/error_metrics.h exists: the same definitions, here.
 ImageErrors CompareImages(const std::vector<float>& image,
                           const std::vector<float>& ref) {
     if (image.size() != ref.size() || image.empty())
@@ -43,6 +57,7 @@ ImageErrors CompareImages(const std::vector<float>& image,
     e.rel_mse = rel / double(image.size());
     return e;
 }
+#endif
 
 namespace {
 
