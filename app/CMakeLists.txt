@@ -1,6 +1,6 @@
 # lumenfarm::app — the farm's commands (embedded render, coordinator, submit, status): the
 # one library that wires the worker, the coordinator and the transports together.
-add_library(lumenfarm_app farm.cpp)
+add_library(lumenfarm_app farm.cpp jobs_client.cpp)
 add_library(lumenfarm::app ALIAS lumenfarm_app)
 lumenfarm_headers(lumenfarm_app app DIRS app)
 target_link_libraries(lumenfarm_app
@@ -9,7 +9,7 @@ target_link_libraries(lumenfarm_app
           lumenfarm::warnings lumenfarm::sanitizers)
 
 # The `lumenfarm` binary: parses the command line and runs a command.
-add_executable(lumenfarm main.cpp)
+add_executable(lumenfarm main.cpp usage.cpp)
 target_compile_definitions(lumenfarm PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(lumenfarm PRIVATE lumenfarm::app lumenfarm::worker lumenfarm::net
   lumenfarm::local spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)

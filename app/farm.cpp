@@ -16,6 +16,8 @@
 #include <thread>
 
 #include "coordinator/checkpoint.h"
+#include "coordinator/job_list.h"
+#include "coordinator/progress.h"
 #include "coordinator/outputs.h"
 #include "coordinator/report.h"
 #include "core/scene.h"
@@ -88,6 +90,7 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     ValidateSettings(plan.job.settings);
     plan.iterations = job.iterations;
     plan.time_budget_s = job.time_budget;
+    plan.priority = job.priority;
     return plan;
 }
 
@@ -183,7 +186,7 @@ size_t ReapExitedWorkers(std::vector<pid_t>& pids) {
 JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
                             Transport& net, Scheduler& sched, std::vector<pid_t>& pids) {
     const double t_start = Now();
-    double last_progress = Now();
+    ProgressPacer pacer = StderrPacer(job.progress, t_start);
     std::optional<JobOutcome> outcome;
     size_t alive = pids.size();
     // The outcome is taken first on every pass: the rules below are about a job still
@@ -209,10 +212,9 @@ JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
             throw std::runtime_error("no worker became ready for the job within " +
                                      FormatSeconds(cfg.ready_timeout_s) +
                                      " (--ready-s); see the workers' messages above");
-        if (job.progress && now - last_progress >= 5) {
-            spdlog::info("{} iteration(s) summed", sched.done_count());
-            last_progress = now;
-        }
+        if (pacer.Due(now))
+            for (const JobSummary& j : sched.Jobs(now))
+                if (j.state == JobStateKind::kRunning) PrintProgress(FactsOf(j));
     }
     return std::move(*outcome);
 }
@@ -427,6 +429,10 @@ void OnSubmitSilence(const SubmitTarget& to, SubmitLink& link, DealerTransport& 
 // Writes the job's result and returns the exit code; throws on a failed job.
 int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& outputs,
                       const RenderJob& job) {
+    if (!r.error.empty() && r.cancelled) {
+        spdlog::error("{}", r.error);
+        return kCancelledExit;
+    }
     if (!r.error.empty()) throw std::runtime_error(r.error);
     FixedFilm film;
     if (!p.has_frame || !FixedFilm::FromFrame(p.frame_bytes(), int(r.width),
@@ -442,7 +448,26 @@ int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& o
         throw std::runtime_error(report["stopped_because"].get<std::string>() + " (the " +
                                  std::to_string(r.iterations) +
                                  " iteration(s) summed before were written)");
+    if (r.cancelled) {
+        spdlog::warn("job {} was cancelled: wrote its {} summed iteration(s)", r.job_id,
+                     r.iterations);
+        return kCancelledExit;
+    }
     return r.interrupted ? 130 : 0;
+}
+
+// What a progress line shows of a Progress message.
+ProgressFacts FactsOf(const msg::Progress& m) {
+    ProgressFacts p;
+    p.job_id = m.job_id;
+    p.queued = m.state == "queued";
+    p.done = m.done;
+    p.asked = m.asked;
+    p.budget_s = m.budget_s;
+    p.elapsed_s = m.elapsed_s;
+    p.it_per_s = m.it_per_s;
+    p.eta_s = m.eta_s;
+    return p;
 }
 
 }  // namespace
@@ -455,11 +480,12 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     const std::string identity =
         "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
     DealerTransport net(coordinator, identity, curve_keys);
-    msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
+    msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s, plan.priority};
     const std::string submit = codec::Encode(msg::Message{0, sub});
     net.Send(Packet{"", submit, "", false});
     const SubmitTarget to{coordinator, curve_keys, wait_s, hint_s};
     SubmitLink link;
+    ProgressPacer pacer = StderrPacer(job.progress, Now());
     uint64_t job_id = 0;
     while (true) {
         if (g_stop_requested.load()) {
@@ -491,6 +517,10 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
                 spdlog::info("job {}{}", a->job_id,
                              a->resumed ? ": resumed from a checkpoint" : " accepted");
             job_id = a->job_id;
+            continue;
+        }
+        if (const auto* pr = std::get_if<msg::Progress>(&m.body)) {
+            if (pr->job_id == job_id && pacer.Due(Now())) PrintProgress(FactsOf(*pr));
             continue;
         }
         if (const auto* r = std::get_if<msg::Result>(&m.body))

@@ -40,6 +40,10 @@ extern std::atomic<bool> g_suspend_requested;
 // and queued jobs every `checkpoint_s` (when they changed) and keeps finished results.
 int RunCoordinator(const CoordinatorOptions& options, const SchedulerConfig& config);
 
+// `submit`'s exit code when its job was cancelled (`lumenfarm cancel`): its partial
+// result, if any, is written.
+inline constexpr int kCancelledExit = 3;
+
 // `lumenfarm submit`: sends the job, waits for its result and writes the outputs. Returns
 // the exit code (130 if the job was interrupted). While the coordinator is silent
 // (restarting) it sends the same Submit again every 2 s; it gives up after `wait_s` of

@@ -1,5 +1,6 @@
 // `lumenfarm`: parses the command line and wires the parts together, nothing more.
 #include <malloc.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <csignal>
@@ -9,10 +10,13 @@
 #include <iostream>
 
 #include "app/farm.h"
+#include "app/jobs_client.h"
 #include "app/options.h"
+#include "app/usage.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
 #include "net/router_transport.h"
+#include "proto/messages.h"
 #include "util/process.h"
 #include "worker/device.h"
 #include "worker/worker.h"
@@ -20,64 +24,6 @@
 namespace {
 
 using namespace lumenfarm;
-
-constexpr const char* kUsage = R"(usage:
-  lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
-                   [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
-                   [--radius R] [--alpha A]
-                   [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
-                   [--report REPORT.json] [--no-progress] [farm flags]
-  lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
-                   [--curve-keys DIR] [farm flags]
-  lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
-                   [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
-                   [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
-  lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
-                   [--wait-s S] [--curve-keys DIR]
-  lumenfarm status --coordinator ADDR [--curve-keys DIR]
-  lumenfarm keygen DIR [--name coordinator|client]
-  lumenfarm --version
-
-render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
-PNG beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked
-before the render starts. Without a stop rule it renders 64 iterations. By default it
-starts a local coordinator and one worker process per NUMA node; --workers N splits the
-allowed cores into N devices (--threads T threads each); --workers 0 or --in-process renders
-in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
---algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
---radius is the VCM merge radius of the first iteration as a fraction of the scene's
-bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
-
-coordinator: binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs
---public) and renders the jobs that `submit` sends with the workers that connect.
---checkpoint DIR: write each unfinished job (its exact sums and done set) to DIR every
---checkpoint-s S (5) and resume the jobs found there on start; SIGTERM then writes them and
-exits without finishing (SIGINT still finishes the job with what is summed).
-submit: waits for the result; while the coordinator is silent it sends the job again every
-2 s (a restarted coordinator recognises it) and gives up after --wait-s S (60) of silence.
-worker: binds to one device (default: the first NUMA node's allowed cores) and serves the
-coordinator at ADDR, reconnecting with back-off.
---curve-keys DIR: ZeroMQ CURVE. The coordinator uses DIR/coordinator.key and admits only the
-public keys in DIR/authorized/*.pub; workers and clients use DIR/coordinator.pub and their
-DIR/client.key, DIR/client.pub. keygen writes a pair DIR/NAME.key, DIR/NAME.pub (default
-NAME: client); authorise a client by copying its client.pub into authorized/ as NAME.pub.
-farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
-            --credits C (2) --drain-s S (30) --refused-s S (10) --ready-s S (120)
-            --memory-budget-mib M (what the machine has)
---lease-ms bounds one iteration, counted from when the worker can start it; --drain-s how
-long a stop waits for final flushes after a draining worker's last progress; --refused-s how
-long a job that every connected worker refused waits for another before it fails (the next
-job then runs); --ready-s how long `render --workers` waits for its first ready worker.
-worker: --serve DIRS: the only folders whose files (scene, meshes, textures) it opens
-(default: the job's scene folder and the folders of --assets or LUMENFARM_ASSETS); every
-input must be a regular file (scenes at most 64 MiB, assets 2 GiB), else the worker refuses
-the job and sits it out.
-worker: --memory-budget-mib M (a job whose buffers need more is refused), --stop-s S (10,
-on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush).
-submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
-Exit codes: 0 done; 1 error; 2 bad command line; 130 after SIGINT, 143 after SIGTERM (and
-`submit` 130 when its job was stopped with part of it summed).
-)";
 
 void OnSignal(int sig) {
     g_stop_signal.store(sig);
@@ -153,7 +99,7 @@ bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job,
         job.settings.alpha = float(args.Real(a, 1e-6, 1.0));
     } else if (a == "--threads") {
         job.threads = int(args.Int(a, 1, 4096));
-    } else if (a == "--out") {
+    } else if (a == "--out" || a == "-o") {
         job.out = args.Value(a);
     } else if (a == "--report") {
         job.report = args.Value(a);
@@ -339,6 +285,8 @@ int Submit(ArgList& args) {
             hint_s = args.Real(a, 0.1, 86400);
         else if (a == "--curve-keys")
             curve_keys = args.Value(a);
+        else if (a == "--priority")
+            job.priority = int32_t(args.Int(a, msg::kMinPriority, msg::kMaxPriority));
         else
             TakeScene(a, job, have_scene);
     }
@@ -369,6 +317,84 @@ int Status(ArgList& args) {
     return RunStatus(coordinator, wait_s, curve_keys);
 }
 
+// The flags `jobs` and `cancel` share; true if `a` was one.
+bool ClientFlag(ArgList& args, const std::string& a, std::string& coordinator,
+                std::string& curve_keys, double& wait_s) {
+    if (a == "--coordinator")
+        coordinator = CheckEndpoint(a, args.Value(a), false);
+    else if (a == "--curve-keys")
+        curve_keys = args.Value(a);
+    else if (a == "--wait-s")
+        wait_s = args.Real(a, 0.1, 86400);
+    else
+        return false;
+    return true;
+}
+
+int Jobs(ArgList& args) {
+    std::string coordinator, curve_keys;
+    double wait_s = 5;
+    bool json = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (ClientFlag(args, a, coordinator, curve_keys, wait_s)) continue;
+        if (a == "--json")
+            json = true;
+        else
+            throw UsageError("unknown option '" + a + "'");
+    }
+    if (coordinator.empty()) throw UsageError("jobs needs --coordinator ADDR");
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunJobs(coordinator, json, wait_s, curve_keys);
+}
+
+int Cancel(ArgList& args) {
+    std::string coordinator, curve_keys;
+    double wait_s = 5;
+    uint64_t id = 0;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (ClientFlag(args, a, coordinator, curve_keys, wait_s)) continue;
+        if (a.empty() || a[0] == '-' || id != 0)
+            throw UsageError("unknown option '" + a + "'");
+        size_t used = 0;
+        try {
+            id = std::stoull(a, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used != a.size() || id == 0)
+            throw UsageError("cancel: '" + a + "' is not a job id (a positive integer)");
+    }
+    if (id == 0) throw UsageError("cancel needs a job ID");
+    if (coordinator.empty()) throw UsageError("cancel needs --coordinator ADDR");
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunCancel(coordinator, id, wait_s, curve_keys);
+}
+
+// `lumenfarm help [VERB]`.
+int Help(ArgList& args) {
+    if (args.Done()) {
+        std::fputs(FullUsage().c_str(), stdout);
+        return 0;
+    }
+    const std::string verb = args.Next();
+    const char* usage = VerbUsage(verb);
+    if (!usage || !args.Done())
+        throw UsageError("help: give one of: " + std::string(VerbNames()));
+    std::fputs(usage, stdout);
+    return 0;
+}
+
+// `lumenfarm VERB ... --help` (or -h) anywhere among VERB's arguments.
+bool AsksForHelp(int argc, char** argv) {
+    for (int i = 2; i < argc; ++i)
+        if (!std::strcmp(argv[i], "--help") || !std::strcmp(argv[i], "-h")) return true;
+    return false;
+}
+
 int Keygen(ArgList& args) {
     std::string dir, name = "client";
     while (!args.Done()) {
@@ -392,17 +418,23 @@ int Keygen(ArgList& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+    // Logs go to stderr, so that data on stdout (status, jobs) stays parseable.
+    spdlog::set_default_logger(spdlog::stderr_color_mt("lumenfarm"));
+    spdlog::set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%^%l%$] %v");
     // Pixel frames are ~19 MB and come and go about once a second: keep them in the heap
     // rather than mapping, faulting in and zeroing fresh pages for each (glibc's dynamic
     // threshold otherwise trims them back to the system).
     mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's upper limit on 64-bit hosts
     mallopt(M_TRIM_THRESHOLD, 512 << 20);
     if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
-        std::fputs(kUsage, argc < 2 ? stderr : stdout);
+        std::fputs(FullUsage().c_str(), argc < 2 ? stderr : stdout);
         return argc < 2 ? 2 : 0;
     }
     const std::string cmd = argv[1];
+    if (VerbUsage(cmd) && AsksForHelp(argc, argv)) {
+        std::fputs(VerbUsage(cmd), stdout);
+        return 0;
+    }
     try {
         ArgList args(argc, argv, 2);
         if (cmd == "--version") {
@@ -415,10 +447,14 @@ int main(int argc, char** argv) {
         if (cmd == "submit") return Submit(args);
         if (cmd == "status") return Status(args);
         if (cmd == "keygen") return Keygen(args);
+        if (cmd == "jobs") return Jobs(args);
+        if (cmd == "cancel") return Cancel(args);
+        if (cmd == "help") return Help(args);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
-        std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n",
-                     e.what());
+        const char* usage = VerbUsage(cmd);
+        std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm %s' for usage)\n", e.what(),
+                     usage ? (cmd + " --help").c_str() : "help");
         return 2;
     } catch (const std::bad_alloc&) {
         std::fprintf(stderr, "lumenfarm: out of memory (see --memory-budget-mib)\n");

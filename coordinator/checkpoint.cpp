@@ -198,7 +198,9 @@ uint64_t IdOf(const std::string& name, const std::string& prefix) {
 }  // namespace
 
 void WriteJobCheckpoint(const std::string& path, const JobView& job) {
-    msg::Submit sub{job.plan.job, job.plan.iterations, job.plan.time_budget_s};
+    // The priority travels in the Submit (a field older files lack: priority 0).
+    msg::Submit sub{job.plan.job, job.plan.iterations, job.plan.time_budget_s,
+                    job.plan.priority};
     nlohmann::json h = {{"kind", "job"},
                         {"format", kFormat},
                         {"job_id", job.plan.job.job_id},
@@ -235,6 +237,7 @@ JobState ReadJobCheckpoint(const std::string& path) {
     s.plan.job = sub->job;
     s.plan.iterations = sub->iterations;
     s.plan.time_budget_s = sub->time_budget_s;
+    s.plan.priority = sub->priority;
     s.plan.client = Unhex(Field<std::string>(h, "client", path), path);
     s.plan.job.job_id = Field<uint64_t>(h, "job_id", path);
     if (s.plan.job.job_id == 0 || s.plan.job.job_id != sub->job.job_id)

@@ -41,6 +41,9 @@ nlohmann::json JobReport(const JobOutcome& o) {
     nlohmann::json r = RenderReport(f);
 
     r["coordinator_peak_rss_bytes"] = coordinator_rss;
+    r["job_id"] = o.plan.job.job_id;
+    r["priority"] = o.plan.priority;
+    r["cancelled"] = o.cancelled;  // ended by `lumenfarm cancel` (interrupted too)
     r["flushes_dropped"] = o.flushes_dropped;
     r["messages_dropped"] = o.messages_dropped;
     r["iterations_requeued"] = o.iterations_requeued;

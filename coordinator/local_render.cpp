@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "coordinator/outputs.h"
+#include "coordinator/progress.h"
 #include "coordinator/report.h"
 #include "proto/content_hash.h"
 #include "util/memory.h"
@@ -45,46 +46,21 @@ std::vector<uint32_t> AllowedCPUs() {
     return cpus;
 }
 
-class Progress {
-  public:
-    Progress(bool tty, uint64_t total, double budget)
-        : tty_(tty),
-          total_(total),
-          budget_(budget),
-          start_(Clock::now()),
-          last_(start_) {}
-    void Update(uint64_t done) {
-        const auto now = Clock::now();
-        const double t = std::chrono::duration<double>(now - start_).count();
-        const double since = std::chrono::duration<double>(now - last_).count();
-        double frac = 0;
-        if (total_) frac = double(done) / double(total_);
-        if (budget_ > 0) frac = std::max(frac, std::min(1.0, t / budget_));
-        const double rate = t > 0 ? double(done) / t : 0;
-        if (tty_) {
-            if (since < 0.1 && done != total_) return;
-            const int width = 30, filled = int(frac * width);
-            std::fprintf(stderr, "\r[%s%s] %5.1f%%  %llu it  %.2f it/s ",
-                         std::string(size_t(filled), '#').c_str(),
-                         std::string(size_t(width - filled), ' ').c_str(), 100 * frac,
-                         (unsigned long long)done, rate);
-            std::fflush(stderr);
-        } else {
-            if (since < 5) return;
-            spdlog::info("{} iterations, {:.1f}% , {:.2f} it/s", done, 100 * frac, rate);
-        }
-        last_ = now;
-    }
-    void Finish() {
-        if (tty_) std::fprintf(stderr, "\n");
-    }
-
-  private:
-    bool tty_;
-    uint64_t total_;
-    double budget_;
-    Clock::time_point start_, last_;
-};
+// The progress line of the in-process render (progress.h) after `done` iterations in
+// `t` seconds.
+ProgressFacts LocalProgress(const RenderJob& job, uint64_t done, double t) {
+    ProgressFacts p;
+    p.done = done;
+    p.asked = job.iterations;
+    p.budget_s = job.iterations ? 0 : job.time_budget;
+    p.elapsed_s = t;
+    p.it_per_s = t > 0 ? double(done) / t : 0;
+    if (p.asked > 0 && p.it_per_s > 0)
+        p.eta_s = double(p.asked - std::min(p.asked, done)) / p.it_per_s;
+    else if (p.asked == 0)
+        p.eta_s = std::max(0.0, p.budget_s - t);
+    return p;
+}
 
 // Throws when a film of the settings' resolution, with the algorithm's per-pixel
 // buffers, would not fit in the memory budget.
@@ -120,8 +96,7 @@ OutputPlan PlanLocalRender(const RenderJob& job) {
 // RunIteration, summed.
 double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
                      tbb::task_arena& arena, RenderOutcome& out) {
-    Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations,
-                      job.time_budget);
+    ProgressPacer pacer = StderrPacer(job.progress, 0);
     double render_seconds = 0;
     const auto t0 = Clock::now();
     for (uint64_t it = 0;; ++it) {
@@ -136,9 +111,9 @@ double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
         integrator.RunIteration(it, film, arena);
         render_seconds += std::chrono::duration<double>(Clock::now() - t_it).count();
         out.iterations = it + 1;
-        progress.Update(out.iterations);
+        const double t = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (pacer.Due(t)) PrintProgress(LocalProgress(job, out.iterations, t));
     }
-    progress.Finish();
     out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     return render_seconds;
 }

@@ -21,9 +21,10 @@ struct RenderJob {
     int threads = 0;  // 0: all cores this process may use
     std::string out = "out.exr";
     std::string report;    // JSON report path ("" : beside the EXR as .json)
-    bool progress = true;  // a progress bar when stderr is a terminal
+    bool progress = true;  // progress lines on stderr (coordinator/progress.h)
     uint64_t memory_budget_bytes =
         0;  // in-process: the job must fit (0: what the machine has)
+    int32_t priority = 0;  // submit: higher runs first (PROTOCOL.md, "Job control")
 };
 
 struct RenderOutcome {

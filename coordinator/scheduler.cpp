@@ -7,6 +7,7 @@
 #include <chrono>
 #include <nlohmann/json.hpp>
 
+#include "coordinator/job_list.h"
 #include "coordinator/report.h"
 #include "proto/codec.h"
 #include "util/memory.h"
@@ -40,7 +41,7 @@ struct Scheduler::ActiveJob {
     uint64_t next_fresh = 0, limit = 0;
     std::vector<uint64_t> done_bits;
     uint64_t done_count = 0;
-    bool started = false, stopping = false, interrupted = false;
+    bool started = false, stopping = false, interrupted = false, cancelled = false;
     double t_start = 0, drain_deadline = 0;
     double refused_since = -1;     // every worker there is has refused it since then
     std::string stopped_because;   // see JobOutcome
@@ -116,6 +117,10 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
     if (plan.iterations == 0 && plan.time_budget_s <= 0)
         throw std::invalid_argument("a job needs a stop rule");
     if (shutting_down_) throw std::invalid_argument("the coordinator is shutting down");
+    if (plan.priority < msg::kMinPriority || plan.priority > msg::kMaxPriority)
+        throw std::invalid_argument("priority " + std::to_string(plan.priority) +
+                                    " is outside [" + std::to_string(msg::kMinPriority) +
+                                    ", " + std::to_string(msg::kMaxPriority) + "]");
     const auto& st = plan.job.settings;
     if (st.width < 1 || st.height < 1)
         throw std::invalid_argument("the job has no resolution");
@@ -137,7 +142,7 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
     const uint64_t id = plan.job.job_id;
     JobState state;
     state.plan = std::move(plan);
-    queue_.push_back(std::move(state));
+    Enqueue(std::move(state));
     ++version_;
     if (!job_) StartNext(now);
     return id;
@@ -156,12 +161,19 @@ void Scheduler::Resume(JobState state, double now) {
     if (!plan.client.empty()) clients_[plan.client] = now;
     spdlog::info("job {}: resumed from a checkpoint with {} iteration(s) done",
                  plan.job.job_id, state.done_count);
-    const auto pos = std::find_if(queue_.begin(), queue_.end(), [&](const JobState& q) {
-        return q.plan.job.job_id > plan.job.job_id;
-    });
-    queue_.insert(pos, std::move(state));
+    Enqueue(std::move(state));
     ++version_;
     if (!job_) StartNext(now);
+}
+
+// The queue's order: higher priority first, then lower id (first come, first served).
+void Scheduler::Enqueue(JobState state) {
+    const int32_t p = state.plan.priority;
+    const uint64_t id = state.plan.job.job_id;
+    const auto pos = std::find_if(queue_.begin(), queue_.end(), [&](const JobState& q) {
+        return q.plan.priority < p || (q.plan.priority == p && q.plan.job.job_id > id);
+    });
+    queue_.insert(pos, std::move(state));
 }
 
 void Scheduler::ForEachJob(double now,
@@ -301,7 +313,9 @@ void Scheduler::BeginStop(double now, bool interrupted) {
     job_->interrupted = interrupted;
     job_->drain_deadline = now + cfg_.drain_timeout_s;
     spdlog::info("job {}: {}; collecting the final flushes", job_->plan.job.job_id,
-                 interrupted ? "stop requested" : "time budget spent");
+                 job_->cancelled ? "cancelled"
+                 : interrupted   ? "stop requested"
+                                 : "time budget spent");
     for (auto& [id, s] : sessions_) {
         if (s.state == SessionState::kReady) {
             s.state = SessionState::kDraining;
@@ -347,6 +361,7 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.plan = job_->plan;
     o.film = std::move(job_->film);
     o.interrupted = job_->interrupted;
+    o.cancelled = job_->cancelled;
     o.error = error;
     o.stopped_because = job_->stopped_because;
     if (o.error.empty() && o.film.iterations() == 0)
@@ -377,6 +392,7 @@ void Scheduler::Finish(double now, const std::string& error) {
         s.leases.clear();
         s.refusal.clear();
     }
+    RememberFinished(o, now);
     job_.reset();
     ++version_;
     if (!o.plan.client.empty()) {
@@ -386,6 +402,7 @@ void Scheduler::Finish(double now, const std::string& error) {
         r.width = uint32_t(o.plan.job.settings.width);
         r.height = uint32_t(o.plan.job.settings.height);
         r.interrupted = o.interrupted;
+        r.cancelled = o.cancelled;
         r.error = o.error;
         if (o.error.empty()) {
             r.report_json = JobReport(o).dump();
@@ -547,6 +564,14 @@ void Scheduler::OnPacket(const Packet& p, double now) {
         SendTo(p.peer, msg::StatusReply{StatusJson(now)}, now);
         return;
     }
+    if (std::holds_alternative<msg::JobsRequest>(m.body)) {
+        SendTo(p.peer, msg::JobsReply{JobsJson(Jobs(now)).dump()}, now);
+        return;
+    }
+    if (const auto* c = std::get_if<msg::Cancel>(&m.body)) {
+        OnCancel(p.peer, *c, now);
+        return;
+    }
 
     Session* s = SessionOf(p.peer, m.session);
     if (!s) {
@@ -617,7 +642,7 @@ void Scheduler::OnSubmit(const std::string& peer, const msg::Submit& sub, double
         return;
     }
     spdlog::info("job submitted by a client: {}", sub.job.scene_path);
-    JobPlan plan{sub.job, sub.iterations, sub.time_budget_s, peer};
+    JobPlan plan{sub.job, sub.iterations, sub.time_budget_s, peer, sub.priority};
     uint64_t id = 0;
     try {
         id = Submit(std::move(plan), now);
@@ -774,13 +799,7 @@ void Scheduler::Tick(double now) {
     for (const auto& [id, why] : ending) EndSession(id, why, true, now);
     for (auto& [id, s] : sessions_)
         if (now - s.last_sent >= cfg_.heartbeat_s) SendTo(s.peer, msg::Heartbeat{}, now);
-    // Clients hear from us at least every second whatever the workers' interval, so that
-    // `submit --wait-s` (its silence limit) never runs out during a long job.
-    for (auto& [peer, last] : clients_)
-        if (now - last >= std::min(cfg_.heartbeat_s, 1.0)) {
-            SendTo(peer, msg::Heartbeat{}, now);
-            last = now;
-        }
+    SendProgress(now);
     if (!job_) return;
     if (job_->started && !job_->stopping && job_->plan.time_budget_s > 0 &&
         now - job_->t_start >= job_->plan.time_budget_s)
@@ -833,21 +852,30 @@ void Scheduler::FailQueued(const std::string& why, double now) {
         ++version_;
         JobOutcome o;
         o.plan = std::move(q.plan);
-        o.interrupted = true;
         o.error = "job " + std::to_string(o.plan.job.job_id) + " was not run: " + why;
-        if (!o.plan.client.empty()) {
-            msg::Result r;
-            r.job_id = o.plan.job.job_id;
-            r.width = uint32_t(o.plan.job.settings.width);
-            r.height = uint32_t(o.plan.job.settings.height);
-            r.interrupted = true;
-            r.error = o.error;
-            if (archive_) archive_->Keep(o.plan.client, r, {});
-            SendTo(o.plan.client, std::move(r), now);
-            clients_.erase(o.plan.client);
-        }
-        outcomes_.push_back(std::move(o));
+        AnswerNotRun(o, false, now);
     }
+}
+
+// A job that never ran (failed or cancelled while queued): its client is told, its
+// outcome kept.
+void Scheduler::AnswerNotRun(JobOutcome& o, bool cancelled, double now) {
+    o.interrupted = true;
+    o.cancelled = cancelled;
+    if (!o.plan.client.empty()) {
+        msg::Result r;
+        r.job_id = o.plan.job.job_id;
+        r.width = uint32_t(o.plan.job.settings.width);
+        r.height = uint32_t(o.plan.job.settings.height);
+        r.interrupted = true;
+        r.cancelled = cancelled;
+        r.error = o.error;
+        if (archive_) archive_->Keep(o.plan.client, r, {});
+        SendTo(o.plan.client, std::move(r), now);
+        clients_.erase(o.plan.client);
+    }
+    RememberFinished(o, now);
+    outcomes_.push_back(std::move(o));
 }
 
 void Scheduler::Shutdown(double now, const std::string& why) {
@@ -898,6 +926,141 @@ std::string Scheduler::StatusJson(double now) const {
         j["job"] = nullptr;
     }
     return j.dump();
+}
+
+// --- job control
+// ------------------------------------------------------------------------
+
+std::string Scheduler::Cancel(uint64_t id, double now) {
+    if (job_ && job_->plan.job.job_id == id) {
+        const bool again = job_->stopping;
+        job_->cancelled = true;
+        ++version_;
+        if (again) {
+            job_->interrupted = true;
+            spdlog::info("job {}: cancelled again; finishing with what is summed", id);
+            Finish(now, "");
+            return "job " + std::to_string(id) + " finished with what was summed";
+        }
+        BeginStop(now, true);
+        return "job " + std::to_string(id) +
+               " is stopping; its client gets what is summed";
+    }
+    const auto it = std::find_if(queue_.begin(), queue_.end(), [&](const JobState& q) {
+        return q.plan.job.job_id == id;
+    });
+    if (it == queue_.end())
+        throw std::invalid_argument("no queued or running job " + std::to_string(id));
+    JobOutcome o;
+    o.plan = std::move(it->plan);
+    queue_.erase(it);
+    ++version_;
+    o.error = "job " + std::to_string(id) + " was cancelled before it ran";
+    spdlog::info("job {}: cancelled while queued", id);
+    AnswerNotRun(o, true, now);
+    return "job " + std::to_string(id) + " removed from the queue";
+}
+
+void Scheduler::OnCancel(const std::string& peer, const msg::Cancel& c, double now) {
+    msg::CancelReply reply{c.job_id, false, ""};
+    try {
+        spdlog::info("client {} cancels job {}", PeerName(peer), c.job_id);
+        reply.reason = Cancel(c.job_id, now);
+        reply.ok = true;
+    } catch (const std::invalid_argument& e) {
+        reply.reason = e.what();
+    }
+    SendTo(peer, std::move(reply), now);
+}
+
+JobSummary Scheduler::SummaryOfRunning(double now) const {
+    const ActiveJob& j = *job_;
+    JobSummary s;
+    s.id = j.plan.job.job_id;
+    s.state = JobStateKind::kRunning;
+    s.priority = j.plan.priority;
+    s.done = j.done_count;
+    s.asked = j.plan.iterations;
+    s.budget_s = j.plan.time_budget_s;
+    s.elapsed_s = j.started ? now - j.t_start : j.elapsed_before;
+    // The rate of this run: iterations summed since the first ready worker, over the
+    // time since then (a checkpoint's iterations and time are not this run's).
+    const double run_s = s.elapsed_s - j.elapsed_before;
+    if (j.started && run_s > 0) s.it_per_s = double(j.done_count - j.from_checkpoint) / run_s;
+    if (s.asked > 0 && s.it_per_s > 0)
+        s.eta_s = double(s.asked - std::min(s.asked, s.done)) / s.it_per_s;
+    else if (s.asked == 0 && j.started)
+        s.eta_s = std::max(0.0, s.budget_s - s.elapsed_s);
+    s.client = j.plan.client.empty() ? "" : PeerName(j.plan.client);
+    s.scene = j.plan.job.scene_path;
+    return s;
+}
+
+std::vector<JobSummary> Scheduler::Jobs(double now) const {
+    std::vector<JobSummary> out;
+    if (job_) out.push_back(SummaryOfRunning(now));
+    for (const JobState& q : queue_) {
+        JobSummary s;
+        s.id = q.plan.job.job_id;
+        s.priority = q.plan.priority;
+        s.done = q.done_count;
+        s.asked = q.plan.iterations;
+        s.budget_s = q.plan.time_budget_s;
+        s.elapsed_s = q.elapsed_s;
+        s.client = q.plan.client.empty() ? "" : PeerName(q.plan.client);
+        s.scene = q.plan.job.scene_path;
+        out.push_back(std::move(s));
+    }
+    out.insert(out.end(), history_.rbegin(), history_.rend());
+    return out;
+}
+
+void Scheduler::RememberFinished(const JobOutcome& o, double now) {
+    JobSummary s;
+    if (job_ && job_->plan.job.job_id == o.plan.job.job_id) s = SummaryOfRunning(now);
+    s.id = o.plan.job.job_id;
+    s.priority = o.plan.priority;
+    s.done = o.film.iterations();
+    s.asked = o.plan.iterations;
+    s.budget_s = o.plan.time_budget_s;
+    s.elapsed_s = o.seconds;
+    s.eta_s = -1;
+    s.client = o.plan.client.empty() ? "" : PeerName(o.plan.client);
+    s.scene = o.plan.job.scene_path;
+    s.error = !o.error.empty() ? o.error : o.stopped_because;
+    if (o.cancelled) {
+        s.state = JobStateKind::kCancelled;
+        if (s.error.empty()) s.error = "cancelled";
+    } else {
+        s.state = s.error.empty() ? JobStateKind::kDone : JobStateKind::kFailed;
+        if (o.interrupted && s.error.empty()) s.error = "stopped";
+    }
+    history_.push_back(std::move(s));
+    if (history_.size() > kJobHistory) history_.erase(history_.begin());
+}
+
+// Clients hear from us at least every second whatever the workers' interval, so that
+// `submit --wait-s` (its silence limit) never runs out during a long job: the progress of
+// their job, or a heartbeat when there is none.
+void Scheduler::SendProgress(double now) {
+    std::vector<JobSummary> jobs;
+    for (auto& [peer, last] : clients_) {
+        if (now - last < std::min(cfg_.heartbeat_s, 1.0)) continue;
+        if (jobs.empty()) jobs = Jobs(now);
+        const auto it = std::find_if(jobs.begin(), jobs.end(), [&](const JobSummary& j) {
+            return (j.state == JobStateKind::kRunning || j.state == JobStateKind::kQueued) &&
+                   j.client == PeerName(peer);
+        });
+        if (it == jobs.end()) {
+            SendTo(peer, msg::Heartbeat{}, now);
+        } else {
+            SendTo(peer,
+                   msg::Progress{it->id, JobStateName(it->state), it->done, it->asked,
+                                 it->budget_s, it->elapsed_s, it->it_per_s, it->eta_s},
+                   now);
+        }
+        last = now;
+    }
 }
 
 }  // namespace lumenfarm

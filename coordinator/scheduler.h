@@ -13,6 +13,11 @@
 // Since an iteration is a pure function of its index, the redone iteration adds the same
 // pixels.
 //
+// Jobs wait in one queue ordered by priority (higher first), then by id (first come,
+// first served); the job at its head runs when the running one ends. A running job is
+// never preempted: a higher-priority job submitted meanwhile waits for it. Cancel ends a
+// queued job at once and a running one like a stop request (README "Job control").
+//
 // No ZeroMQ here: packets come in through OnPacket and go out through a Transport, and
 // time is a number the caller passes, so tests drive it with a fake transport and a fake
 // clock.
@@ -67,6 +72,28 @@ struct JobPlan {
     uint64_t iterations = 0;   // 0: no count limit
     double time_budget_s = 0;  // 0: none; counted from the first ready worker
     std::string client;        // the peer that submitted it ("" : embedded, no answer)
+    int32_t priority = 0;      // higher runs first (msg::kMinPriority..kMaxPriority)
+};
+
+// One job as `lumenfarm jobs`, the progress lines and the status page show it: a copy,
+// taken by Scheduler::Jobs(now). Finished jobs come from a bounded history.
+enum class JobStateKind { kQueued, kRunning, kDone, kFailed, kCancelled };
+const char* JobStateName(JobStateKind state);  // "queued", "running", ...
+struct JobSummary {
+    uint64_t id = 0;
+    JobStateKind state = JobStateKind::kQueued;
+    int32_t priority = 0;
+    uint64_t done = 0;       // iterations summed (a checkpoint's included)
+    uint64_t asked = 0;      // 0: the job has a time budget instead
+    double budget_s = 0;     // 0: the job has a count instead
+    double elapsed_s = 0;    // since its first ready worker (0 while queued)
+    double it_per_s = 0;     // iterations summed in this run / elapsed_s
+    double eta_s = -1;       // seconds left; < 0: unknown
+    std::string client;      // who submitted it, printable ("" : the embedded render)
+    std::string scene;       // the scene path
+    std::string error;       // failed or cancelled: why
+    // Filled by the error estimate where one exists; left empty here, never guessed.
+    std::optional<double> error_estimate;
 };
 
 // A job as a checkpoint holds it (coordinator/checkpoint.h): enough to go on exactly.
@@ -131,6 +158,7 @@ struct JobOutcome {
     JobPlan plan;
     FixedFilm film;
     bool interrupted = false;
+    bool cancelled = false;       // ended by Cancel (interrupted too)
     std::string error;            // non-empty: the job failed
     std::string stopped_because;  // it ended early with what was summed, for this reason
                                   // (every worker refused the rest); not a signal
@@ -154,6 +182,16 @@ class Scheduler {
     uint64_t Submit(JobPlan plan, double now);
     // Takes back a job from a checkpoint (its id, done set and film), queued in id order.
     void Resume(JobState state, double now);
+    // Ends job `id`: a queued one at once (its client gets a Result with the error and
+    // `cancelled`), a running one as by RequestStop (the final flushes are collected,
+    // its client gets what is summed, marked `cancelled`); a second Cancel of a
+    // stopping job finishes it at once. Returns what happened, or throws
+    // std::invalid_argument when there is no such queued or running job.
+    std::string Cancel(uint64_t id, double now);
+    // The running job, the queued ones in the order they will run, then the finished
+    // ones (newest first, at most kJobHistory).
+    std::vector<JobSummary> Jobs(double now) const;
+    static constexpr size_t kJobHistory = 32;
     // Calls `f` for the running job and each queued one.
     void ForEachJob(double now, const std::function<void(const JobView&)>& f) const;
     // Changes whenever a checkpoint would: a job submitted, a flush summed, a job
@@ -226,6 +264,12 @@ class Scheduler {
     // refused_timeout_s).
     void CheckRefused(double now);
     void FailQueued(const std::string& why, double now);
+    void AnswerNotRun(JobOutcome& o, bool cancelled, double now);
+    void Enqueue(JobState state);
+    void RememberFinished(const JobOutcome& o, double now);
+    JobSummary SummaryOfRunning(double now) const;
+    void SendProgress(double now);
+    void OnCancel(const std::string& peer, const msg::Cancel& c, double now);
     void Finish(double now, const std::string& error);
     void SendTo(const std::string& peer, msg::Body body, double now,
                 std::string frame = {}, bool has_frame = false);
@@ -245,6 +289,7 @@ class Scheduler {
     std::unique_ptr<ActiveJob> job_;
     std::vector<JobState> queue_;
     std::vector<JobOutcome> outcomes_;
+    std::vector<JobSummary> history_;  // finished jobs, oldest first (kJobHistory)
     uint64_t messages_dropped_ = 0;
     bool shutting_down_ = false;
     uint64_t version_ = 0;

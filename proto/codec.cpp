@@ -141,6 +141,18 @@ void ToWire(const msg::Result& v, w::Result* o) {
     o->set_report_json(v.report_json);
     o->set_interrupted(v.interrupted);
     o->set_error(v.error.substr(0, kMaxStringBytes));
+    o->set_cancelled(v.cancelled);
+}
+
+void ToWire(const msg::Progress& v, w::Progress* o) {
+    o->set_job_id(v.job_id);
+    o->set_state(v.state);
+    o->set_done(v.done);
+    o->set_asked(v.asked);
+    o->set_budget_s(v.budget_s);
+    o->set_elapsed_s(v.elapsed_s);
+    o->set_it_per_s(v.it_per_s);
+    o->set_eta_s(v.eta_s);
 }
 
 // --- wire -> domain
@@ -260,6 +272,9 @@ msg::Submit FromWire(const w::Submit& v) {
     if (!(r.time_budget_s >= 0 && r.time_budget_s <= 1e9))
         Fail("submit.time_budget_s out of range");
     if (r.iterations == 0 && r.time_budget_s == 0) Fail("submit: no stop rule");
+    if (v.priority() < msg::kMinPriority || v.priority() > msg::kMaxPriority)
+        Fail("submit.priority out of range");
+    r.priority = v.priority();
     return r;
 }
 
@@ -267,8 +282,24 @@ msg::Result FromWire(const w::Result& v) {
     CheckString(v.report_json(), "result.report_json", kMaxReportBytes);
     CheckString(v.error(), "result.error");
     if (v.error().empty()) CheckSize(v.width(), v.height());
-    return msg::Result{v.job_id(),      v.iterations(),  v.width(), v.height(),
-                       v.report_json(), v.interrupted(), v.error()};
+    return msg::Result{v.job_id(),      v.iterations(),  v.width(),  v.height(),
+                       v.report_json(), v.interrupted(), v.error(), v.cancelled()};
+}
+
+msg::Progress FromWire(const w::Progress& v) {
+    if (v.state() != "queued" && v.state() != "running") Fail("progress.state unknown");
+    const auto finite = [](double d, const char* field) {
+        if (!(d >= -1 && d <= 1e15)) Fail(std::string(field) + " out of range");
+        return d;
+    };
+    return msg::Progress{v.job_id(),
+                         v.state(),
+                         v.done(),
+                         v.asked(),
+                         finite(v.budget_s(), "progress.budget_s"),
+                         finite(v.elapsed_s(), "progress.elapsed_s"),
+                         finite(v.it_per_s(), "progress.it_per_s"),
+                         finite(v.eta_s(), "progress.eta_s")};
 }
 
 // The envelope's body, checked field by field.
@@ -316,6 +347,19 @@ msg::Body FromWire(const w::Envelope& e) {
             return msg::StatusReply{e.status_reply().json()};
         case w::Envelope::kAccepted:
             return msg::Accepted{e.accepted().job_id(), e.accepted().resumed()};
+        case w::Envelope::kJobsRequest:
+            return msg::JobsRequest{};
+        case w::Envelope::kJobsReply:
+            CheckString(e.jobs_reply().json(), "jobs_reply.json", kMaxReportBytes);
+            return msg::JobsReply{e.jobs_reply().json()};
+        case w::Envelope::kCancel:
+            return msg::Cancel{e.cancel().job_id()};
+        case w::Envelope::kCancelReply:
+            CheckString(e.cancel_reply().reason(), "cancel_reply.reason");
+            return msg::CancelReply{e.cancel_reply().job_id(), e.cancel_reply().ok(),
+                                    e.cancel_reply().reason()};
+        case w::Envelope::kProgress:
+            return FromWire(e.progress());
         case w::Envelope::BODY_NOT_SET:
             break;
     }
@@ -383,6 +427,7 @@ std::string Encode(const msg::Message& m) {
                        ToWire(v.job, o->mutable_job());
                        o->set_iterations(v.iterations);
                        o->set_time_budget_s(v.time_budget_s);
+                       o->set_priority(v.priority);
                    },
                    [&](const msg::Result& v) { ToWire(v, e.mutable_result()); },
                    [&](const msg::StatusRequest&) { e.mutable_status_request(); },
@@ -393,6 +438,16 @@ std::string Encode(const msg::Message& m) {
                        e.mutable_accepted()->set_job_id(v.job_id);
                        e.mutable_accepted()->set_resumed(v.resumed);
                    },
+                   [&](const msg::JobsRequest&) { e.mutable_jobs_request(); },
+                   [&](const msg::JobsReply& v) { e.mutable_jobs_reply()->set_json(v.json); },
+                   [&](const msg::Cancel& v) { e.mutable_cancel()->set_job_id(v.job_id); },
+                   [&](const msg::CancelReply& v) {
+                       auto* o = e.mutable_cancel_reply();
+                       o->set_job_id(v.job_id);
+                       o->set_ok(v.ok);
+                       o->set_reason(v.reason.substr(0, kMaxStringBytes));
+                   },
+                   [&](const msg::Progress& v) { ToWire(v, e.mutable_progress()); },
                },
                m.body);
     std::string out;
@@ -426,7 +481,8 @@ const char* BodyName(const Body& body) {
     static const char* const kNames[] = {
         "Hello", "Welcome",  "Job",       "JobReady",      "Assign",      "Rendered",
         "Flush", "FlushAck", "Heartbeat", "Drain",         "JobEnd",      "Refusal",
-        "Bye",   "Submit",   "Result",    "StatusRequest", "StatusReply", "Accepted"};
+        "Bye",   "Submit",   "Result",    "StatusRequest", "StatusReply", "Accepted",
+        "JobsRequest", "JobsReply", "Cancel", "CancelReply", "Progress"};
     static_assert(std::size(kNames) == std::variant_size_v<Body>);
     return kNames[body.index()];
 }

@@ -111,10 +111,13 @@ struct Refusal {
     uint64_t job_id = 0;
 };
 struct Bye {};
+// Priorities a client may ask for (PROTOCOL.md, "Job control"): higher runs first.
+inline constexpr int32_t kMinPriority = -1000, kMaxPriority = 1000;
 struct Submit {
     Job job;
     uint64_t iterations = 0;
     double time_budget_s = 0;
+    int32_t priority = 0;  // in [kMinPriority, kMaxPriority]
 };
 // The header of a finished job's answer to its client; the summed pixels follow it.
 struct Result {
@@ -124,6 +127,7 @@ struct Result {
     std::string report_json;
     bool interrupted = false;
     std::string error;
+    bool cancelled = false;  // ended by a Cancel (with error: before it ran)
 };
 struct StatusRequest {};
 struct StatusReply {
@@ -136,9 +140,32 @@ struct Accepted {
     bool resumed = false;
 };
 
+// Job control (PROTOCOL.md, "Job control"): the job list as JSON, a cancel and its
+// answer, and the progress of a client's own job, sent to it every second.
+struct JobsRequest {};
+struct JobsReply {
+    std::string json;
+};
+struct Cancel {
+    uint64_t job_id = 0;
+};
+struct CancelReply {
+    uint64_t job_id = 0;
+    bool ok = false;
+    std::string reason;  // what happened, or why nothing did
+};
+struct Progress {
+    uint64_t job_id = 0;
+    std::string state;  // queued | running
+    uint64_t done = 0, asked = 0;
+    double budget_s = 0, elapsed_s = 0, it_per_s = 0;
+    double eta_s = -1;  // < 0: unknown
+};
+
 using Body = std::variant<Hello, Welcome, Job, JobReady, Assign, Rendered, Flush,
                           FlushAck, Heartbeat, Drain, JobEnd, Refusal, Bye, Submit,
-                          Result, StatusRequest, StatusReply, Accepted>;
+                          Result, StatusRequest, StatusReply, Accepted, JobsRequest,
+                          JobsReply, Cancel, CancelReply, Progress>;
 
 struct Message {
     uint64_t session = 0;  // set by a worker on every message after Welcome

@@ -1,0 +1,157 @@
+// The usage texts (usage.h), one block per verb.
+#include "app/usage.h"
+
+#include <cstring>
+#include <iterator>
+
+namespace lumenfarm {
+
+namespace {
+
+constexpr const char* kFarmFlags = R"(farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
+            --credits C (2) --drain-s S (30) --refused-s S (10) --ready-s S (120)
+            --memory-budget-mib M (what the machine has)
+--lease-ms bounds one iteration, counted from when the worker can start it; --drain-s how
+long a stop waits for final flushes after a draining worker's last progress; --refused-s how
+long a job that every connected worker refused waits for another before it fails (the next
+job then runs); --ready-s how long `render --workers` waits for its first ready worker.
+)";
+
+struct Verb {
+    const char* name;
+    const char* usage;
+    bool farm_flags;
+};
+
+constexpr Verb kVerbs[] = {
+    {"render", R"(usage: lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
+                   [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
+                   [--radius R] [--alpha A]
+                   [--workers N | --in-process] [--threads T] [--out|-o IMAGE.exr|.png]
+                   [--report REPORT.json] [--no-progress] [farm flags]
+
+Renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped PNG
+beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked before
+the render starts. Without a stop rule it renders 64 iterations. By default it starts a
+local coordinator and one worker process per NUMA node; --workers N splits the allowed
+cores into N devices (--threads T threads each); --workers 0 or --in-process renders in
+this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
+--algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
+--radius is the VCM merge radius of the first iteration as a fraction of the scene's
+bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
+Progress lines on stderr (README "Progress"), once a second on a terminal, every 5 s
+otherwise: progress: job=ID state=running iterations=D/N (P%) it/s=R eta=Ts
+(--no-progress: none).
+)",
+     true},
+    {"coordinator", R"(usage: lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
+                   [--curve-keys DIR] [farm flags]
+
+Binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs --public) and
+renders the jobs that `submit` sends with the workers that connect, one at a time: highest
+--priority first, first come first served within one priority; a running job is never
+preempted. `jobs` lists them, `cancel` ends one.
+--checkpoint DIR: write each unfinished job (its exact sums and done set) to DIR every
+--checkpoint-s S (5) and resume the jobs found there on start; SIGTERM then writes them and
+exits without finishing (SIGINT still finishes the job with what is summed).
+--curve-keys DIR: ZeroMQ CURVE. The coordinator uses DIR/coordinator.key and admits only the
+public keys in DIR/authorized/*.pub (workers and clients, `jobs` and `cancel` included).
+)",
+     true},
+    {"worker", R"(usage: lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
+                   [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
+                   [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
+
+Binds to one device (default: the first NUMA node's allowed cores) and serves the
+coordinator at ADDR, reconnecting with back-off.
+--serve DIRS: the only folders whose files (scene, meshes, textures) it opens (default: the
+job's scene folder and the folders of --assets or LUMENFARM_ASSETS); every input must be a
+regular file (scenes at most 64 MiB, assets 2 GiB), else the worker refuses the job and sits
+it out. --memory-budget-mib M: a job whose buffers need more is refused. --stop-s S (10): on
+SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush.
+--curve-keys DIR: uses DIR/coordinator.pub and its DIR/client.key, DIR/client.pub.
+)",
+     false},
+    {"submit", R"(usage: lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out|-o IMAGE.exr]
+                   [--priority P] [--no-progress] [--wait-s S] [--hint-s S] [--curve-keys DIR]
+
+Sends the job and waits for its result. --priority P (0, in [-1000, 1000]): higher runs
+first; within one priority, first come first served; a running job is not preempted.
+While it waits it prints progress lines on stderr (once a second on a terminal, every 5 s
+otherwise; --no-progress: none): progress: job=ID state=queued|running iterations=D/N (P%)
+it/s=R eta=Ts. While the coordinator is silent it sends the job again every 2 s (a
+restarted coordinator recognises it) and gives up after --wait-s S (60) of silence; after
+--hint-s S (5) of silence it says what it waits for. Render flags: --algo --iterations --time
+--width --height --seed --max-depth --rr-depth --radius --alpha --report. Exit 3 when the job
+was cancelled (`lumenfarm cancel`; what was summed is written).
+)",
+     false},
+    {"jobs", R"(usage: lumenfarm jobs --coordinator ADDR [--json] [--wait-s S] [--curve-keys DIR]
+
+Lists the coordinator's jobs on stdout: the running one, the queued ones in the order they
+will run, then the last finished ones (newest first): id, state (queued, running, done,
+failed, cancelled), priority, iterations done/asked (or seconds of the time budget), it/s,
+ETA, error estimate where one exists, and the client. --json: the JSON document (PROTOCOL.md,
+"Job control"). --wait-s S (5): how long to wait for the answer.
+)",
+     false},
+    {"cancel", R"(usage: lumenfarm cancel ID --coordinator ADDR [--wait-s S] [--curve-keys DIR]
+
+Cancels job ID: a queued one is removed and its client told; a running one stops like a
+stop request (the final flushes are collected) and its client gets the partial result,
+marked cancelled, with the exact iteration count. Cancelling a stopping job again finishes
+it at once. Exit 0 when done, 1 when there is no such queued or running job.
+)",
+     false},
+    {"status", R"(usage: lumenfarm status --coordinator ADDR [--wait-s S] [--curve-keys DIR]
+
+Prints the coordinator's status JSON on stdout (workers, the running job). --wait-s S (5).
+)",
+     false},
+    {"keygen", R"(usage: lumenfarm keygen DIR [--name NAME]
+
+Writes a CURVE key pair DIR/NAME.key, DIR/NAME.pub (default NAME: client; `--name
+coordinator` also makes DIR/authorized/). Authorise a client by copying its client.pub into
+the coordinator's authorized/ as NAME.pub.
+)",
+     false},
+    {"help", R"(usage: lumenfarm help [VERB]
+
+Prints VERB's usage (every verb's without one). `lumenfarm VERB --help` and `-h` do too.
+)",
+     false},
+};
+
+constexpr const char* kCommon = R"(
+lumenfarm --version prints the version. Logs go to stderr, data (status, jobs, reports) to
+stdout or files.
+Exit codes: 0 done; 1 error; 2 bad command line; 3 `submit` whose job was cancelled; 130
+after SIGINT, 143 after SIGTERM (and `submit` 130 when its job was stopped with part of it
+summed).
+)";
+
+}  // namespace
+
+const char* VerbUsage(const std::string& verb) {
+    static std::string texts[std::size(kVerbs)];
+    for (size_t i = 0; i < std::size(kVerbs); ++i) {
+        if (verb != kVerbs[i].name) continue;
+        if (texts[i].empty())
+            texts[i] = std::string(kVerbs[i].usage) +
+                       (kVerbs[i].farm_flags ? std::string("\n") + kFarmFlags : "");
+        return texts[i].c_str();
+    }
+    return nullptr;
+}
+
+std::string FullUsage() {
+    std::string out;
+    for (const Verb& v : kVerbs) out += std::string(VerbUsage(v.name)) + "\n";
+    return out + kCommon;
+}
+
+const char* VerbNames() {
+    return "render coordinator worker submit jobs cancel status keygen help";
+}
+
+}  // namespace lumenfarm
