@@ -186,7 +186,7 @@ size_t ReapExitedWorkers(std::vector<pid_t>& pids) {
 JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
                             Transport& net, Scheduler& sched, std::vector<pid_t>& pids) {
     const double t_start = Now();
-    ProgressPacer pacer = StderrPacer(job.progress, t_start);
+    ProgressPacer pacer = StderrPacer(job.progress, t_start, job.progress_s);
     std::optional<JobOutcome> outcome;
     size_t alive = pids.size();
     // The outcome is taken first on every pass: the rules below are about a job still
@@ -485,7 +485,7 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     net.Send(Packet{"", submit, "", false});
     const SubmitTarget to{coordinator, curve_keys, wait_s, hint_s};
     SubmitLink link;
-    ProgressPacer pacer = StderrPacer(job.progress, Now());
+    ProgressPacer pacer = StderrPacer(job.progress, Now(), job.progress_s);
     uint64_t job_id = 0;
     while (true) {
         if (g_stop_requested.load()) {

@@ -105,6 +105,8 @@ bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job,
         job.report = args.Value(a);
     } else if (a == "--no-progress") {
         job.progress = false;
+    } else if (a == "--progress-s") {
+        job.progress_s = args.Real(a, 0.05, 86400);
     } else {
         return false;
     }

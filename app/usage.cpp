@@ -28,7 +28,7 @@ constexpr Verb kVerbs[] = {
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
                    [--workers N | --in-process] [--threads T] [--out|-o IMAGE.exr|.png]
-                   [--report REPORT.json] [--no-progress] [farm flags]
+                   [--report REPORT.json] [--no-progress] [--progress-s S] [farm flags]
 
 Renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped PNG
 beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked before
@@ -40,8 +40,8 @@ this process. SIGINT/SIGTERM stop after the current iteration(s) and write what 
 --radius is the VCM merge radius of the first iteration as a fraction of the scene's
 bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
 Progress lines on stderr (README "Progress"), once a second on a terminal, every 5 s
-otherwise: progress: job=ID state=running iterations=D/N (P%) it/s=R eta=Ts
-(--no-progress: none).
+otherwise (--progress-s S: every S s; --no-progress: none):
+progress: job=ID state=running iterations=D/N (P%) it/s=R eta=Ts
 )",
      true},
     {"coordinator", R"(usage: lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
@@ -73,12 +73,13 @@ SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush.
 )",
      false},
     {"submit", R"(usage: lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out|-o IMAGE.exr]
-                   [--priority P] [--no-progress] [--wait-s S] [--hint-s S] [--curve-keys DIR]
+                   [--priority P] [--no-progress] [--progress-s S] [--wait-s S] [--hint-s S]
+                   [--curve-keys DIR]
 
 Sends the job and waits for its result. --priority P (0, in [-1000, 1000]): higher runs
 first; within one priority, first come first served; a running job is not preempted.
 While it waits it prints progress lines on stderr (once a second on a terminal, every 5 s
-otherwise; --no-progress: none): progress: job=ID state=queued|running iterations=D/N (P%)
+otherwise; --progress-s S: every S s; --no-progress: none): progress: job=ID state=queued|running iterations=D/N (P%)
 it/s=R eta=Ts. While the coordinator is silent it sends the job again every 2 s (a
 restarted coordinator recognises it) and gives up after --wait-s S (60) of silence; after
 --hint-s S (5) of silence it says what it waits for. Render flags: --algo --iterations --time

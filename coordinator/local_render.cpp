@@ -96,7 +96,7 @@ OutputPlan PlanLocalRender(const RenderJob& job) {
 // RunIteration, summed.
 double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
                      tbb::task_arena& arena, RenderOutcome& out) {
-    ProgressPacer pacer = StderrPacer(job.progress, 0);
+    ProgressPacer pacer = StderrPacer(job.progress, 0, job.progress_s);
     double render_seconds = 0;
     const auto t0 = Clock::now();
     for (uint64_t it = 0;; ++it) {

@@ -22,6 +22,7 @@ struct RenderJob {
     std::string out = "out.exr";
     std::string report;    // JSON report path ("" : beside the EXR as .json)
     bool progress = true;  // progress lines on stderr (coordinator/progress.h)
+    double progress_s = 0;  // their interval; 0: 1 s on a terminal, 5 s otherwise
     uint64_t memory_budget_bytes =
         0;  // in-process: the job must fit (0: what the machine has)
     int32_t priority = 0;  // submit: higher runs first (PROTOCOL.md, "Job control")

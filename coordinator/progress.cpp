@@ -37,8 +37,10 @@ std::string ProgressLine(const ProgressFacts& p) {
     return line;
 }
 
-ProgressPacer::ProgressPacer(bool enabled, double start, bool tty)
-    : enabled_(enabled), interval_(tty ? 1.0 : 5.0), last_(start) {}
+ProgressPacer::ProgressPacer(bool enabled, double start, bool tty, double interval_s)
+    : enabled_(enabled),
+      interval_(interval_s > 0 ? interval_s : tty ? 1.0 : 5.0),
+      last_(start) {}
 
 bool ProgressPacer::Due(double now) {
     if (!enabled_ || now - last_ < interval_) return false;
@@ -46,8 +48,8 @@ bool ProgressPacer::Due(double now) {
     return true;
 }
 
-ProgressPacer StderrPacer(bool enabled, double start) {
-    return ProgressPacer(enabled, start, isatty(STDERR_FILENO) == 1);
+ProgressPacer StderrPacer(bool enabled, double start, double interval_s) {
+    return ProgressPacer(enabled, start, isatty(STDERR_FILENO) == 1, interval_s);
 }
 
 void PrintProgress(const ProgressFacts& p) {

@@ -31,7 +31,7 @@ std::string ProgressLine(const ProgressFacts& p);
 // the first one an interval after the start.
 class ProgressPacer {
   public:
-    ProgressPacer(bool enabled, double start, bool tty);
+    ProgressPacer(bool enabled, double start, bool tty, double interval_s = 0);
     // Says so and restarts the interval when a line is due at `now`.
     bool Due(double now);
     double interval() const { return interval_; }
@@ -41,8 +41,8 @@ class ProgressPacer {
     double interval_, last_;
 };
 
-// A pacer for stderr (its interval from isatty(stderr)).
-ProgressPacer StderrPacer(bool enabled, double start);
+// A pacer for stderr: every `interval_s` seconds, or (0) as isatty(stderr) says.
+ProgressPacer StderrPacer(bool enabled, double start, double interval_s = 0);
 // Prints the line on stderr.
 void PrintProgress(const ProgressFacts& p);
 

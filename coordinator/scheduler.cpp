@@ -145,6 +145,7 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
     Enqueue(std::move(state));
     ++version_;
     if (!job_) StartNext(now);
+    YieldIfOutranked(now);
     return id;
 }
 
@@ -164,6 +165,39 @@ void Scheduler::Resume(JobState state, double now) {
     Enqueue(std::move(state));
     ++version_;
     if (!job_) StartNext(now);
+    YieldIfOutranked(now);
+}
+
+// The job at the head of the queue may outrank the running one before any worker has
+// been ready for it: nothing of it has run in this process, so it goes back to the queue
+// (its sums and done set, if resumed, with it) and the higher one starts. Once a worker
+// is ready the running job is never preempted.
+void Scheduler::YieldIfOutranked(double now) {
+    if (!job_ || job_->started || job_->stopping || queue_.empty() ||
+        queue_.front().plan.priority <= job_->plan.priority)
+        return;
+    const uint64_t id = job_->plan.job.job_id;
+    spdlog::info("job {}: not started yet; job {} of higher priority goes first", id,
+                 queue_.front().plan.job.job_id);
+    for (auto& [sid, s] : sessions_) {
+        if (s.state != SessionState::kIdle) SendTo(s.peer, msg::JobEnd{id, false}, now);
+        s.state = SessionState::kIdle;
+        s.leases.clear();
+        s.refusal.clear();
+    }
+    JobState state;
+    state.plan = std::move(job_->plan);
+    if (job_->from_checkpoint > 0) {
+        state.film = std::move(job_->film);
+        state.done_bits = std::move(job_->done_bits);
+        state.done_count = job_->done_count;
+    }
+    state.next_fresh = job_->from_checkpoint > 0 ? job_->next_fresh : 0;
+    state.elapsed_s = job_->elapsed_before;
+    job_.reset();
+    Enqueue(std::move(state));
+    ++version_;
+    StartNext(now);
 }
 
 // The queue's order: higher priority first, then lower id (first come, first served).

@@ -15,7 +15,8 @@
 //
 // Jobs wait in one queue ordered by priority (higher first), then by id (first come,
 // first served); the job at its head runs when the running one ends. A running job is
-// never preempted: a higher-priority job submitted meanwhile waits for it. Cancel ends a
+// never preempted once a worker has been ready for it: a higher-priority job submitted
+// meanwhile waits for it (before that, it goes back to the queue and yields). Cancel ends a
 // queued job at once and a running one like a stop request (README "Job control").
 //
 // No ZeroMQ here: packets come in through OnPacket and go out through a Transport, and
@@ -266,6 +267,7 @@ class Scheduler {
     void FailQueued(const std::string& why, double now);
     void AnswerNotRun(JobOutcome& o, bool cancelled, double now);
     void Enqueue(JobState state);
+    void YieldIfOutranked(double now);
     void RememberFinished(const JobOutcome& o, double now);
     JobSummary SummaryOfRunning(double now) const;
     void SendProgress(double now);
