@@ -17,8 +17,8 @@
 
 #include "coordinator/checkpoint.h"
 #include "coordinator/job_list.h"
-#include "coordinator/progress.h"
 #include "coordinator/outputs.h"
+#include "coordinator/progress.h"
 #include "coordinator/report.h"
 #include "core/scene.h"
 #include "net/dealer_transport.h"

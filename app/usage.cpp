@@ -8,7 +8,8 @@ namespace lumenfarm {
 
 namespace {
 
-constexpr const char* kFarmFlags = R"(farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
+constexpr const char* kFarmFlags =
+    R"(farm flags: --heartbeat-ms MS (1000) --lease-ms MS (60000) --flush-ms MS (1000)
             --credits C (2) --drain-s S (30) --refused-s S (10) --ready-s S (120)
             --memory-budget-mib M (what the machine has)
 --lease-ms bounds one iteration, counted from when the worker can start it; --drain-s how
@@ -24,7 +25,8 @@ struct Verb {
 };
 
 constexpr Verb kVerbs[] = {
-    {"render", R"(usage: lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
+    {"render",
+     R"(usage: lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
                    [--workers N | --in-process] [--threads T] [--out|-o IMAGE.exr|.png]
@@ -44,7 +46,8 @@ otherwise (--progress-s S: every S s; --no-progress: none):
 progress: job=ID state=running iterations=D/N (P%) it/s=R eta=Ts
 )",
      true},
-    {"coordinator", R"(usage: lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
+    {"coordinator",
+     R"(usage: lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
                    [--curve-keys DIR] [farm flags]
 
 Binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs --public) and
@@ -58,7 +61,8 @@ exits without finishing (SIGINT still finishes the job with what is summed).
 public keys in DIR/authorized/*.pub (workers and clients, `jobs` and `cancel` included).
 )",
      true},
-    {"worker", R"(usage: lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
+    {"worker",
+     R"(usage: lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
                    [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
                    [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
 
@@ -72,7 +76,8 @@ SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush.
 --curve-keys DIR: uses DIR/coordinator.pub and its DIR/client.key, DIR/client.pub.
 )",
      false},
-    {"submit", R"(usage: lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out|-o IMAGE.exr]
+    {"submit",
+     R"(usage: lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out|-o IMAGE.exr]
                    [--priority P] [--no-progress] [--progress-s S] [--wait-s S] [--hint-s S]
                    [--curve-keys DIR]
 
@@ -87,7 +92,8 @@ restarted coordinator recognises it) and gives up after --wait-s S (60) of silen
 was cancelled (`lumenfarm cancel`; what was summed is written).
 )",
      false},
-    {"jobs", R"(usage: lumenfarm jobs --coordinator ADDR [--json] [--wait-s S] [--curve-keys DIR]
+    {"jobs",
+     R"(usage: lumenfarm jobs --coordinator ADDR [--json] [--wait-s S] [--curve-keys DIR]
 
 Lists the coordinator's jobs on stdout: the running one, the queued ones in the order they
 will run, then the last finished ones (newest first): id, state (queued, running, done,
@@ -96,7 +102,8 @@ ETA, error estimate where one exists, and the client. --json: the JSON document 
 "Job control"). --wait-s S (5): how long to wait for the answer.
 )",
      false},
-    {"cancel", R"(usage: lumenfarm cancel ID --coordinator ADDR [--wait-s S] [--curve-keys DIR]
+    {"cancel",
+     R"(usage: lumenfarm cancel ID --coordinator ADDR [--wait-s S] [--curve-keys DIR]
 
 Cancels job ID: a queued one is removed and its client told; a running one stops like a
 stop request (the final flushes are collected) and its client gets the partial result,
@@ -104,7 +111,8 @@ marked cancelled, with the exact iteration count. Cancelling a stopping job agai
 it at once. Exit 0 when done, 1 when there is no such queued or running job.
 )",
      false},
-    {"status", R"(usage: lumenfarm status --coordinator ADDR [--wait-s S] [--curve-keys DIR]
+    {"status",
+     R"(usage: lumenfarm status --coordinator ADDR [--wait-s S] [--curve-keys DIR]
 
 Prints the coordinator's status JSON on stdout (workers, the running job). --wait-s S (5).
 )",

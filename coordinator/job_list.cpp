@@ -67,8 +67,8 @@ std::string Work(const nlohmann::json& e) {
 std::string JobsTable(const nlohmann::json& doc) {
     std::string out;
     char buf[512];
-    std::snprintf(buf, sizeof(buf), "%-6s %-9s %8s %-22s %8s %8s %-8s %s\n", "ID", "STATE",
-                  "PRIORITY", "WORK", "IT/S", "ETA", "ERROR", "CLIENT");
+    std::snprintf(buf, sizeof(buf), "%-6s %-9s %8s %-22s %8s %8s %-8s %s\n", "ID",
+                  "STATE", "PRIORITY", "WORK", "IT/S", "ETA", "ERROR", "CLIENT");
     out += buf;
     const auto it = doc.find("jobs");
     if (it == doc.end() || !it->is_array()) return out;

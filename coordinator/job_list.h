@@ -3,7 +3,8 @@
 //
 //   {"jobs": [{"id": 3, "state": "running", "priority": 5, "done": 120, "asked": 1024,
 //              "budget_s": 0, "elapsed_s": 29.3, "it_per_s": 4.1, "eta_s": 220.5,
-//              "client": "client-123-456", "scene": "/abs/scene.json", "error": ""}, ...]}
+//              "client": "client-123-456", "scene": "/abs/scene.json", "error": ""},
+//              ...]}
 //
 // in Scheduler::Jobs order: the running job, the queued ones in the order they will run,
 // then the finished ones, newest first. `eta_s` is null while unknown; `error_estimate`

@@ -20,11 +20,11 @@ struct RenderJob {
         0;            // stop starting new iterations after this many seconds (0: none)
     int threads = 0;  // 0: all cores this process may use
     std::string out = "out.exr";
-    std::string report;    // JSON report path ("" : beside the EXR as .json)
-    bool progress = true;  // progress lines on stderr (coordinator/progress.h)
+    std::string report;     // JSON report path ("" : beside the EXR as .json)
+    bool progress = true;   // progress lines on stderr (coordinator/progress.h)
     double progress_s = 0;  // their interval; 0: 1 s on a terminal, 5 s otherwise
     uint64_t memory_budget_bytes =
-        0;  // in-process: the job must fit (0: what the machine has)
+        0;                 // in-process: the job must fit (0: what the machine has)
     int32_t priority = 0;  // submit: higher runs first (PROTOCOL.md, "Job control")
 };
 

@@ -39,7 +39,9 @@ std::string ProgressLine(const ProgressFacts& p) {
 
 ProgressPacer::ProgressPacer(bool enabled, double start, bool tty, double interval_s)
     : enabled_(enabled),
-      interval_(interval_s > 0 ? interval_s : tty ? 1.0 : 5.0),
+      interval_(interval_s > 0 ? interval_s
+                : tty          ? 1.0
+                               : 5.0),
       last_(start) {}
 
 bool ProgressPacer::Due(double now) {

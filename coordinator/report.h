@@ -45,6 +45,8 @@
 //   coordinator_peak_rss_bytes, coordinator_frames_summed, coordinator_receive_seconds,
 //   coordinator_receive_ms_per_flush   the coordinator's cost of the accepted flushes
 //   flushes_dropped, messages_dropped, iterations_requeued, iterations_from_checkpoint
+//   job_id, priority   the coordinator's job id and the job's priority
+//   cancelled          ended by `lumenfarm cancel` (interrupted is then true too)
 #pragma once
 
 #include <cstdint>

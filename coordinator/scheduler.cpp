@@ -1020,7 +1020,8 @@ JobSummary Scheduler::SummaryOfRunning(double now) const {
     // The rate of this run: iterations summed since the first ready worker, over the
     // time since then (a checkpoint's iterations and time are not this run's).
     const double run_s = s.elapsed_s - j.elapsed_before;
-    if (j.started && run_s > 0) s.it_per_s = double(j.done_count - j.from_checkpoint) / run_s;
+    if (j.started && run_s > 0)
+        s.it_per_s = double(j.done_count - j.from_checkpoint) / run_s;
     if (s.asked > 0 && s.it_per_s > 0)
         s.eta_s = double(s.asked - std::min(s.asked, s.done)) / s.it_per_s;
     else if (s.asked == 0 && j.started)
@@ -1082,7 +1083,8 @@ void Scheduler::SendProgress(double now) {
         if (now - last < std::min(cfg_.heartbeat_s, 1.0)) continue;
         if (jobs.empty()) jobs = Jobs(now);
         const auto it = std::find_if(jobs.begin(), jobs.end(), [&](const JobSummary& j) {
-            return (j.state == JobStateKind::kRunning || j.state == JobStateKind::kQueued) &&
+            return (j.state == JobStateKind::kRunning ||
+                    j.state == JobStateKind::kQueued) &&
                    j.client == PeerName(peer);
         });
         if (it == jobs.end()) {

@@ -16,8 +16,8 @@
 // Jobs wait in one queue ordered by priority (higher first), then by id (first come,
 // first served); the job at its head runs when the running one ends. A running job is
 // never preempted once a worker has been ready for it: a higher-priority job submitted
-// meanwhile waits for it (before that, it goes back to the queue and yields). Cancel ends a
-// queued job at once and a running one like a stop request (README "Job control").
+// meanwhile waits for it (before that, it goes back to the queue and yields). Cancel ends
+// a queued job at once and a running one like a stop request (README "Job control").
 //
 // No ZeroMQ here: packets come in through OnPacket and go out through a Transport, and
 // time is a number the caller passes, so tests drive it with a fake transport and a fake
@@ -84,15 +84,15 @@ struct JobSummary {
     uint64_t id = 0;
     JobStateKind state = JobStateKind::kQueued;
     int32_t priority = 0;
-    uint64_t done = 0;       // iterations summed (a checkpoint's included)
-    uint64_t asked = 0;      // 0: the job has a time budget instead
-    double budget_s = 0;     // 0: the job has a count instead
-    double elapsed_s = 0;    // since its first ready worker (0 while queued)
-    double it_per_s = 0;     // iterations summed in this run / elapsed_s
-    double eta_s = -1;       // seconds left; < 0: unknown
-    std::string client;      // who submitted it, printable ("" : the embedded render)
-    std::string scene;       // the scene path
-    std::string error;       // failed or cancelled: why
+    uint64_t done = 0;     // iterations summed (a checkpoint's included)
+    uint64_t asked = 0;    // 0: the job has a time budget instead
+    double budget_s = 0;   // 0: the job has a count instead
+    double elapsed_s = 0;  // since its first ready worker (0 while queued)
+    double it_per_s = 0;   // iterations summed in this run / elapsed_s
+    double eta_s = -1;     // seconds left; < 0: unknown
+    std::string client;    // who submitted it, printable ("" : the embedded render)
+    std::string scene;     // the scene path
+    std::string error;     // failed or cancelled: why
     // Filled by the error estimate where one exists; left empty here, never guessed.
     std::optional<double> error_estimate;
 };

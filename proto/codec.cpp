@@ -155,6 +155,25 @@ void ToWire(const msg::Progress& v, w::Progress* o) {
     o->set_eta_s(v.eta_s);
 }
 
+// The job-control messages (PROTOCOL.md, "Job control").
+void JobControlToWire(const msg::Body& body, w::Envelope& e) {
+    std::visit(
+        msg::Overload{
+            [&](const msg::JobsRequest&) { e.mutable_jobs_request(); },
+            [&](const msg::JobsReply& v) { e.mutable_jobs_reply()->set_json(v.json); },
+            [&](const msg::Cancel& v) { e.mutable_cancel()->set_job_id(v.job_id); },
+            [&](const msg::CancelReply& v) {
+                auto* o = e.mutable_cancel_reply();
+                o->set_job_id(v.job_id);
+                o->set_ok(v.ok);
+                o->set_reason(v.reason.substr(0, kMaxStringBytes));
+            },
+            [&](const msg::Progress& v) { ToWire(v, e.mutable_progress()); },
+            [&](const auto&) { throw std::logic_error("not a job-control message"); },
+        },
+        body);
+}
+
 // --- wire -> domain
 // ---------------------------------------------------------------------
 
@@ -282,7 +301,7 @@ msg::Result FromWire(const w::Result& v) {
     CheckString(v.report_json(), "result.report_json", kMaxReportBytes);
     CheckString(v.error(), "result.error");
     if (v.error().empty()) CheckSize(v.width(), v.height());
-    return msg::Result{v.job_id(),      v.iterations(),  v.width(),  v.height(),
+    return msg::Result{v.job_id(),      v.iterations(),  v.width(), v.height(),
                        v.report_json(), v.interrupted(), v.error(), v.cancelled()};
 }
 
@@ -438,16 +457,7 @@ std::string Encode(const msg::Message& m) {
                        e.mutable_accepted()->set_job_id(v.job_id);
                        e.mutable_accepted()->set_resumed(v.resumed);
                    },
-                   [&](const msg::JobsRequest&) { e.mutable_jobs_request(); },
-                   [&](const msg::JobsReply& v) { e.mutable_jobs_reply()->set_json(v.json); },
-                   [&](const msg::Cancel& v) { e.mutable_cancel()->set_job_id(v.job_id); },
-                   [&](const msg::CancelReply& v) {
-                       auto* o = e.mutable_cancel_reply();
-                       o->set_job_id(v.job_id);
-                       o->set_ok(v.ok);
-                       o->set_reason(v.reason.substr(0, kMaxStringBytes));
-                   },
-                   [&](const msg::Progress& v) { ToWire(v, e.mutable_progress()); },
+                   [&](const auto&) { JobControlToWire(m.body, e); },
                },
                m.body);
     std::string out;
@@ -479,10 +489,11 @@ namespace lumenfarm::msg {
 
 const char* BodyName(const Body& body) {
     static const char* const kNames[] = {
-        "Hello", "Welcome",  "Job",       "JobReady",      "Assign",      "Rendered",
-        "Flush", "FlushAck", "Heartbeat", "Drain",         "JobEnd",      "Refusal",
-        "Bye",   "Submit",   "Result",    "StatusRequest", "StatusReply", "Accepted",
-        "JobsRequest", "JobsReply", "Cancel", "CancelReply", "Progress"};
+        "Hello",         "Welcome",     "Job",      "JobReady",    "Assign",
+        "Rendered",      "Flush",       "FlushAck", "Heartbeat",   "Drain",
+        "JobEnd",        "Refusal",     "Bye",      "Submit",      "Result",
+        "StatusRequest", "StatusReply", "Accepted", "JobsRequest", "JobsReply",
+        "Cancel",        "CancelReply", "Progress"};
     static_assert(std::size(kNames) == std::variant_size_v<Body>);
     return kNames[body.index()];
 }

@@ -3,9 +3,10 @@
 // yielding), cancel of a queued and of a running job (its client gets exactly what was
 // summed, marked cancelled), the job list with its bounded history, priority through a
 // checkpoint, and the progress line's format.
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 #include <filesystem>
-#include <unistd.h>
 
 #include "coordinator/checkpoint.h"
 #include "coordinator/job_list.h"
@@ -39,8 +40,8 @@ std::vector<uint64_t> Ids(const std::vector<JobSummary>& jobs) {
 
 // Renders jobs to the end with worker `w`, answering each new Job with JobReady; returns
 // the ids in the order they finished. `between` runs after the first flush of each job.
-std::vector<uint64_t> RunAll(Farm& f, Farm::Worker& w,
-                             const std::function<void()>& between = [] {}) {
+std::vector<uint64_t> RunAll(
+    Farm& f, Farm::Worker& w, const std::function<void()>& between = [] {}) {
     std::vector<uint64_t> order;
     uint64_t ready_for = f.job_id;
     for (int round = 0; round < 200 && f.sched.HasJob(); ++round) {
@@ -116,7 +117,8 @@ TEST_CASE("cancel: a queued job is removed and its client told", "[scheduler][jo
     const auto jobs = f.sched.Jobs(f.now);
     REQUIRE(jobs.size() == 2);
     CHECK(jobs[1].state == JobStateKind::kCancelled);
-    // A client asks over the wire: JobsRequest and Cancel are answered like StatusRequest.
+    // A client asks over the wire: JobsRequest and Cancel are answered like
+    // StatusRequest.
     f.sched.OnPacket(test::MakePacket("ctl", 0, msg::Cancel{b}), f.now);
     f.sched.OnPacket(test::MakePacket("ctl", 0, msg::JobsRequest{}), f.now);
     bool refused = false, listed = false;
@@ -131,8 +133,9 @@ TEST_CASE("cancel: a queued job is removed and its client told", "[scheduler][jo
     CHECK(listed);
 }
 
-TEST_CASE("cancel: a running job stops like a stop request, its client gets what is summed",
-          "[scheduler][jobs]") {
+TEST_CASE(
+    "cancel: a running job stops like a stop request, its client gets what is summed",
+    "[scheduler][jobs]") {
     Farm f;
     const uint64_t a = f.sched.Submit(Plan(10, 0, "cA"), f.now);
     const uint64_t b = f.sched.Submit(Plan(2, 0, "cB"), f.now);
@@ -223,7 +226,8 @@ TEST_CASE("progress lines have one format", "[jobs][progress]") {
     p.queued = true;
     p.eta_s = -1;
     p.error_estimate.reset();
-    CHECK_THAT(ProgressLine(p), Catch::Contains("state=queued") && Catch::EndsWith("eta=?"));
+    CHECK_THAT(ProgressLine(p),
+               Catch::Contains("state=queued") && Catch::EndsWith("eta=?"));
     ProgressPacer tty(true, 0, true), pipe(true, 0, false), off(false, 0, true);
     CHECK_FALSE(tty.Due(0.5));
     CHECK(tty.Due(1.0));

@@ -64,7 +64,10 @@ const std::set<std::string> kFarmOnly = {"workers",
                                          "flushes_dropped",
                                          "messages_dropped",
                                          "iterations_requeued",
-                                         "iterations_from_checkpoint"};
+                                         "iterations_from_checkpoint",
+                                         "job_id",
+                                         "priority",
+                                         "cancelled"};
 // What only the in-process report has: its one device.
 const std::set<std::string> kInProcessOnly = {"device"};
 // What a worker entry has that the in-process device has not: the wire and the leases.

@@ -478,7 +478,9 @@ TEST_CASE("clients hear from the coordinator every second whatever the heartbeat
         f.sched.Tick(f.now);
     }
     f.Pump(client);
-    CHECK(client.Count(8) >= 4);  // Heartbeat (index 8 in msg::Body) in 5 s
+    // Progress of its job (index 22 in msg::Body), else Heartbeat (8): one a second.
+    CHECK(client.Count(8) + client.Count(22) >= 4);
+    CHECK(client.Count(22) >= 4);
 }
 
 TEST_CASE(

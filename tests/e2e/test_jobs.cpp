@@ -29,11 +29,13 @@ constexpr int kIterations = 400;
 // `lumenfarm jobs --json` of the coordinator at addr; null when it did not answer.
 json Jobs(const std::string& addr) {
     const std::string out = Tmp("jobs.json");
-    if (Run("jobs --coordinator " + addr + " --json --wait-s 2", out) != 0) return nullptr;
+    if (Run("jobs --coordinator " + addr + " --json --wait-s 2", out) != 0)
+        return nullptr;
     // stdout and stderr share the file: the JSON is the only thing on stdout.
     const std::string text = Slurp(out);
     const size_t at = text.find('{');
-    return at == std::string::npos ? json() : json::parse(text.substr(at), nullptr, false);
+    return at == std::string::npos ? json()
+                                   : json::parse(text.substr(at), nullptr, false);
 }
 
 // The job of the given priority in a jobs document (each test job has its own).
@@ -71,17 +73,17 @@ ImageRGB FarmRender(uint64_t n, const std::string& name) {
 TEST_CASE("jobs of three priorities run in order; a cancelled one keeps its exact part",
           "[e2e][jobs]") {
     const std::string addr = "ipc://" + Tmp("jobs.sock");
-    Proc coordinator({"coordinator", "--bind", addr, "--heartbeat-ms", "200", "--flush-ms",
-                      "100", "--lease-ms", "3000"},
+    Proc coordinator({"coordinator", "--bind", addr, "--heartbeat-ms", "200",
+                      "--flush-ms", "100", "--lease-ms", "3000"},
                      Tmp("jobs_coord.log"));
     const auto submit = [&](int priority) {
         const std::string name = "jobs_p" + std::to_string(priority + 10);
         return std::make_unique<Proc>(
             std::vector<std::string>{"submit", "--coordinator", addr, kScene, "--width",
-                                     "48", "--height", "32", "--seed", "9", "--iterations",
-                                     std::to_string(kIterations), "--priority",
-                                     std::to_string(priority), "--progress-s", "0.2", "-o",
-                                     Tmp(name + ".exr")},
+                                     "48", "--height", "32", "--seed", "9",
+                                     "--iterations", std::to_string(kIterations),
+                                     "--priority", std::to_string(priority),
+                                     "--progress-s", "0.2", "-o", Tmp(name + ".exr")},
             Tmp(name + ".log"));
     };
     // Submitted at once, before any worker: 0, then 5, then -3.
@@ -103,9 +105,9 @@ TEST_CASE("jobs of three priorities run in order; a cancelled one keeps its exac
     CHECK_THAT(Slurp(Tmp("jobs_table.txt")),
                Catch::Contains("PRIORITY") && Catch::Contains("queued"));
 
-    Proc worker({"worker", "--connect", addr, "--name", "jw", "--threads", "1", "--credits",
-                 "1"},
-                Tmp("jobs_worker.log"));
+    Proc worker(
+        {"worker", "--connect", addr, "--name", "jw", "--threads", "1", "--credits", "1"},
+        Tmp("jobs_worker.log"));
     // Cancel the first job once part of it is summed.
     doc = WaitJobs(addr, 30, [](const json& d) {
         const json j = JobOf(d, 5);
