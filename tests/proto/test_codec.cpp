@@ -539,3 +539,36 @@ TEST_CASE("rounding tile by tile as tiles finish gives the whole-film pass's sum
     CHECK(fresh.ToFixed().sums() == want.sums());
     for (const double x : flat.sums()) CHECK(x == 0);
 }
+
+TEST_CASE("the job-control messages survive a round trip; bad ones are refused",
+          "[codec][jobs]") {
+    msg::Submit sub{SomeJob(), 10, 0, -7};
+    CHECK(std::get<msg::Submit>(codec::Decode(codec::Encode({0, sub})).body).priority ==
+          -7);
+    sub.priority = msg::kMaxPriority + 1;
+    CHECK_THROWS_WITH(codec::Decode(codec::Encode({0, sub})),
+                      Catch::Contains("submit.priority"));
+    msg::Result r{3, 4, 8, 8, "{}", true, "", true};
+    CHECK(std::get<msg::Result>(codec::Decode(codec::Encode({0, r})).body).cancelled);
+    CHECK(std::holds_alternative<msg::JobsRequest>(
+        codec::Decode(codec::Encode({0, msg::JobsRequest{}})).body));
+    CHECK(std::get<msg::JobsReply>(
+              codec::Decode(codec::Encode({0, msg::JobsReply{"{\"jobs\":[]}"}})).body)
+              .json == "{\"jobs\":[]}");
+    CHECK(std::get<msg::Cancel>(codec::Decode(codec::Encode({0, msg::Cancel{9}})).body)
+              .job_id == 9);
+    const auto c = std::get<msg::CancelReply>(
+        codec::Decode(codec::Encode({0, msg::CancelReply{9, true, "gone"}})).body);
+    CHECK((c.job_id == 9 && c.ok && c.reason == "gone"));
+    msg::Progress p{5, "running", 12, 100, 0, 3.5, 3.4, 25.9};
+    const auto p2 = std::get<msg::Progress>(codec::Decode(codec::Encode({0, p})).body);
+    CHECK((p2.job_id == 5 && p2.done == 12 && p2.asked == 100 && p2.eta_s == 25.9));
+    p.state = "sleeping";
+    CHECK_THROWS_WITH(codec::Decode(codec::Encode({0, p})),
+                      Catch::Contains("progress.state"));
+    p.state = "queued";
+    p.it_per_s = std::numeric_limits<double>::quiet_NaN();
+    CHECK_THROWS_WITH(codec::Decode(codec::Encode({0, p})),
+                      Catch::Contains("progress.it_per_s"));
+    CHECK(std::string(msg::BodyName(msg::Body{msg::Progress{}})) == "Progress");
+}
