@@ -400,6 +400,18 @@ TEST_CASE("CURVE keys: authorised workers and clients are served, others are not
     CHECK(rep["iterations"] == 40);
     REQUIRE(rep["workers"].size() == 1);
     CHECK(rep["workers"][0]["name"] == "cw");
+    // Job control goes through the same door: an authorised client lists and cancels, a
+    // client without keys gets no answer.
+    CHECK(Run("jobs --coordinator " + addr + " --json --curve-keys " + ok,
+              Tmp("curve_jobs.log")) == 0);
+    CHECK_THAT(Slurp(Tmp("curve_jobs.log")), Catch::Contains("\"state\": \"done\""));
+    CHECK(Run("cancel 1 --coordinator " + addr + " --curve-keys " + ok,
+              Tmp("curve_cancel.log")) == 1);  // answered: job 1 is over
+    CHECK(Run("jobs --coordinator " + addr + " --wait-s 0.5",
+              Tmp("curve_jobs_nokeys.log")) == 1);
+    CHECK(Run("cancel 1 --coordinator " + addr + " --wait-s 0.5 --curve-keys " + bad,
+              Tmp("curve_cancel_bad.log")) == 1);
+    CHECK_THAT(Slurp(Tmp("curve_cancel_bad.log")), Catch::Contains("no answer"));
     coordinator.Signal(SIGINT);
     CHECK(coordinator.Wait(10) == 130);  // 128 + SIGINT
     worker.Signal(SIGTERM);
