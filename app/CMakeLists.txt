@@ -1,4 +1,4 @@
-# lumenfarm::app — the farm's commands (embedded render, coordinator, submit, status): the
+# lumenfarm::app — the farm's commands (embedded render, coordinator, submit, status, jobs, cancel): the
 # one library that wires the worker, the coordinator and the transports together.
 add_library(lumenfarm_app farm.cpp jobs_client.cpp)
 add_library(lumenfarm::app ALIAS lumenfarm_app)
