@@ -76,14 +76,17 @@ TEST_CASE("jobs of three priorities run in order; a cancelled one keeps its exac
     Proc coordinator({"coordinator", "--bind", addr, "--heartbeat-ms", "200",
                       "--flush-ms", "100", "--lease-ms", "3000"},
                      Tmp("jobs_coord.log"));
+    // The job to be cancelled asks for many more iterations than it will get, so that it
+    // is still running when the cancel arrives, however slow the machine.
     const auto submit = [&](int priority) {
+        const int n = priority == 5 ? 50 * kIterations : kIterations;
         const std::string name = "jobs_p" + std::to_string(priority + 10);
         return std::make_unique<Proc>(
             std::vector<std::string>{"submit", "--coordinator", addr, kScene, "--width",
                                      "48", "--height", "32", "--seed", "9",
-                                     "--iterations", std::to_string(kIterations),
-                                     "--priority", std::to_string(priority),
-                                     "--progress-s", "0.2", "-o", Tmp(name + ".exr")},
+                                     "--iterations", std::to_string(n), "--priority",
+                                     std::to_string(priority), "--progress-s", "0.2",
+                                     "-o", Tmp(name + ".exr")},
             Tmp(name + ".log"));
     };
     // Submitted at once, before any worker: 0, then 5, then -3.
@@ -140,7 +143,7 @@ TEST_CASE("jobs of three priorities run in order; a cancelled one keeps its exac
     CHECK(rep["interrupted"] == true);
     const uint64_t part = rep["iterations"].get<uint64_t>();
     CHECK(part >= 20);
-    CHECK(part < uint64_t(kIterations));
+    CHECK(part < uint64_t(50 * kIterations));
     CHECK(JobOf(doc, 5)["done"].get<uint64_t>() == part);
     const ImageRGB partial = ReadEXR(Tmp("jobs_p15.exr"));
     CHECK(std::all_of(partial.rgb.begin(), partial.rgb.end(),
