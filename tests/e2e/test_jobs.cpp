@@ -1,9 +1,9 @@
 // Job control end to end with real processes on ipc: three jobs of different priorities
 // submitted before any worker joined run in priority order; `jobs` lists them with their
-// states; the first is cancelled mid-way and its client writes its partial image with the
-// exact count its report states, bit-identical to a farm render of that many iterations;
-// the other two finish bit-identical to a farm render of their count. Every wait is
-// bounded.
+// states; a fourth is cancelled while queued (its client told); the first is cancelled
+// mid-way and its client writes its partial image with the exact count its report states,
+// bit-identical to a farm render of that many iterations; the other two finish
+// bit-identical to a farm render of their count. Every wait is bounded.
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -107,6 +107,16 @@ TEST_CASE("jobs of three priorities run in order; a cancelled one keeps its exac
     REQUIRE(Run("jobs --coordinator " + addr, Tmp("jobs_table.txt")) == 0);
     CHECK_THAT(Slurp(Tmp("jobs_table.txt")),
                Catch::Contains("PRIORITY") && Catch::Contains("queued"));
+    // A fourth job, cancelled while queued: removed, and its client told (exit 3).
+    auto last = submit(-8);
+    doc = WaitJobs(addr, 20, [](const json& d) { return d["jobs"].size() == 4; });
+    REQUIRE(doc["jobs"].size() == 4);
+    CHECK(doc["jobs"][3]["priority"] == -8);
+    REQUIRE(Run("cancel " + std::to_string(doc["jobs"][3]["id"].get<uint64_t>()) +
+                    " --coordinator " + addr,
+                Tmp("jobs_cancel_queued.log")) == 0);
+    CHECK(last->Wait(10) == 3);
+    CHECK_THAT(Slurp(Tmp("jobs_p2.log")), Catch::Contains("cancelled before it ran"));
 
     Proc worker(
         {"worker", "--connect", addr, "--name", "jw", "--threads", "1", "--credits", "1"},
@@ -128,12 +138,15 @@ TEST_CASE("jobs of three priorities run in order; a cancelled one keeps its exac
     CHECK(Run("cancel " + std::to_string(high_id) + " --coordinator " + addr,
               Tmp("jobs_cancel2.log")) == 1);
 
-    // Finished newest first: the run order was 5, 0, -3.
+    // Finished newest first: the run order was 5, 0, -3 (-8 was cancelled before).
     doc = Jobs(addr);
-    REQUIRE(doc["jobs"].size() == 3);
+    REQUIRE(doc["jobs"].size() == 4);
     CHECK(doc["jobs"][0]["priority"] == -3);
     CHECK(doc["jobs"][1]["priority"] == 0);
     CHECK(doc["jobs"][2]["priority"] == 5);
+    CHECK(doc["jobs"][3]["priority"] == -8);
+    CHECK(doc["jobs"][3]["state"] == "cancelled");
+    CHECK(doc["jobs"][3]["done"] == 0);
     CHECK(JobOf(doc, 5)["state"] == "cancelled");
     CHECK(JobOf(doc, 0)["state"] == "done");
     CHECK(JobOf(doc, -3)["state"] == "done");
