@@ -1,8 +1,8 @@
 // Job control end to end with real processes on ipc: three jobs of different priorities
 // submitted before any worker joined run in priority order; `jobs` lists them with their
-// states; a fourth is cancelled while queued (its client told); the first is cancelled
-// mid-way and its client writes its partial image with the exact count its report states,
-// bit-identical to a farm render of that many iterations; the other two finish
+// states; a fourth is cancelled while queued (its client is told); the first is cancelled
+// mid-way and its client writes its partial image with the exact count its report
+// states, bit-identical to a farm render of that many iterations; the other two finish
 // bit-identical to a farm render of their count. Every wait is bounded.
 #include <algorithm>
 #include <catch2/catch.hpp>
