@@ -3,6 +3,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -12,6 +13,7 @@
 #include "app/farm.h"
 #include "app/jobs_client.h"
 #include "app/options.h"
+#include "app/study.h"
 #include "app/usage.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
@@ -138,16 +140,50 @@ void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {
     have_scene = true;
 }
 
+// `--devices 0-3:4-5`: one worker per colon-separated core list, each inside the allowed
+// CPUs and no core in two devices.
+std::vector<std::vector<int>> ParseDevices(const std::string& text) {
+    std::vector<std::vector<int>> devices;
+    const std::vector<int> allowed = AllowedCores();
+    std::vector<int> used;
+    size_t start = 0;
+    while (start <= text.size()) {
+        const size_t end = std::min(text.find(':', start), text.size());
+        std::vector<int> cores;
+        try {
+            cores = ParseCoreList(text.substr(start, end - start));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--devices: ") + e.what());
+        }
+        for (int c : cores) {
+            if (std::find(allowed.begin(), allowed.end(), c) == allowed.end())
+                throw UsageError("--devices: core " + std::to_string(c) +
+                                 " is not one this process may use (" +
+                                 FormatCoreList(allowed) + ")");
+            if (std::find(used.begin(), used.end(), c) != used.end())
+                throw UsageError("--devices: core " + std::to_string(c) +
+                                 " is in two devices");
+            used.push_back(c);
+        }
+        devices.push_back(cores);
+        start = end + 1;
+    }
+    return devices;
+}
+
 int Render(ArgList& args) {
     RenderJob job;
     SchedulerConfig cfg;
     bool have_scene = false, have_iterations = false, in_process = false;
-    int workers = -1;  // one per NUMA node
+    int workers = -1;                       // one per NUMA node
+    std::vector<std::vector<int>> devices;  // --devices: one worker per core list
     while (!args.Done()) {
         const std::string a = args.Next();
         if (RenderFlag(args, a, job, have_iterations) || FarmFlag(args, a, cfg)) continue;
         if (a == "--workers")
             workers = int(args.Int(a, 0, 1024));
+        else if (a == "--devices")
+            devices = ParseDevices(args.Value(a));
         else if (a == "--in-process")
             in_process = true;
         else
@@ -155,7 +191,13 @@ int Render(ArgList& args) {
     }
     FinishRenderFlags(job, have_scene, have_iterations);
     job.memory_budget_bytes = cfg.memory_budget_bytes;
-    if (in_process || workers == 0) {
+    if (!devices.empty() && (in_process || workers >= 0))
+        throw UsageError("give --devices, --workers or --in-process, one of them");
+    if (!devices.empty()) {
+        size_t cores = SIZE_MAX;
+        for (const auto& d : devices) cores = std::min(cores, d.size());
+        CheckThreads(job.threads, int(cores), "the cores of the smallest of --devices");
+    } else if (in_process || workers == 0) {
         CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
     } else if (workers > 0) {
         CheckThreads(job.threads, std::max(1, AllowedCPUCount() / workers),
@@ -168,7 +210,8 @@ int Render(ArgList& args) {
     }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const RenderOutcome out = (in_process || workers == 0)
+    const RenderOutcome out = !devices.empty() ? RunFarmRenderOn(job, devices, cfg)
+                              : (in_process || workers == 0)
                                   ? RunLocalRender(job)
                                   : RunFarmRender(job, workers, cfg);
     return out.interrupted ? StoppedExitCode() : 0;
@@ -417,6 +460,29 @@ int Keygen(ArgList& args) {
     return 0;
 }
 
+int Study(ArgList& args) {
+    std::string plan, out, references;
+    bool dry_run = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--out")
+            out = args.Value(a);
+        else if (a == "--references")
+            references = args.Value(a);
+        else if (a == "--dry-run")
+            dry_run = true;
+        else if (!a.empty() && a[0] != '-' && plan.empty())
+            plan = a;
+        else
+            throw UsageError("unknown option '" + a + "'");
+    }
+    if (plan.empty()) throw UsageError("study needs a PLAN.json");
+    if (out.empty()) throw UsageError("study needs --out DIR");
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunStudy(plan, out, references, dry_run);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -449,6 +515,7 @@ int main(int argc, char** argv) {
         if (cmd == "submit") return Submit(args);
         if (cmd == "status") return Status(args);
         if (cmd == "keygen") return Keygen(args);
+        if (cmd == "study") return Study(args);
         if (cmd == "jobs") return Jobs(args);
         if (cmd == "cancel") return Cancel(args);
         if (cmd == "help") return Help(args);

@@ -29,14 +29,16 @@ constexpr Verb kVerbs[] = {
      R"(usage: lumenfarm render SCENE.json [--algo pt|bpt|vcm] [--iterations N | --time SECONDS]
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
-                   [--workers N | --in-process] [--threads T] [--out|-o IMAGE.exr|.png]
-                   [--report REPORT.json] [--no-progress] [--progress-s S] [farm flags]
+                   [--workers N | --devices LIST:LIST... | --in-process] [--threads T]
+                   [--out|-o IMAGE.exr|.png] [--report REPORT.json] [--no-progress]
+                   [--progress-s S] [farm flags]
 
 Renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped PNG
 beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked before
 the render starts. Without a stop rule it renders 64 iterations. By default it starts a
 local coordinator and one worker process per NUMA node; --workers N splits the allowed
-cores into N devices (--threads T threads each); --workers 0 or --in-process renders in
+cores into N devices (--threads T threads each); --devices 0-2:3 runs one worker per
+colon-separated core list (devices of unequal size); --workers 0 or --in-process renders in
 this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
 --algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
 --radius is the VCM merge radius of the first iteration as a fraction of the scene's
@@ -124,6 +126,16 @@ coordinator` also makes DIR/authorized/). Authorise a client by copying its clie
 the coordinator's authorized/ as NAME.pub.
 )",
      false},
+    {"study", R"(usage: lumenfarm study PLAN.json --out DIR [--references DIR] [--dry-run]
+
+Runs the experiment plan PLAN.json (docs/study.md) with this binary's own `render` as child
+processes, one progress line per run with the time left, and writes DIR/runs.csv,
+DIR/errors.csv and the plots (tools/plot_study.py, python3-matplotlib). References are
+cached in --references DIR (default: the plan's reference.dir, else DIR/../references).
+--dry-run checks the plan, prints the runs planned and their budgets, renders nothing.
+SIGINT/SIGTERM stop after the run in hand and keep the CSVs written so far.
+)",
+     false},
     {"help", R"(usage: lumenfarm help [VERB]
 
 Prints VERB's usage (every verb's without one). `lumenfarm VERB --help` and `-h` do too.
@@ -160,7 +172,7 @@ std::string FullUsage() {
 }
 
 const char* VerbNames() {
-    return "render coordinator worker submit jobs cancel status keygen help";
+    return "render coordinator worker submit jobs cancel status keygen study help";
 }
 
 }  // namespace lumenfarm

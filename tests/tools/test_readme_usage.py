@@ -14,7 +14,7 @@ import unittest
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN = os.environ.get("LUMENFARM_BIN", os.path.join(ROOT, "build", "ci", "app", "lumenfarm"))
 VERBS = ["render", "coordinator", "worker", "submit", "jobs", "cancel", "status",
-         "keygen", "help"]
+         "keygen", "study", "help"]
 
 
 def run(*args):
