@@ -448,12 +448,15 @@ int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& o
 }  // namespace
 
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s,
-              const std::string& curve_keys, double hint_s) {
+              const std::string& curve_keys, double hint_s,
+              const std::string& client_id) {
     const OutputPlan outputs = PlanOutputs(job);  // before the job is sent
     JobPlan plan = MakeJobPlan(job);
     std::random_device rd;
     const std::string identity =
-        "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
+        !client_id.empty()
+            ? "client-" + client_id
+            : "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
     DealerTransport net(coordinator, identity, curve_keys);
     msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
     const std::string submit = codec::Encode(msg::Message{0, sub});

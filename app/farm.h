@@ -44,9 +44,11 @@ int RunCoordinator(const CoordinatorOptions& options, const SchedulerConfig& con
 // the exit code (130 if the job was interrupted). While the coordinator is silent
 // (restarting) it sends the same Submit again every 2 s; it gives up after `wait_s` of
 // silence. After `hint_s` of silence it says, once, what it is waiting for and what to
-// check.
+// check. `client_id` is its routing id (default: a fresh one); a client that comes back
+// with the same id (a requeued batch job) gets its job back, not a second one.
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s = 60,
-              const std::string& curve_keys = "", double hint_s = 5);
+              const std::string& curve_keys = "", double hint_s = 5,
+              const std::string& client_id = "");
 
 // `lumenfarm status`: prints the coordinator's status JSON.
 int RunStatus(const std::string& coordinator, double timeout_s = 5,

@@ -2,6 +2,8 @@
 #include <malloc.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cctype>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -33,7 +35,7 @@ constexpr const char* kUsage = R"(usage:
                    [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
                    [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
   lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
-                   [--wait-s S] [--curve-keys DIR]
+                   [--wait-s S] [--curve-keys DIR] [--client-id ID]
   lumenfarm status --coordinator ADDR [--curve-keys DIR]
   lumenfarm keygen DIR [--name coordinator|client]
   lumenfarm --version
@@ -75,6 +77,9 @@ the job and sits it out.
 worker: --memory-budget-mib M (a job whose buffers need more is refused), --stop-s S (10,
 on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush).
 submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
+submit: --client-id ID (letters, digits, '.', '_', '-'; at most 64) names the client to the
+coordinator, so that a submit started again with the same ID (a requeued batch job) gets
+its job back from a checkpointed coordinator instead of starting a second one.
 Exit codes: 0 done; 1 error; 2 bad command line; 130 after SIGINT, 143 after SIGTERM (and
 `submit` 130 when its job was stopped with part of it summed).
 )";
@@ -318,11 +323,23 @@ int Worker(ArgList& args) {
     return code == 0 && g_stop_signal.load() ? StoppedExitCode() : code;
 }
 
+// submit --client-id: a short plain name (it becomes part of a ZeroMQ routing id).
+std::string ClientIdFlag(const std::string& v) {
+    const bool plain = std::all_of(v.begin(), v.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' ||
+               c == '-';
+    });
+    if (v.empty() || v.size() > 64 || !plain)
+        throw UsageError("--client-id: '" + v +
+                         "' is not 1 to 64 letters, digits, '.', '_' or '-'");
+    return v;
+}
+
 int Submit(ArgList& args) {
     RenderJob job;
     std::string coordinator;
     double wait_s = 60, hint_s = 5;
-    std::string curve_keys;
+    std::string curve_keys, client_id;
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
@@ -339,6 +356,8 @@ int Submit(ArgList& args) {
             hint_s = args.Real(a, 0.1, 86400);
         else if (a == "--curve-keys")
             curve_keys = args.Value(a);
+        else if (a == "--client-id")
+            client_id = ClientIdFlag(args.Value(a));
         else
             TakeScene(a, job, have_scene);
     }
@@ -346,7 +365,7 @@ int Submit(ArgList& args) {
     FinishRenderFlags(job, have_scene, have_iterations);
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s);
+    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s, client_id);
 }
 
 int Status(ArgList& args) {

@@ -7,6 +7,7 @@ add_subdirectory(worker)
 add_subdirectory(coordinator)
 add_subdirectory(e2e)
 add_subdirectory(tools)
+add_subdirectory(deploy)
 
 # Dependencies run one way (README.md, "Layout"): the includes and the link lines.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)

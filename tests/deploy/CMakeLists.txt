@@ -1,0 +1,8 @@
+# The deployment tests (tests/deploy/): the Slurm batch script on a real two-node Slurm
+# cluster started on this machine (test_slurm.sh, as root; it skips with exit code 77 and a
+# message when not root or without slurm-wlm and munge), and the Kubernetes manifests
+# (test_kubernetes.py: schema validation with kubernetes-validate from PyPI in a virtual
+# environment, and every lumenfarm command line in deploy/ against the binary).
+add_test(NAME deploy.slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm.sh)
+set_tests_properties(deploy.slurm PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77
+  ENVIRONMENT "LUMENFARM_BIN=$<TARGET_FILE:lumenfarm>")
