@@ -6,3 +6,8 @@
 add_test(NAME deploy.slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm.sh)
 set_tests_properties(deploy.slurm PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77
   ENVIRONMENT "LUMENFARM_BIN=$<TARGET_FILE:lumenfarm>")
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME deploy.kubernetes
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_kubernetes.py)
+set_tests_properties(deploy.kubernetes PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77
+  ENVIRONMENT "LUMENFARM_BIN=$<TARGET_FILE:lumenfarm>;LUMENFARM_K8S_VENV=${CMAKE_BINARY_DIR}/deploy-venv")

@@ -264,7 +264,16 @@ grep -q "coordinator stopped" "$run/job.out" || fail "the coordinator did not st
 [ -z "$(squeue --noheader)" ] || fail "the job is still in the queue: $(squeue)"
 nodes_free() { [ "$(sinfo --noheader --states=idle --format=%D)" = 2 ]; }
 wait_for 5 nodes_free || fail "the nodes were not released: $(sinfo)"
-echo "  clean end: workers said Bye, coordinator stopped, nodes idle"
+end=$(date -d "$(job_field "$job_id" EndTime)" +%s)
+image=$(stat -c %Y "$run/farm.exr")
+[ $((end - image)) -le 5 ] || fail "the allocation ended $((end - image)) s after the image was written"
+echo "  clean end: workers said Bye, coordinator stopped, allocation released $((end - image)) s after the image"
+# Each worker kept the CPU set its task was bound to (--cpu-bind=sockets: here the one
+# socket, all of this machine's CPUs).
+allowed=$(python3 -c 'import os; print(",".join(map(str, sorted(os.sched_getaffinity(0)))))')
+for n in n1 n2; do
+  grep -q "worker $n:0: cores $allowed," "$run/job.out" || fail "worker $n did not take its Slurm CPU set ($allowed)"
+done
 
 slow=1500
 reference "$slow" "$tmp/ref-slow.exr"
