@@ -16,7 +16,9 @@
 #   2. node n2's worker killed (SIGKILL) mid-job: the job still completes, bit-identical;
 #   3. the whole job requeued mid-way (scontrol requeue): it restarts with the same id, the
 #      coordinator resumes from its checkpoint (the report's iterations_from_checkpoint > 0)
-#      and the image is bit-identical.
+#      and the image is bit-identical;
+#   4. the same through the script's own time-limit path: SIGUSR1 to the batch shell (what
+#      #SBATCH --signal=B:USR1@120 sends) makes it checkpoint and requeue itself.
 # Every daemon it started and every process of the cluster (found by the SLURM_CONF in their
 # environment) is stopped on exit, also on failure. Skips (exit 77) when not root or when
 # Slurm or munge is not installed (deploy/install-deps.sh installs them).
@@ -290,26 +292,42 @@ echo "  killed worker pid $victim at $(done_iterations "$run") iterations"
 finish_job "$run"
 same_image "$run" "$tmp/ref-slow.exr"
 
+# Requeues the job of run folder $1 mid-way: $2 is "scontrol" (scontrol requeue, as an
+# admin or a preemption would) or "timelimit" (SIGUSR1 to the batch shell, what
+# --signal=B:USR1@120 sends before the time limit: the script checkpoints and requeues
+# itself); then the job must finish, resumed from its checkpoint, bit-identical.
+requeue_midway() {
+  local run=$1 how=$2 id from
+  submit_job "$run" "$slow"
+  id=$job_id
+  wait_for "$job_timeout" progressed "$run" 30 || fail "the job made no progress"
+  [ ! -e "$run/farm.exr" ] || fail "the job ended before it could be requeued"
+  echo "  requeue job $id ($how) at $(done_iterations "$run") iterations"
+  if [ "$how" = scontrol ]; then
+    scontrol requeue "$id" || fail "scontrol requeue $id failed"
+  else
+    scancel --batch --signal=USR1 "$id" || fail "scancel --batch --signal=USR1 $id failed"
+  fi
+  # A requeued job waits (BeginTime, 2 minutes) before it may start again; make it
+  # eligible once its first run has left the nodes, and not in the second slurmd revoked
+  # its credential (slurmd compares whole seconds: "Job credential revoked").
+  pending() { squeue --noheader --jobs "$id" --format %T 2> /dev/null | grep -q PENDING; }
+  wait_for 30 pending || fail "job $id did not go back to the queue"
+  wait_for 30 nodes_free || fail "the nodes were not released after the requeue: $(sinfo)"
+  sleep 2
+  scontrol update JobId="$id" StartTime=now || fail "could not release job $id"
+  finish_job "$run"
+  same_image "$run" "$tmp/ref-slow.exr"
+  grep -q "(restart 1)" "$run/job.out" || fail "job $id did not run a second time"
+  from=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["iterations_from_checkpoint"])' "$run/farm.json")
+  [ "$from" -gt 0 ] || fail "iterations_from_checkpoint is $from: the job did not resume"
+  echo "  resumed with $from iteration(s) from the checkpoint"
+}
+
 echo "3. the whole job requeued mid-way"
-run="$tmp/run3"
-submit_job "$run" "$slow"
-wait_for "$job_timeout" progressed "$run" 30 || fail "the job made no progress"
-id=$job_id
-[ ! -e "$run/farm.exr" ] || fail "the job ended before it could be requeued"
-echo "  requeue job $id at $(done_iterations "$run") iterations"
-scontrol requeue "$id" || fail "scontrol requeue $id failed"
-# A requeued job waits (BeginTime, 2 minutes) before it may start again; make it eligible
-# once its first run has left the nodes, and not in the second slurmd revoked its
-# credential (slurmd compares whole seconds: "Job credential revoked").
-pending() { squeue --noheader --jobs "$id" --format %T 2> /dev/null | grep -q PENDING; }
-wait_for 30 pending || fail "job $id did not go back to the queue"
-wait_for 30 nodes_free || fail "the nodes were not released after the requeue: $(sinfo)"
-sleep 2
-scontrol update JobId="$id" StartTime=now || fail "could not release job $id"
-finish_job "$run"
-same_image "$run" "$tmp/ref-slow.exr"
-grep -q "(restart 1)" "$run/job.out" || fail "job $id did not run a second time"
-from=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["iterations_from_checkpoint"])' "$run/farm.json")
-[ "$from" -gt 0 ] || fail "iterations_from_checkpoint is $from: the job did not resume"
-echo "  resumed with $from iteration(s) from the checkpoint"
+requeue_midway "$tmp/run3" scontrol
+echo "4. the time limit near: the script checkpoints and requeues itself"
+requeue_midway "$tmp/run4" timelimit
+grep -q "time limit near: checkpointing and requeueing" "$tmp/run4/job.out" ||
+  fail "the batch script's USR1 trap did not run"
 echo "PASS in $((SECONDS - t0)) s after the cluster started"
