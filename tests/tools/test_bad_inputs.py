@@ -226,6 +226,8 @@ def cases(d):
                     r"--connect tcp://localhost:0: port '0' is outside \[1, 65535\]")),
         ("10", Case("--threads beyond the cores", R + [MIXED, "--threads", "1000"] + inproc, 2,
                     r"--threads: 1000 is outside \[1, \d+\]")),
+        ("10", Case("a --client-id that is not a plain name", ["submit", "--coordinator", "ipc://" + j("c.sock"),
+                    MIXED, "--client-id", "a b"], 2, r"--client-id: 'a b' is not 1 to 64 letters, digits")),
         ("10", Case("--serve a missing folder", ["worker", "--connect", "ipc://" + j("w.sock"), "--serve", j("nope")], 2,
                     r"--serve: .*nope is not a folder")),
     ]
