@@ -120,7 +120,7 @@ on_time_limit() {
   log "time limit near: checkpointing and requeueing"
   signal_step TERM lumenfarm-coordinator
   wait_pids "$stop_s" "$coordinator" || true
-  scontrol requeue "$SLURM_JOB_ID"
+  scontrol requeue "$SLURM_JOB_ID" || log "scontrol requeue failed: the checkpoint stays in $state/checkpoint"
 }
 trap on_time_limit USR1
 
