@@ -141,7 +141,7 @@ def usage_flags(bin_path, verb):
     synopsis = {}
     current = None
     for line in lines:
-        m = re.match(r"^  lumenfarm (\w+)", line)
+        m = re.match(r"^(?:usage: |  )lumenfarm (\w+)", line)  # either usage layout
         if m:
             current = m.group(1)
             synopsis[current] = line
