@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -309,11 +310,23 @@ int Worker(ArgList& args) {
     return code == 0 && g_stop_signal.load() ? StoppedExitCode() : code;
 }
 
+// submit --client-id: a short plain name (it becomes part of a ZeroMQ routing id).
+std::string ClientIdFlag(const std::string& v) {
+    const bool plain = std::all_of(v.begin(), v.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' ||
+               c == '-';
+    });
+    if (v.empty() || v.size() > 64 || !plain)
+        throw UsageError("--client-id: '" + v +
+                         "' is not 1 to 64 letters, digits, '.', '_' or '-'");
+    return v;
+}
+
 int Submit(ArgList& args) {
     RenderJob job;
     std::string coordinator;
     double wait_s = 60, hint_s = 5;
-    std::string curve_keys;
+    std::string curve_keys, client_id;
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
@@ -330,6 +343,8 @@ int Submit(ArgList& args) {
             hint_s = args.Real(a, 0.1, 86400);
         else if (a == "--curve-keys")
             curve_keys = args.Value(a);
+        else if (a == "--client-id")
+            client_id = ClientIdFlag(args.Value(a));
         else if (a == "--priority")
             job.priority = int32_t(args.Int(a, msg::kMinPriority, msg::kMaxPriority));
         else
@@ -339,7 +354,7 @@ int Submit(ArgList& args) {
     FinishRenderFlags(job, have_scene, have_iterations);
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s);
+    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s, client_id);
 }
 
 int Status(ArgList& args) {

@@ -81,7 +81,7 @@ SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush.
     {"submit",
      R"(usage: lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out|-o IMAGE.exr]
                    [--priority P] [--no-progress] [--progress-s S] [--wait-s S] [--hint-s S]
-                   [--curve-keys DIR]
+                   [--curve-keys DIR] [--client-id ID]
 
 Sends the job and waits for its result. --priority P (0, in [-1000, 1000]): higher runs
 first; within one priority, first come first served; a running job is not preempted.
@@ -92,6 +92,9 @@ restarted coordinator recognises it) and gives up after --wait-s S (60) of silen
 --hint-s S (5) of silence it says what it waits for. Render flags: --algo --iterations --time
 --width --height --seed --max-depth --rr-depth --radius --alpha --report. Exit 3 when the job
 was cancelled (`lumenfarm cancel`; what was summed is written).
+--client-id ID (letters, digits, '.', '_', '-'; at most 64) names the client to the
+coordinator, so that a submit started again with the same ID (a requeued batch job) gets
+its job back from a checkpointed coordinator instead of starting a second one.
 )",
      false},
     {"jobs",

@@ -10,6 +10,9 @@ PACKAGES=(
   libspdlog-dev libfmt-dev nlohmann-json3-dev catch2
   python3 python3-numpy clang-format
   python3-matplotlib
+  slurm-wlm
+  munge
+  python3-venv
 )
 missing=()
 for p in "${PACKAGES[@]}"; do
