@@ -70,8 +70,9 @@ void Pump(Transport& net, Scheduler& sched, double seconds) {
 }  // namespace
 
 JobPlan MakeJobPlan(const RenderJob& job) {
-    if (job.iterations == 0 && job.time_budget <= 0)
-        throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
+    if (job.iterations == 0 && job.time_budget <= 0 && job.target_error <= 0)
+        throw std::invalid_argument(
+            "give a stop rule: --iterations N, --time SECONDS or --target-error E");
     ValidateSettings(job.settings);
     JobPlan plan;
     plan.job.scene_path =
@@ -88,6 +89,10 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     ValidateSettings(plan.job.settings);
     plan.iterations = job.iterations;
     plan.time_budget_s = job.time_budget;
+    plan.target_error = job.target_error;
+    plan.target_rmse = job.target_rmse;
+    plan.snapshot_at = job.snapshot_at;
+    plan.snapshot_dir = job.snapshot_dir;
     return plan;
 }
 
@@ -259,7 +264,8 @@ RenderOutcome FinishFarmRender(const OutputPlan& outputs, const JobOutcome& outc
                  outcome.workers.size(), JoinPaths(written));
     // Ended early without a signal (every worker refused the rest): written, but an
     // error.
-    if (!outcome.stopped_because.empty())
+    if (!outcome.stopped_because.empty() &&
+        outcome.stopped_because != kTargetErrorReached)
         throw std::runtime_error(outcome.stopped_because + " (the " +
                                  std::to_string(outcome.film.iterations()) +
                                  " iteration(s) summed before were written)");
@@ -438,7 +444,8 @@ int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& o
     const std::vector<std::string> written = WriteOutputs(outputs, film.ToFilm(), report);
     spdlog::info("job {}: {} iterations; wrote {}", r.job_id, r.iterations,
                  JoinPaths(written));
-    if (report.contains("stopped_because") && report["stopped_because"].is_string())
+    if (report.contains("stopped_because") && report["stopped_because"].is_string() &&
+        report["stopped_because"] != kTargetErrorReached)
         throw std::runtime_error(report["stopped_because"].get<std::string>() + " (the " +
                                  std::to_string(r.iterations) +
                                  " iteration(s) summed before were written)");
@@ -456,6 +463,10 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
         "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
     DealerTransport net(coordinator, identity, curve_keys);
     msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
+    sub.target_error = plan.target_error;
+    sub.target_rmse = plan.target_rmse;
+    sub.snapshot_at = plan.snapshot_at;
+    sub.snapshot_dir = plan.snapshot_dir;
     const std::string submit = codec::Encode(msg::Message{0, sub});
     net.Send(Packet{"", submit, "", false});
     const SubmitTarget to{coordinator, curve_keys, wait_s, hint_s};

@@ -10,8 +10,10 @@
 
 #include "app/farm.h"
 #include "app/options.h"
+#include "coordinator/compare.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
+#include "coordinator/snapshots.h"
 #include "net/router_transport.h"
 #include "util/process.h"
 #include "worker/device.h"
@@ -27,6 +29,8 @@ constexpr const char* kUsage = R"(usage:
                    [--radius R] [--alpha A]
                    [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
                    [--report REPORT.json] [--no-progress] [farm flags]
+                   [--target-error E [--target-rmse]]
+                   [--snapshot-at T1,T2,...|pow2:K --snapshot-dir DIR]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
                    [--curve-keys DIR] [farm flags]
   lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
@@ -36,6 +40,7 @@ constexpr const char* kUsage = R"(usage:
                    [--wait-s S] [--curve-keys DIR]
   lumenfarm status --coordinator ADDR [--curve-keys DIR]
   lumenfarm keygen DIR [--name coordinator|client]
+  lumenfarm compare IMAGE.exr REFERENCE.exr [--json]
   lumenfarm --version
 
 render: renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped
@@ -44,6 +49,13 @@ before the render starts. Without a stop rule it renders 64 iterations. By defau
 starts a local coordinator and one worker process per NUMA node; --workers N splits the
 allowed cores into N devices (--threads T threads each); --workers 0 or --in-process renders
 in this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
+--target-error E stops once the live error estimate (from two half-sums of the
+iterations) is below E, its relative MSE (eps 0.01), or its RMSE with --target-rmse;
+with --iterations or --time, whichever comes first. --snapshot-at writes the running image
+at those seconds since the job's start (pow2:K: 1, 2, 4, ..., 2^K) into --snapshot-dir as
+snapshot-NNN.exr, listed in snapshots.json (for submit: the coordinator's own path).
+compare: prints RMSE, relative MSE (eps 0.01) and max abs diff of IMAGE against
+REFERENCE (--json: one JSON object).
 --algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
 --radius is the VCM merge radius of the first iteration as a fraction of the scene's
 bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
@@ -159,6 +171,18 @@ bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job,
         job.report = args.Value(a);
     } else if (a == "--no-progress") {
         job.progress = false;
+    } else if (a == "--target-error") {
+        job.target_error = args.Real(a, 1e-30, 1e29);
+    } else if (a == "--target-rmse") {
+        job.target_rmse = true;
+    } else if (a == "--snapshot-at") {
+        try {
+            job.snapshot_at = ParseSnapshotTimes(args.Value(a));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--snapshot-at: ") + e.what());
+        }
+    } else if (a == "--snapshot-dir") {
+        job.snapshot_dir = args.Value(a);
     } else {
         return false;
     }
@@ -171,7 +195,12 @@ void FinishRenderFlags(RenderJob& job, bool have_scene, bool have_iterations) {
         throw UsageError("give both --width and --height, or neither");
     if (have_iterations && job.time_budget > 0)
         throw UsageError("give --iterations or --time, not both");
-    if (!have_iterations && job.time_budget <= 0) job.iterations = 64;
+    if (job.target_rmse && job.target_error <= 0)
+        throw UsageError("--target-rmse needs --target-error E");
+    if (job.snapshot_at.empty() != job.snapshot_dir.empty())
+        throw UsageError("give --snapshot-at and --snapshot-dir together");
+    if (!have_iterations && job.time_budget <= 0 && job.target_error <= 0)
+        job.iterations = 64;
     // Every output is checked now, before any work (outputs.h).
     PlanOutputs(job);
 }
@@ -206,6 +235,13 @@ int Render(ArgList& args) {
             TakeScene(a, job, have_scene);
     }
     FinishRenderFlags(job, have_scene, have_iterations);
+    if (!job.snapshot_at.empty()) {
+        try {
+            CheckSnapshotDir(job.snapshot_dir);
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--snapshot-dir: ") + e.what());
+        }
+    }
     job.memory_budget_bytes = cfg.memory_budget_bytes;
     if (in_process || workers == 0) {
         CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
@@ -369,6 +405,28 @@ int Status(ArgList& args) {
     return RunStatus(coordinator, wait_s, curve_keys);
 }
 
+int Compare(ArgList& args) {
+    std::vector<std::string> files;
+    bool json = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--json")
+            json = true;
+        else if (!a.empty() && a[0] == '-')
+            throw UsageError("unknown option '" + a + "'");
+        else
+            files.push_back(a);
+    }
+    if (files.size() != 2) throw UsageError("compare needs IMAGE.exr REFERENCE.exr");
+    const ImageDifference d = CompareImageFiles(files[0], files[1]);
+    if (json)
+        std::printf("%s\n", CompareJson(files[0], files[1], d).dump().c_str());
+    else
+        std::printf("rmse %.6g\nrel_mse %.6g\nmax_abs_diff %.6g\n", d.rmse, d.rel_mse,
+                    d.max_abs_diff);
+    return 0;
+}
+
 int Keygen(ArgList& args) {
     std::string dir, name = "client";
     while (!args.Done()) {
@@ -415,6 +473,7 @@ int main(int argc, char** argv) {
         if (cmd == "submit") return Submit(args);
         if (cmd == "status") return Status(args);
         if (cmd == "keygen") return Keygen(args);
+        if (cmd == "compare") return Compare(args);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "lumenfarm: %s\n(run 'lumenfarm --help' for usage)\n",

@@ -1,6 +1,6 @@
 # lumenfarm::local — the in-process render loop, the report (its common part) and the
 # output files (planned, written).
-add_library(lumenfarm_local local_render.cpp outputs.cpp report.cpp)
+add_library(lumenfarm_local local_render.cpp outputs.cpp report.cpp snapshots.cpp local_estimate.cpp compare.cpp)
 add_library(lumenfarm::local ALIAS lumenfarm_local)
 target_compile_definitions(lumenfarm_local PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
 lumenfarm_headers(lumenfarm_local coordinator DIRS coordinator)
@@ -10,7 +10,7 @@ target_link_libraries(lumenfarm_local
   PRIVATE lumenfarm::proto spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 # lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
-add_library(lumenfarm_scheduler scheduler.cpp job_report.cpp checkpoint.cpp)
+add_library(lumenfarm_scheduler scheduler.cpp job_report.cpp checkpoint.cpp half_sums.cpp)
 add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
 lumenfarm_headers(lumenfarm_scheduler coordinator DIRS coordinator)
 target_link_libraries(lumenfarm_scheduler

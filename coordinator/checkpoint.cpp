@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "coordinator/half_sums.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
 
@@ -199,6 +200,10 @@ uint64_t IdOf(const std::string& name, const std::string& prefix) {
 
 void WriteJobCheckpoint(const std::string& path, const JobView& job) {
     msg::Submit sub{job.plan.job, job.plan.iterations, job.plan.time_budget_s};
+    sub.target_error = job.plan.target_error;
+    sub.target_rmse = job.plan.target_rmse;
+    sub.snapshot_at = job.plan.snapshot_at;
+    sub.snapshot_dir = job.plan.snapshot_dir;
     nlohmann::json h = {{"kind", "job"},
                         {"format", kFormat},
                         {"job_id", job.plan.job.job_id},
@@ -208,10 +213,18 @@ void WriteJobCheckpoint(const std::string& path, const JobView& job) {
                         {"elapsed_s", job.elapsed_s},
                         {"done_count", job.done_count}};
     std::vector<std::string_view> blobs;
+    std::string total;  // the whole sum, when it is kept as halves
     if (job.done_bits && job.film && job.done_count > 0) {
         blobs.emplace_back(reinterpret_cast<const char*>(job.done_bits->data()),
                            job.done_bits->size() * sizeof(uint64_t));
-        blobs.push_back(job.film->dense());
+        if (job.half_b) {
+            total = DenseOfHalves(*job.film, *job.half_b);
+            blobs.push_back(total);
+            blobs.push_back(job.half_b->dense());
+            h["half_b_iterations"] = job.half_b->iterations();
+        } else {
+            blobs.push_back(job.film->dense());
+        }
     }
     WriteAtomically(path, h.dump(), blobs);
 }
@@ -235,6 +248,10 @@ JobState ReadJobCheckpoint(const std::string& path) {
     s.plan.job = sub->job;
     s.plan.iterations = sub->iterations;
     s.plan.time_budget_s = sub->time_budget_s;
+    s.plan.target_error = sub->target_error;
+    s.plan.target_rmse = sub->target_rmse;
+    s.plan.snapshot_at = sub->snapshot_at;
+    s.plan.snapshot_dir = sub->snapshot_dir;
     s.plan.client = Unhex(Field<std::string>(h, "client", path), path);
     s.plan.job.job_id = Field<uint64_t>(h, "job_id", path);
     if (s.plan.job.job_id == 0 || s.plan.job.job_id != sub->job.job_id)
@@ -250,7 +267,7 @@ JobState ReadJobCheckpoint(const std::string& path) {
         if (!p.blobs.empty()) throw CheckpointError(path + ": a film without iterations");
         return s;
     }
-    if (p.blobs.size() != 2 || p.blobs[0].size() % 8)
+    if (p.blobs.size() < 2 || p.blobs.size() > 3 || p.blobs[0].size() % 8)
         throw CheckpointError(path + ": done set or film missing");
     const std::string& bits = p.blobs[0];
     s.done_bits.resize(bits.size() / 8);
@@ -268,6 +285,14 @@ JobState ReadJobCheckpoint(const std::string& path) {
     const auto& st = s.plan.job.settings;
     if (!FixedFilm::FromDense(p.blobs[1], st.width, st.height, s.done_count, s.film))
         throw CheckpointError(path + ": film of the wrong size or out of range");
+    if (p.blobs.size() == 3) {
+        // The second half-sum of the error estimate (older checkpoints have none: the
+        // estimate then starts again).
+        const uint64_t n_b = Field<uint64_t>(h, "half_b_iterations", path);
+        if (n_b == 0 || n_b > s.done_count ||
+            !FixedFilm::FromDense(p.blobs[2], st.width, st.height, n_b, s.half_b))
+            throw CheckpointError(path + ": half-sum of the wrong size or out of range");
+    }
     return s;
 }
 
@@ -320,7 +345,7 @@ uint64_t CheckpointStore::Save(const Scheduler& sched, double now) {
     sched.ForEachJob(now, [&](const JobView& v) {
         WriteJobCheckpoint(JobPath(v.plan.job.job_id), v);
         live.push_back(v.plan.job.job_id);
-        bytes += v.film ? v.film->dense_bytes() : 0;
+        bytes += v.film ? v.film->dense_bytes() * (v.half_b ? 2 : 1) : 0;
     });
     for (const auto& e : fs::directory_iterator(dir_)) {
         const uint64_t id = IdOf(e.path().filename().string(), "job-");

@@ -19,7 +19,11 @@
 //
 //   "LFCKPT01"  u64 n  JSON header (n bytes)  u64 k  k x (u64 size, bytes)  u64 FNV-1a 64
 //
-// where the checksum covers everything before it. A file that fails any check (magic,
+// where the checksum covers everything before it. A job's sections are its done set (bit
+// i of word i/64), its whole sum (dense FixedFilm) and, since the error estimate, the
+// second half-sum (dense; header field "half_b_iterations"): the first half is the whole
+// minus it. A checkpoint without the third section (older ones) resumes with the
+// estimate starting again. A file that fails any check (magic,
 // sizes, checksum, a done set that disagrees with the film) is refused with
 // CheckpointError naming the file, never half-used.
 #pragma once

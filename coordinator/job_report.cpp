@@ -25,6 +25,7 @@ nlohmann::json JobReport(const JobOutcome& o) {
     f.iterations = o.film.iterations();
     f.interrupted = o.interrupted;
     f.stopped_because = o.stopped_because;
+    f.error_estimate = o.error_estimate;
     f.wall_seconds = o.seconds;
     f.rays = o.rays;
     f.samples = o.samples;

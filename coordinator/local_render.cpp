@@ -7,8 +7,10 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include "coordinator/local_estimate.h"
 #include "coordinator/outputs.h"
 #include "coordinator/report.h"
+#include "coordinator/snapshots.h"
 #include "proto/content_hash.h"
 #include "util/memory.h"
 #include "util/process.h"
@@ -101,9 +103,11 @@ void CheckFilmFits(const std::string& what, const RenderSettings& st,
 // Validates the job and checks, where the resolution is already known, that the film
 // fits: all before the scene is read.
 OutputPlan PlanLocalRender(const RenderJob& job) {
-    if (job.iterations == 0 && job.time_budget <= 0)
-        throw std::invalid_argument("give a stop rule: --iterations N or --time SECONDS");
+    if (job.iterations == 0 && job.time_budget <= 0 && job.target_error <= 0)
+        throw std::invalid_argument(
+            "give a stop rule: --iterations N, --time SECONDS or --target-error E");
     ValidateSettings(job.settings);
+    if (!job.snapshot_at.empty()) CheckSnapshotDir(job.snapshot_dir);
     const OutputPlan plan = PlanOutputs(job);  // before the work, not after it
     if (job.settings.width > 0) {
         // The resolution is known: the film must fit before the scene is even read.
@@ -115,31 +119,53 @@ OutputPlan PlanLocalRender(const RenderJob& job) {
     return plan;
 }
 
-// Runs iterations until the job's stop rule or a stop request, showing progress.
-// Fills out (iterations, seconds, interrupted) and returns the seconds spent in
-// RunIteration, summed.
+// After an iteration: the snapshots that are due, and the target-error rule (true: the
+// target is reached).
+bool AfterIteration(const RenderJob& job, const Film& film, const LocalHalves& halves,
+                    SnapshotWriter* snapshots, double elapsed) {
+    if (snapshots && snapshots->Due(elapsed))
+        snapshots->Write(elapsed, film, halves.Estimate(film));
+    if (job.target_error <= 0) return false;
+    const std::optional<ErrorEstimate> e = halves.Estimate(film);
+    return e && BelowTarget(*e, job.target_error, job.target_rmse);
+}
+
+// Runs iterations until the job's stop rule or a stop request, showing progress, and
+// keeps the halves of the error estimate. Fills out (iterations, seconds, interrupted,
+// stopped_because) and returns the seconds spent in RunIteration, summed.
 double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
-                     tbb::task_arena& arena, RenderOutcome& out) {
+                     LocalHalves& halves, tbb::task_arena& arena, RenderOutcome& out) {
     Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations,
                       job.time_budget);
+    std::optional<SnapshotWriter> snapshots;
+    if (!job.snapshot_at.empty()) snapshots.emplace(job.snapshot_dir, job.snapshot_at);
     double render_seconds = 0;
     const auto t0 = Clock::now();
+    const auto since_start = [&] {
+        return std::chrono::duration<double>(Clock::now() - t0).count();
+    };
     for (uint64_t it = 0;; ++it) {
         if (job.iterations && it >= job.iterations) break;
-        const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
-        if (job.time_budget > 0 && elapsed >= job.time_budget) break;
+        if (job.time_budget > 0 && since_start() >= job.time_budget) break;
         if (g_stop_requested.load()) {
             out.interrupted = true;
             break;
         }
         const auto t_it = Clock::now();
+        halves.BeforeIteration(it, film, arena);
         integrator.RunIteration(it, film, arena);
+        halves.AfterIteration(it, film, arena);
         render_seconds += std::chrono::duration<double>(Clock::now() - t_it).count();
         out.iterations = it + 1;
         progress.Update(out.iterations);
+        if (AfterIteration(job, film, halves, snapshots ? &*snapshots : nullptr,
+                           since_start())) {
+            out.stopped_because = kTargetErrorReached;
+            break;
+        }
     }
     progress.Finish();
-    out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    out.seconds = since_start();
     return render_seconds;
 }
 
@@ -160,6 +186,7 @@ RenderFacts LocalRenderFacts(const RenderJob& job, uint64_t scene_hash,
     facts.time_budget_s = job.time_budget;
     facts.iterations = out.iterations;
     facts.interrupted = out.interrupted;
+    facts.stopped_because = out.stopped_because;
     facts.load_seconds = load_seconds;
     facts.wall_seconds = out.seconds;
     facts.rays = st.rays.load();
@@ -220,8 +247,10 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
 
     tbb::task_arena arena(threads);
     Film film(ctx.settings.width, ctx.settings.height);
+    LocalHalves halves(film);
     RenderOutcome out;
-    const double render_seconds = RunIterations(job, *integrator, film, arena, out);
+    const double render_seconds =
+        RunIterations(job, *integrator, film, halves, arena, out);
     if (out.interrupted)
         spdlog::warn("interrupted: writing the {} finished iteration(s)", out.iterations);
     if (out.iterations == 0) {
@@ -236,8 +265,9 @@ RenderOutcome RunLocalRender(const RenderJob& job) {
     if (st.invalid_samples)
         spdlog::error("{} non-finite sample(s) were dropped (this is a bug)",
                       st.invalid_samples.load());
-    const RenderFacts facts =
+    RenderFacts facts =
         LocalRenderFacts(job, scene_hash, ctx.settings, threads, out, load_seconds, st);
+    facts.error_estimate = halves.Estimate(film);
     const std::vector<std::string> written =
         WriteOutputs(plan, film, LocalRenderReport(facts, threads, out, render_seconds));
     spdlog::info("{} iterations in {:.2f} s ({:.2f} it/s, {:.2f} Mrays/s); wrote {}",

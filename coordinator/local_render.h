@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/integrator.h"
 
@@ -24,12 +25,23 @@ struct RenderJob {
     bool progress = true;  // a progress bar when stderr is a terminal
     uint64_t memory_budget_bytes =
         0;  // in-process: the job must fit (0: what the machine has)
+    // Stop once the live error estimate (core/error_metrics.h) is below this (0: no such
+    // rule): its relative MSE, or its RMSE with target_rmse. Checked after every
+    // iteration (the farm: after every summed flush); combines with iterations and
+    // time_budget, whichever comes first.
+    double target_error = 0;
+    bool target_rmse = false;
+    // Snapshots of the running image (coordinator/snapshots.h): seconds since the start,
+    // ascending, and the folder they go to.
+    std::vector<double> snapshot_at;
+    std::string snapshot_dir;
 };
 
 struct RenderOutcome {
     uint64_t iterations = 0;
     double seconds = 0;
     bool interrupted = false;
+    std::string stopped_because;  // "target error reached", or "" (see report.h)
 };
 
 // Set from a signal handler to stop after the current iteration; every finished iteration

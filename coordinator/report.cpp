@@ -51,6 +51,15 @@ nlohmann::json RenderReport(const RenderFacts& f) {
         r["grid_build_seconds"] = double(f.grid_build_ns) * 1e-9;
     }
     r["peak_rss_bytes"] = f.peak_rss_bytes;
+    r["error_estimate_rel_mse"] = nullptr;
+    r["error_estimate_rmse"] = nullptr;
+    r["error_estimate_iterations"] = nullptr;
+    if (f.error_estimate) {
+        r["error_estimate_rel_mse"] = f.error_estimate->rel_mse;
+        r["error_estimate_rmse"] = f.error_estimate->rmse;
+        r["error_estimate_iterations"] = {f.error_estimate->iterations_a,
+                                          f.error_estimate->iterations_b};
+    }
     return r;
 }
 

@@ -19,8 +19,13 @@
 //                      (0: no such limit)
 //   iterations         iterations summed into the image
 //   interrupted        stopped by a signal (what was finished is written)
-//   stopped_because    only when a job ended early without a signal (the farm: every
-//                      worker refused the rest): the reason
+//   stopped_because    only when a job ended early without a signal: "target error
+//                      reached" (--target-error), or (the farm) why every worker refused
+//                      the rest
+//   error_estimate_rel_mse, error_estimate_rmse   the live estimate of the image's
+//                      error from its two half-sums (core/error_metrics.h: relative MSE
+//                      with eps 0.01, and RMSE), null until each half has 2 iterations
+//   error_estimate_iterations   [n_A, n_B], the halves' iteration counts (null as above)
 //   load_seconds       loading and building the scene (the farm: the slowest worker)
 //   wall_seconds       the render (the farm: from the first ready worker to the end)
 //   iterations_per_second, rays (closest-hit and shadow queries), rays_per_second,
@@ -49,9 +54,11 @@
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "core/error_metrics.h"
 #include "core/integrator.h"
 
 namespace lumenfarm {
@@ -89,6 +96,7 @@ struct RenderFacts {
     uint64_t light_vertices = 0, merges = 0, photon_map_bytes = 0;
     uint64_t light_pass_ns = 0, grid_build_ns = 0;
     uint64_t peak_rss_bytes = 0;
+    std::optional<ErrorEstimate> error_estimate;  // none: too few iterations
 };
 
 // The keys common to every report, as documented above (without "outputs").

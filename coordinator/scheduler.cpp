@@ -7,7 +7,9 @@
 #include <chrono>
 #include <nlohmann/json.hpp>
 
+#include "coordinator/half_sums.h"
 #include "coordinator/report.h"
+#include "coordinator/snapshots.h"
 #include "proto/codec.h"
 #include "util/memory.h"
 
@@ -31,10 +33,16 @@ std::string PeerName(const std::string& peer) {
 }  // namespace
 
 // The state of the running job: its queue of iteration indices, its leases and done set,
-// and the exact sum of every accepted flush.
+// and the exact sum of every accepted flush, as two halves (half_sums.h).
 struct Scheduler::ActiveJob {
     JobPlan plan;
-    FixedFilm film;
+    FixedFilm film;    // the first half-sum
+    FixedFilm half_b;  // the second; the job's sum is film + half_b
+    std::optional<SnapshotWriter> snapshots;
+    // RunningErrorEstimate's last answer, the halves' sizes it came from and when.
+    mutable std::optional<ErrorEstimate> estimate;
+    mutable uint64_t estimate_n = ~uint64_t(0);
+    mutable std::chrono::steady_clock::time_point estimate_at{};
     std::map<uint64_t, Lease> leases;  // iteration -> who holds it until when
     std::set<uint64_t> requeued;       // handed out again before fresh ones
     uint64_t next_fresh = 0, limit = 0;
@@ -113,8 +121,21 @@ void Scheduler::Refuse(const std::string& peer, msg::RefusalCode code,
 uint64_t Scheduler::Submit(JobPlan plan, double now) {
     if (plan.iterations > FixedFilm::kMaxIterations)
         throw std::invalid_argument("more than 2^39 iterations");
-    if (plan.iterations == 0 && plan.time_budget_s <= 0)
+    if (plan.iterations == 0 && plan.time_budget_s <= 0 && plan.target_error <= 0)
         throw std::invalid_argument("a job needs a stop rule");
+    if (!(plan.target_error >= 0 && plan.target_error < 1e30))
+        throw std::invalid_argument("the target error is out of range");
+    if (!plan.snapshot_at.empty()) {
+        for (size_t i = 0; i < plan.snapshot_at.size(); ++i)
+            if (!(plan.snapshot_at[i] > 0 && plan.snapshot_at[i] < 1e9) ||
+                (i > 0 && plan.snapshot_at[i] <= plan.snapshot_at[i - 1]))
+                throw std::invalid_argument("snapshot times must ascend in (0, 1e9) s");
+        try {
+            CheckSnapshotDir(plan.snapshot_dir);
+        } catch (const std::invalid_argument& e) {
+            throw std::invalid_argument(std::string("snapshot folder: ") + e.what());
+        }
+    }
     if (shutting_down_) throw std::invalid_argument("the coordinator is shutting down");
     const auto& st = plan.job.settings;
     if (st.width < 1 || st.height < 1)
@@ -150,6 +171,13 @@ void Scheduler::Resume(JobState state, double now) {
             "a resumed job needs an id and at most 2^39 iterations");
     if (state.film.values() && state.film.iterations() != state.done_count)
         throw std::invalid_argument("a resumed job's film disagrees with its done set");
+    if (state.half_b.values()) {
+        if (!state.film.values() || state.half_b.values() != state.film.values() ||
+            state.half_b.iterations() > state.film.iterations())
+            throw std::invalid_argument(
+                "a resumed job's half-sum disagrees with its film");
+        state.film.Subtract(state.half_b);  // held split while queued (queue_)
+    }
     next_job_ = std::max(next_job_, plan.job.job_id + 1);
     plan.job.flush_interval_ms = uint32_t(std::max(1.0, cfg_.flush_interval_s * 1000));
     plan.job.lease_ms = uint32_t(std::max(10.0, cfg_.lease_s * 1000));
@@ -169,12 +197,12 @@ void Scheduler::ForEachJob(double now,
     if (job_) {
         const double elapsed = job_->started ? now - job_->t_start : job_->elapsed_before;
         f(JobView{job_->plan, &job_->film, &job_->done_bits, job_->done_count,
-                  job_->next_fresh, elapsed});
+                  job_->next_fresh, elapsed, &job_->half_b});
     }
     for (const JobState& q : queue_)
         f(JobView{q.plan, q.film.values() ? &q.film : nullptr,
                   q.done_bits.empty() ? nullptr : &q.done_bits, q.done_count,
-                  q.next_fresh, q.elapsed_s});
+                  q.next_fresh, q.elapsed_s, q.half_b.values() ? &q.half_b : nullptr});
 }
 
 void Scheduler::StartNext(double now) {
@@ -189,6 +217,8 @@ void Scheduler::StartNext(double now) {
     if (state.film.values()) {
         // Resumed: every iteration below next_fresh that is not done is handed out again.
         job_->film = std::move(state.film);
+        job_->half_b = state.half_b.values() ? std::move(state.half_b)
+                                             : FixedFilm(st.width, st.height);
         job_->done_bits = std::move(state.done_bits);
         job_->done_count = state.done_count;
         job_->from_checkpoint = state.done_count;
@@ -198,6 +228,7 @@ void Scheduler::StartNext(double now) {
     } else {
         try {
             job_->film = FixedFilm(st.width, st.height);
+            job_->half_b = FixedFilm(st.width, st.height);
         } catch (const std::bad_alloc&) {
             Finish(now, "the coordinator cannot allocate the sums of a " +
                             std::to_string(st.width) + "x" + std::to_string(st.height) +
@@ -207,6 +238,9 @@ void Scheduler::StartNext(double now) {
         job_->next_fresh = 0;
     }
     job_->elapsed_before = state.elapsed_s;
+    if (!job_->plan.snapshot_at.empty())
+        job_->snapshots.emplace(job_->plan.snapshot_dir, job_->plan.snapshot_at,
+                                state.elapsed_s);
     spdlog::info(
         "job {}: {} ({}x{}, {}), {}", job_->plan.job.job_id, job_->plan.job.scene_path,
         st.width, st.height, AlgorithmName(st.algorithm),
@@ -301,7 +335,9 @@ void Scheduler::BeginStop(double now, bool interrupted) {
     job_->interrupted = interrupted;
     job_->drain_deadline = now + cfg_.drain_timeout_s;
     spdlog::info("job {}: {}; collecting the final flushes", job_->plan.job.job_id,
-                 interrupted ? "stop requested" : "time budget spent");
+                 interrupted                      ? "stop requested"
+                 : !job_->stopped_because.empty() ? job_->stopped_because
+                                                  : "time budget spent");
     for (auto& [id, s] : sessions_) {
         if (s.state == SessionState::kReady) {
             s.state = SessionState::kDraining;
@@ -345,7 +381,10 @@ void Scheduler::MaybeFinish(double now) {
 void Scheduler::Finish(double now, const std::string& error) {
     JobOutcome o;
     o.plan = job_->plan;
+    o.error_estimate = EstimateFromHalves(job_->film, job_->half_b);
     o.film = std::move(job_->film);
+    if (o.film.values() && job_->half_b.values()) o.film.Merge(job_->half_b);
+    job_->half_b = FixedFilm();
     o.interrupted = job_->interrupted;
     o.error = error;
     o.stopped_because = job_->stopped_because;
@@ -618,6 +657,10 @@ void Scheduler::OnSubmit(const std::string& peer, const msg::Submit& sub, double
     }
     spdlog::info("job submitted by a client: {}", sub.job.scene_path);
     JobPlan plan{sub.job, sub.iterations, sub.time_budget_s, peer};
+    plan.target_error = sub.target_error;
+    plan.target_rmse = sub.target_rmse;
+    plan.snapshot_at = sub.snapshot_at;
+    plan.snapshot_dir = sub.snapshot_dir;
     uint64_t id = 0;
     try {
         id = Submit(std::move(plan), now);
@@ -669,7 +712,7 @@ bool Scheduler::SumFlush(const Session& s, const msg::Flush& f, const Packet& p,
     oom = false;
     if (valid && !f.iterations.empty()) {
         try {
-            j.film.AddFrame(p.frame_bytes(), f.iterations.size());
+            HalfFor(j.film, j.half_b).AddFrame(p.frame_bytes(), f.iterations.size());
         } catch (const std::bad_alloc&) {
             oom = true;
             valid = false;
@@ -739,10 +782,12 @@ void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double
     std::chrono::steady_clock::time_point t_receive;
     if (!CheckFlush(s, f, p, now, t_receive)) return;
     bool oom = false;
-    if (SumFlush(s, f, p, oom))
+    if (SumFlush(s, f, p, oom)) {
         AcceptFlush(s, w, f, t_receive, now);
-    else
+        if (!f.iterations.empty()) CheckTargetError(now);
+    } else {
         DropFlush(s, w, f, oom, now);
+    }
     if (f.final) {
         const std::vector<uint64_t> held(s.leases.begin(), s.leases.end());
         for (const uint64_t i : held) Release(s, i, !job_->stopping);
@@ -782,6 +827,7 @@ void Scheduler::Tick(double now) {
             last = now;
         }
     if (!job_) return;
+    MaybeSnapshot(now);
     if (job_->started && !job_->stopping && job_->plan.time_budget_s > 0 &&
         now - job_->t_start >= job_->plan.time_budget_s)
         BeginStop(now, false);
@@ -860,6 +906,48 @@ void Scheduler::Shutdown(double now, const std::string& why) {
     RequestStop(now);  // a second request: finish at once with what is summed
 }
 
+void Scheduler::CheckTargetError(double now) {
+    if (!job_ || job_->stopping || job_->plan.target_error <= 0) return;
+    job_->estimate = EstimateFromHalves(job_->film, job_->half_b);
+    job_->estimate_n = job_->done_count;
+    job_->estimate_at = std::chrono::steady_clock::now();
+    if (!job_->estimate ||
+        !BelowTarget(*job_->estimate, job_->plan.target_error, job_->plan.target_rmse))
+        return;
+    spdlog::info(
+        "job {}: estimated {} {:.4g} below the target {:.4g} after {} iterations",
+        job_->plan.job.job_id, job_->plan.target_rmse ? "RMSE" : "relative MSE",
+        job_->plan.target_rmse ? job_->estimate->rmse : job_->estimate->rel_mse,
+        job_->plan.target_error, job_->done_count);
+    job_->stopped_because = kTargetErrorReached;
+    BeginStop(now, false);
+}
+
+void Scheduler::MaybeSnapshot(double now) {
+    if (!job_ || !job_->started || !job_->snapshots) return;
+    const double seconds = now - job_->t_start;
+    if (!job_->snapshots->Due(seconds)) return;
+    try {
+        job_->snapshots->Write(seconds, FilmOfHalves(job_->film, job_->half_b),
+                               EstimateFromHalves(job_->film, job_->half_b));
+    } catch (const std::bad_alloc&) {
+        spdlog::error("snapshot at {:.2f} s not written: out of memory", seconds);
+    }
+}
+
+std::optional<ErrorEstimate> Scheduler::RunningErrorEstimate() const {
+    if (!job_) return std::nullopt;
+    const auto t = std::chrono::steady_clock::now();
+    if (job_->estimate_n != job_->done_count &&
+        (job_->estimate_n == ~uint64_t(0) ||
+         t - job_->estimate_at >= std::chrono::seconds(1))) {
+        job_->estimate = EstimateFromHalves(job_->film, job_->half_b);
+        job_->estimate_n = job_->done_count;
+        job_->estimate_at = t;
+    }
+    return job_->estimate;
+}
+
 bool Scheduler::job_started() const { return job_ && job_->started; }
 
 uint64_t Scheduler::done_count() const { return job_ ? job_->done_count : 0; }
@@ -893,7 +981,13 @@ std::string Scheduler::StatusJson(double now) const {
                     {"iterations_requeued", job_->requeued_count},
                     {"flushes_dropped", job_->flushes_dropped},
                     {"elapsed_s", job_->started ? now - job_->t_start : 0.0},
-                    {"stopping", job_->stopping}};
+                    {"stopping", job_->stopping},
+                    {"error_estimate_rel_mse", nullptr},
+                    {"error_estimate_rmse", nullptr}};
+        if (const auto e = RunningErrorEstimate()) {
+            j["job"]["error_estimate_rel_mse"] = e->rel_mse;
+            j["job"]["error_estimate_rmse"] = e->rmse;
+        }
     } else {
         j["job"] = nullptr;
     }

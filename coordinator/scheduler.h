@@ -30,6 +30,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/error_metrics.h"
 #include "proto/fixed_film.h"
 #include "proto/messages.h"
 #include "proto/transport.h"
@@ -67,6 +68,14 @@ struct JobPlan {
     uint64_t iterations = 0;   // 0: no count limit
     double time_budget_s = 0;  // 0: none; counted from the first ready worker
     std::string client;        // the peer that submitted it ("" : embedded, no answer)
+    // Stop once the live error estimate is below this (0: no such rule): relative MSE,
+    // or RMSE with target_rmse (core/error_metrics.h). Checked after each summed flush.
+    double target_error = 0;
+    bool target_rmse = false;
+    // Snapshots of the running image (coordinator/snapshots.h), written by this process
+    // into snapshot_dir as this process sees that path.
+    std::vector<double> snapshot_at;
+    std::string snapshot_dir;
 };
 
 // A job as a checkpoint holds it (coordinator/checkpoint.h): enough to go on exactly.
@@ -77,6 +86,10 @@ struct JobState {
     uint64_t done_count = 0;
     uint64_t next_fresh = 0;  // no iteration at or above it was ever handed out
     double elapsed_s = 0;     // of the time budget, spent before
+    // The second half-sum of the error estimate (coordinator/half_sums.h), part of film
+    // (film - half_b is the first half); empty: not kept (an older checkpoint), the
+    // estimate starts again with film as the first half.
+    FixedFilm half_b;
 };
 
 // A read-only view of a running or queued job, for writing its checkpoint without a copy.
@@ -87,6 +100,9 @@ struct JobView {
     uint64_t done_count;
     uint64_t next_fresh;
     double elapsed_s;
+    // Non-null: the job's sum is kept as two halves, *film the first and *half_b the
+    // second (the whole sum is their sum: half_sums.h).
+    const FixedFilm* half_b = nullptr;
 };
 
 // Where finished jobs' answers are kept for a client that asks again (after a restart of
@@ -143,6 +159,7 @@ struct JobOutcome {
     double receive_seconds = 0;  // decoding and summing accepted flush frames
     uint64_t frames_summed = 0;
     std::vector<WorkerStats> workers;
+    std::optional<ErrorEstimate> error_estimate;  // of the final image
 };
 
 class Scheduler {
@@ -178,6 +195,10 @@ class Scheduler {
     std::optional<JobOutcome> TakeOutcome();
 
     std::string StatusJson(double now) const;
+    // The running job's live error estimate (core/error_metrics.h), none before each
+    // half has 2 iterations or without a running job. Recomputed (one pass over the
+    // sums) when a flush was summed since, at most once a second.
+    std::optional<ErrorEstimate> RunningErrorEstimate() const;
     size_t sessions() const { return sessions_.size(); }
     uint64_t done_count() const;
 
@@ -222,6 +243,10 @@ class Scheduler {
     void Release(Session& s, uint64_t iteration, bool requeue);
     void BeginStop(double now, bool interrupted);
     void MaybeFinish(double now);
+    // After a summed flush: stops the job once the target error is reached.
+    void CheckTargetError(double now);
+    // Writes the running job's snapshot when one is due.
+    void MaybeSnapshot(double now);
     // Fails the running job if every worker there is has refused it (see
     // refused_timeout_s).
     void CheckRefused(double now);
@@ -243,7 +268,7 @@ class Scheduler {
     std::unordered_map<std::string, uint64_t> peer_session_;  // routing id -> session id
     std::map<std::string, double> clients_;  // waiting submitters, last sent
     std::unique_ptr<ActiveJob> job_;
-    std::vector<JobState> queue_;
+    std::vector<JobState> queue_;  // a resumed job's film is held split: film - half_b
     std::vector<JobOutcome> outcomes_;
     uint64_t messages_dropped_ = 0;
     bool shutting_down_ = false;

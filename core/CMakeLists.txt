@@ -5,9 +5,9 @@ add_library(lumenfarm::settings ALIAS lumenfarm_settings)
 lumenfarm_headers(lumenfarm_settings settings FILES core/settings.h)
 target_link_libraries(lumenfarm_settings PRIVATE lumenfarm::warnings lumenfarm::sanitizers)
 
-add_library(lumenfarm_film film.cpp)
+add_library(lumenfarm_film film.cpp error_metrics.cpp)
 add_library(lumenfarm::film ALIAS lumenfarm_film)
-lumenfarm_headers(lumenfarm_film film FILES core/film.h core/math.h)
+lumenfarm_headers(lumenfarm_film film FILES core/film.h core/math.h core/error_metrics.h)
 target_link_libraries(lumenfarm_film PRIVATE lumenfarm::warnings lumenfarm::sanitizers)
 
 # lumenfarm::core — the renderer library. Knows nothing of networking.

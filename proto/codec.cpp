@@ -259,7 +259,22 @@ msg::Submit FromWire(const w::Submit& v) {
     if (r.iterations > FixedFilm::kMaxIterations) Fail("submit.iterations out of range");
     if (!(r.time_budget_s >= 0 && r.time_budget_s <= 1e9))
         Fail("submit.time_budget_s out of range");
-    if (r.iterations == 0 && r.time_budget_s == 0) Fail("submit: no stop rule");
+    r.target_error = v.target_error();
+    r.target_rmse = v.target_rmse();
+    if (!(r.target_error >= 0 && r.target_error < 1e30))
+        Fail("submit.target_error out of range");
+    if (v.snapshot_at_size() > 4096) Fail("submit.snapshot_at: more than 4096 times");
+    for (const double t : v.snapshot_at()) {
+        if (!(t > 0 && t < 1e9) || (!r.snapshot_at.empty() && t <= r.snapshot_at.back()))
+            Fail("submit.snapshot_at: times must ascend in (0, 1e9) s");
+        r.snapshot_at.push_back(t);
+    }
+    CheckString(v.snapshot_dir(), "submit.snapshot_dir");
+    r.snapshot_dir = v.snapshot_dir();
+    if (!r.snapshot_at.empty() && r.snapshot_dir.empty())
+        Fail("submit.snapshot_dir: missing for the snapshot times");
+    if (r.iterations == 0 && r.time_budget_s == 0 && r.target_error == 0)
+        Fail("submit: no stop rule");
     return r;
 }
 
@@ -383,6 +398,10 @@ std::string Encode(const msg::Message& m) {
                        ToWire(v.job, o->mutable_job());
                        o->set_iterations(v.iterations);
                        o->set_time_budget_s(v.time_budget_s);
+                       o->set_target_error(v.target_error);
+                       o->set_target_rmse(v.target_rmse);
+                       for (const double t : v.snapshot_at) o->add_snapshot_at(t);
+                       o->set_snapshot_dir(v.snapshot_dir);
                    },
                    [&](const msg::Result& v) { ToWire(v, e.mutable_result()); },
                    [&](const msg::StatusRequest&) { e.mutable_status_request(); },

@@ -330,6 +330,15 @@ void FixedFilm::Merge(const FixedFilm& other) {
     iterations_ += other.iterations_;
 }
 
+void FixedFilm::Subtract(const FixedFilm& other) {
+    assert(other.width_ == width_ && other.height_ == height_ &&
+           other.iterations_ <= iterations_);
+    Fold();
+    other.Fold();
+    for (size_t i = 0; i < sum_.size(); ++i) sum_[i] -= other.sum_[i];
+    iterations_ -= other.iterations_;
+}
+
 void FixedFilm::Clear() {
     std::fill(sum_.begin(), sum_.end(), Int128(0));
     std::fill(stage_.begin(), stage_.end(), 0);

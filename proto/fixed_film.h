@@ -69,6 +69,9 @@ class FixedFilm {
     uint64_t AddIteration(const Film& one);
     // Adds another fixed film of the same size (its iteration count too).
     void Merge(const FixedFilm& other);
+    // Takes away another fixed film of the same size that is part of this one's sums
+    // (its iteration count too): the inverse of Merge, exact.
+    void Subtract(const FixedFilm& other);
     void Clear();
 
     // The wire frame of these sums (a worker's comes from FlushFilm::TakeFrame).

@@ -115,6 +115,12 @@ struct Submit {
     Job job;
     uint64_t iterations = 0;
     double time_budget_s = 0;
+    // Stop once the live error estimate is below this (0: none); RMSE if target_rmse,
+    // else relative MSE (PROTOCOL.md, "Error estimate and snapshots").
+    double target_error = 0;
+    bool target_rmse = false;
+    std::vector<double> snapshot_at;  // seconds since the job's start, ascending
+    std::string snapshot_dir;         // the coordinator's own path
 };
 // The header of a finished job's answer to its client; the summed pixels follow it.
 struct Result {

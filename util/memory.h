@@ -34,14 +34,16 @@ void CheckMemoryBudget(const std::string& what, uint64_t need, uint64_t budget,
                        const std::string& hint);
 
 // Bytes per pixel of the buffers a render holds for the whole job, by who holds them:
-// in-process (the double film and the output image), a worker (its double scratch film,
-// its 64-bit flush sums with room for every block to widen, and the frame it packs) and
-// the coordinator (128-bit sums, 64-bit staging sums, the Result frame). Bidirectional
+// in-process (the double film, its odd iterations' half for the error estimate, and the
+// output image), a worker (its double scratch film, its 64-bit flush sums with room for
+// every block to widen, and the frame it packs) and the coordinator (two half-sums for
+// the error estimate, each 128-bit sums and 64-bit staging sums, and the Result frame,
+// whose room also holds a checkpoint's or snapshot's transient total). Bidirectional
 // jobs add at least one light vertex per pixel (64 B) and its hash-grid keys (16 B); the
 // VCM light pass checks the rest per iteration (core/vcm.cpp).
-constexpr uint64_t kLocalBytesPerPixel = 24 + 12;
+constexpr uint64_t kLocalBytesPerPixel = 24 + 24 + 12;
 constexpr uint64_t kWorkerBytesPerPixel = 24 + 24 + 48 + 48;
-constexpr uint64_t kCoordinatorBytesPerPixel = 48 + 24 + 48;
+constexpr uint64_t kCoordinatorBytesPerPixel = 2 * (48 + 24) + 48;
 constexpr uint64_t kBidirBytesPerPixel = 64 + 16;
 
 }  // namespace lumenfarm

@@ -1,0 +1,316 @@
+// The live error estimate (core/error_metrics.h, coordinator/local_estimate.h,
+// coordinator/half_sums.h), the target-error stop, snapshots and `lumenfarm compare`.
+//
+// Accuracy: a tiny image (48x32) is rendered to 16, 32 and 64 iterations with one seed;
+// the reference is the same scene rendered much longer with another seed (independent
+// noise). The reference's own noise adds to the measured error, so its own estimated MSE
+// is subtracted: true MSE ~ MSE(image, reference) - estimated MSE(reference). The
+// estimate must be within a factor 2 of that RMSE.
+#include <tbb/task_arena.h>
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "coordinator/half_sums.h"
+#include "coordinator/local_estimate.h"
+#include "coordinator/snapshots.h"
+#include "core/image_io.h"
+#include "core/integrator.h"
+#include "core/scene.h"
+#include "tests/coordinator/cli.h"
+
+using namespace lumenfarm;
+using namespace lumenfarm::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kRepoScenes = std::string(LUMENFARM_TEST_SCENES) + "/../../scenes";
+
+// The reference length in iterations (`fallback`: 8x or 4x the longest image, its own
+// noise subtracted); LUMENFARM_TEST_REFERENCE_ITERATIONS overrides it.
+uint64_t ReferenceIterations(uint64_t fallback) {
+    const char* v = std::getenv("LUMENFARM_TEST_REFERENCE_ITERATIONS");
+    return v && *v ? std::strtoull(v, nullptr, 10) : fallback;
+}
+
+struct Rendered {
+    std::vector<float> mean;
+    std::optional<ErrorEstimate> estimate;
+};
+
+// Renders `scene` with `algo` and `seed` and returns its mean image and estimate after
+// each count in `at` (ascending).
+std::vector<Rendered> RenderAt(const Scene& scene, Algorithm algo, uint64_t seed,
+                               const std::vector<uint64_t>& at) {
+    RenderSettings s;
+    s.algorithm = algo;
+    s.width = 48;
+    s.height = 32;
+    s.seed = seed;
+    s.max_depth = 8;
+    RenderContext ctx(scene, s);
+    auto integ = MakeIntegrator(ctx);
+    tbb::task_arena arena(2);
+    Film film(ctx.settings.width, ctx.settings.height);
+    LocalHalves halves(film);
+    std::vector<Rendered> out;
+    uint64_t it = 0;
+    for (const uint64_t n : at) {
+        for (; it < n; ++it) {
+            halves.BeforeIteration(it, film, arena);
+            integ->RunIteration(it, film, arena);
+            halves.AfterIteration(it, film, arena);
+        }
+        out.push_back({film.MeanRGB(), halves.Estimate(film)});
+    }
+    return out;
+}
+
+void CheckEstimateAgainstReference(const std::string& scene_path,
+                                   uint64_t ref_iterations) {
+    const Scene scene = LoadScene(scene_path);
+    for (const Algorithm algo : {Algorithm::kPT, Algorithm::kBPT}) {
+        const Rendered ref =
+            RenderAt(scene, algo, 1001, {ReferenceIterations(ref_iterations)})[0];
+        REQUIRE(ref.estimate);
+        const std::vector<Rendered> runs = RenderAt(scene, algo, 7, {16, 32, 64});
+        const uint64_t counts[] = {16, 32, 64};
+        for (size_t k = 0; k < runs.size(); ++k) {
+            REQUIRE(runs[k].estimate);
+            const ImageDifference d =
+                CompareImages(runs[k].mean.data(), ref.mean.data(), ref.mean.size());
+            const double ref_mse = ref.estimate->rmse * ref.estimate->rmse;
+            const double true_rmse =
+                std::sqrt(std::max(d.rmse * d.rmse - ref_mse, 1e-30));
+            const double ratio = runs[k].estimate->rmse / true_rmse;
+            INFO(scene_path << " " << AlgorithmName(algo) << " at " << counts[k]
+                            << " iterations: estimated RMSE " << runs[k].estimate->rmse
+                            << ", true " << true_rmse << " (vs reference " << d.rmse
+                            << ", reference's own " << ref.estimate->rmse << "), ratio "
+                            << ratio);
+            CHECK(ratio >= 0.5);
+            CHECK(ratio <= 2.0);
+            // The relative MSE is not checked: where most samples are still zero (a
+            // dark room lit through windows) or one is a firefly, the image's own mean
+            // in its denominator makes it low (README, "Error estimate").
+            const double rel_ratio =
+                std::sqrt(runs[k].estimate->rel_mse / std::max(d.rel_mse, 1e-30));
+            WARN(scene_path << " " << AlgorithmName(algo) << " at " << counts[k]
+                            << ": RMSE ratio " << ratio
+                            << ", sqrt relative MSE ratio (reference noise included) "
+                            << rel_ratio);
+        }
+    }
+}
+
+nlohmann::json ReadJson(const std::string& path) {
+    return nlohmann::json::parse(std::ifstream(path));
+}
+
+}  // namespace
+
+TEST_CASE("the half-sum estimator recovers a known variance", "[estimate]") {
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> noise(0.0, 1.0);
+    const uint64_t n_a = 10, n_b = 6;  // unequal halves, as the farm makes them
+    const double sigma = 0.5, mean = 2.0;
+    HalfSumEstimator est(n_a, n_b);
+    for (int v = 0; v < 20000; ++v) {
+        double a = 0, b = 0;
+        for (uint64_t i = 0; i < n_a; ++i) a += mean + sigma * noise(rng);
+        for (uint64_t i = 0; i < n_b; ++i) b += mean + sigma * noise(rng);
+        est.Add(a, b);
+    }
+    const ErrorEstimate e = est.Finish();
+    const double expected = sigma / std::sqrt(double(n_a + n_b));
+    CHECK(e.rmse == Approx(expected).epsilon(0.03));
+    CHECK(e.rel_mse ==
+          Approx(expected * expected / (mean * mean + kRelMseEpsilon)).epsilon(0.06));
+    CHECK(e.iterations_a == n_a);
+    CHECK(e.iterations_b == n_b);
+    CHECK_FALSE(HalvesEstimable(1, 5));
+    CHECK(HalvesEstimable(2, 2));
+}
+
+TEST_CASE("CompareImages gives RMSE, relative MSE and the largest difference",
+          "[estimate]") {
+    const float img[] = {1, 2, 3, 0};
+    const float ref[] = {1, 1, 3, 2};
+    const ImageDifference d = CompareImages(img, ref, 4);
+    CHECK(d.rmse == Approx(std::sqrt(5.0 / 4)));
+    CHECK(d.rel_mse == Approx((1 / (1 + 0.01) + 4 / (4 + 0.01)) / 4));
+    CHECK(d.max_abs_diff == 2);
+}
+
+TEST_CASE("the farm's halves give the exact total and the estimate", "[estimate]") {
+    // Two halves of integer-valued iterations: the total's film is the one sum.
+    Film one(4, 2);
+    FixedFilm a(4, 2), b(4, 2), all(4, 2);
+    for (int it = 0; it < 6; ++it) {
+        one.Clear();
+        for (int y = 0; y < 2; ++y)
+            for (int x = 0; x < 4; ++x) one.Add(x, y, Color(it + x, 2 * it + y, 1));
+        one.set_iterations(1);
+        HalfFor(a, b).AddIteration(one);
+        all.AddIteration(one);
+    }
+    CHECK(a.iterations() == 3);
+    CHECK(b.iterations() == 3);
+    CHECK(FilmOfHalves(a, b).sums() == all.ToFilm().sums());
+    CHECK(DenseOfHalves(a, b) == std::string(all.dense()));
+    FixedFilm back = all;
+    back.Subtract(b);
+    CHECK(back.sums() == a.sums());
+    REQUIRE(EstimateFromHalves(a, b));
+    CHECK(EstimateFromHalves(a, b)->rmse > 0);
+}
+
+TEST_CASE("snapshot times parse and bad ones are refused", "[estimate]") {
+    CHECK(ParseSnapshotTimes("pow2:3") == std::vector<double>{1, 2, 4, 8});
+    CHECK(ParseSnapshotTimes("0.5,1,3") == std::vector<double>{0.5, 1, 3});
+    CHECK_THROWS_WITH(ParseSnapshotTimes("2,1"), Catch::Contains("ascend"));
+    CHECK_THROWS_WITH(ParseSnapshotTimes("1,x"), Catch::Contains("'x'"));
+    CHECK_THROWS_WITH(ParseSnapshotTimes("pow2:-1"), Catch::Contains("pow2:K"));
+    CHECK_THROWS(ParseSnapshotTimes("0"));
+    CHECK_THROWS(ParseSnapshotTimes(""));
+}
+
+TEST_CASE("the live estimate is within a factor 2 of the true RMSE on the Cornell box",
+          "[estimate][slow]") {
+    CheckEstimateAgainstReference(kRepoScenes + "/cornell-box.json", 512);
+}
+
+TEST_CASE("the live estimate is within a factor 2 of the true RMSE in a living room",
+          "[estimate][slow]") {
+    const char* assets = std::getenv("LUMENFARM_ASSETS");
+    if (!assets || !*assets || !fs::is_directory(assets)) {
+        WARN("skipped: set LUMENFARM_ASSETS to the shared scenes");
+        return;
+    }
+    CheckEstimateAgainstReference(kRepoScenes + "/living-room.json", 256);
+}
+
+TEST_CASE("--target-error stops once the estimate is below it", "[estimate][cli]") {
+    const std::string scene = kRepoScenes + "/cornell-box.json";
+    const std::string common =
+        "render " + scene + " --width 24 --height 16 --seed 7 --no-progress --threads 1 ";
+    // The estimate after 40 iterations is the target.
+    REQUIRE(
+        Run(common + "--in-process --iterations 40 --out " + Tmp("lf_te_40.exr")).code ==
+        0);
+    const double target = ReadJson(Tmp("lf_te_40.json"))["error_estimate_rel_mse"];
+    for (const std::string layout : {"--in-process", "--workers 2 --flush-ms 2"}) {
+        INFO(layout);
+        const std::string out = Tmp("lf_te_stop.exr");
+        const Result r = Run(common + layout + " --iterations 100000 --target-error " +
+                             std::to_string(target) + " --out " + out);
+        INFO(r.output);
+        REQUIRE(r.code == 0);
+        const auto rep = ReadJson(Tmp("lf_te_stop.json"));
+        CHECK(rep["stopped_because"] == "target error reached");
+        const double at_stop = rep["error_estimate_rel_mse"];
+        INFO("estimate at stop " << at_stop << " for a target " << target << " after "
+                                 << rep["iterations"] << " iterations");
+        CHECK(at_stop <= target);
+        CHECK(at_stop >= 0.8 * target);
+    }
+    // RMSE as the target; --target-rmse alone is refused.
+    const Result r = Run(common + "--in-process --target-error 1e9 --target-rmse --out " +
+                         Tmp("lf_te_rmse.exr"));
+    INFO(r.output);
+    CHECK(r.code == 0);
+    CHECK(ReadJson(Tmp("lf_te_rmse.json"))["iterations"] == 4);  // 2 per half
+    CHECK(Run(common + "--target-rmse --out " + Tmp("lf_te_x.exr")).code == 2);
+}
+
+TEST_CASE("snapshots are the exact running image, listed in snapshots.json",
+          "[estimate][cli]") {
+    const std::string scene = kRepoScenes + "/cornell-box.json";
+    const std::string dir = Tmp("lf_snapshots");
+    fs::remove_all(dir);
+    const std::string common =
+        "render " + scene + " --width 24 --height 16 --seed 7 --no-progress --threads 1 ";
+    for (const std::string layout : {"--in-process", "--workers 2 --flush-ms 20"}) {
+        INFO(layout);
+        fs::remove_all(dir);
+        const Result r = Run(common + layout + " --time 1.6 --snapshot-at 0.3,0.6,1.2 " +
+                             "--snapshot-dir " + dir + " --out " + Tmp("lf_snap.exr"));
+        INFO(r.output);
+        REQUIRE(r.code == 0);
+        const auto list = ReadJson(dir + "/snapshots.json");
+        REQUIRE(list.size() == 3);
+        uint64_t last = 0;
+        for (size_t i = 0; i < list.size(); ++i) {
+            CHECK(list[i]["index"] == i);
+            CHECK(list[i]["seconds"].get<double>() >= list[i]["requested_seconds"]);
+            const uint64_t n = list[i]["iterations"];
+            CHECK(n > last);
+            last = n;
+            REQUIRE(fs::exists(dir + "/" + list[i]["file"].get<std::string>()));
+        }
+        CHECK(list[2]["error_estimate_rel_mse"].is_number());
+        if (std::string(layout) == "--in-process") {
+            // The snapshot of N iterations is the N-iteration render, bit for bit.
+            const uint64_t n = list[1]["iterations"];
+            REQUIRE(Run(common + "--in-process --iterations " + std::to_string(n) +
+                        " --out " + Tmp("lf_snap_n.exr"))
+                        .code == 0);
+            CHECK(ReadEXR(dir + "/" + list[1]["file"].get<std::string>()).rgb ==
+                  ReadEXR(Tmp("lf_snap_n.exr")).rgb);
+        }
+    }
+    CHECK(Run(common + "--in-process --snapshot-at 1 --snapshot-dir /proc/nope").code ==
+          2);
+    CHECK(Run(common + "--in-process --snapshot-at 2,1 --snapshot-dir " + dir).code == 2);
+}
+
+TEST_CASE("compare prints the metrics and refuses missing or mismatched files",
+          "[estimate][cli]") {
+    const std::string scene = kRepoScenes + "/cornell-box.json";
+    const std::string a = Tmp("lf_cmp_a.exr"), b = Tmp("lf_cmp_b.exr"),
+                      c = Tmp("lf_cmp_c.exr");
+    REQUIRE(Run("render " + scene +
+                " --in-process --width 24 --height 16 --iterations 2 "
+                "--no-progress --out " +
+                a)
+                .code == 0);
+    REQUIRE(Run("render " + scene +
+                " --in-process --width 24 --height 16 --iterations 2 "
+                "--seed 9 --no-progress --out " +
+                b)
+                .code == 0);
+    REQUIRE(Run("render " + scene +
+                " --in-process --width 20 --height 16 --iterations 1 "
+                "--no-progress --out " +
+                c)
+                .code == 0);
+    Result r = Run("compare " + a + " " + a + " --json");
+    REQUIRE(r.code == 0);
+    auto j = nlohmann::json::parse(r.output);
+    CHECK(j["rmse"] == 0.0);
+    CHECK(j["max_abs_diff"] == 0.0);
+    r = Run("compare " + a + " " + b + " --json");
+    REQUIRE(r.code == 0);
+    j = nlohmann::json::parse(r.output);
+    const ImageRGB ia = ReadEXR(a), ib = ReadEXR(b);
+    const ImageDifference d = CompareImages(ia.rgb.data(), ib.rgb.data(), ia.rgb.size());
+    CHECK(j["rmse"].get<double>() == Approx(d.rmse));
+    CHECK(j["rel_mse"].get<double>() == Approx(d.rel_mse));
+    CHECK(d.rmse > 0);
+    r = Run("compare " + a + " " + b);
+    CHECK(Has(r.output, "rmse "));
+    r = Run("compare " + a + " " + c);
+    CHECK(r.code == 1);
+    CHECK(Has(r.output, "24x16"));
+    CHECK(Has(r.output, "20x16"));
+    r = Run("compare " + a + " " + Tmp("lf_cmp_missing.exr"));
+    CHECK(r.code == 1);
+    CHECK(Has(r.output, "no such file"));
+    CHECK(Run("compare " + a).code == 2);
+}
