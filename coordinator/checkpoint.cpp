@@ -217,13 +217,13 @@ void WriteJobCheckpoint(const std::string& path, const JobView& job) {
     if (job.done_bits && job.film && job.done_count > 0) {
         blobs.emplace_back(reinterpret_cast<const char*>(job.done_bits->data()),
                            job.done_bits->size() * sizeof(uint64_t));
-        if (job.half_b) {
+        if (job.half_b && job.half_b->iterations() > 0) {
             total = DenseOfHalves(*job.film, *job.half_b);
             blobs.push_back(total);
             blobs.push_back(job.half_b->dense());
             h["half_b_iterations"] = job.half_b->iterations();
         } else {
-            blobs.push_back(job.film->dense());
+            blobs.push_back(job.film->dense());  // the whole sum (no second half yet)
         }
     }
     WriteAtomically(path, h.dump(), blobs);

@@ -70,6 +70,12 @@ TEST_CASE("a checkpointed job resumes exactly in a new scheduler", "[checkpoint]
     REQUIRE(jobs.size() == 1);
     CHECK(jobs[0].done_count == 15);
     CHECK(jobs[0].film.iterations() == 15);
+    // The error estimate's second half-sum is kept, part of the film's 15.
+    CHECK(jobs[0].half_b.iterations() > 0);
+    CHECK(jobs[0].half_b.iterations() < 15);
+    const bool old_format = GENERATE(false, true);
+    INFO("a checkpoint without the half-sum (older format): " << old_format);
+    if (old_format) jobs[0].half_b = FixedFilm();
     CHECK(jobs[0].plan.client == "client-1");
     CHECK(jobs[0].plan.iterations == kN);
 
@@ -85,6 +91,9 @@ TEST_CASE("a checkpointed job resumes exactly in a new scheduler", "[checkpoint]
     REQUIRE(o);
     CheckExact(*o, kN);  // every iteration once, sums bit-identical to a clean run
     CHECK(o->iterations_from_checkpoint == 15);
+    // The estimate exists either way (an old checkpoint's: the halves start again).
+    REQUIRE(o->error_estimate);
+    CHECK(o->error_estimate->iterations_a + o->error_estimate->iterations_b == kN);
     CHECK(o->workers.size() == 1);
     CHECK(o->workers[0].iterations_done == kN - 15);
     // A job submitted after the restart gets a fresh id.

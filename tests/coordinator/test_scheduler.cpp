@@ -391,12 +391,13 @@ TEST_CASE("a job larger than the coordinator's memory budget is refused at Submi
     cfg.memory_budget_bytes = uint64_t(1) << 20;
     Farm f(cfg);
     Farm::Worker client{std::string("client")};
-    SubmitAs(f, client, 4, 1024, 768);  // 1024 x 768 x 120 B > 1 MiB
+    SubmitAs(f, client, 4, 1024, 768);  // 1024 x 768 x 192 B > 1 MiB
     CHECK_FALSE(f.sched.HasJob());
     REQUIRE(client.HasRefusal(msg::RefusalCode::kBadJob));
     const auto& r = std::get<msg::Refusal>(client.inbox.front());
     CHECK(r.reason.find("1024x768") != std::string::npos);
-    CHECK(r.reason.find("94371840 bytes") != std::string::npos);  // 1024*768*120
+    // 1024*768*192: two half-sums of 128-bit sums and 64-bit staging, the Result frame
+    CHECK(r.reason.find("150994944 bytes") != std::string::npos);
     CHECK(r.reason.find("1048576 bytes") != std::string::npos);
     // The coordinator goes on: a job that fits runs.
     f.SubmitCount(2);
