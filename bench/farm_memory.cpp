@@ -7,11 +7,11 @@
 //
 //   bench_farm_memory [--workers N] [--flushes K] [--width W --height H]
 //
-// Bound (PROTOCOL.md, "Memory"): base + (N + 4) * F, F = W * H * 48 bytes (the largest
-// frame, every block wide, which is what these workers send): the job's sum (F, and F / 2
-// of 64-bit staging sums), at most one frame per worker queued in ZeroMQ, and the one
-// being received (the ZeroMQ message, kept as the packet's frame), and the result frame
-// being sent to the client.
+// Bound (PROTOCOL.md, "Memory"): base + (N + 5) * F, F = W * H * 48 bytes (the largest
+// frame, every block wide, which is what these workers send): the job's sum as the error
+// estimate's two halves (2 F, and F of 64-bit staging sums), at most one frame per worker
+// queued in ZeroMQ, and the one being received (the ZeroMQ message, kept as the packet's
+// frame), and the result frame being sent to the client.
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -184,7 +184,7 @@ int main(int argc, char** argv) {
     unlink(sock.c_str());
 
     const double mib = 1024.0 * 1024.0;
-    const double bound = 64 * mib + (workers + 4) * F;
+    const double bound = 64 * mib + (workers + 5) * F;
     std::printf(
         "workers,width,height,flushes,seconds,frame_MiB,base_RSS_MiB,"
         "peak_RSS_after_%d_flushes_MiB,peak_RSS_end_MiB,bound_MiB\n",

@@ -939,8 +939,8 @@ std::optional<ErrorEstimate> Scheduler::RunningErrorEstimate() const {
     if (!job_) return std::nullopt;
     const auto t = std::chrono::steady_clock::now();
     if (job_->estimate_n != job_->done_count &&
-        (job_->estimate_n == ~uint64_t(0) ||
-         t - job_->estimate_at >= std::chrono::seconds(1))) {
+        (!job_->estimate || t - job_->estimate_at >= std::chrono::seconds(1))) {
+        // Without an estimate yet the check of the halves' sizes is free: no pass.
         job_->estimate = EstimateFromHalves(job_->film, job_->half_b);
         job_->estimate_n = job_->done_count;
         job_->estimate_at = t;

@@ -22,6 +22,7 @@
 #include "core/image_io.h"
 #include "core/integrator.h"
 #include "core/scene.h"
+#include "scheduler_harness.h"
 #include "tests/coordinator/cli.h"
 
 using namespace lumenfarm;
@@ -313,4 +314,56 @@ TEST_CASE("compare prints the metrics and refuses missing or mismatched files",
     CHECK(r.code == 1);
     CHECK(Has(r.output, "no such file"));
     CHECK(Run("compare " + a).code == 2);
+}
+
+TEST_CASE("the scheduler's halves keep the sums exact and stop at the target",
+          "[estimate][scheduler]") {
+    using test::Farm;
+    const bool with_target = GENERATE(false, true);
+    INFO("target: " << with_target);
+    Farm f;
+    JobPlan p;
+    p.job.scene_path = "/s.json";
+    p.job.settings.width = test::kW;
+    p.job.settings.height = test::kH;
+    p.iterations = 40;
+    // Any estimate is below 1e9: the job stops once each half has 2 iterations.
+    if (with_target) p.target_error = 1e9;
+    f.sched.Submit(p, f.now);
+    CHECK_FALSE(f.sched.RunningErrorEstimate());
+    auto a = f.Join("A", 3), b = f.Join("B", 1);
+    // Flushes of uneven sizes: each goes whole to the half with fewer iterations.
+    for (int round = 0; round < 100 && f.sched.HasJob(); ++round) {
+        f.RenderAndFlush(a, 3);
+        if (!f.sched.HasJob()) break;
+        f.RenderAndFlush(b, 1);
+        if (!with_target && f.sched.HasJob() && f.sched.done_count() >= 8) {
+            REQUIRE(f.sched.RunningErrorEstimate());
+            const auto status = nlohmann::json::parse(f.sched.StatusJson(f.now));
+            CHECK(status["job"]["error_estimate_rmse"].is_number());
+            CHECK(status["job"]["error_estimate_rel_mse"].is_number());
+        }
+    }
+    // Stopping at the target: the workers' final flushes end the job.
+    for (Farm::Worker* w : {&a, &b}) {
+        if (!f.sched.HasJob()) break;
+        for (const uint64_t i : w->assigned) f.Send(*w, msg::Rendered{f.job_id, i, 0.01});
+        f.sched.OnPacket(f.FlushPacket(*w, w->assigned, true), f.now);
+        w->assigned.clear();
+        f.Pump(*w);
+    }
+    REQUIRE_FALSE(f.sched.HasJob());
+    const auto o = f.sched.TakeOutcome();
+    REQUIRE(o);
+    REQUIRE(o->error_estimate);
+    CHECK(o->error_estimate->iterations_a + o->error_estimate->iterations_b ==
+          o->film.iterations());
+    if (with_target) {
+        CHECK(o->stopped_because == "target error reached");
+        CHECK_FALSE(o->interrupted);
+        CHECK(o->film.iterations() < 40);
+        CHECK(o->error_estimate->iterations_b >= 2);
+    } else {
+        test::CheckExact(*o, 40);  // the halves' total is the one sum, bit for bit
+    }
 }
