@@ -367,3 +367,52 @@ TEST_CASE("the scheduler's halves keep the sums exact and stop at the target",
         test::CheckExact(*o, 40);  // the halves' total is the one sum, bit for bit
     }
 }
+
+// Not run by default (`test_coordinator "[.overhead]"`): the added work per iteration,
+// timed back to back with the iteration itself in one process, so the machine's other
+// load hits both alike. Prints medians; bench/estimate_overhead.sh is the end-to-end
+// comparison of builds.
+TEST_CASE("the estimate's and snapshots' cost against an iteration", "[.overhead]") {
+    const Scene scene = LoadScene(kRepoScenes + "/cornell-box.json");
+    RenderSettings s;
+    s.width = 512;
+    s.height = 384;
+    RenderContext ctx(scene, s);
+    auto integ = MakeIntegrator(ctx);
+    tbb::task_arena arena(2);
+    Film film(s.width, s.height);
+    LocalHalves halves(film);
+    const std::string dir = Tmp("lf_overhead");
+    fs::remove_all(dir);
+    SnapshotWriter snaps(dir, {1e8});
+    using Clock = std::chrono::steady_clock;
+    const auto ms = [](Clock::time_point a, Clock::time_point b) {
+        return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    std::vector<double> it_ms, halves_ms, estimate_ms, snapshot_ms;
+    for (uint64_t it = 0; it < 24; ++it) {
+        const auto t0 = Clock::now();
+        halves.BeforeIteration(it, film, arena);
+        const auto t1 = Clock::now();
+        integ->RunIteration(it, film, arena);
+        const auto t2 = Clock::now();
+        halves.AfterIteration(it, film, arena);
+        const auto t3 = Clock::now();
+        const auto e = halves.Estimate(film);
+        const auto t4 = Clock::now();
+        snaps.Write(double(it), film, e);
+        const auto t5 = Clock::now();
+        it_ms.push_back(ms(t1, t2));
+        halves_ms.push_back(ms(t0, t1) + ms(t2, t3));
+        estimate_ms.push_back(ms(t3, t4));
+        snapshot_ms.push_back(ms(t4, t5));
+    }
+    const auto median = [](std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        return v[v.size() / 2];
+    };
+    WARN("512x384 PT Cornell box, 2 threads, medians of 24: iteration "
+         << median(it_ms) << " ms; half-sum passes " << median(halves_ms)
+         << " ms; estimate " << median(estimate_ms) << " ms; snapshot (EXR + list) "
+         << median(snapshot_ms) << " ms");
+}
