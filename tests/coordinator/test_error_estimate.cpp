@@ -197,7 +197,8 @@ TEST_CASE("the live estimate is within a factor 2 of the true RMSE in a living r
     CheckEstimateAgainstReference(kRepoScenes + "/living-room.json", 256);
 }
 
-TEST_CASE("--target-error stops once the estimate is below it", "[estimate][cli]") {
+TEST_CASE("a target error stops the render once the estimate is below it",
+          "[estimate][cli]") {
     const std::string scene = kRepoScenes + "/cornell-box.json";
     const std::string common =
         "render " + scene + " --width 24 --height 16 --seed 7 --no-progress --threads 1 ";
@@ -206,7 +207,18 @@ TEST_CASE("--target-error stops once the estimate is below it", "[estimate][cli]
         Run(common + "--in-process --iterations 40 --out " + Tmp("lf_te_40.exr")).code ==
         0);
     const double target = ReadJson(Tmp("lf_te_40.json"))["error_estimate_rel_mse"];
-    for (const std::string layout : {"--in-process", "--workers 2 --flush-ms 2"}) {
+    const std::string reference = Tmp("lf_te_ref.exr");
+    REQUIRE(Run("render " + scene +
+                " --width 24 --height 16 --seed 1001 --no-progress --in-process "
+                "--iterations 2048 --out " +
+                reference)
+                .code == 0);
+    // In-process the check follows every iteration: the stop is within 20 % of the
+    // target. On the farm the check follows every summed flush, the estimate moves by a
+    // flush's iterations at a time, and the final flushes collected after the stop add a
+    // few more iterations: measured 0.79-0.92 of the target here, bounded at 0.7.
+    for (const std::string layout :
+         {"--in-process", "--workers 2 --flush-ms 1 --credits 1"}) {
         INFO(layout);
         const std::string out = Tmp("lf_te_stop.exr");
         const Result r = Run(common + layout + " --iterations 100000 --target-error " +
@@ -219,7 +231,16 @@ TEST_CASE("--target-error stops once the estimate is below it", "[estimate][cli]
         INFO("estimate at stop " << at_stop << " for a target " << target << " after "
                                  << rep["iterations"] << " iterations");
         CHECK(at_stop <= target);
-        CHECK(at_stop >= 0.8 * target);
+        CHECK(at_stop >= (layout == "--in-process" ? 0.8 : 0.7) * target);
+        // Stated, not checked (the estimate's own accuracy is the test above): the true
+        // relative MSE at the stop against a 2048-iteration reference.
+        const ImageRGB img = ReadEXR(out), ref = ReadEXR(reference);
+        WARN(layout
+             << ": stopped after " << rep["iterations"] << " iterations, estimate "
+             << at_stop / target << " x the target, true relative MSE "
+             << CompareImages(img.rgb.data(), ref.rgb.data(), ref.rgb.size()).rel_mse /
+                    target
+             << " x the target");
     }
     // RMSE as the target; --target-rmse alone is refused.
     const Result r = Run(common + "--in-process --target-error 1e9 --target-rmse --out " +
