@@ -16,7 +16,9 @@
 #include <thread>
 
 #include "coordinator/checkpoint.h"
+#include "coordinator/job_list.h"
 #include "coordinator/outputs.h"
+#include "coordinator/progress.h"
 #include "coordinator/report.h"
 #include "core/scene.h"
 #include "net/dealer_transport.h"
@@ -89,6 +91,7 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     ValidateSettings(plan.job.settings);
     plan.iterations = job.iterations;
     plan.time_budget_s = job.time_budget;
+    plan.priority = job.priority;
     plan.target_error = job.target_error;
     plan.target_rmse = job.target_rmse;
     plan.snapshot_at = job.snapshot_at;
@@ -188,7 +191,7 @@ size_t ReapExitedWorkers(std::vector<pid_t>& pids) {
 JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
                             Transport& net, Scheduler& sched, std::vector<pid_t>& pids) {
     const double t_start = Now();
-    double last_progress = Now();
+    ProgressPacer pacer = StderrPacer(job.progress, t_start, job.progress_s);
     std::optional<JobOutcome> outcome;
     size_t alive = pids.size();
     // The outcome is taken first on every pass: the rules below are about a job still
@@ -214,10 +217,9 @@ JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
             throw std::runtime_error("no worker became ready for the job within " +
                                      FormatSeconds(cfg.ready_timeout_s) +
                                      " (--ready-s); see the workers' messages above");
-        if (job.progress && now - last_progress >= 5) {
-            spdlog::info("{} iteration(s) summed", sched.done_count());
-            last_progress = now;
-        }
+        if (pacer.Due(now))
+            for (const JobSummary& j : sched.Jobs(now))
+                if (j.state == JobStateKind::kRunning) PrintProgress(FactsOf(j));
     }
     return std::move(*outcome);
 }
@@ -433,6 +435,10 @@ void OnSubmitSilence(const SubmitTarget& to, SubmitLink& link, DealerTransport& 
 // Writes the job's result and returns the exit code; throws on a failed job.
 int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& outputs,
                       const RenderJob& job) {
+    if (!r.error.empty() && r.cancelled) {
+        spdlog::error("{}", r.error);
+        return kCancelledExit;
+    }
     if (!r.error.empty()) throw std::runtime_error(r.error);
     FixedFilm film;
     if (!p.has_frame || !FixedFilm::FromFrame(p.frame_bytes(), int(r.width),
@@ -449,7 +455,26 @@ int WriteSubmitResult(const msg::Result& r, const Packet& p, const OutputPlan& o
         throw std::runtime_error(report["stopped_because"].get<std::string>() + " (the " +
                                  std::to_string(r.iterations) +
                                  " iteration(s) summed before were written)");
+    if (r.cancelled) {
+        spdlog::warn("job {} was cancelled: wrote its {} summed iteration(s)", r.job_id,
+                     r.iterations);
+        return kCancelledExit;
+    }
     return r.interrupted ? 130 : 0;
+}
+
+// What a progress line shows of a Progress message.
+ProgressFacts FactsOf(const msg::Progress& m) {
+    ProgressFacts p;
+    p.job_id = m.job_id;
+    p.queued = m.state == "queued";
+    p.done = m.done;
+    p.asked = m.asked;
+    p.budget_s = m.budget_s;
+    p.elapsed_s = m.elapsed_s;
+    p.it_per_s = m.it_per_s;
+    p.eta_s = m.eta_s;
+    return p;
 }
 
 }  // namespace
@@ -462,7 +487,7 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     const std::string identity =
         "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
     DealerTransport net(coordinator, identity, curve_keys);
-    msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s};
+    msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s, plan.priority};
     sub.target_error = plan.target_error;
     sub.target_rmse = plan.target_rmse;
     sub.snapshot_at = plan.snapshot_at;
@@ -471,6 +496,7 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
     net.Send(Packet{"", submit, "", false});
     const SubmitTarget to{coordinator, curve_keys, wait_s, hint_s};
     SubmitLink link;
+    ProgressPacer pacer = StderrPacer(job.progress, Now(), job.progress_s);
     uint64_t job_id = 0;
     while (true) {
         if (g_stop_requested.load()) {
@@ -502,6 +528,10 @@ int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_
                 spdlog::info("job {}{}", a->job_id,
                              a->resumed ? ": resumed from a checkpoint" : " accepted");
             job_id = a->job_id;
+            continue;
+        }
+        if (const auto* pr = std::get_if<msg::Progress>(&m.body)) {
+            if (pr->job_id == job_id && pacer.Due(Now())) PrintProgress(FactsOf(*pr));
             continue;
         }
         if (const auto* r = std::get_if<msg::Result>(&m.body))

@@ -199,7 +199,9 @@ uint64_t IdOf(const std::string& name, const std::string& prefix) {
 }  // namespace
 
 void WriteJobCheckpoint(const std::string& path, const JobView& job) {
-    msg::Submit sub{job.plan.job, job.plan.iterations, job.plan.time_budget_s};
+    // The priority travels in the Submit (a field older files lack: priority 0).
+    msg::Submit sub{job.plan.job, job.plan.iterations, job.plan.time_budget_s,
+                    job.plan.priority};
     sub.target_error = job.plan.target_error;
     sub.target_rmse = job.plan.target_rmse;
     sub.snapshot_at = job.plan.snapshot_at;
@@ -248,6 +250,7 @@ JobState ReadJobCheckpoint(const std::string& path) {
     s.plan.job = sub->job;
     s.plan.iterations = sub->iterations;
     s.plan.time_budget_s = sub->time_budget_s;
+    s.plan.priority = sub->priority;
     s.plan.target_error = sub->target_error;
     s.plan.target_rmse = sub->target_rmse;
     s.plan.snapshot_at = sub->snapshot_at;

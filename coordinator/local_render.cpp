@@ -9,6 +9,7 @@
 
 #include "coordinator/local_estimate.h"
 #include "coordinator/outputs.h"
+#include "coordinator/progress.h"
 #include "coordinator/report.h"
 #include "coordinator/snapshots.h"
 #include "proto/content_hash.h"
@@ -47,46 +48,21 @@ std::vector<uint32_t> AllowedCPUs() {
     return cpus;
 }
 
-class Progress {
-  public:
-    Progress(bool tty, uint64_t total, double budget)
-        : tty_(tty),
-          total_(total),
-          budget_(budget),
-          start_(Clock::now()),
-          last_(start_) {}
-    void Update(uint64_t done) {
-        const auto now = Clock::now();
-        const double t = std::chrono::duration<double>(now - start_).count();
-        const double since = std::chrono::duration<double>(now - last_).count();
-        double frac = 0;
-        if (total_) frac = double(done) / double(total_);
-        if (budget_ > 0) frac = std::max(frac, std::min(1.0, t / budget_));
-        const double rate = t > 0 ? double(done) / t : 0;
-        if (tty_) {
-            if (since < 0.1 && done != total_) return;
-            const int width = 30, filled = int(frac * width);
-            std::fprintf(stderr, "\r[%s%s] %5.1f%%  %llu it  %.2f it/s ",
-                         std::string(size_t(filled), '#').c_str(),
-                         std::string(size_t(width - filled), ' ').c_str(), 100 * frac,
-                         (unsigned long long)done, rate);
-            std::fflush(stderr);
-        } else {
-            if (since < 5) return;
-            spdlog::info("{} iterations, {:.1f}% , {:.2f} it/s", done, 100 * frac, rate);
-        }
-        last_ = now;
-    }
-    void Finish() {
-        if (tty_) std::fprintf(stderr, "\n");
-    }
-
-  private:
-    bool tty_;
-    uint64_t total_;
-    double budget_;
-    Clock::time_point start_, last_;
-};
+// The progress line of the in-process render (progress.h) after `done` iterations in
+// `t` seconds.
+ProgressFacts LocalProgress(const RenderJob& job, uint64_t done, double t) {
+    ProgressFacts p;
+    p.done = done;
+    p.asked = job.iterations;
+    p.budget_s = job.iterations ? 0 : job.time_budget;
+    p.elapsed_s = t;
+    p.it_per_s = t > 0 ? double(done) / t : 0;
+    if (p.asked > 0 && p.it_per_s > 0)
+        p.eta_s = double(p.asked - std::min(p.asked, done)) / p.it_per_s;
+    else if (p.asked == 0)
+        p.eta_s = std::max(0.0, p.budget_s - t);
+    return p;
+}
 
 // Throws when a film of the settings' resolution, with the algorithm's per-pixel
 // buffers, would not fit in the memory budget.
@@ -135,8 +111,7 @@ bool AfterIteration(const RenderJob& job, const Film& film, const LocalHalves& h
 // stopped_because) and returns the seconds spent in RunIteration, summed.
 double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
                      LocalHalves& halves, tbb::task_arena& arena, RenderOutcome& out) {
-    Progress progress(job.progress && isatty(STDERR_FILENO), job.iterations,
-                      job.time_budget);
+    ProgressPacer pacer = StderrPacer(job.progress, 0, job.progress_s);
     std::optional<SnapshotWriter> snapshots;
     if (!job.snapshot_at.empty()) snapshots.emplace(job.snapshot_dir, job.snapshot_at);
     double render_seconds = 0;
@@ -157,14 +132,18 @@ double RunIterations(const RenderJob& job, Integrator& integrator, Film& film,
         halves.AfterIteration(it, film, arena);
         render_seconds += std::chrono::duration<double>(Clock::now() - t_it).count();
         out.iterations = it + 1;
-        progress.Update(out.iterations);
-        if (AfterIteration(job, film, halves, snapshots ? &*snapshots : nullptr,
-                           since_start())) {
+        const double t = since_start();
+        if (pacer.Due(t)) {
+            ProgressFacts p = LocalProgress(job, out.iterations, t);
+            if (const auto e = halves.Estimate(film))
+                p.error_estimate = job.target_rmse ? e->rmse : e->rel_mse;
+            PrintProgress(p);
+        }
+        if (AfterIteration(job, film, halves, snapshots ? &*snapshots : nullptr, t)) {
             out.stopped_because = kTargetErrorReached;
             break;
         }
     }
-    progress.Finish();
     out.seconds = since_start();
     return render_seconds;
 }
