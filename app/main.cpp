@@ -16,8 +16,10 @@
 #include "app/options.h"
 #include "app/study.h"
 #include "app/usage.h"
+#include "coordinator/compare.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
+#include "coordinator/snapshots.h"
 #include "net/router_transport.h"
 #include "proto/messages.h"
 #include "util/process.h"
@@ -108,6 +110,18 @@ bool RenderFlag(ArgList& args, const std::string& a, RenderJob& job,
         job.report = args.Value(a);
     } else if (a == "--no-progress") {
         job.progress = false;
+    } else if (a == "--target-error") {
+        job.target_error = args.Real(a, 1e-30, 1e29);
+    } else if (a == "--target-rmse") {
+        job.target_rmse = true;
+    } else if (a == "--snapshot-at") {
+        try {
+            job.snapshot_at = ParseSnapshotTimes(args.Value(a));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--snapshot-at: ") + e.what());
+        }
+    } else if (a == "--snapshot-dir") {
+        job.snapshot_dir = args.Value(a);
     } else if (a == "--progress-s") {
         job.progress_s = args.Real(a, 0.05, 86400);
     } else {
@@ -122,7 +136,12 @@ void FinishRenderFlags(RenderJob& job, bool have_scene, bool have_iterations) {
         throw UsageError("give both --width and --height, or neither");
     if (have_iterations && job.time_budget > 0)
         throw UsageError("give --iterations or --time, not both");
-    if (!have_iterations && job.time_budget <= 0) job.iterations = 64;
+    if (job.target_rmse && job.target_error <= 0)
+        throw UsageError("--target-rmse needs --target-error E");
+    if (job.snapshot_at.empty() != job.snapshot_dir.empty())
+        throw UsageError("give --snapshot-at and --snapshot-dir together");
+    if (!have_iterations && job.time_budget <= 0 && job.target_error <= 0)
+        job.iterations = 64;
     // Every output is checked now, before any work (outputs.h).
     PlanOutputs(job);
 }
@@ -191,6 +210,13 @@ int Render(ArgList& args) {
             TakeScene(a, job, have_scene);
     }
     FinishRenderFlags(job, have_scene, have_iterations);
+    if (!job.snapshot_at.empty()) {
+        try {
+            CheckSnapshotDir(job.snapshot_dir);
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--snapshot-dir: ") + e.what());
+        }
+    }
     job.memory_budget_bytes = cfg.memory_budget_bytes;
     if (!devices.empty() && (in_process || workers >= 0))
         throw UsageError("give --devices, --workers or --in-process, one of them");
@@ -377,6 +403,28 @@ int Status(ArgList& args) {
     return RunStatus(coordinator, wait_s, curve_keys);
 }
 
+int Compare(ArgList& args) {
+    std::vector<std::string> files;
+    bool json = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--json")
+            json = true;
+        else if (!a.empty() && a[0] == '-')
+            throw UsageError("unknown option '" + a + "'");
+        else
+            files.push_back(a);
+    }
+    if (files.size() != 2) throw UsageError("compare needs IMAGE.exr REFERENCE.exr");
+    const ImageDifference d = CompareImageFiles(files[0], files[1]);
+    if (json)
+        std::printf("%s\n", CompareJson(files[0], files[1], d).dump().c_str());
+    else
+        std::printf("rmse %.6g\nrel_mse %.6g\nmax_abs_diff %.6g\n", d.rmse, d.rel_mse,
+                    d.max_abs_diff);
+    return 0;
+}
+
 // The flags `jobs` and `cancel` share; true if `a` was one.
 bool ClientFlag(ArgList& args, const std::string& a, std::string& coordinator,
                 std::string& curve_keys, double& wait_s) {
@@ -531,6 +579,7 @@ int main(int argc, char** argv) {
         if (cmd == "status") return Status(args);
         if (cmd == "keygen") return Keygen(args);
         if (cmd == "study") return Study(args);
+        if (cmd == "compare") return Compare(args);
         if (cmd == "jobs") return Jobs(args);
         if (cmd == "cancel") return Cancel(args);
         if (cmd == "help") return Help(args);

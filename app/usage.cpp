@@ -32,6 +32,8 @@ constexpr Verb kVerbs[] = {
                    [--workers N | --devices LIST:LIST... | --in-process] [--threads T]
                    [--out|-o IMAGE.exr|.png] [--report REPORT.json] [--no-progress]
                    [--progress-s S] [farm flags]
+                   [--target-error E [--target-rmse]]
+                   [--snapshot-at T1,T2,...|pow2:K --snapshot-dir DIR]
 
 Renders SCENE.json and writes IMAGE.exr (linear RGB, mean radiance), a tone-mapped PNG
 beside it and a JSON report (--out IMAGE.png: the PNG only); every output is checked before
@@ -40,6 +42,11 @@ local coordinator and one worker process per NUMA node; --workers N splits the a
 cores into N devices (--threads T threads each); --devices 0-2:3 runs one worker per
 colon-separated core list (devices of unequal size); --workers 0 or --in-process renders in
 this process. SIGINT/SIGTERM stop after the current iteration(s) and write what is summed.
+--target-error E stops once the live error estimate (from two half-sums of the iterations)
+is below E: its relative MSE (eps 0.01), or its RMSE with --target-rmse; with --iterations
+or --time, whichever comes first. --snapshot-at writes the running image at those seconds
+since the job's start (pow2:K: 1, 2, 4, ..., 2^K) into --snapshot-dir as snapshot-NNN.exr,
+listed in snapshots.json (for submit: a path on the coordinator's machine).
 --algo also takes lt (light tracing) and bpm (merging only), the pure modes of VCM.
 --radius is the VCM merge radius of the first iteration as a fraction of the scene's
 bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
@@ -139,6 +146,12 @@ cached in --references DIR (default: the plan's reference.dir, else DIR/../refer
 SIGINT/SIGTERM stop after the run in hand and keep the CSVs written so far.
 )",
      false},
+    {"compare", R"(usage: lumenfarm compare IMAGE.exr REFERENCE.exr [--json]
+
+Prints the RMSE, the relative MSE (eps 0.01) and the largest absolute difference of IMAGE
+against REFERENCE over every pixel and channel (--json: one JSON object).
+)",
+     false},
     {"help", R"(usage: lumenfarm help [VERB]
 
 Prints VERB's usage (every verb's without one). `lumenfarm VERB --help` and `-h` do too.
@@ -175,7 +188,7 @@ std::string FullUsage() {
 }
 
 const char* VerbNames() {
-    return "render coordinator worker submit jobs cancel status keygen study help";
+    return "render coordinator worker submit jobs cancel status keygen study compare help";
 }
 
 }  // namespace lumenfarm
