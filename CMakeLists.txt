@@ -29,6 +29,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HWLOC REQUIRED IMPORTED_TARGET hwloc)
 find_package(cppzmq CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 of the job's files (libssl-dev)
 
 # Warnings and sanitizers are INTERFACE targets linked only into our own code.
 add_library(lumenfarm_warnings INTERFACE)

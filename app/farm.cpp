@@ -21,6 +21,7 @@
 #include "core/scene.h"
 #include "net/dealer_transport.h"
 #include "net/router_transport.h"
+#include "proto/asset_manifest.h"
 #include "proto/codec.h"
 #include "proto/content_hash.h"
 #include "worker/device.h"
@@ -79,6 +80,9 @@ JobPlan MakeJobPlan(const RenderJob& job) {
     // A regular file under the scene size limit, before a byte of it is read.
     CheckInputFile(job.scene_path, InputKind::kScene, FileAccess{});
     plan.job.scene_hash = HashFile(job.scene_path);
+    // Every file the scene names, found here and hashed, before anything is sent: a
+    // missing one is an error naming it.
+    plan.job.manifest = BuildManifest(plan.job.scene_path);
     plan.job.settings = job.settings;
     if (job.settings.width <= 0) {
         const CameraDesc camera = LoadSceneCamera(plan.job.scene_path);

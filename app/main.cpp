@@ -28,10 +28,11 @@ constexpr const char* kUsage = R"(usage:
                    [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
                    [--report REPORT.json] [--no-progress] [farm flags]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
-                   [--curve-keys DIR] [farm flags]
+                   [--curve-keys DIR] [--assets PATH] [farm flags]
   lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
                    [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
                    [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
+                   [--cache DIR] [--fetch-stall-s S]
   lumenfarm submit --coordinator ADDR SCENE.json [render flags] [--out IMAGE.exr]
                    [--wait-s S] [--curve-keys DIR]
   lumenfarm status --coordinator ADDR [--curve-keys DIR]
@@ -74,6 +75,11 @@ input must be a regular file (scenes at most 64 MiB, assets 2 GiB), else the wor
 the job and sits it out.
 worker: --memory-budget-mib M (a job whose buffers need more is refused), --stop-s S (10,
 on SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush).
+Job files: submit and render list the scene and every file it names with its SHA-256; the
+coordinator must read them all (its scene folder, then --assets PATH or LUMENFARM_ASSETS) and
+ships a worker those it lacks or has with other bytes, into worker --cache DIR (default
+$XDG_CACHE_HOME/lumenfarm or ~/.cache/lumenfarm); --fetch-stall-s S (30): a fetch with no
+chunk for S s refuses the job.
 submit: --hint-s S (5) after S s of silence says what it waits for; status: --wait-s S (5).
 Exit codes: 0 done; 1 error; 2 bad command line; 130 after SIGINT, 143 after SIGTERM (and
 `submit` 130 when its job was stopped with part of it summed).
@@ -243,6 +249,8 @@ int Coordinator(ArgList& args) {
             opt.checkpoint_s = args.Real(a, 0, 86400);
         else if (a == "--curve-keys")
             opt.curve_keys = args.Value(a);
+        else if (a == "--assets")
+            cfg.assets_path = args.Value(a);
         else
             throw UsageError("unknown option '" + a + "'");
     }
@@ -287,6 +295,10 @@ int Worker(ArgList& args) {
             opt.memory_budget_bytes = MemoryBudgetFlag(args, a);
         else if (a == "--stop-s")
             opt.stop_timeout_s = args.Real(a, 0, 86400);
+        else if (a == "--cache")
+            opt.cache_dir = args.Value(a);
+        else if (a == "--fetch-stall-s")
+            opt.fetch_stall_s = args.Real(a, 0.1, 86400);
         else if (a == "--serve") {
             // Colon-separated folders; each must exist (a typo would refuse every job).
             const std::string v = args.Value(a);

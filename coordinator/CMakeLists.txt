@@ -10,7 +10,7 @@ target_link_libraries(lumenfarm_local
   PRIVATE lumenfarm::proto spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)
 
 # lumenfarm::scheduler — the coordinator's logic (leases, sums, stop rules, report). No ZeroMQ.
-add_library(lumenfarm_scheduler scheduler.cpp job_report.cpp checkpoint.cpp)
+add_library(lumenfarm_scheduler scheduler.cpp job_report.cpp checkpoint.cpp asset_store.cpp)
 add_library(lumenfarm::scheduler ALIAS lumenfarm_scheduler)
 lumenfarm_headers(lumenfarm_scheduler coordinator DIRS coordinator)
 target_link_libraries(lumenfarm_scheduler

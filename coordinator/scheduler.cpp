@@ -77,7 +77,8 @@ struct Scheduler::ActiveJob {
 Scheduler::Scheduler(SchedulerConfig config, Transport& out)
     : cfg_(config),
       out_(out),
-      next_session_(std::max<uint64_t>(1, config.first_session_id)) {}
+      next_session_(std::max<uint64_t>(1, config.first_session_id)),
+      assets_(std::make_unique<AssetStore>(config.assets_path)) {}
 Scheduler::~Scheduler() = default;
 
 // --- sending
@@ -130,7 +131,9 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
     } catch (const MemoryBudgetError& e) {
         throw std::invalid_argument(e.what());
     }
-    plan.job.job_id = next_job_++;
+    plan.job.job_id = next_job_;
+    assets_->Admit(plan.job);  // every file it names, readable here with its hash
+    ++next_job_;
     plan.job.flush_interval_ms = uint32_t(std::max(1.0, cfg_.flush_interval_s * 1000));
     plan.job.lease_ms = uint32_t(std::max(10.0, cfg_.lease_s * 1000));
     if (!plan.client.empty()) clients_[plan.client] = now;
@@ -207,6 +210,14 @@ void Scheduler::StartNext(double now) {
         job_->next_fresh = 0;
     }
     job_->elapsed_before = state.elapsed_s;
+    if (!assets_->Admitted(job_->plan.job.job_id)) {  // resumed from a checkpoint
+        try {
+            assets_->Admit(job_->plan.job);
+        } catch (const std::invalid_argument& e) {
+            Finish(now, e.what());
+            return;  // Finish started the next one
+        }
+    }
     spdlog::info(
         "job {}: {} ({}x{}, {}), {}", job_->plan.job.job_id, job_->plan.job.scene_path,
         st.width, st.height, AlgorithmName(st.algorithm),
@@ -365,6 +376,7 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.frames_summed = job_->frames_summed;
     o.workers = job_->stats;
     const uint64_t job_id = job_->plan.job.job_id;
+    assets_->Forget(job_id);
     if (error.empty())
         spdlog::info("job {}: {} iteration(s) summed in {:.2f} s", job_id,
                      o.film.iterations(), o.seconds);
@@ -576,6 +588,12 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                    },
                    [&](const msg::Rendered& r) {
                        if (job_ && r.job_id == current_job) OnRendered(*s, r, now);
+                   },
+                   [&](const msg::AssetRequest& r) {
+                       std::string bytes;
+                       msg::AssetChunk c = assets_->Serve(current_job, r, bytes);
+                       const bool has_frame = c.error.empty();
+                       SendTo(p.peer, std::move(c), now, std::move(bytes), has_frame);
                    },
                    [&](const msg::Flush& f) {
                        if (!job_ || f.job_id != current_job) {

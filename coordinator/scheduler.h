@@ -30,6 +30,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "coordinator/asset_store.h"
 #include "proto/fixed_film.h"
 #include "proto/messages.h"
 #include "proto/transport.h"
@@ -60,6 +61,9 @@ struct SchedulerConfig {
     // Session ids start here. A restarted coordinator starts them from the clock, so a
     // late message of a session of the previous process never matches a new session.
     uint64_t first_session_id = 1;
+    // Where the coordinator finds the files of a job's manifest to serve them to workers
+    // (coordinator/asset_store.h): colon-separated folders; empty: LUMENFARM_ASSETS.
+    std::string assets_path;
 };
 
 struct JobPlan {
@@ -249,6 +253,7 @@ class Scheduler {
     bool shutting_down_ = false;
     uint64_t version_ = 0;
     ResultArchive* archive_ = nullptr;
+    std::unique_ptr<AssetStore> assets_;  // the job files served to workers
 };
 
 }  // namespace lumenfarm

@@ -10,9 +10,10 @@ target_include_directories(lumenfarm_proto_gen SYSTEM PUBLIC ${CMAKE_CURRENT_BIN
 target_link_libraries(lumenfarm_proto_gen PUBLIC protobuf::libprotobuf)
 set_target_properties(lumenfarm_proto_gen PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-add_library(lumenfarm_proto codec.cpp fixed_film.cpp content_hash.cpp)
+add_library(lumenfarm_proto codec.cpp fixed_film.cpp content_hash.cpp asset_manifest.cpp)
 add_library(lumenfarm::proto ALIAS lumenfarm_proto)
 lumenfarm_headers(lumenfarm_proto proto DIRS proto)
 target_link_libraries(lumenfarm_proto
   PUBLIC lumenfarm::settings lumenfarm::film lumenfarm::util TBB::tbb
-  PRIVATE lumenfarm_proto_gen lumenfarm::warnings lumenfarm::sanitizers)
+  PRIVATE lumenfarm_proto_gen OpenSSL::Crypto nlohmann_json::nlohmann_json
+          lumenfarm::warnings lumenfarm::sanitizers)

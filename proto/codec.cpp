@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <unordered_set>
 
+#include "proto/asset_manifest.h"
 #include "proto/fixed_film.h"
 #include "proto/lumenfarm.pb.h"
 
@@ -96,6 +97,12 @@ void ToWire(const msg::Job& j, w::Job* o) {
     ToWire(j.settings, o->mutable_settings());
     o->set_flush_interval_ms(j.flush_interval_ms);
     o->set_lease_ms(j.lease_ms);
+    for (const msg::AssetFile& f : j.manifest) {
+        auto* e = o->add_manifest();
+        e->set_path(f.path);
+        e->set_size(f.size);
+        e->set_sha256(f.sha256.data(), f.sha256.size());
+    }
 }
 
 void ToWire(const msg::Hello& h, w::Hello* o) {
@@ -143,6 +150,21 @@ void ToWire(const msg::Result& v, w::Result* o) {
     o->set_error(v.error.substr(0, kMaxStringBytes));
 }
 
+void ToWire(const msg::AssetRequest& v, w::AssetRequest* o) {
+    o->set_job_id(v.job_id);
+    o->set_sha256(v.sha256.data(), v.sha256.size());
+    o->set_offset(v.offset);
+    o->set_length(v.length);
+}
+
+void ToWire(const msg::AssetChunk& v, w::AssetChunk* o) {
+    o->set_job_id(v.job_id);
+    o->set_sha256(v.sha256.data(), v.sha256.size());
+    o->set_offset(v.offset);
+    o->set_file_size(v.file_size);
+    o->set_error(v.error.substr(0, kMaxStringBytes));
+}
+
 // --- wire -> domain
 // ---------------------------------------------------------------------
 
@@ -167,6 +189,44 @@ RenderSettings FromWire(const w::Settings& s) {
     return r;
 }
 
+std::array<uint8_t, 32> Digest(const std::string& bytes, const char* field) {
+    if (bytes.size() != 32) Fail(std::string(field) + ": not a 32-byte SHA-256");
+    std::array<uint8_t, 32> d{};
+    std::copy(bytes.begin(), bytes.end(), d.begin());
+    return d;
+}
+
+std::vector<msg::AssetFile> FromWire(
+    const google::protobuf::RepeatedPtrField<w::AssetFile>& in) {
+    if (size_t(in.size()) > kMaxManifestFiles)
+        Fail("job.manifest: more than " + std::to_string(kMaxManifestFiles) + " files");
+    std::vector<msg::AssetFile> out;
+    for (const w::AssetFile& f : in)
+        out.push_back({f.path(), f.size(), Digest(f.sha256(), "job.manifest.sha256")});
+    try {
+        CheckManifest(out);
+    } catch (const std::invalid_argument& e) {
+        Fail(std::string("job.") + e.what());
+    }
+    return out;
+}
+
+msg::AssetRequest FromWire(const w::AssetRequest& v) {
+    if (v.length() < 1 || v.length() > kMaxAssetChunkBytes)
+        Fail("asset_request.length: not in 1.." + std::to_string(kMaxAssetChunkBytes));
+    if (v.offset() > kMaxAssetBytes) Fail("asset_request.offset out of range");
+    return {v.job_id(), Digest(v.sha256(), "asset_request.sha256"), v.offset(),
+            v.length()};
+}
+
+msg::AssetChunk FromWire(const w::AssetChunk& v) {
+    CheckString(v.error(), "asset_chunk.error");
+    if (v.file_size() > kMaxAssetBytes || v.offset() > v.file_size())
+        Fail("asset_chunk: offset or size out of range");
+    return {v.job_id(), Digest(v.sha256(), "asset_chunk.sha256"), v.offset(),
+            v.file_size(), v.error()};
+}
+
 msg::Job FromWire(const w::Job& j) {
     msg::Job r;
     r.job_id = j.job_id();
@@ -182,6 +242,7 @@ msg::Job FromWire(const w::Job& j) {
         Fail("job.lease_ms out of range");
     r.flush_interval_ms = j.flush_interval_ms();
     r.lease_ms = j.lease_ms();
+    r.manifest = FromWire(j.manifest());
     return r;
 }
 
@@ -316,6 +377,10 @@ msg::Body FromWire(const w::Envelope& e) {
             return msg::StatusReply{e.status_reply().json()};
         case w::Envelope::kAccepted:
             return msg::Accepted{e.accepted().job_id(), e.accepted().resumed()};
+        case w::Envelope::kAssetRequest:
+            return FromWire(e.asset_request());
+        case w::Envelope::kAssetChunk:
+            return FromWire(e.asset_chunk());
         case w::Envelope::BODY_NOT_SET:
             break;
     }
@@ -336,65 +401,68 @@ std::string Encode(const msg::Message& m) {
     w::Envelope e;
     e.set_protocol(msg::kProtocolVersion);
     e.set_session(m.session);
-    std::visit(msg::Overload{
-                   [&](const msg::Hello& v) { ToWire(v, e.mutable_hello()); },
-                   [&](const msg::Welcome& v) {
-                       auto* o = e.mutable_welcome();
-                       o->set_session(v.session);
-                       o->set_heartbeat_ms(v.heartbeat_ms);
-                       o->set_liveness(v.liveness);
-                   },
-                   [&](const msg::Job& v) { ToWire(v, e.mutable_job()); },
-                   [&](const msg::JobReady& v) {
-                       e.mutable_job_ready()->set_job_id(v.job_id);
-                       e.mutable_job_ready()->set_load_seconds(v.load_seconds);
-                   },
-                   [&](const msg::Assign& v) {
-                       auto* o = e.mutable_assign();
-                       o->set_job_id(v.job_id);
-                       for (const uint64_t i : v.iterations) o->add_iterations(i);
-                   },
-                   [&](const msg::Rendered& v) {
-                       auto* o = e.mutable_rendered();
-                       o->set_job_id(v.job_id);
-                       o->set_iteration(v.iteration);
-                       o->set_seconds(v.seconds);
-                   },
-                   [&](const msg::Flush& v) { ToWire(v, e.mutable_flush()); },
-                   [&](const msg::FlushAck& v) {
-                       e.mutable_flush_ack()->set_job_id(v.job_id);
-                       e.mutable_flush_ack()->set_accepted(v.accepted);
-                   },
-                   [&](const msg::Heartbeat&) { e.mutable_heartbeat(); },
-                   [&](const msg::Drain& v) { e.mutable_drain()->set_job_id(v.job_id); },
-                   [&](const msg::JobEnd& v) {
-                       e.mutable_job_end()->set_job_id(v.job_id);
-                       e.mutable_job_end()->set_shutdown(v.shutdown);
-                   },
-                   [&](const msg::Refusal& v) {
-                       auto* o = e.mutable_refusal();
-                       o->set_code(w::Refusal::Code(int(v.code)));
-                       o->set_reason(v.reason.substr(0, kMaxStringBytes));
-                       o->set_job_id(v.job_id);
-                   },
-                   [&](const msg::Bye&) { e.mutable_bye(); },
-                   [&](const msg::Submit& v) {
-                       auto* o = e.mutable_submit();
-                       ToWire(v.job, o->mutable_job());
-                       o->set_iterations(v.iterations);
-                       o->set_time_budget_s(v.time_budget_s);
-                   },
-                   [&](const msg::Result& v) { ToWire(v, e.mutable_result()); },
-                   [&](const msg::StatusRequest&) { e.mutable_status_request(); },
-                   [&](const msg::StatusReply& v) {
-                       e.mutable_status_reply()->set_json(v.json);
-                   },
-                   [&](const msg::Accepted& v) {
-                       e.mutable_accepted()->set_job_id(v.job_id);
-                       e.mutable_accepted()->set_resumed(v.resumed);
-                   },
-               },
-               m.body);
+    std::visit(
+        msg::Overload{
+            [&](const msg::Hello& v) { ToWire(v, e.mutable_hello()); },
+            [&](const msg::Welcome& v) {
+                auto* o = e.mutable_welcome();
+                o->set_session(v.session);
+                o->set_heartbeat_ms(v.heartbeat_ms);
+                o->set_liveness(v.liveness);
+            },
+            [&](const msg::Job& v) { ToWire(v, e.mutable_job()); },
+            [&](const msg::JobReady& v) {
+                e.mutable_job_ready()->set_job_id(v.job_id);
+                e.mutable_job_ready()->set_load_seconds(v.load_seconds);
+            },
+            [&](const msg::Assign& v) {
+                auto* o = e.mutable_assign();
+                o->set_job_id(v.job_id);
+                for (const uint64_t i : v.iterations) o->add_iterations(i);
+            },
+            [&](const msg::Rendered& v) {
+                auto* o = e.mutable_rendered();
+                o->set_job_id(v.job_id);
+                o->set_iteration(v.iteration);
+                o->set_seconds(v.seconds);
+            },
+            [&](const msg::Flush& v) { ToWire(v, e.mutable_flush()); },
+            [&](const msg::FlushAck& v) {
+                e.mutable_flush_ack()->set_job_id(v.job_id);
+                e.mutable_flush_ack()->set_accepted(v.accepted);
+            },
+            [&](const msg::Heartbeat&) { e.mutable_heartbeat(); },
+            [&](const msg::Drain& v) { e.mutable_drain()->set_job_id(v.job_id); },
+            [&](const msg::JobEnd& v) {
+                e.mutable_job_end()->set_job_id(v.job_id);
+                e.mutable_job_end()->set_shutdown(v.shutdown);
+            },
+            [&](const msg::Refusal& v) {
+                auto* o = e.mutable_refusal();
+                o->set_code(w::Refusal::Code(int(v.code)));
+                o->set_reason(v.reason.substr(0, kMaxStringBytes));
+                o->set_job_id(v.job_id);
+            },
+            [&](const msg::Bye&) { e.mutable_bye(); },
+            [&](const msg::Submit& v) {
+                auto* o = e.mutable_submit();
+                ToWire(v.job, o->mutable_job());
+                o->set_iterations(v.iterations);
+                o->set_time_budget_s(v.time_budget_s);
+            },
+            [&](const msg::Result& v) { ToWire(v, e.mutable_result()); },
+            [&](const msg::StatusRequest&) { e.mutable_status_request(); },
+            [&](const msg::StatusReply& v) {
+                e.mutable_status_reply()->set_json(v.json);
+            },
+            [&](const msg::Accepted& v) {
+                e.mutable_accepted()->set_job_id(v.job_id);
+                e.mutable_accepted()->set_resumed(v.resumed);
+            },
+            [&](const msg::AssetRequest& v) { ToWire(v, e.mutable_asset_request()); },
+            [&](const msg::AssetChunk& v) { ToWire(v, e.mutable_asset_chunk()); },
+        },
+        m.body);
     std::string out;
     if (!e.SerializeToString(&out)) throw std::logic_error("cannot serialize a message");
     if (out.size() > kMaxHeaderBytes)
@@ -424,9 +492,10 @@ namespace lumenfarm::msg {
 
 const char* BodyName(const Body& body) {
     static const char* const kNames[] = {
-        "Hello", "Welcome",  "Job",       "JobReady",      "Assign",      "Rendered",
-        "Flush", "FlushAck", "Heartbeat", "Drain",         "JobEnd",      "Refusal",
-        "Bye",   "Submit",   "Result",    "StatusRequest", "StatusReply", "Accepted"};
+        "Hello",         "Welcome",     "Job",      "JobReady",     "Assign",
+        "Rendered",      "Flush",       "FlushAck", "Heartbeat",    "Drain",
+        "JobEnd",        "Refusal",     "Bye",      "Submit",       "Result",
+        "StatusRequest", "StatusReply", "Accepted", "AssetRequest", "AssetChunk"};
     static_assert(std::size(kNames) == std::variant_size_v<Body>);
     return kNames[body.index()];
 }

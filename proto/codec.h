@@ -25,6 +25,8 @@ inline constexpr size_t kMaxIterationsPerMessage = 4096;
 inline constexpr size_t kMaxStringBytes = 4096;
 inline constexpr size_t kMaxReportBytes = 60 * 1024;
 inline constexpr size_t kMaxCores = 4096;
+// The most bytes one AssetRequest may ask for (and one AssetChunk's frame carry).
+inline constexpr uint32_t kMaxAssetChunkBytes = 4u << 20;
 
 std::string Encode(const msg::Message& m);
 msg::Message Decode(std::string_view bytes);  // throws ProtocolError

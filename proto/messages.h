@@ -3,6 +3,7 @@
 // transports. PROTOCOL.md describes when each is sent.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <variant>
@@ -43,6 +44,13 @@ struct Welcome {
     uint32_t heartbeat_ms = 1000;
     uint32_t liveness = 3;
 };
+// One file of a job's manifest (PROTOCOL.md, "Assets"): the name the scene gives it
+// (the scene file itself: its file name), its size and its SHA-256.
+struct AssetFile {
+    std::string path;
+    uint64_t size = 0;
+    std::array<uint8_t, 32> sha256{};
+};
 struct Job {
     uint64_t job_id = 0;
     std::string scene_path;
@@ -50,6 +58,9 @@ struct Job {
     RenderSettings settings;
     uint32_t flush_interval_ms = 1000;
     uint32_t lease_ms = 60000;
+    // The scene file first, then every file it names; empty: a job of a client that sends
+    // none (each worker then reads its own files, unverified but for the scene's hash).
+    std::vector<AssetFile> manifest;
 };
 struct JobReady {
     uint64_t job_id = 0;
@@ -136,9 +147,28 @@ struct Accepted {
     bool resumed = false;
 };
 
-using Body = std::variant<Hello, Welcome, Job, JobReady, Assign, Rendered, Flush,
-                          FlushAck, Heartbeat, Drain, JobEnd, Refusal, Bye, Submit,
-                          Result, StatusRequest, StatusReply, Accepted>;
+// W -> C: bytes [offset, offset + length) of the running job's file with this SHA-256
+// (PROTOCOL.md, "Assets").
+struct AssetRequest {
+    uint64_t job_id = 0;
+    std::array<uint8_t, 32> sha256{};
+    uint64_t offset = 0;
+    uint32_t length = 0;
+};
+// C -> W: the answer, its bytes in the frame after it; `error` (no frame): it cannot be
+// served.
+struct AssetChunk {
+    uint64_t job_id = 0;
+    std::array<uint8_t, 32> sha256{};
+    uint64_t offset = 0;
+    uint64_t file_size = 0;
+    std::string error;
+};
+
+using Body =
+    std::variant<Hello, Welcome, Job, JobReady, Assign, Rendered, Flush, FlushAck,
+                 Heartbeat, Drain, JobEnd, Refusal, Bye, Submit, Result, StatusRequest,
+                 StatusReply, Accepted, AssetRequest, AssetChunk>;
 
 struct Message {
     uint64_t session = 0;  // set by a worker on every message after Welcome

@@ -1,6 +1,7 @@
 # lumenfarm::worker_session — the worker's protocol state machine (session.h): proto only,
+# with the fetch of a job's files into the worker's cache (asset_fetch.h, asset_cache.h),
 # no ZeroMQ, no renderer, no clock.
-add_library(lumenfarm_worker_session session.cpp)
+add_library(lumenfarm_worker_session session.cpp asset_cache.cpp asset_fetch.cpp)
 add_library(lumenfarm::worker_session ALIAS lumenfarm_worker_session)
 lumenfarm_headers(lumenfarm_worker_session worker DIRS worker)
 target_link_libraries(lumenfarm_worker_session

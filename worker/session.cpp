@@ -54,6 +54,7 @@ void WorkerSession::ResetWork(const msg::Job* next, bool end_session) {
     final_sent_ = false;
     flush_credit_ = true;
     starved_since_ = -1;
+    if (fetcher_) fetcher_->Cancel();
     if (next) {
         job_ = *next;
         job_state_ = JobState::kLoading;
@@ -88,6 +89,11 @@ void WorkerSession::Stop(double now) {
     if (stopping_ || finished_) return;
     stopping_ = true;
     stop_deadline_ = now + cfg_.stop_timeout_s;
+    if (job_state_ == JobState::kFetching) {  // nothing rendered: nothing to flush
+        fetcher_->Cancel();
+        job_state_ = JobState::kOut;
+        final_sent_ = true;
+    }
     if (job_) {
         spdlog::info("stopping: flushing the finished iterations");
         drain_ = true;
@@ -124,6 +130,7 @@ void WorkerSession::OnPacket(const Packet& packet, double now) {
                                             b.iterations.end());
                    },
                    [&](const msg::FlushAck&) { flush_credit_ = true; },
+                   [&](const msg::AssetChunk& b) { OnChunk(b, packet, now); },
                    [&](const msg::Drain& b) {
                        if (job_ && job_->job_id == b.job_id) drain_ = true;
                    },
@@ -177,6 +184,7 @@ void WorkerSession::OnDeviceEvent(const DeviceEvent& event, double now) {
                                  job_->scene_path, e.seconds);
                     Send(msg::JobReady{job_id, e.seconds}, now);
                 },
+                [&](const device::NeedFiles& e) { StartFetch(e, now); },
                 [&](const device::Refused& e) {
                     spdlog::error("refusing job {}: {}", job_id, e.reason);
                     Send(msg::Refusal{e.code, e.reason, job_id}, now);
@@ -248,6 +256,10 @@ void WorkerSession::Tick(double now) {
         SendHello(now);
     }
     if (now - last_sent_ >= heartbeat_s_) Send(msg::Heartbeat{}, now);
+    if (job_state_ == JobState::kFetching && now - last_chunk_ > cfg_.fetch_stall_s)
+        RefuseJob("fetching the job's files from the coordinator: nothing came for " +
+                      std::to_string(cfg_.fetch_stall_s) + " s",
+                  now);
     if (now - last_heard_ > heartbeat_s_ * liveness_) {
         if (stopping_) return Finish(true, now);
         spdlog::warn("coordinator silent for {:.1f} s; reconnecting in {:.0f} s",
@@ -257,6 +269,50 @@ void WorkerSession::Tick(double now) {
         return;
     }
     Step(now);
+}
+
+void WorkerSession::RefuseJob(const std::string& why, double now) {
+    spdlog::error("refusing job {}: {}", job_->job_id, why);
+    if (fetcher_) fetcher_->Cancel();
+    Send(msg::Refusal{msg::RefusalCode::kCannotLoad, why, job_->job_id}, now);
+    job_state_ = JobState::kOut;  // sitting the job out: nothing to flush
+    final_sent_ = true;
+}
+
+void WorkerSession::SendRequests(const std::vector<msg::AssetRequest>& requests,
+                                 double now) {
+    for (const msg::AssetRequest& r : requests) Send(r, now);
+}
+
+void WorkerSession::StartFetch(const device::NeedFiles& e, double now) {
+    if (!fetcher_) return RefuseJob(e.missing.front().path + ": missing here", now);
+    uint64_t bytes = 0;
+    for (const msg::AssetFile& f : e.missing) bytes += f.size;
+    spdlog::info(
+        "job {}: fetching {} file(s), {} bytes, from the coordinator (first: {})",
+        job_->job_id, e.missing.size(), bytes, e.missing.front().path);
+    job_state_ = JobState::kFetching;
+    last_chunk_ = fetch_start_ = now;
+    SendRequests(fetcher_->Begin(job_->job_id, e.missing), now);
+    OnChunk(msg::AssetChunk{}, Packet{}, now);  // done or failed already?
+}
+
+void WorkerSession::OnChunk(const msg::AssetChunk& c, const Packet& packet, double now) {
+    if (job_state_ != JobState::kFetching || !job_ || !fetcher_) return;
+    if (c.job_id == job_->job_id) {
+        last_chunk_ = now;
+        SendRequests(fetcher_->OnChunk(c, packet.frame_bytes()), now);
+    }
+    if (!fetcher_->error().empty()) return RefuseJob(fetcher_->error(), now);
+    if (!fetcher_->done()) return;
+    const double secs = now - fetch_start_;
+    spdlog::info("job {}: fetched {} file(s), {} bytes, in {:.3f} s ({:.1f} MB/s)",
+                 job_->job_id, fetcher_->files(), fetcher_->bytes_received(), secs,
+                 double(fetcher_->bytes_received()) / 1e6 / std::max(secs, 1e-9));
+    fetcher_->Cancel();
+    job_state_ = JobState::kLoading;
+    ++pending_;
+    device_.Load(generation_, *job_);
 }
 
 bool WorkerSession::FlushDue(double now) const {
@@ -308,6 +364,8 @@ double WorkerSession::NextDeadline() const {
     double t = std::numeric_limits<double>::infinity();
     if (finished_) return t;
     if (stopping_) t = stop_deadline_;
+    if (job_state_ == JobState::kFetching)
+        t = std::min(t, last_chunk_ + cfg_.fetch_stall_s);
     if (link_ == Link::kBackingOff) return std::min(t, backoff_until_);
     t = std::min({t, last_sent_ + heartbeat_s_, last_heard_ + heartbeat_s_ * liveness_});
     if (job_state_ == JobState::kReady && pending_ == 0 && flush_credit_ &&

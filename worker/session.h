@@ -35,6 +35,7 @@
 
 #include "proto/messages.h"
 #include "proto/transport.h"
+#include "worker/asset_fetch.h"
 
 namespace lumenfarm {
 
@@ -60,6 +61,11 @@ class RenderDevice {
 namespace device {
 struct Loaded {
     double seconds = 0;
+};
+// Files of the job's manifest this worker lacks (or has with other bytes): the session
+// fetches them from the coordinator into the cache, then asks Load again.
+struct NeedFiles {
+    std::vector<msg::AssetFile> missing;
 };
 // The job cannot be taken here (CANNOT_LOAD, HASH_MISMATCH); the reason names the file.
 struct Refused {
@@ -91,7 +97,8 @@ struct Packed {
 struct DeviceEvent {
     uint64_t generation = 0;
     std::variant<device::Loaded, device::Refused, device::Rendered,
-                 device::IterationFailed, device::NotFinite, device::Packed>
+                 device::IterationFailed, device::NotFinite, device::Packed,
+                 device::NeedFiles>
         what;
 };
 
@@ -102,6 +109,9 @@ struct WorkerSessionConfig {
     double heartbeat_s = 1;
     uint32_t liveness = 3;
     double idle_flush_s = 0.05;  // flush when no assignment came for this long
+    // A fetch of the job's files with no chunk for this long is given up (the job is
+    // refused); each chunk restarts it.
+    double fetch_stall_s = 30;
 };
 
 class WorkerSession {
@@ -128,11 +138,14 @@ class WorkerSession {
     double NextDeadline() const;
 
     uint64_t session_id() const { return session_; }
+    // Where NeedFiles are fetched to (worker/asset_fetch.h); without one such a job is
+    // refused.
+    void SetFetcher(AssetFetcher* fetcher) { fetcher_ = fetcher; }
     double backoff_s() const { return backoff_; }
 
   private:
     enum class Link { kBackingOff, kJoining, kJoined };
-    enum class JobState { kNone, kLoading, kReady, kOut };
+    enum class JobState { kNone, kLoading, kFetching, kReady, kOut };
 
     // The one reset: voids all work in hand (every device answer still coming is stale),
     // then takes `next` (a new Job: the device loads it) or drops the job. With
@@ -149,6 +162,11 @@ class WorkerSession {
     void StopStarving(double now);
     bool FlushDue(double now) const;
     void OnRefusal(const msg::Refusal& r, uint64_t session, double now);
+    // Fetching the job's missing files (state kFetching), then loading it again.
+    void StartFetch(const device::NeedFiles& e, double now);
+    void OnChunk(const msg::AssetChunk& c, const Packet& packet, double now);
+    void SendRequests(const std::vector<msg::AssetRequest>& requests, double now);
+    void RefuseJob(const std::string& why, double now);
 
     WorkerSessionConfig cfg_;
     msg::Hello hello_;
@@ -179,6 +197,8 @@ class WorkerSession {
     double last_flush_ = 0, last_render_ = 0;
     double starved_since_ = -1;  // ready with nothing assigned since then (-1: not)
     double wait_seconds_ = 0;
+    AssetFetcher* fetcher_ = nullptr;
+    double last_chunk_ = 0, fetch_start_ = 0;
 };
 
 }  // namespace lumenfarm

@@ -22,6 +22,7 @@
 #include "proto/fixed_film.h"
 #include "util/memory.h"
 #include "util/process.h"
+#include "worker/asset_cache.h"
 #include "worker/session.h"
 
 #ifndef LUMENFARM_VERSION
@@ -95,8 +96,10 @@ class CoordinatorLink final : public Transport {
 // frames. Each answer is queued for TakeEvents and wakes the I/O thread.
 class CpuDevice final : public RenderDevice {
   public:
-    CpuDevice(const WorkerOptions& opt, int threads, std::function<void()> wake)
+    CpuDevice(const WorkerOptions& opt, int threads, AssetCache& cache,
+              std::function<void()> wake)
         : opt_(opt),
+          cache_(cache),
           arena_(threads),
           wake_(std::move(wake)),
           thread_([this] { Run(); }) {}
@@ -179,6 +182,8 @@ class CpuDevice final : public RenderDevice {
 
     // Frees the job's buffers.
     void Release() {
+        if (job_folder_) cache_.RemoveJobFolder(job_folder_);
+        job_folder_ = 0;
         integrator_.reset();
         ctx_.reset();
         scene_.reset();
@@ -198,8 +203,27 @@ class CpuDevice final : public RenderDevice {
             // named.
             FileAccess access = SceneAndAssetsAccess(job.scene_path, opt_.assets);
             if (!opt_.serve.empty()) access.roots = opt_.serve;
-            CheckInputFile(job.scene_path, InputKind::kScene, access);
-            const uint64_t hash = HashFile(job.scene_path);
+            std::string scene_path = job.scene_path, assets = opt_.assets;
+            if (!job.manifest.empty()) {  // each file found here, cached or to fetch
+                JobFiles files = PlanJobFiles(job, opt_.assets, access, cache_);
+                for (const msg::AssetFile& f : files.damaged)
+                    spdlog::warn("cached {} ({}) was altered on disk: fetching it again",
+                                 f.path, DigestHex(f.sha256));
+                if (!files.missing.empty()) return device::NeedFiles{files.missing};
+                spdlog::info(
+                    "job {}: all {} file(s) verified ({} here, {} in the cache {}): "
+                    "nothing to fetch, in {:.3f} s",
+                    job.job_id, job.manifest.size(), files.local, files.cached,
+                    cache_.dir(), Seconds(Clock::now() - t0));
+                if (!files.all_local) {
+                    job_folder_ = job.job_id;
+                    scene_path = files.scene_path;
+                    assets = files.assets_path;
+                    access = files.access;
+                }
+            }
+            CheckInputFile(scene_path, InputKind::kScene, access);
+            const uint64_t hash = HashFile(scene_path);
             if (hash != job.scene_hash)
                 return device::Refused{msg::RefusalCode::kHashMismatch,
                                        job.scene_path + ": content hash " +
@@ -216,8 +240,7 @@ class CpuDevice final : public RenderDevice {
                           (st.algorithm == Algorithm::kPT ? 0 : kBidirBytesPerPixel)),
                 MemoryBudgetBytes(opt_.memory_budget_bytes),
                 "the worker's --memory-budget-mib");
-            scene_ =
-                std::make_unique<Scene>(LoadScene(job.scene_path, opt_.assets, access));
+            scene_ = std::make_unique<Scene>(LoadScene(scene_path, assets, access));
             ctx_ = std::make_unique<RenderContext>(*scene_, job.settings);
             if (ctx_->settings.width != job.settings.width ||
                 ctx_->settings.height != job.settings.height)
@@ -317,6 +340,7 @@ class CpuDevice final : public RenderDevice {
     }
 
     const WorkerOptions& opt_;
+    AssetCache& cache_;
     tbb::task_arena arena_;
     std::function<void()> wake_;
 
@@ -336,6 +360,7 @@ class CpuDevice final : public RenderDevice {
     std::shared_ptr<std::string> frame_;  // the last flush's frame buffer
     RenderStatsSnapshot sent_;
     double render_seconds_ = 0, convert_seconds_ = 0;
+    uint64_t job_folder_ = 0;  // the job loaded from the cache's job folder (0: none)
 
     std::thread thread_;  // last: starts once the rest is built
 };
@@ -366,12 +391,17 @@ int RunWorker(const WorkerOptions& opt) {
                  opt.connect);
 
     CoordinatorLink link(opt.connect, name, opt.curve_keys);
-    CpuDevice cpu(opt, threads, [&link] { link.Wake(); });
+    AssetCache cache(opt.cache_dir);
+    AssetFetcher fetcher(cache);
+    CpuDevice cpu(opt, threads, cache, [&link] { link.Wake(); });
     WorkerSessionConfig cfg;
     cfg.backoff_initial_s = opt.backoff_initial_s;
     cfg.backoff_max_s = opt.backoff_max_s;
     cfg.stop_timeout_s = opt.stop_timeout_s;
+    cfg.fetch_stall_s = opt.fetch_stall_s;
     WorkerSession session(cfg, hello, link, cpu, [&link] { link.Reconnect(); });
+    session.SetFetcher(&fetcher);
+    spdlog::info("worker {}: cache {}", name, cache.dir());
     session.Start(Now());
     while (!session.finished()) {
         if (g_worker_stop.load()) session.Stop(Now());

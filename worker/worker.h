@@ -39,6 +39,10 @@ struct WorkerOptions {
                                        // the machine has (util/memory.h)
     double stop_timeout_s = 10;        // on SIGINT/SIGTERM, how long to wait for the
                                        // iteration in hand and the final flush
+    // Where files fetched from the coordinator are kept (worker/asset_cache.h); "" : the
+    // default, $XDG_CACHE_HOME/lumenfarm or ~/.cache/lumenfarm.
+    std::string cache_dir;
+    double fetch_stall_s = 30;  // a fetch with no chunk for this long refuses the job
 };
 
 // Set from a signal handler: finish the iteration in hand, flush, say Bye, return.

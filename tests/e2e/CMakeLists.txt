@@ -1,6 +1,6 @@
 # End to end: real coordinator, worker and client processes (the lumenfarm binary) on
 # loopback and ipc, with kills, signals and timers.
-add_executable(test_e2e main.cpp test_e2e.cpp test_survive.cpp)
+add_executable(test_e2e main.cpp test_e2e.cpp test_survive.cpp test_assets.cpp)
 target_include_directories(test_e2e PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_e2e PRIVATE lumenfarm::scheduler lumenfarm::net lumenfarm::proto
   lumenfarm_proto_gen Catch2::Catch2 lumenfarm::warnings lumenfarm::sanitizers)

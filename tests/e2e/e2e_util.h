@@ -46,10 +46,12 @@ inline std::string Slurp(const std::string& path) {
     return ss.str();
 }
 
-// A child process of the lumenfarm binary, killed if still running at the end.
+// A child process of the lumenfarm binary, killed if still running at the end. `env`:
+// variables set in the child (an empty value unsets one).
 class Proc {
   public:
-    Proc(std::vector<std::string> args, const std::string& log) {
+    Proc(std::vector<std::string> args, const std::string& log,
+         const std::vector<std::pair<std::string, std::string>>& env = {}) {
         args.insert(args.begin(), LUMENFARM_BIN);
         pid_ = fork();
         REQUIRE(pid_ >= 0);
@@ -57,6 +59,12 @@ class Proc {
             const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
             dup2(fd, 1);
             dup2(fd, 2);
+            for (const auto& [k, v] : env) {
+                if (v.empty())
+                    unsetenv(k.c_str());
+                else
+                    setenv(k.c_str(), v.c_str(), 1);
+            }
             std::vector<char*> argv;
             for (auto& a : args) argv.push_back(a.data());
             argv.push_back(nullptr);
