@@ -37,7 +37,9 @@ struct SceneFileRef {
     std::string where;
 };
 
-// Every distinct file name under a "file" key of the scene text, in document order.
+// Every distinct file name under a "file" key of the scene text, in the order of a walk
+// with each object's keys sorted (nlohmann::json's order), so the same text always gives
+// the same list.
 // Throws SceneError naming `origin` if the text is not JSON.
 std::vector<SceneFileRef> SceneFileRefs(const std::string& text,
                                         const std::string& origin);

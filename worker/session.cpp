@@ -257,8 +257,9 @@ void WorkerSession::Tick(double now) {
     }
     if (now - last_sent_ >= heartbeat_s_) Send(msg::Heartbeat{}, now);
     if (job_state_ == JobState::kFetching && now - last_chunk_ > cfg_.fetch_stall_s)
-        RefuseJob("fetching the job's files from the coordinator: nothing came for " +
-                      std::to_string(cfg_.fetch_stall_s) + " s",
+        RefuseJob(fmt::format("fetching the job's files from the coordinator: nothing "
+                              "came for {:g} s (worker --fetch-stall-s)",
+                              cfg_.fetch_stall_s),
                   now);
     if (now - last_heard_ > heartbeat_s_ * liveness_) {
         if (stopping_) return Finish(true, now);

@@ -182,9 +182,12 @@ TEST_CASE(
     CHECK(fs::exists(Tmp("wedge2.exr")));
 }
 
-TEST_CASE("workers without the job's asset or memory sit it out while another renders it",
-          "[e2e][survive][refusal]") {
-    // A scene whose mesh lives in an assets folder that only one worker is given.
+TEST_CASE(
+    "a worker without the job's memory sits it out; one without its asset gets it "
+    "shipped",
+    "[e2e][survive][refusal]") {
+    // A scene whose mesh lives in an assets folder that the client, the coordinator and
+    // only one worker are given.
     const std::string dir = Tmp("assets_scene");
     const std::string assets = Tmp("assets_root");
     fs::create_directories(dir);
@@ -197,8 +200,10 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     const std::string path = dir + "/scene.json";
     std::ofstream(path) << scene.dump(2);
 
-    Farm farm("assets");
-    farm.AddWorker("lacks", {"--assets", Tmp("assets_empty")});
+    Farm farm("assets", {"--assets", assets});
+    fs::remove_all(Tmp("assets_cache"));
+    farm.AddWorker("lacks",
+                   {"--assets", Tmp("assets_empty"), "--cache", Tmp("assets_cache")});
     farm.AddWorker("small", {"--assets", assets, "--memory-budget-mib", "1"});
     farm.AddWorker("has", {"--assets", assets});
     REQUIRE(WaitForLog(Tmp("assets_coord.log"), "joined as session", 3));
@@ -207,18 +212,24 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     std::vector<std::string> flags = JobFlags(path, 200, out);
     flags[2] = "160";
     flags[4] = "120";
-    auto submit = farm.Submit("submit", flags);
+    auto submit = std::make_unique<Proc>(
+        Concat({"submit", "--coordinator", farm.addr, "--wait-s", "20"}, flags),
+        Tmp("assets_submit.log"),
+        std::vector<std::pair<std::string, std::string>>{{"LUMENFARM_ASSETS", assets}});
     const int code = submit->Wait(60);
     INFO(farm.Log("coord"));
     INFO(farm.Log("submit"));
+    INFO(farm.Log("lacks"));
     REQUIRE(code == 0);
     const json rep = json::parse(std::ifstream(Tmp("assets.json")));
     CHECK(rep["iterations"] == 200);
     std::map<std::string, json> by_name;
     for (const auto& w : rep["workers"]) by_name[w["name"]] = w;
-    CHECK(by_name["has"]["iterations_done"] == 200);
-    CHECK(by_name["lacks"]["refusal"].get<std::string>().find("lf_tri_only_here.obj") !=
-          std::string::npos);
+    CHECK(by_name["lacks"]["refusal"] == "");
+    CHECK(farm.Log("lacks").find("job 1: fetched 1 file(s)") != std::string::npos);
+    CHECK(by_name["lacks"]["iterations_done"].get<int>() +
+              by_name["has"]["iterations_done"].get<int>() ==
+          200);
     CHECK(by_name["small"]["refusal"].get<std::string>().find("memory budget") !=
           std::string::npos);
 }
