@@ -59,12 +59,12 @@ void AssetStore::Admit(const msg::Job& job) {
             throw std::invalid_argument("the coordinator cannot read " + what + ": " +
                                         e.what());
         }
+        // The coordinator's own hash is not told: the client names the paths.
         if (d != f.sha256 || size != f.size)
-            throw std::invalid_argument(
-                "the coordinator's copy of " + what + " (" + found + ", " +
-                std::to_string(size) + " bytes, SHA-256 " + DigestHex(d) +
-                ") differs from the client's (" + std::to_string(f.size) + " bytes, " +
-                DigestHex(f.sha256) + ")");
+            throw std::invalid_argument("the coordinator's copy of " + what + " (" +
+                                        found + ") differs from the client's (" +
+                                        std::to_string(f.size) + " bytes, SHA-256 " +
+                                        DigestHex(f.sha256) + ")");
         files[d] = Source{found, size};
     }
     jobs_[job.job_id] = std::move(files);
