@@ -16,12 +16,19 @@ namespace lumenfarm {
 
 namespace fs = std::filesystem;
 
-Sha256Digest AssetStore::HashOf(const std::string& path, uint64_t& size) {
+namespace {
+int64_t MtimeNs(const struct stat& st) {
+    return int64_t(st.st_mtim.tv_sec) * 1000000000 + int64_t(st.st_mtim.tv_nsec);
+}
+}  // namespace
+
+Sha256Digest AssetStore::HashOf(const std::string& path, uint64_t& size,
+                                int64_t& mtime_ns) {
     struct stat st {};
     if (stat(path.c_str(), &st) != 0) throw std::runtime_error(path + ": cannot inspect");
-    const auto key = std::make_tuple(
-        fs::absolute(path).lexically_normal().string(), uint64_t(st.st_size),
-        int64_t(st.st_mtim.tv_sec) * 1000000000 + int64_t(st.st_mtim.tv_nsec));
+    mtime_ns = MtimeNs(st);
+    const auto key = std::make_tuple(fs::absolute(path).lexically_normal().string(),
+                                     uint64_t(st.st_size), mtime_ns);
     if (const auto it = known_.find(key); it != known_.end()) {
         size = uint64_t(st.st_size);
         return it->second;
@@ -50,11 +57,12 @@ void AssetStore::Admit(const msg::Job& job) {
                 "give it the assets with --assets or LUMENFARM_ASSETS");
         }
         uint64_t size = 0;
+        int64_t mtime_ns = 0;
         Sha256Digest d{};
         try {
             CheckInputFile(found, i == 0 ? InputKind::kScene : InputKind::kMesh,
                            FileAccess{});
-            d = HashOf(found, size);
+            d = HashOf(found, size, mtime_ns);
         } catch (const std::exception& e) {
             throw std::invalid_argument("the coordinator cannot read " + what + ": " +
                                         e.what());
@@ -65,7 +73,7 @@ void AssetStore::Admit(const msg::Job& job) {
                                         found + ") differs from the client's (" +
                                         std::to_string(f.size) + " bytes, SHA-256 " +
                                         DigestHex(f.sha256) + ")");
-        files[d] = Source{found, size};
+        files[d] = Source{found, size, mtime_ns};
     }
     jobs_[job.job_id] = std::move(files);
 }
@@ -95,6 +103,13 @@ msg::AssetChunk AssetStore::Serve(uint64_t running_job, const msg::AssetRequest&
     const int fd = open(s.path.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) {
         c.error = "the coordinator cannot open " + s.path;
+        return c;
+    }
+    struct stat st {};
+    if (fstat(fd, &st) != 0 || uint64_t(st.st_size) != s.size ||
+        MtimeNs(st) != s.mtime_ns) {
+        close(fd);
+        c.error = s.path + " changed since the job was submitted";
         return c;
     }
     bytes.resize(n);

@@ -13,7 +13,8 @@
 // codec::kMaxAssetChunkBytes read with pread from the admitted path, sent as the frame
 // of an AssetChunk. Nothing is held between requests: the worker's window of requests
 // in flight bounds what is queued. A request for a file not in the running job's
-// manifest, or past its end, is answered with an error (no frame).
+// manifest, past its end, or whose file changed (size or modification time) since the
+// job was admitted, is answered with an error (no frame).
 #pragma once
 
 #include <cstdint>
@@ -48,8 +49,9 @@ class AssetStore {
     struct Source {
         std::string path;
         uint64_t size = 0;
+        int64_t mtime_ns = 0;  // when admitted: a file changed since is not served
     };
-    Sha256Digest HashOf(const std::string& path, uint64_t& size);
+    Sha256Digest HashOf(const std::string& path, uint64_t& size, int64_t& mtime_ns);
 
     std::string assets_path_;
     std::map<uint64_t, std::map<Sha256Digest, Source>> jobs_;  // job id -> hash -> file

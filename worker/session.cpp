@@ -272,7 +272,7 @@ void WorkerSession::Tick(double now) {
     Step(now);
 }
 
-void WorkerSession::RefuseJob(const std::string& why, double now) {
+void WorkerSession::RefuseJob(std::string why, double now) {
     spdlog::error("refusing job {}: {}", job_->job_id, why);
     if (fetcher_) fetcher_->Cancel();
     Send(msg::Refusal{msg::RefusalCode::kCannotLoad, why, job_->job_id}, now);

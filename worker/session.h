@@ -166,7 +166,7 @@ class WorkerSession {
     void StartFetch(const device::NeedFiles& e, double now);
     void OnChunk(const msg::AssetChunk& c, const Packet& packet, double now);
     void SendRequests(const std::vector<msg::AssetRequest>& requests, double now);
-    void RefuseJob(const std::string& why, double now);
+    void RefuseJob(std::string why, double now);  // by value: it may be the fetcher's
 
     WorkerSessionConfig cfg_;
     msg::Hello hello_;

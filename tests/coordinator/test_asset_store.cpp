@@ -55,11 +55,14 @@ TEST_CASE("the coordinator admits a job whose files it has and serves them by ha
     CHECK_THAT(c.error, Catch::Contains("no file with SHA-256 0000"));
     c = store.Serve(2, {2, job.manifest[1].sha256, 10001, 10}, bytes);
     CHECK_THAT(c.error, Catch::Contains("past its end"));
+    // A file changed since the job was admitted is not served.
+    std::ofstream(assets + "/m.obj", std::ios::app) << "x";
+    c = store.Serve(2, {2, job.manifest[1].sha256, 0, 10}, bytes);
+    CHECK_THAT(c.error, Catch::Contains("m.obj changed since the job was submitted"));
     store.Forget(2);
     CHECK_FALSE(store.Admitted(2));
 
     // The coordinator's copy differs from the client's: refused, naming the file.
-    std::ofstream(assets + "/m.obj", std::ios::app) << "x";
     CHECK_THROWS_WITH(store.Admit(job),
                       Catch::Contains("the coordinator's copy of file 'm.obj'") &&
                           Catch::Contains("differs from the client's (10000 bytes"));

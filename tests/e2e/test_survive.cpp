@@ -66,11 +66,14 @@ struct Farm {
     Proc& AddWorker(const std::string& name, std::vector<std::string> extra = {}) {
         const std::vector<int> cores = Cores();
         const std::string core = std::to_string(cores[workers.size() % cores.size()]);
-        workers.push_back(
-            std::make_unique<Proc>(Concat({"worker", "--connect", addr, "--name", name,
-                                           "--threads", "1", "--cores", core},
-                                          extra),
-                                   Tmp(tag + "_" + name + ".log")));
+        // A cache of its own, empty (a later --cache in `extra` wins).
+        const std::string cache = Tmp(tag + "_" + name + "_cache");
+        fs::remove_all(cache);
+        workers.push_back(std::make_unique<Proc>(
+            Concat({"worker", "--connect", addr, "--name", name, "--threads", "1",
+                    "--cores", core, "--cache", cache},
+                   extra),
+            Tmp(tag + "_" + name + ".log")));
         return *workers.back();
     }
     std::unique_ptr<Proc> Submit(const std::string& name,
@@ -166,7 +169,9 @@ TEST_CASE(
     REQUIRE(WaitForLog(coord_log, "job submitted by a client"));  // hashed and sent
     auto second = farm.Submit("second", JobFlags(kMixed, 20, Tmp("wedge2.exr")));
     REQUIRE(WaitForLog(coord_log, "job submitted by a client", 2));
-    std::ofstream(scene, std::ios::app) << "\n";  // its content hash no longer matches
+    // Its content hash no longer matches: the worker's copy differs, and the coordinator
+    // will not ship a file that changed since the job was submitted.
+    std::ofstream(scene, std::ios::app) << "\n";
     farm.AddWorker("w0");
     const int code1 = first->Wait(30);
     const int code2 = second->Wait(30);
@@ -176,8 +181,9 @@ TEST_CASE(
     CHECK(code1 == 1);
     const std::string log1 = farm.Log("first");
     CHECK(log1.find("no worker can take job 1") != std::string::npos);
-    CHECK(log1.find("worker w0: " + fs::weakly_canonical(scene).string() +
-                    ": content hash") != std::string::npos);
+    CHECK(log1.find("worker w0: scene.json: the coordinator cannot send it: " +
+                    fs::weakly_canonical(scene).string() +
+                    " changed since the job was submitted") != std::string::npos);
     CHECK(code2 == 0);
     CHECK(fs::exists(Tmp("wedge2.exr")));
 }

@@ -202,6 +202,16 @@ TEST_CASE("the session fetches what the device lacks, then loads again; a stall 
     r.Loaded();
     CHECK(r.Sent() == Lines{"JobReady 1 @7"});
 
+    // A chunk with an error: the job is refused, the reason naming the file.
+    r.Deliver(TestJob(3));
+    r.dev.Log();
+    const msg::AssetFile g = FileOf("tex/gone.png", "abc");
+    r.Answer(device::NeedFiles{{g}});
+    r.Sent();
+    r.Deliver(msg::AssetChunk{3, g.sha256, 0, 3, "/a/tex/gone.png changed"});
+    CHECK(r.Sent() == Lines{"Refusal 10 3 tex/gone.png: the coordinator cannot send it: "
+                            "/a/tex/gone.png changed @7"});
+
     // The next job's fetch stalls: refused after fetch_stall_s, heartbeats meanwhile.
     r.Deliver(TestJob(2));
     r.dev.Log();
