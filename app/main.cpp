@@ -261,6 +261,8 @@ int Coordinator(ArgList& args) {
             opt.checkpoint_s = args.Real(a, 0, 86400);
         else if (a == "--curve-keys")
             opt.curve_keys = args.Value(a);
+        else if (a == "--assets")
+            cfg.assets_path = args.Value(a);
         else
             throw UsageError("unknown option '" + a + "'");
     }
@@ -305,6 +307,10 @@ int Worker(ArgList& args) {
             opt.memory_budget_bytes = MemoryBudgetFlag(args, a);
         else if (a == "--stop-s")
             opt.stop_timeout_s = args.Real(a, 0, 86400);
+        else if (a == "--cache")
+            opt.cache_dir = args.Value(a);
+        else if (a == "--fetch-stall-s")
+            opt.fetch_stall_s = args.Real(a, 0.1, 86400);
         else if (a == "--serve") {
             // Colon-separated folders; each must exist (a typo would refuse every job).
             const std::string v = args.Value(a);

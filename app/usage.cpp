@@ -57,7 +57,7 @@ progress: job=ID state=running iterations=D/N (P%) it/s=R eta=Ts
      true},
     {"coordinator",
      R"(usage: lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
-                   [--curve-keys DIR] [farm flags]
+                   [--curve-keys DIR] [--assets PATH] [farm flags]
 
 Binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs --public) and
 renders the jobs that `submit` sends with the workers that connect, one at a time: highest
@@ -68,12 +68,16 @@ preempted. `jobs` lists them, `cancel` ends one.
 exits without finishing (SIGINT still finishes the job with what is summed).
 --curve-keys DIR: ZeroMQ CURVE. The coordinator uses DIR/coordinator.key and admits only the
 public keys in DIR/authorized/*.pub (workers and clients, `jobs` and `cancel` included).
+--assets PATH: where it finds the files of a job's manifest (the scene's folder first, then
+these colon-separated folders; default LUMENFARM_ASSETS), which it must read to take the
+job and serves to workers that lack them (README "Farm", PROTOCOL.md "Assets").
 )",
      true},
     {"worker",
      R"(usage: lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
                    [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
                    [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
+                   [--cache DIR] [--fetch-stall-s S]
 
 Binds to one device (default: the first NUMA node's allowed cores) and serves the
 coordinator at ADDR, reconnecting with back-off.
@@ -83,6 +87,10 @@ regular file (scenes at most 64 MiB, assets 2 GiB), else the worker refuses the 
 it out. --memory-budget-mib M: a job whose buffers need more is refused. --stop-s S (10): on
 SIGINT/SIGTERM how long to wait for the iteration in hand and the final flush.
 --curve-keys DIR: uses DIR/coordinator.pub and its DIR/client.key, DIR/client.pub.
+A job's files that it lacks, or has with other bytes, are fetched from the coordinator by
+SHA-256 into --cache DIR (default $XDG_CACHE_HOME/lumenfarm or ~/.cache/lumenfarm), each
+checked again before use; --fetch-stall-s S (30): a fetch with no chunk for S s refuses the
+job.
 )",
      false},
     {"submit",
@@ -102,6 +110,8 @@ was cancelled (`lumenfarm cancel`; what was summed is written).
 --client-id ID (letters, digits, '.', '_', '-'; at most 64) names the client to the
 coordinator, so that a submit started again with the same ID (a requeued batch job) gets
 its job back from a checkpointed coordinator instead of starting a second one.
+Before sending, it lists the scene and every file it names (found in the scene's folder,
+then LUMENFARM_ASSETS) with its SHA-256; a missing one is an error naming it.
 )",
      false},
     {"jobs",
@@ -188,7 +198,8 @@ std::string FullUsage() {
 }
 
 const char* VerbNames() {
-    return "render coordinator worker submit jobs cancel status keygen study compare help";
+    return "render coordinator worker submit jobs cancel status keygen study compare "
+           "help";
 }
 
 }  // namespace lumenfarm

@@ -13,6 +13,7 @@ PACKAGES=(
   slurm-wlm
   munge
   python3-venv
+  libssl-dev
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -66,11 +66,14 @@ struct Farm {
     Proc& AddWorker(const std::string& name, std::vector<std::string> extra = {}) {
         const std::vector<int> cores = Cores();
         const std::string core = std::to_string(cores[workers.size() % cores.size()]);
-        workers.push_back(
-            std::make_unique<Proc>(Concat({"worker", "--connect", addr, "--name", name,
-                                           "--threads", "1", "--cores", core},
-                                          extra),
-                                   Tmp(tag + "_" + name + ".log")));
+        // A cache of its own, empty (a later --cache in `extra` wins).
+        const std::string cache = Tmp(tag + "_" + name + "_cache");
+        fs::remove_all(cache);
+        workers.push_back(std::make_unique<Proc>(
+            Concat({"worker", "--connect", addr, "--name", name, "--threads", "1",
+                    "--cores", core, "--cache", cache},
+                   extra),
+            Tmp(tag + "_" + name + ".log")));
         return *workers.back();
     }
     std::unique_ptr<Proc> Submit(const std::string& name,
@@ -166,7 +169,9 @@ TEST_CASE(
     REQUIRE(WaitForLog(coord_log, "job submitted by a client"));  // hashed and sent
     auto second = farm.Submit("second", JobFlags(kMixed, 20, Tmp("wedge2.exr")));
     REQUIRE(WaitForLog(coord_log, "job submitted by a client", 2));
-    std::ofstream(scene, std::ios::app) << "\n";  // its content hash no longer matches
+    // Its content hash no longer matches: the worker's copy differs, and the coordinator
+    // will not ship a file that changed since the job was submitted.
+    std::ofstream(scene, std::ios::app) << "\n";
     farm.AddWorker("w0");
     const int code1 = first->Wait(30);
     const int code2 = second->Wait(30);
@@ -176,15 +181,19 @@ TEST_CASE(
     CHECK(code1 == 1);
     const std::string log1 = farm.Log("first");
     CHECK(log1.find("no worker can take job 1") != std::string::npos);
-    CHECK(log1.find("worker w0: " + fs::weakly_canonical(scene).string() +
-                    ": content hash") != std::string::npos);
+    CHECK(log1.find("worker w0: scene.json: the coordinator cannot send it: " +
+                    fs::weakly_canonical(scene).string() +
+                    " changed since the job was submitted") != std::string::npos);
     CHECK(code2 == 0);
     CHECK(fs::exists(Tmp("wedge2.exr")));
 }
 
-TEST_CASE("workers without the job's asset or memory sit it out while another renders it",
-          "[e2e][survive][refusal]") {
-    // A scene whose mesh lives in an assets folder that only one worker is given.
+TEST_CASE(
+    "a worker without the job's memory sits it out; one without its asset gets it "
+    "shipped",
+    "[e2e][survive][refusal]") {
+    // A scene whose mesh lives in an assets folder that the client, the coordinator and
+    // only one worker are given.
     const std::string dir = Tmp("assets_scene");
     const std::string assets = Tmp("assets_root");
     fs::create_directories(dir);
@@ -197,8 +206,10 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     const std::string path = dir + "/scene.json";
     std::ofstream(path) << scene.dump(2);
 
-    Farm farm("assets");
-    farm.AddWorker("lacks", {"--assets", Tmp("assets_empty")});
+    Farm farm("assets", {"--assets", assets});
+    fs::remove_all(Tmp("assets_cache"));
+    farm.AddWorker("lacks",
+                   {"--assets", Tmp("assets_empty"), "--cache", Tmp("assets_cache")});
     farm.AddWorker("small", {"--assets", assets, "--memory-budget-mib", "1"});
     farm.AddWorker("has", {"--assets", assets});
     REQUIRE(WaitForLog(Tmp("assets_coord.log"), "joined as session", 3));
@@ -207,18 +218,24 @@ TEST_CASE("workers without the job's asset or memory sit it out while another re
     std::vector<std::string> flags = JobFlags(path, 200, out);
     flags[2] = "160";
     flags[4] = "120";
-    auto submit = farm.Submit("submit", flags);
+    auto submit = std::make_unique<Proc>(
+        Concat({"submit", "--coordinator", farm.addr, "--wait-s", "20"}, flags),
+        Tmp("assets_submit.log"),
+        std::vector<std::pair<std::string, std::string>>{{"LUMENFARM_ASSETS", assets}});
     const int code = submit->Wait(60);
     INFO(farm.Log("coord"));
     INFO(farm.Log("submit"));
+    INFO(farm.Log("lacks"));
     REQUIRE(code == 0);
     const json rep = json::parse(std::ifstream(Tmp("assets.json")));
     CHECK(rep["iterations"] == 200);
     std::map<std::string, json> by_name;
     for (const auto& w : rep["workers"]) by_name[w["name"]] = w;
-    CHECK(by_name["has"]["iterations_done"] == 200);
-    CHECK(by_name["lacks"]["refusal"].get<std::string>().find("lf_tri_only_here.obj") !=
-          std::string::npos);
+    CHECK(by_name["lacks"]["refusal"] == "");
+    CHECK(farm.Log("lacks").find("job 1: fetched 1 file(s)") != std::string::npos);
+    CHECK(by_name["lacks"]["iterations_done"].get<int>() +
+              by_name["has"]["iterations_done"].get<int>() ==
+          200);
     CHECK(by_name["small"]["refusal"].get<std::string>().find("memory budget") !=
           std::string::npos);
 }
