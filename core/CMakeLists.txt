@@ -10,6 +10,13 @@ add_library(lumenfarm::film ALIAS lumenfarm_film)
 lumenfarm_headers(lumenfarm_film film FILES core/film.h core/math.h)
 target_link_libraries(lumenfarm_film PRIVATE lumenfarm::warnings lumenfarm::sanitizers)
 
+# lumenfarm::png — the tone-mapped 8-bit sRGB PNG, encoded in memory (libpng only): the
+# render's preview file and the coordinator's live preview (http/) are the same bytes.
+add_library(lumenfarm_png png_writer.cpp)
+add_library(lumenfarm::png ALIAS lumenfarm_png)
+lumenfarm_headers(lumenfarm_png png FILES core/png_writer.h)
+target_link_libraries(lumenfarm_png PRIVATE PNG::PNG lumenfarm::warnings lumenfarm::sanitizers)
+
 # lumenfarm::core — the renderer library. Knows nothing of networking.
 add_library(lumenfarm_core
   accel.cpp bsdf.cpp microfacet.cpp camera.cpp envmap.cpp image_io.cpp integrator.cpp lights.cpp sky.cpp
@@ -24,5 +31,5 @@ target_sources(lumenfarm_core PRIVATE
   bsdfs/roughplastic.cpp bsdfs/thindielectric.cpp)
 target_link_libraries(lumenfarm_core
   PUBLIC lumenfarm::settings lumenfarm::film lumenfarm::util TBB::tbb
-  PRIVATE embree OpenEXR::OpenEXR PNG::PNG ZLIB::ZLIB JPEG::JPEG nlohmann_json::nlohmann_json spdlog::spdlog
+  PRIVATE lumenfarm::png embree OpenEXR::OpenEXR PNG::PNG ZLIB::ZLIB JPEG::JPEG nlohmann_json::nlohmann_json spdlog::spdlog
           lumenfarm::warnings lumenfarm::sanitizers)

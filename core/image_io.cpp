@@ -1,6 +1,8 @@
 #include "core/image_io.h"
 
 #include <png.h>
+
+#include "core/png_writer.h"
 // jpeglib.h needs FILE and size_t declared before it.
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
@@ -124,46 +126,16 @@ ImageRGB ReadEXR(const std::string& path) {
     }
 }
 
-namespace {
-unsigned char ToSRGB8(float v) {
-    if (!(v > 0)) return 0;  // also maps NaN to black in the preview
-    v = std::clamp(v, 0.0f, 1.0f);
-    const float s =
-        v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1 / 2.4f) - 0.055f;
-    return (unsigned char)std::lround(s * 255.0f);
-}
-}  // namespace
-
-// libpng reports errors by longjmp, so this frame holds only plain data (no destructors).
-static bool WritePNGRows(FILE* fp, int width, int height, const unsigned char* pixels) {
-    png_structp png =
-        png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
-    if (!png) return false;
-    png_infop info = png_create_info_struct(png);
-    if (!info || setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, &info);
-        return false;
-    }
-    png_init_io(png, fp);
-    png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8,
-                 PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
-                 PNG_FILTER_TYPE_DEFAULT);
-    png_write_info(png, info);
-    for (int y = 0; y < height; ++y)
-        png_write_row(png, pixels + 3 * size_t(y) * size_t(width));
-    png_write_end(png, nullptr);
-    png_destroy_write_struct(&png, &info);
-    return true;
-}
-
 void WritePNG(const std::string& path, const ImageRGB& image, float exposure) {
-    std::vector<unsigned char> pixels(image.rgb.size());
-    for (size_t i = 0; i < pixels.size(); ++i)
-        pixels[i] = ToSRGB8(image.rgb[i] * exposure);
+    const std::vector<unsigned char> pixels = ToneMapSRGB8(image.rgb, exposure);
+    std::string bytes;
+    if (!EncodePNG(image.width, image.height, pixels.data(), bytes))
+        throw ImageError(path + ": cannot write PNG");
     std::unique_ptr<FILE, int (*)(FILE*)> fp(std::fopen(path.c_str(), "wb"),
                                              &std::fclose);
     if (!fp) throw ImageError(path + ": cannot open for writing");
-    if (!WritePNGRows(fp.get(), image.width, image.height, pixels.data()))
+    if (std::fwrite(bytes.data(), 1, bytes.size(), fp.get()) != bytes.size() ||
+        std::fclose(fp.release()) != 0)
         throw ImageError(path + ": cannot write PNG");
 }
 

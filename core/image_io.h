@@ -1,7 +1,9 @@
 // Image files: linear-RGB OpenEXR (the product), a tone-mapped sRGB PNG (the preview),
 // the texture files scenes use (PNG, JPEG, OpenEXR) read into one in-memory layout, and
 // Radiance RGBE (.hdr) environment maps.
-// The only file that includes OpenEXR, libpng and libjpeg (STYLE.md rule 7).
+// The only file that includes OpenEXR, libpng's reader and libjpeg (STYLE.md rule 7); the
+// PNG it writes comes from core/png_writer.h (lumenfarm::png), which the live preview
+// shares.
 //
 // ReadImage keeps what the file stores and decides nothing about colour: integer samples
 // become code * (1 / max) in float (max = 255 or 65535; the float product, as Mitsuba 3
