@@ -80,6 +80,11 @@ Scheduler::Scheduler(SchedulerConfig config, Transport& out)
       next_session_(std::max<uint64_t>(1, config.first_session_id)) {}
 Scheduler::~Scheduler() = default;
 
+void Scheduler::CountDrop(const char* reason) {
+    ++messages_dropped_;
+    ++metrics_.dropped[reason];
+}
+
 // --- sending
 // ----------------------------------------------------------------------------
 
@@ -139,6 +144,7 @@ uint64_t Scheduler::Submit(JobPlan plan, double now) {
     state.plan = std::move(plan);
     queue_.push_back(std::move(state));
     ++version_;
+    ++metrics_.jobs_submitted;
     if (!job_) StartNext(now);
     return id;
 }
@@ -161,6 +167,7 @@ void Scheduler::Resume(JobState state, double now) {
     });
     queue_.insert(pos, std::move(state));
     ++version_;
+    ++metrics_.jobs_submitted;
     if (!job_) StartNext(now);
 }
 
@@ -269,6 +276,7 @@ void Scheduler::Release(Session& s, uint64_t iteration, bool requeue) {
     if (requeue && !job_->IsDone(iteration)) {
         job_->requeued.insert(iteration);
         ++job_->requeued_count;
+        ++metrics_.iterations_requeued;
         ++StatsOf(s).iterations_lost;
     }
 }
@@ -365,6 +373,9 @@ void Scheduler::Finish(double now, const std::string& error) {
     o.frames_summed = job_->frames_summed;
     o.workers = job_->stats;
     const uint64_t job_id = job_->plan.job.job_id;
+    ++(!o.error.empty() ? metrics_.jobs_failed
+       : o.interrupted  ? metrics_.jobs_interrupted
+                        : metrics_.jobs_done);
     if (error.empty())
         spdlog::info("job {}: {} iteration(s) summed in {:.2f} s", job_id,
                      o.film.iterations(), o.seconds);
@@ -427,7 +438,7 @@ std::optional<msg::Message> Scheduler::DecodePacket(const Packet& p) {
     try {
         m = codec::Decode(p.header);
     } catch (const ProtocolError& e) {
-        ++messages_dropped_;
+        CountDrop("malformed");
         spdlog::warn("dropped a malformed message ({} bytes) from peer {}: {}",
                      p.header.size(), PeerName(p.peer), e.what());
         return std::nullopt;
@@ -435,7 +446,7 @@ std::optional<msg::Message> Scheduler::DecodePacket(const Packet& p) {
     const bool frame_expected = std::holds_alternative<msg::Flush>(m.body) &&
                                 !std::get<msg::Flush>(m.body).iterations.empty();
     if (p.has_frame != frame_expected) {
-        ++messages_dropped_;
+        CountDrop("frame_mismatch");
         spdlog::warn("dropped a {} with {} pixel frame", msg::BodyName(m.body),
                      p.has_frame ? "an unexpected" : "no");
         return std::nullopt;
@@ -457,7 +468,7 @@ void Scheduler::OnHello(const std::string& peer, const msg::Hello& h, double now
             EndSession(id, "came back on a new connection", false, now);
             break;
         }
-        ++messages_dropped_;
+        CountDrop("name_in_use");
         spdlog::warn(
             "refused a second worker named {} (pid {} on {}): session {} holds "
             "that name",
@@ -550,7 +561,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
 
     Session* s = SessionOf(p.peer, m.session);
     if (!s) {
-        ++messages_dropped_;
+        CountDrop("unknown_session");
         if (std::holds_alternative<msg::Flush>(m.body)) {
             spdlog::warn("dropped a late flush from an ended session {}", m.session);
             if (job_) ++job_->flushes_dropped;
@@ -579,7 +590,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                    },
                    [&](const msg::Flush& f) {
                        if (!job_ || f.job_id != current_job) {
-                           ++messages_dropped_;
+                           CountDrop("wrong_job");
                            spdlog::warn("dropped a flush for job {} (running: {})",
                                         f.job_id, current_job);
                            SendTo(p.peer, msg::FlushAck{f.job_id, false}, now);
@@ -588,7 +599,7 @@ void Scheduler::OnPacket(const Packet& p, double now) {
                        OnFlush(*s, f, p, now);
                    },
                    [&](const auto& other) {
-                       ++messages_dropped_;
+                       CountDrop("unexpected");
                        spdlog::warn("dropped an unexpected {} from worker {}",
                                     msg::BodyName(other), s->hello.worker_name);
                    },
@@ -636,11 +647,12 @@ bool Scheduler::CheckFlush(Session& s, const msg::Flush& f, const Packet& p, dou
     ActiveJob& j = *job_;
     const auto& st = j.plan.job.settings;
     if (s.state != SessionState::kReady && s.state != SessionState::kDraining) {
-        ++messages_dropped_;
+        CountDrop("flush_not_ready");
         return false;
     }
     if (int(f.width) != st.width || int(f.height) != st.height) {
         ++j.flushes_dropped;  // before EndSession, which may finish the job (and free j)
+        ++metrics_.dropped["wrong_size_flush"];
         EndSession(s.id, "sent a flush of the wrong size", true, now);
         return false;
     }
@@ -648,6 +660,7 @@ bool Scheduler::CheckFlush(Session& s, const msg::Flush& f, const Packet& p, dou
     if (!f.iterations.empty() &&
         !j.film.ValidFrame(p.frame_bytes(), f.iterations.size())) {
         ++j.flushes_dropped;
+        ++metrics_.dropped["malformed_frame"];
         EndSession(s.id, "sent a malformed pixel frame", true, now);
         return false;
     }
@@ -682,6 +695,7 @@ void Scheduler::DropFlush(Session& s, WorkerStats& w, const msg::Flush& f, bool 
                           double now) {
     ++job_->flushes_dropped;
     ++w.flushes_dropped;
+    ++metrics_.dropped[oom ? "out_of_memory" : "late_or_duplicate_flush"];
     if (oom)
         spdlog::error(
             "out of memory summing a flush of {} iteration(s) from worker {}: "
@@ -702,11 +716,14 @@ void Scheduler::AcceptFlush(Session& s, WorkerStats& w, const msg::Flush& f,
                             std::chrono::steady_clock::time_point t_receive, double now) {
     ActiveJob& j = *job_;
     if (!f.iterations.empty()) {
-        j.receive_seconds +=
+        const double seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t_receive)
                 .count();
+        j.receive_seconds += seconds;
         ++j.frames_summed;
         ++version_;
+        metrics_.receive_seconds += seconds;
+        ++metrics_.frames_summed;
     }
     for (const uint64_t i : f.iterations) {
         j.MarkDone(i);
@@ -715,6 +732,9 @@ void Scheduler::AcceptFlush(Session& s, WorkerStats& w, const msg::Flush& f,
     }
     w.iterations_done += f.iterations.size();
     ++w.flushes_accepted;
+    metrics_.iterations_summed += f.iterations.size();
+    metrics_.worker_iterations[w.name] += f.iterations.size();
+    ++metrics_.flushes_accepted;
     w.rays += f.rays;
     w.samples += f.samples;
     w.invalid_samples += f.invalid_samples;
@@ -736,6 +756,7 @@ void Scheduler::AcceptFlush(Session& s, WorkerStats& w, const msg::Flush& f,
 
 void Scheduler::OnFlush(Session& s, const msg::Flush& f, const Packet& p, double now) {
     WorkerStats& w = StatsOf(s);
+    metrics_.flush_bytes_received += p.header.size() + p.frame_bytes().size();
     std::chrono::steady_clock::time_point t_receive;
     if (!CheckFlush(s, f, p, now, t_receive)) return;
     bool oom = false;
@@ -757,6 +778,7 @@ void Scheduler::Tick(double now) {
     std::vector<std::pair<uint64_t, std::string>> ending;
     for (auto& [id, s] : sessions_) {
         if (now - s.last_heard > dead_after) {
+            ++metrics_.sessions_timed_out;
             ending.emplace_back(
                 id, "missed " + std::to_string(cfg_.liveness) + " heartbeats");
             continue;
@@ -764,6 +786,7 @@ void Scheduler::Tick(double now) {
         if (job_) {
             for (const uint64_t i : s.leases) {
                 if (job_->leases.at(i).deadline < now) {
+                    ++metrics_.leases_expired;
                     ending.emplace_back(id, "let the lease on iteration " +
                                                 std::to_string(i) + " expire");
                     break;
@@ -831,6 +854,7 @@ void Scheduler::FailQueued(const std::string& why, double now) {
     for (JobState& q : queued) {
         spdlog::warn("job {}: not run: {}", q.plan.job.job_id, why);
         ++version_;
+        ++metrics_.jobs_failed;
         JobOutcome o;
         o.plan = std::move(q.plan);
         o.interrupted = true;
@@ -871,9 +895,9 @@ std::string Scheduler::StatusJson(double now) const {
     for (const auto& [id, s] : sessions_) {
         nlohmann::json w = {
             {"name", s.hello.worker_name},       {"session", id},
-            {"state", kState[int(s.state)]},     {"threads", s.hello.device.threads},
-            {"cores", s.hello.device.cores},     {"leases", s.leases.size()},
-            {"last_heard_s", now - s.last_heard}};
+            {"host", s.hello.device.host},       {"state", kState[int(s.state)]},
+            {"threads", s.hello.device.threads}, {"cores", s.hello.device.cores},
+            {"leases", s.leases.size()},         {"last_heard_s", now - s.last_heard}};
         if (job_)
             if (const auto it = job_->stats_by_name.find(s.hello.worker_name);
                 it != job_->stats_by_name.end())

@@ -30,6 +30,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "coordinator/farm_metrics.h"
 #include "proto/fixed_film.h"
 #include "proto/messages.h"
 #include "proto/transport.h"
@@ -178,6 +179,8 @@ class Scheduler {
     std::optional<JobOutcome> TakeOutcome();
 
     std::string StatusJson(double now) const;
+    // The counters since this scheduler started (coordinator/farm_metrics.h).
+    const FarmMetrics& metrics() const { return metrics_; }
     size_t sessions() const { return sessions_.size(); }
     uint64_t done_count() const;
 
@@ -235,6 +238,8 @@ class Scheduler {
                 double now, uint64_t session);
     Session* SessionOf(const std::string& peer, uint64_t session_id);
     WorkerStats& StatsOf(const Session& s);
+    // A dropped message: counted in the status and, by reason, in the metrics.
+    void CountDrop(const char* reason);
 
     SchedulerConfig cfg_;
     Transport& out_;
@@ -246,6 +251,7 @@ class Scheduler {
     std::vector<JobState> queue_;
     std::vector<JobOutcome> outcomes_;
     uint64_t messages_dropped_ = 0;
+    FarmMetrics metrics_;
     bool shutting_down_ = false;
     uint64_t version_ = 0;
     ResultArchive* archive_ = nullptr;
