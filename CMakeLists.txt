@@ -28,6 +28,9 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HWLOC REQUIRED IMPORTED_TARGET hwloc)
 find_package(cppzmq CONFIG REQUIRED)
+# The status page's HTTP server (http/): Debian's cpp-httplib, a compiled library with a
+# pkg-config file and no CMake config.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(Protobuf REQUIRED)
 
 # Warnings and sanitizers are INTERFACE targets linked only into our own code.
@@ -68,6 +71,7 @@ add_subdirectory(proto)
 add_subdirectory(net)
 add_subdirectory(worker)
 add_subdirectory(coordinator)
+add_subdirectory(http)
 add_subdirectory(app)
 
 if(LUMENFARM_BUILD_TESTS)

@@ -5,11 +5,11 @@ add_library(lumenfarm::app ALIAS lumenfarm_app)
 lumenfarm_headers(lumenfarm_app app DIRS app)
 target_link_libraries(lumenfarm_app
   PUBLIC lumenfarm::scheduler lumenfarm::local
-  PRIVATE lumenfarm::worker lumenfarm::net lumenfarm::core lumenfarm::proto spdlog::spdlog
+  PRIVATE lumenfarm::http lumenfarm::worker lumenfarm::net lumenfarm::core lumenfarm::proto spdlog::spdlog
           lumenfarm::warnings lumenfarm::sanitizers)
 
 # The `lumenfarm` binary: parses the command line and runs a command.
 add_executable(lumenfarm main.cpp)
 target_compile_definitions(lumenfarm PRIVATE LUMENFARM_VERSION="${PROJECT_VERSION}")
-target_link_libraries(lumenfarm PRIVATE lumenfarm::app lumenfarm::worker lumenfarm::net
+target_link_libraries(lumenfarm PRIVATE lumenfarm::app lumenfarm::http lumenfarm::worker lumenfarm::net
   lumenfarm::local spdlog::spdlog lumenfarm::warnings lumenfarm::sanitizers)

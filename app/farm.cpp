@@ -19,6 +19,7 @@
 #include "coordinator/outputs.h"
 #include "coordinator/report.h"
 #include "core/scene.h"
+#include "http/status_service.h"
 #include "net/dealer_transport.h"
 #include "net/router_transport.h"
 #include "proto/codec.h"
@@ -181,7 +182,8 @@ size_t ReapExitedWorkers(std::vector<pid_t>& pids) {
 // Runs the scheduler until the job has an outcome; throws when every worker has
 // exited first, or when none became ready in time.
 JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
-                            Transport& net, Scheduler& sched, std::vector<pid_t>& pids) {
+                            Transport& net, Scheduler& sched, std::vector<pid_t>& pids,
+                            StatusService* status) {
     const double t_start = Now();
     double last_progress = Now();
     std::optional<JobOutcome> outcome;
@@ -192,6 +194,7 @@ JobOutcome AwaitFarmOutcome(const RenderJob& job, const SchedulerConfig& cfg,
         if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
         const double now = Now();
         sched.Tick(now);
+        if (status) status->Update(sched, now);
         if ((outcome = sched.TakeOutcome())) break;
         if (g_stop_requested.load()) {
             g_stop_requested.store(false);
@@ -269,12 +272,14 @@ RenderOutcome FinishFarmRender(const OutputPlan& outputs, const JobOutcome& outc
 }  // namespace
 
 RenderOutcome RunFarmRender(const RenderJob& job, int workers,
-                            const SchedulerConfig& config, const std::string& self) {
+                            const SchedulerConfig& config, const std::string& self,
+                            const std::string& http) {
     const OutputPlan outputs = PlanOutputs(job);  // before any work
     JobPlan plan = MakeJobPlan(job);
     SchedulerConfig cfg = config;
     cfg.shutdown_workers = true;
     const PrivateSocketDir socket_dir;
+    const std::unique_ptr<StatusService> status = StartStatusService(http);
     RouterTransport net(socket_dir.endpoint());
     const std::string endpoint = net.endpoint();
     std::vector<pid_t> pids = SpawnFarmWorkers(self, endpoint, FarmDevices(workers),
@@ -284,23 +289,29 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
     cfg.expected_workers = pids.size();  // no other worker will ever come
     Scheduler sched(cfg, net);
     sched.Submit(plan, Now());
-    const JobOutcome outcome = AwaitFarmOutcome(job, cfg, net, sched, pids);
+    const JobOutcome outcome = AwaitFarmOutcome(job, cfg, net, sched, pids, status.get());
     StopFarmWorkers(net, sched, pids);
     return FinishFarmRender(outputs, outcome);
 }
 
 std::atomic<bool> g_suspend_requested{false};
 
+namespace {
+// Session ids from the clock: a restarted coordinator never reuses one of its
+// predecessor's, so a late message of an old session cannot pass as a new one's.
+uint64_t SessionIdsFromClock() {
+    return uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(
+                        std::chrono::system_clock::now().time_since_epoch())
+                        .count());
+}
+}  // namespace
+
 int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config) {
     RouterTransport net(opt.bind, opt.curve_keys);
     spdlog::info("coordinator listening on {}", net.endpoint());
+    const std::unique_ptr<StatusService> status = StartStatusService(opt.http);
     SchedulerConfig cfg = config;
-    // Session ids from the clock: a restarted coordinator never reuses one of its
-    // predecessor's, so a late message of an old session cannot pass as a new one's.
-    cfg.first_session_id =
-        uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(
-                     std::chrono::system_clock::now().time_since_epoch())
-                     .count());
+    cfg.first_session_id = SessionIdsFromClock();
     Scheduler sched(cfg, net);
     std::unique_ptr<CheckpointStore> store;
     if (!opt.checkpoint_dir.empty()) {
@@ -323,6 +334,12 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
         saved_version = sched.version();
         last_save = now;
     };
+    const auto take_outcomes = [&] {
+        while (auto o = sched.TakeOutcome()) {
+            if (store) store->Forget(o->plan.job.job_id);
+            if (status) status->OnOutcome(*o);
+        }
+    };
     bool stopping = false;
     while (true) {
         const double now = Now();
@@ -332,11 +349,11 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
         try {
             if (auto p = net.Receive(0.02)) sched.OnPacket(*p, Now());
             sched.Tick(Now());
+            if (status) status->Update(sched, now);
         } catch (const std::bad_alloc&) {
             spdlog::error("out of memory handling a message; it was dropped");
         }
-        while (auto o = sched.TakeOutcome())
-            if (store) store->Forget(o->plan.job.job_id);
+        take_outcomes();
         if (store && sched.version() != saved_version &&
             now - last_save >= opt.checkpoint_s)
             save(now);
@@ -359,8 +376,7 @@ int RunCoordinator(const CoordinatorOptions& opt, const SchedulerConfig& config)
         if (stopping && !sched.HasJob()) break;
     }
     Pump(net, sched, 0.2);  // let the last Result and JobEnds leave
-    while (auto o = sched.TakeOutcome())
-        if (store) store->Forget(o->plan.job.job_id);
+    take_outcomes();
     if (store) save(Now());
     spdlog::info("coordinator stopped");
     const int sig = g_stop_signal.load();

@@ -19,15 +19,18 @@ JobPlan MakeJobPlan(const RenderJob& job);
 // (`lumenfarm worker`), each bound to its share of the allowed cores (workers <= 0: one
 // per NUMA node), renders, and writes the same outputs as RunLocalRender plus per-worker
 // entries. `threads` > 0 sets each worker's thread count. `self` is the binary to run.
+// `http` (HOST:PORT, "" for none) serves the status page while it renders (http/).
 RenderOutcome RunFarmRender(const RenderJob& job, int workers,
                             const SchedulerConfig& config,
-                            const std::string& self = "/proc/self/exe");
+                            const std::string& self = "/proc/self/exe",
+                            const std::string& http = "");
 
 struct CoordinatorOptions {
     std::string bind = "tcp://127.0.0.1:5555";
     std::string checkpoint_dir;  // "" : no checkpoints
     double checkpoint_s = 5;     // how often a changed job is written
     std::string curve_keys;      // "" : no CURVE (see router_transport.h)
+    std::string http;            // "" : no status page; else HOST:PORT (http/)
 };
 
 // Set from a signal handler (SIGTERM with --checkpoint): write the checkpoints and exit

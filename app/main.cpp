@@ -12,6 +12,7 @@
 #include "app/options.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
+#include "http/http_server.h"
 #include "net/router_transport.h"
 #include "util/process.h"
 #include "worker/device.h"
@@ -26,9 +27,10 @@ constexpr const char* kUsage = R"(usage:
                    [--width W --height H] [--seed S] [--max-depth D] [--rr-depth D]
                    [--radius R] [--alpha A]
                    [--workers N | --in-process] [--threads T] [--out IMAGE.exr|.png]
-                   [--report REPORT.json] [--no-progress] [farm flags]
+                   [--report REPORT.json] [--no-progress] [--http HOST:PORT [--public]]
+                   [farm flags]
   lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
-                   [--curve-keys DIR] [farm flags]
+                   [--curve-keys DIR] [--http HOST:PORT] [farm flags]
   lumenfarm worker --connect ADDR [--cores LIST | --numa-node K] [--threads T]
                    [--name NAME] [--credits C] [--curve-keys DIR] [--assets PATH]
                    [--serve DIR[:DIR...]] [--memory-budget-mib M] [--stop-s S]
@@ -53,6 +55,10 @@ coordinator: binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address ne
 --checkpoint DIR: write each unfinished job (its exact sums and done set) to DIR every
 --checkpoint-s S (5) and resume the jobs found there on start; SIGTERM then writes them and
 exits without finishing (SIGINT still finishes the job with what is summed).
+--http HOST:PORT (coordinator, and render with workers): serve a status page with live
+previews on http://HOST:PORT/, its data on /api/status and Prometheus metrics on /metrics
+(HOST an IPv4 address, [IPv6] or localhost; PORT 0: any free port, logged); a
+non-loopback HOST needs --public.
 submit: waits for the result; while the coordinator is silent it sends the job again every
 2 s (a restarted coordinator recognises it) and gives up after --wait-s S (60) of silence.
 worker: binds to one device (default: the first NUMA node's allowed cores) and serves the
@@ -94,6 +100,24 @@ void OnSuspendSignal(int sig) {
 int StoppedExitCode() {
     const int sig = g_stop_signal.load();
     return 128 + (sig ? sig : SIGINT);
+}
+
+// --http HOST:PORT, checked now; a non-loopback host needs --public (CheckHttpPublic).
+std::string HttpFlag(ArgList& args, const std::string& a) {
+    const std::string v = args.Value(a);
+    try {
+        ParseHttpAddress(v);
+    } catch (const std::invalid_argument& e) {
+        throw UsageError(a + ": " + e.what());
+    }
+    return v;
+}
+
+void CheckHttpPublic(const std::string& http, bool allow_public) {
+    if (!http.empty() && !allow_public && !IsLoopback(ParseHttpAddress(http)))
+        throw UsageError("--http " + http +
+                         " is not a loopback address; add --public to serve the "
+                         "status page to the network");
 }
 
 uint64_t MemoryBudgetFlag(ArgList& args, const std::string& a) {
@@ -194,6 +218,8 @@ int Render(ArgList& args) {
     RenderJob job;
     SchedulerConfig cfg;
     bool have_scene = false, have_iterations = false, in_process = false;
+    bool allow_public = false;
+    std::string http;
     int workers = -1;  // one per NUMA node
     while (!args.Done()) {
         const std::string a = args.Next();
@@ -202,10 +228,17 @@ int Render(ArgList& args) {
             workers = int(args.Int(a, 0, 1024));
         else if (a == "--in-process")
             in_process = true;
+        else if (a == "--http")
+            http = HttpFlag(args, a);
+        else if (a == "--public")
+            allow_public = true;
         else
             TakeScene(a, job, have_scene);
     }
     FinishRenderFlags(job, have_scene, have_iterations);
+    CheckHttpPublic(http, allow_public);
+    if (!http.empty() && (in_process || workers == 0))
+        throw UsageError("--http serves the farm's status page: not with --in-process");
     job.memory_budget_bytes = cfg.memory_budget_bytes;
     if (in_process || workers == 0) {
         CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
@@ -220,9 +253,10 @@ int Render(ArgList& args) {
     }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const RenderOutcome out = (in_process || workers == 0)
-                                  ? RunLocalRender(job)
-                                  : RunFarmRender(job, workers, cfg);
+    const RenderOutcome out =
+        (in_process || workers == 0)
+            ? RunLocalRender(job)
+            : RunFarmRender(job, workers, cfg, "/proc/self/exe", http);
     return out.interrupted ? StoppedExitCode() : 0;
 }
 
@@ -243,9 +277,12 @@ int Coordinator(ArgList& args) {
             opt.checkpoint_s = args.Real(a, 0, 86400);
         else if (a == "--curve-keys")
             opt.curve_keys = args.Value(a);
+        else if (a == "--http")
+            opt.http = HttpFlag(args, a);
         else
             throw UsageError("unknown option '" + a + "'");
     }
+    CheckHttpPublic(opt.http, allow_public);
     if (!opt.curve_keys.empty() && !CurveAvailable())
         throw UsageError("--curve-keys: this libzmq has no CURVE support");
     if (!allow_public && !IsLocalEndpoint(opt.bind))

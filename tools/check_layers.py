@@ -9,16 +9,18 @@ Folders are layers, bottom to top:
     3  proto/                   messages, codec, fixed-point film, Transport
     4  net/                     the ZeroMQ transports
     5  worker/ | coordinator/   peers: neither includes the other
-    6  app/                     the commands and the binary
+    6  http/                    the coordinator's status page, previews and metrics
+    7  app/                     the commands and the binary
 
 A file may include headers of its own folder and of folders below it, never of a peer or of
-a folder above. proto/ and net/ include of core/ only what lumenfarm::settings and
-lumenfarm::film own, and those headers include nothing else of core/. Only net/ includes
+a folder above. proto/, net/ and http/ include of core/ only what lumenfarm::settings,
+lumenfarm::film and lumenfarm::png own, and those headers include nothing else of core/. Only net/ includes
 zmq.hpp, only core/accel.* includes Embree.
 
 The CMakeLists.txt of each layer obey the same order: a lumenfarm target links only
 targets of its own folder or of folders below it; lumenfarm::settings, lumenfarm::film,
-lumenfarm::proto and lumenfarm::net do not link lumenfarm::core; no layer puts the
+lumenfarm::png, lumenfarm::proto, lumenfarm::net and lumenfarm::http do not link
+lumenfarm::core; no layer puts the
 repository root on an include path, and lumenfarm_headers() in a folder names only that
 folder's headers.
 
@@ -38,17 +40,18 @@ LAYERS = [
     ("proto",),
     ("net",),
     ("worker", "coordinator"),
+    ("http",),
     ("app",),
 ]
 LEVEL = {folder: i + 1 for i, peers in enumerate(LAYERS) for folder in peers}
 
-# core/'s headers without the renderer behind them: those of lumenfarm::settings and
-# lumenfarm::film.
+# core/'s headers without the renderer behind them: those of lumenfarm::settings,
+# lumenfarm::film and lumenfarm::png.
 CORE_PLAIN = {"core/settings.h", "core/settings.cpp", "core/film.h", "core/film.cpp",
-              "core/math.h"}
+              "core/math.h", "core/png_writer.h", "core/png_writer.cpp"}
 # Folders that may include of core/ only CORE_PLAIN (and must not link lumenfarm::core).
-WITHOUT_RENDERER = {"proto", "net"}
-PLAIN_TARGETS = {"lumenfarm_settings", "lumenfarm_film"}
+WITHOUT_RENDERER = {"proto", "net", "http"}
+PLAIN_TARGETS = {"lumenfarm_settings", "lumenfarm_film", "lumenfarm_png"}
 CORE_TARGET = "lumenfarm_core"
 # Other top-level folders, which no layer may include.
 NOT_LAYERS = {"tests", "bench", "tools", "deploy", "scenes", "build"}
@@ -128,7 +131,7 @@ class Checker:
             self.error(path, line, f"includes {inc}: {folder}/ does not link the renderer; of "
                        f"core/ it includes only "
                        f"{', '.join(sorted(h for h in CORE_PLAIN if h.endswith('.h')))} "
-                       f"(lumenfarm::settings, lumenfarm::film)")
+                       f"(lumenfarm::settings, lumenfarm::film, lumenfarm::png)")
 
     def check_system_include(self, path, rel, line, target):
         for pattern, allowed, what in OWNED_SYSTEM_HEADERS:
@@ -235,7 +238,8 @@ class Checker:
             if dep_target == CORE_TARGET and (folder in WITHOUT_RENDERER
                                               or target in PLAIN_TARGETS):
                 self.error(path, line, f"{target} links {dep}: lumenfarm::settings, "
-                           f"lumenfarm::film, lumenfarm::proto and lumenfarm::net do not "
+                           f"lumenfarm::film, lumenfarm::png, lumenfarm::proto, "
+                           f"lumenfarm::net and lumenfarm::http do not "
                            f"link the renderer (Embree)")
                 continue
             if theirs == folder or theirs not in LEVEL:

@@ -24,7 +24,7 @@ import os
 import re
 import sys
 
-SOURCE_FOLDERS = ("util", "core", "proto", "net", "worker", "coordinator", "app")
+SOURCE_FOLDERS = ("util", "core", "proto", "net", "worker", "coordinator", "http", "app")
 SOURCE_SUFFIXES = (".cpp", ".cc", ".cxx", ".h", ".hpp", ".hh", ".inl", ".ipp")
 
 # Words that can come right before a '(' without naming a function.
