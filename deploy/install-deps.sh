@@ -9,6 +9,9 @@ PACKAGES=(
   libzmq3-dev cppzmq-dev libprotobuf-dev protobuf-compiler libhwloc-dev
   libspdlog-dev libfmt-dev nlohmann-json3-dev catch2
   python3 python3-numpy clang-format
+  libcpp-httplib-dev
+  chromium
+  prometheus
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

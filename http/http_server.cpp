@@ -96,6 +96,12 @@ HttpServer::HttpServer(StatusBoard& board, const HttpAddress& address)
     s.set_read_timeout(5);
     s.set_write_timeout(5);
     s.set_payload_max_length(1 << 16);
+    // httplib's default also sets SO_REUSEPORT, with which a second coordinator on the
+    // same port would share it silently; SO_REUSEADDR alone lets a restart rebind.
+    s.set_socket_options([](socket_t sock) {
+        int yes = 1;
+        setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    });
     Routes(s, board);
     port_ = address.port == 0
                 ? s.bind_to_any_port(address.host)

@@ -81,7 +81,7 @@ function draw(s) {
     tr.className = "worker";
     for (const v of [w.name, w.host, (w.cores || []).join(","), w.threads, w.state,
                      w.leases, w.iterations_done === undefined ? "-" : w.iterations_done,
-                     fixed(w.iterations_per_s, 1), fixed(w.last_heard_s, 1) + " s"])
+                     fixed(w.iterations_per_s, 1), fixed(Math.max(0, w.last_heard_s), 1) + " s"])
       tr.appendChild(text("td", String(v)));
     body.appendChild(tr);
   }

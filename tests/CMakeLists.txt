@@ -1,10 +1,11 @@
-# One Catch2 executable per source layer (core, proto, worker, coordinator) and one for the
+# One Catch2 executable per source layer (core, proto, worker, coordinator, http) and one for the
 # end-to-end tests of the real processes (e2e), discovered by CTest (STYLE.md rule 9). Tests may
 # include any folder: each adds the repository root to its own include path.
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(worker)
 add_subdirectory(coordinator)
+add_subdirectory(http)
 add_subdirectory(e2e)
 add_subdirectory(tools)
 
