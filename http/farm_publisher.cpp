@@ -16,9 +16,11 @@ std::string FarmPublisher::PreviewUrl(uint64_t job_id) {
 void FarmPublisher::Update(const Scheduler& sched, double now) {
     if (now - last_publish_ < cfg_.interval_s) return;
     last_publish_ = now;
-    if (sched.version() != last_version_) {
+    if (sched.version() != last_version_ &&
+        now - last_preview_ >= cfg_.preview_interval_s) {
         PublishPreviews(sched, now);
         last_version_ = sched.version();
+        last_preview_ = now;
     }
     const std::map<std::string, double> rates = WorkerRates(sched.metrics(), now);
     std::string status = StatusJson(sched, now, rates);

@@ -4,10 +4,11 @@
 // Update runs on the loop's thread, the only one that touches the Scheduler. At most
 // every `interval_s` it publishes the status JSON (Scheduler::StatusJson with
 // iterations/s per worker, the queued jobs, the jobs finished lately and their previews'
-// URLs) and the metrics text; and when the scheduler's version has changed, for each job
-// whose done count moved, its mean image (the loop converts the exact sums; the board
-// tone-maps and encodes only when the PNG is asked for). OnOutcome lists a finished job
-// and publishes its final image, the one its client writes.
+// URLs) and the metrics text; and at most every `preview_interval_s`, when the
+// scheduler's version has changed, for each job whose done count moved, its mean image
+// (the loop converts the exact sums; the board tone-maps and encodes only when the PNG is
+// asked for). OnOutcome lists a finished job and publishes its final image, the one its
+// client writes.
 #pragma once
 
 #include <cstdint>
@@ -23,6 +24,9 @@ namespace lumenfarm {
 
 struct PublisherConfig {
     double interval_s = 0.25;  // status and metrics at most this often
+    // Running jobs' images at most this often: converting the exact sums of a 1920x1080
+    // job to a mean image takes the loop some tens of milliseconds.
+    double preview_interval_s = 1.0;
     double rate_window_s = 5;  // iterations/s per worker over this long
     size_t finished_jobs = 8;  // finished jobs listed (newest first)
 };
@@ -50,7 +54,7 @@ class FarmPublisher {
 
     StatusBoard& board_;
     PublisherConfig cfg_;
-    double last_publish_ = -1e300;
+    double last_publish_ = -1e300, last_preview_ = -1e300;
     uint64_t last_version_ = UINT64_MAX;
     std::map<uint64_t, uint64_t> published_done_;  // job id -> done count of its image
     std::deque<Sample> samples_;

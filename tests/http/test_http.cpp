@@ -83,7 +83,7 @@ TEST_CASE("the publisher's status, preview and metrics follow the scheduler",
           "[http][publisher]") {
     Farm f;
     StatusBoard board;
-    FarmPublisher pub(board, PublisherConfig{0.0, 5, 8});
+    FarmPublisher pub(board, PublisherConfig{0.0, 0.0, 5, 8});
     f.SubmitCount(6);
     auto a = f.Join("A"), b = f.Join("B");
     pub.Update(f.sched, f.now);
