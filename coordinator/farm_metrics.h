@@ -15,6 +15,7 @@ struct FarmMetrics {
     uint64_t jobs_done = 0;         // finished with every iteration (or its time budget)
     uint64_t jobs_interrupted = 0;  // stopped with part of it summed (a signal, refusals)
     uint64_t jobs_failed = 0;       // ended with an error, or never run (shutdown)
+    uint64_t jobs_cancelled = 0;    // ended by `lumenfarm cancel` (queued or running)
     uint64_t iterations_summed = 0;    // into a job's film, from accepted flushes
     uint64_t iterations_requeued = 0;  // leased, then handed out again (redone)
     uint64_t leases_expired = 0;       // sessions ended because a lease ran out

@@ -2,6 +2,7 @@
 
 #include <set>
 
+#include "coordinator/job_list.h"
 #include "http/metrics_text.h"
 
 namespace lumenfarm {
@@ -30,9 +31,10 @@ void FarmPublisher::Update(const Scheduler& sched, double now) {
 
 void FarmPublisher::OnOutcome(const JobOutcome& o) {
     const uint64_t id = o.plan.job.job_id;
-    const char* state = !o.error.empty() ? "failed"
-                        : o.interrupted  ? "interrupted"
-                                         : "done";
+    const char* state = o.cancelled        ? "cancelled"
+                        : !o.error.empty() ? "failed"
+                        : o.interrupted    ? "interrupted"
+                                           : "done";
     nlohmann::json j = {{"id", id},
                         {"scene", o.plan.job.scene_path},
                         {"state", state},
@@ -110,6 +112,9 @@ std::string FarmPublisher::StatusJson(const Scheduler& sched, double now,
                           {"iterations_done", v.done_count}});
     });
     j["queued"] = std::move(queued);
+    // The job list of `lumenfarm jobs` (coordinator/job_list.h): states, priorities,
+    // ETAs.
+    j["jobs"] = JobsJson(sched.Jobs(now))["jobs"];
     j["finished"] = nlohmann::json(finished_);
     nlohmann::json previews = nlohmann::json::object();
     const auto add_preview = [&](nlohmann::json& job) {
@@ -121,6 +126,7 @@ std::string FarmPublisher::StatusJson(const Scheduler& sched, double now,
     };
     if (j["job"].is_object()) add_preview(j["job"]);
     for (nlohmann::json& f : j["finished"]) add_preview(f);
+    for (nlohmann::json& job : j["jobs"]) add_preview(job);
     j["previews"] = std::move(previews);
     return j.dump();
 }

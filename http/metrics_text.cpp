@@ -74,9 +74,11 @@ void JobMetrics(Writer& w, const FarmMetrics& c, const FarmGauges& g) {
              "Jobs accepted (submitted, or resumed from a checkpoint).");
     w.Sample(c.jobs_submitted);
     w.Family("lumenfarm_jobs_finished_total", "counter",
-             "Jobs that ended, by how: done, interrupted (part summed), failed.");
+             "Jobs that ended, by how: done, interrupted (part summed), cancelled, "
+             "failed.");
     w.Sample(c.jobs_done, Writer::Label("state", "done"));
     w.Sample(c.jobs_interrupted, Writer::Label("state", "interrupted"));
+    w.Sample(c.jobs_cancelled, Writer::Label("state", "cancelled"));
     w.Sample(c.jobs_failed, Writer::Label("state", "failed"));
 }
 

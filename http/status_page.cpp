@@ -45,14 +45,18 @@ function jobBox(job, state, previews) {
   const box = document.createElement("div");
   box.className = "job";
   box.id = "job-" + job.id;
-  box.appendChild(text("b", "job " + job.id + " (" + state + ")"));
+  const priority = job.priority !== undefined ? ", priority " + job.priority : "";
+  box.appendChild(text("b", "job " + job.id + " (" + state + priority + ")"));
   box.appendChild(text("div", job.scene || ""));
-  const asked = job.iterations_requested ? job.iterations_requested
-                                         : job.time_budget_s + " s";
-  box.appendChild(text("div", "iterations " + job.iterations_done + " of " + asked +
+  const done = job.done !== undefined ? job.done : job.iterations_done;
+  const count = job.asked !== undefined ? job.asked : job.iterations_requested;
+  const budget = job.budget_s !== undefined ? job.budget_s : job.time_budget_s;
+  const rate = job.it_per_s !== undefined ? job.it_per_s : job.iterations_per_s;
+  box.appendChild(text("div", "iterations " + done + " of " + (count ? count : budget + " s") +
                        (job.leases !== undefined ? ", leases " + job.leases : "") +
-                       (job.iterations_per_s !== undefined
-                            ? ", " + fixed(job.iterations_per_s, 1) + " it/s" : "")));
+                       (rate !== undefined ? ", " + fixed(rate, 1) + " it/s" : "") +
+                       (typeof job.eta_s === "number" ? ", ETA " + fixed(job.eta_s, 0) + " s"
+                                                      : "")));
   if (job.error) box.appendChild(text("div", job.error));
   const p = previews[String(job.id)];
   if (p) {
@@ -67,12 +71,20 @@ function jobBox(job, state, previews) {
 function draw(s) {
   const jobs = document.getElementById("jobs");
   jobs.replaceChildren();
-  if (s.job) {
-    s.job.iterations_per_s = s.iterations_per_s;
-    jobs.appendChild(jobBox(s.job, s.job.stopping ? "stopping" : "running", s.previews));
+  if (s.jobs) {  // the job list of `lumenfarm jobs`: running, queued, finished
+    for (const j of s.jobs) {
+      if (s.job && s.job.id === j.id) j.leases = s.job.leases;
+      const stopping = s.job && s.job.id === j.id && s.job.stopping;
+      jobs.appendChild(jobBox(j, stopping ? "stopping" : j.state, s.previews));
+    }
+  } else {
+    if (s.job) {
+      s.job.iterations_per_s = s.iterations_per_s;
+      jobs.appendChild(jobBox(s.job, s.job.stopping ? "stopping" : "running", s.previews));
+    }
+    for (const q of s.queued || []) jobs.appendChild(jobBox(q, "queued", s.previews));
+    for (const f of s.finished || []) jobs.appendChild(jobBox(f, f.state, s.previews));
   }
-  for (const q of s.queued || []) jobs.appendChild(jobBox(q, "queued", s.previews));
-  for (const f of s.finished || []) jobs.appendChild(jobBox(f, f.state, s.previews));
   if (!jobs.firstChild) jobs.appendChild(text("div", "no jobs yet"));
   const body = document.querySelector("#workers tbody");
   body.replaceChildren();

@@ -38,7 +38,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.environ.get("LUMENFARM_BIN", os.path.join(ROOT, "build", "ci", "app", "lumenfarm"))
 SCENE = os.path.join(ROOT, "scenes", "cornell-box.json")
 OUT = os.environ.get("LUMENFARM_TEST_OUT") or tempfile.mkdtemp(prefix="lumenfarm-status-")
-JOB_S = float(os.environ.get("LUMENFARM_TEST_JOB_S", "14"))  # the job's --time
+JOB_S = float(os.environ.get("LUMENFARM_TEST_JOB_S", "20"))  # the job's --time
 START_S = float(os.environ.get("LUMENFARM_TEST_START_S", "15"))  # farm start-up limit
 BROWSER_S = float(os.environ.get("LUMENFARM_TEST_BROWSER_S", "30"))  # one chromium run
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium"
@@ -188,6 +188,9 @@ class StatusPage(unittest.TestCase):
             shots.append(shot)
             if k == 1:
                 time.sleep(1.0)
+        # Both screenshots show the job running (else raise LUMENFARM_TEST_JOB_S).
+        self.assertEqual((self.status().get("job") or {}).get("id"), job,
+                         "the job ended before the second screenshot")
         self.assertEqual(previews[0][:8], b"\x89PNG\r\n\x1a\n")
         self.assertNotEqual(previews[0], previews[1], "the preview did not change")
         with open(shots[0], "rb") as a, open(shots[1], "rb") as b:
