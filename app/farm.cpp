@@ -273,9 +273,11 @@ RenderOutcome FinishFarmRender(const OutputPlan& outputs, const JobOutcome& outc
 
 }  // namespace
 
-RenderOutcome RunFarmRender(const RenderJob& job, int workers,
-                            const SchedulerConfig& config, const std::string& self,
-                            const std::string& http) {
+namespace {
+
+RenderOutcome RunFarmOn(const RenderJob& job, const std::vector<DeviceBinding>& devices,
+                        const SchedulerConfig& config, const std::string& self,
+                        const std::string& http) {
     const OutputPlan outputs = PlanOutputs(job);  // before any work
     JobPlan plan = MakeJobPlan(job);
     SchedulerConfig cfg = config;
@@ -284,8 +286,8 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
     const std::unique_ptr<StatusService> status = StartStatusService(http);
     RouterTransport net(socket_dir.endpoint());
     const std::string endpoint = net.endpoint();
-    std::vector<pid_t> pids = SpawnFarmWorkers(self, endpoint, FarmDevices(workers),
-                                               job.threads, cfg.memory_budget_bytes);
+    std::vector<pid_t> pids =
+        SpawnFarmWorkers(self, endpoint, devices, job.threads, cfg.memory_budget_bytes);
     spdlog::info("farm: coordinator on {}, {} worker(s)", endpoint, pids.size());
 
     cfg.expected_workers = pids.size();  // no other worker will ever come
@@ -294,6 +296,24 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
     const JobOutcome outcome = AwaitFarmOutcome(job, cfg, net, sched, pids, status.get());
     StopFarmWorkers(net, sched, pids);
     return FinishFarmRender(outputs, outcome);
+}
+
+}  // namespace
+
+RenderOutcome RunFarmRender(const RenderJob& job, int workers,
+                            const SchedulerConfig& config, const std::string& self,
+                            const std::string& http) {
+    return RunFarmOn(job, FarmDevices(workers), config, self, http);
+}
+
+RenderOutcome RunFarmRenderOn(const RenderJob& job,
+                              const std::vector<std::vector<int>>& devices,
+                              const SchedulerConfig& config, const std::string& self,
+                              const std::string& http) {
+    std::vector<DeviceBinding> bindings;
+    for (const std::vector<int>& cores : devices)
+        bindings.push_back(DeviceBinding{cores, -1});
+    return RunFarmOn(job, bindings, config, self, http);
 }
 
 std::atomic<bool> g_suspend_requested{false};
@@ -489,12 +509,15 @@ ProgressFacts FactsOf(const msg::Progress& m) {
 }  // namespace
 
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s,
-              const std::string& curve_keys, double hint_s) {
+              const std::string& curve_keys, double hint_s,
+              const std::string& client_id) {
     const OutputPlan outputs = PlanOutputs(job);  // before the job is sent
     JobPlan plan = MakeJobPlan(job);
     std::random_device rd;
     const std::string identity =
-        "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
+        !client_id.empty()
+            ? "client-" + client_id
+            : "client-" + std::to_string(getpid()) + "-" + std::to_string(rd());
     DealerTransport net(coordinator, identity, curve_keys);
     msg::Submit sub{plan.job, plan.iterations, plan.time_budget_s, plan.priority};
     const std::string submit = codec::Encode(msg::Message{0, sub});

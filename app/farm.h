@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <string>
+#include <vector>
 
 #include "coordinator/local_render.h"
 #include "coordinator/scheduler.h"
@@ -24,6 +25,13 @@ RenderOutcome RunFarmRender(const RenderJob& job, int workers,
                             const SchedulerConfig& config,
                             const std::string& self = "/proc/self/exe",
                             const std::string& http = "");
+// The same with one worker per given device, each a list of OS cores (`render
+// --devices`): devices of unequal core counts are a layout like any other.
+RenderOutcome RunFarmRenderOn(const RenderJob& job,
+                              const std::vector<std::vector<int>>& devices,
+                              const SchedulerConfig& config,
+                              const std::string& self = "/proc/self/exe",
+                              const std::string& http = "");
 
 struct CoordinatorOptions {
     std::string bind = "tcp://127.0.0.1:5555";
@@ -51,9 +59,11 @@ inline constexpr int kCancelledExit = 3;
 // the exit code (130 if the job was interrupted). While the coordinator is silent
 // (restarting) it sends the same Submit again every 2 s; it gives up after `wait_s` of
 // silence. After `hint_s` of silence it says, once, what it is waiting for and what to
-// check.
+// check. `client_id` is its routing id (default: a fresh one); a client that comes back
+// with the same id (a requeued batch job) gets its job back, not a second one.
 int RunSubmit(const std::string& coordinator, const RenderJob& job, double wait_s = 60,
-              const std::string& curve_keys = "", double hint_s = 5);
+              const std::string& curve_keys = "", double hint_s = 5,
+              const std::string& client_id = "");
 
 // `lumenfarm status`: prints the coordinator's status JSON.
 int RunStatus(const std::string& coordinator, double timeout_s = 5,

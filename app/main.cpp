@@ -3,6 +3,8 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cctype>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -12,6 +14,7 @@
 #include "app/farm.h"
 #include "app/jobs_client.h"
 #include "app/options.h"
+#include "app/study.h"
 #include "app/usage.h"
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
@@ -157,18 +160,52 @@ void TakeScene(const std::string& a, RenderJob& job, bool& have_scene) {
     have_scene = true;
 }
 
+// `--devices 0-3:4-5`: one worker per colon-separated core list, each inside the allowed
+// CPUs and no core in two devices.
+std::vector<std::vector<int>> ParseDevices(const std::string& text) {
+    std::vector<std::vector<int>> devices;
+    const std::vector<int> allowed = AllowedCores();
+    std::vector<int> used;
+    size_t start = 0;
+    while (start <= text.size()) {
+        const size_t end = std::min(text.find(':', start), text.size());
+        std::vector<int> cores;
+        try {
+            cores = ParseCoreList(text.substr(start, end - start));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(std::string("--devices: ") + e.what());
+        }
+        for (int c : cores) {
+            if (std::find(allowed.begin(), allowed.end(), c) == allowed.end())
+                throw UsageError("--devices: core " + std::to_string(c) +
+                                 " is not one this process may use (" +
+                                 FormatCoreList(allowed) + ")");
+            if (std::find(used.begin(), used.end(), c) != used.end())
+                throw UsageError("--devices: core " + std::to_string(c) +
+                                 " is in two devices");
+            used.push_back(c);
+        }
+        devices.push_back(cores);
+        start = end + 1;
+    }
+    return devices;
+}
+
 int Render(ArgList& args) {
     RenderJob job;
     SchedulerConfig cfg;
     bool have_scene = false, have_iterations = false, in_process = false;
     bool allow_public = false;
     std::string http;
-    int workers = -1;  // one per NUMA node
+    int workers = -1;                       // one per NUMA node
+    std::vector<std::vector<int>> devices;  // --devices: one worker per core list
     while (!args.Done()) {
         const std::string a = args.Next();
         if (RenderFlag(args, a, job, have_iterations) || FarmFlag(args, a, cfg)) continue;
         if (a == "--workers")
             workers = int(args.Int(a, 0, 1024));
+        else if (a == "--devices")
+            devices = ParseDevices(args.Value(a));
         else if (a == "--in-process")
             in_process = true;
         else if (a == "--http")
@@ -183,7 +220,13 @@ int Render(ArgList& args) {
     if (!http.empty() && (in_process || workers == 0))
         throw UsageError("--http serves the farm's status page: not with --in-process");
     job.memory_budget_bytes = cfg.memory_budget_bytes;
-    if (in_process || workers == 0) {
+    if (!devices.empty() && (in_process || workers >= 0))
+        throw UsageError("give --devices, --workers or --in-process, one of them");
+    if (!devices.empty()) {
+        size_t cores = SIZE_MAX;
+        for (const auto& d : devices) cores = std::min(cores, d.size());
+        CheckThreads(job.threads, int(cores), "the cores of the smallest of --devices");
+    } else if (in_process || workers == 0) {
         CheckThreads(job.threads, AllowedCPUCount(), "the CPUs this process may use");
     } else if (workers > 0) {
         CheckThreads(job.threads, std::max(1, AllowedCPUCount() / workers),
@@ -197,7 +240,8 @@ int Render(ArgList& args) {
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
     const RenderOutcome out =
-        (in_process || workers == 0)
+        !devices.empty() ? RunFarmRenderOn(job, devices, cfg, "/proc/self/exe", http)
+        : (in_process || workers == 0)
             ? RunLocalRender(job)
             : RunFarmRender(job, workers, cfg, "/proc/self/exe", http);
     return out.interrupted ? StoppedExitCode() : 0;
@@ -298,11 +342,23 @@ int Worker(ArgList& args) {
     return code == 0 && g_stop_signal.load() ? StoppedExitCode() : code;
 }
 
+// submit --client-id: a short plain name (it becomes part of a ZeroMQ routing id).
+std::string ClientIdFlag(const std::string& v) {
+    const bool plain = std::all_of(v.begin(), v.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' ||
+               c == '-';
+    });
+    if (v.empty() || v.size() > 64 || !plain)
+        throw UsageError("--client-id: '" + v +
+                         "' is not 1 to 64 letters, digits, '.', '_' or '-'");
+    return v;
+}
+
 int Submit(ArgList& args) {
     RenderJob job;
     std::string coordinator;
     double wait_s = 60, hint_s = 5;
-    std::string curve_keys;
+    std::string curve_keys, client_id;
     bool have_scene = false, have_iterations = false;
     while (!args.Done()) {
         const std::string a = args.Next();
@@ -319,6 +375,8 @@ int Submit(ArgList& args) {
             hint_s = args.Real(a, 0.1, 86400);
         else if (a == "--curve-keys")
             curve_keys = args.Value(a);
+        else if (a == "--client-id")
+            client_id = ClientIdFlag(args.Value(a));
         else if (a == "--priority")
             job.priority = int32_t(args.Int(a, msg::kMinPriority, msg::kMaxPriority));
         else
@@ -328,7 +386,7 @@ int Submit(ArgList& args) {
     FinishRenderFlags(job, have_scene, have_iterations);
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s);
+    return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s, client_id);
 }
 
 int Status(ArgList& args) {
@@ -449,6 +507,29 @@ int Keygen(ArgList& args) {
     return 0;
 }
 
+int Study(ArgList& args) {
+    std::string plan, out, references;
+    bool dry_run = false;
+    while (!args.Done()) {
+        const std::string a = args.Next();
+        if (a == "--out")
+            out = args.Value(a);
+        else if (a == "--references")
+            references = args.Value(a);
+        else if (a == "--dry-run")
+            dry_run = true;
+        else if (!a.empty() && a[0] != '-' && plan.empty())
+            plan = a;
+        else
+            throw UsageError("unknown option '" + a + "'");
+    }
+    if (plan.empty()) throw UsageError("study needs a PLAN.json");
+    if (out.empty()) throw UsageError("study needs --out DIR");
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    return RunStudy(plan, out, references, dry_run);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -481,6 +562,7 @@ int main(int argc, char** argv) {
         if (cmd == "submit") return Submit(args);
         if (cmd == "status") return Status(args);
         if (cmd == "keygen") return Keygen(args);
+        if (cmd == "study") return Study(args);
         if (cmd == "jobs") return Jobs(args);
         if (cmd == "cancel") return Cancel(args);
         if (cmd == "help") return Help(args);

@@ -12,6 +12,10 @@ PACKAGES=(
   libcpp-httplib-dev
   chromium
   prometheus
+  python3-matplotlib
+  slurm-wlm
+  munge
+  python3-venv
 )
 missing=()
 for p in "${PACKAGES[@]}"; do
