@@ -20,6 +20,7 @@
 #include "coordinator/local_render.h"
 #include "coordinator/outputs.h"
 #include "coordinator/snapshots.h"
+#include "http/http_server.h"
 #include "net/router_transport.h"
 #include "proto/messages.h"
 #include "util/process.h"
@@ -45,6 +46,24 @@ void OnSuspendSignal(int sig) {
 int StoppedExitCode() {
     const int sig = g_stop_signal.load();
     return 128 + (sig ? sig : SIGINT);
+}
+
+// --http HOST:PORT, checked now; a non-loopback host needs --public (CheckHttpPublic).
+std::string HttpFlag(ArgList& args, const std::string& a) {
+    const std::string v = args.Value(a);
+    try {
+        ParseHttpAddress(v);
+    } catch (const std::invalid_argument& e) {
+        throw UsageError(a + ": " + e.what());
+    }
+    return v;
+}
+
+void CheckHttpPublic(const std::string& http, bool allow_public) {
+    if (!http.empty() && !allow_public && !IsLoopback(ParseHttpAddress(http)))
+        throw UsageError("--http " + http +
+                         " is not a loopback address; add --public to serve the "
+                         "status page to the network");
 }
 
 uint64_t MemoryBudgetFlag(ArgList& args, const std::string& a) {
@@ -195,6 +214,8 @@ int Render(ArgList& args) {
     RenderJob job;
     SchedulerConfig cfg;
     bool have_scene = false, have_iterations = false, in_process = false;
+    bool allow_public = false;
+    std::string http;
     int workers = -1;                       // one per NUMA node
     std::vector<std::vector<int>> devices;  // --devices: one worker per core list
     while (!args.Done()) {
@@ -206,6 +227,10 @@ int Render(ArgList& args) {
             devices = ParseDevices(args.Value(a));
         else if (a == "--in-process")
             in_process = true;
+        else if (a == "--http")
+            http = HttpFlag(args, a);
+        else if (a == "--public")
+            allow_public = true;
         else
             TakeScene(a, job, have_scene);
     }
@@ -217,6 +242,9 @@ int Render(ArgList& args) {
             throw UsageError(std::string("--snapshot-dir: ") + e.what());
         }
     }
+    CheckHttpPublic(http, allow_public);
+    if (!http.empty() && (in_process || workers == 0))
+        throw UsageError("--http serves the farm's status page: not with --in-process");
     job.memory_budget_bytes = cfg.memory_budget_bytes;
     if (!devices.empty() && (in_process || workers >= 0))
         throw UsageError("give --devices, --workers or --in-process, one of them");
@@ -237,10 +265,11 @@ int Render(ArgList& args) {
     }
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const RenderOutcome out = !devices.empty() ? RunFarmRenderOn(job, devices, cfg)
-                              : (in_process || workers == 0)
-                                  ? RunLocalRender(job)
-                                  : RunFarmRender(job, workers, cfg);
+    const RenderOutcome out =
+        !devices.empty() ? RunFarmRenderOn(job, devices, cfg, "/proc/self/exe", http)
+        : (in_process || workers == 0)
+            ? RunLocalRender(job)
+            : RunFarmRender(job, workers, cfg, "/proc/self/exe", http);
     return out.interrupted ? StoppedExitCode() : 0;
 }
 
@@ -263,9 +292,12 @@ int Coordinator(ArgList& args) {
             opt.curve_keys = args.Value(a);
         else if (a == "--assets")
             cfg.assets_path = args.Value(a);
+        else if (a == "--http")
+            opt.http = HttpFlag(args, a);
         else
             throw UsageError("unknown option '" + a + "'");
     }
+    CheckHttpPublic(opt.http, allow_public);
     if (!opt.curve_keys.empty() && !CurveAvailable())
         throw UsageError("--curve-keys: this libzmq has no CURVE support");
     if (!allow_public && !IsLocalEndpoint(opt.bind))

@@ -31,7 +31,7 @@ constexpr Verb kVerbs[] = {
                    [--radius R] [--alpha A]
                    [--workers N | --devices LIST:LIST... | --in-process] [--threads T]
                    [--out|-o IMAGE.exr|.png] [--report REPORT.json] [--no-progress]
-                   [--progress-s S] [farm flags]
+                   [--progress-s S] [--http HOST:PORT [--public]] [farm flags]
                    [--target-error E [--target-rmse]]
                    [--snapshot-at T1,T2,...|pow2:K --snapshot-dir DIR]
 
@@ -53,11 +53,13 @@ bounding radius (default 0.003); --alpha its reduction rate (default 0.75).
 Progress lines on stderr (README "Progress"), once a second on a terminal, every 5 s
 otherwise (--progress-s S: every S s; --no-progress: none):
 progress: job=ID state=running iterations=D/N (P%) it/s=R eta=Ts
+--http HOST:PORT: the farm's status page while it renders (see `coordinator`); not with
+--in-process.
 )",
      true},
     {"coordinator",
      R"(usage: lumenfarm coordinator [--bind ADDR] [--public] [--checkpoint DIR [--checkpoint-s S]]
-                   [--curve-keys DIR] [--assets PATH] [farm flags]
+                   [--curve-keys DIR] [--assets PATH] [--http HOST:PORT] [farm flags]
 
 Binds ADDR (default tcp://127.0.0.1:5555; a non-loopback address needs --public) and
 renders the jobs that `submit` sends with the workers that connect, one at a time: highest
@@ -71,6 +73,10 @@ public keys in DIR/authorized/*.pub (workers and clients, `jobs` and `cancel` in
 --assets PATH: where it finds the files of a job's manifest (the scene's folder first, then
 these colon-separated folders; default LUMENFARM_ASSETS), which it must read to take the
 job and serves to workers that lack them (README "Farm", PROTOCOL.md "Assets").
+--http HOST:PORT: serve a status page with live previews on http://HOST:PORT/, its data on
+/api/status, job ID's image on /jobs/ID/preview.png and Prometheus metrics on /metrics
+(HOST an IPv4 address, [IPv6] or localhost; PORT 0: any free port, logged); a non-loopback
+HOST needs --public. No authentication: keep it on loopback or behind a proxy.
 )",
      true},
     {"worker",

@@ -37,6 +37,7 @@
 #include <vector>
 
 #include "coordinator/asset_store.h"
+#include "coordinator/farm_metrics.h"
 #include "core/error_metrics.h"
 #include "proto/fixed_film.h"
 #include "proto/messages.h"
@@ -242,6 +243,8 @@ class Scheduler {
     // half has 2 iterations or without a running job. Recomputed (one pass over the
     // sums) when a flush was summed since, at most once a second.
     std::optional<ErrorEstimate> RunningErrorEstimate() const;
+    // The counters since this scheduler started (coordinator/farm_metrics.h).
+    const FarmMetrics& metrics() const { return metrics_; }
     size_t sessions() const { return sessions_.size(); }
     uint64_t done_count() const;
 
@@ -310,6 +313,8 @@ class Scheduler {
                 double now, uint64_t session);
     Session* SessionOf(const std::string& peer, uint64_t session_id);
     WorkerStats& StatsOf(const Session& s);
+    // A dropped message: counted in the status and, by reason, in the metrics.
+    void CountDrop(const char* reason);
 
     SchedulerConfig cfg_;
     Transport& out_;
@@ -322,6 +327,7 @@ class Scheduler {
     std::vector<JobOutcome> outcomes_;
     std::vector<JobSummary> history_;  // finished jobs, oldest first (kJobHistory)
     uint64_t messages_dropped_ = 0;
+    FarmMetrics metrics_;
     bool shutting_down_ = false;
     uint64_t version_ = 0;
     ResultArchive* archive_ = nullptr;
