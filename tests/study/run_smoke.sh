@@ -7,4 +7,4 @@ here=$(cd "$(dirname "$0")" && pwd)
 rm -rf "$out"
 mkdir -p "$out"
 "$bin" study "$here/smoke.json" --out "$out/study" --references "$out/references"
-"$py" "$here/check_study.py" "$out/study" --error-points 11
+"$py" "$here/check_study.py" "$out/study" --error-points 9
