@@ -50,9 +50,12 @@ def budgets(plan):
             c.get("budget_s", 10)))
     for e in sections(plan, "error"):
         pts = e.get("seconds") or e.get("iterations")
-        out.append("- error over time (%s): one render per point at %s %s" % (
-            ", ".join(e.get("scenes", ["all scenes"])), ", ".join("%g" % p for p in pts),
-            "s" if e.get("seconds") else "iterations"))
+        how = ("one render per curve (`--time` the last point), its running image "
+               "snapshotted (`--snapshot-at`) at" if e.get("snapshots") and e.get("seconds")
+               else "one render per point at")
+        out.append("- error over time (%s): %s %s %s" % (
+            ", ".join(e.get("scenes", ["all scenes"])), how,
+            ", ".join("%g" % p for p in pts), "s" if e.get("seconds") else "iterations"))
     for t in sections(plan, "trade"):
         out.append("- trade of settings (%s; %s): `--time %g` s per setting" % (
             ", ".join(t.get("scenes", ["all scenes"])),
@@ -137,7 +140,7 @@ def read_throughput(runs):
     agreed = sum(1 for r in rows if r["selected"] == "true")
     return ("Fixed-time throughput, one iteration being one path per pixel for every "
             "algorithm: %s. %d of %d runs fall in an agreeing K-best group; where none "
-            "agreed (a machine shared with other jobs), the table shows the best run." % (
+            "agreed (budgets of a few iterations, where one iteration more is tens of per cent, or a machine shared with other jobs), the table shows the best run." % (
                 "; ".join(parts) or "one algorithm per scene", agreed, len(rows)))
 
 
