@@ -421,18 +421,26 @@ int Submit(ArgList& args) {
     return RunSubmit(coordinator, job, wait_s, curve_keys, hint_s, client_id);
 }
 
+// The flags `status`, `jobs` and `cancel` share; true if `a` was one.
+bool ClientFlag(ArgList& args, const std::string& a, std::string& coordinator,
+                std::string& curve_keys, double& wait_s) {
+    if (a == "--coordinator")
+        coordinator = CheckEndpoint(a, args.Value(a), false);
+    else if (a == "--curve-keys")
+        curve_keys = args.Value(a);
+    else if (a == "--wait-s")
+        wait_s = args.Real(a, 0.1, 86400);
+    else
+        return false;
+    return true;
+}
+
 int Status(ArgList& args) {
     std::string coordinator, curve_keys;
     double wait_s = 5;
     while (!args.Done()) {
         const std::string a = args.Next();
-        if (a == "--coordinator")
-            coordinator = CheckEndpoint(a, args.Value(a), false);
-        else if (a == "--curve-keys")
-            curve_keys = args.Value(a);
-        else if (a == "--wait-s")
-            wait_s = args.Real(a, 0.1, 86400);
-        else
+        if (!ClientFlag(args, a, coordinator, curve_keys, wait_s))
             throw UsageError("unknown option '" + a + "'");
     }
     if (coordinator.empty()) throw UsageError("status needs --coordinator ADDR");
@@ -461,20 +469,6 @@ int Compare(ArgList& args) {
         std::printf("rmse %.6g\nrel_mse %.6g\nmax_abs_diff %.6g\n", d.rmse, d.rel_mse,
                     d.max_abs_diff);
     return 0;
-}
-
-// The flags `jobs` and `cancel` share; true if `a` was one.
-bool ClientFlag(ArgList& args, const std::string& a, std::string& coordinator,
-                std::string& curve_keys, double& wait_s) {
-    if (a == "--coordinator")
-        coordinator = CheckEndpoint(a, args.Value(a), false);
-    else if (a == "--curve-keys")
-        curve_keys = args.Value(a);
-    else if (a == "--wait-s")
-        wait_s = args.Real(a, 0.1, 86400);
-    else
-        return false;
-    return true;
 }
 
 int Jobs(ArgList& args) {
