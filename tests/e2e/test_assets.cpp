@@ -1,7 +1,7 @@
 // Scenes shipped to workers (PROTOCOL.md, "Assets"), end to end with real processes: a
 // worker with an empty cache and none of the files renders living-room-2 from what the
 // coordinator sends it (on TCP loopback), bit-identical to a farm reading the files
-// itself and within 1e-6 of the in-process image, and fetches nothing for the next job;
+// itself and to the in-process image, and fetches nothing for the next job;
 // a cached file altered on disk is fetched again; a worker that has the files renders
 // without any transfer; a client or a coordinator without a file the scene names is
 // told which. Every wait is bounded.
@@ -186,7 +186,7 @@ TEST_CASE(
     const ImageRGB ref = ReadEXR(Tmp("lr2_ref.exr")), ip = ReadEXR(Tmp("lr2_ip.exr"));
     const ImageRGB a = ReadEXR(Tmp("lr2_a.exr"));
     CHECK(a.rgb == ref.rgb);  // bit-identical to the farm that read its own files
-    CHECK(MaxRelDiff(a, ip) <= 1e-6);
+    CHECK(a.rgb == ip.rgb);   // and to the in-process render
 
     // The second job finds every file in the cache: nothing is fetched.
     const auto t0 = std::chrono::steady_clock::now();
