@@ -1020,7 +1020,7 @@ void Scheduler::CheckTargetError(double now) {
         !BelowTarget(*job_->estimate, job_->plan.target_error, job_->plan.target_rmse))
         return;
     spdlog::info(
-        "job {}: estimated {} {:.4g} below the target {:.4g} after {} iterations",
+        "job {}: estimated {} {:.6g} below the target {:.6g} after {} iterations",
         job_->plan.job.job_id, job_->plan.target_rmse ? "RMSE" : "relative MSE",
         job_->plan.target_rmse ? job_->estimate->rmse : job_->estimate->rel_mse,
         job_->plan.target_error, job_->done_count);

@@ -15,6 +15,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <regex>
 
 #include "coordinator/half_sums.h"
 #include "coordinator/local_estimate.h"
@@ -214,12 +215,15 @@ TEST_CASE("a target error stops the render once the estimate is below it",
                 reference)
                 .code == 0);
     // In-process the check follows every iteration: the stop is within 20 % of the
-    // target. On the farm the check follows every summed flush, the estimate moves by a
-    // flush's iterations at a time, and the final flushes collected after the stop add a
-    // few more iterations: measured 0.79-0.92 of the target here, bounded at 0.7.
+    // target. On the farm the check follows every summed flush and the estimate moves by
+    // a flush's iterations at a time: the estimate that stopped it (the coordinator's
+    // log) measured 0.84-1.00 of the target here in 30 runs, bounded at 0.7. The final
+    // flushes collected after the stop add iterations, and the final estimate, noisy (a
+    // bright path in one half moves it), measured 0.71-1.63 of the target: not bounded.
     for (const std::string layout :
          {"--in-process", "--workers 2 --flush-ms 1 --credits 1"}) {
         INFO(layout);
+        const bool farm = layout != "--in-process";
         const std::string out = Tmp("lf_te_stop.exr");
         const Result r = Run(common + layout + " --iterations 100000 --target-error " +
                              std::to_string(target) + " --out " + out);
@@ -227,17 +231,30 @@ TEST_CASE("a target error stops the render once the estimate is below it",
         REQUIRE(r.code == 0);
         const auto rep = ReadJson(Tmp("lf_te_stop.json"));
         CHECK(rep["stopped_because"] == "target error reached");
-        const double at_stop = rep["error_estimate_rel_mse"];
+        const double final_estimate = rep["error_estimate_rel_mse"];
+        double at_stop = final_estimate;
+        if (farm) {
+            std::smatch m;
+            const std::regex line(
+                "estimated relative MSE ([0-9.e+-]+) below the target [0-9.e+-]+ after "
+                "([0-9]+) iterations");
+            REQUIRE(std::regex_search(r.output, m, line));
+            at_stop = std::stod(m[1]);
+            CHECK(std::stoull(m[2]) <= rep["iterations"].get<uint64_t>());
+            CHECK(std::isfinite(final_estimate));
+            CHECK(final_estimate > 0);
+        }
         INFO("estimate at stop " << at_stop << " for a target " << target << " after "
                                  << rep["iterations"] << " iterations");
-        CHECK(at_stop <= target);
-        CHECK(at_stop >= (layout == "--in-process" ? 0.8 : 0.7) * target);
+        CHECK(at_stop <= target * (farm ? 1 + 1e-5 : 1));  // the log prints 6 digits
+        CHECK(at_stop >= (farm ? 0.7 : 0.8) * target);
         // Stated, not checked (the estimate's own accuracy is the test above): the true
         // relative MSE at the stop against a 2048-iteration reference.
         const ImageRGB img = ReadEXR(out), ref = ReadEXR(reference);
         WARN(layout
              << ": stopped after " << rep["iterations"] << " iterations, estimate "
-             << at_stop / target << " x the target, true relative MSE "
+             << at_stop / target << " x the target at the stop, "
+             << final_estimate / target << " at the end, true relative MSE "
              << CompareImages(img.rgb.data(), ref.rgb.data(), ref.rgb.size()).rel_mse /
                     target
              << " x the target");
