@@ -2,7 +2,9 @@
 // one scene:
 //   (a) raw: Accel::Intersect/Occluded (one rtcIntersect1/rtcOccluded1 each) on
 //       (a1) random rays inside the scene bounds and (a2) the path tracer's own rays,
-//       recorded from one iteration and replayed;
+//       recorded from one iteration and replayed one by one (rtcIntersect1 /
+//       rtcOccluded1) and (a3) in the batches the path tracer cast them, through
+//       Accel's packet queries with its coherence hints;
 //   (b) the path tracer's rays/s and iterations/s with 1 and T threads;
 //   (c) the machine's own scaling ceiling: a pure-ALU loop on 1 and T threads.
 // Each figure is the median of --repeats runs. Prints a CSV block and a summary.
@@ -43,11 +45,24 @@ struct RecordedRay {
     bool shadow;
 };
 
-void Record(void* user, const Ray& r, bool shadow) {
-    static_cast<std::vector<RecordedRay>*>(user)->push_back({r, shadow});
+// The path tracer's rays as it cast them: in batches (a run of `n` rays from `start`).
+struct RecordedBatch {
+    size_t start;
+    int n;
+    bool shadow, coherent;
+};
+struct Recording {
+    std::vector<RecordedRay> rays;
+    std::vector<RecordedBatch> batches;
+};
+
+void Record(void* user, const Ray* rays, int n, bool shadow, bool coherent) {
+    auto& rec = *static_cast<Recording*>(user);
+    rec.batches.push_back({rec.rays.size(), n, shadow, coherent});
+    for (int i = 0; i < n; ++i) rec.rays.push_back({rays[i], shadow});
 }
 
-// Rays per second for replaying `rays` with `threads` threads.
+// Rays per second for replaying `rays` one by one with `threads` threads.
 double ReplayRate(const Accel& accel, const std::vector<RecordedRay>& rays, int threads) {
     tbb::task_arena arena(threads);
     std::atomic<uint64_t> sink{0};
@@ -67,6 +82,44 @@ double ReplayRate(const Accel& accel, const std::vector<RecordedRay>& rays, int 
                           });
     });
     return double(rays.size()) / Seconds(t0);
+}
+
+// Rays per second for replaying the recording batch by batch, through Accel's batch
+// queries with the path tracer's coherence hints, with `threads` threads.
+double BatchReplayRate(const Accel& accel, const Recording& rec, int threads) {
+    tbb::task_arena arena(threads);
+    std::atomic<uint64_t> sink{0};
+    const auto t0 = Clock::now();
+    arena.execute([&] {
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, rec.batches.size(), 16),
+            [&](const tbb::blocked_range<size_t>& r) {
+                std::vector<Ray> rays;
+                std::vector<SurfaceHit> hits;
+                std::vector<char> occluded;
+                uint64_t count = 0;
+                for (size_t b = r.begin(); b != r.end(); ++b) {
+                    const RecordedBatch& batch = rec.batches[b];
+                    rays.resize(size_t(batch.n));
+                    for (int i = 0; i < batch.n; ++i)
+                        rays[size_t(i)] = rec.rays[batch.start + size_t(i)].ray;
+                    if (batch.shadow) {
+                        occluded.resize(size_t(batch.n));
+                        accel.Occluded(rays.data(), batch.n,
+                                       reinterpret_cast<bool*>(occluded.data()),
+                                       batch.coherent);
+                        for (char o : occluded) count += o != 0;
+                    } else {
+                        hits.resize(size_t(batch.n));
+                        accel.Intersect(rays.data(), batch.n, hits.data(),
+                                        batch.coherent);
+                        for (const SurfaceHit& h : hits) count += h.valid();
+                    }
+                }
+                sink += count;
+            });
+    });
+    return double(rec.rays.size()) / Seconds(t0);
 }
 
 double SpinRate(int threads) {
@@ -118,15 +171,16 @@ int main(int argc, char** argv) {
     PathTracer pt(ctx);
 
     // The path tracer's own rays: one iteration on one thread, recorded.
-    std::vector<RecordedRay> pt_rays;
-    pt_rays.reserve(size_t(width) * height * 8);
+    Recording rec;
+    rec.rays.reserve(size_t(width) * height * 8);
     {
         tbb::task_arena one(1);
         Film film(width, height);
-        pt.set_ray_recorder(&Record, &pt_rays);
+        pt.set_ray_recorder(&Record, &rec);
         pt.RunIteration(1000, film, one);
         pt.set_ray_recorder(nullptr, nullptr);
     }
+    const std::vector<RecordedRay>& pt_rays = rec.rays;
     size_t shadow = 0;
     for (const auto& r : pt_rays) shadow += r.shadow;
 
@@ -145,15 +199,16 @@ int main(int argc, char** argv) {
         100.0 * double(shadow) / double(pt_rays.size()), repeats);
     std::printf("measure,threads,median,unit\n");
     struct Row {
-        double random, replay, pt_rays, pt_its, spin;
+        double random, replay, batch, pt_rays, pt_its, spin;
     };
     std::vector<Row> rows;
     for (int t : {1, threads}) {
-        std::vector<double> rnd, rep, prs, pis, spn;
+        std::vector<double> rnd, rep, bat, prs, pis, spn;
         for (int r = 0; r < repeats; ++r) {
             // Interleave the measurements so that machine noise hits all of them alike.
             rnd.push_back(ReplayRate(ctx.accel, random_rays, t));
             rep.push_back(ReplayRate(ctx.accel, pt_rays, t));
+            bat.push_back(BatchReplayRate(ctx.accel, rec, t));
             tbb::task_arena arena(t);
             Film film(width, height);
             const uint64_t rays0 = pt.stats().rays;
@@ -165,10 +220,12 @@ int main(int argc, char** argv) {
             pis.push_back(iterations / secs);
             spn.push_back(SpinRate(t));
         }
-        Row row{Median(rnd), Median(rep), Median(prs), Median(pis), Median(spn)};
+        Row row{Median(rnd), Median(rep), Median(bat),
+                Median(prs), Median(pis), Median(spn)};
         rows.push_back(row);
         std::printf("embree_random_rays_per_s,%d,%.4g,rays/s\n", t, row.random);
         std::printf("embree_pt_distribution_rays_per_s,%d,%.4g,rays/s\n", t, row.replay);
+        std::printf("embree_pt_batches_rays_per_s,%d,%.4g,rays/s\n", t, row.batch);
         std::printf("pt_rays_per_s,%d,%.4g,rays/s\n", t, row.pt_rays);
         std::printf("pt_iterations_per_s,%d,%.4g,it/s\n", t, row.pt_its);
         std::printf("alu_loop_rate,%d,%.4g,loops/s\n", t, row.spin);
@@ -178,6 +235,10 @@ int main(int argc, char** argv) {
     std::printf("\nsummary (%d threads):\n", threads);
     std::printf("  PT rays/s vs raw Embree on PT's own rays: %.1f%%\n",
                 100 * rt.pt_rays / rt.replay);
+    std::printf("  PT rays/s vs raw Embree on PT's batches:  %.1f%%\n",
+                100 * rt.pt_rays / rt.batch);
+    std::printf("  Embree on PT's rays, batches vs one by one: %.2fx\n",
+                rt.batch / rt.replay);
     std::printf("  PT rays/s vs raw Embree on random rays:   %.1f%%\n",
                 100 * rt.pt_rays / rt.random);
     std::printf("  PT iterations/s, %d vs 1 thread:          %.2fx\n", threads,

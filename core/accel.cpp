@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <cstring>
@@ -61,41 +62,57 @@ void SphereBounds(const RTCBoundsFunctionArguments* args) {
     b->upper_z = s.center.z + s.radius;
 }
 
+// Called with N = 1 for one-ray queries and N = the packet size for rtcIntersect8 (the
+// lanes to test marked in `valid`); the lanes of a packet are tested one by one.
 void SphereIntersect(const RTCIntersectFunctionNArguments* args) {
-    if (!args->valid[0]) return;
-    assert(args->N == 1);
     const SphereData& s = *static_cast<const SphereData*>(args->geometryUserPtr);
-    RTCRayHit* rh = reinterpret_cast<RTCRayHit*>(args->rayhit);
-    RTCRay& r = rh->ray;
-    const float o[3] = {r.org_x, r.org_y, r.org_z}, d[3] = {r.dir_x, r.dir_y, r.dir_z};
-    double t0, t1;
-    if (!SphereRoots(s, o, d, t0, t1)) return;
-    double t = t0;
-    if (!(t > r.tnear && t < r.tfar)) {
-        t = t1;
-        if (!(t > r.tnear && t < r.tfar)) return;
+    const unsigned N = args->N;
+    RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, N);
+    RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, N);
+    for (unsigned i = 0; i < N; ++i) {
+        if (!args->valid[i]) continue;
+        const float o[3] = {RTCRayN_org_x(ray, N, i), RTCRayN_org_y(ray, N, i),
+                            RTCRayN_org_z(ray, N, i)};
+        const float d[3] = {RTCRayN_dir_x(ray, N, i), RTCRayN_dir_y(ray, N, i),
+                            RTCRayN_dir_z(ray, N, i)};
+        double t0, t1;
+        if (!SphereRoots(s, o, d, t0, t1)) continue;
+        const float tnear = RTCRayN_tnear(ray, N, i);
+        float& tfar = RTCRayN_tfar(ray, N, i);
+        double t = t0;
+        if (!(t > tnear && t < tfar)) {
+            t = t1;
+            if (!(t > tnear && t < tfar)) continue;
+        }
+        tfar = float(t);
+        RTCHitN_Ng_x(hit, N, i) = float(o[0] + t * d[0] - s.center.x);
+        RTCHitN_Ng_y(hit, N, i) = float(o[1] + t * d[1] - s.center.y);
+        RTCHitN_Ng_z(hit, N, i) = float(o[2] + t * d[2] - s.center.z);
+        RTCHitN_u(hit, N, i) = RTCHitN_v(hit, N, i) = 0;
+        RTCHitN_primID(hit, N, i) = args->primID;
+        RTCHitN_geomID(hit, N, i) = args->geomID;
+        RTCHitN_instID(hit, N, i, 0) = args->context->instID[0];
     }
-    r.tfar = float(t);
-    RTCHit& h = rh->hit;
-    h.Ng_x = float(o[0] + t * d[0] - s.center.x);
-    h.Ng_y = float(o[1] + t * d[1] - s.center.y);
-    h.Ng_z = float(o[2] + t * d[2] - s.center.z);
-    h.u = h.v = 0;
-    h.primID = args->primID;
-    h.geomID = args->geomID;
-    h.instID[0] = args->context->instID[0];
 }
 
 void SphereOccluded(const RTCOccludedFunctionNArguments* args) {
-    if (!args->valid[0]) return;
     const SphereData& s = *static_cast<const SphereData*>(args->geometryUserPtr);
-    RTCRay* r = reinterpret_cast<RTCRay*>(args->ray);
-    const float o[3] = {r->org_x, r->org_y, r->org_z},
-                d[3] = {r->dir_x, r->dir_y, r->dir_z};
-    double t0, t1;
-    if (!SphereRoots(s, o, d, t0, t1)) return;
-    if ((t0 > r->tnear && t0 < r->tfar) || (t1 > r->tnear && t1 < r->tfar))
-        r->tfar = -kInfinity;  // Embree's convention for "occluded"
+    const unsigned N = args->N;
+    for (unsigned i = 0; i < N; ++i) {
+        if (!args->valid[i]) continue;
+        const float o[3] = {RTCRayN_org_x(args->ray, N, i),
+                            RTCRayN_org_y(args->ray, N, i),
+                            RTCRayN_org_z(args->ray, N, i)};
+        const float d[3] = {RTCRayN_dir_x(args->ray, N, i),
+                            RTCRayN_dir_y(args->ray, N, i),
+                            RTCRayN_dir_z(args->ray, N, i)};
+        double t0, t1;
+        if (!SphereRoots(s, o, d, t0, t1)) continue;
+        const float tnear = RTCRayN_tnear(args->ray, N, i);
+        float& tfar = RTCRayN_tfar(args->ray, N, i);
+        if ((t0 > tnear && t0 < tfar) || (t1 > tnear && t1 < tfar))
+            tfar = -kInfinity;  // Embree's convention for "occluded"
+    }
 }
 
 }  // namespace
@@ -194,17 +211,23 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(impl_->scene, &ctx, &rh);
 
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return SurfaceHit{};
+    return MakeHit(rh.hit.geomID, rh.hit.primID, rh.hit.u, rh.hit.v,
+                   Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z), rh.ray.tfar);
+}
+
+SurfaceHit Accel::MakeHit(unsigned geom, unsigned prim, float u, float v,
+                          const Vec3& ng_raw, float t) const {
     SurfaceHit hit;
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
-    hit.t = rh.ray.tfar;
-    hit.shape = int(rh.hit.geomID);
-    hit.prim = rh.hit.primID;
+    hit.t = t;
+    hit.shape = int(geom);
+    hit.prim = prim;
     const Shape& s = shapes_[size_t(hit.shape)];
     if (s.kind == Shape::Kind::kMesh) {
         // Reconstruct the point from barycentrics: its error bound is then known.
         Vec3 p0, p1, p2;
         TriangleVertices(s, hit.prim, p0, p1, p2);
-        const float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1 - b1 - b2;
+        const float b1 = u, b2 = v, b0 = 1 - b1 - b2;
         hit.p = p0 * b0 + p1 * b1 + p2 * b2;
         const Impl::TriangleInfo& info = impl_->triangles[size_t(hit.shape)][hit.prim];
         hit.p_error = Vec3(info.error);
@@ -224,7 +247,7 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
                      s.mesh.uvs[idx[2]] * b2;
     } else {
         // Reproject onto the sphere; the remaining error is a few ulps of |p|.
-        const Vec3 n = Normalize(Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z));
+        const Vec3 n = Normalize(ng_raw);
         hit.p = s.center + n * s.radius;
         hit.p_error = SphereError(s.center, s.radius);
         hit.ng = s.flip_normals ? -n : n;
@@ -251,6 +274,88 @@ bool Accel::Occluded(const Ray& ray) const {
     r.flags = 0;
     rtcOccluded1(impl_->scene, &ctx, &r);
     return r.tfar < 0;
+}
+
+}  // namespace lumenfarm
+
+namespace lumenfarm {
+
+namespace {
+
+void SetLane(RTCRay8& r, int k, const Ray& ray) {
+    r.org_x[k] = ray.o.x;
+    r.org_y[k] = ray.o.y;
+    r.org_z[k] = ray.o.z;
+    r.dir_x[k] = ray.d.x;
+    r.dir_y[k] = ray.d.y;
+    r.dir_z[k] = ray.d.z;
+    r.tnear[k] = ray.tmin;
+    r.tfar[k] = ray.tmax;
+    r.time[k] = 0;
+    r.mask[k] = 0xFFFFFFFFu;
+    r.id[k] = unsigned(k);
+    r.flags[k] = 0;
+}
+
+// Up to 8 rays from rays[0..m) into a packet; lanes past m are masked off.
+void FillPacket(RTCRay8& r, int* valid, const Ray* rays, int m) {
+    if (m == 8) {
+        for (int k = 0; k < 8; ++k) {
+            valid[k] = -1;
+            SetLane(r, k, rays[k]);
+        }
+        return;
+    }
+    for (int k = 0; k < 8; ++k) {
+        valid[k] = k < m ? -1 : 0;
+        SetLane(r, k, rays[k < m ? k : 0]);
+    }
+}
+
+void InitContext(RTCIntersectContext& ctx, bool coherent) {
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT
+                         : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+}
+
+}  // namespace
+
+void Accel::Intersect(const Ray* rays, int n, SurfaceHit* hits, bool coherent) const {
+    static_assert(kPacket == 8);
+    RTCIntersectContext ctx;
+    InitContext(ctx, coherent);
+    for (int i0 = 0; i0 < n; i0 += 8) {
+        const int m = std::min(8, n - i0);
+        alignas(32) int valid[8];
+        RTCRayHit8 rh;
+        FillPacket(rh.ray, valid, rays + i0, m);
+        for (int k = 0; k < 8; ++k) {
+            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect8(valid, impl_->scene, &ctx, &rh);
+        for (int k = 0; k < m; ++k)
+            hits[i0 + k] =
+                rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID
+                    ? SurfaceHit{}
+                    : MakeHit(rh.hit.geomID[k], rh.hit.primID[k], rh.hit.u[k],
+                              rh.hit.v[k],
+                              Vec3(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]),
+                              rh.ray.tfar[k]);
+    }
+}
+
+void Accel::Occluded(const Ray* rays, int n, bool* occluded, bool coherent) const {
+    RTCIntersectContext ctx;
+    InitContext(ctx, coherent);
+    for (int i0 = 0; i0 < n; i0 += 8) {
+        const int m = std::min(8, n - i0);
+        alignas(32) int valid[8];
+        RTCRay8 r;
+        FillPacket(r, valid, rays + i0, m);
+        rtcOccluded8(valid, impl_->scene, &ctx, &r);
+        for (int k = 0; k < m; ++k) occluded[i0 + k] = r.tfar[k] < 0;
+    }
 }
 
 }  // namespace lumenfarm

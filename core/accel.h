@@ -60,26 +60,30 @@ inline float NextFloatUp(float v) {
 }
 inline float NextFloatDown(float v) { return -NextFloatUp(-v); }
 
+// One coordinate of OffsetRayOrigin: v rounded one float away from the surface, in the
+// direction of its offset (unchanged where the offset is zero).
+inline float RoundAway(float v, float offset) {
+    if (offset > 0) return NextFloatUp(v);
+    if (offset < 0) return NextFloatDown(v);
+    return v;
+}
+
 // Offsets a point off a surface towards the side of direction w (pbrt-v4's
 // OffsetRayOrigin): along the normal by the error bound, then rounded away from the
-// surface.
-inline Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error, const Vec3& ng,
-                            const Vec3& w) {
+// surface. Always inlined: it runs two or three times per bounce, and as a call its
+// vector result went through memory.
+[[gnu::always_inline]] inline Vec3 OffsetRayOrigin(const Vec3& p, const Vec3& p_error,
+                                                   const Vec3& ng, const Vec3& w) {
     const float d = Dot(Abs(ng), p_error);
     Vec3 offset = ng * d;
     if (Dot(w, ng) < 0) offset = -offset;
-    Vec3 po = p + offset;
-    for (int i = 0; i < 3; ++i) {
-        if (offset[i] > 0)
-            po[i] = NextFloatUp(po[i]);
-        else if (offset[i] < 0)
-            po[i] = NextFloatDown(po[i]);
-    }
-    return po;
+    const Vec3 po = p + offset;
+    return Vec3(RoundAway(po.x, offset.x), RoundAway(po.y, offset.y),
+                RoundAway(po.z, offset.z));
 }
 
 // A ray leaving surface point `from` in direction d.
-inline Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
+[[gnu::always_inline]] inline Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
     Ray r;
     r.o = OffsetRayOrigin(from.p, from.p_error, from.ng, d);
     r.d = d;
@@ -89,8 +93,9 @@ inline Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
 // A shadow ray between two surface points (or a point light, whose error and normal are
 // zero), each end offset off its surface; the segment is [o, o + d] and tmax stops just
 // short of the far end.
-inline Ray SpawnRayTo(const Vec3& p, const Vec3& p_error, const Vec3& ng, const Vec3& q,
-                      const Vec3& q_error, const Vec3& q_ng) {
+[[gnu::always_inline]] inline Ray SpawnRayTo(const Vec3& p, const Vec3& p_error,
+                                             const Vec3& ng, const Vec3& q,
+                                             const Vec3& q_error, const Vec3& q_ng) {
     Ray r;
     r.o = OffsetRayOrigin(p, p_error, ng, q - p);
     const Vec3 qo = OffsetRayOrigin(q, q_error, q_ng, r.o - q);
@@ -111,10 +116,26 @@ class Accel {
     // True if anything blocks the ray within [tmin, tmax].
     bool Occluded(const Ray& ray) const;
 
+    // The same queries on n rays at once, in packets of kPacket (rtcIntersect8 /
+    // rtcOccluded8; the last packet masks its unused lanes). `coherent` tells Embree the
+    // rays are alike (camera rays of neighbouring pixels, shadow rays from them to one
+    // light), where packet traversal pays; otherwise it traverses each lane on its own.
+    // A lane's answer is what the one-ray query gives (the same triangle test), so a
+    // path's result does not depend on which rays share its packet.
+    static constexpr int kPacket = 8;
+    void Intersect(const Ray* rays, int n, SurfaceHit* hits, bool coherent) const;
+    // occluded[i] = Occluded(rays[i]).
+    void Occluded(const Ray* rays, int n, bool* occluded, bool coherent) const;
+
     // The bounds of the whole scene.
     const Bounds3& bounds() const { return bounds_; }
 
   private:
+    // The SurfaceHit of Embree's answer (geometry, primitive, barycentrics or the
+    // unnormalised sphere normal, and the distance).
+    SurfaceHit MakeHit(unsigned geom, unsigned prim, float u, float v, const Vec3& ng_raw,
+                       float t) const;
+
     struct Impl;
     std::unique_ptr<Impl> impl_;
     const std::vector<Shape>& shapes_;

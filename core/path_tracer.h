@@ -17,9 +17,19 @@
 // (16). Use it as the reference for diffuse scenes; caustics seen through specular
 // surfaces from a point light have no estimator here (that needs merging: VCM,
 // core/vcm.h).
+//
+// Streams (core/path_tracer.cpp). The paths of a tile advance together, one bounce at a
+// time: the tile's camera rays are traced in packets of neighbouring pixels, every live
+// path is shaded, the shadow rays of next-event estimation are traced as one batch and
+// the continuation rays as the next; ended paths drop out of the stream. Each path keeps
+// its own random stream and its own order of additions, so its estimate is what it would
+// be traced alone (Li), and an iteration stays a pure function of its index.
 #pragma once
 
+#include <vector>
+
 #include "core/integrator.h"
+#include "core/rng.h"
 
 namespace lumenfarm {
 
@@ -29,22 +39,65 @@ class PathTracer final : public Integrator {
     void RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) override;
 
     // One camera path's estimate for pixel (x, y) of an iteration; `rays` counts queries.
+    // The same value RunIteration adds for that pixel (a stream of one path).
     Color Li(uint64_t iteration, int x, int y, uint64_t& rays) const;
 
-    // For benchmarks: called with every ray the tracer casts (shadow = an occlusion
-    // query). Not thread-safe; use with one thread. Off (null) by default.
-    using RayRecorder = void (*)(void* user, const Ray& ray, bool shadow);
+    // For benchmarks: called with every batch of rays the tracer casts, as it casts it
+    // (shadow = occlusion queries; coherent = the hint it gives Accel). Not thread-safe;
+    // use with one thread. Off (null) by default.
+    using RayRecorder = void (*)(void* user, const Ray* rays, int n, bool shadow,
+                                 bool coherent);
     void set_ray_recorder(RayRecorder fn, void* user) {
         recorder_ = fn;
         recorder_user_ = user;
     }
 
+    // A live path of a stream.
+    struct Path {
+        Sampler sampler{0};
+        Color beta{1.0f};
+        Vec3 prev_p;           // the previous vertex
+        float prev_pdfW = 0;   // solid-angle pdf of the direction that left it
+        bool specular = true;  // it was delta (the camera counts as delta)
+        int index = 0;         // the path's slot in the stream's estimates
+    };
+    // A stream's buffers, reused from tile to tile (one per thread).
+    struct Stream {
+        std::vector<Path> paths;  // live paths; rays[i] and hits[i] are paths[i]'s
+        std::vector<Ray> rays;
+        std::vector<SurfaceHit> hits;
+        std::vector<Color> L;  // the estimates, by Path::index
+        // Next-event estimation's shadow rays of one bounce (the first shadow_count),
+        // with what each adds to L[shadow_index[i]] if unoccluded.
+        size_t shadow_count = 0;
+        std::vector<Ray> shadow_rays;
+        std::vector<Color> shadow_L;
+        std::vector<int> shadow_index;
+        std::vector<char> occluded;
+        // The per-hit values of a textured material: a copy of material
+        // `scratch_material`, whose texture fields alone are rewritten per hit.
+        Material scratch;
+        int scratch_material = -1;
+    };
+
   private:
+    // Traces the camera paths of pixels (xs[i], ys[i]), i < n, as one stream; their
+    // estimates end in s.L[0..n).
+    void TraceStream(uint64_t iteration, const int* xs, const int* ys, int n, Stream& s,
+                     uint64_t& rays) const;
+    // The camera path of pixel (x, y), the index-th of its stream, and its first ray.
+    void StartPath(uint64_t iteration, int x, int y, int index, Path& path,
+                   Ray& ray) const;
+    // One bounce of s.paths[i] at s.hits[i]: emission found there, a shadow ray queued,
+    // and the continuation written to `next_ray`; false when the path ends.
+    bool Bounce(Stream& s, size_t i, int depth, Ray& next_ray) const;
+    void TraceShadowRays(Stream& s, bool coherent, uint64_t& rays) const;
+    const Material& HitMaterial(int index, Vec2 uv, Stream& s) const;
     float EmitterWeight(const SurfaceHit& hit, bool specular, float prev_pdfW,
                         const Vec3& prev_p) const;
-    void AddDirectLight(const SurfaceHit& hit, const Material& m, const Frame& frame,
-                        const Vec3& wo_local, float u_light, float u1, float u2,
-                        const Color& beta, Color& L, uint64_t& rays) const;
+    void QueueDirectLight(const SurfaceHit& hit, const Material& m, const Frame& frame,
+                          const Vec3& wo_local, float u_light, float u1, float u2,
+                          const Path& path, Stream& s) const;
 
     const RenderContext& ctx_;
     RayRecorder recorder_ = nullptr;
