@@ -82,25 +82,39 @@ inline float RoundAway(float v, float offset) {
                 RoundAway(po.z, offset.z));
 }
 
-// A ray leaving surface point `from` in direction d.
-[[gnu::always_inline]] inline Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
-    Ray r;
+// A ray leaving surface point `from` in direction d, written into r (in place: a ray
+// built on the stack and copied went through a store-forwarding stall).
+[[gnu::always_inline]] inline void SpawnRay(const SurfaceHit& from, const Vec3& d,
+                                            Ray& r) {
     r.o = OffsetRayOrigin(from.p, from.p_error, from.ng, d);
     r.d = d;
+    r.tmin = 0;
+    r.tmax = kInfinity;
+}
+[[gnu::always_inline]] inline Ray SpawnRay(const SurfaceHit& from, const Vec3& d) {
+    Ray r;
+    SpawnRay(from, d, r);
     return r;
 }
 
 // A shadow ray between two surface points (or a point light, whose error and normal are
 // zero), each end offset off its surface; the segment is [o, o + d] and tmax stops just
-// short of the far end.
+// short of the far end. Written into r.
+[[gnu::always_inline]] inline void SpawnRayTo(const Vec3& p, const Vec3& p_error,
+                                              const Vec3& ng, const Vec3& q,
+                                              const Vec3& q_error, const Vec3& q_ng,
+                                              Ray& r) {
+    r.o = OffsetRayOrigin(p, p_error, ng, q - p);
+    const Vec3 qo = OffsetRayOrigin(q, q_error, q_ng, r.o - q);
+    r.d = qo - r.o;
+    r.tmin = 0;
+    r.tmax = 1 - 1e-4f;
+}
 [[gnu::always_inline]] inline Ray SpawnRayTo(const Vec3& p, const Vec3& p_error,
                                              const Vec3& ng, const Vec3& q,
                                              const Vec3& q_error, const Vec3& q_ng) {
     Ray r;
-    r.o = OffsetRayOrigin(p, p_error, ng, q - p);
-    const Vec3 qo = OffsetRayOrigin(q, q_error, q_ng, r.o - q);
-    r.d = qo - r.o;
-    r.tmax = 1 - 1e-4f;
+    SpawnRayTo(p, p_error, ng, q, q_error, q_ng, r);
     return r;
 }
 

@@ -48,7 +48,7 @@ template <class Fn>
 // be above the surface. Transmissive models take both sides as they are.
 
 template <class M>
-bool ToModelSide(bool twosided, Vec3& wo, Vec3& wi) {
+[[gnu::always_inline]] inline bool ToModelSide(bool twosided, Vec3& wo, Vec3& wi) {
     if constexpr (M::kTransmissive) {
         return true;
     } else {
@@ -62,7 +62,8 @@ bool ToModelSide(bool twosided, Vec3& wo, Vec3& wi) {
 }
 
 template <class M>
-Color SidedEval(const M& model, bool twosided, Vec3 wo, Vec3 wi, TransportMode mode) {
+[[gnu::always_inline]] inline Color SidedEval(const M& model, bool twosided, Vec3 wo,
+                                              Vec3 wi, TransportMode mode) {
     if constexpr (M::kDelta) {
         return Color(0.0f);
     } else {
@@ -72,8 +73,9 @@ Color SidedEval(const M& model, bool twosided, Vec3 wo, Vec3 wi, TransportMode m
 }
 
 template <class M>
-Color SidedEval(const M& model, bool twosided, Vec3 wo, Vec3 wi, float& pdf_dir,
-                float& pdf_rev, TransportMode mode) {
+[[gnu::always_inline]] inline Color SidedEval(const M& model, bool twosided, Vec3 wo,
+                                              Vec3 wi, float& pdf_dir, float& pdf_rev,
+                                              TransportMode mode) {
     pdf_dir = pdf_rev = 0;
     if constexpr (M::kDelta) {
         return Color(0.0f);
@@ -86,7 +88,8 @@ Color SidedEval(const M& model, bool twosided, Vec3 wo, Vec3 wi, float& pdf_dir,
 }
 
 template <class M>
-float SidedPdf(const M& model, bool twosided, Vec3 wo, Vec3 wi) {
+[[gnu::always_inline]] inline float SidedPdf(const M& model, bool twosided, Vec3 wo,
+                                             Vec3 wi) {
     if constexpr (M::kDelta) {
         return 0;
     } else {
@@ -96,8 +99,10 @@ float SidedPdf(const M& model, bool twosided, Vec3 wo, Vec3 wi) {
 }
 
 template <class M>
-BSDFSample SidedSample(const M& model, bool twosided, const Vec3& wo, float u_lobe,
-                       float u1, float u2, TransportMode mode) {
+[[gnu::always_inline]] inline BSDFSample SidedSample(const M& model, bool twosided,
+                                                     const Vec3& wo, float u_lobe,
+                                                     float u1, float u2,
+                                                     TransportMode mode) {
     if constexpr (M::kTransmissive) {
         return model.Sample(wo, u_lobe, u1, u2, mode);
     } else {
@@ -111,27 +116,30 @@ BSDFSample SidedSample(const M& model, bool twosided, const Vec3& wo, float u_lo
 }
 
 // The sided model of a material, without its mask.
-inline Color ModelEval(const Material& m, const Vec3& wo, const Vec3& wi,
-                       TransportMode mode) {
+[[gnu::always_inline]] inline Color ModelEval(const Material& m, const Vec3& wo,
+                                              const Vec3& wi, TransportMode mode) {
     return VisitModel(m.model, [&](const auto& model) {
         return SidedEval(model, m.twosided, wo, wi, mode);
     });
 }
 
-inline Color ModelEval(const Material& m, const Vec3& wo, const Vec3& wi, float& pdf_dir,
-                       float& pdf_rev, TransportMode mode) {
+[[gnu::always_inline]] inline Color ModelEval(const Material& m, const Vec3& wo,
+                                              const Vec3& wi, float& pdf_dir,
+                                              float& pdf_rev, TransportMode mode) {
     return VisitModel(m.model, [&](const auto& model) {
         return SidedEval(model, m.twosided, wo, wi, pdf_dir, pdf_rev, mode);
     });
 }
 
-inline float ModelPdf(const Material& m, const Vec3& wo, const Vec3& wi) {
+[[gnu::always_inline]] inline float ModelPdf(const Material& m, const Vec3& wo,
+                                             const Vec3& wi) {
     return VisitModel(
         m.model, [&](const auto& model) { return SidedPdf(model, m.twosided, wo, wi); });
 }
 
-inline BSDFSample ModelSample(const Material& m, const Vec3& wo, float u_lobe, float u1,
-                              float u2, TransportMode mode) {
+[[gnu::always_inline]] inline BSDFSample ModelSample(const Material& m, const Vec3& wo,
+                                                     float u_lobe, float u1, float u2,
+                                                     TransportMode mode) {
     return VisitModel(m.model, [&](const auto& model) {
         return SidedSample(model, m.twosided, wo, u_lobe, u1, u2, mode);
     });
@@ -140,25 +148,28 @@ inline BSDFSample ModelSample(const Material& m, const Vec3& wo, float u_lobe, f
 // ---- The opacity mask (Mitsuba 3 mask.cpp) around the sided model. ----------------
 // Eval and the pdfs are the model's times the opacity o (exact, and free, for o = 1).
 
-inline Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi,
-                      TransportMode mode) {
+[[gnu::always_inline]] inline Color EvalBSDF(const Material& m, const Vec3& wo,
+                                             const Vec3& wi, TransportMode mode) {
     return ModelEval(m, wo, wi, mode) * m.opacity;
 }
 
-inline Color EvalBSDF(const Material& m, const Vec3& wo, const Vec3& wi, float& pdf_dir,
-                      float& pdf_rev, TransportMode mode) {
+[[gnu::always_inline]] inline Color EvalBSDF(const Material& m, const Vec3& wo,
+                                             const Vec3& wi, float& pdf_dir,
+                                             float& pdf_rev, TransportMode mode) {
     const Color f = ModelEval(m, wo, wi, pdf_dir, pdf_rev, mode);
     pdf_dir *= m.opacity;
     pdf_rev *= m.opacity;
     return f * m.opacity;
 }
 
-inline float PdfBSDF(const Material& m, const Vec3& wo, const Vec3& wi) {
+[[gnu::always_inline]] inline float PdfBSDF(const Material& m, const Vec3& wo,
+                                            const Vec3& wi) {
     return ModelPdf(m, wo, wi) * m.opacity;
 }
 
-inline BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
-                             float u2, TransportMode mode) {
+[[gnu::always_inline]] inline BSDFSample SampleBSDF(const Material& m, const Vec3& wo,
+                                                    float u_lobe, float u1, float u2,
+                                                    TransportMode mode) {
     const float o = m.opacity;
     if (o >= 1) return ModelSample(m, wo, u_lobe, u1, u2, mode);
     if (!(u_lobe < o)) {

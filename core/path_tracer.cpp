@@ -56,9 +56,10 @@ inline void PathTracer::QueueDirectLight(const SurfaceHit& hit, const Material& 
         bsdf_inline::EvalBSDF(m, wo_local, wi_local, TransportMode::kRadiance);
     if (IsBlack(f)) return;
     const size_t k = s.shadow_count++;
-    s.shadow_rays[k] =
-        ls.infinite ? SpawnRay(hit, ls.wi)
-                    : SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n);
+    if (ls.infinite)
+        SpawnRay(hit, ls.wi, s.shadow_rays[k]);
+    else
+        SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n, s.shadow_rays[k]);
     const float w =
         ls.delta ? 1
                  : PowerHeuristic(ls.pdfW, bsdf_inline::PdfBSDF(m, wo_local, wi_local));
@@ -136,10 +137,7 @@ bool PathTracer::Bounce(Stream& s, size_t i, int depth, Ray& next_ray) const {
         if (u_rr >= q) return false;
         path.beta /= q;
     }
-    next_ray.o = OffsetRayOrigin(hit.p, hit.p_error, hit.ng, wi);
-    next_ray.d = wi;
-    next_ray.tmin = 0;
-    next_ray.tmax = kInfinity;
+    SpawnRay(hit, wi, next_ray);
     return true;
 }
 
