@@ -1,6 +1,10 @@
 // Self-intersection avoidance at every scene scale: rays leaving a surface never hit it
 // again, and shadow rays between two points of a convex enclosure are never blocked.
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <cmath>
+#include <utility>
+#include <vector>
 
 #include "core/accel.h"
 #include "core/rng.h"
@@ -90,4 +94,57 @@ TEST_CASE("spheres are hit from outside and from inside", "[accel]") {
     REQUIRE(far.valid());
     CHECK(far.p.z == Approx(2.5f).epsilon(1e-6));
     CHECK_FALSE(accel.Intersect(Ray{{1, 2, 10}, {0, 1, 0}}).valid());
+}
+
+TEST_CASE("batch queries answer as the one-ray queries do, in full and partial packets",
+          "[accel][batch]") {
+    // A box of rectangles with two spheres inside (one holding the rays' origins, so its
+    // lanes are tested from inside): the packet path of both geometry kinds.
+    std::vector<Shape> shapes = Box(2, Vec3(0.0f));
+    for (const auto& [c, r] :
+         {std::pair{Vec3(0.5f, 0.2f, -0.3f), 0.6f}, std::pair{Vec3(-1, -1, 1), 0.4f}}) {
+        Shape s;
+        s.kind = Shape::Kind::kSphere;
+        s.center = c;
+        s.radius = r;
+        s.material = 0;
+        shapes.push_back(s);
+    }
+    const Accel accel(shapes);
+    for (const int n : {1, 8, 13, 64}) {
+        for (const bool coherent : {true, false}) {
+            std::vector<Ray> rays(static_cast<size_t>(n));
+            for (int i = 0; i < n; ++i) {
+                Sampler smp(StreamKey(3, uint64_t(n), StreamPurpose::kTest, uint64_t(i)));
+                Ray& r = rays[size_t(i)];
+                r.o = Vec3(0.5f, 0.2f, -0.3f) +
+                      Vec3(smp.Get1D() - 0.5f, smp.Get1D() - 0.5f, smp.Get1D() - 0.5f);
+                const float z = 1 - 2 * smp.Get1D(), phi = 6.2831853f * smp.Get1D();
+                const float s = std::sqrt(std::max(0.0f, 1 - z * z));
+                r.d = Vec3(s * std::cos(phi), s * std::sin(phi), z);
+                if (i % 3 == 0) r.tmax = 0.7f;  // some end before anything
+            }
+            std::vector<SurfaceHit> hits(static_cast<size_t>(n));
+            std::vector<char> occluded(static_cast<size_t>(n));
+            accel.Intersect(rays.data(), n, hits.data(), coherent);
+            accel.Occluded(rays.data(), n, reinterpret_cast<bool*>(occluded.data()),
+                           coherent);
+            int valid = 0;
+            for (int i = 0; i < n; ++i) {
+                const SurfaceHit one = accel.Intersect(rays[size_t(i)]);
+                const SurfaceHit& h = hits[size_t(i)];
+                INFO("n " << n << " ray " << i << " coherent " << coherent);
+                REQUIRE(h.valid() == one.valid());
+                CHECK((occluded[size_t(i)] != 0) == accel.Occluded(rays[size_t(i)]));
+                CHECK((occluded[size_t(i)] != 0) == one.valid());
+                if (!one.valid()) continue;
+                ++valid;
+                CHECK(h.shape == one.shape);
+                CHECK(h.t == Approx(one.t).epsilon(1e-5));
+                CHECK(h.p.x == Approx(one.p.x).margin(1e-5));
+                CHECK(h.ng.z == Approx(one.ng.z).margin(1e-5));
+            }
+            CHECK(valid > 0);
+        }
+    }
 }
