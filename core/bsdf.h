@@ -98,6 +98,16 @@ using BSDFModel =
     std::variant<Diffuse, Conductor, Dielectric, RoughConductor, RoughDielectric,
                  ThinDielectric, Plastic, RoughPlastic, RoughDiffuse, Phong>;
 
+// The models' static properties by the variant's index: a table lookup rather than a
+// std::visit (which libstdc++ runs through a table of function pointers, once per hit).
+template <class Variant>
+struct ModelTraits;
+template <class... M>
+struct ModelTraits<std::variant<M...>> {
+    static constexpr bool kDelta[] = {M::kDelta...};
+    static constexpr bool kTransmissive[] = {M::kTransmissive...};
+};
+
 struct Material {
     BSDFModel model;
     // Mitsuba's twosided adapter (reflection-only models; see "Sidedness" above).
@@ -127,14 +137,12 @@ struct Material {
     bool IsMasked() const { return opacity < 1 || opacity_texture >= 0; }
     // Eval and Pdf are zero everywhere and every sample is delta.
     bool IsDelta() const {
-        return std::visit([](const auto& mo) { return mo.kDelta; }, model) ||
-               opacity <= 0;
+        return ModelTraits<BSDFModel>::kDelta[model.index()] || opacity <= 0;
     }
     // Transmits (refraction, a thin slab, or a mask's null lobe), and so responds on both
     // sides whatever `twosided` says.
     bool IsTransmissive() const {
-        return std::visit([](const auto& mo) { return mo.kTransmissive; }, model) ||
-               IsMasked();
+        return ModelTraits<BSDFModel>::kTransmissive[model.index()] || IsMasked();
     }
     // The colour parameter a reflectance texture gives (diffuse and roughdiffuse
     // `reflectance`; plastic, roughplastic and phong `diffuse_reflectance`), or null for

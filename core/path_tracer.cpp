@@ -163,7 +163,6 @@ void PathTracer::StartPath(uint64_t iteration, int x, int y, int index, Path& pa
 void PathTracer::TraceShadowRays(Stream& s, bool coherent, uint64_t& rays) const {
     const size_t n = s.shadow_count;
     if (n == 0) return;
-    s.occluded.resize(n);
     static_assert(sizeof(bool) == sizeof(char));
     ctx_.accel.Occluded(s.shadow_rays.data(), int(n),
                         reinterpret_cast<bool*>(s.occluded.data()), coherent);
@@ -176,18 +175,23 @@ void PathTracer::TraceShadowRays(Stream& s, bool coherent, uint64_t& rays) const
 
 void PathTracer::TraceStream(uint64_t iteration, const int* xs, const int* ys, int n,
                              Stream& s, uint64_t& rays) const {
-    s.paths.resize(size_t(n));
-    s.rays.resize(size_t(n));
+    // The buffers only grow (a resize after each compaction default-constructed the
+    // slots again); the live paths are the first s.live.
+    if (s.paths.size() < size_t(n)) {
+        for (auto* v : {&s.rays, &s.shadow_rays}) v->resize(size_t(n));
+        s.paths.resize(size_t(n));
+        s.hits.resize(size_t(n));
+        s.shadow_L.resize(size_t(n));
+        s.shadow_index.resize(size_t(n));
+        s.occluded.resize(size_t(n));
+    }
     s.L.assign(size_t(n), Color(0.0f));
-    s.shadow_rays.resize(size_t(n));
-    s.shadow_L.resize(size_t(n));
-    s.shadow_index.resize(size_t(n));
+    s.live = size_t(n);
     for (int i = 0; i < n; ++i)
         StartPath(iteration, xs[i], ys[i], i, s.paths[size_t(i)], s.rays[size_t(i)]);
 
-    for (int depth = 1; !s.paths.empty(); ++depth) {  // depth = segments so far
-        const size_t live = s.paths.size();
-        s.hits.resize(live);
+    for (int depth = 1; s.live > 0; ++depth) {  // depth = segments so far
+        const size_t live = s.live;
         // Camera rays of neighbouring pixels are coherent; later ones are not.
         const bool coherent = depth == 1;
         ctx_.accel.Intersect(s.rays.data(), int(live), s.hits.data(), coherent);
@@ -203,8 +207,7 @@ void PathTracer::TraceStream(uint64_t iteration, const int* xs, const int* ys, i
             if (kept != i) s.paths[kept] = s.paths[i];
             ++kept;
         }
-        s.paths.resize(kept);
-        s.rays.resize(kept);
+        s.live = kept;
         TraceShadowRays(s, coherent, rays);
     }
 }

@@ -63,7 +63,8 @@ class PathTracer final : public Integrator {
     };
     // A stream's buffers, reused from tile to tile (one per thread).
     struct Stream {
-        std::vector<Path> paths;  // live paths; rays[i] and hits[i] are paths[i]'s
+        size_t live = 0;          // paths[0..live) are live
+        std::vector<Path> paths;  // rays[i] and hits[i] are paths[i]'s
         std::vector<Ray> rays;
         std::vector<SurfaceHit> hits;
         std::vector<Color> L;  // the estimates, by Path::index
