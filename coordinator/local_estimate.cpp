@@ -3,6 +3,8 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
+
 namespace lumenfarm {
 
 namespace {
@@ -23,19 +25,44 @@ void AddScaled(std::vector<double>& half, const Film& film, double sign,
 
 }  // namespace
 
-void LocalHalves::BeforeIteration(uint64_t it, const Film& film, tbb::task_arena& arena) {
-    if (it % 2 == 1) AddScaled(half_b_, film, -1.0, arena);
+uint64_t LocalHalves::BlockLength(uint64_t index) {
+    const uint64_t pair = index / 2;
+    if (pair >= 8) return kMaxBlock;
+    return std::min<uint64_t>(kMaxBlock, uint64_t(1) << (pair / 2));
 }
 
-void LocalHalves::AfterIteration(uint64_t it, const Film& film, tbb::task_arena& arena) {
-    if (it % 2 == 0) return;
+void LocalHalves::BeforeIteration(uint64_t it, const Film& film, tbb::task_arena& arena) {
+    if (block_left_ == 0) {  // a new block starts with this iteration
+        if (it > 0) ++block_;
+        block_left_ = BlockLength(block_);
+        in_b_ = block_ % 2 == 1;
+        if (in_b_) AddScaled(half_b_, film, -1.0, arena);
+    }
+}
+
+void LocalHalves::AfterIteration(uint64_t, const Film& film, tbb::task_arena& arena) {
+    --block_left_;
+    if (!in_b_) return;
+    ++n_running_b_;
+    if (block_left_ > 0) return;
     AddScaled(half_b_, film, 1.0, arena);
-    ++n_b_;
+    n_b_ += n_running_b_;
+    n_running_b_ = 0;
+    in_b_ = false;
 }
 
 std::optional<ErrorEstimate> LocalHalves::Estimate(const Film& film) const {
-    return EstimateFromTotalAndHalf(film.sums().data(), half_b_.data(), half_b_.size(),
-                                    film.iterations(), n_b_);
+    const uint64_t n = film.iterations();
+    if (!in_b_)
+        return EstimateFromTotalAndHalf(film.sums().data(), half_b_.data(),
+                                        half_b_.size(), n, n_b_);
+    // Inside a B block: A = -half_b, B = film + half_b.
+    const uint64_t n_b = n_b_ + n_running_b_;
+    if (n_b > n || !HalvesEstimable(n - n_b, n_b)) return std::nullopt;
+    HalfSumEstimator est(n - n_b, n_b);
+    const double* f = film.sums().data();
+    for (size_t i = 0; i < half_b_.size(); ++i) est.Add(-half_b_[i], f[i] + half_b_[i]);
+    return est.Finish();
 }
 
 }  // namespace lumenfarm

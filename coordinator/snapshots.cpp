@@ -97,7 +97,8 @@ bool SnapshotWriter::Write(double seconds, const Film& film,
     try {
         // WriteEXR picks nothing from the name; the temporary keeps .exr anyway.
         const std::string tmp = (fs::path(dir_) / (std::string(".tmp-") + name)).string();
-        WriteEXR(tmp, ImageRGB{film.width(), film.height(), film.MeanRGB()});
+        WriteEXR(tmp, ImageRGB{film.width(), film.height(), film.MeanRGB()},
+                 ExrCompression::kNone);
         fs::rename(tmp, exr);
         nlohmann::json e = {{"index", entries_.size()},
                             {"seconds", seconds},

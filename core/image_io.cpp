@@ -29,9 +29,13 @@
 
 namespace lumenfarm {
 
-void WriteEXR(const std::string& path, const ImageRGB& image) {
+void WriteEXR(const std::string& path, const ImageRGB& image,
+              ExrCompression compression) {
     try {
         Imf::Header header(image.width, image.height);
+        header.compression() = compression == ExrCompression::kNone
+                                   ? Imf::NO_COMPRESSION
+                                   : Imf::ZIP_COMPRESSION;
         const char* names[3] = {"R", "G", "B"};
         Imf::FrameBuffer fb;
         const size_t xs = 3 * sizeof(float), ys = xs * size_t(image.width);

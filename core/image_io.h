@@ -63,7 +63,11 @@ inline constexpr int64_t kMaxImagePixels = int64_t(1) << 28;
 Image ReadImage(const std::string& path);
 
 // Writes 32-bit float R, G, B channels (no alpha). Throws ImageError naming the file.
-void WriteEXR(const std::string& path, const ImageRGB& image);
+// kZip (OpenEXR's default, lossless) for images that are kept; kNone (about 8x faster
+// to write, the same size for noisy images) for snapshots written during a render.
+enum class ExrCompression { kZip, kNone };
+void WriteEXR(const std::string& path, const ImageRGB& image,
+              ExrCompression compression = ExrCompression::kZip);
 // Reads the R, G, B channels of an EXR's data window (missing channels are an error).
 ImageRGB ReadEXR(const std::string& path);
 // Reads a Radiance RGBE (.hdr) file as Mitsuba 3 does (image_io.cpp): header "#?...",

@@ -173,6 +173,55 @@ TEST_CASE("the farm's halves give the exact total and the estimate", "[estimate]
     CHECK(EstimateFromHalves(a, b)->rmse > 0);
 }
 
+TEST_CASE("the in-process halves are alternating blocks, exact at every iteration",
+          "[estimate]") {
+    // Block lengths: pairs of 1, 1, 2, 2, 4, 4, 8, 8, then 16 for ever.
+    std::vector<uint64_t> lengths;
+    for (uint64_t b = 0; b < 20; ++b) lengths.push_back(LocalHalves::BlockLength(b));
+    CHECK(lengths == std::vector<uint64_t>{1, 1, 1, 1, 2, 2, 2,  2,  4,  4,
+                                           4, 4, 8, 8, 8, 8, 16, 16, 16, 16});
+    // Integer-valued iterations (exact sums): after every iteration the estimate equals
+    // the one of halves built directly from the schedule, inside B blocks too.
+    const int w = 5, h = 3;
+    Film film(w, h);
+    LocalHalves halves(film);
+    FixedFilm a(w, h), b(w, h);
+    Film one(w, h);
+    tbb::task_arena arena(2);
+    std::mt19937 rng(3);
+    std::vector<bool> in_b;  // the schedule, iteration by iteration
+    for (uint64_t block = 0; in_b.size() < 100; ++block)
+        for (uint64_t k = 0; k < LocalHalves::BlockLength(block); ++k)
+            in_b.push_back(block % 2 == 1);
+    for (uint64_t it = 0; it < 100; ++it) {
+        one.Clear();
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                one.Add(x, y, Color(float(rng() % 64), float(rng() % 64), 1));
+        one.set_iterations(1);
+        halves.BeforeIteration(it, film, arena);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const size_t i = 3 * (size_t(y) * w + x);
+                film.Add(x, y,
+                         Color(float(one.sums()[i]), float(one.sums()[i + 1]),
+                               float(one.sums()[i + 2])));
+            }
+        film.AddIterations(1);
+        halves.AfterIteration(it, film, arena);
+        (in_b[it] ? b : a).AddIteration(one);
+        INFO("iteration " << it);
+        REQUIRE(halves.b_iterations() == b.iterations());
+        const auto want = EstimateFromHalves(a, b), got = halves.Estimate(film);
+        REQUIRE(bool(want) == bool(got));
+        if (!want) continue;
+        CHECK(got->iterations_a == want->iterations_a);
+        CHECK(got->iterations_b == want->iterations_b);
+        CHECK(got->rel_mse == Approx(want->rel_mse).epsilon(1e-12));
+        CHECK(got->rmse == Approx(want->rmse).epsilon(1e-12));
+    }
+}
+
 TEST_CASE("snapshot times parse and bad ones are refused", "[estimate]") {
     CHECK(ParseSnapshotTimes("pow2:3") == std::vector<double>{1, 2, 4, 8});
     CHECK(ParseSnapshotTimes("0.5,1,3") == std::vector<double>{0.5, 1, 3});
