@@ -95,13 +95,19 @@ OutputPlan PlanLocalRender(const RenderJob& job) {
     return plan;
 }
 
+// Whether the target-error rule is checked after n iterations: after each of the first
+// 64, then every floor(n / 64) (the estimate is a pass over the film; the error falls
+// as 1/n, so a stop is at most 1/64 of the iterations, about 1.6 %, late). A function of
+// n only, so the stop is the same in every run.
+bool TargetCheckedAt(uint64_t n) { return n <= 64 || n % (n / 64) == 0; }
+
 // After an iteration: the snapshots that are due, and the target-error rule (true: the
 // target is reached).
 bool AfterIteration(const RenderJob& job, const Film& film, const LocalHalves& halves,
                     SnapshotWriter* snapshots, double elapsed) {
     if (snapshots && snapshots->Due(elapsed))
         snapshots->Write(elapsed, film, halves.Estimate(film));
-    if (job.target_error <= 0) return false;
+    if (job.target_error <= 0 || !TargetCheckedAt(film.iterations())) return false;
     const std::optional<ErrorEstimate> e = halves.Estimate(film);
     return e && BelowTarget(*e, job.target_error, job.target_rmse);
 }
