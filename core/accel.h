@@ -130,12 +130,12 @@ class Accel {
     // True if anything blocks the ray within [tmin, tmax].
     bool Occluded(const Ray& ray) const;
 
-    // The same queries on n rays at once, in packets of kPacket (rtcIntersect8 /
-    // rtcOccluded8; the last packet masks its unused lanes). `coherent` tells Embree the
-    // rays are alike (camera rays of neighbouring pixels, shadow rays from them to one
-    // light), where packet traversal pays; otherwise it traverses each lane on its own.
-    // A lane's answer is what the one-ray query gives (the same triangle test), so a
-    // path's result does not depend on which rays share its packet.
+    // The same queries on n rays in packets of kPacket (rtcIntersect8 / rtcOccluded8; the
+    // last packet masks its unused lanes); `coherent`: the rays are alike (camera rays of
+    // neighbouring pixels), where packet traversal pays. A lane's answer is the one-ray
+    // query's but for rare rays (a tie between primitives, rounding: about 1 in 2e6 on
+    // the Cornell box) where Embree's packet kernel differs; a caller whose packets are a
+    // function of its input alone (a tile's paths) stays deterministic.
     static constexpr int kPacket = 8;
     void Intersect(const Ray* rays, int n, SurfaceHit* hits, bool coherent) const;
     // occluded[i] = Occluded(rays[i]).

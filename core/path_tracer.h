@@ -23,7 +23,8 @@
 // path is shaded, the shadow rays of next-event estimation are traced as one batch and
 // the continuation rays as the next; ended paths drop out of the stream. Each path keeps
 // its own random stream and its own order of additions, so its estimate is what it would
-// be traced alone (Li), and an iteration stays a pure function of its index.
+// be traced alone (Li), and which paths share a stream and a packet depends on the tile
+// alone: an iteration stays a pure function of its index, for any number of threads.
 #pragma once
 
 #include <vector>
@@ -39,7 +40,8 @@ class PathTracer final : public Integrator {
     void RunIteration(uint64_t iteration, Film& film, tbb::task_arena& arena) override;
 
     // One camera path's estimate for pixel (x, y) of an iteration; `rays` counts queries.
-    // The same value RunIteration adds for that pixel (a stream of one path).
+    // A stream of one path: RunIteration's value for the pixel (but for core/accel.h's
+    // rare rays whose answer depends on the packet they share).
     Color Li(uint64_t iteration, int x, int y, uint64_t& rays) const;
 
     // For benchmarks: called with every batch of rays the tracer casts, as it casts it
