@@ -6,8 +6,10 @@
 //     deterministic one; atomic adds; one spin lock), as BPT light-pass time with 1 and
 //     T;
 //   - light-vertex memory: bytes per stored vertex, vertices per light path, photon-map
-//   bytes
-//     per iteration, and the projection to 10 vertices per path at the same resolution.
+//     bytes per iteration, and the projection to 10 vertices per path at 1024x768 and at
+//     the bench's resolution.
+// Each measure times the second of two iterations on one integrator (a render's steady
+// state: the first allocates the vertex and splat buffers the later ones reuse).
 //
 //   bench_vcm [--scene S] [--width W --height H] [--threads T] [--repeats R]
 #include <algorithm>
@@ -47,13 +49,16 @@ Measure Run(const RenderContext& ctx, Algorithm a, int threads, uint64_t iterati
     }
     tbb::task_arena arena(threads);
     Film film(ctx.settings.width, ctx.settings.height);
+    integ->RunIteration(2 * iteration, film, arena);  // warm-up
+    const uint64_t light_ns = integ->stats().light_pass_ns.load();
+    const uint64_t vertices = integ->stats().light_vertices.load();
     const auto t0 = Clock::now();
-    integ->RunIteration(iteration, film, arena);
+    integ->RunIteration(2 * iteration + 1, film, arena);
     const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
     Measure m;
     m.its_per_s = 1 / secs;
-    m.light_pass_s = double(integ->stats().light_pass_ns.load()) * 1e-9;
-    m.vertices_per_path = double(integ->stats().light_vertices.load()) /
+    m.light_pass_s = double(integ->stats().light_pass_ns.load() - light_ns) * 1e-9;
+    m.vertices_per_path = double(integ->stats().light_vertices.load() - vertices) /
                           (double(ctx.settings.width) * ctx.settings.height);
     m.photon_bytes = double(integ->stats().photon_map_bytes.load());
     return m;
@@ -127,15 +132,17 @@ int main(int argc, char** argv) {
                         splat[si][ti]);
         }
 
-    const double n_paths = double(width) * height;
-    // A stored vertex plus its slot index; the grid adds 4 bytes per bucket (a power of
-    // two at or above the vertex count).
-    const double per_vertex = sizeof(LightVertex) + 4.0;
+    // Bytes per stored light vertex: BPT keeps one copy (read where the light pass wrote
+    // it); VCM a second in the grid's slot order, and the grid 4 bytes per bucket (a
+    // power of two at or above the vertex count).
+    const double per_vertex_bpt = sizeof(LightVertex);
+    const double per_vertex_vcm = 2.0 * sizeof(LightVertex);
     auto pow2_at_least = [](double n) {
         double p = 1;
         while (p < n) p *= 2;
         return p;
     };
+    auto mib = [](double b) { return b / (1 << 20); };
     std::printf("\nsummary:\n");
     for (int ai = 0; ai < 3; ++ai)
         std::printf("  %-4s %d vs 1 thread: %.2fx (%.3g -> %.3g it/s)\n",
@@ -148,16 +155,22 @@ int main(int argc, char** argv) {
                     splat_names[si], splat[si][0], splat[si][1], threads,
                     si == 0 ? "  [deterministic, kept]" : "  [order-dependent sums]");
     std::printf(
-        "  light vertex: %zu bytes stored + 4 (slot index) = %.0f bytes, plus 4 per grid "
-        "bucket\n",
-        sizeof(LightVertex), per_vertex);
+        "  light vertex: %zu bytes (BPT: %.0f bytes per vertex; VCM: %.0f, with "
+        "its slot-ordered copy, plus 4 per grid bucket)\n",
+        sizeof(LightVertex), per_vertex_bpt, per_vertex_vcm);
     std::printf(
         "  measured: %.2f stored vertices per light path, photon map %.1f "
-        "MiB/iteration\n",
-        vcm_mem.vertices_per_path, vcm_mem.photon_bytes / (1 << 20));
-    std::printf(
-        "  projected at 10 vertices per path: %.0f MiB (+ %.1f MiB of grid buckets)\n",
-        n_paths * 10 * per_vertex / (1 << 20),
-        pow2_at_least(n_paths * 10) * 4.0 / (1 << 20));
+        "MiB/iteration (VCM)\n",
+        vcm_mem.vertices_per_path, mib(vcm_mem.photon_bytes));
+    const double sizes[2][2] = {{1024, 768}, {double(width), double(height)}};
+    for (const auto& wh : sizes) {
+        const double v = wh[0] * wh[1] * 10;  // one light path per pixel
+        std::printf(
+            "  projected at %.0fx%.0f, 10 vertices per path: %zu bytes/vertex -> "
+            "%.0f MiB of light vertices (BPT); VCM %.0f MiB + %.1f MiB of grid "
+            "buckets\n",
+            wh[0], wh[1], sizeof(LightVertex), mib(v * per_vertex_bpt),
+            mib(v * per_vertex_vcm), mib(pow2_at_least(v) * 4.0));
+    }
     return 0;
 }

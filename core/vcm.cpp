@@ -15,44 +15,6 @@
 namespace lumenfarm {
 
 // ---------------------------------------------------------------------------------------
-// Compact directions
-// ---------------------------------------------------------------------------------------
-
-namespace {
-inline float SignNotZero(float v) { return v >= 0 ? 1.0f : -1.0f; }
-inline uint32_t QuantiseSnorm16(float v) {
-    const float c = std::clamp(v, -1.0f, 1.0f);
-    // Round half away from zero without a libm call.
-    return uint32_t(uint16_t(int16_t(int(c * 32767.0f + (c >= 0 ? 0.5f : -0.5f)))));
-}
-inline float DequantiseSnorm16(uint32_t q) {
-    return float(int16_t(uint16_t(q))) / 32767.0f;
-}
-}  // namespace
-
-uint32_t EncodeOct(const Vec3& n) {
-    const float l1 = std::fabs(n.x) + std::fabs(n.y) + std::fabs(n.z);
-    float x = n.x / l1, y = n.y / l1;
-    if (n.z < 0) {
-        const float ox = x;
-        x = (1 - std::fabs(y)) * SignNotZero(ox);
-        y = (1 - std::fabs(ox)) * SignNotZero(y);
-    }
-    return QuantiseSnorm16(x) | (QuantiseSnorm16(y) << 16);
-}
-
-Vec3 DecodeOct(uint32_t code) {
-    float x = DequantiseSnorm16(code & 0xffffu), y = DequantiseSnorm16(code >> 16);
-    const float z = 1 - std::fabs(x) - std::fabs(y);
-    if (z < 0) {
-        const float ox = x;
-        x = (1 - std::fabs(y)) * SignNotZero(ox);
-        y = (1 - std::fabs(ox)) * SignNotZero(y);
-    }
-    return Normalize(Vec3(x, y, z));
-}
-
-// ---------------------------------------------------------------------------------------
 // Per-vertex state
 // ---------------------------------------------------------------------------------------
 
@@ -138,22 +100,25 @@ struct VertexCM::Constants {
     int bands;
 };
 
-namespace {
-
-// MIS quantities are stored as floats: clamp them so that an extreme setting saturates
-// instead of overflowing to infinity (whose product with a zero pdf would be NaN).
-inline float StoreMis(double v) { return float(std::min(v, 1e30)); }
-inline mis::State LightState(const LightVertex& v) { return {v.dVCM, v.dVC, v.dVM}; }
-
-}  // namespace
+// A stored vertex's MIS quantities: its second one is dVC when connecting (and then
+// dVM = dVC / eta_VCM, light_vertex.h), else dVM.
+inline mis::State VertexCM::LightState(const LightVertex& v, const Constants& k) const {
+    const double second = v.dVC_or_dVM();
+    if (use_vc_) return {v.dVCM(), second, second * k.mis.vc_weight};
+    return {v.dVCM(), 0.0, second};
+}
 
 // ---------------------------------------------------------------------------------------
 
-VertexCM::VertexCM(const RenderContext& ctx, Mode mode) : ctx_(ctx), mode_(mode) {
+VertexCM::VertexCM(const RenderContext& ctx, Mode mode)
+    : ctx_(ctx), mode_(mode), prims_(ctx.scene.shapes) {
     use_vc_ = mode == Mode::kBPT || mode == Mode::kVCM;
     use_vm_ = mode == Mode::kBPM || mode == Mode::kVCM;
-    for (const Material& m : ctx.scene.materials)
-        cont_of_material_.push_back(ContinuationProbability(m));
+    for (const Shape& sh : ctx.scene.shapes)
+        cont_of_shape_.push_back(
+            sh.material >= 0
+                ? ContinuationProbability(ctx.scene.materials[size_t(sh.material)])
+                : 0.0f);
     const Bounds3 b = ctx.accel.bounds();
     scene_radius_ = 0.5f * Length(b.Diagonal());
     // Pixels have area one on the plane at distance W / (2 tan_x) (square pixels).
@@ -235,21 +200,9 @@ inline VertexCM::PathState VertexCM::StartLightPath(const EmissionSample& es,
 }
 
 inline LightVertex VertexCM::MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
-                                             int material, const PathState& ps) {
-    LightVertex v;
-    v.p = hit.p;
-    v.p_error = MaxComponent(hit.p_error);
-    v.beta = ps.beta;
-    v.n_oct = EncodeOct(hit.ng);
-    v.ns_oct = EncodeOct(hit.ns);
-    v.wo_oct = EncodeOct(wo);
-    v.uv = hit.uv;
-    v.material = uint16_t(material);
-    v.length = uint16_t(ps.length);
-    v.dVCM = StoreMis(ps.mis.dVCM);
-    v.dVC = StoreMis(ps.mis.dVC);
-    v.dVM = StoreMis(ps.mis.dVM);
-    return v;
+                                             const PathState& ps) const {
+    return LightVertex::Make(hit.p, prims_.Index(hit.shape, hit.prim), wo, ps.beta,
+                             ps.mis.dVCM, use_vc_ ? ps.mis.dVC : ps.mis.dVM, ps.length);
 }
 
 // Light tracing: connects a light vertex to the camera (t = 1) and splats the result on
@@ -341,8 +294,9 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
         mis::AfterSegment(ps.mis, from_infinity ? 1.0 : dist * dist, bsdf.cos_wo_geo);
 
         if (!bsdf.delta()) {
-            if (use_vc_ || use_vm_)
-                chunk.vertices.push_back(MakeLightVertex(hit, wo, shape.material, ps));
+            // A black or broken throughput adds nothing to any strategy.
+            if ((use_vc_ || use_vm_) && IsFinite(ps.beta) && !IsBlack(ps.beta))
+                chunk.vertices.push_back(MakeLightVertex(hit, wo, ps));
             if ((use_vc_ || mode_ == Mode::kLightTrace) && ps.length + 1 <= st.max_depth)
                 ConnectToCamera(hit, bsdf, ps, k, chunk);
         }
@@ -414,48 +368,56 @@ inline void VertexCM::ConnectToLight(const SurfaceHit& hit, const VertexBSDF& bs
     if (!ctx_.accel.Occluded(shadow)) L += ps.beta * c;
 }
 
-// Connections to the vertices of this pixel's light path (s, t >= 2) [VCM (40)-(41)].
-// light_scratch holds a textured material's values at the light vertex.
+// Connections to the vertices of this pixel's light path (s, t >= 2) [VCM (40)-(41)],
+// read where the light pass stored them. light_scratch holds a textured material's
+// values at the light vertex.
 inline void VertexCM::ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
                                          const VertexBSDF& bsdf, const PathState& ps,
                                          const Constants& k, Material& light_scratch,
                                          uint64_t& rays, Color& L) const {
     const int max_depth = ctx_.settings.max_depth;
-    const uint32_t begin = pixel == 0 ? 0 : path_ends_[pixel - 1];
-    const uint32_t end = path_ends_[pixel];
+    const Chunk& ch = chunks_[size_t(pixel / kChunkPaths)];
+    const size_t local = size_t(pixel % kChunkPaths);
+    const uint32_t begin = local == 0 ? 0 : ch.path_ends[local - 1];
+    const uint32_t end = ch.path_ends[local];
     for (uint32_t i = begin; i < end; ++i) {
-        const LightVertex& v = vertices_[use_vm_ ? slot_of_[i] : i];
-        if (v.length + 1 + ps.length > max_depth) break;  // stored by length
-        Vec3 dir = v.p - hit.p;
-        const float dist2 = LengthSquared(dir);
-        if (!(dist2 > 0)) continue;
-        const float d = std::sqrt(dist2);
-        dir /= d;
-        float cos_cam, cos_cam_geo, cam_dir, cam_rev;
-        const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
-        if (IsBlack(f_cam)) continue;
-        const Material& lm =
-            ctx_.scene.ShadingMaterial(int(v.material), v.uv, light_scratch);
-        const Vec3 ln = DecodeOct(v.n_oct);
-        const VertexBSDF lbsdf(lm, ln, DecodeOct(v.ns_oct), DecodeOct(v.wo_oct),
-                               TransportMode::kImportance);
-        if (!lbsdf.valid) continue;
-        float cos_light, cos_light_geo, l_dir, l_rev;
-        const Color f_light =
-            lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
-        if (IsBlack(f_light)) continue;
-        const double G = double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
-        const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;
-        const double l_dirA = double(l_dir) * cos_cam_geo / dist2;
-        const double mis = mis::WeightConnect(LightState(v), ps.mis, cam_dirA, cam_rev,
-                                              l_dirA, l_rev, k.mis);
-        const Color c = f_cam * f_light * v.beta * float(mis * G);
-        if (IsBlack(c)) continue;
-        ++rays;
-        if (!ctx_.accel.Occluded(
-                SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, Vec3(v.p_error), ln)))
-            L += ps.beta * c;
+        const LightVertex& v = ch.vertices[i];
+        if (v.length() + 1 + ps.length > max_depth) break;  // stored by length
+        ConnectToLightVertex(v, hit, bsdf, ps, k, light_scratch, rays, L);
     }
+}
+
+inline void VertexCM::ConnectToLightVertex(const LightVertex& v, const SurfaceHit& hit,
+                                           const VertexBSDF& bsdf, const PathState& ps,
+                                           const Constants& k, Material& light_scratch,
+                                           uint64_t& rays, Color& L) const {
+    Vec3 dir = v.p - hit.p;
+    const float dist2 = LengthSquared(dir);
+    if (!(dist2 > 0)) return;
+    const float d = std::sqrt(dist2);
+    dir /= d;
+    float cos_cam, cos_cam_geo, cam_dir, cam_rev;
+    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
+    if (IsBlack(f_cam)) return;
+    const VertexSurface sf = RestoreSurface(ctx_.scene.shapes, prims_, v);
+    const Material& lm = ctx_.scene.ShadingMaterial(
+        ctx_.scene.shapes[size_t(sf.shape)].material, sf.uv, light_scratch);
+    const VertexBSDF lbsdf(lm, sf.ng, sf.ns, v.wo(), TransportMode::kImportance);
+    if (!lbsdf.valid) return;
+    float cos_light, cos_light_geo, l_dir, l_rev;
+    const Color f_light = lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
+    if (IsBlack(f_light)) return;
+    const double G = double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
+    const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;
+    const double l_dirA = double(l_dir) * cos_cam_geo / dist2;
+    const double mis = mis::WeightConnect(LightState(v, k), ps.mis, cam_dirA, cam_rev,
+                                          l_dirA, l_rev, k.mis);
+    const Color c = f_cam * f_light * v.beta() * float(mis * G);
+    if (IsBlack(c)) return;
+    ++rays;
+    if (!ctx_.accel.Occluded(
+            SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, sf.p_error, sf.ng)))
+        L += ps.beta * c;
 }
 
 // Merging with the light vertices within r [VCM (37)-(39)].
@@ -470,19 +432,19 @@ inline void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf,
         hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
         [&](uint32_t slot) {
             const LightVertex& v = vertices_[slot];
-            if (v.length + ps.length > max_depth) return;
+            if (v.length() + ps.length > max_depth) return;
             ++found;
             float cos_cam, cos_geo, cam_dir, cam_rev;
-            const Vec3 wl = DecodeOct(v.wo_oct);
+            const Vec3 wl = v.wo();
             const Color f = bsdf.Evaluate(wl, cos_cam, cos_geo, cam_dir, cam_rev);
             if (IsBlack(f) || !(cos_geo > 0)) return;
             // The reverse pdf belongs to the light vertex's survival probability: it
             // would govern the light path's continuation.
-            cam_rev = cam_rev * inv_cont * cont_of_material_[v.material];
+            cam_rev = cam_rev * inv_cont * cont_of_shape_[size_t(prims_.ShapeOf(v.prim))];
             const double mis =
-                mis::WeightMerge(LightState(v), ps.mis, cam_dir, cam_rev, k.mis);
+                mis::WeightMerge(LightState(v, k), ps.mis, cam_dir, cam_rev, k.mis);
             // Irradiance on the geometric surface, seen through the shading normal.
-            sum += f * v.beta * float(mis * cos_cam / cos_geo);
+            sum += f * v.beta() * float(mis * cos_cam / cos_geo);
         });
     merges += found;
     L += ps.beta * sum * float(k.vm_normalization);
@@ -574,9 +536,11 @@ VertexCM::Constants VertexCM::MakeConstants(uint64_t iteration) const {
     return k;
 }
 
-// Refuses an iteration that would not fit, judged by the last one's size.
+// Refuses an iteration that would not fit, judged by the last one's size (merging keeps
+// a second copy in slot order).
 void VertexCM::CheckLightVertexMemory() const {
-    const uint64_t expected = uint64_t(vertices_.size()) * sizeof(LightVertex) * 2;
+    const uint64_t expected =
+        last_vertex_count_ * sizeof(LightVertex) * (use_vm_ ? 2 : 1) * 2;
     const uint64_t available = MemoryAvailableBytes();
     if (expected > available)
         throw std::runtime_error(
@@ -616,77 +580,68 @@ void VertexCM::TraceLightPaths(uint64_t iteration, const Constants& k,
     });
 }
 
-// Each chunk's first vertex in one array of all light vertices in path order (the last
-// entry is the total), and each path's end in path_ends_.
-std::vector<size_t> VertexCM::IndexLightPaths(tbb::task_arena& arena) {
+// Each chunk's first vertex in the path order of all light vertices (the last entry is
+// the total).
+std::vector<size_t> VertexCM::IndexLightPaths() {
     const size_t n_chunks = chunks_.size();
     std::vector<size_t> offset(n_chunks + 1, 0);
-    for (size_t c = 0; c < n_chunks; ++c)
+    uint64_t rays = 0;
+    for (size_t c = 0; c < n_chunks; ++c) {
         offset[c + 1] = offset[c] + chunks_[c].vertices.size();
+        rays += chunks_[c].rays;
+    }
     const size_t total = offset[n_chunks];
     if (total >= std::numeric_limits<uint32_t>::max())
         throw std::runtime_error("more than 2^32 light vertices in one iteration");
-    if (total * sizeof(LightVertex) > MemoryAvailableBytes())
-        throw std::runtime_error("the light vertices of one iteration need " +
-                                 std::to_string((total * sizeof(LightVertex)) >> 20) +
-                                 " MiB, more than is available");
-    path_ends_.resize(uint64_t(ctx_.camera.width()) * uint64_t(ctx_.camera.height()));
-    uint64_t rays = 0;
-    for (const Chunk& ch : chunks_) rays += ch.rays;
-    arena.execute([&] {
-        tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
-            const Chunk& ch = chunks_[c];
-            const uint64_t first = uint64_t(c) * kChunkPaths;
-            for (size_t i = 0; i < ch.path_ends.size(); ++i)
-                path_ends_[first + i] = uint32_t(offset[c] + ch.path_ends[i]);
-        });
-    });
     stats_.rays += rays;
     stats_.light_vertices += total;
+    last_vertex_count_ = total;
     return offset;
 }
 
-// One photon map for the device: with merging, the vertices are stored in the grid's slot
-// order (a bucket's vertices contiguous) and paths find theirs through slot_of_; without
-// it, in path order. offset: IndexLightPaths's.
+// Merging's photon map: the vertices again, in the grid's slot order (a bucket's
+// vertices contiguous). offset: IndexLightPaths's.
 void VertexCM::BuildPhotonMap(const std::vector<size_t>& offset, const Constants& k,
                               tbb::task_arena& arena) {
     const size_t n_chunks = chunks_.size();
     const size_t total = offset[n_chunks];
-    if (use_vm_) {
-        // The grid reads positions many times: gather them once, contiguously.
-        std::vector<Vec3>& positions = positions_;
-        positions.resize(total);
-        arena.execute([&] {
-            tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
-                const Chunk& ch = chunks_[c];
-                for (size_t j = 0; j < ch.vertices.size(); ++j)
-                    positions[offset[c] + j] = ch.vertices[j].p;
-            });
+    if (total * sizeof(LightVertex) > MemoryAvailableBytes())
+        throw std::runtime_error("the photon map of one iteration needs " +
+                                 std::to_string((total * sizeof(LightVertex)) >> 20) +
+                                 " MiB, more than is available");
+    // The grid reads positions many times: gather them once, contiguously.
+    std::vector<Vec3>& positions = positions_;
+    positions.resize(total);
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
+            const Chunk& ch = chunks_[c];
+            for (size_t j = 0; j < ch.vertices.size(); ++j)
+                positions[offset[c] + j] = ch.vertices[j].p;
         });
-        grid_.Build(
-            total, [&](size_t i) -> const Vec3& { return positions[i]; }, k.radius, arena,
-            slot_of_);
-    }
+    });
+    grid_.Build(
+        total, [&](size_t i) -> const Vec3& { return positions[i]; }, k.radius, arena,
+        slot_of_);
     vertices_.resize(total);
     arena.execute([&] {
         tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
             const Chunk& ch = chunks_[c];
             for (size_t j = 0; j < ch.vertices.size(); ++j)
-                vertices_[use_vm_ ? slot_of_[offset[c] + j] : offset[c] + j] =
-                    ch.vertices[j];
+                vertices_[slot_of_[offset[c] + j]] = ch.vertices[j];
         });
     });
 }
 
-// The photon map: the vertices, their slots and the grid (its build scratch, 20 more
-// bytes per vertex kept for speed, is reported apart).
+// The light vertices as stored (merging: both copies and the grid; the grid's build
+// scratch and the slot indices are reported apart).
 void VertexCM::RecordPhotonMapBytes() {
     const uint64_t bytes =
-        vertices_.size() * sizeof(LightVertex) +
-        (use_vm_ ? grid_.bytes() + slot_of_.capacity() * sizeof(uint32_t) : 0);
-    stats_.photon_map_scratch_bytes =
-        use_vm_ ? grid_.scratch_bytes() + positions_.capacity() * sizeof(Vec3) : 0;
+        last_vertex_count_ * sizeof(LightVertex) +
+        (use_vm_ ? vertices_.size() * sizeof(LightVertex) + grid_.bytes() : 0);
+    stats_.photon_map_scratch_bytes = use_vm_ ? grid_.scratch_bytes() +
+                                                    positions_.capacity() * sizeof(Vec3) +
+                                                    slot_of_.capacity() * sizeof(uint32_t)
+                                              : 0;
     uint64_t prev = stats_.photon_map_bytes.load();
     while (bytes > prev && !stats_.photon_map_bytes.compare_exchange_weak(prev, bytes)) {
     }
@@ -747,13 +702,13 @@ void VertexCM::RunIteration(uint64_t iteration, Film& film, tbb::task_arena& are
     try {
         const auto t_light = Clock::now();
         TraceLightPaths(iteration, k, arena);
-        const std::vector<size_t> offset = IndexLightPaths(arena);
+        const std::vector<size_t> offset = IndexLightPaths();
         stats_.light_pass_ns += uint64_t(
             std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t_light)
                 .count());
 
         const auto t_grid = Clock::now();
-        BuildPhotonMap(offset, k, arena);
+        if (use_vm_) BuildPhotonMap(offset, k, arena);
         if (use_vm_)
             stats_.grid_build_ns +=
                 uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(

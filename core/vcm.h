@@ -32,28 +32,9 @@
 
 #include "core/hash_grid.h"
 #include "core/integrator.h"
+#include "core/light_vertex.h"
 
 namespace lumenfarm {
-
-// A stored light vertex: 64 bytes (one cache line). Directions are octahedral-encoded in
-// 2 x 16 bits (angular error below 1e-4 rad); the MIS quantities are floats clamped to a
-// finite range.
-struct LightVertex {
-    Vec3 p;           // position
-    float p_error;    // bound on the position's rounding error (per axis)
-    Color beta;       // throughput from the light, emission included
-    uint32_t n_oct;   // geometric normal
-    uint32_t ns_oct;  // shading normal
-    uint32_t wo_oct;  // direction towards the previous vertex
-    uint16_t material;
-    uint16_t length;  // segments from the light to this vertex
-    float dVCM, dVC, dVM;
-    Vec2 uv;  // texture coordinates, for textured materials
-};
-static_assert(sizeof(LightVertex) == 64, "keep light vertices compact");
-
-uint32_t EncodeOct(const Vec3& unit);
-Vec3 DecodeOct(uint32_t code);
 
 // The MIS bookkeeping of VCM, one function per step of a sub-path and one per strategy,
 // with the balance heuristic. Each returns or updates the quantities of Georgiev's
@@ -189,7 +170,7 @@ class VertexCM final : public Integrator {
     Constants MakeConstants(uint64_t iteration) const;
     void CheckLightVertexMemory() const;
     void TraceLightPaths(uint64_t iteration, const Constants& k, tbb::task_arena& arena);
-    std::vector<size_t> IndexLightPaths(tbb::task_arena& arena);
+    std::vector<size_t> IndexLightPaths();
     void BuildPhotonMap(const std::vector<size_t>& offset, const Constants& k,
                         tbb::task_arena& arena);
     void RecordPhotonMapBytes();
@@ -202,8 +183,9 @@ class VertexCM final : public Integrator {
     void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
                         Chunk& chunk) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
-    static LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
-                                       int material, const PathState& ps);
+    LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
+                                const PathState& ps) const;
+    mis::State LightState(const LightVertex& v, const Constants& k) const;
     void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
                          const PathState& ps, const Constants& k, Chunk& chunk) const;
 
@@ -222,6 +204,10 @@ class VertexCM final : public Integrator {
                             const struct VertexBSDF& bsdf, const PathState& ps,
                             const Constants& k, Material& light_scratch, uint64_t& rays,
                             Color& L) const;
+    void ConnectToLightVertex(const LightVertex& v, const SurfaceHit& hit,
+                              const struct VertexBSDF& bsdf, const PathState& ps,
+                              const Constants& k, Material& light_scratch, uint64_t& rays,
+                              Color& L) const;
     void Merge(const SurfaceHit& hit, const struct VertexBSDF& bsdf, const PathState& ps,
                const Constants& k, uint64_t& merges, Color& L) const;
 
@@ -243,14 +229,18 @@ class VertexCM final : public Integrator {
     // Light paths per chunk. Chunks are consecutive and applied in order, so the size
     // changes only the load balance, never the sums.
     static constexpr int kChunkPaths = 512;
+    // The light vertices of the iteration where the light pass wrote them: chunk c
+    // holds paths [c kChunkPaths, (c + 1) kChunkPaths) in path order, and connections
+    // read a path's vertices there.
     std::vector<Chunk> chunks_;
-    // All light vertices of the iteration: in grid slot order when merging, else path
-    // order.
+    uint64_t last_vertex_count_ = 0;  // the previous iteration's, for the memory check
+    // Merging: the same vertices in the grid's slot order (a bucket's vertices
+    // contiguous), and the build's scratch.
     std::vector<LightVertex> vertices_;
-    std::vector<uint32_t> path_ends_;  // end of each light path's vertices, in path order
-    std::vector<uint32_t> slot_of_;    // merging: path-order vertex index -> slot
-    std::vector<Vec3> positions_;      // merging: build scratch, path order
-    std::vector<float> cont_of_material_;  // survival probability per material
+    std::vector<uint32_t> slot_of_;  // path-order vertex index -> slot
+    std::vector<Vec3> positions_;    // path order
+    PrimitiveTable prims_;
+    std::vector<float> cont_of_shape_;  // survival probability of each shape's material
     HashGrid grid_;
 };
 

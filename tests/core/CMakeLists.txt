@@ -13,3 +13,5 @@ target_compile_definitions(test_core PRIVATE
 catch_discover_tests(test_core PROPERTIES TIMEOUT 300)
 # Every algorithm on the analytic scenes, and the light set and hash grid on their own.
 target_sources(test_core PRIVATE test_integrators.cpp test_lights.cpp test_hash_grid.cpp)
+# The 32-byte light vertex of BPT and VCM.
+target_sources(test_core PRIVATE test_vcm_light_vertex.cpp)

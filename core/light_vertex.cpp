@@ -1,0 +1,239 @@
+#include "core/light_vertex.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "core/accel.h"
+
+namespace lumenfarm {
+
+// ---------------------------------------------------------------------------------------
+// Compact directions
+// ---------------------------------------------------------------------------------------
+
+namespace {
+inline float SignNotZero(float v) { return v >= 0 ? 1.0f : -1.0f; }
+inline uint32_t QuantiseSnorm16(float v) {
+    const float c = std::clamp(v, -1.0f, 1.0f);
+    // Round half away from zero without a libm call.
+    return uint32_t(uint16_t(int16_t(int(c * 32767.0f + (c >= 0 ? 0.5f : -0.5f)))));
+}
+inline float DequantiseSnorm16(uint32_t q) {
+    return float(int16_t(uint16_t(q))) / 32767.0f;
+}
+inline uint32_t FloatBits(float f) {
+    uint32_t b;
+    std::memcpy(&b, &f, 4);
+    return b;
+}
+inline float BitsFloat(uint32_t b) {
+    float f;
+    std::memcpy(&f, &b, 4);
+    return f;
+}
+}  // namespace
+
+uint32_t EncodeOct(const Vec3& n) {
+    const float l1 = std::fabs(n.x) + std::fabs(n.y) + std::fabs(n.z);
+    float x = n.x / l1, y = n.y / l1;
+    if (n.z < 0) {
+        const float ox = x;
+        x = (1 - std::fabs(y)) * SignNotZero(ox);
+        y = (1 - std::fabs(ox)) * SignNotZero(y);
+    }
+    return QuantiseSnorm16(x) | (QuantiseSnorm16(y) << 16);
+}
+
+Vec3 DecodeOct(uint32_t code) {
+    float x = DequantiseSnorm16(code & 0xffffu), y = DequantiseSnorm16(code >> 16);
+    const float z = 1 - std::fabs(x) - std::fabs(y);
+    if (z < 0) {
+        const float ox = x;
+        x = (1 - std::fabs(y)) * SignNotZero(ox);
+        y = (1 - std::fabs(ox)) * SignNotZero(y);
+    }
+    return Normalize(Vec3(x, y, z));
+}
+
+// ---------------------------------------------------------------------------------------
+// Quantised throughput and MIS quantities
+// ---------------------------------------------------------------------------------------
+
+namespace {
+constexpr int kMantissaBits = 11;
+constexpr int kExpBias = 64;  // stored exponent e: the largest channel is below 2^(e-64)
+}  // namespace
+
+// Channels as multiples m of 2^(E - 11) with E the least power of two above the largest
+// channel (so its m is in [1024, 2047]), rounded to nearest; E in [-63, 63], smaller
+// colours flush to zero, larger ones saturate.
+uint64_t EncodeSharedExpRGB(const Color& c) {
+    const float mx = MaxComponent(c);
+    if (!(mx > 0)) return 0;
+    int E;
+    std::frexp(mx, &E);  // mx = f 2^E, f in [0.5, 1)
+    float scale = std::ldexp(1.0f, kMantissaBits - E);
+    if (std::lround(mx * scale) > (1 << kMantissaBits) - 1) {
+        ++E;  // rounding reached 2^11
+        scale *= 0.5f;
+    }
+    if (E + kExpBias < 1) return 0;
+    if (E + kExpBias > 127) {
+        E = 127 - kExpBias;
+        scale = std::ldexp(1.0f, kMantissaBits - E);
+    }
+    uint64_t code = uint64_t(E + kExpBias);
+    for (int i = 0; i < 3; ++i) {
+        const long m =
+            std::min<long>(std::lround(std::max(c[i], 0.0f) * scale), (1 << 11) - 1);
+        code |= uint64_t(m) << (7 + kMantissaBits * i);
+    }
+    return code;
+}
+
+Color DecodeSharedExpRGB(uint64_t code) {
+    const int e = int(code & 0x7f);
+    if (e == 0) return Color(0.0f);
+    // 2^(E - 11), built from its exponent bits (E - 11 + 127 is in [53, 179]).
+    const float scale = BitsFloat(uint32_t(e - kExpBias - kMantissaBits + 127) << 23);
+    const uint32_t mask = (1u << kMantissaBits) - 1;
+    return Color(float(uint32_t(code >> 7) & mask) * scale,
+                 float(uint32_t(code >> (7 + kMantissaBits)) & mask) * scale,
+                 float(uint32_t(code >> (7 + 2 * kMantissaBits)) & mask) * scale);
+}
+
+// The top 20 bits of the positive float's 31 (exponent and 12 mantissa bits), rounded to
+// nearest (a carry into the exponent is the right rounding).
+uint32_t EncodeMis20(double v) {
+    if (!(v > 0)) return 0;  // also NaN: no weight from a broken quantity
+    const float f = float(std::min(v, 1e30));
+    return (FloatBits(f) + (1u << 10)) >> 11;
+}
+
+float DecodeMis20(uint32_t code) { return BitsFloat(code << 11); }
+
+LightVertex LightVertex::Make(const Vec3& p, uint32_t prim, const Vec3& wo,
+                              const Color& beta, double dVCM, double dVC_or_dVM,
+                              int length) {
+    LightVertex v;
+    v.p = p;
+    v.prim = prim;
+    v.wo_oct = EncodeOct(wo);
+    const uint32_t a = EncodeMis20(dVCM), b = EncodeMis20(dVC_or_dVM);
+    v.lo = EncodeSharedExpRGB(beta) | uint64_t(a) << 40 | uint64_t(b & 0xfu) << 60;
+    v.hi = (b >> 4) | uint32_t(length) << 16;
+    return v;
+}
+
+// ---------------------------------------------------------------------------------------
+// Primitive numbers
+// ---------------------------------------------------------------------------------------
+
+PrimitiveTable::PrimitiveTable(const std::vector<Shape>& shapes) {
+    uint64_t total = 0;
+    first_.reserve(shapes.size() + 1);
+    for (const Shape& s : shapes) {
+        first_.push_back(uint32_t(total));
+        total += s.primitive_count();
+        if (total >= std::numeric_limits<uint32_t>::max())
+            throw std::runtime_error(
+                "the scene has more than 2^32 primitives, more than bidirectional "
+                "light vertices can number (at " +
+                s.name + ")");
+    }
+    first_.push_back(uint32_t(total));
+    const size_t blocks = size_t((total >> kBlockBits) + 1);
+    block_shape_.resize(blocks);
+    size_t s = 0;
+    for (size_t b = 0; b < blocks; ++b) {
+        const uint64_t index = uint64_t(b) << kBlockBits;
+        while (s + 1 < shapes.size() && first_[s + 1] <= index) ++s;
+        block_shape_[b] = uint32_t(s);
+    }
+}
+
+int PrimitiveTable::ShapeOf(uint32_t index) const {
+    const size_t b = size_t(index >> kBlockBits);
+    size_t s = block_shape_[b];
+    if (first_[s + 1] > index) return int(s);  // a shape covering the block's start
+    const size_t last =
+        b + 1 < block_shape_.size() ? block_shape_[b + 1] + 1 : first_.size() - 1;
+    // The last shape whose first index is at or below `index`.
+    const auto it =
+        std::upper_bound(first_.begin() + long(s), first_.begin() + long(last), index);
+    return int(it - first_.begin()) - 1;
+}
+
+// ---------------------------------------------------------------------------------------
+// Surfaces
+// ---------------------------------------------------------------------------------------
+
+namespace {
+
+// Barycentrics (b1, b2) of a point on the triangle (least squares in double, clamped to
+// the triangle).
+void Barycentrics(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p,
+                  double& b1, double& b2) {
+    double e1[3], e2[3], d[3];
+    for (int a = 0; a < 3; ++a) {
+        e1[a] = double(p1[a]) - p0[a];
+        e2[a] = double(p2[a]) - p0[a];
+        d[a] = double(p[a]) - p0[a];
+    }
+    auto dot = [](const double* x, const double* y) {
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+    };
+    const double d00 = dot(e1, e1), d01 = dot(e1, e2), d11 = dot(e2, e2);
+    const double d20 = dot(d, e1), d21 = dot(d, e2);
+    const double den = d00 * d11 - d01 * d01;
+    if (!(den > 0)) {
+        b1 = b2 = 1.0 / 3;
+        return;
+    }
+    b1 = std::clamp((d11 * d20 - d01 * d21) / den, 0.0, 1.0);
+    b2 = std::clamp((d00 * d21 - d01 * d20) / den, 0.0, 1.0 - b1);
+}
+
+}  // namespace
+
+VertexSurface RestoreSurface(const std::vector<Shape>& shapes,
+                             const PrimitiveTable& table, const LightVertex& v) {
+    VertexSurface out;
+    out.shape = table.ShapeOf(v.prim);
+    const Shape& s = shapes[size_t(out.shape)];
+    out.uv = Vec2(0.0f, 0.0f);
+    if (s.kind != Shape::Kind::kMesh) {
+        const Vec3 n = Normalize(v.p - s.center);
+        out.ng = out.ns = s.flip_normals ? -n : n;
+        out.p_error = SphereError(s.center, s.radius);
+        return out;
+    }
+    const uint32_t prim = v.prim - table.First(out.shape);
+    Vec3 p0, p1, p2;
+    TriangleVertices(s, prim, p0, p1, p2);
+    // As Accel builds its per-triangle normal and bound.
+    out.ng = Normalize(Cross(p1 - p0, p2 - p0));
+    out.p_error = TriangleError(p0, p1, p2);
+    out.ns = out.ng;
+    if (!s.mesh.has_normals() && !s.mesh.has_uvs()) return out;
+    double b1, b2;
+    Barycentrics(p0, p1, p2, v.p, b1, b2);
+    const float f1 = float(b1), f2 = float(b2), f0 = 1 - f1 - f2;
+    const uint32_t* idx = &s.mesh.indices[3 * size_t(prim)];
+    if (s.mesh.has_normals()) {
+        const Vec3 n = s.mesh.normals[idx[0]] * f0 + s.mesh.normals[idx[1]] * f1 +
+                       s.mesh.normals[idx[2]] * f2;
+        const float len = Length(n);
+        if (len > 0) out.ns = n / len;
+    }
+    if (s.mesh.has_uvs())
+        out.uv =
+            s.mesh.uvs[idx[0]] * f0 + s.mesh.uvs[idx[1]] * f1 + s.mesh.uvs[idx[2]] * f2;
+    return out;
+}
+
+}  // namespace lumenfarm

@@ -1,0 +1,91 @@
+// Compact light vertices for bidirectional path tracing and vertex merging (core/vcm.h):
+// 32 bytes each, half a cache line.
+//
+//   bytes  0-11  p        the hit point, exact (merging's distance test, connections'
+//                         end point)
+//   bytes 12-15  prim     scene-wide primitive index (PrimitiveTable): the shape (so the
+//                         material) and the triangle, from which the geometric normal,
+//                         the shading normal, the texture coordinates and the point's
+//                         error bound are recomputed exactly as the ray query made them
+//   bytes 16-19  wo       direction towards the previous vertex, octahedral 2 x 16 bits
+//                         (angular error below 1e-4 rad)
+//   bytes 20-31  96 bits: throughput, 40 bits (RGB with a shared 7-bit exponent and
+//                         11-bit mantissas: error at most 2^-11 of the largest
+//                         channel); dVCM and dVC (or dVM), 20 bits each (8-bit exponent
+//                         and 12-bit mantissa of a positive float: relative error below
+//                         2^-13, so MIS weights stay within 1.3e-4 of their exact value);
+//                         the path length, 16 bits (max_depth is at most 65535).
+//
+// The merge weight only needs dVM, which in VCM equals dVC / eta_VCM along every light
+// sub-path (both start so [VCM (33)] and every update scales or offsets them alike
+// [VCM (35)-(36)]), so one 20-bit slot holds dVC (BPT, VCM) or dVM (BPM, which connects
+// nothing).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/math.h"
+#include "core/shape.h"
+
+namespace lumenfarm {
+
+uint32_t EncodeOct(const Vec3& unit);
+Vec3 DecodeOct(uint32_t code);
+
+// Quantised values (exposed for the tests).
+uint64_t EncodeSharedExpRGB(const Color& c);  // 40 bits; c >= 0 and finite
+Color DecodeSharedExpRGB(uint64_t code);
+uint32_t EncodeMis20(double v);  // v >= 0; saturates at 1e30
+float DecodeMis20(uint32_t code);
+
+struct LightVertex {
+    Vec3 p;
+    uint32_t prim;
+    uint32_t wo_oct;
+    uint32_t hi;  // dVC's top 16 bits | length << 16
+    uint64_t lo;  // beta (40 bits) | dVCM << 40 (20 bits) | dVC's low 4 bits << 60
+
+    static LightVertex Make(const Vec3& p, uint32_t prim, const Vec3& wo,
+                            const Color& beta, double dVCM, double dVC_or_dVM,
+                            int length);
+    Color beta() const { return DecodeSharedExpRGB(lo & ((uint64_t(1) << 40) - 1)); }
+    float dVCM() const { return DecodeMis20(uint32_t(lo >> 40) & 0xfffffu); }
+    float dVC_or_dVM() const {
+        return DecodeMis20(uint32_t(lo >> 60) | ((hi & 0xffffu) << 4));
+    }
+    int length() const { return int(hi >> 16); }
+    Vec3 wo() const { return DecodeOct(wo_oct); }
+};
+static_assert(sizeof(LightVertex) == 32, "light vertices are 32 bytes");
+
+// Numbers every primitive of a scene (mesh triangles, spheres) in shape order, and
+// finds a number's shape again in constant time for scenes of large meshes (a table of
+// the shape at every 4096th number, then a binary search among the shapes that start
+// within that block).
+class PrimitiveTable {
+  public:
+    explicit PrimitiveTable(const std::vector<Shape>& shapes);
+    uint32_t Index(int shape, uint32_t prim) const {
+        return first_[size_t(shape)] + prim;
+    }
+    int ShapeOf(uint32_t index) const;
+    uint32_t First(int shape) const { return first_[size_t(shape)]; }
+
+  private:
+    static constexpr int kBlockBits = 12;
+    std::vector<uint32_t> first_;        // first index of each shape, then the total
+    std::vector<uint32_t> block_shape_;  // shape holding index b << kBlockBits
+};
+
+// The surface at a stored vertex, as Accel::Intersect described it.
+struct VertexSurface {
+    int shape;
+    Vec3 ng, ns;
+    Vec2 uv;
+    Vec3 p_error;
+};
+VertexSurface RestoreSurface(const std::vector<Shape>& shapes,
+                             const PrimitiveTable& table, const LightVertex& v);
+
+}  // namespace lumenfarm
