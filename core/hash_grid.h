@@ -2,8 +2,9 @@
 //
 // Cells are cubes of side 2r; a query at x visits the 2x2x2 cells nearest to it, which
 // hold every point within r. Cell coordinates hash into a table of buckets, the power of
-// two at or above the number of points. The build sorts (bucket, point) keys with a
-// parallel stable radix sort (11-bit digits, so each pass writes 2048 sequential runs
+// two at or above the number of points (at least 128), by blocks of 4x4x4 cells that keep
+// their cells in consecutive buckets (Bucket). The build sorts (bucket, point) keys with
+// a parallel stable radix sort (11-bit digits, so each pass writes 2048 sequential runs
 // instead of scattering at random over the table): the points enter in index order, so
 // each bucket's points leave in index order and the layout (and the order merges are
 // summed in) does not depend on how threads interleaved: the grid is the same for any
@@ -49,12 +50,22 @@ class HashGrid {
     float radius() const { return radius_; }
 
   private:
+    // Cells are grouped in aligned blocks of 4x4x4: a block's 64 cells take 64
+    // consecutive buckets in Morton order, and blocks hash onto the table. So the 2x2x2
+    // cells of a query, and the cells of neighbouring queries, mostly share cache lines
+    // of the bucket starts and of the stored points (which are in bucket order).
+    static constexpr int kBlockBits = 6;
     uint32_t Bucket(int x, int y, int z) const {
-        // Large primes (Teschner et al. 2003) spread neighbouring cells; a multiplicative
-        // (Fibonacci) step maps the hash onto the power-of-two table without a division.
-        const uint32_t h =
-            uint32_t(x) * 73856093u ^ uint32_t(y) * 19349663u ^ uint32_t(z) * 83492791u;
-        return uint32_t((uint64_t(h) * 0x9e3779b97f4a7c15ULL) >> shift_);
+        // Large primes (Teschner et al. 2003) spread neighbouring blocks; a
+        // multiplicative (Fibonacci) step maps the hash onto the table without a
+        // division. (>> on negative cells is floor division, & their remainder.)
+        const uint32_t h = uint32_t(x >> 2) * 73856093u ^ uint32_t(y >> 2) * 19349663u ^
+                           uint32_t(z >> 2) * 83492791u;
+        const uint32_t block =
+            uint32_t((uint64_t(h) * 0x9e3779b97f4a7c15ULL) >> (shift_ + kBlockBits));
+        const uint32_t local = uint32_t((x & 1) | (y & 1) << 1 | (z & 1) << 2 |
+                                        (x & 2) << 2 | (y & 2) << 3 | (z & 2) << 4);
+        return block << kBlockBits | local;
     }
     void CellOf(const Vec3& p, int c[3]) const {
         for (int a = 0; a < 3; ++a) c[a] = int(std::floor((p[a] - lo_[a]) * inv_cell_));

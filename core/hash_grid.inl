@@ -74,7 +74,7 @@ inline void HashGrid::ResetTable(size_t count, float radius) {
     bounds_ = Bounds3();
     int log2_buckets = 0;
     while ((size_t(1) << log2_buckets) < count) ++log2_buckets;
-    shift_ = 64 - std::max(1, log2_buckets);
+    shift_ = 64 - std::max(kBlockBits + 1, log2_buckets);  // two blocks at least
     starts_.assign((size_t(1) << (64 - shift_)) + 1, 0);
 }
 

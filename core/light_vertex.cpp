@@ -74,22 +74,22 @@ constexpr int kExpBias = 64;  // stored exponent e: the largest channel is below
 uint64_t EncodeSharedExpRGB(const Color& c) {
     const float mx = MaxComponent(c);
     if (!(mx > 0)) return 0;
-    int E;
-    std::frexp(mx, &E);  // mx = f 2^E, f in [0.5, 1)
-    float scale = std::ldexp(1.0f, kMantissaBits - E);
-    if (std::lround(mx * scale) > (1 << kMantissaBits) - 1) {
-        ++E;  // rounding reached 2^11
-        scale *= 0.5f;
-    }
+    // mx = f 2^E with f in [0.5, 1): E from the exponent bits (a subnormal mx flushes).
+    int E = int((FloatBits(mx) >> 23) & 0xffu) - 126;
     if (E + kExpBias < 1) return 0;
-    if (E + kExpBias > 127) {
-        E = 127 - kExpBias;
-        scale = std::ldexp(1.0f, kMantissaBits - E);
+    E = std::min(E, 127 - kExpBias);  // saturate
+    auto scale_of = [](int e) {
+        return BitsFloat(uint32_t(kMantissaBits - e + 127) << 23);
+    };
+    float scale = scale_of(E);
+    if (mx * scale + 0.5f >= float(1 << kMantissaBits) && E < 127 - kExpBias) {
+        ++E;  // rounding reached 2^11
+        scale = scale_of(E);
     }
     uint64_t code = uint64_t(E + kExpBias);
     for (int i = 0; i < 3; ++i) {
-        const long m =
-            std::min<long>(std::lround(std::max(c[i], 0.0f) * scale), (1 << 11) - 1);
+        const float q = std::max(c[i], 0.0f) * scale + 0.5f;
+        const uint32_t m = uint32_t(std::min(q, float((1 << kMantissaBits) - 1)));
         code |= uint64_t(m) << (7 + kMantissaBits * i);
     }
     return code;

@@ -3,11 +3,14 @@
 // modes.
 //
 // One iteration traces one light sub-path per pixel (spread over the device's threads in
-// fixed chunks of path indices), stores its non-delta vertices, splats their connections
-// to the camera (light tracing), builds one hash grid over them, and then traces one
-// camera sub-path per pixel (in tiles). At every non-delta camera vertex it
+// fixed chunks of path indices), stores its non-delta vertices (32 bytes each,
+// core/light_vertex.h) in its chunk, splats their connections to the camera (light
+// tracing), builds one hash grid over a copy of them in the grid's order (merging only),
+// and then traces one camera sub-path per pixel (in tiles). At every non-delta camera
+// vertex it
 //   - connects to a point on a light (next-event estimation),
-//   - connects to every vertex of the light sub-path with the pixel's index (BPT), and
+//   - connects to every vertex of the light sub-path with the pixel's index (BPT), read
+//     where its chunk stored it, and
 //   - merges with all light vertices within the iteration's radius r_i (VCM, BPM),
 // and adds emission the camera path finds itself. All these strategies are weighed by the
 // balance heuristic, evaluated incrementally from the three quantities dVCM, dVC, dVM

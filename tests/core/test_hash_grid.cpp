@@ -194,14 +194,16 @@ TEST_CASE("hash grid: the same layout with 1 and 2 threads, and when rebuilt",
 
 TEST_CASE("hash grid: memory is 4 bytes per bucket, scratch 16 bytes per point",
           "[hash_grid]") {
-    // Buckets: the power of two at or above the point count (at least 2), plus one end
+    // Buckets: the power of two at or above the point count (at least 128: two
+    // blocks of 4x4x4 cells), plus one end
     // offset. Scratch: two 8-byte keys per point and 2048 digit counts per radix-sort
     // block, blocks of max(4096, ceil(n / 64)) points.
     struct Case {
         size_t n, buckets;
     };
-    for (const Case c : {Case{1, 2}, Case{2, 2}, Case{3, 4}, Case{1000, 1024},
-                         Case{1024, 1024}, Case{5000, 8192}, Case{300000, 524288}}) {
+    for (const Case c :
+         {Case{1, 128}, Case{2, 128}, Case{3, 128}, Case{100, 128}, Case{1000, 1024},
+          Case{1024, 1024}, Case{5000, 8192}, Case{300000, 524288}}) {
         INFO(c.n << " points");
         const std::vector<Vec3> points =
             RandomPoints(c.n, 7, Vec3(0, 0, 0), Vec3(1, 1, 1));
@@ -214,6 +216,6 @@ TEST_CASE("hash grid: memory is 4 bytes per bucket, scratch 16 bytes per point",
     }
     Built empty;
     Build(empty, {}, 0.01f);
-    CHECK(empty.grid.bytes() == 4 * 3);
+    CHECK(empty.grid.bytes() == 4 * 129);
     CHECK(empty.grid.scratch_bytes() == 0);
 }

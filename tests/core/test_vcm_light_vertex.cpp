@@ -37,6 +37,10 @@ TEST_CASE("shared-exponent throughput is within 2^-11 of its largest channel",
     // Far outside the range: flushed to zero or saturated, never garbage.
     CHECK(IsBlack(DecodeSharedExpRGB(EncodeSharedExpRGB(Color(1e-25f)))));
     CHECK(MaxComponent(DecodeSharedExpRGB(EncodeSharedExpRGB(Color(1e25f)))) > 9e18f);
+    const Color sat = DecodeSharedExpRGB(EncodeSharedExpRGB(Color(3e38f, 1e20f, 1)));
+    CHECK(sat.x > 9e18f);
+    CHECK(sat.x < 1e19f);
+    CHECK(sat.y == sat.x);
 }
 
 TEST_CASE("20-bit MIS quantities are within 2^-13 relative", "[vcm][light_vertex]") {
