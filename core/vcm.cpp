@@ -266,7 +266,7 @@ inline void VertexCM::ConnectToCamera(const SurfaceHit& hit, const VertexBSDF& b
 }
 
 void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
-                              Chunk& chunk) const {
+                              Chunk& chunk, Material& scratch) const {
     const RenderSettings& st = ctx_.settings;
     Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kLightPath, index));
     const float u_sel = s.Get1D(), u1 = s.Get1D(), u2 = s.Get1D(), u3 = s.Get1D(),
@@ -274,7 +274,6 @@ void VertexCM::TraceLightPath(uint64_t iteration, uint64_t index, const Constant
     const EmissionSample es = ctx_.lights.Emit(u_sel, u1, u2, u3, u4);
     if (!es.valid()) return;
 
-    Material scratch;  // a textured material's values at the current vertex
     PathState ps = StartLightPath(es, k);
     for (;; ++ps.length) {
         const SurfaceHit hit = ctx_.accel.Intersect(ps.ray);
@@ -451,13 +450,13 @@ inline void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf,
 }
 
 Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
-                                uint64_t& rays, uint64_t& merges) const {
+                                uint64_t& rays, uint64_t& merges, Material& scratch,
+                                Material& light_scratch) const {
     const RenderSettings& st = ctx_.settings;
     const uint64_t pixel = uint64_t(y) * uint64_t(ctx_.camera.width()) + uint64_t(x);
     Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
     const float jx = s.Get1D(), jy = s.Get1D();
 
-    Material scratch, light_scratch;  // textured materials at the camera / light vertex
     PathState ps = StartCameraPath(x, y, jx, jy, k);
     Color L(0.0f);
     for (;; ++ps.length) {
@@ -561,6 +560,9 @@ void VertexCM::TraceLightPaths(uint64_t iteration, const Constants& k,
         tbb::parallel_for(
             tbb::blocked_range<size_t>(0, n_chunks, 1),
             [&](const tbb::blocked_range<size_t>& r) {
+                // A textured material's values at the current vertex (one per task:
+                // constructing a Material per path costs).
+                Material scratch;
                 for (size_t c = r.begin(); c != r.end(); ++c) {
                     Chunk& ch = chunks_[c];
                     ch.vertices.clear();
@@ -571,7 +573,7 @@ void VertexCM::TraceLightPaths(uint64_t iteration, const Constants& k,
                     const uint64_t first = uint64_t(c) * kChunkPaths;
                     const uint64_t last = std::min(n_paths, first + kChunkPaths);
                     for (uint64_t p = first; p < last; ++p) {
-                        TraceLightPath(iteration, p, k, ch);
+                        TraceLightPath(iteration, p, k, ch, scratch);
                         ch.path_ends.push_back(uint32_t(ch.vertices.size()));
                     }
                 }
@@ -677,9 +679,11 @@ uint64_t VertexCM::TraceCameraPaths(uint64_t iteration, Film& film, const Consta
     std::atomic<uint64_t> invalid{0};
     ForEachTile(film, ctx_.settings.tile_size, arena, [&](FilmTile& tile) {
         uint64_t rays = 0, merges = 0, bad = 0;
+        Material scratch, light_scratch;  // textured materials at camera / light vertices
         for (int y = tile.y0(); y < tile.y1(); ++y)
             for (int x = tile.x0(); x < tile.x1(); ++x) {
-                const Color L = TraceCameraPath(iteration, x, y, k, rays, merges);
+                const Color L = TraceCameraPath(iteration, x, y, k, rays, merges, scratch,
+                                                light_scratch);
                 if (IsFinite(L))
                     tile.Add(x, y, L);
                 else

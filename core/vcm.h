@@ -184,7 +184,7 @@ class VertexCM final : public Integrator {
     // A light sub-path: its vertices (stored for connections and merging) and its
     // connections to the camera.
     void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
-                        Chunk& chunk) const;
+                        Chunk& chunk, Material& scratch) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                 const PathState& ps) const;
@@ -195,7 +195,8 @@ class VertexCM final : public Integrator {
     // A camera sub-path and its strategies at each vertex: emission hit, connection to a
     // light, to the pixel's light path, merging.
     Color TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
-                          uint64_t& rays, uint64_t& merges) const;
+                          uint64_t& rays, uint64_t& merges, Material& scratch,
+                          Material& light_scratch) const;
     PathState StartCameraPath(int x, int y, float jx, float jy, const Constants& k) const;
     template <class MisWeight>
     void AddEmitterHit(const PathState& ps, const Color& Le, MisWeight mis_weight,
