@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,7 @@ double Median(std::vector<double> v) {
 
 struct Measure {
     double its_per_s = 0, light_pass_s = 0, vertices_per_path = 0, photon_bytes = 0;
+    double cpu_s = 0;  // process CPU seconds of the timed iteration, all threads
 };
 
 Measure Run(const RenderContext& ctx, Algorithm a, int threads, uint64_t iteration,
@@ -52,11 +54,13 @@ Measure Run(const RenderContext& ctx, Algorithm a, int threads, uint64_t iterati
     integ->RunIteration(2 * iteration, film, arena);  // warm-up
     const uint64_t light_ns = integ->stats().light_pass_ns.load();
     const uint64_t vertices = integ->stats().light_vertices.load();
+    const std::clock_t c0 = std::clock();
     const auto t0 = Clock::now();
     integ->RunIteration(2 * iteration + 1, film, arena);
     const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
     Measure m;
     m.its_per_s = 1 / secs;
+    m.cpu_s = double(std::clock() - c0) / CLOCKS_PER_SEC;
     m.light_pass_s = double(integ->stats().light_pass_ns.load() - light_ns) * 1e-9;
     m.vertices_per_path = double(integ->stats().light_vertices.load() - vertices) /
                           (double(ctx.settings.width) * ctx.settings.height);
@@ -105,16 +109,20 @@ int main(int argc, char** argv) {
     for (int ai = 0; ai < 3; ++ai)
         for (int ti = 0; ti < 2; ++ti) {
             const int t = ti == 0 ? 1 : threads;
-            std::vector<double> v;
+            std::vector<double> v, cpu;
             for (int r = 0; r < repeats; ++r) {
                 const Measure m =
                     Run(ctx, algos[ai], t, uint64_t(r), VertexCM::SplatMode::kOrdered);
                 v.push_back(m.its_per_s);
+                cpu.push_back(m.cpu_s);
                 if (algos[ai] == Algorithm::kVCM) vcm_mem = m;
             }
             its[ai][ti] = Median(v);
             std::printf("iterations_per_s,%s,%d,%.4g,it/s\n", AlgorithmName(algos[ai]), t,
                         its[ai][ti]);
+            // On a shared machine wall time includes waiting for a core; CPU time not.
+            std::printf("cpu_s_per_iteration,%s,%d,%.4g,s\n", AlgorithmName(algos[ai]), t,
+                        Median(cpu));
         }
 
     const char* splat_names[] = {"ordered", "atomic", "spinlock"};

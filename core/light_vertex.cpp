@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/accel.h"
+#include "core/rng.h"
 
 namespace lumenfarm {
 
@@ -69,29 +70,38 @@ constexpr int kExpBias = 64;  // stored exponent e: the largest channel is below
 }  // namespace
 
 // Channels as multiples m of 2^(E - 11) with E the least power of two above the largest
-// channel (so its m is in [1024, 2047]), rounded to nearest; E in [-63, 63], smaller
-// colours flush to zero, larger ones saturate.
-uint64_t EncodeSharedExpRGB(const Color& c) {
+// channel (so its m is in [1024, 2047]), E in [-63, 63]: smaller colours flush to zero,
+// larger ones saturate. m = floor(c 2^(11 - E) + u) with u the dither's 21-bit field for
+// the channel, over 2^21: for u uniform, E[m] 2^(E - 11) = c (unbiased, to 2^-21 of a
+// step); for u = 1/2 (kRoundNearest), rounding to nearest.
+uint64_t EncodeSharedExpRGB(const Color& c, uint64_t dither) {
     const float mx = MaxComponent(c);
     if (!(mx > 0)) return 0;
     // mx = f 2^E with f in [0.5, 1): E from the exponent bits (a subnormal mx flushes).
     int E = int((FloatBits(mx) >> 23) & 0xffu) - 126;
     if (E + kExpBias < 1) return 0;
     E = std::min(E, 127 - kExpBias);  // saturate
-    auto scale_of = [](int e) {
-        return BitsFloat(uint32_t(kMantissaBits - e + 127) << 23);
+    double u[3];
+    for (int i = 0; i < 3; ++i)
+        u[i] = double((dither >> (21 * i)) & 0x1fffff) * 0x1.0p-21;
+    double q[3];
+    auto quantise = [&] {
+        const double scale = std::ldexp(1.0, kMantissaBits - E);
+        double top = 0;
+        for (int i = 0; i < 3; ++i) {
+            q[i] = std::floor(double(std::max(c[i], 0.0f)) * scale + u[i]);
+            top = std::max(top, q[i]);
+        }
+        return top;
     };
-    float scale = scale_of(E);
-    if (mx * scale + 0.5f >= float(1 << kMantissaBits) && E < 127 - kExpBias) {
+    constexpr double kTop = (1 << kMantissaBits) - 1;
+    if (quantise() > kTop && E < 127 - kExpBias) {
         ++E;  // rounding reached 2^11
-        scale = scale_of(E);
+        quantise();
     }
     uint64_t code = uint64_t(E + kExpBias);
-    for (int i = 0; i < 3; ++i) {
-        const float q = std::max(c[i], 0.0f) * scale + 0.5f;
-        const uint32_t m = uint32_t(std::min(q, float((1 << kMantissaBits) - 1)));
-        code |= uint64_t(m) << (7 + kMantissaBits * i);
-    }
+    for (int i = 0; i < 3; ++i)
+        code |= uint64_t(std::min(q[i], kTop)) << (7 + kMantissaBits * i);
     return code;
 }
 
@@ -124,7 +134,13 @@ LightVertex LightVertex::Make(const Vec3& p, uint32_t prim, const Vec3& wo,
     v.prim = prim;
     v.wo_oct = EncodeOct(wo);
     const uint32_t a = EncodeMis20(dVCM), b = EncodeMis20(dVC_or_dVM);
-    v.lo = EncodeSharedExpRGB(beta) | uint64_t(a) << 40 | uint64_t(b & 0xfu) << 60;
+    // The dither: a hash of the vertex's point and primitive, which is as good as
+    // uniform and independent of the throughput's digits, and is a pure function of the
+    // path (the image stays one of (scene, settings, seed, iteration)).
+    const uint64_t dither = Mix64(uint64_t(FloatBits(p.x)) << 32 ^ FloatBits(p.y) ^
+                                  Mix64(uint64_t(FloatBits(p.z)) << 32 ^ prim));
+    v.lo =
+        EncodeSharedExpRGB(beta, dither) | uint64_t(a) << 40 | uint64_t(b & 0xfu) << 60;
     v.hi = (b >> 4) | uint32_t(length) << 16;
     return v;
 }

@@ -10,8 +10,9 @@
 //   bytes 16-19  wo       direction towards the previous vertex, octahedral 2 x 16 bits
 //                         (angular error below 1e-4 rad)
 //   bytes 20-31  96 bits: throughput, 40 bits (RGB with a shared 7-bit exponent and
-//                         11-bit mantissas: error at most 2^-11 of the largest
-//                         channel); dVCM and dVC (or dVM), 20 bits each (8-bit exponent
+//                         11-bit mantissas, rounded stochastically with a dither hashed
+//                         from the vertex: unbiased, each channel within 2^-10 of the
+//                         largest); dVCM and dVC (or dVM), 20 bits each (8-bit exponent
 //                         and 12-bit mantissa of a positive float: relative error below
 //                         2^-13, so MIS weights stay within 1.3e-4 of their exact value);
 //                         the path length, 16 bits (max_depth is at most 65535).
@@ -34,7 +35,10 @@ uint32_t EncodeOct(const Vec3& unit);
 Vec3 DecodeOct(uint32_t code);
 
 // Quantised values (exposed for the tests).
-uint64_t EncodeSharedExpRGB(const Color& c);  // 40 bits; c >= 0 and finite
+// 40 bits; c >= 0 and finite. dither: three 21-bit rounding offsets (see the .cpp).
+constexpr uint64_t kRoundNearest =
+    (uint64_t(1) << 20) * (1 + (uint64_t(1) << 21) + (uint64_t(1) << 42));
+uint64_t EncodeSharedExpRGB(const Color& c, uint64_t dither = kRoundNearest);
 Color DecodeSharedExpRGB(uint64_t code);
 uint32_t EncodeMis20(double v);  // v >= 0; saturates at 1e30
 float DecodeMis20(uint32_t code);

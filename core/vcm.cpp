@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <limits>
 #include <new>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -79,6 +80,23 @@ struct VertexBSDF {
         pdf_dir *= cont;
         pdf_rev *= cont;
         return f;
+    }
+};
+
+// The vertices of one camera path's light path as connections need them (material and
+// BSDF, recomputed from the stored point and primitive), made when first needed and kept
+// for the camera path's later vertices: a light vertex's texture lookups and frame are
+// computed once per camera path instead of once per camera vertex.
+struct VertexCM::LightPathCache {
+    uint64_t pixel = ~uint64_t(0);    // the camera path it holds vertices for
+    std::vector<Material> materials;  // textured materials' values at the vertices
+    std::vector<std::optional<VertexBSDF>> bsdfs;
+    std::vector<Vec3> p_error;
+    void Reset(uint64_t px, size_t n) {
+        pixel = px;
+        if (materials.size() < n) materials.resize(n);
+        bsdfs.assign(n, std::nullopt);
+        p_error.resize(n);
     }
 };
 
@@ -368,28 +386,29 @@ inline void VertexCM::ConnectToLight(const SurfaceHit& hit, const VertexBSDF& bs
 }
 
 // Connections to the vertices of this pixel's light path (s, t >= 2) [VCM (40)-(41)],
-// read where the light pass stored them. light_scratch holds a textured material's
-// values at the light vertex.
+// read where the light pass stored them.
 inline void VertexCM::ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
                                          const VertexBSDF& bsdf, const PathState& ps,
-                                         const Constants& k, Material& light_scratch,
+                                         const Constants& k, LightPathCache& cache,
                                          uint64_t& rays, Color& L) const {
     const int max_depth = ctx_.settings.max_depth;
     const Chunk& ch = chunks_[size_t(pixel / kChunkPaths)];
     const size_t local = size_t(pixel % kChunkPaths);
     const uint32_t begin = local == 0 ? 0 : ch.path_ends[local - 1];
     const uint32_t end = ch.path_ends[local];
+    if (cache.pixel != pixel) cache.Reset(pixel, end - begin);
     for (uint32_t i = begin; i < end; ++i) {
         const LightVertex& v = ch.vertices[i];
         if (v.length() + 1 + ps.length > max_depth) break;  // stored by length
-        ConnectToLightVertex(v, hit, bsdf, ps, k, light_scratch, rays, L);
+        ConnectToLightVertex(v, i - begin, hit, bsdf, ps, k, cache, rays, L);
     }
 }
 
-inline void VertexCM::ConnectToLightVertex(const LightVertex& v, const SurfaceHit& hit,
-                                           const VertexBSDF& bsdf, const PathState& ps,
-                                           const Constants& k, Material& light_scratch,
-                                           uint64_t& rays, Color& L) const {
+inline void VertexCM::ConnectToLightVertex(const LightVertex& v, size_t index,
+                                           const SurfaceHit& hit, const VertexBSDF& bsdf,
+                                           const PathState& ps, const Constants& k,
+                                           LightPathCache& cache, uint64_t& rays,
+                                           Color& L) const {
     Vec3 dir = v.p - hit.p;
     const float dist2 = LengthSquared(dir);
     if (!(dist2 > 0)) return;
@@ -398,10 +417,15 @@ inline void VertexCM::ConnectToLightVertex(const LightVertex& v, const SurfaceHi
     float cos_cam, cos_cam_geo, cam_dir, cam_rev;
     const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
     if (IsBlack(f_cam)) return;
-    const VertexSurface sf = RestoreSurface(ctx_.scene.shapes, prims_, v);
-    const Material& lm = ctx_.scene.ShadingMaterial(
-        ctx_.scene.shapes[size_t(sf.shape)].material, sf.uv, light_scratch);
-    const VertexBSDF lbsdf(lm, sf.ng, sf.ns, v.wo(), TransportMode::kImportance);
+    std::optional<VertexBSDF>& cached = cache.bsdfs[index];
+    if (!cached) {
+        const VertexSurface sf = RestoreSurface(ctx_.scene.shapes, prims_, v);
+        const Material& lm = ctx_.scene.ShadingMaterial(
+            ctx_.scene.shapes[size_t(sf.shape)].material, sf.uv, cache.materials[index]);
+        cached.emplace(lm, sf.ng, sf.ns, v.wo(), TransportMode::kImportance);
+        cache.p_error[index] = sf.p_error;
+    }
+    const VertexBSDF& lbsdf = *cached;
     if (!lbsdf.valid) return;
     float cos_light, cos_light_geo, l_dir, l_rev;
     const Color f_light = lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
@@ -415,7 +439,7 @@ inline void VertexCM::ConnectToLightVertex(const LightVertex& v, const SurfaceHi
     if (IsBlack(c)) return;
     ++rays;
     if (!ctx_.accel.Occluded(
-            SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, sf.p_error, sf.ng)))
+            SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, cache.p_error[index], lbsdf.ng)))
         L += ps.beta * c;
 }
 
@@ -451,7 +475,7 @@ inline void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf,
 
 Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
                                 uint64_t& rays, uint64_t& merges, Material& scratch,
-                                Material& light_scratch) const {
+                                LightPathCache& cache) const {
     const RenderSettings& st = ctx_.settings;
     const uint64_t pixel = uint64_t(y) * uint64_t(ctx_.camera.width()) + uint64_t(x);
     Sampler s(StreamKey(st.seed, iteration, StreamPurpose::kCameraPath, pixel));
@@ -503,7 +527,7 @@ Color VertexCM::TraceCameraPath(uint64_t iteration, int x, int y, const Constant
         if (!bsdf.delta()) {
             if (use_vc_) {
                 ConnectToLight(hit, bsdf, ps, u_sel, ul1, ul2, k, rays, L);
-                ConnectToLightPath(pixel, hit, bsdf, ps, k, light_scratch, rays, L);
+                ConnectToLightPath(pixel, hit, bsdf, ps, k, cache, rays, L);
             }
             if (use_vm_ && bsdf.cont > 0) Merge(hit, bsdf, ps, k, merges, L);
         }
@@ -679,11 +703,12 @@ uint64_t VertexCM::TraceCameraPaths(uint64_t iteration, Film& film, const Consta
     std::atomic<uint64_t> invalid{0};
     ForEachTile(film, ctx_.settings.tile_size, arena, [&](FilmTile& tile) {
         uint64_t rays = 0, merges = 0, bad = 0;
-        Material scratch, light_scratch;  // textured materials at camera / light vertices
+        Material scratch;  // a textured material's values at a camera vertex
+        LightPathCache cache;
         for (int y = tile.y0(); y < tile.y1(); ++y)
             for (int x = tile.x0(); x < tile.x1(); ++x) {
-                const Color L = TraceCameraPath(iteration, x, y, k, rays, merges, scratch,
-                                                light_scratch);
+                const Color L =
+                    TraceCameraPath(iteration, x, y, k, rays, merges, scratch, cache);
                 if (IsFinite(L))
                     tile.Add(x, y, L);
                 else

@@ -158,6 +158,7 @@ class VertexCM final : public Integrator {
   private:
     struct PathState;
     struct Constants;
+    struct LightPathCache;
     struct SplatRecord {
         uint32_t pixel;
         float r, g, b;
@@ -196,7 +197,7 @@ class VertexCM final : public Integrator {
     // light, to the pixel's light path, merging.
     Color TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
                           uint64_t& rays, uint64_t& merges, Material& scratch,
-                          Material& light_scratch) const;
+                          LightPathCache& cache) const;
     PathState StartCameraPath(int x, int y, float jx, float jy, const Constants& k) const;
     template <class MisWeight>
     void AddEmitterHit(const PathState& ps, const Color& Le, MisWeight mis_weight,
@@ -206,11 +207,11 @@ class VertexCM final : public Integrator {
                         const Constants& k, uint64_t& rays, Color& L) const;
     void ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
                             const struct VertexBSDF& bsdf, const PathState& ps,
-                            const Constants& k, Material& light_scratch, uint64_t& rays,
+                            const Constants& k, LightPathCache& cache, uint64_t& rays,
                             Color& L) const;
-    void ConnectToLightVertex(const LightVertex& v, const SurfaceHit& hit,
+    void ConnectToLightVertex(const LightVertex& v, size_t index, const SurfaceHit& hit,
                               const struct VertexBSDF& bsdf, const PathState& ps,
-                              const Constants& k, Material& light_scratch, uint64_t& rays,
+                              const Constants& k, LightPathCache& cache, uint64_t& rays,
                               Color& L) const;
     void Merge(const SurfaceHit& hit, const struct VertexBSDF& bsdf, const PathState& ps,
                const Constants& k, uint64_t& merges, Color& L) const;

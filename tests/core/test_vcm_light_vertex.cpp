@@ -43,6 +43,36 @@ TEST_CASE("shared-exponent throughput is within 2^-11 of its largest channel",
     CHECK(sat.y == sat.x);
 }
 
+TEST_CASE("dithered throughput is unbiased and within 2^-10 of its largest channel",
+          "[vcm][light_vertex]") {
+    // A throughput that is the same at every vertex (a diffuse bounce sampled by its
+    // cosine weighs its albedo), so rounding to nearest would be a fixed bias: its green
+    // channel sits 0.3 of a step above a multiple, its blue 0.7.
+    const float step = 0x1.0p-10f;  // 2^(E - 11) for E = 1
+    const Color c(1.5f, 100 * step + 0.3f * step, 7 * step + 0.7f * step);
+    Sampler s(StreamKey(5, 0, StreamPurpose::kTest, 0));
+    const int n = 40000;
+    double sum[3] = {0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+        const Color d = DecodeSharedExpRGB(EncodeSharedExpRGB(c, s.Bits(uint64_t(i))));
+        for (int a = 0; a < 3; ++a) {
+            REQUIRE(std::fabs(d[a] - c[a]) <= 0x1.0p-10f * MaxComponent(c));
+            sum[a] += d[a];
+        }
+    }
+    // Each decoded channel is one of two multiples, so its mean errs by at most
+    // step / 2 / sqrt(n) per standard deviation: allow five.
+    const double tol = 5 * 0.5 * step / std::sqrt(double(n));
+    for (int a = 0; a < 3; ++a) {
+        INFO("channel " << a << ": mean " << sum[a] / n << " exact " << c[a]);
+        CHECK(std::fabs(sum[a] / n - c[a]) < tol);
+    }
+    // Rounding to nearest misses by 0.3 of a step, far outside that tolerance.
+    const Color nearest = DecodeSharedExpRGB(EncodeSharedExpRGB(c));
+    CHECK(std::fabs(nearest.y - c.y) > 20 * tol);
+    CHECK(std::fabs(nearest.z - c.z) > 20 * tol);
+}
+
 TEST_CASE("20-bit MIS quantities are within 2^-13 relative", "[vcm][light_vertex]") {
     Sampler s(StreamKey(2, 0, StreamPurpose::kTest, 0));
     for (int i = 0; i < 20000; ++i) {
