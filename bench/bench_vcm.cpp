@@ -171,7 +171,9 @@ int main(int argc, char** argv) {
         "MiB/iteration (VCM)\n",
         vcm_mem.vertices_per_path, mib(vcm_mem.photon_bytes));
     const double sizes[2][2] = {{1024, 768}, {double(width), double(height)}};
-    for (const auto& wh : sizes) {
+    const int n_sizes = width == 1024 && height == 768 ? 1 : 2;
+    for (int si = 0; si < n_sizes; ++si) {
+        const double* wh = sizes[si];
         const double v = wh[0] * wh[1] * 10;  // one light path per pixel
         std::printf(
             "  projected at %.0fx%.0f, 10 vertices per path: %zu bytes/vertex -> "
