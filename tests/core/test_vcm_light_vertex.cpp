@@ -2,14 +2,18 @@
 // quantities stay within their documented error, its fields round-trip, primitive
 // numbers find their shapes, the surface recomputed from (point, primitive) is the one
 // the ray query described, and the identity dVM = dVC / eta_VCM that lets one slot hold
-// both holds along random sub-paths.
+// both holds along random sub-paths; BPT keeps one copy of each vertex, VCM one more.
+#include <tbb/task_arena.h>
+
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "core/accel.h"
 #include "core/light_vertex.h"
 #include "core/rng.h"
+#include "core/scene.h"
 #include "core/vcm.h"
 
 using namespace lumenfarm;
@@ -195,6 +199,36 @@ TEST_CASE("dVM stays dVC / eta_VCM along light sub-paths", "[vcm][light_vertex]"
             REQUIRE(st.dVM == Approx(st.dVC * k.vc_weight).epsilon(1e-12).margin(1e-300));
             mis::AfterScatter(st, s.Get1Dd(), s.Get1Dd() + 0.05, s.Get1Dd() + 0.05,
                               s.Get1D() < 0.2f, k);
+        }
+    }
+}
+
+TEST_CASE("BPT stores each light vertex once in 32 bytes; VCM adds a copy and the grid",
+          "[vcm][light_vertex]") {
+    // The photon-map bytes the report gives, against the vertices counted: BPT connects
+    // to vertices where the light pass stored them, with no per-iteration copy.
+    const Scene scene = LoadScene(std::string(LUMENFARM_SCENES) + "/cornell-box.json");
+    RenderSettings st;
+    st.width = 64;
+    st.height = 48;
+    st.seed = 3;
+    for (Algorithm a : {Algorithm::kBPT, Algorithm::kVCM}) {
+        INFO(AlgorithmName(a));
+        st.algorithm = a;
+        RenderContext ctx(scene, st);
+        auto integ = MakeIntegrator(ctx);
+        tbb::task_arena arena(2);
+        Film film(st.width, st.height);
+        integ->RunIteration(0, film, arena);
+        const uint64_t n = integ->stats().light_vertices.load();
+        const uint64_t bytes = integ->stats().photon_map_bytes.load();
+        REQUIRE(n > uint64_t(st.width * st.height));  // more than one per path here
+        if (a == Algorithm::kBPT) {
+            CHECK(bytes == 32 * n);
+        } else {
+            uint64_t buckets = 128;
+            while (buckets < n) buckets *= 2;
+            CHECK(bytes == 64 * n + 4 * (buckets + 1));
         }
     }
 }
