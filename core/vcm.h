@@ -3,11 +3,14 @@
 // modes.
 //
 // One iteration traces one light sub-path per pixel (spread over the device's threads in
-// fixed chunks of path indices), stores its non-delta vertices, splats their connections
-// to the camera (light tracing), builds one hash grid over them, and then traces one
-// camera sub-path per pixel (in tiles). At every non-delta camera vertex it
+// fixed chunks of path indices), stores its non-delta vertices (32 bytes each,
+// core/light_vertex.h) in its chunk, splats their connections to the camera (light
+// tracing), builds one hash grid over a copy of them in the grid's order (merging only),
+// and then traces one camera sub-path per pixel (in tiles). At every non-delta camera
+// vertex it
 //   - connects to a point on a light (next-event estimation),
-//   - connects to every vertex of the light sub-path with the pixel's index (BPT), and
+//   - connects to every vertex of the light sub-path with the pixel's index (BPT), read
+//     where its chunk stored it, and
 //   - merges with all light vertices within the iteration's radius r_i (VCM, BPM),
 // and adds emission the camera path finds itself. All these strategies are weighed by the
 // balance heuristic, evaluated incrementally from the three quantities dVCM, dVC, dVM
@@ -32,28 +35,9 @@
 
 #include "core/hash_grid.h"
 #include "core/integrator.h"
+#include "core/light_vertex.h"
 
 namespace lumenfarm {
-
-// A stored light vertex: 64 bytes (one cache line). Directions are octahedral-encoded in
-// 2 x 16 bits (angular error below 1e-4 rad); the MIS quantities are floats clamped to a
-// finite range.
-struct LightVertex {
-    Vec3 p;           // position
-    float p_error;    // bound on the position's rounding error (per axis)
-    Color beta;       // throughput from the light, emission included
-    uint32_t n_oct;   // geometric normal
-    uint32_t ns_oct;  // shading normal
-    uint32_t wo_oct;  // direction towards the previous vertex
-    uint16_t material;
-    uint16_t length;  // segments from the light to this vertex
-    float dVCM, dVC, dVM;
-    Vec2 uv;  // texture coordinates, for textured materials
-};
-static_assert(sizeof(LightVertex) == 64, "keep light vertices compact");
-
-uint32_t EncodeOct(const Vec3& unit);
-Vec3 DecodeOct(uint32_t code);
 
 // The MIS bookkeeping of VCM, one function per step of a sub-path and one per strategy,
 // with the balance heuristic. Each returns or updates the quantities of Georgiev's
@@ -174,6 +158,7 @@ class VertexCM final : public Integrator {
   private:
     struct PathState;
     struct Constants;
+    struct LightPathCache;
     struct SplatRecord {
         uint32_t pixel;
         float r, g, b;
@@ -189,7 +174,7 @@ class VertexCM final : public Integrator {
     Constants MakeConstants(uint64_t iteration) const;
     void CheckLightVertexMemory() const;
     void TraceLightPaths(uint64_t iteration, const Constants& k, tbb::task_arena& arena);
-    std::vector<size_t> IndexLightPaths(tbb::task_arena& arena);
+    std::vector<size_t> IndexLightPaths();
     void BuildPhotonMap(const std::vector<size_t>& offset, const Constants& k,
                         tbb::task_arena& arena);
     void RecordPhotonMapBytes();
@@ -200,17 +185,19 @@ class VertexCM final : public Integrator {
     // A light sub-path: its vertices (stored for connections and merging) and its
     // connections to the camera.
     void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
-                        Chunk& chunk) const;
+                        Chunk& chunk, Material& scratch) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
-    static LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
-                                       int material, const PathState& ps);
+    LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
+                                const PathState& ps) const;
+    mis::State LightState(const LightVertex& v, const Constants& k) const;
     void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
                          const PathState& ps, const Constants& k, Chunk& chunk) const;
 
     // A camera sub-path and its strategies at each vertex: emission hit, connection to a
     // light, to the pixel's light path, merging.
     Color TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
-                          uint64_t& rays, uint64_t& merges) const;
+                          uint64_t& rays, uint64_t& merges, Material& scratch,
+                          LightPathCache& cache) const;
     PathState StartCameraPath(int x, int y, float jx, float jy, const Constants& k) const;
     template <class MisWeight>
     void AddEmitterHit(const PathState& ps, const Color& Le, MisWeight mis_weight,
@@ -220,8 +207,12 @@ class VertexCM final : public Integrator {
                         const Constants& k, uint64_t& rays, Color& L) const;
     void ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
                             const struct VertexBSDF& bsdf, const PathState& ps,
-                            const Constants& k, Material& light_scratch, uint64_t& rays,
+                            const Constants& k, LightPathCache& cache, uint64_t& rays,
                             Color& L) const;
+    void ConnectToLightVertex(const LightVertex& v, size_t index, const SurfaceHit& hit,
+                              const struct VertexBSDF& bsdf, const PathState& ps,
+                              const Constants& k, LightPathCache& cache, uint64_t& rays,
+                              Color& L) const;
     void Merge(const SurfaceHit& hit, const struct VertexBSDF& bsdf, const PathState& ps,
                const Constants& k, uint64_t& merges, Color& L) const;
 
@@ -243,14 +234,18 @@ class VertexCM final : public Integrator {
     // Light paths per chunk. Chunks are consecutive and applied in order, so the size
     // changes only the load balance, never the sums.
     static constexpr int kChunkPaths = 512;
+    // The light vertices of the iteration where the light pass wrote them: chunk c
+    // holds paths [c kChunkPaths, (c + 1) kChunkPaths) in path order, and connections
+    // read a path's vertices there.
     std::vector<Chunk> chunks_;
-    // All light vertices of the iteration: in grid slot order when merging, else path
-    // order.
+    uint64_t last_vertex_count_ = 0;  // the previous iteration's, for the memory check
+    // Merging: the same vertices in the grid's slot order (a bucket's vertices
+    // contiguous), and the build's scratch.
     std::vector<LightVertex> vertices_;
-    std::vector<uint32_t> path_ends_;  // end of each light path's vertices, in path order
-    std::vector<uint32_t> slot_of_;    // merging: path-order vertex index -> slot
-    std::vector<Vec3> positions_;      // merging: build scratch, path order
-    std::vector<float> cont_of_material_;  // survival probability per material
+    std::vector<uint32_t> slot_of_;  // path-order vertex index -> slot
+    std::vector<Vec3> positions_;    // path order
+    PrimitiveTable prims_;
+    std::vector<float> cont_of_shape_;  // survival probability of each shape's material
     HashGrid grid_;
 };
 
