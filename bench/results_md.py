@@ -160,16 +160,23 @@ def read_errors(errors, plan):
         n = min(len(p) for p in by_algo.values())
         winners = []
         for i in range(n):
-            at = {a: num(p[i]["rel_mse"]) for a, p in by_algo.items()}
+            # An image of no iteration yet (black) is not a contender, whatever its error.
+            at = {a: num(p[i]["rel_mse"]) for a, p in by_algo.items()
+                  if num(p[i].get("iterations") or 1) > 0}
             budget = next(iter(by_algo.values()))[i].get("budget_s")
             if not budget:  # a study from before errors.csv had budget_s
                 sec = [e for e in sections(plan, "error")
                        if scene in e.get("scenes", [scene])]
                 pts = sec[0].get("seconds") or sec[0].get("iterations") if sec else []
                 budget = "%g" % pts[i] if i < len(pts) else "?"
+            if not at:
+                continue
             w = min(at, key=at.get)
             noisy = " (within 2x the reference's noise)" if at[w] < 2 * noise else ""
             winners.append((budget, w, at[w], noisy))
+        if not winners:
+            out.append("**%s**: no algorithm finished an iteration by the last budget." % scene)
+            continue
         text = ", ".join("%s s: %s (%.3g)%s" % w for w in winners)
         changes = [winners[0]] + [w for k, w in enumerate(winners[1:], 1)
                                   if w[1] != winners[k - 1][1]]
