@@ -4,8 +4,8 @@
 // every iteration, and the image does not change.
 //
 // How flushes are split: a worker's flush is the sum of several iterations, not one, so
-// the exact even/odd split of the in-process render (local_estimate.h) would need every
-// flush taken apart. Instead each accepted flush goes whole to the half with fewer
+// the exact blocks of iterations of the in-process render (local_estimate.h) would need
+// every flush taken apart. Instead each accepted flush goes whole to the half with fewer
 // iterations (A on a tie). Which half a flush joins depends on the counts only, never on
 // its pixels, so the two halves are independent sums of n_A and n_B iterations and the
 // estimator of core/error_metrics.h (which allows n_A != n_B) applies. Each flush is

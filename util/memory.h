@@ -34,7 +34,7 @@ void CheckMemoryBudget(const std::string& what, uint64_t need, uint64_t budget,
                        const std::string& hint);
 
 // Bytes per pixel of the buffers a render holds for the whole job, by who holds them:
-// in-process (the double film, its odd iterations' half for the error estimate, and the
+// in-process (the double film, its second half-sum for the error estimate, and the
 // output image), a worker (its double scratch film, its 64-bit flush sums with room for
 // every block to widen, and the frame it packs) and the coordinator (two half-sums for
 // the error estimate, each 128-bit sums and 64-bit staging sums, and the Result frame,
