@@ -21,7 +21,7 @@ target_link_libraries(lumenfarm_png PRIVATE PNG::PNG lumenfarm::warnings lumenfa
 add_library(lumenfarm_core
   accel.cpp bsdf.cpp microfacet.cpp camera.cpp envmap.cpp image_io.cpp integrator.cpp lights.cpp sky.cpp
   obj_loader.cpp ply_loader.cpp serialized_loader.cpp path_tracer.cpp scene_loader.cpp shape.cpp texture.cpp
-  vcm.cpp light_vertex.cpp)
+  vcm.cpp vcm_camera.cpp vcm_light.cpp vcm_merge.cpp light_vertex.cpp)
 add_library(lumenfarm::core ALIAS lumenfarm_core)
 lumenfarm_headers(lumenfarm_core core DIRS core)
 # The scattering models, one per file (core/bsdf.h).
