@@ -121,12 +121,17 @@ struct Accel::Impl {
     RTCDevice device = nullptr;
     RTCScene scene = nullptr;
     std::vector<SphereData> spheres;  // stable storage for user geometry
-    // Per triangle of each mesh: its unit normal and its error bound (16 bytes), computed
-    // once rather than at every hit.
-    struct TriangleInfo {
+    // Per triangle of each mesh, all that MakeHit reads but the vertex normals and uvs,
+    // in one cache line: its vertices (copies of the mesh's, so the reconstructed point
+    // is the same), unit normal, error bound and vertex indices, computed once rather
+    // than gathered from four arrays at every hit.
+    struct alignas(64) TriangleInfo {
+        Vec3 p0, p1, p2;
         Vec3 n;
         float error;
+        uint32_t idx[3];
     };
+    static_assert(sizeof(TriangleInfo) == 64);
     std::vector<std::vector<TriangleInfo>> triangles;
 };
 
@@ -148,10 +153,11 @@ Accel::Accel(const std::vector<Shape>& shapes)
             auto& info = impl_->triangles[i];
             info.resize(s.mesh.triangle_count());
             for (uint32_t t = 0; t < info.size(); ++t) {
-                Vec3 p0, p1, p2;
-                TriangleVertices(s, t, p0, p1, p2);
-                info[t].n = Normalize(Cross(p1 - p0, p2 - p0));
-                info[t].error = TriangleError(p0, p1, p2).x;
+                Impl::TriangleInfo& ti = info[t];
+                TriangleVertices(s, t, ti.p0, ti.p1, ti.p2);
+                ti.n = Normalize(Cross(ti.p1 - ti.p0, ti.p2 - ti.p0));
+                ti.error = TriangleError(ti.p0, ti.p1, ti.p2).x;
+                for (int k = 0; k < 3; ++k) ti.idx[k] = s.mesh.indices[3 * size_t(t) + k];
             }
             g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
             // Shared buffers: Embree reads our arrays in place (it needs 16 bytes of
@@ -216,6 +222,28 @@ SurfaceHit Accel::Intersect(const Ray& ray) const {
                    Vec3(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z), rh.ray.tfar);
 }
 
+// The hits of a packet miss the cache on their triangles' records and then on their
+// vertex normals and uvs; asking for all of them first lets those misses overlap
+// rather than come one after another in MakeHit.
+void Accel::PrefetchHits(const unsigned* geom, const unsigned* prim, int m) const {
+    const Impl::TriangleInfo* info[8] = {};
+    for (int k = 0; k < m; ++k) {
+        if (geom[k] == RTC_INVALID_GEOMETRY_ID) continue;
+        const auto& tris = impl_->triangles[geom[k]];
+        if (tris.empty()) continue;  // a sphere
+        info[k] = &tris[prim[k]];
+        __builtin_prefetch(info[k]);
+    }
+    for (int k = 0; k < m; ++k) {
+        if (!info[k]) continue;
+        const TriangleMesh& mesh = shapes_[geom[k]].mesh;
+        for (uint32_t i : info[k]->idx) {
+            if (mesh.has_normals()) __builtin_prefetch(&mesh.normals[i]);
+            if (mesh.has_uvs()) __builtin_prefetch(&mesh.uvs[i]);
+        }
+    }
+}
+
 SurfaceHit Accel::MakeHit(unsigned geom, unsigned prim, float u, float v,
                           const Vec3& ng_raw, float t) const {
     SurfaceHit hit;
@@ -225,14 +253,12 @@ SurfaceHit Accel::MakeHit(unsigned geom, unsigned prim, float u, float v,
     const Shape& s = shapes_[size_t(hit.shape)];
     if (s.kind == Shape::Kind::kMesh) {
         // Reconstruct the point from barycentrics: its error bound is then known.
-        Vec3 p0, p1, p2;
-        TriangleVertices(s, hit.prim, p0, p1, p2);
-        const float b1 = u, b2 = v, b0 = 1 - b1 - b2;
-        hit.p = p0 * b0 + p1 * b1 + p2 * b2;
         const Impl::TriangleInfo& info = impl_->triangles[size_t(hit.shape)][hit.prim];
+        const float b1 = u, b2 = v, b0 = 1 - b1 - b2;
+        hit.p = info.p0 * b0 + info.p1 * b1 + info.p2 * b2;
         hit.p_error = Vec3(info.error);
         hit.ng = info.n;
-        const uint32_t* idx = &s.mesh.indices[3 * size_t(hit.prim)];
+        const uint32_t* idx = info.idx;
         if (s.mesh.has_normals()) {
             // Mitsuba 3 interpolates the vertex normals and normalises the result.
             const Vec3 n = s.mesh.normals[idx[0]] * b0 + s.mesh.normals[idx[1]] * b1 +
@@ -334,6 +360,7 @@ void Accel::Intersect(const Ray* rays, int n, SurfaceHit* hits, bool coherent) c
             rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
         }
         rtcIntersect8(valid, impl_->scene, &ctx, &rh);
+        PrefetchHits(rh.hit.geomID, rh.hit.primID, m);
         for (int k = 0; k < m; ++k)
             hits[i0 + k] =
                 rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID

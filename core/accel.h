@@ -150,6 +150,9 @@ class Accel {
     SurfaceHit MakeHit(unsigned geom, unsigned prim, float u, float v, const Vec3& ng_raw,
                        float t) const;
 
+    // Prefetches what MakeHit will read for the m hits (geometry, primitive) of a packet.
+    void PrefetchHits(const unsigned* geom, const unsigned* prim, int m) const;
+
     struct Impl;
     std::unique_ptr<Impl> impl_;
     const std::vector<Shape>& shapes_;

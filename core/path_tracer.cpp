@@ -42,6 +42,18 @@ inline const Material& PathTracer::HitMaterial(int index, Vec2 uv, Stream& s) co
     return s.scratch;
 }
 
+// The texels a later hit of the stream will read, asked for a few hits ahead: texture
+// lookups at incoherent hits miss the cache, and Bounce waited on each.
+void PathTracer::PrefetchTextures(const SurfaceHit& hit) const {
+    if (!hit.valid()) return;
+    const Scene& scene = ctx_.scene;
+    const Material& m = scene.materials[size_t(scene.shapes[size_t(hit.shape)].material)];
+    if (m.reflectance_texture >= 0)
+        scene.textures[size_t(m.reflectance_texture)]->Prefetch(hit.uv);
+    if (m.opacity_texture >= 0)
+        scene.textures[size_t(m.opacity_texture)]->Prefetch(hit.uv);
+}
+
 // Next-event estimation at a hit: one point on one light and a shadow ray to it, queued
 // with what it adds if unoccluded (weighted against the BSDF sampling that could have
 // found the same light, by the power heuristic).
@@ -203,6 +215,7 @@ void PathTracer::TraceStream(uint64_t iteration, const int* xs, const int* ys, i
         // was read already: kept <= i).
         size_t kept = 0;
         for (size_t i = 0; i < live; ++i) {
+            if (i + kPrefetchAhead < live) PrefetchTextures(s.hits[i + kPrefetchAhead]);
             if (!Bounce(s, i, depth, s.rays[kept])) continue;
             if (kept != i) s.paths[kept] = s.paths[i];
             ++kept;

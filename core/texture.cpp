@@ -271,6 +271,26 @@ void Texture::Lookup(Vec2 uv, float* out) const {
     }
 }
 
+void Texture::Prefetch(Vec2 uv) const {
+    const TexelGrid& g = *grid_;
+    const int W = g.width, H = g.height;
+    // The rows Interpolate reads (close enough for nearest: the row below is near).
+    if (!(std::isfinite(uv.x) && std::isfinite(uv.y))) return;
+    const int i = Wrap(FloorToInt(Madd(uv.x, float(W), -0.5f)), W);
+    const int j = Wrap(FloorToInt(Madd(uv.y, float(H), -0.5f)), H);
+    const size_t texel[2] = {size_t(j) * size_t(W) + size_t(i),
+                             size_t(j + 1 < H ? j + 1 : 0) * size_t(W) + size_t(i)};
+    const size_t bytes = g.storage == TexelGrid::Storage::kUInt8  ? 1
+                         : g.storage == TexelGrid::Storage::kHalf ? 2
+                                                                  : 4;
+    const char* base = g.storage == TexelGrid::Storage::kUInt8
+                           ? reinterpret_cast<const char*>(g.u8.data())
+                       : g.storage == TexelGrid::Storage::kHalf
+                           ? reinterpret_cast<const char*>(g.f16.data())
+                           : reinterpret_cast<const char*>(g.f32.data());
+    for (size_t t : texel) __builtin_prefetch(base + t * bytes * size_t(g.channels));
+}
+
 LUMENFARM_FMA_CLONES Color Texture::Eval(Vec2 uv) const {
     if (grid_->channels == 1) {
         float v = 0;

@@ -107,6 +107,10 @@ class Texture {
 
     Color Eval(Vec2 uv) const;
     float EvalScalar(Vec2 uv) const;
+    // Asks the cache for the texels a lookup at uv reads (their rows), so that a caller
+    // that knows its next lookups (a stream of hits) overlaps their misses. No effect on
+    // any value.
+    void Prefetch(Vec2 uv) const;
 
     int width() const { return grid_->width; }
     int height() const { return grid_->height; }
