@@ -133,6 +133,10 @@ struct Accel::Impl {
     };
     static_assert(sizeof(TriangleInfo) == 64);
     std::vector<std::vector<TriangleInfo>> triangles;
+    // Whether the hit data outgrow the caches (kPrefetchBytes), so that prefetching them
+    // pays; in a small scene they stay cached and the extra pass would only cost.
+    static constexpr size_t kPrefetchBytes = size_t(2) << 20;
+    bool prefetch = false;
 };
 
 Accel::Accel(const std::vector<Shape>& shapes)
@@ -188,6 +192,12 @@ Accel::Accel(const std::vector<Shape>& shapes)
         rtcReleaseGeometry(g);
         ThrowOnEmbreeError(impl_->device, "geometry set-up");
     }
+    size_t hit_bytes = 0;
+    for (size_t i = 0; i < shapes.size(); ++i)
+        hit_bytes += impl_->triangles[i].size() * sizeof(Impl::TriangleInfo) +
+                     shapes[i].mesh.normals.size() * sizeof(Vec3) +
+                     shapes[i].mesh.uvs.size() * sizeof(Vec2);
+    impl_->prefetch = hit_bytes > Impl::kPrefetchBytes;
     rtcCommitScene(impl_->scene);
     ThrowOnEmbreeError(impl_->device, "BVH build");
 }
@@ -346,6 +356,10 @@ void InitContext(RTCIntersectContext& ctx, bool coherent) {
 
 }  // namespace
 
+// In two passes: every packet is traced and its answers parked in the hits (u, v in uv,
+// Embree's normal in ng) with their records prefetched, then each is made a SurfaceHit.
+// By the time the second pass reads a hit's triangle, the traversal of the packets after
+// it has given the prefetches time to arrive.
 void Accel::Intersect(const Ray* rays, int n, SurfaceHit* hits, bool coherent) const {
     static_assert(kPacket == 8);
     RTCIntersectContext ctx;
@@ -360,15 +374,35 @@ void Accel::Intersect(const Ray* rays, int n, SurfaceHit* hits, bool coherent) c
             rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
         }
         rtcIntersect8(valid, impl_->scene, &ctx, &rh);
+        if (!impl_->prefetch) {
+            for (int k = 0; k < m; ++k)
+                hits[i0 + k] =
+                    rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID
+                        ? SurfaceHit{}
+                        : MakeHit(rh.hit.geomID[k], rh.hit.primID[k], rh.hit.u[k],
+                                  rh.hit.v[k],
+                                  Vec3(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]),
+                                  rh.ray.tfar[k]);
+            continue;
+        }
         PrefetchHits(rh.hit.geomID, rh.hit.primID, m);
-        for (int k = 0; k < m; ++k)
-            hits[i0 + k] =
-                rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID
-                    ? SurfaceHit{}
-                    : MakeHit(rh.hit.geomID[k], rh.hit.primID[k], rh.hit.u[k],
-                              rh.hit.v[k],
-                              Vec3(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]),
-                              rh.ray.tfar[k]);
+        for (int k = 0; k < m; ++k) {
+            SurfaceHit& h = hits[i0 + k];
+            if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) {
+                h = SurfaceHit{};
+                continue;
+            }
+            h.shape = int(rh.hit.geomID[k]);
+            h.prim = rh.hit.primID[k];
+            h.t = rh.ray.tfar[k];
+            h.uv = Vec2(rh.hit.u[k], rh.hit.v[k]);
+            h.ng = Vec3(rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k]);
+        }
+    }
+    if (!impl_->prefetch) return;
+    for (int i = 0; i < n; ++i) {
+        SurfaceHit& h = hits[i];
+        if (h.valid()) h = MakeHit(unsigned(h.shape), h.prim, h.uv.x, h.uv.y, h.ng, h.t);
     }
 }
 

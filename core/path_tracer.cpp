@@ -42,8 +42,8 @@ inline const Material& PathTracer::HitMaterial(int index, Vec2 uv, Stream& s) co
     return s.scratch;
 }
 
-// The texels a later hit of the stream will read, asked for a few hits ahead: texture
-// lookups at incoherent hits miss the cache, and Bounce waited on each.
+// The texels a hit of the stream will read, asked for before the stream is shaded:
+// texture lookups at incoherent hits miss the cache, and Bounce waited on each.
 void PathTracer::PrefetchTextures(const SurfaceHit& hit) const {
     if (!hit.valid()) return;
     const Scene& scene = ctx_.scene;
@@ -210,12 +210,13 @@ void PathTracer::TraceStream(uint64_t iteration, const int* xs, const int* ys, i
         rays += live;
         if (recorder_)
             recorder_(recorder_user_, s.rays.data(), int(live), false, coherent);
+        if (!ctx_.scene.textures.empty())
+            for (size_t i = 0; i < live; ++i) PrefetchTextures(s.hits[i]);
         s.shadow_count = 0;  // at most one shadow ray per live path
         // Survivors move to the front, their next ray written in place (slot `kept`
         // was read already: kept <= i).
         size_t kept = 0;
         for (size_t i = 0; i < live; ++i) {
-            if (i + kPrefetchAhead < live) PrefetchTextures(s.hits[i + kPrefetchAhead]);
             if (!Bounce(s, i, depth, s.rays[kept])) continue;
             if (kept != i) s.paths[kept] = s.paths[i];
             ++kept;

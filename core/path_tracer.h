@@ -96,7 +96,6 @@ class PathTracer final : public Integrator {
     bool Bounce(Stream& s, size_t i, int depth, Ray& next_ray) const;
     void TraceShadowRays(Stream& s, bool coherent, uint64_t& rays) const;
     const Material& HitMaterial(int index, Vec2 uv, Stream& s) const;
-    static constexpr size_t kPrefetchAhead = 8;  // hits, for PrefetchTextures
     void PrefetchTextures(const SurfaceHit& hit) const;
     float EmitterWeight(const SurfaceHit& hit, bool specular, float prev_pdfW,
                         const Vec3& prev_p) const;
