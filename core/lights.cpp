@@ -21,12 +21,28 @@ Distribution1D::Distribution1D(const std::vector<double>& weights) {
         prob_[i] = float(weights[i] / sum);
     }
     if (!cdf_.empty()) cdf_.back() = 1.0;
+    const size_t n = cdf_.size();
+    guide_.resize(n + 1);
+    size_t i = 0;
+    for (size_t b = 0; b <= n; ++b) {
+        const double edge = double(b) / double(n);
+        while (i < n && !(cdf_[i] > edge)) ++i;
+        guide_[b] = uint32_t(i);
+    }
 }
 
 size_t Distribution1D::Sample(float u, float& prob) const {
     assert(!cdf_.empty());
-    auto it = std::upper_bound(cdf_.begin(), cdf_.end(), double(u));
-    size_t i = std::min(size_t(it - cdf_.begin()), cdf_.size() - 1);
+    // The first entry whose CDF exceeds u lies between the guides of u's bucket; one
+    // bucket more each side covers the rounding of u * size() and of the edges.
+    const size_t n = cdf_.size();
+    const double du = double(u);
+    const size_t b = size_t(std::clamp(du * double(n), 0.0, double(n)));
+    const size_t lo = guide_[b > 0 ? b - 1 : 0];
+    const size_t hi = std::min(n, size_t(guide_[std::min(n, b + 2)]) + 1);
+    auto it =
+        std::upper_bound(cdf_.begin() + ptrdiff_t(lo), cdf_.begin() + ptrdiff_t(hi), du);
+    size_t i = std::min(size_t(it - cdf_.begin()), n - 1);
     // Skip zero-probability entries that an upper_bound can land on only at u == cdf.
     while (prob_[i] == 0 && i + 1 < prob_.size()) ++i;
     prob = prob_[i];

@@ -11,6 +11,7 @@
 // weighed against each other (Veach, ch. 9).
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "core/accel.h"
@@ -74,6 +75,11 @@ class Distribution1D {
   private:
     std::vector<double> cdf_;
     std::vector<float> prob_;
+    // A guide table (Chen and Asau's cutpoint method): guide_[b] is the first index whose
+    // CDF exceeds b / size(), so Sample searches only the entries between two guides, a
+    // few at most, instead of the whole CDF (a cache miss per step for thousands of
+    // emitter triangles). It finds the index the search of the whole CDF would.
+    std::vector<uint32_t> guide_;
     double total_ = 0;
 };
 

@@ -2,6 +2,7 @@
 // the documented power rule and sum to one, every sample's pdf is the density it was
 // drawn from (the solid angle the lights subtend, and the power they emit, come out of
 // the estimators), and the pdfs the integrators look up for MIS agree with the samples.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <vector>
@@ -136,6 +137,49 @@ TEST_CASE("Distribution1D: probabilities sum to one and zero weights are never d
     const Distribution1D first_empty({0, 1});
     CHECK(first_empty.Sample(0.0f, prob) == 1);
     CHECK(prob == 1);
+}
+
+// Sample's guide table must find exactly the index a search of the whole CDF finds, for
+// u on the CDF's steps, next to them and anywhere, with empty entries and uneven weights.
+TEST_CASE("Distribution1D: the guided search picks what a full search picks",
+          "[lights]") {
+    uint64_t state = 12345;
+    auto next = [&] {
+        state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+        return double(state >> 11) * 0x1.0p-53;
+    };
+    for (int n : {1, 2, 3, 7, 64, 1000}) {
+        std::vector<double> w(static_cast<size_t>(n));
+        for (double& v : w) {
+            const double r = next();
+            v = r < 0.2 ? 0 : r < 0.3 ? 1e-9 * r : r < 0.4 ? 1e6 * r : r;
+        }
+        w[size_t(n) / 2] += 1;  // never all zero
+        const Distribution1D d(w);
+        // The reference: the same CDF, searched whole.
+        std::vector<double> cdf(w.size());
+        double sum = 0;
+        for (size_t i = 0; i < w.size(); ++i) cdf[i] = sum += w[i];
+        for (double& c : cdf) c /= sum;
+        cdf.back() = 1;
+        std::vector<float> us = {0.0f, 0.99999994f};
+        for (double c : cdf) {
+            const float f = float(c);
+            us.insert(us.end(), {f, std::nextafter(f, 0.0f), std::nextafter(f, 1.0f)});
+        }
+        for (int k = 0; k < 2000; ++k) us.push_back(float(next()));
+        for (float u : us) {
+            if (!(u >= 0 && u < 1)) continue;
+            size_t want = std::min(
+                size_t(std::upper_bound(cdf.begin(), cdf.end(), double(u)) - cdf.begin()),
+                cdf.size() - 1);
+            while (d.Probability(want) == 0 && want + 1 < d.size()) ++want;
+            float prob;
+            INFO("n " << n << " u " << u);
+            REQUIRE(d.Sample(u, prob) == want);
+            CHECK(prob == d.Probability(want));
+        }
+    }
 }
 
 TEST_CASE("LightSet chooses each light in proportion to its power", "[lights]") {
