@@ -229,10 +229,14 @@ void Texture::Interpolate(Vec2 uv, const Fetch& fetch, float* out) const {
                  r1 = size_t(Wrap(j + 1, H)) * size_t(W);
     const size_t idx[4] = {r0 + i0, r0 + i1, r1 + i0, r1 + i1};
     const float w[4] = {fx0 * fy0, fx1 * fy0, fx0 * fy1, fx1 * fy1};
+    // Unrolled (GCC's -O2 keeps these short loops, and the fused chains of the channels
+    // then wait on each other through the stack); the order of the additions is kept.
     for (int c = 0; c < C; ++c) out[c] = 0.0f;
+#pragma GCC unroll 4
     for (int k = 0; k < 4; ++k) {
         float t[C];
         fetch(idx[k], t);
+#pragma GCC unroll 3
         for (int c = 0; c < C; ++c) out[c] = Madd(t[c], w[k], out[c]);
     }
 }
@@ -246,6 +250,7 @@ void Texture::Lookup(Vec2 uv, float* out) const {
                 uv,
                 [&](size_t p, float* t) {
                     const uint8_t* s = &g.u8[p * C];
+#pragma GCC unroll 3
                     for (int c = 0; c < C; ++c) t[c] = lut_[s[c]];
                 },
                 out);
@@ -255,6 +260,7 @@ void Texture::Lookup(Vec2 uv, float* out) const {
                 uv,
                 [&](size_t p, float* t) {
                     const uint16_t* s = &g.f16[p * C];
+#pragma GCC unroll 3
                     for (int c = 0; c < C; ++c) t[c] = HalfToFloat(s[c]);
                 },
                 out);
