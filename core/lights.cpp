@@ -67,7 +67,7 @@ LightSet::LightSet(const std::vector<Shape>& shapes,
         const double lum = std::max(1e-6, double(Luminance(s.radiance)));
         for (uint32_t p = 0; p < s.primitive_count(); ++p) {
             const float area = PrimitiveArea(s, p);
-            Element el{int(si), p, area, {}, {}, {}, {}, {}};
+            Element el{int(si), p, area, {}, {}, {}, {}, 0};
             if (s.kind == Shape::Kind::kMesh) {
                 Vec3 p0, p1, p2;
                 TriangleVertices(s, p, p0, p1, p2);
@@ -75,14 +75,14 @@ LightSet::LightSet(const std::vector<Shape>& shapes,
                 el.e1 = p1 - p0;
                 el.e2 = p2 - p0;
                 el.n = Normalize(Cross(el.e1, el.e2));
-                el.error = TriangleError(p0, p1, p2);
+                el.error = TriangleError(p0, p1, p2).x;
             }
             elements_.push_back(el);
             weights.push_back(double(area) * kPi * lum);
         }
     }
     for (size_t i = 0; i < points.size(); ++i) {
-        elements_.push_back({-1, uint32_t(i), 0, {}, {}, {}, {}, {}});
+        elements_.push_back({-1, uint32_t(i), 0, {}, {}, {}, {}, 0});
         weights.push_back(4 * kPi *
                           std::max(1e-6, double(Luminance(points[i].intensity))));
     }
@@ -90,7 +90,7 @@ LightSet::LightSet(const std::vector<Shape>& shapes,
         // Power through the scene's bounding disk: pi R^2 times the mean radiance times
         // pi.
         env_element_ = elements_.size();
-        elements_.push_back({-2, 0, 0, {}, {}, {}, {}, {}});
+        elements_.push_back({-2, 0, 0, {}, {}, {}, {}, 0});
         weights.push_back(std::max(1e-6, double(env_->Power()) / 4 * double(kPi) *
                                              double(scene_radius_) * scene_radius_));
     }
@@ -164,7 +164,7 @@ void LightSet::SamplePoint(const Element& e, float u1, float u2, Vec3& p, Vec3& 
         const float su = std::sqrt(u1);
         const float b1 = u2 * su, b2 = su - b1;
         p = e.p0 + e.e1 * b1 + e.e2 * b2;
-        p_error = e.error;
+        p_error = Vec3(e.error);
         n = e.n;
     } else {
         const Vec3 d = SampleUniformSphere(u1, u2);

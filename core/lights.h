@@ -112,14 +112,18 @@ class LightSet {
     float EnvEmissionPdfW(const Vec3& w) const { return EnvPdfW(w) * inv_disk_area_; }
 
   private:
-    struct Element {
+    // One cache line: Sample reads one element at random per shading point.
+    struct alignas(64) Element {
         int shape = -1;  // -1: point light `prim`; -2: the environment
         uint32_t prim = 0;
         float area = 0;
-        // Triangles: p0 and the edges to p1, p2, the unit normal and the error bound,
-        // kept so that sampling a point is a few multiply-adds.
-        Vec3 p0, e1, e2, n, error;
+        // Triangles: p0 and the edges to p1, p2, the unit normal and the error bound
+        // (isotropic: TriangleError's), kept so that sampling a point is a few
+        // multiply-adds.
+        Vec3 p0, e1, e2, n;
+        float error = 0;
     };
+    static_assert(sizeof(Element) == 64);
     const std::vector<Shape>& shapes_;
     const std::vector<PointLight>& points_;
     std::vector<Element> elements_;
