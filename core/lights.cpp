@@ -33,13 +33,17 @@ Distribution1D::Distribution1D(const std::vector<double>& weights) {
 
 size_t Distribution1D::Sample(float u, float& prob) const {
     assert(!cdf_.empty());
-    // The first entry whose CDF exceeds u lies between the guides of u's bucket; one
-    // bucket more each side covers the rounding of u * size() and of the edges.
     const size_t n = cdf_.size();
     const double du = double(u);
-    const size_t b = size_t(std::clamp(du * double(n), 0.0, double(n)));
-    const size_t lo = guide_[b > 0 ? b - 1 : 0];
-    const size_t hi = std::min(n, size_t(guide_[std::min(n, b + 2)]) + 1);
+    // The first entry whose CDF exceeds u lies between the guides of u's bucket; one
+    // bucket more each side covers the rounding of u * size() and of the edges. A few
+    // entries are searched whole (cheaper than reading the guides).
+    size_t lo = 0, hi = n;
+    if (n > kUnguided) {
+        const size_t b = size_t(std::clamp(du * double(n), 0.0, double(n)));
+        lo = guide_[b > 0 ? b - 1 : 0];
+        hi = std::min(n, size_t(guide_[std::min(n, b + 2)]) + 1);
+    }
     auto it =
         std::upper_bound(cdf_.begin() + ptrdiff_t(lo), cdf_.begin() + ptrdiff_t(hi), du);
     size_t i = std::min(size_t(it - cdf_.begin()), n - 1);

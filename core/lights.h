@@ -80,6 +80,7 @@ class Distribution1D {
     // few at most, instead of the whole CDF (a cache miss per step for thousands of
     // emitter triangles). It finds the index the search of the whole CDF would.
     std::vector<uint32_t> guide_;
+    static constexpr size_t kUnguided = 16;  // sizes searched without the guides
     double total_ = 0;
 };
 
