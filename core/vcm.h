@@ -158,7 +158,6 @@ class VertexCM final : public Integrator {
   private:
     struct PathState;
     struct Constants;
-    struct LightPathCache;
     struct SplatRecord {
         uint32_t pixel;
         float r, g, b;
@@ -193,26 +192,10 @@ class VertexCM final : public Integrator {
     void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
                          const PathState& ps, const Constants& k, Chunk& chunk) const;
 
-    // A camera sub-path and its strategies at each vertex: emission hit, connection to a
-    // light, to the pixel's light path, merging.
-    Color TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
-                          uint64_t& rays, uint64_t& merges, Material& scratch,
-                          LightPathCache& cache) const;
-    PathState StartCameraPath(int x, int y, float jx, float jy, const Constants& k) const;
-    template <class MisWeight>
-    void AddEmitterHit(const PathState& ps, const Color& Le, MisWeight mis_weight,
-                       Color& L) const;
-    void ConnectToLight(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
-                        const PathState& ps, float u_sel, float u1, float u2,
-                        const Constants& k, uint64_t& rays, Color& L) const;
-    void ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
-                            const struct VertexBSDF& bsdf, const PathState& ps,
-                            const Constants& k, LightPathCache& cache, uint64_t& rays,
-                            Color& L) const;
-    void ConnectToLightVertex(const LightVertex& v, size_t index, const SurfaceHit& hit,
-                              const struct VertexBSDF& bsdf, const PathState& ps,
-                              const Constants& k, LightPathCache& cache, uint64_t& rays,
-                              Color& L) const;
+    // The camera pass (core/vcm_camera.cpp): a tile's camera sub-paths in a stream, one
+    // bounce at a time, their strategies' shadow rays traced in batches. A nested class,
+    // so it reads the iteration's light vertices and settings directly.
+    struct CameraPass;
     void Merge(const SurfaceHit& hit, const struct VertexBSDF& bsdf, const PathState& ps,
                const Constants& k, uint64_t& merges, Color& L) const;
 

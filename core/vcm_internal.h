@@ -79,23 +79,6 @@ struct VertexBSDF {
     }
 };
 
-// The vertices of one camera path's light path as connections need them (material and
-// BSDF, recomputed from the stored point and primitive), made when first needed and kept
-// for the camera path's later vertices: a light vertex's texture lookups and frame are
-// computed once per camera path instead of once per camera vertex.
-struct VertexCM::LightPathCache {
-    uint64_t pixel = ~uint64_t(0);    // the camera path it holds vertices for
-    std::vector<Material> materials;  // textured materials' values at the vertices
-    std::vector<std::optional<VertexBSDF>> bsdfs;
-    std::vector<Vec3> p_error;
-    void Reset(uint64_t px, size_t n) {
-        pixel = px;
-        if (materials.size() < n) materials.resize(n);
-        bsdfs.assign(n, std::nullopt);
-        p_error.resize(n);
-    }
-};
-
 struct VertexCM::PathState {
     SurfaceHit at;  // the vertex the next ray leaves from (invalid: a light/camera)
     Ray ray;
