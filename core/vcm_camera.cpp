@@ -23,14 +23,33 @@
 // with one slot per light vertex of the tile's pixels.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
 #include <optional>
 #include <vector>
 
+#include "core/bsdf_inline.h"
 #include "core/rng.h"
 #include "core/vcm.h"
 #include "core/vcm_internal.h"
-
 namespace lumenfarm {
+
+namespace {
+// VertexBSDF::Evaluate with the BSDF's code inlined (core/bsdf_inline.h: the same bits
+// as the out-of-line functions); it runs at every connection, twice.
+[[gnu::always_inline]] inline Color Evaluate(const VertexBSDF& b, const Vec3& w,
+                                             float& cos_shading, float& cos_geo,
+                                             float& pdf_dir, float& pdf_rev) {
+    const Vec3 wl = b.frame.ToLocal(w);
+    cos_shading = std::fabs(wl.z);
+    cos_geo = std::fabs(Dot(b.ng, w));
+    const Color f = bsdf_inline::EvalBSDF(*b.m, b.wo_local, wl, pdf_dir, pdf_rev, b.mode);
+    pdf_dir *= b.cont;
+    pdf_rev *= b.cont;
+    return f;
+}
+}  // namespace
 
 struct VertexCM::CameraPass {
     // The light vertices of a path's pixel (where the light pass stored them) and their
@@ -39,6 +58,14 @@ struct VertexCM::CameraPass {
         const LightVertex* vertices = nullptr;
         uint32_t count = 0;
         uint32_t pool = 0;
+    };
+    // A light vertex as connections use it: its BSDF, error bound, throughput and MIS
+    // quantities, decoded once per camera path.
+    struct LightEnd {
+        VertexBSDF bsdf;
+        Vec3 p_error;
+        Color beta;
+        mis::State mis;
     };
     // A thread's buffers, reused tile after tile (they only grow). Indexed by a path's
     // index in its tile (paths, pixels, estimates, light ranges), by its place among the
@@ -56,10 +83,12 @@ struct VertexCM::CameraPass {
         std::vector<Color> shadow_c;
         std::vector<uint32_t> shadow_index;
         std::vector<char> occluded;
+        std::vector<Ray> sorted_rays;       // the candidates' rays by octant
+        std::vector<uint32_t> sorted_from;  // the candidate of each sorted ray
+        std::vector<char> sorted_occluded;
         std::vector<uint32_t> merged_index;  // the paths that merged at this bounce
-        std::vector<std::optional<VertexBSDF>> pool_bsdf;
+        std::vector<std::optional<LightEnd>> pool;
         std::vector<Material> pool_material;  // a textured material's values there
-        std::vector<Vec3> pool_p_error;
         Material scratch;  // a textured material's values at a camera vertex
     };
 
@@ -80,7 +109,7 @@ struct VertexCM::CameraPass {
     void QueueConnections(uint32_t i, const SurfaceHit& hit, const VertexBSDF& bsdf);
     void QueueConnection(uint32_t i, const LightVertex& v, uint32_t slot,
                          const SurfaceHit& hit, const VertexBSDF& bsdf);
-    const VertexBSDF& LightBSDF(const LightVertex& v, uint32_t slot);
+    const LightEnd& Restore(const LightVertex& v, uint32_t slot);
     void TraceShadowRays(bool coherent);
 };
 
@@ -99,8 +128,10 @@ void VertexCM::CameraPass::Start(uint64_t iteration, uint32_t i) {
     s = Sampler(
         StreamKey(vcm.ctx_.settings.seed, iteration, StreamPurpose::kCameraPath, pixel));
     const float jx = s.Get1D(), jy = s.Get1D();
-    PathState& ps = b.paths[i];
-    ps = PathState();
+    PathState& ps = b.paths[i];  // every field a path reads before it writes it
+    ps.beta = Color(1.0f);
+    ps.length = 1;
+    ps.specular_path = true;
     float filter_x, filter_y;  // the pixel filter's density at the chosen raster position
     ps.ray = cam.GenerateRay(SampleFilter(cam.filter(), x, cam.width(), jx, filter_x),
                              SampleFilter(cam.filter(), y, cam.height(), jy, filter_y));
@@ -127,9 +158,8 @@ void VertexCM::CameraPass::StartLightRanges() {
         b.light[i] = {ch.vertices.data() + begin, end - begin, total};
         total += end - begin;
     }
-    b.pool_bsdf.assign(total, std::nullopt);
+    b.pool.assign(total, std::nullopt);
     if (b.pool_material.size() < total) b.pool_material.resize(total);
-    b.pool_p_error.resize(total);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -159,7 +189,7 @@ void VertexCM::CameraPass::QueueLightSample(uint32_t i, const SurfaceHit& hit,
     const LightSample ls = vcm.ctx_.lights.Sample(hit.p, u_sel, u1, u2);
     if (!ls.valid()) return;
     float cos_sh, cos_geo, pdf_dir, pdf_rev;
-    const Color f = bsdf.Evaluate(ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
+    const Color f = Evaluate(bsdf, ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
     if (IsBlack(f)) return;
     if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
     const double mis =
@@ -188,16 +218,19 @@ void VertexCM::CameraPass::QueueConnections(uint32_t i, const SurfaceHit& hit,
     }
 }
 
-// Light vertex v's BSDF, restored in pool slot `slot` when first asked for.
-const VertexBSDF& VertexCM::CameraPass::LightBSDF(const LightVertex& v, uint32_t slot) {
-    std::optional<VertexBSDF>& cached = b.pool_bsdf[slot];
+// Light vertex v as connections use it, restored in pool slot `slot` when first asked
+// for.
+const VertexCM::CameraPass::LightEnd& VertexCM::CameraPass::Restore(const LightVertex& v,
+                                                                    uint32_t slot) {
+    std::optional<LightEnd>& cached = b.pool[slot];
     if (!cached) {
         const Scene& scene = vcm.ctx_.scene;
         const VertexSurface sf = RestoreSurface(scene.shapes, vcm.prims_, v);
         const Material& lm = scene.ShadingMaterial(
             scene.shapes[size_t(sf.shape)].material, sf.uv, b.pool_material[slot]);
-        cached.emplace(lm, sf.ng, sf.ns, v.wo(), TransportMode::kImportance);
-        b.pool_p_error[slot] = sf.p_error;
+        cached.emplace(
+            LightEnd{VertexBSDF(lm, sf.ng, sf.ns, v.wo(), TransportMode::kImportance),
+                     sf.p_error, v.beta(), vcm.LightState(v, k)});
     }
     return *cached;
 }
@@ -212,22 +245,23 @@ void VertexCM::CameraPass::QueueConnection(uint32_t i, const LightVertex& v,
     const float d = std::sqrt(dist2);
     dir /= d;
     float cos_cam, cos_cam_geo, cam_dir, cam_rev;
-    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
+    const Color f_cam = Evaluate(bsdf, dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
     if (IsBlack(f_cam)) return;
-    const VertexBSDF& lbsdf = LightBSDF(v, slot);
+    const LightEnd& end = Restore(v, slot);
+    const VertexBSDF& lbsdf = end.bsdf;
     if (!lbsdf.valid) return;
     float cos_light, cos_light_geo, l_dir, l_rev;
-    const Color f_light = lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
+    const Color f_light = Evaluate(lbsdf, -dir, cos_light, cos_light_geo, l_dir, l_rev);
     if (IsBlack(f_light)) return;
     const double G = double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
     const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;
     const double l_dirA = double(l_dir) * cos_cam_geo / dist2;
-    const double mis = mis::WeightConnect(vcm.LightState(v, k), ps.mis, cam_dirA, cam_rev,
-                                          l_dirA, l_rev, k.mis);
-    const Color c = f_cam * f_light * v.beta() * float(mis * G);
+    const double mis =
+        mis::WeightConnect(end.mis, ps.mis, cam_dirA, cam_rev, l_dirA, l_rev, k.mis);
+    const Color c = f_cam * f_light * end.beta * float(mis * G);
     if (IsBlack(c)) return;
     b.shadow_rays.push_back(
-        SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, b.pool_p_error[slot], lbsdf.ng));
+        SpawnRayTo(hit.p, hit.p_error, hit.ng, v.p, end.p_error, lbsdf.ng));
     b.shadow_c.push_back(ps.beta * c);
     b.shadow_index.push_back(i);
 }
@@ -298,15 +332,36 @@ bool VertexCM::CameraPass::Bounce(uint32_t i, const SurfaceHit& hit) {
     return true;
 }
 
-// The bounce's candidates in packets; each unoccluded one adds to its path, in queue
-// order; then the bounce's merges.
+// The octant of a direction (the signs of its components).
+inline int Octant(const Vec3& d) {
+    return (d.x < 0 ? 1 : 0) | (d.y < 0 ? 2 : 0) | (d.z < 0 ? 4 : 0);
+}
+
+// The bounce's candidates in packets of rays with directions in the same octant, kept in
+// queue order within an octant (neighbouring paths' rays stay neighbours): a packet's
+// rays then share more of their traversal. Each unoccluded candidate then adds to its
+// path, in queue order; then the bounce's merges.
 void VertexCM::CameraPass::TraceShadowRays(bool coherent) {
     const size_t n = b.shadow_rays.size();
     if (n > 0) {
-        b.occluded.resize(n);
+        uint32_t start[9] = {};
+        for (const Ray& r : b.shadow_rays) ++start[Octant(r.d) + 1];
+        for (int o = 0; o < 8; ++o) start[o + 1] += start[o];
+        b.sorted_rays.resize(n);
+        b.sorted_from.resize(n);
+        for (size_t q = 0; q < n; ++q) {
+            const uint32_t pos = start[Octant(b.shadow_rays[q].d)]++;
+            b.sorted_rays[pos] = b.shadow_rays[q];
+            b.sorted_from[pos] = uint32_t(q);
+        }
+        b.sorted_occluded.resize(n);
         static_assert(sizeof(bool) == sizeof(char));
-        vcm.ctx_.accel.Occluded(b.shadow_rays.data(), int(n),
-                                reinterpret_cast<bool*>(b.occluded.data()), coherent);
+        vcm.ctx_.accel.Occluded(b.sorted_rays.data(), int(n),
+                                reinterpret_cast<bool*>(b.sorted_occluded.data()),
+                                coherent);
+        b.occluded.resize(n);
+        for (size_t pos = 0; pos < n; ++pos)
+            b.occluded[b.sorted_from[pos]] = b.sorted_occluded[pos];
         rays += n;
         for (size_t q = 0; q < n; ++q)
             if (!b.occluded[q]) b.L[b.shadow_index[q]] += b.shadow_c[q];
