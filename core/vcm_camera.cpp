@@ -89,6 +89,10 @@ struct VertexCM::CameraPass {
         std::vector<uint32_t> merged_index;  // the paths that merged at this bounce
         std::vector<std::optional<LightEnd>> pool;
         std::vector<Material> pool_material;  // a textured material's values there
+        // A slot holds a vertex of this tile's when its stamp is the tile's: slots are
+        // never cleared (a tile's pool of long light paths is larger than the cache).
+        std::vector<uint32_t> pool_stamp;
+        uint32_t stamp = 0;
         Material scratch;  // a textured material's values at a camera vertex
     };
 
@@ -158,8 +162,15 @@ void VertexCM::CameraPass::StartLightRanges() {
         b.light[i] = {ch.vertices.data() + begin, end - begin, total};
         total += end - begin;
     }
-    b.pool.assign(total, std::nullopt);
-    if (b.pool_material.size() < total) b.pool_material.resize(total);
+    if (b.pool.size() < total) {
+        b.pool.resize(total);
+        b.pool_material.resize(total);
+        b.pool_stamp.resize(total, 0);
+    }
+    if (++b.stamp == 0) {  // wrapped: forget every slot
+        std::fill(b.pool_stamp.begin(), b.pool_stamp.end(), 0);
+        b.stamp = 1;
+    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -223,7 +234,8 @@ void VertexCM::CameraPass::QueueConnections(uint32_t i, const SurfaceHit& hit,
 const VertexCM::CameraPass::LightEnd& VertexCM::CameraPass::Restore(const LightVertex& v,
                                                                     uint32_t slot) {
     std::optional<LightEnd>& cached = b.pool[slot];
-    if (!cached) {
+    if (b.pool_stamp[slot] != b.stamp) {
+        b.pool_stamp[slot] = b.stamp;
         const Scene& scene = vcm.ctx_.scene;
         const VertexSurface sf = RestoreSurface(scene.shapes, vcm.prims_, v);
         const Material& lm = scene.ShadingMaterial(
