@@ -6,10 +6,10 @@
 // time (intersect all, then every live path's strategies at its new vertex, then all the
 // shadow rays those produced), so Embree sees batches. Camera rays go in coherent
 // packets of 4 x 2 pixels, continuation rays and shadow rays in packets of 8 (Accel's
-// batch queries). At a vertex each strategy that connects produces shadow-ray
-// candidates: next-event estimation one, the connections one per light vertex that
-// passes the depth test and contributes; an unoccluded candidate adds its contribution
-// to its path.
+// batch queries), the shadow rays grouped by the octant of their direction. At a vertex
+// each strategy that connects produces shadow-ray candidates: next-event estimation one,
+// the connections one per light vertex that passes the depth test and contributes; an
+// unoccluded candidate adds its contribution to its path.
 //
 // Determinism: every path draws from its own keyed stream, the same dimensions in the
 // same order as a path traced alone, and adds to its estimate in the order a path traced
@@ -23,9 +23,6 @@
 // with one slot per light vertex of the tile's pixels.
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <ctime>
 #include <optional>
 #include <vector>
 
@@ -33,6 +30,7 @@
 #include "core/rng.h"
 #include "core/vcm.h"
 #include "core/vcm_internal.h"
+
 namespace lumenfarm {
 
 namespace {
