@@ -51,20 +51,6 @@ Camera::Camera(const CameraDesc& desc, int width, int height)
     raster_to_y_ = float(2 * ty / height);
 }
 
-std::optional<std::pair<float, float>> Camera::WorldToRaster(const Vec3& p) const {
-    const Vec3 v = p - eye_;
-    const float z = Dot(v, dir_);
-    // Mitsuba 3's sample_direction: near_clip <= z <= far_clip (also excludes z <= 0).
-    if (!(z >= near_clip_ && z <= far_clip_)) return std::nullopt;
-    const float sx = Dot(v, right_) / z / tan_x_;
-    const float sy = Dot(v, up_) / z / tan_y_;
-    const float x = (sx + 1) * 0.5f * float(width_);
-    const float y = (1 - sy) * 0.5f * float(height_);
-    if (!(x >= 0 && x < float(width_) && y >= 0 && y < float(height_)))
-        return std::nullopt;
-    return std::make_pair(x, y);
-}
-
 namespace {
 // The unit tent's distribution function over offsets d in [-1, 1], and its inverse.
 inline float TentCdf(float d) {

@@ -81,8 +81,22 @@ class Camera {
     }
 
     // Raster position of a world point, if it projects inside the image and its depth
-    // lies within [near_clip, far_clip] (else the camera does not see it).
-    std::optional<std::pair<float, float>> WorldToRaster(const Vec3& p) const;
+    // lies within [near_clip, far_clip] (else the camera does not see it). Inline: light
+    // tracing calls it once per light vertex.
+    std::optional<std::pair<float, float>> WorldToRaster(const Vec3& p) const {
+        const Vec3 v = p - eye_;
+        const float z = Dot(v, dir_);
+        // Mitsuba 3's sample_direction: near_clip <= z <= far_clip (also excludes z <=
+        // 0).
+        if (!(z >= near_clip_ && z <= far_clip_)) return std::nullopt;
+        const float sx = Dot(v, right_) / z / tan_x_;
+        const float sy = Dot(v, up_) / z / tan_y_;
+        const float x = (sx + 1) * 0.5f * float(width_);
+        const float y = (1 - sy) * 0.5f * float(height_);
+        if (!(x >= 0 && x < float(width_) && y >= 0 && y < float(height_)))
+            return std::nullopt;
+        return std::make_pair(x, y);
+    }
 
     // Area of the image plane at distance 1, A = 4 tanX tanY. The sensor's importance for
     // a direction making angle theta with the view axis is W = 1 / (A cos^4 theta) per

@@ -182,16 +182,21 @@ class VertexCM final : public Integrator {
     uint64_t TraceCameraPaths(uint64_t iteration, Film& film, const Constants& k,
                               tbb::task_arena& arena);
 
-    // A light sub-path: its vertices (stored for connections and merging) and its
-    // connections to the camera.
-    void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
-                        Chunk& chunk, Material& scratch) const;
+    // A chunk's light sub-paths, traced in a stream (core/vcm_light.cpp): their
+    // vertices (stored for connections and merging) and their connections to the
+    // camera.
+    struct LightStream;
+    void TraceLightChunk(uint64_t iteration, size_t c, const Constants& k, Chunk& chunk,
+                         LightStream& s) const;
+    bool LightBounce(LightStream& s, size_t i, const Constants& k) const;
+    void FinishLightChunk(LightStream& s, uint32_t n_paths, Chunk& chunk) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                 const PathState& ps) const;
     mis::State LightState(const LightVertex& v, const Constants& k) const;
     void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
-                         const PathState& ps, const Constants& k, Chunk& chunk) const;
+                         const PathState& ps, uint32_t local, const Constants& k,
+                         LightStream& s) const;
 
     // A camera sub-path and its strategies at each vertex: emission hit, connection to a
     // light, to the pixel's light path, merging.
