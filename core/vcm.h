@@ -190,6 +190,7 @@ class VertexCM final : public Integrator {
                          LightStream& s) const;
     bool LightBounce(LightStream& s, size_t i, const Constants& k) const;
     void FinishLightChunk(LightStream& s, uint32_t n_paths, Chunk& chunk) const;
+    static void SortConnections(LightStream& s);
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                 const PathState& ps) const;

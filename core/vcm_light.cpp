@@ -5,12 +5,12 @@
 // paths of a chunk advance together one segment at a time, their rays intersected in
 // batches (Accel's packet queries); each vertex's connection to the camera is prepared
 // at once (its splats staged, its shadow ray queued) and all the chunk's shadow rays are
-// traced together at the end. A path draws from its own keyed stream exactly as it would
-// traced alone. The vertices and splats are staged in the order of the stream (by length,
-// then path) and written at the end in path order, by length within a path, as a
-// path-by-path loop would write them: connections (core/vcm_camera.cpp) read path p's
-// vertices as a contiguous run (Chunk::path_ends), and each band's splats stay in a fixed
-// order, independent of threads.
+// traced together at the end, sorted by the pixel they reach. A path draws from its own
+// keyed stream exactly as it would traced alone. The vertices and splats are staged in
+// the order of the stream (by length, then path) and written at the end in path order, by
+// length within a path, as a path-by-path loop would write them: connections
+// (core/vcm_camera.cpp) read path p's vertices as a contiguous run (Chunk::path_ends),
+// and each band's splats stay in a fixed order, independent of threads.
 #include <algorithm>
 #include <cmath>
 
@@ -49,6 +49,10 @@ struct VertexCM::LightStream {
     std::vector<char> occluded;
     std::vector<PendingSplat> splats;
     std::vector<uint32_t> start, order;  // counting sort by path
+    // The shadow rays in image order (Morton order of their pixels).
+    std::vector<uint32_t> keys, key_tmp, ray_order, order_tmp;
+    std::vector<Ray> sorted_rays;
+    std::vector<char> sorted_occluded;
     // A textured material's values at the current vertex.
     Material scratch;
 };
@@ -67,6 +71,15 @@ void SortByPath(size_t n_items, uint32_t n_paths, PathOf path_of,
     for (size_t i = 0; i < n_items; ++i) order[start[path_of(i)]++] = uint32_t(i);
     for (uint32_t p = n_paths; p > 0; --p) start[p] = start[p - 1];
     start[0] = 0;
+}
+// The bits of v (< 2^12) spread to the even bit positions.
+inline uint32_t SpreadBits(uint32_t v) {
+    v &= 0xfff;
+    v = (v | (v << 8)) & 0x00ff00ffu;
+    v = (v | (v << 4)) & 0x0f0f0f0fu;
+    v = (v | (v << 2)) & 0x33333333u;
+    v = (v | (v << 1)) & 0x55555555u;
+    return v;
 }
 }  // namespace
 
@@ -196,16 +209,59 @@ inline bool VertexCM::LightBounce(LightStream& s, size_t i, const Constants& k) 
     return true;
 }
 
+// s.ray_order = the connections sorted by the Morton code of their first splat's pixel
+// (a stable radix sort: a function of the chunk alone), s.sorted_rays their shadow rays
+// in that order.
+void VertexCM::SortConnections(LightStream& s) {
+    const size_t n = s.connections.size();
+    s.keys.resize(n);
+    s.key_tmp.resize(n);
+    s.ray_order.resize(n);
+    s.order_tmp.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        const LightStream::PendingSplat& sp = s.splats[s.connections[i].first_splat];
+        s.keys[i] = SpreadBits(uint32_t(sp.px)) | SpreadBits(uint32_t(sp.py)) << 1;
+        s.ray_order[i] = uint32_t(i);
+    }
+    uint32_t count[256];
+    for (int shift = 0; shift < 24; shift += 8) {
+        std::fill(count, count + 256, 0u);
+        for (size_t i = 0; i < n; ++i) ++count[(s.keys[i] >> shift) & 255];
+        uint32_t sum = 0;
+        for (uint32_t& c : count) {
+            const uint32_t c0 = c;
+            c = sum;
+            sum += c0;
+        }
+        for (size_t i = 0; i < n; ++i) {
+            const uint32_t d = count[(s.keys[i] >> shift) & 255]++;
+            s.key_tmp[d] = s.keys[i];
+            s.order_tmp[d] = s.ray_order[i];
+        }
+        s.keys.swap(s.key_tmp);
+        s.ray_order.swap(s.order_tmp);
+    }
+    s.sorted_rays.resize(n);
+    s.sorted_occluded.resize(n);
+    for (size_t i = 0; i < n; ++i) s.sorted_rays[i] = s.shadow_rays[s.ray_order[i]];
+}
+
 // The chunk's shadow rays to the camera, then its splats and vertices in path order.
 void VertexCM::FinishLightChunk(LightStream& s, uint32_t n_paths, Chunk& chunk) const {
     const size_t n_conn = s.connections.size();
     s.occluded.resize(n_conn);
     static_assert(sizeof(bool) == sizeof(char));
-    // Incoherent packets: one chunk's shadow rays come from all over the scene (coherent
-    // traversal was slower on them, and so were single rays).
-    if (n_conn > 0)
-        ctx_.accel.Occluded(s.shadow_rays.data(), int(n_conn),
-                            reinterpret_cast<bool*>(s.occluded.data()), false);
+    // In image order, in coherent packets: rays to the camera from points that project
+    // to neighbouring pixels are alike (from nearly the same point in nearly the same
+    // direction where both are visible). In the order they were found they are not
+    // (traced as coherent packets they were twice as slow).
+    if (n_conn > 0) {
+        SortConnections(s);
+        ctx_.accel.Occluded(s.sorted_rays.data(), int(n_conn),
+                            reinterpret_cast<bool*>(s.sorted_occluded.data()), true);
+        for (size_t i = 0; i < n_conn; ++i)
+            s.occluded[s.ray_order[i]] = s.sorted_occluded[i];
+    }
     chunk.rays += n_conn;
     SortByPath(
         n_conn, n_paths, [&](size_t i) { return s.connections[i].local; }, s.start,
