@@ -182,22 +182,24 @@ class VertexCM final : public Integrator {
     uint64_t TraceCameraPaths(uint64_t iteration, Film& film, const Constants& k,
                               tbb::task_arena& arena);
 
-    // A chunk's light sub-paths, traced in a stream (core/vcm_light.cpp): their
-    // vertices (stored for connections and merging) and their connections to the
-    // camera.
+    // Light sub-paths (core/vcm_light.cpp), in groups of chunks: their vertices (stored
+    // for connections and merging) and their connections to the camera.
+    struct LightPath;
     struct LightStream;
+    void TraceLightGroup(uint64_t iteration, size_t c0, size_t c1, const Constants& k,
+                         LightStream& s);
     void TraceLightChunk(uint64_t iteration, size_t c, const Constants& k, Chunk& chunk,
                          LightStream& s) const;
-    bool LightBounce(LightStream& s, size_t i, const Constants& k) const;
-    void FinishLightChunk(LightStream& s, uint32_t n_paths, Chunk& chunk) const;
+    bool LightBounce(LightPath& path, const SurfaceHit& hit, const Constants& k,
+                     Chunk& chunk, LightStream& s) const;
+    void FinishLightGroup(LightStream& s, size_t c0, size_t c1);
     static void SortConnections(LightStream& s);
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                 const PathState& ps) const;
     mis::State LightState(const LightVertex& v, const Constants& k) const;
     void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
-                         const PathState& ps, uint32_t local, const Constants& k,
-                         LightStream& s) const;
+                         const PathState& ps, const Constants& k, LightStream& s) const;
 
     // A camera sub-path and its strategies at each vertex: emission hit, connection to a
     // light, to the pixel's light path, merging.
@@ -240,6 +242,10 @@ class VertexCM final : public Integrator {
     // Light paths per chunk. Chunks are consecutive and applied in order, so the size
     // changes only the load balance, never the sums.
     static constexpr int kChunkPaths = 512;
+    // The light pass traces the camera connections' shadow rays of up to kMaxGroupChunks
+    // consecutive chunks together, in at least kMinLightGroups groups where there are
+    // that many chunks (core/vcm_light.cpp).
+    static constexpr size_t kMaxGroupChunks = 16, kMinLightGroups = 64;
     // The light vertices of the iteration where the light pass wrote them: chunk c
     // holds paths [c kChunkPaths, (c + 1) kChunkPaths) in path order, and connections
     // read a path's vertices there.

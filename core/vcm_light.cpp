@@ -1,16 +1,23 @@
 // VertexCM's light pass: light sub-paths, their stored vertices and their connections to
 // the camera (light tracing).
 //
-// Traced in streams, as the path tracer's camera paths (core/path_tracer.cpp): the light
-// paths of a chunk advance together one segment at a time, their rays intersected in
-// batches (Accel's packet queries); each vertex's connection to the camera is prepared
-// at once (its splats staged, its shadow ray queued) and all the chunk's shadow rays are
-// traced together at the end, sorted by the pixel they reach. A path draws from its own
-// keyed stream exactly as it would traced alone. The vertices and splats are staged in
-// the order of the stream (by length, then path) and written at the end in path order, by
-// length within a path, as a path-by-path loop would write them: connections
-// (core/vcm_camera.cpp) read path p's vertices as a contiguous run (Chunk::path_ends),
-// and each band's splats stay in a fixed order, independent of threads.
+// A chunk's light paths are traced one after the other, each vertex stored in the chunk
+// at once (so a path's vertices form a contiguous run, by length, as connections in
+// core/vcm_camera.cpp read them through Chunk::path_ends). A vertex's connection to the
+// camera is prepared at once (its splats staged, its shadow ray queued); the shadow rays
+// of a group of consecutive chunks are traced together at the end, sorted by the pixel
+// they reach (Morton order) and as coherent packets: rays to the camera from points that
+// project to neighbouring pixels are alike. The visible connections' splats then go to
+// their chunk's bands in the order they were made (path order, by length within a path),
+// so each band's order is fixed, independent of threads, and the image is the one a
+// path-by-path loop tracing each shadow ray at once makes.
+//
+// Measured and left out: tracing a chunk's paths as a stream (all paths advancing one
+// segment at a time, continuation rays in incoherent packets of 8, vertices sorted back
+// into path order at the end) saved about 5% of Embree's time on those rays but cost
+// more in staging and copying than it saved (about 3% more CPU time per BPT iteration on
+// the Cornell box); shadow rays in their order of creation traced as coherent packets
+// took twice as long as incoherent ones, sorted by pixel they are the fastest.
 #include <algorithm>
 #include <cmath>
 
@@ -20,58 +27,56 @@
 
 namespace lumenfarm {
 
-// A task's buffers for the light paths of one chunk at a time (reused across chunks: they
-// only grow).
+// A light sub-path being traced.
+struct VertexCM::LightPath {
+    PathState ps;
+    Sampler sampler{0};
+    bool infinite = false;  // from the environment
+};
+
+// A task's buffers for one group of chunks at a time (reused: they only grow).
 struct VertexCM::LightStream {
-    struct Path {
-        PathState ps;
-        Sampler sampler{0};
-        uint32_t local = 0;  // the path's index within its chunk
-        bool infinite = false;
-    };
-    std::vector<Path> paths;     // the chunk's paths that started
-    std::vector<uint32_t> live;  // the live ones, in path order; their rays in `rays`
-    std::vector<Ray> rays;
-    std::vector<SurfaceHit> hits;
-    // Vertices in the order they were found, and the path of each.
-    std::vector<LightVertex> vertices;
-    std::vector<uint32_t> vertex_path;
-    // Connections to the camera with at least one splat, their shadow rays and splats.
+    // Connections to the camera with at least one splat, their shadow rays and splats, in
+    // the order they were made.
     struct Connection {
-        uint32_t local, first_splat, end_splat;
+        uint32_t first_splat, end_splat;
     };
     struct PendingSplat {
         int px, py;
         Color c;
     };
     std::vector<Connection> connections;
+    std::vector<uint32_t> chunk_connections;  // each chunk's first connection; the end
     std::vector<Ray> shadow_rays;
-    std::vector<char> occluded;
     std::vector<PendingSplat> splats;
-    std::vector<uint32_t> start, order;  // counting sort by path
-    // The shadow rays in image order (Morton order of their pixels).
+    std::vector<char> occluded;
+    // The shadow rays in image order: radix sort keys and scratch.
     std::vector<uint32_t> keys, key_tmp, ray_order, order_tmp;
     std::vector<Ray> sorted_rays;
     std::vector<char> sorted_occluded;
-    // A textured material's values at the current vertex.
+    // A textured material's values at the current vertex: a copy of the material made
+    // once per chunk and run of vertices on it, its textured fields set at each (as
+    // Scene::ShadingMaterial, without copying the whole material every time).
     Material scratch;
+    int scratch_material = -1;  // reset for every chunk (the scene may have changed)
+    const Material& HitMaterial(const Scene& scene, int index, Vec2 uv) {
+        const Material& m = scene.materials[size_t(index)];
+        if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
+        if (scratch_material != index) {
+            scratch = m;
+            scratch_material = index;
+        }
+        if (m.reflectance_texture >= 0)
+            *scratch.TexturedReflectance() =
+                scene.textures[size_t(m.reflectance_texture)]->Eval(uv);
+        if (m.opacity_texture >= 0)
+            scratch.opacity = std::clamp(
+                scene.textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
+        return scratch;
+    }
 };
 
 namespace {
-// order = the indices of the items in path order, stable (path_of(i) < n_paths); start[p]
-// is path p's first position in it (n_paths + 1 entries: the last is the count).
-template <class PathOf>
-void SortByPath(size_t n_items, uint32_t n_paths, PathOf path_of,
-                std::vector<uint32_t>& start, std::vector<uint32_t>& order) {
-    start.assign(size_t(n_paths) + 1, 0);
-    for (size_t i = 0; i < n_items; ++i) ++start[size_t(path_of(i)) + 1];
-    for (uint32_t p = 0; p < n_paths; ++p) start[p + 1] += start[p];
-    order.resize(n_items);
-    // Placing advances start[p] to path p + 1's start; shifting by one restores it.
-    for (size_t i = 0; i < n_items; ++i) order[start[path_of(i)]++] = uint32_t(i);
-    for (uint32_t p = n_paths; p > 0; --p) start[p] = start[p - 1];
-    start[0] = 0;
-}
 // The bits of v (< 2^12) spread to the even bit positions.
 inline uint32_t SpreadBits(uint32_t v) {
     v &= 0xfff;
@@ -107,10 +112,10 @@ inline LightVertex VertexCM::MakeLightVertex(const SurfaceHit& hit, const Vec3& 
 
 // Light tracing: connects a light vertex to the camera (t = 1) [VCM (46)-(47)]: stages a
 // splat on every pixel whose filter covers the vertex's image, and queues the shadow ray
-// that decides whether they count (FinishLightChunk).
+// that decides whether they count (FinishLightGroup).
 inline void VertexCM::ConnectToCamera(const SurfaceHit& hit, const VertexBSDF& bsdf,
-                                      const PathState& ps, uint32_t local,
-                                      const Constants& k, LightStream& s) const {
+                                      const PathState& ps, const Constants& k,
+                                      LightStream& s) const {
     const Camera& cam = ctx_.camera;
     const auto raster = cam.WorldToRaster(hit.p);
     if (!raster) return;
@@ -163,21 +168,21 @@ inline void VertexCM::ConnectToCamera(const SurfaceHit& hit, const VertexBSDF& b
     }
     const uint32_t end = uint32_t(s.splats.size());
     if (end == first) return;
-    s.connections.push_back({local, first, end});
+    s.connections.push_back({first, end});
     s.shadow_rays.push_back(
         SpawnRayTo(hit.p, hit.p_error, hit.ng, cam.position(), Vec3(0.0f), Vec3(0.0f)));
 }
 
-// One vertex of live path i (its ray's hit in s.hits[i]): stores it, connects it to the
-// camera and samples the next segment. False when the path ends here.
-inline bool VertexCM::LightBounce(LightStream& s, size_t i, const Constants& k) const {
+// One vertex of a light path, `hit` (its ray's): stores it in the chunk, connects it to
+// the camera and samples the next segment. False when the path ends here.
+inline bool VertexCM::LightBounce(LightPath& path, const SurfaceHit& hit,
+                                  const Constants& k, Chunk& chunk,
+                                  LightStream& s) const {
     const RenderSettings& st = ctx_.settings;
-    LightStream::Path& path = s.paths[s.live[i]];
     PathState& ps = path.ps;
-    const SurfaceHit& hit = s.hits[i];
     if (!hit.valid()) return false;
     const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
-    const Material& mat = ctx_.scene.ShadingMaterial(shape.material, hit.uv, s.scratch);
+    const Material& mat = s.HitMaterial(ctx_.scene, shape.material, hit.uv);
     const Vec3 wo = -ps.ray.d / float(Length(ps.ray.d));
     const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kImportance);
     if (!bsdf.valid) return false;
@@ -191,12 +196,10 @@ inline bool VertexCM::LightBounce(LightStream& s, size_t i, const Constants& k) 
 
     if (!bsdf.delta()) {
         // A black or broken throughput adds nothing to any strategy.
-        if ((use_vc_ || use_vm_) && IsFinite(ps.beta) && !IsBlack(ps.beta)) {
-            s.vertices.push_back(MakeLightVertex(hit, wo, ps));
-            s.vertex_path.push_back(path.local);
-        }
+        if ((use_vc_ || use_vm_) && IsFinite(ps.beta) && !IsBlack(ps.beta))
+            chunk.vertices.push_back(MakeLightVertex(hit, wo, ps));
         if ((use_vc_ || mode_ == Mode::kLightTrace) && ps.length + 1 <= st.max_depth)
-            ConnectToCamera(hit, bsdf, ps, path.local, k, s);
+            ConnectToCamera(hit, bsdf, ps, k, s);
     }
     // Stop if one more segment would make the path longer than allowed.
     if (ps.length + 2 > st.max_depth) return false;
@@ -210,7 +213,7 @@ inline bool VertexCM::LightBounce(LightStream& s, size_t i, const Constants& k) 
 }
 
 // s.ray_order = the connections sorted by the Morton code of their first splat's pixel
-// (a stable radix sort: a function of the chunk alone), s.sorted_rays their shadow rays
+// (a stable radix sort: a function of the group alone), s.sorted_rays their shadow rays
 // in that order.
 void VertexCM::SortConnections(LightStream& s) {
     const size_t n = s.connections.size();
@@ -246,15 +249,12 @@ void VertexCM::SortConnections(LightStream& s) {
     for (size_t i = 0; i < n; ++i) s.sorted_rays[i] = s.shadow_rays[s.ray_order[i]];
 }
 
-// The chunk's shadow rays to the camera, then its splats and vertices in path order.
-void VertexCM::FinishLightChunk(LightStream& s, uint32_t n_paths, Chunk& chunk) const {
+// The shadow rays to the camera of chunks [c0, c1), then each chunk's visible splats in
+// the order they were made.
+void VertexCM::FinishLightGroup(LightStream& s, size_t c0, size_t c1) {
     const size_t n_conn = s.connections.size();
     s.occluded.resize(n_conn);
     static_assert(sizeof(bool) == sizeof(char));
-    // In image order, in coherent packets: rays to the camera from points that project
-    // to neighbouring pixels are alike (from nearly the same point in nearly the same
-    // direction where both are visible). In the order they were found they are not
-    // (traced as coherent packets they were twice as slow).
     if (n_conn > 0) {
         SortConnections(s);
         ctx_.accel.Occluded(s.sorted_rays.data(), int(n_conn),
@@ -262,93 +262,87 @@ void VertexCM::FinishLightChunk(LightStream& s, uint32_t n_paths, Chunk& chunk) 
         for (size_t i = 0; i < n_conn; ++i)
             s.occluded[s.ray_order[i]] = s.sorted_occluded[i];
     }
-    chunk.rays += n_conn;
-    SortByPath(
-        n_conn, n_paths, [&](size_t i) { return s.connections[i].local; }, s.start,
-        s.order);
-    for (const uint32_t ci : s.order) {
-        if (s.occluded[ci]) continue;
-        const LightStream::Connection& cn = s.connections[ci];
-        for (uint32_t j = cn.first_splat; j < cn.end_splat; ++j)
-            Splat(chunk, s.splats[j].px, s.splats[j].py, s.splats[j].c);
+    for (size_t c = c0; c < c1; ++c) {
+        Chunk& chunk = chunks_[c];
+        const uint32_t begin = s.chunk_connections[c - c0];
+        const uint32_t end = s.chunk_connections[c - c0 + 1];
+        chunk.rays += end - begin;
+        for (uint32_t i = begin; i < end; ++i) {
+            if (s.occluded[i]) continue;
+            const LightStream::Connection& cn = s.connections[i];
+            for (uint32_t j = cn.first_splat; j < cn.end_splat; ++j)
+                Splat(chunk, s.splats[j].px, s.splats[j].py, s.splats[j].c);
+        }
     }
-    const size_t n_vert = s.vertices.size();
-    SortByPath(
-        n_vert, n_paths, [&](size_t i) { return s.vertex_path[i]; }, s.start, s.order);
-    chunk.vertices.resize(n_vert);
-    for (size_t j = 0; j < n_vert; ++j) chunk.vertices[j] = s.vertices[s.order[j]];
-    chunk.path_ends.resize(n_paths);
-    for (uint32_t p = 0; p < n_paths; ++p) chunk.path_ends[p] = s.start[p + 1];
 }
 
-// The light paths of chunk c, one segment at a time.
+// The light paths of chunk c, one after the other.
 void VertexCM::TraceLightChunk(uint64_t iteration, size_t c, const Constants& k,
                                Chunk& chunk, LightStream& s) const {
     const RenderSettings& st = ctx_.settings;
     const uint64_t n_total =
         uint64_t(ctx_.camera.width()) * uint64_t(ctx_.camera.height());
     const uint64_t first = uint64_t(c) * kChunkPaths;
-    const uint32_t n_paths = uint32_t(std::min(n_total, first + kChunkPaths) - first);
-    s.paths.clear();
-    s.vertices.clear();
-    s.vertex_path.clear();
-    s.connections.clear();
-    s.shadow_rays.clear();
-    s.splats.clear();
-    for (uint32_t i = 0; i < n_paths; ++i) {
-        Sampler sm(StreamKey(st.seed, iteration, StreamPurpose::kLightPath, first + i));
+    const uint64_t last = std::min(n_total, first + kChunkPaths);
+    s.scratch_material = -1;
+    chunk.vertices.clear();
+    chunk.path_ends.clear();
+    chunk.bands.resize(size_t(k.bands));
+    for (auto& b : chunk.bands) b.clear();
+    chunk.rays = 0;
+    for (uint64_t p = first; p < last; ++p) {
+        Sampler sm(StreamKey(st.seed, iteration, StreamPurpose::kLightPath, p));
         const float u_sel = sm.Get1D(), u1 = sm.Get1D(), u2 = sm.Get1D(), u3 = sm.Get1D(),
                     u4 = sm.Get1D();
         const EmissionSample es = ctx_.lights.Emit(u_sel, u1, u2, u3, u4);
-        if (!es.valid()) continue;
-        s.paths.push_back({StartLightPath(es, k), sm, i, es.infinite});
-    }
-    const size_t n_started = s.paths.size();
-    if (s.rays.size() < n_started) {
-        s.rays.resize(n_started);
-        s.hits.resize(n_started);
-    }
-    s.live.resize(n_started);
-    for (size_t i = 0; i < n_started; ++i) {
-        s.live[i] = uint32_t(i);
-        s.rays[i] = s.paths[i].ps.ray;
-    }
-    // Every round lengthens each live path by one segment, up to max_depth.
-    for (size_t live = n_started; live > 0;) {
-        ctx_.accel.Intersect(s.rays.data(), int(live), s.hits.data(), false);
-        chunk.rays += live;
-        size_t kept = 0;  // survivors move to the front, in path order
-        for (size_t i = 0; i < live; ++i) {
-            if (!LightBounce(s, i, k)) continue;
-            const uint32_t p = s.live[i];
-            s.live[kept] = p;
-            s.rays[kept] = s.paths[p].ps.ray;  // slot `kept` was read already
-            ++kept;
+        if (es.valid()) {
+            LightPath path{StartLightPath(es, k), sm, es.infinite};
+            // Each round lengthens the path by one segment, up to max_depth.
+            for (bool more = true; more;) {
+                const SurfaceHit hit = ctx_.accel.Intersect(path.ps.ray);
+                ++chunk.rays;
+                more = LightBounce(path, hit, k, chunk, s);
+            }
         }
-        live = kept;
+        chunk.path_ends.push_back(uint32_t(chunk.vertices.size()));
     }
-    FinishLightChunk(s, n_paths, chunk);
 }
 
-// Light sub-paths, in fixed chunks of path indices.
+// The light paths of chunks [c0, c1), their shadow rays to the camera traced together.
+void VertexCM::TraceLightGroup(uint64_t iteration, size_t c0, size_t c1,
+                               const Constants& k, LightStream& s) {
+    s.connections.clear();
+    s.shadow_rays.clear();
+    s.splats.clear();
+    s.chunk_connections.assign(1, 0);
+    for (size_t c = c0; c < c1; ++c) {
+        TraceLightChunk(iteration, c, k, chunks_[c], s);
+        s.chunk_connections.push_back(uint32_t(s.connections.size()));
+    }
+    FinishLightGroup(s, c0, c1);
+}
+
+// Light sub-paths, in fixed chunks of path indices, in groups of consecutive chunks
+// whose shadow rays to the camera are traced together: the more rays, the closer their
+// neighbours in image order. The group size depends on the image size alone, so the
+// packets are the same for any thread count; enough groups remain to balance the load.
 void VertexCM::TraceLightPaths(uint64_t iteration, const Constants& k,
                                tbb::task_arena& arena) {
     const uint64_t n_paths =
         uint64_t(ctx_.camera.width()) * uint64_t(ctx_.camera.height());
     const size_t n_chunks = size_t((n_paths + kChunkPaths - 1) / kChunkPaths);
     chunks_.resize(n_chunks);
+    const size_t group =
+        std::clamp<size_t>(n_chunks / kMinLightGroups, 1, kMaxGroupChunks);
+    const size_t n_groups = (n_chunks + group - 1) / group;
     arena.execute([&] {
         tbb::parallel_for(
-            tbb::blocked_range<size_t>(0, n_chunks, 1),
+            tbb::blocked_range<size_t>(0, n_groups, 1),
             [&](const tbb::blocked_range<size_t>& r) {
                 thread_local LightStream stream;
-                for (size_t c = r.begin(); c != r.end(); ++c) {
-                    Chunk& ch = chunks_[c];
-                    ch.bands.resize(size_t(k.bands));
-                    for (auto& b : ch.bands) b.clear();
-                    ch.rays = 0;
-                    TraceLightChunk(iteration, c, k, ch, stream);
-                }
+                for (size_t g = r.begin(); g != r.end(); ++g)
+                    TraceLightGroup(iteration, g * group,
+                                    std::min(n_chunks, (g + 1) * group), k, stream);
             },
             tbb::simple_partitioner());
     });
