@@ -193,7 +193,7 @@ class VertexCM final : public Integrator {
     bool LightBounce(LightPath& path, const SurfaceHit& hit, const Constants& k,
                      Chunk& chunk, LightStream& s) const;
     void FinishLightGroup(LightStream& s, size_t c0, size_t c1);
-    static void SortConnections(LightStream& s);
+    void SortConnections(LightStream& s) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                 const PathState& ps) const;

@@ -77,9 +77,9 @@ struct VertexCM::LightStream {
 };
 
 namespace {
-// The bits of v (< 2^12) spread to the even bit positions.
+// The bits of v (< 2^8) spread to the even bit positions.
 inline uint32_t SpreadBits(uint32_t v) {
-    v &= 0xfff;
+    v &= 0xff;
     v = (v | (v << 8)) & 0x00ff00ffu;
     v = (v | (v << 4)) & 0x0f0f0f0fu;
     v = (v | (v << 2)) & 0x33333333u;
@@ -212,10 +212,14 @@ inline bool VertexCM::LightBounce(LightPath& path, const SurfaceHit& hit,
     return true;
 }
 
-// s.ray_order = the connections sorted by the Morton code of their first splat's pixel
-// (a stable radix sort: a function of the group alone), s.sorted_rays their shadow rays
-// in that order.
-void VertexCM::SortConnections(LightStream& s) {
+// s.ray_order = the connections sorted by the Morton code of the square of pixels
+// holding their first splat (a stable radix sort on 16 bits: a function of the group
+// alone), s.sorted_rays their shadow rays in that order. The squares are as small as
+// keep 256 of them across the image's larger side.
+void VertexCM::SortConnections(LightStream& s) const {
+    const int side = std::max(ctx_.camera.width(), ctx_.camera.height());
+    int shift = 0;
+    while ((side - 1) >> shift >= 256) ++shift;
     const size_t n = s.connections.size();
     s.keys.resize(n);
     s.key_tmp.resize(n);
@@ -223,13 +227,14 @@ void VertexCM::SortConnections(LightStream& s) {
     s.order_tmp.resize(n);
     for (size_t i = 0; i < n; ++i) {
         const LightStream::PendingSplat& sp = s.splats[s.connections[i].first_splat];
-        s.keys[i] = SpreadBits(uint32_t(sp.px)) | SpreadBits(uint32_t(sp.py)) << 1;
+        s.keys[i] = SpreadBits(uint32_t(sp.px >> shift)) |
+                    SpreadBits(uint32_t(sp.py >> shift)) << 1;
         s.ray_order[i] = uint32_t(i);
     }
     uint32_t count[256];
-    for (int shift = 0; shift < 24; shift += 8) {
+    for (int digit = 0; digit < 16; digit += 8) {
         std::fill(count, count + 256, 0u);
-        for (size_t i = 0; i < n; ++i) ++count[(s.keys[i] >> shift) & 255];
+        for (size_t i = 0; i < n; ++i) ++count[(s.keys[i] >> digit) & 255];
         uint32_t sum = 0;
         for (uint32_t& c : count) {
             const uint32_t c0 = c;
@@ -237,7 +242,7 @@ void VertexCM::SortConnections(LightStream& s) {
             sum += c0;
         }
         for (size_t i = 0; i < n; ++i) {
-            const uint32_t d = count[(s.keys[i] >> shift) & 255]++;
+            const uint32_t d = count[(s.keys[i] >> digit) & 255]++;
             s.key_tmp[d] = s.keys[i];
             s.order_tmp[d] = s.ray_order[i];
         }
