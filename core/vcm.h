@@ -245,7 +245,7 @@ class VertexCM final : public Integrator {
     // The light pass traces the camera connections' shadow rays of up to kMaxGroupChunks
     // consecutive chunks together, in at least kMinLightGroups groups where there are
     // that many chunks (core/vcm_light.cpp).
-    static constexpr size_t kMaxGroupChunks = 16, kMinLightGroups = 64;
+    static constexpr size_t kMaxGroupChunks = 8, kMinLightGroups = 64;
     // The light vertices of the iteration where the light pass wrote them: chunk c
     // holds paths [c kChunkPaths, (c + 1) kChunkPaths) in path order, and connections
     // read a path's vertices there.
