@@ -138,6 +138,33 @@ TEST_CASE("bidirectional iterations are bit-identical with 1 and 2 threads",
     }
 }
 
+// At this size the light pass traces its shadow rays to the camera in groups of two
+// chunks of light paths (core/vcm_light.cpp), in image order: the splats must still
+// land in the same order for any thread count.
+TEST_CASE("light tracing in groups of chunks is bit-identical with 1 and 2 threads",
+          "[vcm][determinism]") {
+    const Scene scene = LoadScene(std::string(LUMENFARM_TEST_SCENES) + "/mixed.json");
+    for (Algorithm a : {Algorithm::kLT, Algorithm::kBPT}) {
+        INFO(AlgorithmName(a));
+        RenderSettings st = Settings(a, 6);
+        st.width = 320;
+        st.height = 208;  // 130 chunks of 512 light paths
+        RenderContext ctx(scene, st);
+        auto i1 = MakeIntegrator(ctx), i2 = MakeIntegrator(ctx);
+        tbb::task_arena one(1), two(2);
+        Film f1(st.width, st.height), f2(st.width, st.height);
+        i1->RunIteration(0, f1, one);
+        i2->RunIteration(0, f2, two);
+        CHECK(f1.sums() == f2.sums());
+        CHECK(i1->stats().rays == i2->stats().rays);
+        CHECK(i1->stats().light_vertices == i2->stats().light_vertices);
+        CHECK(i1->stats().invalid_samples == 0);
+        double total = 0;
+        for (double v : f1.sums()) total += v;
+        CHECK(total > 0);
+    }
+}
+
 TEST_CASE("numerically stable at the extremes", "[vcm][extremes]") {
     auto finite_run = [](const Scene& scene, RenderSettings s, int iterations) {
         RenderContext ctx(scene, s);
