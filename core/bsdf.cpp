@@ -66,4 +66,25 @@ BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1,
     return bsdf_inline::SampleBSDF(m, wo, u_lobe, u1, u2, mode);
 }
 
+BSDFAtWo::BSDFAtWo(const Material& m, const Vec3& wo, TransportMode mode)
+    : m_(&m), wo_(wo), mode_(mode) {
+    if (!m.Is<RoughPlastic>()) return;  // the generic path: EvalBSDF itself
+    // The sidedness adapter's decision at wo (bsdf_inline::ToModelSide).
+    Vec3 w = wo;
+    if (w.z < 0) {
+        if (!m.twosided) {
+            kind_ = Kind::kBlack;
+            return;
+        }
+        w.z = -w.z;
+        flip_ = true;
+    }
+    if (!(w.z > 0)) {
+        kind_ = Kind::kBlack;
+        return;
+    }
+    kind_ = Kind::kRoughPlastic;
+    rough_plastic_ = std::get_if<RoughPlastic>(&m.model)->FixWo(w);
+}
+
 }  // namespace lumenfarm

@@ -76,6 +76,7 @@
 // weights and ContinuationProbability stay functions of the material, not of the hit.
 #pragma once
 
+#include <cstdint>
 #include <variant>
 
 #include "core/bsdfs/common.h"
@@ -182,5 +183,25 @@ float ContinuationProbability(const Material& m);
 float PdfBSDF(const Material& m, const Vec3& wo, const Vec3& wi);
 BSDFSample SampleBSDF(const Material& m, const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode);
+
+// A material's BSDF at one fixed direction wo, for evaluating many directions wi at it
+// (merging's photons at one camera vertex): Eval(wi, pdf_dir, pdf_rev) gives exactly the
+// bits of EvalBSDF(m, wo, wi, pdf_dir, pdf_rev, mode), with what depends on wo alone (the
+// side, and for roughplastic its coat's terms at wo: RoughPlastic::AtWo) computed once by
+// the constructor. Eval is inline (core/bsdf_inline.h). Keeps a pointer to m.
+class BSDFAtWo {
+  public:
+    BSDFAtWo(const Material& m, const Vec3& wo, TransportMode mode);
+    inline Color Eval(const Vec3& wi, float& pdf_dir, float& pdf_rev) const;
+
+  private:
+    enum class Kind : uint8_t { kGeneric, kBlack, kRoughPlastic };
+    const Material* m_;
+    Vec3 wo_;
+    TransportMode mode_;
+    Kind kind_ = Kind::kGeneric;
+    bool flip_ = false;  // wo on the back of a two-sided model: both mirrored
+    RoughPlastic::AtWo rough_plastic_{};
+};
 
 }  // namespace lumenfarm

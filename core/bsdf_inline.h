@@ -190,3 +190,31 @@ template <class M>
 }
 
 }  // namespace lumenfarm::bsdf_inline
+
+namespace lumenfarm {
+
+// bsdf_inline::EvalBSDF with pdfs at the fixed wo (see BSDFAtWo): the sidedness adapter's
+// decision about wo was made once, the mask's opacity applies as there.
+[[gnu::always_inline]] inline Color BSDFAtWo::Eval(const Vec3& wi, float& pdf_dir,
+                                                   float& pdf_rev) const {
+    switch (kind_) {
+        case Kind::kBlack:
+            pdf_dir = pdf_rev = 0;
+            return Color(0.0f);
+        case Kind::kRoughPlastic: {
+            const Vec3 w(wi.x, wi.y, flip_ ? -wi.z : wi.z);
+            Color f(0.0f);
+            pdf_dir = pdf_rev = 0;
+            if (w.z > 0)
+                f = std::get_if<RoughPlastic>(&m_->model)
+                        ->EvalPdfs(rough_plastic_, w, pdf_dir, pdf_rev);
+            pdf_dir *= m_->opacity;
+            pdf_rev *= m_->opacity;
+            return f * m_->opacity;
+        }
+        default:
+            return bsdf_inline::EvalBSDF(*m_, wo_, wi, pdf_dir, pdf_rev, mode_);
+    }
+}
+
+}  // namespace lumenfarm

@@ -16,25 +16,18 @@ namespace lumenfarm {
 // Compact directions
 // ---------------------------------------------------------------------------------------
 
+using light_vertex_detail::SignNotZero;
+
 namespace {
-inline float SignNotZero(float v) { return v >= 0 ? 1.0f : -1.0f; }
 inline uint32_t QuantiseSnorm16(float v) {
     const float c = std::clamp(v, -1.0f, 1.0f);
     // Round half away from zero without a libm call.
     return uint32_t(uint16_t(int16_t(int(c * 32767.0f + (c >= 0 ? 0.5f : -0.5f)))));
 }
-inline float DequantiseSnorm16(uint32_t q) {
-    return float(int16_t(uint16_t(q))) / 32767.0f;
-}
 inline uint32_t FloatBits(float f) {
     uint32_t b;
     std::memcpy(&b, &f, 4);
     return b;
-}
-inline float BitsFloat(uint32_t b) {
-    float f;
-    std::memcpy(&f, &b, 4);
-    return f;
 }
 }  // namespace
 
@@ -49,25 +42,12 @@ uint32_t EncodeOct(const Vec3& n) {
     return QuantiseSnorm16(x) | (QuantiseSnorm16(y) << 16);
 }
 
-Vec3 DecodeOct(uint32_t code) {
-    float x = DequantiseSnorm16(code & 0xffffu), y = DequantiseSnorm16(code >> 16);
-    const float z = 1 - std::fabs(x) - std::fabs(y);
-    if (z < 0) {
-        const float ox = x;
-        x = (1 - std::fabs(y)) * SignNotZero(ox);
-        y = (1 - std::fabs(ox)) * SignNotZero(y);
-    }
-    return Normalize(Vec3(x, y, z));
-}
-
 // ---------------------------------------------------------------------------------------
 // Quantised throughput and MIS quantities
 // ---------------------------------------------------------------------------------------
 
-namespace {
-constexpr int kMantissaBits = 11;
-constexpr int kExpBias = 64;  // stored exponent e: the largest channel is below 2^(e-64)
-}  // namespace
+using light_vertex_detail::kExpBias;
+using light_vertex_detail::kMantissaBits;
 
 // Channels as multiples m of 2^(E - 11) with E the least power of two above the largest
 // channel (so its m is in [1024, 2047]), E in [-63, 63]: smaller colours flush to zero,
@@ -105,17 +85,6 @@ uint64_t EncodeSharedExpRGB(const Color& c, uint64_t dither) {
     return code;
 }
 
-Color DecodeSharedExpRGB(uint64_t code) {
-    const int e = int(code & 0x7f);
-    if (e == 0) return Color(0.0f);
-    // 2^(E - 11), built from its exponent bits (E - 11 + 127 is in [53, 179]).
-    const float scale = BitsFloat(uint32_t(e - kExpBias - kMantissaBits + 127) << 23);
-    const uint32_t mask = (1u << kMantissaBits) - 1;
-    return Color(float(uint32_t(code >> 7) & mask) * scale,
-                 float(uint32_t(code >> (7 + kMantissaBits)) & mask) * scale,
-                 float(uint32_t(code >> (7 + 2 * kMantissaBits)) & mask) * scale);
-}
-
 // The top 20 bits of the positive float's 31 (exponent and 12 mantissa bits), rounded to
 // nearest (a carry into the exponent is the right rounding).
 uint32_t EncodeMis20(double v) {
@@ -123,8 +92,6 @@ uint32_t EncodeMis20(double v) {
     const float f = float(std::min(v, 1e30));
     return (FloatBits(f) + (1u << 10)) >> 11;
 }
-
-float DecodeMis20(uint32_t code) { return BitsFloat(code << 11); }
 
 LightVertex LightVertex::Make(const Vec3& p, uint32_t prim, const Vec3& wo,
                               const Color& beta, double dVCM, double dVC_or_dVM,

@@ -23,7 +23,9 @@
 // nothing).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "core/math.h"
@@ -32,16 +34,16 @@
 namespace lumenfarm {
 
 uint32_t EncodeOct(const Vec3& unit);
-Vec3 DecodeOct(uint32_t code);
+inline Vec3 DecodeOct(uint32_t code);
 
 // Quantised values (exposed for the tests).
 // 40 bits; c >= 0 and finite. dither: three 21-bit rounding offsets (see the .cpp).
 constexpr uint64_t kRoundNearest =
     (uint64_t(1) << 20) * (1 + (uint64_t(1) << 21) + (uint64_t(1) << 42));
 uint64_t EncodeSharedExpRGB(const Color& c, uint64_t dither = kRoundNearest);
-Color DecodeSharedExpRGB(uint64_t code);
+inline Color DecodeSharedExpRGB(uint64_t code);
 uint32_t EncodeMis20(double v);  // v >= 0; saturates at 1e30
-float DecodeMis20(uint32_t code);
+inline float DecodeMis20(uint32_t code);
 
 struct LightVertex {
     Vec3 p;
@@ -62,6 +64,75 @@ struct LightVertex {
     Vec3 wo() const { return DecodeOct(wo_oct); }
 };
 static_assert(sizeof(LightVertex) == 32, "light vertices are 32 bytes");
+
+// Merging's copy of a light vertex (VertexCM's photon map, in the grid's slot order):
+// what merging reads and nothing else, 32 bytes as well. The primitive number gives way
+// to what merging needed it for: the survival probability of the vertex's material (a
+// float: exact, where looking the shape up per merged candidate was a binary search).
+struct MergeVertex {
+    Vec3 p;
+    float cont;  // the vertex's Russian roulette survival probability
+    uint32_t wo_oct;
+    uint32_t hi;  // as LightVertex's
+    uint64_t lo;
+
+    static MergeVertex Of(const LightVertex& v, float cont) {
+        return {v.p, cont, v.wo_oct, v.hi, v.lo};
+    }
+    Color beta() const { return DecodeSharedExpRGB(lo & ((uint64_t(1) << 40) - 1)); }
+    float dVCM() const { return DecodeMis20(uint32_t(lo >> 40) & 0xfffffu); }
+    float dVC_or_dVM() const {
+        return DecodeMis20(uint32_t(lo >> 60) | ((hi & 0xffffu) << 4));
+    }
+    int length() const { return int(hi >> 16); }
+    Vec3 wo() const { return DecodeOct(wo_oct); }
+};
+static_assert(sizeof(MergeVertex) == 32, "merge vertices are 32 bytes");
+
+// ---- The decoders, inline: connections and merging call them per vertex visited. ----
+
+namespace light_vertex_detail {
+constexpr int kMantissaBits = 11;
+constexpr int kExpBias = 64;  // stored exponent e: the largest channel is below 2^(e-64)
+inline float SignNotZero(float v) { return v >= 0 ? 1.0f : -1.0f; }
+inline float DequantiseSnorm16(uint32_t q) {
+    return float(int16_t(uint16_t(q))) / 32767.0f;
+}
+inline float BitsFloat(uint32_t b) {
+    float f;
+    std::memcpy(&f, &b, 4);
+    return f;
+}
+}  // namespace light_vertex_detail
+
+inline Vec3 DecodeOct(uint32_t code) {
+    using namespace light_vertex_detail;
+    float x = DequantiseSnorm16(code & 0xffffu), y = DequantiseSnorm16(code >> 16);
+    const float z = 1 - std::fabs(x) - std::fabs(y);
+    if (z < 0) {
+        const float ox = x;
+        x = (1 - std::fabs(y)) * SignNotZero(ox);
+        y = (1 - std::fabs(ox)) * SignNotZero(y);
+    }
+    return Normalize(Vec3(x, y, z));
+}
+
+// 2^(E - 11) times each channel's 11-bit mantissa (the encoder is in the .cpp).
+inline Color DecodeSharedExpRGB(uint64_t code) {
+    using namespace light_vertex_detail;
+    const int e = int(code & 0x7f);
+    if (e == 0) return Color(0.0f);
+    // 2^(E - 11), built from its exponent bits (E - 11 + 127 is in [53, 179]).
+    const float scale = BitsFloat(uint32_t(e - kExpBias - kMantissaBits + 127) << 23);
+    const uint32_t mask = (1u << kMantissaBits) - 1;
+    return Color(float(uint32_t(code >> 7) & mask) * scale,
+                 float(uint32_t(code >> (7 + kMantissaBits)) & mask) * scale,
+                 float(uint32_t(code >> (7 + 2 * kMantissaBits)) & mask) * scale);
+}
+
+inline float DecodeMis20(uint32_t code) {
+    return light_vertex_detail::BitsFloat(code << 11);
+}
 
 // Numbers every primitive of a scene (mesh triangles, spheres) in shape order, and
 // finds a number's shape again in constant time for scenes of large meshes (a table of

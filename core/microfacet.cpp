@@ -2,35 +2,6 @@
 
 namespace lumenfarm {
 
-namespace {
-inline float Tan2Theta(const Vec3& v) {
-    const float c2 = v.z * v.z;
-    return std::max(0.0f, 1 - c2) / c2;
-}
-}  // namespace
-
-float MicrofacetDistribution::D(const Vec3& m) const {
-    if (m.z <= 0) return 0;
-    const float c2 = m.z * m.z, a2 = alpha * alpha;
-    const float t2 = Tan2Theta(m);
-    if (type == MicrofacetType::kBeckmann)  // exp(-tan^2 / a^2) / (pi a^2 cos^4)
-        return std::exp(-t2 / a2) / (kPi * a2 * c2 * c2);
-    const float s = 1 + t2 / a2;  // 1 / (pi a^2 cos^4 (1 + tan^2 / a^2)^2)
-    return 1 / (kPi * a2 * c2 * c2 * s * s);
-}
-
-float MicrofacetDistribution::G1(const Vec3& v, const Vec3& m) const {
-    if (Dot(v, m) * v.z <= 0) return 0;
-    const float t2 = Tan2Theta(v);
-    if (t2 == 0) return 1;
-    if (type == MicrofacetType::kBeckmann) {
-        const float a = 1 / (alpha * std::sqrt(t2));
-        if (a >= 1.6f) return 1;
-        return (3.535f * a + 2.181f * a * a) / (1 + 2.276f * a + 2.577f * a * a);
-    }
-    return 2 / (1 + std::sqrt(1 + alpha * alpha * t2));
-}
-
 Vec3 MicrofacetDistribution::Sample(const Vec3& w, float u1, float u2) const {
     const float phi = 2 * kPi * u2;
     if (type == MicrofacetType::kBeckmann) {

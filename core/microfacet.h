@@ -16,6 +16,9 @@
 //   the same either way; only the variance differs.)
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+
 #include "core/math.h"
 
 namespace lumenfarm {
@@ -27,10 +30,34 @@ struct MicrofacetDistribution {
     float alpha = 0.1f;
 
     // D(m), normalised so that integral D(m) cos(theta_m) dm = 1 [Walter (24)/(33)].
-    float D(const Vec3& m) const;
+    // (Inline, as G1: the rough models' Eval and Pdf call them per direction pair.)
+    float D(const Vec3& m) const {
+        if (m.z <= 0) return 0;
+        const float c2 = m.z * m.z, a2 = alpha * alpha;
+        const float t2 = Tan2Theta(m);
+        if (type == MicrofacetType::kBeckmann)  // exp(-tan^2 / a^2) / (pi a^2 cos^4)
+            return std::exp(-t2 / a2) / (kPi * a2 * c2 * c2);
+        const float s = 1 + t2 / a2;  // 1 / (pi a^2 cos^4 (1 + tan^2 / a^2)^2)
+        return 1 / (kPi * a2 * c2 * c2 * s * s);
+    }
     // Smith G1(v, m), zero when v sees the back of m [Walter (25)/(34)]. Beckmann uses
     // Mitsuba's (and Walter's eq. 27) rational approximation of the exact erf form.
-    float G1(const Vec3& v, const Vec3& m) const;
+    float G1(const Vec3& v, const Vec3& m) const {
+        if (Dot(v, m) * v.z <= 0) return 0;
+        return G1Value(v);
+    }
+    // G1(v, m) where v sees the front of m: a function of v alone (so a fixed direction's
+    // is computed once for many m, as RoughPlastic::AtWo does).
+    float G1Value(const Vec3& v) const {
+        const float t2 = Tan2Theta(v);
+        if (t2 == 0) return 1;
+        if (type == MicrofacetType::kBeckmann) {
+            const float a = 1 / (alpha * std::sqrt(t2));
+            if (a >= 1.6f) return 1;
+            return (3.535f * a + 2.181f * a * a) / (1 + 2.276f * a + 2.577f * a * a);
+        }
+        return 2 / (1 + std::sqrt(1 + alpha * alpha * t2));
+    }
     float G(const Vec3& wo, const Vec3& wi, const Vec3& m) const {
         return G1(wo, m) * G1(wi, m);
     }
@@ -38,6 +65,12 @@ struct MicrofacetDistribution {
     // of m) under this sampler.
     Vec3 Sample(const Vec3& w, float u1, float u2) const;
     float Pdf(const Vec3& w, const Vec3& m) const;
+
+  private:
+    static float Tan2Theta(const Vec3& v) {
+        const float c2 = v.z * v.z;
+        return std::max(0.0f, 1 - c2) / c2;
+    }
 };
 
 // The "visibility ratio" of a sampled microfacet normal m for the fixed direction wo:

@@ -241,7 +241,7 @@ class VertexCM final : public Integrator {
     uint64_t last_vertex_count_ = 0;  // the previous iteration's, for the memory check
     // Merging: the same vertices in the grid's slot order (a bucket's vertices
     // contiguous), and the build's scratch.
-    std::vector<LightVertex> vertices_;
+    std::vector<MergeVertex> vertices_;
     std::vector<uint32_t> slot_of_;  // path-order vertex index -> slot
     std::vector<Vec3> positions_;    // path order
     PrimitiveTable prims_;

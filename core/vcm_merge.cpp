@@ -1,36 +1,49 @@
 // VertexCM's merging: the photon map of an iteration's light vertices and the merges at a
 // camera vertex.
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
+#include "core/bsdf_inline.h"
 #include "core/vcm.h"
 #include "core/vcm_internal.h"
 #include "util/memory.h"
 
 namespace lumenfarm {
 
-// Merging with the light vertices within r [VCM (37)-(39)].
+// Merging with the light vertices within r [VCM (37)-(39)]. The camera vertex's BSDF is
+// evaluated at its fixed direction for every candidate: BSDFAtWo computes what depends
+// on that direction once (VertexBSDF::Evaluate's arithmetic otherwise, the same bits).
 void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf, const PathState& ps,
                      const Constants& k, uint64_t& merges, Color& L) const {
-    const int max_depth = ctx_.settings.max_depth;
+    const int max_length = ctx_.settings.max_depth - ps.length;
     Color sum(0.0f);
     uint64_t found = 0;
     const float inv_cont = 1 / bsdf.cont;
+    const BSDFAtWo at_wo(*bsdf.m, bsdf.wo_local, bsdf.mode);
     grid_.Query(
         hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
         [&](uint32_t slot) {
-            const LightVertex& v = vertices_[slot];
-            if (v.length() + ps.length > max_depth) return;
+            const MergeVertex& v = vertices_[slot];
+            if (v.length() > max_length) return;
             ++found;
-            float cos_cam, cos_geo, cam_dir, cam_rev;
-            const Vec3 wl = v.wo();
-            const Color f = bsdf.Evaluate(wl, cos_cam, cos_geo, cam_dir, cam_rev);
-            if (IsBlack(f) || !(cos_geo > 0)) return;
+            const Vec3 w = v.wo();
+            const float cos_geo = std::fabs(Dot(bsdf.ng, w));
+            if (!(cos_geo > 0)) return;
+            const Vec3 wl = bsdf.frame.ToLocal(w);
+            float cam_dir, cam_rev;
+            const Color f = at_wo.Eval(wl, cam_dir, cam_rev);
+            if (IsBlack(f)) return;
+            const float cos_cam = std::fabs(wl.z);
             // The reverse pdf belongs to the light vertex's survival probability: it
             // would govern the light path's continuation.
-            cam_rev = cam_rev * inv_cont * cont_of_shape_[size_t(prims_.ShapeOf(v.prim))];
-            const double mis =
-                mis::WeightMerge(LightState(v, k), ps.mis, cam_dir, cam_rev, k.mis);
+            cam_dir *= bsdf.cont;
+            cam_rev = cam_rev * bsdf.cont * inv_cont * v.cont;
+            const double second = v.dVC_or_dVM();
+            const mis::State light =
+                use_vc_ ? mis::State{v.dVCM(), second, second * k.mis.vc_weight}
+                        : mis::State{v.dVCM(), 0.0, second};
+            const double mis = mis::WeightMerge(light, ps.mis, cam_dir, cam_rev, k.mis);
             // Irradiance on the geometric surface, seen through the shading normal.
             sum += f * v.beta() * float(mis * cos_cam / cos_geo);
         });
@@ -66,7 +79,9 @@ void VertexCM::BuildPhotonMap(const std::vector<size_t>& offset, const Constants
         tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
             const Chunk& ch = chunks_[c];
             for (size_t j = 0; j < ch.vertices.size(); ++j)
-                vertices_[slot_of_[offset[c] + j]] = ch.vertices[j];
+                vertices_[slot_of_[offset[c] + j]] = MergeVertex::Of(
+                    ch.vertices[j],
+                    cont_of_shape_[size_t(prims_.ShapeOf(ch.vertices[j].prim))]);
         });
     });
 }

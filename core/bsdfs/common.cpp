@@ -4,22 +4,6 @@
 
 namespace lumenfarm {
 
-float FresnelDielectric(float cos_i, float eta, float& cos_t, float& eta_it) {
-    // Seen from the incident side, the interface has relative IOR eta_it = eta_t / eta_i.
-    eta_it = cos_i >= 0 ? eta : 1 / eta;
-    const float ci = std::fabs(cos_i);
-    const float sin2_t = (1 - ci * ci) / (eta_it * eta_it);
-    if (sin2_t >= 1) {  // total internal reflection
-        cos_t = 0;
-        return 1;
-    }
-    const float ct = std::sqrt(1 - sin2_t);
-    const float rs = (ci - eta_it * ct) / (ci + eta_it * ct);
-    const float rp = (eta_it * ci - ct) / (eta_it * ci + ct);
-    cos_t = cos_i >= 0 ? -ct : ct;
-    return 0.5f * (rs * rs + rp * rp);
-}
-
 Color FresnelConductor(float cos_i, const Color& eta, const Color& k) {
     // Exact unpolarised reflectance for a complex IOR (e.g. Mitsuba's fresnel_conductor).
     Color out;

@@ -24,7 +24,22 @@ struct BSDFSample {
 // side of the incident direction (positive = from the exterior); eta = int_ior / ext_ior.
 // Returns the reflectance and sets cos_t (its sign opposite to cos_i's) and the relative
 // eta seen from the incident side.
-float FresnelDielectric(float cos_i, float eta, float& cos_t, float& eta_it);
+// (Inline: the rough coats evaluate it per direction pair.)
+inline float FresnelDielectric(float cos_i, float eta, float& cos_t, float& eta_it) {
+    // Seen from the incident side, the interface has relative IOR eta_it = eta_t / eta_i.
+    eta_it = cos_i >= 0 ? eta : 1 / eta;
+    const float ci = std::fabs(cos_i);
+    const float sin2_t = (1 - ci * ci) / (eta_it * eta_it);
+    if (sin2_t >= 1) {  // total internal reflection
+        cos_t = 0;
+        return 1;
+    }
+    const float ct = std::sqrt(1 - sin2_t);
+    const float rs = (ci - eta_it * ct) / (ci + eta_it * ct);
+    const float rp = (eta_it * ci - ct) / (eta_it * ci + ct);
+    cos_t = cos_i >= 0 ? -ct : ct;
+    return 0.5f * (rs * rs + rp * rp);
+}
 // Fresnel reflectance of a conductor with complex IOR eta + i k, per channel.
 Color FresnelConductor(float cos_i, const Color& eta, const Color& k);
 // Mitsuba's fit of the hemispherical-average Fresnel reflectance Fdr(eta) of a dielectric

@@ -98,6 +98,47 @@ float RoughPlastic::Pdf(const Vec3& wo, const Vec3& wi) const {
     return P_s * distribution.Pdf(wo, h) / (4 * Dot(wi, h)) + (1 - P_s) * wi.z * kInvPi;
 }
 
+RoughPlastic::AtWo RoughPlastic::FixWo(const Vec3& wo) const {
+    AtWo a;
+    a.wo = wo;
+    a.four_cos_o = 4 * wo.z;
+    const float t_o = CoatTransmittance(wo.z);
+    a.p_coat = CoatProbability(1 - t_o, specular_sampling_weight);
+    const float eta = Eta();
+    a.base_scale = kInvPi / (eta * eta) * t_o;
+    a.g1_o = distribution.G1Value(wo);
+    a.base = CoatedBase(diffuse_reflectance, internal_reflectance, nonlinear);
+    return a;
+}
+
+// Eval, Pdf(wo, wi) and Pdf(wi, wo) above with their shared terms computed once, each
+// expression as there (the same bits: wo + wi and wi + wo are the same half vector).
+Color RoughPlastic::EvalPdfs(const AtWo& a, const Vec3& wi, float& pdf_dir,
+                             float& pdf_rev) const {
+    const MicrofacetDistribution& d = distribution;
+    const Vec3& wo = a.wo;
+    const Vec3 h = Normalize(wo + wi);
+    const float dot_o = Dot(wo, h), dot_i = Dot(wi, h);
+    const float D = d.D(h);
+    const float g1_o = dot_o * wo.z <= 0 ? 0.0f : a.g1_o;
+    const float g1_i = dot_i * wi.z <= 0 ? 0.0f : d.G1Value(wi);
+    const float t_i = CoatTransmittance(wi.z);
+    // The microfacet sampler's densities of h from wo and from wi.
+    float pdf_m_o, pdf_m_i;
+    if (d.type == MicrofacetType::kBeckmann) {
+        pdf_m_o = pdf_m_i = D * std::max(0.0f, h.z);
+    } else {
+        pdf_m_o = g1_o * std::max(0.0f, dot_o) * D / wo.z;
+        pdf_m_i = wi.z <= 0 ? 0.0f : g1_i * std::max(0.0f, dot_i) * D / wi.z;
+    }
+    pdf_dir = a.p_coat * pdf_m_o / (4 * dot_i) + (1 - a.p_coat) * wi.z * kInvPi;
+    const float p_coat_i = CoatProbability(1 - t_i, specular_sampling_weight);
+    pdf_rev = p_coat_i * pdf_m_i / (4 * dot_o) + (1 - p_coat_i) * wo.z * kInvPi;
+    const Color coat = specular_reflectance * (Fresnel(dot_o, Eta()) * D * (g1_o * g1_i) /
+                                               (a.four_cos_o * wi.z));
+    return coat + a.base * (a.base_scale * t_i);
+}
+
 BSDFSample RoughPlastic::Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                                 TransportMode mode) const {
     const float P_s =

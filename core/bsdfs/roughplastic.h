@@ -48,6 +48,21 @@ struct RoughPlastic {
     // wo.z > 0.
     BSDFSample Sample(const Vec3& wo, float u_lobe, float u1, float u2,
                       TransportMode mode) const;
+    // The parts of Eval and Pdf that depend on wo alone, for evaluating many wi at one
+    // wo (merging's photons at a camera vertex): EvalPdfs gives exactly the bits of
+    // Eval(wo, wi), Pdf(wo, wi) and Pdf(wi, wo), with one half vector, one D and one
+    // transmittance lookup per direction instead of three and four.
+    struct AtWo {
+        Vec3 wo;
+        float four_cos_o;  // 4 wo.z
+        float p_coat;      // the coat's sampling probability at wo
+        float base_scale;  // 1 / (pi eta^2) t(wo.z)
+        float g1_o;        // G1(wo, m) for m facing wo
+        Color base;        // the coated base's albedo term
+    };
+    AtWo FixWo(const Vec3& wo) const;  // wo.z > 0
+    // wo.z > 0 and wi.z > 0 (as Eval).
+    Color EvalPdfs(const AtWo& a, const Vec3& wi, float& pdf_dir, float& pdf_rev) const;
     float AlbedoBound() const {
         return AlbedoBoundOf(specular_reflectance, diffuse_reflectance);
     }
