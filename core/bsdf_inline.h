@@ -81,6 +81,9 @@ template <class M>
         return Color(0.0f);
     } else {
         if (!ToModelSide<M>(twosided, wo, wi)) return Color(0.0f);
+        // A model that shares its terms between Eval and the two Pdfs (the same bits).
+        if constexpr (requires { model.EvalPdfs(model.FixWo(wo), wi, pdf_dir, pdf_rev); })
+            return model.EvalPdfs(model.FixWo(wo), wi, pdf_dir, pdf_rev);
         pdf_dir = model.Pdf(wo, wi);
         pdf_rev = model.Pdf(wi, wo);
         return model.Eval(wo, wi, mode);

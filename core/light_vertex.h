@@ -66,28 +66,30 @@ struct LightVertex {
 static_assert(sizeof(LightVertex) == 32, "light vertices are 32 bytes");
 
 // Merging's copy of a light vertex (VertexCM's photon map, in the grid's slot order):
-// what merging reads and nothing else, 32 bytes as well. The primitive number gives way
-// to what merging needed it for: the survival probability of the vertex's material (a
-// float: exact, where looking the shape up per merged candidate was a binary search).
+// what merging reads of a vertex within range, 20 bytes; its position is in an array of
+// its own (the range test reads only those, densely), so the copy costs 32 bytes per
+// vertex as a LightVertex would. The primitive number gives way to what merging needed it
+// for: the survival probability of the vertex's material (exact, where looking the shape
+// up per merged candidate was a binary search).
 struct MergeVertex {
-    Vec3 p;
     float cont;  // the vertex's Russian roulette survival probability
     uint32_t wo_oct;
-    uint32_t hi;  // as LightVertex's
-    uint64_t lo;
+    uint32_t hi;     // as LightVertex's
+    uint32_t lo[2];  // LightVertex's lo, low word first (4-byte aligned: 20 bytes)
 
     static MergeVertex Of(const LightVertex& v, float cont) {
-        return {v.p, cont, v.wo_oct, v.hi, v.lo};
+        return {cont, v.wo_oct, v.hi, {uint32_t(v.lo), uint32_t(v.lo >> 32)}};
     }
-    Color beta() const { return DecodeSharedExpRGB(lo & ((uint64_t(1) << 40) - 1)); }
-    float dVCM() const { return DecodeMis20(uint32_t(lo >> 40) & 0xfffffu); }
+    uint64_t lo64() const { return uint64_t(lo[0]) | uint64_t(lo[1]) << 32; }
+    Color beta() const { return DecodeSharedExpRGB(lo64() & ((uint64_t(1) << 40) - 1)); }
+    float dVCM() const { return DecodeMis20(uint32_t(lo[1] >> 8) & 0xfffffu); }
     float dVC_or_dVM() const {
-        return DecodeMis20(uint32_t(lo >> 60) | ((hi & 0xffffu) << 4));
+        return DecodeMis20((lo[1] >> 28) | ((hi & 0xffffu) << 4));
     }
     int length() const { return int(hi >> 16); }
     Vec3 wo() const { return DecodeOct(wo_oct); }
 };
-static_assert(sizeof(MergeVertex) == 32, "merge vertices are 32 bytes");
+static_assert(sizeof(MergeVertex) == 20, "merge vertices are 20 bytes");
 
 // ---- The decoders, inline: connections and merging call them per vertex visited. ----
 

@@ -145,7 +145,8 @@ std::vector<size_t> VertexCM::IndexLightPaths() {
 void VertexCM::RecordPhotonMapBytes() {
     const uint64_t bytes =
         last_vertex_count_ * sizeof(LightVertex) +
-        (use_vm_ ? vertices_.size() * sizeof(MergeVertex) + grid_.bytes() : 0);
+        (use_vm_ ? vertices_.size() * (sizeof(MergeVertex) + sizeof(Vec3)) + grid_.bytes()
+                 : 0);
     stats_.photon_map_scratch_bytes = use_vm_ ? grid_.scratch_bytes() +
                                                     positions_.capacity() * sizeof(Vec3) +
                                                     slot_of_.capacity() * sizeof(uint32_t)

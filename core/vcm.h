@@ -242,8 +242,9 @@ class VertexCM final : public Integrator {
     // Merging: the same vertices in the grid's slot order (a bucket's vertices
     // contiguous), and the build's scratch.
     std::vector<MergeVertex> vertices_;
-    std::vector<uint32_t> slot_of_;  // path-order vertex index -> slot
-    std::vector<Vec3> positions_;    // path order
+    std::vector<Vec3> slot_positions_;  // their positions, also in slot order
+    std::vector<uint32_t> slot_of_;     // path-order vertex index -> slot
+    std::vector<Vec3> positions_;       // path order
     PrimitiveTable prims_;
     std::vector<float> cont_of_shape_;  // survival probability of each shape's material
     HashGrid grid_;

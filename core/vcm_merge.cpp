@@ -22,7 +22,7 @@ void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf, const PathSt
     const float inv_cont = 1 / bsdf.cont;
     const BSDFAtWo at_wo(*bsdf.m, bsdf.wo_local, bsdf.mode);
     grid_.Query(
-        hit.p, [&](uint32_t slot) -> const Vec3& { return vertices_[slot].p; },
+        hit.p, [&](uint32_t slot) -> const Vec3& { return slot_positions_[slot]; },
         [&](uint32_t slot) {
             const MergeVertex& v = vertices_[slot];
             if (v.length() > max_length) return;
@@ -52,14 +52,16 @@ void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf, const PathSt
 }
 
 // Merging's photon map: the vertices again, in the grid's slot order (a bucket's
-// vertices contiguous). offset: IndexLightPaths's.
+// vertices contiguous), as their positions (what the grid's range test reads) and the
+// rest of what merging reads (MergeVertex). offset: IndexLightPaths's.
 void VertexCM::BuildPhotonMap(const std::vector<size_t>& offset, const Constants& k,
                               tbb::task_arena& arena) {
     const size_t n_chunks = chunks_.size();
     const size_t total = offset[n_chunks];
-    if (total * sizeof(LightVertex) > MemoryAvailableBytes())
+    constexpr size_t kBytes = sizeof(MergeVertex) + sizeof(Vec3);
+    if (total * kBytes > MemoryAvailableBytes())
         throw std::runtime_error("the photon map of one iteration needs " +
-                                 std::to_string((total * sizeof(LightVertex)) >> 20) +
+                                 std::to_string((total * kBytes) >> 20) +
                                  " MiB, more than is available");
     // The grid reads positions many times: gather them once, contiguously.
     std::vector<Vec3>& positions = positions_;
@@ -75,13 +77,17 @@ void VertexCM::BuildPhotonMap(const std::vector<size_t>& offset, const Constants
         total, [&](size_t i) -> const Vec3& { return positions[i]; }, k.radius, arena,
         slot_of_);
     vertices_.resize(total);
+    slot_positions_.resize(total);
     arena.execute([&] {
         tbb::parallel_for(size_t(0), n_chunks, [&](size_t c) {
             const Chunk& ch = chunks_[c];
-            for (size_t j = 0; j < ch.vertices.size(); ++j)
-                vertices_[slot_of_[offset[c] + j]] = MergeVertex::Of(
-                    ch.vertices[j],
-                    cont_of_shape_[size_t(prims_.ShapeOf(ch.vertices[j].prim))]);
+            for (size_t j = 0; j < ch.vertices.size(); ++j) {
+                const LightVertex& v = ch.vertices[j];
+                const uint32_t slot = slot_of_[offset[c] + j];
+                vertices_[slot] =
+                    MergeVertex::Of(v, cont_of_shape_[size_t(prims_.ShapeOf(v.prim))]);
+                slot_positions_[slot] = v.p;
+            }
         });
     });
 }

@@ -15,3 +15,5 @@ catch_discover_tests(test_core PROPERTIES TIMEOUT 300)
 target_sources(test_core PRIVATE test_integrators.cpp test_lights.cpp test_hash_grid.cpp)
 # The 32-byte light vertex of BPT and VCM.
 target_sources(test_core PRIVATE test_vcm_light_vertex.cpp)
+# The BSDF at a fixed direction (merging) against the separate evaluations.
+target_sources(test_core PRIVATE test_bsdf_at_wo.cpp)
