@@ -39,7 +39,15 @@ class HashGrid {
     // Calls visit(slot) for every stored point within `radius` of x, `position(slot)`
     // being the position of the point in that slot.
     template <class PositionFn, class Visit>
-    void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
+    void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
+        Query(x, position, visit, [](uint32_t, uint32_t) {});
+    }
+    // The same, calling prefetch(begin, end) first for every bucket to be scanned (slots
+    // [begin, end), non-empty), as soon as its bounds are known: a caller that keeps more
+    // per slot than the positions starts loading it while the range test runs.
+    template <class PositionFn, class Visit, class Prefetch>
+    void Query(const Vec3& x, PositionFn&& position, Visit&& visit,
+               Prefetch&& prefetch) const;
 
     size_t bytes() const { return starts_.capacity() * sizeof(uint32_t); }
     // The build's scratch memory (16 bytes per point and the digit counts).

@@ -168,8 +168,9 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
     FillStarts(SortKeys(count, arena), count, arena, slot_of);
 }
 
-template <class PositionFn, class Visit>
-void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
+template <class PositionFn, class Visit, class Prefetch>
+void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
+                     Prefetch&& prefetch) const {
     if (starts_.size() < 2 || starts_.back() == 0) return;
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
@@ -211,7 +212,10 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
     for (int i = 0; i < n; ++i) {
         begin[i] = starts_[bucket[i]];
         end[i] = starts_[bucket[i] + 1];
-        if (begin[i] < end[i]) __builtin_prefetch(&position(begin[i]));
+        if (begin[i] < end[i]) {
+            __builtin_prefetch(&position(begin[i]));
+            prefetch(begin[i], end[i]);
+        }
     }
     for (int i = 0; i < n; ++i)
         for (uint32_t k = begin[i]; k < end[i]; ++k)

@@ -66,19 +66,20 @@ struct LightVertex {
 static_assert(sizeof(LightVertex) == 32, "light vertices are 32 bytes");
 
 // Merging's copy of a light vertex (VertexCM's photon map, in the grid's slot order):
-// what merging reads of a vertex within range, 20 bytes; its position is in an array of
-// its own (the range test reads only those, densely), so the copy costs 32 bytes per
-// vertex as a LightVertex would. The primitive number gives way to what merging needed it
-// for: the survival probability of the vertex's material (exact, where looking the shape
-// up per merged candidate was a binary search).
+// what merging reads of a vertex within range, 28 bytes; its position is in an array of
+// its own (the range test reads only those, densely). The primitive number gives way to
+// what merging needed it for, the survival probability of the vertex's material (where
+// looking the shape up per merged candidate was a binary search), and the direction is
+// decoded once here rather than once per merge (a vertex is merged about a dozen times an
+// iteration): both exactly as merging computed them from the LightVertex.
 struct MergeVertex {
-    float cont;  // the vertex's Russian roulette survival probability
-    uint32_t wo_oct;
+    Vec3 wo;         // LightVertex::wo()
+    float cont;      // the vertex's Russian roulette survival probability
     uint32_t hi;     // as LightVertex's
-    uint32_t lo[2];  // LightVertex's lo, low word first (4-byte aligned: 20 bytes)
+    uint32_t lo[2];  // LightVertex's lo, low word first (4-byte aligned: 28 bytes)
 
     static MergeVertex Of(const LightVertex& v, float cont) {
-        return {cont, v.wo_oct, v.hi, {uint32_t(v.lo), uint32_t(v.lo >> 32)}};
+        return {v.wo(), cont, v.hi, {uint32_t(v.lo), uint32_t(v.lo >> 32)}};
     }
     uint64_t lo64() const { return uint64_t(lo[0]) | uint64_t(lo[1]) << 32; }
     Color beta() const { return DecodeSharedExpRGB(lo64() & ((uint64_t(1) << 40) - 1)); }
@@ -87,9 +88,8 @@ struct MergeVertex {
         return DecodeMis20((lo[1] >> 28) | ((hi & 0xffffu) << 4));
     }
     int length() const { return int(hi >> 16); }
-    Vec3 wo() const { return DecodeOct(wo_oct); }
 };
-static_assert(sizeof(MergeVertex) == 20, "merge vertices are 20 bytes");
+static_assert(sizeof(MergeVertex) == 28, "merge vertices are 28 bytes");
 
 // ---- The decoders, inline: connections and merging call them per vertex visited. ----
 

@@ -111,7 +111,8 @@ VertexCM::Constants VertexCM::MakeConstants(uint64_t iteration) const {
 // a second copy in slot order).
 void VertexCM::CheckLightVertexMemory() const {
     const uint64_t expected =
-        last_vertex_count_ * sizeof(LightVertex) * (use_vm_ ? 2 : 1) * 2;
+        last_vertex_count_ *
+        (sizeof(LightVertex) + (use_vm_ ? sizeof(MergeVertex) + sizeof(Vec3) : 0)) * 2;
     const uint64_t available = MemoryAvailableBytes();
     if (expected > available)
         throw std::runtime_error(
