@@ -141,10 +141,12 @@ int main(int argc, char** argv) {
         }
 
     // Bytes per stored light vertex: BPT keeps one copy (read where the light pass wrote
-    // it); VCM a second in the grid's slot order, and the grid 4 bytes per bucket (a
-    // power of two at or above the vertex count).
+    // it); VCM a second in the grid's slot order, as positions and merge records
+    // (light_vertex.h's MergeVertex), and the grid 4 bytes per bucket (a power of two at
+    // or above the vertex count).
     const double per_vertex_bpt = sizeof(LightVertex);
-    const double per_vertex_vcm = 2.0 * sizeof(LightVertex);
+    const double per_vertex_vcm =
+        double(sizeof(LightVertex) + sizeof(Vec3) + sizeof(MergeVertex));
     auto pow2_at_least = [](double n) {
         double p = 1;
         while (p < n) p *= 2;
@@ -164,8 +166,9 @@ int main(int argc, char** argv) {
                     si == 0 ? "  [deterministic, kept]" : "  [order-dependent sums]");
     std::printf(
         "  light vertex: %zu bytes (BPT: %.0f bytes per vertex; VCM: %.0f, with "
-        "its slot-ordered copy, plus 4 per grid bucket)\n",
-        sizeof(LightVertex), per_vertex_bpt, per_vertex_vcm);
+        "its slot-ordered copy of %zu + %zu bytes, plus 4 per grid bucket)\n",
+        sizeof(LightVertex), per_vertex_bpt, per_vertex_vcm, sizeof(Vec3),
+        sizeof(MergeVertex));
     std::printf(
         "  measured: %.2f stored vertices per light path, photon map %.1f "
         "MiB/iteration (VCM)\n",

@@ -203,8 +203,9 @@ TEST_CASE("dVM stays dVC / eta_VCM along light sub-paths", "[vcm][light_vertex]"
     }
 }
 
-TEST_CASE("BPT stores each light vertex once in 32 bytes; VCM adds a copy and the grid",
-          "[vcm][light_vertex]") {
+TEST_CASE(
+    "BPT stores each light vertex once in 32 bytes; VCM adds merging's copy and the grid",
+    "[vcm][light_vertex]") {
     // The photon-map bytes the report gives, against the vertices counted: BPT connects
     // to vertices where the light pass stored them, with no per-iteration copy.
     const Scene scene = LoadScene(std::string(LUMENFARM_SCENES) + "/cornell-box.json");
@@ -228,7 +229,8 @@ TEST_CASE("BPT stores each light vertex once in 32 bytes; VCM adds a copy and th
         } else {
             uint64_t buckets = 128;
             while (buckets < n) buckets *= 2;
-            CHECK(bytes == 64 * n + 4 * (buckets + 1));
+            // The slot-ordered copy: positions (12 bytes) and merge records (28).
+            CHECK(bytes == (32 + 12 + 28) * n + 4 * (buckets + 1));
         }
     }
 }
