@@ -217,9 +217,21 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
             prefetch(begin[i], end[i]);
         }
     }
+    // The range test without a branch per point (about one in six is in range, at
+    // random: a mispredicted branch each time): the slots in range are gathered, runs of
+    // up to kRun points at a time, then visited in slot order as before.
+    constexpr uint32_t kRun = 32;
+    uint32_t hits[kRun];
     for (int i = 0; i < n; ++i)
-        for (uint32_t k = begin[i]; k < end[i]; ++k)
-            if (LengthSquared(position(k) - x) <= radius2_) visit(k);
+        for (uint32_t k = begin[i]; k < end[i]; k += kRun) {
+            const uint32_t e = std::min(end[i], k + kRun);
+            uint32_t m = 0;
+            for (uint32_t j = k; j < e; ++j) {
+                hits[m] = j;
+                m += LengthSquared(position(j) - x) <= radius2_ ? 1u : 0u;
+            }
+            for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
+        }
 }
 
 }  // namespace lumenfarm

@@ -24,6 +24,11 @@ inline uint32_t QuantiseSnorm16(float v) {
     // Round half away from zero without a libm call.
     return uint32_t(uint16_t(int16_t(int(c * 32767.0f + (c >= 0 ? 0.5f : -0.5f)))));
 }
+inline double BitsDouble(uint64_t b) {
+    double d;
+    std::memcpy(&d, &b, 8);
+    return d;
+}
 inline uint32_t FloatBits(float f) {
     uint32_t b;
     std::memcpy(&b, &f, 4);
@@ -66,10 +71,14 @@ uint64_t EncodeSharedExpRGB(const Color& c, uint64_t dither) {
         u[i] = double((dither >> (21 * i)) & 0x1fffff) * 0x1.0p-21;
     double q[3];
     auto quantise = [&] {
-        const double scale = std::ldexp(1.0, kMantissaBits - E);
+        // 2^(11 - E) from its exponent bits, and floor as a truncation of the
+        // non-negative operand capped at 2^13 (a saturated channel's; anything above
+        // 2^11 - 1 is treated alike below): ldexp's and floor's values, without calls.
+        const double scale = BitsDouble(uint64_t(1023 + kMantissaBits - E) << 52);
         double top = 0;
         for (int i = 0; i < 3; ++i) {
-            q[i] = std::floor(double(std::max(c[i], 0.0f)) * scale + u[i]);
+            const double x = double(std::max(c[i], 0.0f)) * scale + u[i];
+            q[i] = double(int64_t(std::min(x, 8192.0)));
             top = std::max(top, q[i]);
         }
         return top;

@@ -47,6 +47,53 @@ TEST_CASE("shared-exponent throughput is within 2^-11 of its largest channel",
     CHECK(sat.y == sat.x);
 }
 
+namespace {
+// EncodeSharedExpRGB as first written, with ldexp and floor: the encoder's bit tricks
+// must give the same codes.
+uint64_t ReferenceSharedExpRGB(const Color& c, uint64_t dither) {
+    const float mx = MaxComponent(c);
+    if (!(mx > 0)) return 0;
+    int E;
+    std::frexp(mx, &E);  // mx = f 2^E, f in [0.5, 1)
+    if (!std::isnormal(mx) || E + 64 < 1) return 0;
+    E = std::min(E, 63);
+    double u[3], q[3];
+    for (int i = 0; i < 3; ++i)
+        u[i] = double((dither >> (21 * i)) & 0x1fffff) * 0x1.0p-21;
+    auto quantise = [&] {
+        double top = 0;
+        for (int i = 0; i < 3; ++i) {
+            q[i] =
+                std::floor(double(std::max(c[i], 0.0f)) * std::ldexp(1.0, 11 - E) + u[i]);
+            top = std::max(top, q[i]);
+        }
+        return top;
+    };
+    if (quantise() > 2047 && E < 63) {
+        ++E;
+        quantise();
+    }
+    uint64_t code = uint64_t(E + 64);
+    for (int i = 0; i < 3; ++i) code |= uint64_t(std::min(q[i], 2047.0)) << (7 + 11 * i);
+    return code;
+}
+}  // namespace
+
+TEST_CASE("the throughput encoder gives the codes of its ldexp and floor form",
+          "[vcm][light_vertex]") {
+    Sampler s(StreamKey(6, 0, StreamPurpose::kTest, 0));
+    for (int i = 0; i < 200000; ++i) {
+        // Magnitudes from flushing to saturating, some channels zero.
+        Color c;
+        for (int a = 0; a < 3; ++a)
+            c[a] = s.Get1D() < 0.1f ? 0.0f
+                                    : std::ldexp(s.Get1D(), int(s.Get1D() * 180) - 80);
+        const uint64_t dither = i % 3 ? s.Bits(uint64_t(i)) : kRoundNearest;
+        INFO(c.x << " " << c.y << " " << c.z);
+        REQUIRE(EncodeSharedExpRGB(c, dither) == ReferenceSharedExpRGB(c, dither));
+    }
+}
+
 TEST_CASE("dithered throughput is unbiased and within 2^-10 of its largest channel",
           "[vcm][light_vertex]") {
     // A throughput that is the same at every vertex (a diffuse bounce sampled by its
