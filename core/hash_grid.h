@@ -40,11 +40,11 @@ class HashGrid {
     // being the position of the point in that slot.
     template <class PositionFn, class Visit>
     void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
-        Query(x, position, visit, [](uint32_t, uint32_t) {});
+        Query(x, position, visit, [](uint32_t) {});
     }
-    // The same, calling prefetch(begin, end) first for every bucket to be scanned (slots
-    // [begin, end), non-empty), as soon as its bounds are known: a caller that keeps more
-    // per slot than the positions starts loading it while the range test runs.
+    // The same, calling prefetch(slot) for the points found in range some time before
+    // visiting them (in batches): a caller that keeps more per slot than the positions
+    // can start loading it, so that the cache misses of successive visits overlap.
     template <class PositionFn, class Visit, class Prefetch>
     void Query(const Vec3& x, PositionFn&& position, Visit&& visit,
                Prefetch&& prefetch) const;

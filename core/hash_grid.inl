@@ -202,9 +202,9 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
                 if (d2 > radius2_) continue;
                 const uint32_t b =
                     Bucket(c[0] + dx * step[0], c[1] + dy * step[1], c[2] + dz * step[2]);
-                bool dup = false;  // two cells may hash to one bucket: visit it once
-                for (int k = 0; k < n; ++k) dup |= bucket[k] == b;
-                if (dup) continue;
+                // No two of these cells share a bucket: they differ by one along some
+                // axis, so in that axis's low two bits, which pick the bucket within
+                // its block (Bucket's `local`).
                 bucket[n++] = b;
                 __builtin_prefetch(&starts_[b]);
             }
@@ -213,25 +213,31 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
         begin[i] = starts_[bucket[i]];
         end[i] = starts_[bucket[i] + 1];
         if (begin[i] < end[i]) {
-            __builtin_prefetch(&position(begin[i]));
-            prefetch(begin[i], end[i]);
+            // A bucket's positions: its first cache lines (the points are 12 bytes).
+            const char* first = reinterpret_cast<const char*>(&position(begin[i]));
+            __builtin_prefetch(first);
+            if (end[i] - begin[i] > 5) __builtin_prefetch(first + 64);
         }
     }
     // The range test without a branch per point (about one in six is in range, at
-    // random: a mispredicted branch each time): the slots in range are gathered, runs of
-    // up to kRun points at a time, then visited in slot order as before.
-    constexpr uint32_t kRun = 32;
-    uint32_t hits[kRun];
+    // random: a mispredicted branch each time): the slots in range are gathered, up to
+    // kHits at a time, announced to prefetch (so the loads of their data overlap instead
+    // of one per visit), then visited, in slot order as ever.
+    constexpr uint32_t kHits = 64;
+    uint32_t hits[kHits];
+    uint32_t m = 0;
+    auto flush = [&] {
+        for (uint32_t t = 0; t < m; ++t) prefetch(hits[t]);
+        for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
+        m = 0;
+    };
     for (int i = 0; i < n; ++i)
-        for (uint32_t k = begin[i]; k < end[i]; k += kRun) {
-            const uint32_t e = std::min(end[i], k + kRun);
-            uint32_t m = 0;
-            for (uint32_t j = k; j < e; ++j) {
-                hits[m] = j;
-                m += LengthSquared(position(j) - x) <= radius2_ ? 1u : 0u;
-            }
-            for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
+        for (uint32_t k = begin[i]; k < end[i]; ++k) {
+            hits[m] = k;
+            m += LengthSquared(position(k) - x) <= radius2_ ? 1u : 0u;
+            if (m == kHits) flush();
         }
+    flush();
 }
 
 }  // namespace lumenfarm

@@ -1,6 +1,5 @@
 // VertexCM's merging: the photon map of an iteration's light vertices and the merges at a
 // camera vertex.
-#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -48,16 +47,11 @@ void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf, const PathSt
             // Irradiance on the geometric surface, seen through the shading normal.
             sum += f * v.beta() * float(mis * cos_cam / cos_geo);
         },
-        [&](uint32_t begin, uint32_t end) {
-            // The rest of a bucket's positions and the records of its first vertices
-            // (those in range are read), up to four cache lines each.
-            const char* pos = reinterpret_cast<const char*>(&slot_positions_[begin]);
-            const char* rec = reinterpret_cast<const char*>(&vertices_[begin]);
-            const uint32_t n = std::min(end - begin, 9u);
-            for (uint32_t i = 64; i < n * sizeof(Vec3); i += 64)
-                __builtin_prefetch(pos + i);
-            for (uint32_t i = 0; i < n * sizeof(MergeVertex); i += 64)
-                __builtin_prefetch(rec + i);
+        [&](uint32_t slot) {
+            // Both ends: a 28-byte record may straddle two cache lines.
+            const char* rec = reinterpret_cast<const char*>(&vertices_[slot]);
+            __builtin_prefetch(rec);
+            __builtin_prefetch(rec + sizeof(MergeVertex) - 1);
         });
     merges += found;
     L += ps.beta * sum * float(k.vm_normalization);

@@ -219,3 +219,37 @@ TEST_CASE("hash grid: memory is 4 bytes per bucket, scratch 16 bytes per point",
     CHECK(empty.grid.bytes() == 4 * 129);
     CHECK(empty.grid.scratch_bytes() == 0);
 }
+
+TEST_CASE("hash grid: the prefetching query announces each visit, in the same order",
+          "[hash_grid]") {
+    // More points within range of one query than the query's batch of hits, so that
+    // batches are flushed mid-bucket as well as at the end.
+    std::vector<Vec3> points = RandomPoints(3000, 4, Vec3(0), Vec3(1));
+    const std::vector<Vec3> cluster = RandomPoints(500, 5, Vec3(0.5f), Vec3(0.01f));
+    points.insert(points.end(), cluster.begin(), cluster.end());
+    Built b;
+    Build(b, points, 0.05f);
+    for (const Vec3& x :
+         {Vec3(0.505f), Vec3(0.2f, 0.7f, 0.3f), Vec3(0.5f, 0.5f, 0.56f)}) {
+        std::vector<uint32_t> plain, visited, announced;
+        auto position = [&](uint32_t slot) -> const Vec3& { return b.stored[slot]; };
+        b.grid.Query(x, position, [&](uint32_t s) { plain.push_back(s); });
+        b.grid.Query(
+            x, position,
+            [&](uint32_t s) {
+                // Announced before its visit, and not long before: within one batch.
+                REQUIRE(announced.size() > visited.size());
+                CHECK(announced[visited.size()] == s);
+                CHECK(announced.size() - visited.size() <= 64);
+                visited.push_back(s);
+            },
+            [&](uint32_t s) { announced.push_back(s); });
+        CHECK(visited == plain);
+        CHECK(announced == plain);
+    }
+    std::vector<uint32_t> n;
+    b.grid.Query(
+        Vec3(0.505f), [&](uint32_t s) -> const Vec3& { return b.stored[s]; },
+        [&](uint32_t s) { n.push_back(s); });
+    CHECK(n.size() > 64);  // the cluster's query flushed batches mid-way
+}
