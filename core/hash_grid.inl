@@ -225,19 +225,23 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
     // of one per visit), then visited, in slot order as ever.
     constexpr uint32_t kHits = 64;
     uint32_t hits[kHits];
-    uint32_t m = 0;
-    auto flush = [&] {
-        for (uint32_t t = 0; t < m; ++t) prefetch(hits[t]);
-        for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
-        m = 0;
-    };
-    for (int i = 0; i < n; ++i)
-        for (uint32_t k = begin[i]; k < end[i]; ++k) {
+    int i = 0;
+    uint32_t k = n > 0 ? begin[0] : 0;
+    for (;;) {  // one batch per pass (a single visit site, which the compiler inlines)
+        uint32_t m = 0;
+        while (i < n && m < kHits) {
+            if (k == end[i]) {
+                if (++i < n) k = begin[i];
+                continue;
+            }
             hits[m] = k;
             m += LengthSquared(position(k) - x) <= radius2_ ? 1u : 0u;
-            if (m == kHits) flush();
+            ++k;
         }
-    flush();
+        for (uint32_t t = 0; t < m; ++t) prefetch(hits[t]);
+        for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
+        if (i >= n) return;
+    }
 }
 
 }  // namespace lumenfarm
