@@ -168,8 +168,9 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
     FillStarts(SortKeys(count, arena), count, arena, slot_of);
 }
 
-template <class PositionFn, class Visit>
-void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
+template <class PositionFn, class Visit, class Prefetch>
+void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
+                     Prefetch&& prefetch) const {
     if (starts_.size() < 2 || starts_.back() == 0) return;
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
@@ -201,9 +202,9 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
                 if (d2 > radius2_) continue;
                 const uint32_t b =
                     Bucket(c[0] + dx * step[0], c[1] + dy * step[1], c[2] + dz * step[2]);
-                bool dup = false;  // two cells may hash to one bucket: visit it once
-                for (int k = 0; k < n; ++k) dup |= bucket[k] == b;
-                if (dup) continue;
+                // No two of these cells share a bucket: they differ by one along some
+                // axis, so in that axis's low two bits, which pick the bucket within
+                // its block (Bucket's `local`).
                 bucket[n++] = b;
                 __builtin_prefetch(&starts_[b]);
             }
@@ -211,11 +212,36 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit) const 
     for (int i = 0; i < n; ++i) {
         begin[i] = starts_[bucket[i]];
         end[i] = starts_[bucket[i] + 1];
-        if (begin[i] < end[i]) __builtin_prefetch(&position(begin[i]));
+        if (begin[i] < end[i]) {
+            // A bucket's positions: its first cache lines (the points are 12 bytes).
+            const char* first = reinterpret_cast<const char*>(&position(begin[i]));
+            __builtin_prefetch(first);
+            if (end[i] - begin[i] > 5) __builtin_prefetch(first + 64);
+        }
     }
-    for (int i = 0; i < n; ++i)
-        for (uint32_t k = begin[i]; k < end[i]; ++k)
-            if (LengthSquared(position(k) - x) <= radius2_) visit(k);
+    // The range test without a branch per point (about one in six is in range, at
+    // random: a mispredicted branch each time): the slots in range are gathered, up to
+    // kHits at a time, announced to prefetch (so the loads of their data overlap instead
+    // of one per visit), then visited, in slot order as ever.
+    constexpr uint32_t kHits = 64;
+    uint32_t hits[kHits];
+    int i = 0;
+    uint32_t k = n > 0 ? begin[0] : 0;
+    for (;;) {  // one batch per pass (a single visit site, which the compiler inlines)
+        uint32_t m = 0;
+        while (i < n && m < kHits) {
+            if (k == end[i]) {
+                if (++i < n) k = begin[i];
+                continue;
+            }
+            hits[m] = k;
+            m += LengthSquared(position(k) - x) <= radius2_ ? 1u : 0u;
+            ++k;
+        }
+        for (uint32_t t = 0; t < m; ++t) prefetch(hits[t]);
+        for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
+        if (i >= n) return;
+    }
 }
 
 }  // namespace lumenfarm

@@ -253,9 +253,10 @@ class VertexCM final : public Integrator {
     uint64_t last_vertex_count_ = 0;  // the previous iteration's, for the memory check
     // Merging: the same vertices in the grid's slot order (a bucket's vertices
     // contiguous), and the build's scratch.
-    std::vector<LightVertex> vertices_;
-    std::vector<uint32_t> slot_of_;  // path-order vertex index -> slot
-    std::vector<Vec3> positions_;    // path order
+    std::vector<MergeVertex> vertices_;
+    std::vector<Vec3> slot_positions_;  // their positions, also in slot order
+    std::vector<uint32_t> slot_of_;     // path-order vertex index -> slot
+    std::vector<Vec3> positions_;       // path order
     PrimitiveTable prims_;
     std::vector<float> cont_of_shape_;  // survival probability of each shape's material
     HashGrid grid_;
