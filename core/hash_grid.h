@@ -39,7 +39,15 @@ class HashGrid {
     // Calls visit(slot) for every stored point within `radius` of x, `position(slot)`
     // being the position of the point in that slot.
     template <class PositionFn, class Visit>
-    void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const;
+    void Query(const Vec3& x, PositionFn&& position, Visit&& visit) const {
+        Query(x, position, visit, [](uint32_t) {});
+    }
+    // The same, calling prefetch(slot) for the points found in range some time before
+    // visiting them (in batches): a caller that keeps more per slot than the positions
+    // can start loading it, so that the cache misses of successive visits overlap.
+    template <class PositionFn, class Visit, class Prefetch>
+    void Query(const Vec3& x, PositionFn&& position, Visit&& visit,
+               Prefetch&& prefetch) const;
 
     size_t bytes() const { return starts_.capacity() * sizeof(uint32_t); }
     // The build's scratch memory (16 bytes per point and the digit counts).

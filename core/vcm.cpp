@@ -111,7 +111,8 @@ VertexCM::Constants VertexCM::MakeConstants(uint64_t iteration) const {
 // a second copy in slot order).
 void VertexCM::CheckLightVertexMemory() const {
     const uint64_t expected =
-        last_vertex_count_ * sizeof(LightVertex) * (use_vm_ ? 2 : 1) * 2;
+        last_vertex_count_ *
+        (sizeof(LightVertex) + (use_vm_ ? sizeof(MergeVertex) + sizeof(Vec3) : 0)) * 2;
     const uint64_t available = MemoryAvailableBytes();
     if (expected > available)
         throw std::runtime_error(
@@ -145,7 +146,8 @@ std::vector<size_t> VertexCM::IndexLightPaths() {
 void VertexCM::RecordPhotonMapBytes() {
     const uint64_t bytes =
         last_vertex_count_ * sizeof(LightVertex) +
-        (use_vm_ ? vertices_.size() * sizeof(LightVertex) + grid_.bytes() : 0);
+        (use_vm_ ? vertices_.size() * (sizeof(MergeVertex) + sizeof(Vec3)) + grid_.bytes()
+                 : 0);
     stats_.photon_map_scratch_bytes = use_vm_ ? grid_.scratch_bytes() +
                                                     positions_.capacity() * sizeof(Vec3) +
                                                     slot_of_.capacity() * sizeof(uint32_t)

@@ -158,7 +158,6 @@ class VertexCM final : public Integrator {
   private:
     struct PathState;
     struct Constants;
-    struct LightPathCache;
     struct SplatRecord {
         uint32_t pixel;
         float r, g, b;
@@ -182,37 +181,29 @@ class VertexCM final : public Integrator {
     uint64_t TraceCameraPaths(uint64_t iteration, Film& film, const Constants& k,
                               tbb::task_arena& arena);
 
-    // A light sub-path: its vertices (stored for connections and merging) and its
-    // connections to the camera.
-    void TraceLightPath(uint64_t iteration, uint64_t index, const Constants& k,
-                        Chunk& chunk, Material& scratch) const;
+    // Light sub-paths (core/vcm_light.cpp), in groups of chunks: their vertices (stored
+    // for connections and merging) and their connections to the camera.
+    struct LightPath;
+    struct LightStream;
+    void TraceLightGroup(uint64_t iteration, size_t c0, size_t c1, const Constants& k,
+                         LightStream& s);
+    void TraceLightChunk(uint64_t iteration, size_t c, const Constants& k, Chunk& chunk,
+                         LightStream& s) const;
+    bool LightBounce(LightPath& path, const SurfaceHit& hit, const Constants& k,
+                     Chunk& chunk, LightStream& s) const;
+    void FinishLightGroup(LightStream& s, size_t c0, size_t c1);
+    void SortConnections(LightStream& s) const;
     PathState StartLightPath(const EmissionSample& es, const Constants& k) const;
     LightVertex MakeLightVertex(const SurfaceHit& hit, const Vec3& wo,
                                 const PathState& ps) const;
     mis::State LightState(const LightVertex& v, const Constants& k) const;
     void ConnectToCamera(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
-                         const PathState& ps, const Constants& k, Chunk& chunk) const;
+                         const PathState& ps, const Constants& k, LightStream& s) const;
 
-    // A camera sub-path and its strategies at each vertex: emission hit, connection to a
-    // light, to the pixel's light path, merging.
-    Color TraceCameraPath(uint64_t iteration, int x, int y, const Constants& k,
-                          uint64_t& rays, uint64_t& merges, Material& scratch,
-                          LightPathCache& cache) const;
-    PathState StartCameraPath(int x, int y, float jx, float jy, const Constants& k) const;
-    template <class MisWeight>
-    void AddEmitterHit(const PathState& ps, const Color& Le, MisWeight mis_weight,
-                       Color& L) const;
-    void ConnectToLight(const SurfaceHit& hit, const struct VertexBSDF& bsdf,
-                        const PathState& ps, float u_sel, float u1, float u2,
-                        const Constants& k, uint64_t& rays, Color& L) const;
-    void ConnectToLightPath(uint64_t pixel, const SurfaceHit& hit,
-                            const struct VertexBSDF& bsdf, const PathState& ps,
-                            const Constants& k, LightPathCache& cache, uint64_t& rays,
-                            Color& L) const;
-    void ConnectToLightVertex(const LightVertex& v, size_t index, const SurfaceHit& hit,
-                              const struct VertexBSDF& bsdf, const PathState& ps,
-                              const Constants& k, LightPathCache& cache, uint64_t& rays,
-                              Color& L) const;
+    // The camera pass (core/vcm_camera.cpp): a tile's camera sub-paths in a stream, one
+    // bounce at a time, their strategies' shadow rays traced in batches. A nested class,
+    // so it reads the iteration's light vertices and settings directly.
+    struct CameraPass;
     void Merge(const SurfaceHit& hit, const struct VertexBSDF& bsdf, const PathState& ps,
                const Constants& k, uint64_t& merges, Color& L) const;
 
@@ -234,6 +225,10 @@ class VertexCM final : public Integrator {
     // Light paths per chunk. Chunks are consecutive and applied in order, so the size
     // changes only the load balance, never the sums.
     static constexpr int kChunkPaths = 512;
+    // The light pass traces the camera connections' shadow rays of up to kMaxGroupChunks
+    // consecutive chunks together, in at least kMinLightGroups groups where there are
+    // that many chunks (core/vcm_light.cpp).
+    static constexpr size_t kMaxGroupChunks = 8, kMinLightGroups = 64;
     // The light vertices of the iteration where the light pass wrote them: chunk c
     // holds paths [c kChunkPaths, (c + 1) kChunkPaths) in path order, and connections
     // read a path's vertices there.
@@ -241,9 +236,10 @@ class VertexCM final : public Integrator {
     uint64_t last_vertex_count_ = 0;  // the previous iteration's, for the memory check
     // Merging: the same vertices in the grid's slot order (a bucket's vertices
     // contiguous), and the build's scratch.
-    std::vector<LightVertex> vertices_;
-    std::vector<uint32_t> slot_of_;  // path-order vertex index -> slot
-    std::vector<Vec3> positions_;    // path order
+    std::vector<MergeVertex> vertices_;
+    std::vector<Vec3> slot_positions_;  // their positions, also in slot order
+    std::vector<uint32_t> slot_of_;     // path-order vertex index -> slot
+    std::vector<Vec3> positions_;       // path order
     PrimitiveTable prims_;
     std::vector<float> cont_of_shape_;  // survival probability of each shape's material
     HashGrid grid_;
