@@ -21,12 +21,32 @@ Distribution1D::Distribution1D(const std::vector<double>& weights) {
         prob_[i] = float(weights[i] / sum);
     }
     if (!cdf_.empty()) cdf_.back() = 1.0;
+    const size_t n = cdf_.size();
+    guide_.resize(n + 1);
+    size_t i = 0;
+    for (size_t b = 0; b <= n; ++b) {
+        const double edge = double(b) / double(n);
+        while (i < n && !(cdf_[i] > edge)) ++i;
+        guide_[b] = uint32_t(i);
+    }
 }
 
 size_t Distribution1D::Sample(float u, float& prob) const {
     assert(!cdf_.empty());
-    auto it = std::upper_bound(cdf_.begin(), cdf_.end(), double(u));
-    size_t i = std::min(size_t(it - cdf_.begin()), cdf_.size() - 1);
+    const size_t n = cdf_.size();
+    const double du = double(u);
+    // The first entry whose CDF exceeds u lies between the guides of u's bucket; one
+    // bucket more each side covers the rounding of u * size() and of the edges. A few
+    // entries are searched whole (cheaper than reading the guides).
+    size_t lo = 0, hi = n;
+    if (n > kUnguided) {
+        const size_t b = size_t(std::clamp(du * double(n), 0.0, double(n)));
+        lo = guide_[b > 0 ? b - 1 : 0];
+        hi = std::min(n, size_t(guide_[std::min(n, b + 2)]) + 1);
+    }
+    auto it =
+        std::upper_bound(cdf_.begin() + ptrdiff_t(lo), cdf_.begin() + ptrdiff_t(hi), du);
+    size_t i = std::min(size_t(it - cdf_.begin()), n - 1);
     // Skip zero-probability entries that an upper_bound can land on only at u == cdf.
     while (prob_[i] == 0 && i + 1 < prob_.size()) ++i;
     prob = prob_[i];
@@ -51,7 +71,7 @@ LightSet::LightSet(const std::vector<Shape>& shapes,
         const double lum = std::max(1e-6, double(Luminance(s.radiance)));
         for (uint32_t p = 0; p < s.primitive_count(); ++p) {
             const float area = PrimitiveArea(s, p);
-            Element el{int(si), p, area, {}, {}, {}, {}, {}};
+            Element el{int(si), p, area, {}, {}, {}, {}, 0};
             if (s.kind == Shape::Kind::kMesh) {
                 Vec3 p0, p1, p2;
                 TriangleVertices(s, p, p0, p1, p2);
@@ -59,14 +79,14 @@ LightSet::LightSet(const std::vector<Shape>& shapes,
                 el.e1 = p1 - p0;
                 el.e2 = p2 - p0;
                 el.n = Normalize(Cross(el.e1, el.e2));
-                el.error = TriangleError(p0, p1, p2);
+                el.error = TriangleError(p0, p1, p2).x;
             }
             elements_.push_back(el);
             weights.push_back(double(area) * kPi * lum);
         }
     }
     for (size_t i = 0; i < points.size(); ++i) {
-        elements_.push_back({-1, uint32_t(i), 0, {}, {}, {}, {}, {}});
+        elements_.push_back({-1, uint32_t(i), 0, {}, {}, {}, {}, 0});
         weights.push_back(4 * kPi *
                           std::max(1e-6, double(Luminance(points[i].intensity))));
     }
@@ -74,7 +94,7 @@ LightSet::LightSet(const std::vector<Shape>& shapes,
         // Power through the scene's bounding disk: pi R^2 times the mean radiance times
         // pi.
         env_element_ = elements_.size();
-        elements_.push_back({-2, 0, 0, {}, {}, {}, {}, {}});
+        elements_.push_back({-2, 0, 0, {}, {}, {}, {}, 0});
         weights.push_back(std::max(1e-6, double(env_->Power()) / 4 * double(kPi) *
                                              double(scene_radius_) * scene_radius_));
     }
@@ -148,7 +168,7 @@ void LightSet::SamplePoint(const Element& e, float u1, float u2, Vec3& p, Vec3& 
         const float su = std::sqrt(u1);
         const float b1 = u2 * su, b2 = su - b1;
         p = e.p0 + e.e1 * b1 + e.e2 * b2;
-        p_error = e.error;
+        p_error = Vec3(e.error);
         n = e.n;
     } else {
         const Vec3 d = SampleUniformSphere(u1, u2);

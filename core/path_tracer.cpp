@@ -42,6 +42,18 @@ inline const Material& PathTracer::HitMaterial(int index, Vec2 uv, Stream& s) co
     return s.scratch;
 }
 
+// The texels a hit of the stream will read, asked for before the stream is shaded:
+// texture lookups at incoherent hits miss the cache, and Bounce waited on each.
+void PathTracer::PrefetchTextures(const SurfaceHit& hit) const {
+    if (!hit.valid()) return;
+    const Scene& scene = ctx_.scene;
+    const Material& m = scene.materials[size_t(scene.shapes[size_t(hit.shape)].material)];
+    if (m.reflectance_texture >= 0)
+        scene.textures[size_t(m.reflectance_texture)]->Prefetch(hit.uv);
+    if (m.opacity_texture >= 0)
+        scene.textures[size_t(m.opacity_texture)]->Prefetch(hit.uv);
+}
+
 // Next-event estimation at a hit: one point on one light and a shadow ray to it, queued
 // with what it adds if unoccluded (weighted against the BSDF sampling that could have
 // found the same light, by the power heuristic).
@@ -198,6 +210,8 @@ void PathTracer::TraceStream(uint64_t iteration, const int* xs, const int* ys, i
         rays += live;
         if (recorder_)
             recorder_(recorder_user_, s.rays.data(), int(live), false, coherent);
+        if (!ctx_.scene.textures.empty())
+            for (size_t i = 0; i < live; ++i) PrefetchTextures(s.hits[i]);
         s.shadow_count = 0;  // at most one shadow ray per live path
         // Survivors move to the front, their next ray written in place (slot `kept`
         // was read already: kept <= i).
