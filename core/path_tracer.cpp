@@ -22,26 +22,6 @@ inline float PowerHeuristic(float a, float b) {
 }
 }  // namespace
 
-// The material at a hit: the scene's own, or for a textured one the stream's scratch
-// copy with the textures' values at uv. The copy is made once per run of hits on the
-// same material; between them only the textured fields change.
-inline const Material& PathTracer::HitMaterial(int index, Vec2 uv, Stream& s) const {
-    const Scene& scene = ctx_.scene;
-    const Material& m = scene.materials[size_t(index)];
-    if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
-    if (s.scratch_material != index) {
-        s.scratch = m;
-        s.scratch_material = index;
-    }
-    if (m.reflectance_texture >= 0)
-        *s.scratch.TexturedReflectance() =
-            scene.textures[size_t(m.reflectance_texture)]->Eval(uv);
-    if (m.opacity_texture >= 0)
-        s.scratch.opacity = std::clamp(
-            scene.textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
-    return s.scratch;
-}
-
 // The texels a hit of the stream will read, asked for before the stream is shaded:
 // texture lookups at incoherent hits miss the cache, and Bounce waited on each.
 void PathTracer::PrefetchTextures(const SurfaceHit& hit) const {
@@ -119,7 +99,7 @@ bool PathTracer::Bounce(Stream& s, size_t i, int depth, Ray& next_ray) const {
     }
     if (depth >= st.max_depth) return false;
 
-    const Material& m = HitMaterial(shape.material, hit.uv, s);
+    const Material& m = ctx_.scene.ShadingMaterial(shape.material, hit.uv, s.material);
     // The BSDF works in the shading frame (Mitsuba's sh_frame); radiance needs no
     // shading-normal correction (Veach 5.3), only importance does (core/vcm.cpp).
     const Frame frame(hit.ns);
@@ -198,6 +178,7 @@ void PathTracer::TraceStream(uint64_t iteration, const int* xs, const int* ys, i
         s.occluded.resize(size_t(n));
     }
     s.L.assign(size_t(n), Color(0.0f));
+    s.material.Reset();
     s.live = size_t(n);
     for (int i = 0; i < n; ++i)
         StartPath(iteration, xs[i], ys[i], i, s.paths[size_t(i)], s.rays[size_t(i)]);

@@ -77,10 +77,9 @@ class PathTracer final : public Integrator {
         std::vector<Color> shadow_L;
         std::vector<int> shadow_index;
         std::vector<char> occluded;
-        // The per-hit values of a textured material: a copy of material
-        // `scratch_material`, whose texture fields alone are rewritten per hit.
-        Material scratch;
-        int scratch_material = -1;
+        // A textured material's values at the current hit (reset for every stream: the
+        // buffers are kept from render to render).
+        MaterialScratch material;
     };
 
   private:
@@ -95,7 +94,6 @@ class PathTracer final : public Integrator {
     // and the continuation written to `next_ray`; false when the path ends.
     bool Bounce(Stream& s, size_t i, int depth, Ray& next_ray) const;
     void TraceShadowRays(Stream& s, bool coherent, uint64_t& rays) const;
-    const Material& HitMaterial(int index, Vec2 uv, Stream& s) const;
     void PrefetchTextures(const SurfaceHit& hit) const;
     float EmitterWeight(const SurfaceHit& hit, bool specular, float prev_pdfW,
                         const Vec3& prev_p) const;

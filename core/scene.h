@@ -20,6 +20,15 @@
 
 namespace lumenfarm {
 
+// A textured material's values at a run of hits, for Scene::ShadingMaterial: a copy of
+// material `index` whose textured fields alone are rewritten at each hit. A buffer kept
+// between renders must be Reset() first (another scene's material may hold the index).
+struct MaterialScratch {
+    Material material;
+    int index = -1;
+    void Reset() { index = -1; }
+};
+
 struct Scene {
     std::string path;  // the file it came from
     CameraDesc camera;
@@ -38,13 +47,29 @@ struct Scene {
         const Material& m = materials[size_t(index)];
         if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
         scratch = m;
+        SetTexturedFields(m, uv, scratch);
+        return scratch;
+    }
+    // The same, copying the material only when `s` holds another one (the textured fields
+    // are then the only ones that change from hit to hit).
+    const Material& ShadingMaterial(int index, Vec2 uv, MaterialScratch& s) const {
+        const Material& m = materials[size_t(index)];
+        if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
+        if (s.index != index) {
+            s.material = m;
+            s.index = index;
+        }
+        SetTexturedFields(m, uv, s.material);
+        return s.material;
+    }
+    // The textures' values at uv in the fields of `out`, a copy of material m.
+    void SetTexturedFields(const Material& m, Vec2 uv, Material& out) const {
         if (m.reflectance_texture >= 0)
-            *scratch.TexturedReflectance() =
+            *out.TexturedReflectance() =
                 textures[size_t(m.reflectance_texture)]->Eval(uv);
         if (m.opacity_texture >= 0)
-            scratch.opacity = std::clamp(
-                textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
-        return scratch;
+            out.opacity = std::clamp(textures[size_t(m.opacity_texture)]->EvalScalar(uv),
+                                     0.0f, 1.0f);
     }
     bool Textured(int index) const {
         const Material& m = materials[size_t(index)];

@@ -54,26 +54,9 @@ struct VertexCM::LightStream {
     std::vector<uint32_t> keys, key_tmp, ray_order, order_tmp;
     std::vector<Ray> sorted_rays;
     std::vector<char> sorted_occluded;
-    // A textured material's values at the current vertex: a copy of the material made
-    // once per chunk and run of vertices on it, its textured fields set at each (as
-    // Scene::ShadingMaterial, without copying the whole material every time).
-    Material scratch;
-    int scratch_material = -1;  // reset for every chunk (the scene may have changed)
-    const Material& HitMaterial(const Scene& scene, int index, Vec2 uv) {
-        const Material& m = scene.materials[size_t(index)];
-        if (m.reflectance_texture < 0 && m.opacity_texture < 0) return m;
-        if (scratch_material != index) {
-            scratch = m;
-            scratch_material = index;
-        }
-        if (m.reflectance_texture >= 0)
-            *scratch.TexturedReflectance() =
-                scene.textures[size_t(m.reflectance_texture)]->Eval(uv);
-        if (m.opacity_texture >= 0)
-            scratch.opacity = std::clamp(
-                scene.textures[size_t(m.opacity_texture)]->EvalScalar(uv), 0.0f, 1.0f);
-        return scratch;
-    }
+    // A textured material's values at the current vertex (reset for every chunk: the
+    // buffers are kept from render to render).
+    MaterialScratch material;
 };
 
 namespace {
@@ -182,7 +165,7 @@ inline bool VertexCM::LightBounce(LightPath& path, const SurfaceHit& hit,
     PathState& ps = path.ps;
     if (!hit.valid()) return false;
     const Shape& shape = ctx_.scene.shapes[size_t(hit.shape)];
-    const Material& mat = s.HitMaterial(ctx_.scene, shape.material, hit.uv);
+    const Material& mat = ctx_.scene.ShadingMaterial(shape.material, hit.uv, s.material);
     const Vec3 wo = -ps.ray.d / float(Length(ps.ray.d));
     const VertexBSDF bsdf(mat, hit.ng, hit.ns, wo, TransportMode::kImportance);
     if (!bsdf.valid) return false;
@@ -289,7 +272,7 @@ void VertexCM::TraceLightChunk(uint64_t iteration, size_t c, const Constants& k,
         uint64_t(ctx_.camera.width()) * uint64_t(ctx_.camera.height());
     const uint64_t first = uint64_t(c) * kChunkPaths;
     const uint64_t last = std::min(n_total, first + kChunkPaths);
-    s.scratch_material = -1;
+    s.material.Reset();
     chunk.vertices.clear();
     chunk.path_ends.clear();
     chunk.bands.resize(size_t(k.bands));

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "core/camera.h"
 #include "core/image_io.h"
@@ -399,5 +400,61 @@ TEST_CASE("textured and masked materials: PT, BPT and VCM agree",
         CHECK(std::string(e.what()).find(
                   "is textured but shapes[0] has no texture coordinates") !=
               std::string::npos);
+    }
+}
+
+TEST_CASE("a textured material's values are not kept from one scene's render to the next",
+          "[pt][vcm][texture]") {
+    // Two scenes alike but for the colour under a textured material's opacity, rendered
+    // in the same thread: the path tracer and the light pass keep their buffers (and a
+    // textured material's copy) from render to render, and must not shade the second
+    // scene with the first one's copy.
+    TempDir dir;
+    ImageRGB gradient;
+    gradient.width = 2;
+    gradient.height = 2;
+    gradient.rgb = {1, 1, 1, 1, 1, 1, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f};
+    WriteEXR((dir.path / "gradient.exr").string(), gradient);
+    dir.Write("wall.obj",
+              "v -0.9 -0.9 -0.5\nv 0.9 -0.9 -0.5\nv 0.9 0.9 -0.5\nv -0.9 0.9 -0.5\n"
+              "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n");
+    const auto scene_with = [&](const std::string& colour) {
+        return ParseScene(R"({"camera": {"type": "perspective", "eye": [0,0,0.9],
+            "target": [0,0,0], "up": [0,1,0], "fov": 60, "width": 16, "height": 12},
+          "materials": {"Wall": {"type": "diffuse", "twosided": true,
+                                 "reflectance": )" +
+                              colour + R"(,
+                                 "opacity": {"type": "bitmap", "file": "gradient.exr"}},
+                        "White": {"type": "diffuse", "reflectance": [0.7,0.7,0.7],
+                                  "twosided": true},
+                        "Black": {"type": "diffuse", "reflectance": [0,0,0]}},
+          "shapes": [
+            {"type": "cube", "material": "White"},
+            {"type": "obj", "file": "wall.obj", "material": "Wall"},
+            {"type": "rectangle", "transform": [0.3,0,0,0, 0,0,-1,0.999, 0,0.3,0,0, 0,0,0,1],
+             "material": "Black", "emitter": {"type": "area", "radiance": [12,12,12]}}]})",
+                          (dir.path / "s.json").string());
+    };
+    const Scene red = scene_with("[0.8,0.1,0.1]"), blue = scene_with("[0.1,0.1,0.8]");
+    for (Algorithm a : {Algorithm::kPT, Algorithm::kBPT}) {
+        const RenderSettings st = ShadingSettings(a, 16, 12);
+        // Renders the scenes one after the other in a thread of its own (whose buffers
+        // start empty); the last one's film.
+        const auto render_in_new_thread = [&](std::vector<const Scene*> scenes) {
+            std::vector<double> sums;
+            std::thread([&] {
+                tbb::task_arena one(1);
+                for (const Scene* scene : scenes) {
+                    RenderContext ctx(*scene, st);
+                    Film film(16, 12);
+                    MakeIntegrator(ctx)->RunIteration(0, film, one);
+                    sums = film.sums();
+                }
+            }).join();
+            return sums;
+        };
+        const std::vector<double> blue_alone = render_in_new_thread({&blue});
+        CHECK(render_in_new_thread({&red}) != blue_alone);
+        CHECK(render_in_new_thread({&red, &blue}) == blue_alone);
     }
 }
