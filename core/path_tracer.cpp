@@ -44,17 +44,18 @@ inline void PathTracer::QueueDirectLight(const SurfaceHit& hit, const Material& 
     const LightSample ls = ctx_.lights.Sample(hit.p, u_light, u1, u2);
     if (!ls.valid()) return;
     const Vec3 wi_local = frame.ToLocal(ls.wi);
-    const Color f =
-        bsdf_inline::EvalBSDF(m, wo_local, wi_local, TransportMode::kRadiance);
+    // With its pdf: a model that shares terms between the two (roughplastic) computes
+    // them once; the same bits as EvalBSDF and PdfBSDF.
+    float pdf_bsdf, pdf_rev;
+    const Color f = bsdf_inline::EvalBSDF(m, wo_local, wi_local, pdf_bsdf, pdf_rev,
+                                          TransportMode::kRadiance);
     if (IsBlack(f)) return;
     const size_t k = s.shadow_count++;
     if (ls.infinite)
         SpawnRay(hit, ls.wi, s.shadow_rays[k]);
     else
         SpawnRayTo(hit.p, hit.p_error, hit.ng, ls.p, ls.p_error, ls.n, s.shadow_rays[k]);
-    const float w =
-        ls.delta ? 1
-                 : PowerHeuristic(ls.pdfW, bsdf_inline::PdfBSDF(m, wo_local, wi_local));
+    const float w = ls.delta ? 1 : PowerHeuristic(ls.pdfW, pdf_bsdf);
     s.shadow_L[k] = path.beta * f * ls.Le * (std::fabs(wi_local.z) * w / ls.pdfW);
     s.shadow_index[k] = path.index;
 }
