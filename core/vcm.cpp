@@ -38,7 +38,8 @@ float VertexCM::RadiusOf(uint64_t iteration) const {
 bool VertexCM::SampleScattering(const VertexBSDF& bsdf, float u_lobe, float u1, float u2,
                                 float u_rr, TransportMode mode, const Constants& k,
                                 PathState& st) const {
-    const BSDFSample bs = SampleBSDF(*bsdf.m, bsdf.wo_local, u_lobe, u1, u2, mode);
+    const BSDFSample bs =
+        bsdf_inline::SampleBSDF(*bsdf.m, bsdf.wo_local, u_lobe, u1, u2, mode);
     if (!bs.valid() || IsBlack(bs.weight)) return false;
     const Vec3 wi = bsdf.frame.ToWorld(bs.wi);
     const float cos_out = std::fabs(Dot(bsdf.ng, wi));  // geometric: for the MIS pdfs
@@ -51,7 +52,8 @@ bool VertexCM::SampleScattering(const VertexBSDF& bsdf, float u_lobe, float u1, 
     }
     double pdf_dir = bs.pdfW;
     // For a delta lobe the reverse pdf equals the forward one; otherwise evaluate it.
-    double pdf_rev = bs.delta ? pdf_dir : PdfBSDF(*bsdf.m, bs.wi, bsdf.wo_local);
+    double pdf_rev =
+        bs.delta ? pdf_dir : bsdf_inline::PdfBSDF(*bsdf.m, bs.wi, bsdf.wo_local);
     // Russian roulette with the material's survival probability.
     if (u_rr >= bsdf.cont) return false;
     pdf_dir *= bsdf.cont;

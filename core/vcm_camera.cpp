@@ -26,28 +26,11 @@
 #include <optional>
 #include <vector>
 
-#include "core/bsdf_inline.h"
 #include "core/rng.h"
 #include "core/vcm.h"
 #include "core/vcm_internal.h"
 
 namespace lumenfarm {
-
-namespace {
-// VertexBSDF::Evaluate with the BSDF's code inlined (core/bsdf_inline.h: the same bits
-// as the out-of-line functions); it runs at every connection, twice.
-[[gnu::always_inline]] inline Color Evaluate(const VertexBSDF& b, const Vec3& w,
-                                             float& cos_shading, float& cos_geo,
-                                             float& pdf_dir, float& pdf_rev) {
-    const Vec3 wl = b.frame.ToLocal(w);
-    cos_shading = std::fabs(wl.z);
-    cos_geo = std::fabs(Dot(b.ng, w));
-    const Color f = bsdf_inline::EvalBSDF(*b.m, b.wo_local, wl, pdf_dir, pdf_rev, b.mode);
-    pdf_dir *= b.cont;
-    pdf_rev *= b.cont;
-    return f;
-}
-}  // namespace
 
 struct VertexCM::CameraPass {
     // The light vertices of a path's pixel (where the light pass stored them) and their
@@ -198,7 +181,7 @@ void VertexCM::CameraPass::QueueLightSample(uint32_t i, const SurfaceHit& hit,
     const LightSample ls = vcm.ctx_.lights.Sample(hit.p, u_sel, u1, u2);
     if (!ls.valid()) return;
     float cos_sh, cos_geo, pdf_dir, pdf_rev;
-    const Color f = Evaluate(bsdf, ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
+    const Color f = bsdf.Evaluate(ls.wi, cos_sh, cos_geo, pdf_dir, pdf_rev);
     if (IsBlack(f)) return;
     if (ls.delta) pdf_dir = 0;  // a delta light cannot be hit
     const double mis =
@@ -255,13 +238,13 @@ void VertexCM::CameraPass::QueueConnection(uint32_t i, const LightVertex& v,
     const float d = std::sqrt(dist2);
     dir /= d;
     float cos_cam, cos_cam_geo, cam_dir, cam_rev;
-    const Color f_cam = Evaluate(bsdf, dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
+    const Color f_cam = bsdf.Evaluate(dir, cos_cam, cos_cam_geo, cam_dir, cam_rev);
     if (IsBlack(f_cam)) return;
     const LightEnd& end = Restore(v, slot);
     const VertexBSDF& lbsdf = end.bsdf;
     if (!lbsdf.valid) return;
     float cos_light, cos_light_geo, l_dir, l_rev;
-    const Color f_light = Evaluate(lbsdf, -dir, cos_light, cos_light_geo, l_dir, l_rev);
+    const Color f_light = lbsdf.Evaluate(-dir, cos_light, cos_light_geo, l_dir, l_rev);
     if (IsBlack(f_light)) return;
     const double G = double(lbsdf.ThroughputCos(-dir, cos_light)) * cos_cam / dist2;
     const double cam_dirA = double(cam_dir) * cos_light_geo / dist2;

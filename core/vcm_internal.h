@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/bsdf.h"
+#include "core/bsdf_inline.h"
 #include "core/vcm.h"
 
 namespace lumenfarm {
@@ -66,13 +67,15 @@ struct VertexBSDF {
     }
     // f(wo, w) without the cosine; cos_shading = |cos w| in the shading frame, cos_geo
     // its geometric cosine; the pdfs of generating w from wo and wo from w, both times
-    // the survival probability.
-    Color Evaluate(const Vec3& w, float& cos_shading, float& cos_geo, float& pdf_dir,
-                   float& pdf_rev) const {
+    // the survival probability. The BSDF's code is inlined (core/bsdf_inline.h: the same
+    // bits as the out-of-line functions): it runs at every connection, twice.
+    [[gnu::always_inline]] Color Evaluate(const Vec3& w, float& cos_shading,
+                                          float& cos_geo, float& pdf_dir,
+                                          float& pdf_rev) const {
         const Vec3 wl = frame.ToLocal(w);
         cos_shading = std::fabs(wl.z);
         cos_geo = std::fabs(Dot(ng, w));
-        const Color f = EvalBSDF(*m, wo_local, wl, pdf_dir, pdf_rev, mode);
+        const Color f = bsdf_inline::EvalBSDF(*m, wo_local, wl, pdf_dir, pdf_rev, mode);
         pdf_dir *= cont;
         pdf_rev *= cont;
         return f;
