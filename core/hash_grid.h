@@ -1,14 +1,16 @@
 // A hash grid over points for fixed-radius queries (photon lookups in vertex merging).
 //
-// Cells are cubes of side 2r; a query at x visits the 2x2x2 cells nearest to it, which
-// hold every point within r. Cell coordinates hash into a table of buckets, the power of
-// two at or above the number of points (at least 128), by blocks of 4x4x4 cells that keep
-// their cells in consecutive buckets (Bucket). The build sorts (bucket, point) keys with
-// a parallel stable radix sort (11-bit digits, so each pass writes 2048 sequential runs
-// instead of scattering at random over the table): the points enter in index order, so
-// each bucket's points leave in index order and the layout (and the order merges are
-// summed in) does not depend on how threads interleaved: the grid is the same for any
-// thread count (DESIGN.md invariant 2).
+// Cells are cubes of side r; a query at x visits the 3x3x3 cells around x's cell, which
+// hold every point within r, less those whose nearest point is farther than r (for
+// points on surfaces, about 2.6 candidates per point in range; cells of side 2r searched
+// 2x2x2 test about 5, for about 2 % more time on living-room-2). Cell coordinates hash
+// into a table of buckets, the power of two at or above the number of points (at least
+// 128), by blocks of 4x4x4 cells that keep their cells in consecutive buckets (Bucket).
+// The build sorts (bucket, point) keys with a parallel stable radix sort (11-bit digits,
+// so each pass writes 2048 sequential runs instead of scattering at random over the
+// table): the points enter in index order, so each bucket's points leave in index order
+// and the layout (and the order merges are summed in) does not depend on how threads
+// interleaved: the grid is the same for any thread count (DESIGN.md invariant 2).
 //
 // The grid does not keep the points: Build returns each point's *slot*, and the caller
 // stores its points in slot order, so that a bucket's points are contiguous in memory and
@@ -59,9 +61,9 @@ class HashGrid {
 
   private:
     // Cells are grouped in aligned blocks of 4x4x4: a block's 64 cells take 64
-    // consecutive buckets in Morton order, and blocks hash onto the table. So the 2x2x2
-    // cells of a query, and the cells of neighbouring queries, mostly share cache lines
-    // of the bucket starts and of the stored points (which are in bucket order).
+    // consecutive buckets in Morton order, and blocks hash onto the table. So the cells
+    // of a query, and the cells of neighbouring queries, mostly share cache lines of the
+    // bucket starts and of the stored points (which are in bucket order).
     static constexpr int kBlockBits = 6;
     uint32_t Bucket(int x, int y, int z) const {
         // Large primes (Teschner et al. 2003) spread neighbouring blocks; a

@@ -70,7 +70,7 @@ inline void Scatter(const uint64_t* keys, uint64_t* tmp, const Blocks& blocks,
 inline void HashGrid::ResetTable(size_t count, float radius) {
     radius_ = radius;
     radius2_ = radius * radius;
-    inv_cell_ = 1.0f / (2 * radius);
+    inv_cell_ = 1.0f / radius;
     bounds_ = Bounds3();
     int log2_buckets = 0;
     while ((size_t(1) << log2_buckets) < count) ++log2_buckets;
@@ -175,71 +175,71 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
         if (x[a] < bounds_.lo[a] - radius_ || x[a] > bounds_.hi[a] + radius_) return;
-    // The 2x2x2 block of cells nearest to x: per axis, the cell of x and its neighbour on
-    // the side of the nearer cell boundary.
-    int c[3], step[3];
-    float
-        gap2[3];  // squared distance from x to the boundary with the neighbour, per axis
+    // The 3x3x3 cells around x's cell (side r: these hold every point within r), less
+    // those whose nearest point is farther than r.
+    int c[3];
+    float gap2[3]
+              [3];  // per axis, squared distance from x to the cell at offset -1, 0, +1
     for (int a = 0; a < 3; ++a) {
         const float f = (x[a] - lo_[a]) * inv_cell_;
         c[a] = int(std::floor(f));
         const float frac = f - float(c[a]);
-        step[a] = frac < 0.5f ? -1 : 1;
-        const float gap = (step[a] < 0 ? frac : 1 - frac) / inv_cell_;
-        gap2[a] = gap * gap;
+        const float below = frac * radius_, above = (1 - frac) * radius_;
+        gap2[a][0] = below * below;
+        gap2[a][1] = 0;
+        gap2[a][2] = above * above;
     }
     // Resolve the (distinct) buckets first and prefetch their offsets and their first
-    // points, so that the cache misses of the lookups overlap instead of queueing. A
-    // neighbour cell farther from x than r (an edge or corner cell, about a third of the
-    // time) holds nothing in range and is skipped.
-    uint32_t bucket[8];
+    // points, so that the cache misses of the lookups overlap instead of queueing.
+    uint32_t bucket[27];
     int n = 0;
-    for (int dz = 0; dz < 2; ++dz)
-        for (int dy = 0; dy < 2; ++dy)
-            for (int dx = 0; dx < 2; ++dx) {
-                const float d2 =
-                    (dx ? gap2[0] : 0.0f) + (dy ? gap2[1] : 0.0f) + (dz ? gap2[2] : 0.0f);
-                if (d2 > radius2_) continue;
-                const uint32_t b =
-                    Bucket(c[0] + dx * step[0], c[1] + dy * step[1], c[2] + dz * step[2]);
-                // No two of these cells share a bucket: they differ by one along some
-                // axis, so in that axis's low two bits, which pick the bucket within
-                // its block (Bucket's `local`).
+    for (int dz = 0; dz < 3; ++dz)
+        for (int dy = 0; dy < 3; ++dy) {
+            const float dyz = gap2[1][dy] + gap2[2][dz];
+            if (dyz > radius2_) continue;
+            for (int dx = 0; dx < 3; ++dx) {
+                if (dyz + gap2[0][dx] > radius2_) continue;
+                // No two of these cells share a bucket: they differ by one or two along
+                // some axis, so in that axis's low two bits, which pick the bucket
+                // within its block (Bucket's `local`).
+                const uint32_t b = Bucket(c[0] + dx - 1, c[1] + dy - 1, c[2] + dz - 1);
                 bucket[n++] = b;
                 __builtin_prefetch(&starts_[b]);
             }
-    uint32_t begin[8], end[8];
-    for (int i = 0; i < n; ++i) {
-        begin[i] = starts_[bucket[i]];
-        end[i] = starts_[bucket[i] + 1];
-        if (begin[i] < end[i]) {
-            // A bucket's positions: its first cache lines (the points are 12 bytes).
-            const char* first = reinterpret_cast<const char*>(&position(begin[i]));
-            __builtin_prefetch(first);
-            if (end[i] - begin[i] > 5) __builtin_prefetch(first + 64);
         }
+    uint32_t begin[27], end[27];
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+        const uint32_t lo = starts_[bucket[i]], hi = starts_[bucket[i] + 1];
+        if (lo == hi) continue;
+        begin[m] = lo;
+        end[m] = hi;
+        ++m;
+        // A bucket's positions: its first cache line (the points are 12 bytes).
+        __builtin_prefetch(&position(lo));
     }
-    // The range test without a branch per point (about one in six is in range, at
-    // random: a mispredicted branch each time): the slots in range are gathered, up to
-    // kHits at a time, announced to prefetch (so the loads of their data overlap instead
-    // of one per visit), then visited, in slot order as ever.
+    n = m;
+    // The range test without a branch per point (a mispredicted branch each time
+    // otherwise): the slots in range are gathered, up to kHits at a time, announced to
+    // prefetch (so the loads of their data overlap instead of one per visit), then
+    // visited, in slot order within a cell.
     constexpr uint32_t kHits = 64;
     uint32_t hits[kHits];
     int i = 0;
     uint32_t k = n > 0 ? begin[0] : 0;
     for (;;) {  // one batch per pass (a single visit site, which the compiler inlines)
-        uint32_t m = 0;
-        while (i < n && m < kHits) {
+        uint32_t h = 0;
+        while (i < n && h < kHits) {
             if (k == end[i]) {
                 if (++i < n) k = begin[i];
                 continue;
             }
-            hits[m] = k;
-            m += LengthSquared(position(k) - x) <= radius2_ ? 1u : 0u;
+            hits[h] = k;
+            h += LengthSquared(position(k) - x) <= radius2_ ? 1u : 0u;
             ++k;
         }
-        for (uint32_t t = 0; t < m; ++t) prefetch(hits[t]);
-        for (uint32_t t = 0; t < m; ++t) visit(hits[t]);
+        for (uint32_t t = 0; t < h; ++t) prefetch(hits[t]);
+        for (uint32_t t = 0; t < h; ++t) visit(hits[t]);
         if (i >= n) return;
     }
 }
