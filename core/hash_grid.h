@@ -1,16 +1,17 @@
 // A hash grid over points for fixed-radius queries (photon lookups in vertex merging).
 //
-// Cells are cubes of side r; a query at x visits the 3x3x3 cells around x's cell, which
-// hold every point within r, less those whose nearest point is farther than r (for
-// points on surfaces, about 2.6 candidates per point in range; cells of side 2r searched
-// 2x2x2 test about 5, for about 2 % more time on living-room-2). Cell coordinates hash
-// into a table of buckets, the power of two at or above the number of points (at least
-// 128), by blocks of 4x4x4 cells that keep their cells in consecutive buckets (Bucket).
-// The build sorts (bucket, point) keys with a parallel stable radix sort (11-bit digits,
-// so each pass writes 2048 sequential runs instead of scattering at random over the
-// table): the points enter in index order, so each bucket's points leave in index order
-// and the layout (and the order merges are summed in) does not depend on how threads
-// interleaved: the grid is the same for any thread count (DESIGN.md invariant 2).
+// Cells are cubes of side r (and a rounding margin); a query at x visits the 3x3x3 cells
+// around x's cell, which hold every point within r, less those whose nearest point is
+// farther than r (for points on surfaces, about 2.6 candidates per point in range; cells
+// of side 2r searched 2x2x2 test about 5, for about 2 % more time on living-room-2). Cell
+// coordinates hash into a table of buckets, the power of two at or above the number of
+// points (at least 128), by blocks of 4x4x4 cells that keep their cells in consecutive
+// buckets (Bucket). The build sorts (bucket, point) keys with a parallel stable radix
+// sort (11-bit digits, so each pass writes 2048 sequential runs instead of scattering at
+// random over the table): the points enter in index order, so each bucket's points leave
+// in index order and the layout (and the order merges are summed in) does not depend on
+// how threads interleaved: the grid is the same for any thread count (invariant 2 of
+// DESIGN.md).
 //
 // The grid does not keep the points: Build returns each point's *slot*, and the caller
 // stores its points in slot order, so that a bucket's points are contiguous in memory and
@@ -81,9 +82,11 @@ class HashGrid {
         for (int a = 0; a < 3; ++a) c[a] = int(std::floor((p[a] - lo_[a]) * inv_cell_));
     }
 
-    // Build's steps, in order: size the table for count points, bound the points, key
-    // each point by its bucket, sort the keys by bucket, and fill the buckets' starts.
+    // Build's steps, in order: size the table for count points, bound the points (and
+    // size the cells), key each point by its bucket, sort the keys by bucket, and fill
+    // the buckets' starts.
     void ResetTable(size_t count, float radius);
+    void SetCellSize();
     template <class PositionFn>
     void ComputeBounds(size_t count, PositionFn& position, tbb::task_arena& arena);
     template <class PositionFn>
@@ -94,7 +97,10 @@ class HashGrid {
 
     Bounds3 bounds_;
     Vec3 lo_;
-    float radius_ = 0, radius2_ = 0, inv_cell_ = 0;
+    float radius_ = 0, radius2_ = 0;
+    // The cells' side, r (1 + margin_), and its inverse; margin_ (in cells) covers the
+    // rounding of cell coordinates (SetCellSize).
+    float cell_ = 0, inv_cell_ = 0, margin_ = 0;
     int shift_ = 63;                // 64 - log2(bucket count)
     std::vector<uint32_t> starts_;  // bucket b holds slots [starts_[b], starts_[b+1])
     // Build scratch, kept between iterations: fresh allocations each time would

@@ -70,7 +70,6 @@ inline void Scatter(const uint64_t* keys, uint64_t* tmp, const Blocks& blocks,
 inline void HashGrid::ResetTable(size_t count, float radius) {
     radius_ = radius;
     radius2_ = radius * radius;
-    inv_cell_ = 1.0f / radius;
     bounds_ = Bounds3();
     int log2_buckets = 0;
     while ((size_t(1) << log2_buckets) < count) ++log2_buckets;
@@ -94,6 +93,20 @@ inline void HashGrid::ComputeBounds(size_t count, PositionFn& position,
             });
     });
     lo_ = bounds_.lo;
+    SetCellSize();
+}
+
+// The cells are larger than r by a margin that covers the rounding of a cell coordinate
+// f = (x - lo) / side (a relative error of a few 2^-24, so an absolute one that grows
+// with the number of cells across the points' bounds): a point within r of x then is in
+// x's cell or a neighbour, and a neighbour is skipped only when it is farther than r by
+// more than that error (Query).
+inline void HashGrid::SetCellSize() {
+    const Vec3 extent = bounds_.hi - bounds_.lo;
+    const float cells = (MaxComponent(extent) + 2 * radius_) / radius_ + 2;
+    margin_ = 0x1p-12f + 0x1p-20f * cells;
+    cell_ = radius_ * (1 + margin_);
+    inv_cell_ = 1 / cell_;
 }
 
 template <class PositionFn>
@@ -175,16 +188,17 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
         if (x[a] < bounds_.lo[a] - radius_ || x[a] > bounds_.hi[a] + radius_) return;
-    // The 3x3x3 cells around x's cell (side r: these hold every point within r), less
-    // those whose nearest point is farther than r.
+    // The 3x3x3 cells around x's cell (side r and a margin: these hold every point within
+    // r), less those whose nearest point is farther than r: the distance to a neighbour
+    // is taken short by the margin, which covers the error of x's cell coordinate.
     int c[3];
-    float gap2[3]
-              [3];  // per axis, squared distance from x to the cell at offset -1, 0, +1
+    float gap2[3][3];  // per axis, the squared distance to the cells at offsets -1, 0, +1
     for (int a = 0; a < 3; ++a) {
         const float f = (x[a] - lo_[a]) * inv_cell_;
         c[a] = int(std::floor(f));
         const float frac = f - float(c[a]);
-        const float below = frac * radius_, above = (1 - frac) * radius_;
+        const float below = std::max(0.0f, frac - margin_) * cell_;
+        const float above = std::max(0.0f, 1 - frac - margin_) * cell_;
         gap2[a][0] = below * below;
         gap2[a][1] = 0;
         gap2[a][2] = above * above;
@@ -222,7 +236,7 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
     // The range test without a branch per point (a mispredicted branch each time
     // otherwise): the slots in range are gathered, up to kHits at a time, announced to
     // prefetch (so the loads of their data overlap instead of one per visit), then
-    // visited, in slot order within a cell.
+    // visited, in slot order within a bucket.
     constexpr uint32_t kHits = 64;
     uint32_t hits[kHits];
     int i = 0;

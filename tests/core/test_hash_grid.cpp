@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -103,8 +104,8 @@ TEST_CASE("hash grid: random points, every one within the radius found exactly o
 
 TEST_CASE("hash grid: points on cell boundaries and at exactly the radius",
           "[hash_grid]") {
-    // Radius 1/4: cells of side 1/2 from the points' lower corner (0, 0, 0). A lattice of
-    // spacing 1/4 puts points on every cell boundary and halfway between, and its
+    // Radius 1/4: cells of side 1/4 (and a small margin) from the points' lower corner
+    // (0, 0, 0). A lattice of spacing 1/4 puts points next to every cell boundary and its
     // neighbours at exactly the radius (all exact in float), which the query includes.
     const float r = 0.25f;
     std::vector<Vec3> points;
@@ -124,6 +125,76 @@ TEST_CASE("hash grid: points on cell boundaries and at exactly the radius",
         for (float y : {0.0f, 0.5f, 0.625f, 1.0f, 2.0f})
             for (float z : {0.0f, 0.125f, 0.5f, 1.0f})
                 CheckQuery(b, points, Vec3(x, y, z), r);
+}
+
+TEST_CASE("hash grid: far from the origin, an inexact radius, points at about the radius",
+          "[hash_grid]") {
+    // Tens of thousands of cells across the points' bounds, whose cell coordinates round
+    // by a good fraction of 2^-24 of their size, and around each query points at the
+    // radius give or take a few ulps, in directions along the axes (whose neighbour cells
+    // the query must not skip), along diagonals (edge and corner cells) and at random.
+    const float r = 0.00123f;
+    const Vec3 lo(1000.0f, -2000.0f, 500.0f), size(40.0f, 30.0f, 20.0f);
+    std::vector<Vec3> dirs;
+    for (int a = 0; a < 3; ++a)
+        for (float sgn : {-1.0f, 1.0f}) {
+            Vec3 d(0.0f);
+            d[a] = sgn;
+            dirs.push_back(d);
+        }
+    for (int i = 0; i < 8; ++i)
+        dirs.push_back(Normalize(Vec3(i & 1 ? 1 : -1, i & 2 ? 1 : -1, i & 4 ? 1 : -1)));
+    Sampler rng(StreamKey(7, 3, StreamPurpose::kTest, 2));
+    for (int i = 0; i < 16; ++i) {
+        const float z = 1 - 2 * rng.Get1D(), phi = 6.2831853f * rng.Get1D();
+        const float s = std::sqrt(std::max(0.0f, 1 - z * z));
+        dirs.push_back(Vec3(s * std::cos(phi), s * std::sin(phi), z));
+    }
+    std::vector<Vec3> queries, points;
+    for (int q = 0; q < 240; ++q) {
+        // Half of the queries at random, half on multiples of r from the points' lower
+        // corner: next to cell boundaries (within rounding), where a point at r across
+        // one boundary is close to a second one.
+        Vec3 x;
+        for (int a = 0; a < 3; ++a) {
+            const float u = 0.05f + 0.9f * rng.Get1D();
+            x[a] = q % 2 ? lo[a] + u * size[a] : lo[a] + std::floor(u * size[a] / r) * r;
+        }
+        queries.push_back(x);
+        for (const Vec3& d : dirs)
+            for (float t : {-3e-7f, -1e-7f, 0.0f, 1e-7f, 3e-7f})
+                points.push_back(x + d * (r * (1 + t)));
+    }
+    // Two far corners, so that the bounds span the whole box.
+    points.push_back(lo);
+    points.push_back(lo + size);
+    Built b;
+    Build(b, points, r);
+    size_t found = 0;
+    for (const Vec3& x : queries) found += CheckQuery(b, points, x, r);
+    // Most of the points near the radius are within it.
+    CHECK(found > queries.size() * dirs.size());
+}
+
+TEST_CASE("hash grid: a point at r two cells away when cell coordinates round",
+          "[hash_grid]") {
+    // With cells of side r and coordinates x * fl(1 / r), x = k r and the point q = x - r
+    // can get coordinates that floor two apart (e.g. 3.0 and 1.9999999 for r = 0.011),
+    // so that a search of x's neighbours misses q although |x - q| <= r. The queries are
+    // the multiples of r for which that arithmetic does so.
+    const float r = 0.011f, inv = 1 / r;
+    std::vector<Vec3> queries, points = {Vec3(0.0f), Vec3(400.0f, 1.0f, 1.0f)};
+    for (int k = 1; k < 30000; ++k) {
+        const float x = float(k) * r, q = x - r;
+        if ((x - q) * (x - q) > r * r) continue;
+        if (std::floor(x * inv) - std::floor(q * inv) < 2) continue;
+        queries.push_back(Vec3(x, 0.5f, 0.5f));
+        points.push_back(Vec3(q, 0.5f, 0.5f));
+    }
+    REQUIRE(queries.size() >= 2);  // the arithmetic above found such cases
+    Built b;
+    Build(b, points, r);
+    for (const Vec3& x : queries) CHECK(CheckQuery(b, points, x, r) >= 1);
 }
 
 TEST_CASE("hash grid: an empty grid and a single point", "[hash_grid]") {
@@ -150,8 +221,9 @@ TEST_CASE("hash grid: an empty grid and a single point", "[hash_grid]") {
 
 TEST_CASE("hash grid: many points in one cell come out once each, in index order",
           "[hash_grid]") {
-    // 3000 points in a cube much smaller than a cell, and a few far away.
-    std::vector<Vec3> points = RandomPoints(3000, 4, Vec3(5, 5, 5), Vec3(0.01f));
+    // 3000 points in a cube much smaller than a cell (and inside one), and a few far
+    // away.
+    std::vector<Vec3> points = RandomPoints(3000, 4, Vec3(5.3f, 5.3f, 5.3f), Vec3(0.01f));
     points.push_back(Vec3(0, 0, 0));
     points.push_back(Vec3(9, 9, 9));
     Built b;
