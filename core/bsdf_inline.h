@@ -90,6 +90,28 @@ template <class M>
     }
 }
 
+// f and the pdf of sampling wi from wo only (next-event estimation's): from one call
+// where the model shares its terms between the two, else the pdf only where f is not
+// black (the caller stops there).
+template <class M>
+[[gnu::always_inline]] inline Color SidedEvalPdf(const M& model, bool twosided, Vec3 wo,
+                                                 Vec3 wi, float& pdf,
+                                                 TransportMode mode) {
+    pdf = 0;
+    if constexpr (M::kDelta) {
+        return Color(0.0f);
+    } else {
+        if (!ToModelSide<M>(twosided, wo, wi)) return Color(0.0f);
+        if constexpr (requires(float p) { model.EvalPdfs(model.FixWo(wo), wi, p, p); }) {
+            float pdf_rev;
+            return model.EvalPdfs(model.FixWo(wo), wi, pdf, pdf_rev);
+        }
+        const Color f = model.Eval(wo, wi, mode);
+        if (!IsBlack(f)) pdf = model.Pdf(wo, wi);
+        return f;
+    }
+}
+
 template <class M>
 [[gnu::always_inline]] inline float SidedPdf(const M& model, bool twosided, Vec3 wo,
                                              Vec3 wi) {
@@ -134,6 +156,14 @@ template <class M>
     });
 }
 
+[[gnu::always_inline]] inline Color ModelEvalPdf(const Material& m, const Vec3& wo,
+                                                 const Vec3& wi, float& pdf,
+                                                 TransportMode mode) {
+    return VisitModel(m.model, [&](const auto& model) {
+        return SidedEvalPdf(model, m.twosided, wo, wi, pdf, mode);
+    });
+}
+
 [[gnu::always_inline]] inline float ModelPdf(const Material& m, const Vec3& wo,
                                              const Vec3& wi) {
     return VisitModel(
@@ -162,6 +192,15 @@ template <class M>
     const Color f = ModelEval(m, wo, wi, pdf_dir, pdf_rev, mode);
     pdf_dir *= m.opacity;
     pdf_rev *= m.opacity;
+    return f * m.opacity;
+}
+
+// EvalBSDF and, where it is not black, PdfBSDF(m, wo, wi) in `pdf` (the same bits).
+[[gnu::always_inline]] inline Color EvalBSDFPdf(const Material& m, const Vec3& wo,
+                                                const Vec3& wi, float& pdf,
+                                                TransportMode mode) {
+    const Color f = ModelEvalPdf(m, wo, wi, pdf, mode);
+    pdf *= m.opacity;
     return f * m.opacity;
 }
 

@@ -46,9 +46,9 @@ inline void PathTracer::QueueDirectLight(const SurfaceHit& hit, const Material& 
     const Vec3 wi_local = frame.ToLocal(ls.wi);
     // With its pdf: a model that shares terms between the two (roughplastic) computes
     // them once; the same bits as EvalBSDF and PdfBSDF.
-    float pdf_bsdf, pdf_rev;
-    const Color f = bsdf_inline::EvalBSDF(m, wo_local, wi_local, pdf_bsdf, pdf_rev,
-                                          TransportMode::kRadiance);
+    float pdf_bsdf;
+    const Color f = bsdf_inline::EvalBSDFPdf(m, wo_local, wi_local, pdf_bsdf,
+                                             TransportMode::kRadiance);
     if (IsBlack(f)) return;
     const size_t k = s.shadow_count++;
     if (ls.infinite)

@@ -1,6 +1,7 @@
 // BSDFAtWo (a BSDF at one fixed direction, for merging's many photons) and the models'
-// fused EvalPdfs against the separate evaluations: EvalBSDF without pdfs (the model's
-// Eval), PdfBSDF both ways (its Pdf). Bit for bit: merging and connections must give the
+// fused EvalPdfs (in EvalBSDF with pdfs, and in EvalBSDFPdf for next-event estimation)
+// against the separate evaluations: EvalBSDF without pdfs (the model's Eval), PdfBSDF
+// both ways (its Pdf). Bit for bit: merging and connections must give the
 // images the separate calls gave.
 #include <catch2/catch.hpp>
 #include <cstring>
@@ -72,7 +73,7 @@ std::vector<std::pair<std::string, Material>> Materials() {
 
 }  // namespace
 
-TEST_CASE("BSDFAtWo and EvalBSDF with pdfs give the bits of Eval and both Pdfs",
+TEST_CASE("BSDFAtWo and the fused evaluations give the bits of Eval and the Pdfs",
           "[bsdf]") {
     int nonzero = 0;
     for (const auto& [name, m] : Materials()) {
@@ -87,9 +88,10 @@ TEST_CASE("BSDFAtWo and EvalBSDF with pdfs give the bits of Eval and both Pdfs",
                 const Vec3 wi = SampleUniformSphere(s.Get1D(), s.Get1D());
                 const Color f = EvalBSDF(m, wo, wi, mode);
                 const float dir = PdfBSDF(m, wo, wi), rev = PdfBSDF(m, wi, wo);
-                float d1, r1, d2, r2;
+                float d1, r1, d2, r2, d3;
                 const Color f1 = at.Eval(wi, d1, r1);
                 const Color f2 = EvalBSDF(m, wo, wi, d2, r2, mode);
+                const Color f3 = bsdf_inline::EvalBSDFPdf(m, wo, wi, d3, mode);
                 INFO("wo " << wo.x << " " << wo.y << " " << wo.z << " wi " << wi.x << " "
                            << wi.y << " " << wi.z);
                 REQUIRE(SameBits(f1, f));
@@ -98,6 +100,9 @@ TEST_CASE("BSDFAtWo and EvalBSDF with pdfs give the bits of Eval and both Pdfs",
                 REQUIRE(SameBits(f2, f));
                 REQUIRE(SameBits(d2, dir));
                 REQUIRE(SameBits(r2, rev));
+                REQUIRE(SameBits(f3, f));
+                // Its pdf is only promised where f is not black.
+                if (!IsBlack(f)) REQUIRE(SameBits(d3, dir));
                 nonzero += !IsBlack(f) && dir > 0 && rev > 0;
             }
         }
