@@ -144,10 +144,7 @@ Accel::Accel(const std::vector<Shape>& shapes)
     impl_->device = rtcNewDevice("verbose=0");
     if (!impl_->device) throw std::runtime_error("cannot create the Embree device");
     impl_->scene = rtcNewScene(impl_->device);
-    // Embree's fast triangle test, as Mitsuba 3 uses by default: on this machine the
-    // robust mode cost 10-20 % of the path tracer's time on the Cornell box for no change
-    // the agreement tests can see (its meshes share their vertices, so edge leaks are
-    // rare).
+    // The fast triangle test, not the robust mode (see core/accel.h).
     rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
     impl_->spheres.reserve(shapes.size());

@@ -6,8 +6,11 @@
 // by gamma(7) * sum |b_i p_i| (pbrt-v4, section 6.8); a ray leaving the surface starts at
 // the point pushed along the geometric normal just past that bound and rounded away from
 // the surface. The offset is relative to the coordinates involved, so it holds equally
-// for a scene a millimetre wide and one ten kilometres wide. Rectangles share edges with
-// their neighbours, so the BVH is built in Embree's robust (watertight) mode.
+// for a scene a millimetre wide and one ten kilometres wide. The BVH uses Embree's fast
+// triangle test, not its robust (watertight) mode, as Mitsuba 3 does by default: a ray
+// through the exact edge shared by two triangles may, rarely, miss both. The robust mode
+// cost 10-20 % of the path tracer's time on the Cornell box; no agreement test (each
+// against a reference within its noise) moved.
 #pragma once
 
 #include <cstdint>
