@@ -50,7 +50,15 @@ class HashGrid {
     // can start loading it, so that the cache misses of successive visits overlap.
     template <class PositionFn, class Visit, class Prefetch>
     void Query(const Vec3& x, PositionFn&& position, Visit&& visit,
-               Prefetch&& prefetch) const;
+               Prefetch&& prefetch) const {
+        Query(x, position, visit, prefetch, [](uint32_t) {});
+    }
+    // And calling prefetch_bucket(slot) for the first few slots of each bucket searched
+    // as soon as the bucket is found, before its range tests: the caller's data of
+    // slots that may or may not turn out to be in range.
+    template <class PositionFn, class Visit, class Prefetch, class PrefetchBucket>
+    void Query(const Vec3& x, PositionFn&& position, Visit&& visit, Prefetch&& prefetch,
+               PrefetchBucket&& prefetch_bucket) const;
 
     size_t bytes() const { return starts_.capacity() * sizeof(uint32_t); }
     // The build's scratch memory (16 bytes per point and the digit counts).

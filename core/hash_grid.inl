@@ -181,9 +181,9 @@ void HashGrid::Build(size_t count, PositionFn&& position, float radius,
     FillStarts(SortKeys(count, arena), count, arena, slot_of);
 }
 
-template <class PositionFn, class Visit, class Prefetch>
+template <class PositionFn, class Visit, class Prefetch, class PrefetchBucket>
 void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
-                     Prefetch&& prefetch) const {
+                     Prefetch&& prefetch, PrefetchBucket&& prefetch_bucket) const {
     if (starts_.size() < 2 || starts_.back() == 0) return;
     // Outside the points' bounds grown by r nothing can be in range.
     for (int a = 0; a < 3; ++a)
@@ -229,8 +229,10 @@ void HashGrid::Query(const Vec3& x, PositionFn&& position, Visit&& visit,
         begin[m] = lo;
         end[m] = hi;
         ++m;
-        // A bucket's positions: its first cache line (the points are 12 bytes).
+        // A bucket's positions: its first cache line (the points are 12 bytes), and the
+        // caller's data of its first slots, which the range test gives time to arrive.
         __builtin_prefetch(&position(lo));
+        for (uint32_t k = lo; k < std::min(hi, lo + 6); k += 2) prefetch_bucket(k);
     }
     n = m;
     // The range test without a branch per point (a mispredicted branch each time

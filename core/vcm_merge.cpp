@@ -21,6 +21,13 @@ void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf, const PathSt
     uint64_t found = 0;
     const float inv_cont = 1 / bsdf.cont;
     const BSDFAtWo at_wo(*bsdf.m, bsdf.wo_local, bsdf.mode);
+    // A slot's record, both ends: 28 bytes may straddle two cache lines. For the slots in
+    // range and, earlier, for the first ones of each bucket searched.
+    const auto prefetch = [&](uint32_t slot) {
+        const char* rec = reinterpret_cast<const char*>(&vertices_[slot]);
+        __builtin_prefetch(rec);
+        __builtin_prefetch(rec + sizeof(MergeVertex) - 1);
+    };
     grid_.Query(
         hit.p, [&](uint32_t slot) -> const Vec3& { return slot_positions_[slot]; },
         [&](uint32_t slot) {
@@ -47,12 +54,7 @@ void VertexCM::Merge(const SurfaceHit& hit, const VertexBSDF& bsdf, const PathSt
             // Irradiance on the geometric surface, seen through the shading normal.
             sum += f * v.beta() * float(mis * cos_cam / cos_geo);
         },
-        [&](uint32_t slot) {
-            // Both ends: a 28-byte record may straddle two cache lines.
-            const char* rec = reinterpret_cast<const char*>(&vertices_[slot]);
-            __builtin_prefetch(rec);
-            __builtin_prefetch(rec + sizeof(MergeVertex) - 1);
-        });
+        prefetch, prefetch);
     merges += found;
     L += ps.beta * sum * float(k.vm_normalization);
 }

@@ -318,6 +318,25 @@ TEST_CASE("hash grid: the prefetching query announces each visit, in the same or
             [&](uint32_t s) { announced.push_back(s); });
         CHECK(visited == plain);
         CHECK(announced == plain);
+        // With bucket prefetches: the same visits and announcements, and a bucket's
+        // first slot announced before any of its visits (so each visit's bucket was).
+        std::vector<uint32_t> visited2, announced2, buckets;
+        b.grid.Query(
+            x, position,
+            [&](uint32_t s) {
+                CHECK(std::any_of(buckets.begin(), buckets.end(),
+                                  [&](uint32_t f) { return f <= s; }));
+                visited2.push_back(s);
+            },
+            [&](uint32_t s) { announced2.push_back(s); },
+            [&](uint32_t s) {
+                CHECK(visited2.empty());  // all before the range tests
+                CHECK(s < b.stored.size());
+                buckets.push_back(s);
+            });
+        CHECK(visited2 == plain);
+        CHECK(announced2 == plain);
+        CHECK(!buckets.empty());
     }
     std::vector<uint32_t> n;
     b.grid.Query(
