@@ -72,42 +72,24 @@ template <class M>
     }
 }
 
-template <class M>
-[[gnu::always_inline]] inline Color SidedEval(const M& model, bool twosided, Vec3 wo,
-                                              Vec3 wi, float& pdf_dir, float& pdf_rev,
-                                              TransportMode mode) {
+// f with the pdf of sampling wi from wo and, with kReverse, of wo from wi. A model that
+// shares its terms between Eval and the Pdfs computes them in one call (the same bits).
+// Without kReverse (next-event estimation's) the forward pdf is only computed where f is
+// not black (the caller stops there) and the reverse one is left at 0.
+template <bool kReverse, class M>
+[[gnu::always_inline]] inline Color SidedEvalPdfs(const M& model, bool twosided, Vec3 wo,
+                                                  Vec3 wi, float& pdf_dir, float& pdf_rev,
+                                                  TransportMode mode) {
     pdf_dir = pdf_rev = 0;
     if constexpr (M::kDelta) {
         return Color(0.0f);
     } else {
         if (!ToModelSide<M>(twosided, wo, wi)) return Color(0.0f);
-        // A model that shares its terms between Eval and the two Pdfs (the same bits).
         if constexpr (requires { model.EvalPdfs(model.FixWo(wo), wi, pdf_dir, pdf_rev); })
             return model.EvalPdfs(model.FixWo(wo), wi, pdf_dir, pdf_rev);
-        pdf_dir = model.Pdf(wo, wi);
-        pdf_rev = model.Pdf(wi, wo);
-        return model.Eval(wo, wi, mode);
-    }
-}
-
-// f and the pdf of sampling wi from wo only (next-event estimation's): from one call
-// where the model shares its terms between the two, else the pdf only where f is not
-// black (the caller stops there).
-template <class M>
-[[gnu::always_inline]] inline Color SidedEvalPdf(const M& model, bool twosided, Vec3 wo,
-                                                 Vec3 wi, float& pdf,
-                                                 TransportMode mode) {
-    pdf = 0;
-    if constexpr (M::kDelta) {
-        return Color(0.0f);
-    } else {
-        if (!ToModelSide<M>(twosided, wo, wi)) return Color(0.0f);
-        if constexpr (requires(float p) { model.EvalPdfs(model.FixWo(wo), wi, p, p); }) {
-            float pdf_rev;
-            return model.EvalPdfs(model.FixWo(wo), wi, pdf, pdf_rev);
-        }
         const Color f = model.Eval(wo, wi, mode);
-        if (!IsBlack(f)) pdf = model.Pdf(wo, wi);
+        if (kReverse || !IsBlack(f)) pdf_dir = model.Pdf(wo, wi);
+        if constexpr (kReverse) pdf_rev = model.Pdf(wi, wo);
         return f;
     }
 }
@@ -152,15 +134,16 @@ template <class M>
                                               const Vec3& wi, float& pdf_dir,
                                               float& pdf_rev, TransportMode mode) {
     return VisitModel(m.model, [&](const auto& model) {
-        return SidedEval(model, m.twosided, wo, wi, pdf_dir, pdf_rev, mode);
+        return SidedEvalPdfs<true>(model, m.twosided, wo, wi, pdf_dir, pdf_rev, mode);
     });
 }
 
 [[gnu::always_inline]] inline Color ModelEvalPdf(const Material& m, const Vec3& wo,
                                                  const Vec3& wi, float& pdf,
                                                  TransportMode mode) {
+    float pdf_rev;
     return VisitModel(m.model, [&](const auto& model) {
-        return SidedEvalPdf(model, m.twosided, wo, wi, pdf, mode);
+        return SidedEvalPdfs<false>(model, m.twosided, wo, wi, pdf, pdf_rev, mode);
     });
 }
 

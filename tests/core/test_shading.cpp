@@ -410,11 +410,8 @@ TEST_CASE("a textured material's values are not kept from one scene's render to 
     // textured material's copy) from render to render, and must not shade the second
     // scene with the first one's copy.
     TempDir dir;
-    ImageRGB gradient;
-    gradient.width = 2;
-    gradient.height = 2;
-    gradient.rgb = {1, 1, 1, 1, 1, 1, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f};
-    WriteEXR((dir.path / "gradient.exr").string(), gradient);
+    WriteEXR((dir.path / "gradient.exr").string(),
+             ImageRGB{2, 2, {1, 1, 1, 1, 1, 1, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f, 0.5f}});
     dir.Write("wall.obj",
               "v -0.9 -0.9 -0.5\nv 0.9 -0.9 -0.5\nv 0.9 0.9 -0.5\nv -0.9 0.9 -0.5\n"
               "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n");
